@@ -1,0 +1,43 @@
+"""The ``coopsim`` command: one sub-command per experiment script.
+
+Each sub-command is a module of :mod:`experiments` with a ``main(argv=None) -> int``; this dispatcher only picks the
+module, so ``coopsim design --help`` shows that script's own options.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+#: sub-command -> (module, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "design": ("experiments.design", "design the relaxed gain and the LQR baseline -> design.npz/json"),
+    "simulate": ("experiments.simulate", "run one gain in one MuJoCo scene -> run.npz, run.rrd, summary.json"),
+    "paper": ("experiments.paper", "the paper's Section IV experiment: designs, 20 runs, figures, summary"),
+}
+
+
+def _usage() -> str:
+    lines = ["usage: coopsim <command> [options]", "", "commands:"]
+    lines += [f"  {name:<10} {text}" for name, (_, text) in COMMANDS.items()]
+    lines += ["", "coopsim <command> --help shows a command's options."]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Dispatch ``coopsim <command> ...`` to ``experiments.<command>.main``."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    if not args or args[0] in ("-h", "--help"):
+        print(_usage())
+        return 0
+    name, rest = args[0], args[1:]
+    if name not in COMMANDS:
+        print(f"coopsim: unknown command {name!r}; expected one of {', '.join(COMMANDS)}\n", file=sys.stderr)
+        print(_usage(), file=sys.stderr)
+        return 2
+    module = importlib.import_module(COMMANDS[name][0])
+    return int(module.main(rest) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
