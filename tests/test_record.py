@@ -1,0 +1,88 @@
+"""Run recording: npz round trip, rerun round trip read with rerun's own reader, atomic writes."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from controller.errors import ConfigError, ShapeError
+from sim.record import (
+    BodyPoses,
+    RunBuffer,
+    describe_body_shapes,
+    load_run_npz,
+    read_rrd_scalars,
+    save_run_npz,
+    write_run_rrd,
+)
+
+XML = """
+<mujoco><worldbody><body name="box_body"><joint name="j" type="free"/>
+  <geom name="g1" type="box" size=".1 .2 .3"/><geom name="g2" type="capsule" size=".05 .2" pos="0 0 .5"/>
+  <geom name="g3" type="cylinder" size=".05 .1"/><geom name="g4" type="sphere" size=".05"/>
+</body></worldbody></mujoco>"""
+
+
+def _record(n_rows=200, seed=0):
+    rng = np.random.default_rng(seed)
+    buf = RunBuffer(capacity=n_rows + 50, n_robots=2, n_edges=1, nq=7, n_arm_joints=7)
+    for k in range(n_rows):
+        buf.t[k] = 1e-3 * k
+        buf.xi[k] = rng.normal(size=(2, 3))
+        buf.xi_d[k] = buf.xi[k]
+        buf.xi_dot[k] = 0.0
+        buf.u[k] = 0.0
+        buf.f_int[k] = 0.0
+        buf.f_axial[k] = np.sin(k / 10.0)
+        buf.f_axial_true[k] = np.cos(k / 10.0)
+        buf.distance[k] = 0.56 + 0.01 * np.sin(k / 20.0)
+        buf.q[k] = 0.0
+        buf.tau[k] = 0.0
+        buf.platform[k] = 0.0
+    return buf.finish(n_rows, edges=np.array([[0, 1]]), rest_length=np.array([0.56]))
+
+
+def test_npz_round_trip(tmp_path):
+    rec = _record()
+    save_run_npz(tmp_path / "run.npz", rec)
+    back = load_run_npz(tmp_path / "run.npz")
+    np.testing.assert_array_equal(back.f_axial, rec.f_axial)
+    np.testing.assert_array_equal(back.formation_error, rec.distance - 0.56)
+    assert [p.name for p in tmp_path.iterdir()] == ["run.npz"]  # no temporary file left behind
+
+
+def test_rrd_series_read_back_with_rerun_reader_equal_the_npz(tmp_path):
+    rec = _record()
+    model = mujoco.MjModel.from_xml_string(XML)
+    shapes = describe_body_shapes(model, ["box_body"])
+    assert len(shapes[0].archetypes) == 4
+    poses = BodyPoses(t=rec.t[::10], names=("box_body",), xpos=np.zeros((20, 1, 3)),
+                      xquat=np.tile([1.0, 0, 0, 0], (20, 1, 1)))
+    write_run_rrd(tmp_path / "run.rrd", rec, shapes=shapes, poses=poses)
+    t, f = read_rrd_scalars(tmp_path / "run.rrd", "plots/f_axial/edge_0")
+    np.testing.assert_allclose(t, rec.t, atol=1e-9)
+    np.testing.assert_array_equal(f, rec.f_axial[:, 0])
+    _, err = read_rrd_scalars(tmp_path / "run.rrd", "plots/formation_error/edge_0")
+    np.testing.assert_allclose(err, rec.distance[:, 0] - 0.56, atol=1e-12)
+    with pytest.raises(ConfigError, match="no scalar series"):
+        read_rrd_scalars(tmp_path / "run.rrd", "plots/nothing")
+
+
+def test_failed_write_keeps_the_old_file(tmp_path):
+    rec = _record()
+    target = tmp_path / "run.npz"
+    save_run_npz(target, rec)
+    before = target.read_bytes()
+    with pytest.raises(TypeError):
+        save_run_npz(target, object())  # the writer fails half-way
+    assert target.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.npz"]
+
+
+def test_record_validates_shapes_and_buffer_bounds():
+    buf = RunBuffer(capacity=10, n_robots=2, n_edges=1, nq=7, n_arm_joints=7)
+    with pytest.raises(ConfigError, match="within 0..10"):
+        buf.finish(11, edges=np.array([[0, 1]]), rest_length=np.array([0.56]))
+    with pytest.raises(ShapeError, match=r"RunRecord.f_axial must have shape \(10, 2\)"):
+        buf.finish(10, edges=np.array([[0, 1], [1, 0]]), rest_length=np.array([0.56, 0.56]))
+    with pytest.raises(ConfigError, match="capacity"):
+        RunBuffer(capacity=0, n_robots=2, n_edges=1, nq=7, n_arm_joints=7)
