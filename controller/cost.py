@@ -1,0 +1,252 @@
+"""The design cost J(K) and its exact gradient by a discrete adjoint (NOTES §3–4, paper eqs. 22–27).
+
+For u = −K x̃ (K is 6N × 9N; the column of K̄ on the constant state is zero) and x = x̃ + x_e,
+
+    J(K) = (1/S) Σ_s [ x̃_s(T)ᵀ S x̃_s(T) + ∫₀ᵀ ℓ(x̃_s) dt ],   ℓ(x̃) = Σ_k (q̄_k g_k(x))² + x̃ᵀ (Q + KᵀRK) x̃,
+    dx̃/dt = A_cl x̃,   A_cl = A − B K,
+
+averaged over the S initial conditions, with g_k(x) = xᵀ Q_k x (:mod:`controller.rigidity`, q̄_k inside the square).
+
+Discretisation. The closed loop is LTI, so it is propagated exactly on the uniform grid t_k = k h, h = T/n (n even):
+x̃_{k+1} = Φ x̃_k, Φ = expm(A_cl h). The integral is composite Simpson, error O(h⁴): with the default h ≈ 0.01 s the
+cost agrees with a solve_ivp evaluation at rtol 1e-12 to better than 1e-8 relative for both presets (test_cost.py).
+
+Gradient. The code differentiates exactly this discretised J = Σ_k w_k ℓ(x̃_k) + x̃_nᵀ S x̃_n (per IC, then averaged):
+λ_n = w_n ∇ℓ(x̃_n) + 2 S x̃_n, λ_k = w_k ∇ℓ(x̃_k) + Φᵀ λ_{k+1}; G = dJ/dΦ = Σ_k λ_{k+1} x̃_kᵀ;
+dJ/dA_cl = h · L_expm(A_clᵀ h, G) (the adjoint of the Fréchet derivative of expm), and
+
+    ∇_K J = −Bᵀ dJ/dA_cl + 2 R K Σ_k w_k x̃_k x̃_kᵀ.
+
+This is the discrete counterpart of the continuous adjoint of NOTES §4 (with its sign correction); test_cost.py
+checks it against central finite differences of J. All initial conditions travel together as rows of one array.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+from scipy.integrate import solve_ivp
+
+from controller.checks import as_weight_matrix, check_positive, check_shape
+from controller.errors import ConfigError
+from controller.model import TeamModel, position_indices
+from controller.rigidity import EdgeOperator, extended_rigidity_matrix
+
+#: steps propagated per matmul in the forward pass (powers Φ¹…Φ^m are formed once per evaluation)
+_FORWARD_BLOCK = 16
+
+
+@dataclass(frozen=True, eq=False)
+class CostProblem:
+    """Everything J needs: the team model, the goal, the initial conditions, the weights and the time grid.
+
+    Build it with :func:`build_cost_problem`, which validates every input once.
+    ``X0`` holds the initial deviations x̃_s(0) = x0_s − x_e as rows (S × 9N); ``q_bar`` has one weight per edge.
+    """
+
+    model: TeamModel
+    edges: EdgeOperator
+    x_e: np.ndarray
+    x0: np.ndarray
+    X0: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
+    S: np.ndarray
+    q_bar: np.ndarray
+    T: float
+    n_intervals: int
+
+    @property
+    def h(self) -> float:
+        """Quadrature / propagation step [s]."""
+        return self.T / self.n_intervals
+
+    @property
+    def n_ics(self) -> int:
+        return self.X0.shape[0]
+
+    def simpson_weights(self) -> np.ndarray:
+        """Composite Simpson weights on the n + 1 grid points (n even)."""
+        w = np.full(self.n_intervals + 1, 2.0)
+        w[1::2] = 4.0
+        w[0] = w[-1] = 1.0
+        return w * (self.h / 3.0)
+
+
+@dataclass(frozen=True)
+class CostAndGradient:
+    """J(K) (dimensionless, averaged over initial conditions) and ∇_K J (6N × 9N)."""
+
+    cost: float
+    gradient: np.ndarray
+
+
+def check_assumption_2(x: np.ndarray, n_robots: int, name: str, atol: float = 1e-9) -> None:
+    """Raise ConfigError unless ξ_d,i = ξ_i for every robot (Assumption 2: no internal stress at t0) [m]."""
+    d = position_indices(n_robots, 0)
+    p = position_indices(n_robots, 3)
+    gap = float(np.max(np.abs(x[..., d] - x[..., p])))
+    if gap > atol:
+        raise ConfigError(
+            f"{name} breaks Assumption 2: every robot must start at its desired position (ξ_d,i = ξ_i); "
+            f"largest |ξ_d − ξ| is {gap:.3g} m"
+        )
+
+
+def build_cost_problem(
+    model: TeamModel,
+    edges,
+    x_e,
+    x0,
+    Q,
+    R,
+    S,
+    q_bar,
+    T: float,
+    step: float,
+) -> CostProblem:
+    """Validate and assemble a :class:`CostProblem`.
+
+    ``x_e`` (9N,) is the goal, an equilibrium (ξ_d = ξ, ξ̇ = 0); ``x0`` (S × 9N) the initial conditions, each with
+    ξ_d = ξ (Assumption 2); Q, S (9N × 9N, PSD), R (6N × 6N, SPD) are scalars (times I) or matrices; ``q_bar`` a
+    scalar or one weight per edge; T [s] the horizon; ``step`` [s] the largest grid step (rounded so T/h is even).
+    """
+    N, nx, nu = model.n_robots, model.n_states, model.n_inputs
+    op = EdgeOperator.build(edges, N)
+    x_e = check_shape(x_e, (nx,), "goal x_e")
+    x0 = np.atleast_2d(np.asarray(x0, dtype=float))
+    x0 = check_shape(x0, (x0.shape[0], nx), "initial conditions x0")
+    if x0.shape[0] < 1:
+        raise ConfigError("initial conditions x0: expected at least one row")
+    check_assumption_2(x_e, N, "goal x_e")
+    vel = float(np.max(np.abs(x_e[position_indices(N, 6)])))
+    if vel > 1e-12:
+        raise ConfigError(f"goal x_e must be at rest (ξ̇ = 0) to be an equilibrium; largest |ξ̇| is {vel:.3g} m/s")
+    check_assumption_2(x0, N, "initial conditions x0")
+    Qm = as_weight_matrix(Q, nx, "state weight Q", definite=False)
+    Rm = as_weight_matrix(R, nu, "input weight R", definite=True)
+    Sm = as_weight_matrix(S, nx, "terminal weight S", definite=False)
+    qb = np.asarray(q_bar, dtype=float)
+    qb = np.full(len(op.edges), float(qb)) if qb.ndim == 0 else check_shape(qb, (len(op.edges),), "q_bar")
+    if np.any(qb < 0):
+        raise ConfigError(f"q_bar must be >= 0 for every edge; received {qb.tolist()}")
+    T = check_positive(T, "horizon T [s]")
+    step = check_positive(step, "quadrature step [s]")
+    n = max(2, 2 * math.ceil(T / step / 2.0))
+    return CostProblem(model, op, x_e, x0, x0 - x_e, Qm, Rm, Sm, qb, T, n)
+
+
+def closed_loop(problem: CostProblem, K: np.ndarray) -> np.ndarray:
+    """A_cl = A − B K."""
+    return problem.model.A - problem.model.B @ K
+
+
+def spectral_abscissa(A_cl: np.ndarray) -> float:
+    """Largest real part of the eigenvalues of A_cl [1/s]; < 0 means asymptotically stable."""
+    return float(np.max(np.linalg.eigvals(A_cl).real))
+
+
+def _propagate(Phi: np.ndarray, X0: np.ndarray, n: int) -> np.ndarray:
+    """States x̃_k, k = 0…n, as an (n+1, S, 9N) array, x̃_{k+1} = Φ x̃_k, m steps per matmul."""
+    S, nx = X0.shape
+    m = _FORWARD_BLOCK
+    powers = np.empty((m, nx, nx))
+    powers[0] = Phi.T
+    for i in range(1, m):
+        powers[i] = powers[i - 1] @ Phi.T
+    P = powers.transpose(1, 0, 2).reshape(nx, m * nx)  # [Φᵀ, (Φ²)ᵀ, …]
+    X = np.empty((n + 1 + m, S, nx))
+    X[0] = X0
+    for a in range(0, n, m):
+        X[a + 1 : a + 1 + m] = (X[a] @ P).reshape(S, m, nx).transpose(1, 0, 2)
+    return X[: n + 1]
+
+
+def _integrand(problem: CostProblem, K: np.ndarray, Xr: np.ndarray, need_grad: bool):
+    """ℓ for every row of Xr (x̃ rows) and, if asked, ∇ℓ (rows)."""
+    W = problem.Q + K.T @ problem.R @ K
+    XW = Xr @ W
+    quad = np.einsum("mi,mi->m", XW, Xr)
+    dp, dv = problem.edges.differences(Xr + problem.x_e)
+    g = np.einsum("mei,mei->me", dp, dv)
+    qg = g * problem.q_bar
+    ell = quad + np.einsum("me,me->m", qg, qg)
+    if not need_grad:
+        return ell, None
+    c = 2.0 * qg * problem.q_bar  # dℓ/dg_k = 2 q̄_k² g_k
+    m = Xr.shape[0]
+    grad = 2.0 * XW
+    diff = problem.edges.diff
+    grad[:, problem.edges.pos_idx] += (c[:, :, None] * dv).reshape(m, -1) @ diff
+    grad[:, problem.edges.vel_idx] += (c[:, :, None] * dp).reshape(m, -1) @ diff
+    return ell, grad
+
+
+def _evaluate(problem: CostProblem, K: np.ndarray, need_grad: bool):
+    K = check_shape(K, (problem.model.n_inputs, problem.model.n_states), "gain K")
+    h, n, S = problem.h, problem.n_intervals, problem.n_ics
+    A_cl = closed_loop(problem, K)
+    Phi = scipy.linalg.expm(A_cl * h)
+    X = _propagate(Phi, problem.X0, n)
+    nx = X.shape[2]
+    Xr = X.reshape(-1, nx)
+    w = np.repeat(problem.simpson_weights() / S, S)  # one weight per row, rows ordered (k, s)
+    ell, grad_ell = _integrand(problem, K, Xr, need_grad)
+    XN = X[n]
+    cost = float(w @ ell + np.einsum("si,ij,sj->", XN, problem.S, XN) / S)
+    if not need_grad:
+        return cost, None
+
+    C = (w[:, None] * grad_ell).reshape(n + 1, S, nx)
+    C[n] += (2.0 / S) * XN @ problem.S
+    Lam = np.empty_like(C)
+    Lam[n] = C[n]
+    for k in range(n - 1, -1, -1):  # λ_k = c_k + Φᵀ λ_{k+1}, as rows: λ_kᵀ = c_kᵀ + λ_{k+1}ᵀ Φ
+        np.matmul(Lam[k + 1], Phi, out=Lam[k])
+        Lam[k] += C[k]
+    G = Lam[1:].reshape(-1, nx).T @ X[:-1].reshape(-1, nx)  # dJ/dΦ
+    dA = h * scipy.linalg.expm_frechet(A_cl.T * h, G, compute_expm=False)
+    gram = (Xr * w[:, None]).T @ Xr  # Σ_k w_k x̃_k x̃_kᵀ (already averaged over ICs)
+    grad = -problem.model.B.T @ dA + 2.0 * problem.R @ K @ gram
+    return cost, grad
+
+
+def compute_cost(problem: CostProblem, K: np.ndarray) -> float:
+    """J(K) on the problem's grid (see the module docstring for its accuracy)."""
+    return _evaluate(problem, K, need_grad=False)[0]
+
+
+def compute_cost_and_gradient(problem: CostProblem, K: np.ndarray) -> CostAndGradient:
+    """J(K) and its exact gradient ∇_K J (6N × 9N) on the problem's grid."""
+    cost, grad = _evaluate(problem, K, need_grad=True)
+    return CostAndGradient(cost, grad)
+
+
+def compute_cost_reference(problem: CostProblem, K: np.ndarray, rtol: float = 1e-12, atol: float = 1e-14) -> float:
+    """J(K) by an independent route: solve_ivp (DOP853) on [x̃ ; ∫ℓ dt] with the dense Q̄_k of eq. 21, per IC.
+
+    Slow and readable; the reference the fast grid evaluation is tested against.
+    """
+    K = check_shape(K, (problem.model.n_inputs, problem.model.n_states), "gain K")
+    nx = problem.model.n_states
+    A_cl = closed_loop(problem, K)
+    Qbars = [extended_rigidity_matrix(e, problem.x_e, problem.model.n_robots) for e in problem.edges.edges]
+    W = problem.Q + K.T @ problem.R @ K
+
+    def rhs(_t, z):
+        x = z[:nx]
+        xbar = np.append(x, 1.0)
+        ell = x @ W @ x + sum((q * (xbar @ Qb @ xbar)) ** 2 for q, Qb in zip(problem.q_bar, Qbars, strict=True))
+        return np.append(A_cl @ x, ell)
+
+    total = 0.0
+    for x0 in problem.X0:
+        sol = solve_ivp(rhs, (0.0, problem.T), np.append(x0, 0.0), method="DOP853", rtol=rtol, atol=atol)
+        if not sol.success:
+            raise RuntimeError(f"reference integration failed: {sol.message}")
+        xT = sol.y[:nx, -1]
+        total += sol.y[nx, -1] + xT @ problem.S @ xT
+    return float(total / problem.n_ics)

@@ -1,0 +1,233 @@
+"""Algorithm 1 of the paper: BFGS on J(K) with a Wolfe line search and a stability guard (NOTES §5–6).
+
+With k = vec(K) (row-major) and g = vec(∇J):
+
+    s = −D g,   K ← K + γ mat(s),   p = Δk, q = Δg,
+    D ← D + ((p − Dq) pᵀ + p (p − Dq)ᵀ) / (pᵀq) − ((p − Dq)ᵀ q) / (pᵀq)² p pᵀ
+
+γ satisfies the (weak) Wolfe conditions of eq. 26, J(K + γs) − J(K) ≤ c1 γ gᵀs and g(K + γs)ᵀs ≥ c2 gᵀs, found by
+bracketing with safeguarded quadratic interpolation. A trial gain whose closed loop A − BK has an eigenvalue with real
+part > −σ is rejected like an Armijo failure (the unconstrained optimum is unstable, NOTES §6).
+
+Scaling: the raw gradient is about 1e5 times the gain entries, so with D_0 = I the first trial step is shortened to
+‖ΔK‖ = ``first_step``·‖K‖; after that first step D is replaced by (pᵀq / qᵀq) I before its first update (Nocedal &
+Wright eq. 6.20), which puts D on the problem's scale. If D ever gives an ascent direction, it is reset the same way.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from controller.checks import check_positive, check_shape
+from controller.cost import (
+    CostProblem,
+    closed_loop,
+    compute_cost,
+    compute_cost_and_gradient,
+    spectral_abscissa,
+)
+from controller.errors import ConfigError, DesignError
+
+#: why a design stopped (DesignResult.stop_reason)
+STOP_GRADIENT = "gradient_norm"
+STOP_COST_CHANGE = "relative_cost_change"
+STOP_MAX_ITERATIONS = "max_iterations"
+STOP_TIME = "time_cap"
+STOP_LINE_SEARCH = "line_search_failed"
+
+
+@dataclass(frozen=True)
+class BfgsSettings:
+    """Settings of Algorithm 1.
+
+    c1, c2: Wolfe constants, 0 < c1 < c2 < 1. margin: σ [1/s], trial gains need slowest eigenvalue real part ≤ −σ.
+    grad_rtol: stop when ‖∇J‖_F ≤ grad_rtol·‖∇J(K_0)‖_F. cost_rtol: stop when an accepted step changes J by less
+    than cost_rtol·|J|. max_iterations, max_time [s]: caps. first_step: relative length of the first trial step.
+    max_trials: function evaluations per line search.
+    """
+
+    c1: float = 1e-4
+    c2: float = 0.9
+    margin: float = 0.0
+    grad_rtol: float = 1e-6
+    cost_rtol: float = 1e-12
+    max_iterations: int = 1000
+    max_time: float = 600.0
+    first_step: float = 1e-3
+    max_trials: int = 50
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.c1 < self.c2 < 1.0:
+            raise ConfigError(f"Wolfe constants need 0 < c1 < c2 < 1; received c1={self.c1}, c2={self.c2}")
+        if not self.margin >= 0.0:
+            raise ConfigError(f"margin σ must be >= 0 [1/s]; received {self.margin}")
+        for name in ("grad_rtol", "cost_rtol", "max_time", "first_step"):
+            check_positive(getattr(self, name), name)
+        for name in ("max_iterations", "max_trials"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ConfigError(f"{name} must be an integer >= 1; received {v!r}")
+
+
+@dataclass(frozen=True)
+class IterationRecord:
+    """One accepted BFGS step: cost and gradient norm after it, step γ·‖s‖ [gain units], evaluations, time [s]."""
+
+    iteration: int
+    cost: float
+    grad_norm: float
+    step: float
+    evaluations: int
+    time: float
+
+
+@dataclass(frozen=True, eq=False)
+class DesignResult:
+    """The relaxed gain K and how it was found. ``history[0]`` is the start (iteration 0)."""
+
+    K: np.ndarray
+    K_start: np.ndarray
+    cost: float
+    grad_norm: float
+    stop_reason: str
+    iterations: int
+    history: tuple[IterationRecord, ...]
+    wall_time: float
+    spectral_abscissa: float
+
+    @property
+    def cost_history(self) -> np.ndarray:
+        return np.array([r.cost for r in self.history])
+
+
+@dataclass(frozen=True)
+class _Trial:
+    alpha: float
+    cost: float
+    grad: np.ndarray
+    evaluations: int
+
+
+class _Objective:
+    """J and ∇J on vec(K), with the stability guard; counts evaluations."""
+
+    def __init__(self, problem: CostProblem, shape: tuple[int, int], margin: float) -> None:
+        self.problem, self.shape, self.margin = problem, shape, margin
+        self.evaluations = 0
+
+    def stable(self, k: np.ndarray) -> bool:
+        return spectral_abscissa(closed_loop(self.problem, k.reshape(self.shape))) <= -self.margin
+
+    def cost(self, k: np.ndarray) -> float:
+        self.evaluations += 1
+        return compute_cost(self.problem, k.reshape(self.shape))
+
+    def cost_and_grad(self, k: np.ndarray) -> tuple[float, np.ndarray]:
+        self.evaluations += 1
+        cg = compute_cost_and_gradient(self.problem, k.reshape(self.shape))
+        return cg.cost, cg.gradient.ravel()
+
+
+def _line_search(obj: _Objective, k, f0, g0, d, alpha, s: BfgsSettings) -> _Trial | None:
+    """Weak-Wolfe step along d from k, or None if none was found within ``s.max_trials`` evaluations."""
+    slope0 = float(g0 @ d)
+    lo, hi = 0.0, np.inf
+    start = obj.evaluations
+    for _ in range(s.max_trials):
+        trial = k + alpha * d
+        if not obj.stable(trial):
+            hi = alpha
+            alpha = 0.5 * (lo + hi)
+            continue
+        f = obj.cost(trial)
+        if not np.isfinite(f) or f > f0 + s.c1 * alpha * slope0:
+            hi = alpha
+            # minimiser of the quadratic through f0, slope0 and f(alpha), kept well inside [lo, hi]
+            denom = 2.0 * (f - f0 - slope0 * alpha) if np.isfinite(f) else np.inf
+            a_q = -slope0 * alpha * alpha / denom if denom > 0 else 0.5 * (lo + hi)
+            alpha = float(np.clip(a_q, lo + 0.1 * (hi - lo), lo + 0.5 * (hi - lo)))
+            continue
+        f, g = obj.cost_and_grad(trial)
+        if g @ d < s.c2 * slope0:
+            lo = alpha
+            alpha = 4.0 * alpha if np.isinf(hi) else 0.5 * (lo + hi)
+            continue
+        return _Trial(alpha, f, g, obj.evaluations - start)
+    return None
+
+
+def design_gain(problem: CostProblem, K_start: np.ndarray, settings: BfgsSettings, progress=None) -> DesignResult:
+    """Minimise J from the stabilising ``K_start`` by Algorithm 1; ``progress(record)`` is called per iteration.
+
+    Raises DesignError if K_start does not place every closed-loop eigenvalue left of −σ.
+    """
+    shape = (problem.model.n_inputs, problem.model.n_states)
+    K_start = check_shape(K_start, shape, "start gain K")
+    t0 = time.perf_counter()
+    obj = _Objective(problem, shape, settings.margin)
+    abscissa = spectral_abscissa(closed_loop(problem, K_start))
+    if abscissa > -settings.margin:
+        raise DesignError(
+            f"the start gain does not stabilise the team with margin σ = {settings.margin:g} 1/s: "
+            f"slowest closed-loop eigenvalue has real part {abscissa:.6g} (needs <= {-settings.margin:g})"
+        )
+    k = K_start.ravel().copy()
+    f, g = obj.cost_and_grad(k)
+    g0_norm = float(np.linalg.norm(g))
+    history = [IterationRecord(0, f, g0_norm, 0.0, obj.evaluations, time.perf_counter() - t0)]
+    if progress is not None:
+        progress(history[-1])
+    D: np.ndarray | None = None  # None: D_0 = I, not yet scaled
+    stop = STOP_MAX_ITERATIONS
+    for it in range(1, settings.max_iterations + 1):
+        if time.perf_counter() - t0 > settings.max_time:
+            stop = STOP_TIME
+            break
+        d = -g if D is None else -(D @ g)
+        if D is not None and g @ d >= 0.0:
+            D, d = None, -g
+        alpha = settings.first_step * np.linalg.norm(k) / np.linalg.norm(d) if D is None else 1.0
+        trial = _line_search(obj, k, f, g, d, alpha, settings)
+        if trial is None and D is not None:  # the quasi-Newton model went bad: restart from steepest descent
+            D, d = None, -g
+            trial = _line_search(obj, k, f, g, d, settings.first_step * np.linalg.norm(k) / np.linalg.norm(g),
+                                 settings)
+        if trial is None:
+            stop = STOP_LINE_SEARCH
+            break
+        p = trial.alpha * d
+        q = trial.grad - g
+        pq = float(p @ q)
+        if D is None:
+            D = (pq / float(q @ q)) * np.eye(k.size)
+        if pq > 0.0:  # curvature condition holds after a Wolfe step; guard against round-off anyway
+            r = p - D @ q
+            D += (np.outer(r, p) + np.outer(p, r)) / pq - (float(r @ q) / pq**2) * np.outer(p, p)
+        f_old = f
+        k, f, g = k + p, trial.cost, trial.grad
+        gn = float(np.linalg.norm(g))
+        history.append(IterationRecord(it, f, gn, float(np.linalg.norm(p)), trial.evaluations,
+                                       time.perf_counter() - t0))
+        if progress is not None:
+            progress(history[-1])
+        if gn <= settings.grad_rtol * g0_norm:
+            stop = STOP_GRADIENT
+            break
+        if abs(f_old - f) <= settings.cost_rtol * abs(f):
+            stop = STOP_COST_CHANGE
+            break
+    K = k.reshape(shape)
+    return DesignResult(
+        K=K,
+        K_start=K_start,
+        cost=f,
+        grad_norm=float(np.linalg.norm(g)),
+        stop_reason=stop,
+        iterations=len(history) - 1,
+        history=tuple(history),
+        wall_time=time.perf_counter() - t0,
+        spectral_abscissa=spectral_abscissa(closed_loop(problem, K)),
+    )
