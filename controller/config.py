@@ -1,0 +1,202 @@
+"""The design configuration: one frozen dataclass, every default in one place, two presets, TOML files.
+
+Defaults are the paper's values (Section IV; NOTES §6). Where the paper is silent (horizon T, margin σ, the five
+initial conditions "around x0") the defaults are the ``paper`` preset's choices. Presets (NOTES §6):
+
+- ``paper``: Q = 0.01 I, T = 45 s, σ = 0.001 1/s  (the paper's weights as printed; the defaults below)
+- ``fast``:  Q = I,      T = 20 s, σ = 0.01 1/s   (quick runs and tests; the command-line default)
+
+A TOML file holds any subset of the fields below at top level (plus optionally ``preset = "fast"`` choosing the base
+the file's values override); unknown keys are rejected with the list of valid ones. Matrices are written as nested
+arrays, scalars mean "times the identity".
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from controller.checks import as_weight_matrix, check_n_robots, check_positive
+from controller.cost import CostProblem, build_cost_problem
+from controller.design import BfgsSettings
+from controller.errors import ConfigError
+from controller.model import DIM, STATE_PER_ROBOT, TeamModel, build_team_model
+from controller.rigidity import all_pairs, validate_edges
+
+#: paper, Section IV: x0 and x_e, robot 1 then robot 2, each [ξ_d, ξ, ξ̇] [m, m/s]
+PAPER_START = (1.769, 2.08, 1.0, 1.769, 2.08, 1.0, 0.0, 0.0, 0.0, 1.769, 1.52, 1.0, 1.769, 1.52, 1.0, 0.0, 0.0, 0.0)
+PAPER_GOAL = (-1.08, -0.95, 1.0, -1.08, -0.95, 1.0, 0.0, 0.0, 0.0, -0.52, -0.95, 1.0, -0.52, -0.95, 1.0, 0.0, 0.0, 0.0)
+#: the five initial conditions: the whole formation shifted by these offsets [m] (NOTES §6), in this order
+PAPER_IC_SHIFTS = ((0.0, 0.0, 0.0), (0.05, 0.0, 0.0), (-0.05, 0.0, 0.0), (0.0, 0.05, 0.0), (0.0, -0.05, 0.0))
+
+Matrix = float | tuple[tuple[float, ...], ...]
+
+
+def _freeze(value):
+    """Nested lists/arrays -> nested tuples of floats (hashable, comparable); scalars -> float."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        return float(arr)
+    return tuple(_freeze(v) for v in arr)
+
+
+@dataclass(frozen=True)
+class DesignConfig:
+    """A design problem and how to solve it. Units: [kg], [N·s/m], [N/m], [m], [s], [1/s].
+
+    Attributes:
+        n_robots: N ≥ 2.
+        imp_M, imp_D, imp_K: impedance inertia, damping, stiffness (3 × 3 SPD, or a scalar times I).
+        goal: x_e (9N), an equilibrium: ξ_d = ξ, ξ̇ = 0. ``None`` only for N = 2 (the paper's goal).
+        start: nominal initial state x0 (9N) with ξ_d = ξ (Assumption 2). ``None`` only for N = 2 (the paper's x0).
+        ic_shifts: the initial conditions are ``start`` with every ξ_d and ξ shifted by each of these (S × 3).
+        edges: rigid edges (i, j), 0-based robots; ``None`` means all pairs.
+        q_bar: rigidity weight q̄_k (inside the square), scalar or one per edge.
+        Q, R, S: state (9N × 9N, PSD), input (6N × 6N, SPD) and terminal (9N × 9N, PSD) weights of J.
+        T: horizon [s]. quadrature_step: largest grid step h [s] of the cost (T/h rounded up to an even count).
+        margin: stability margin σ [1/s] for the start LQR and every trial gain.
+        c1, c2: Wolfe constants. grad_rtol, cost_rtol, max_iterations, max_time [s], first_step: see BfgsSettings.
+        baseline_Q, baseline_R: weights of the standard LQR baseline (MATLAB ``lqr``, no margin).
+    """
+
+    n_robots: int = 2
+    imp_M: Matrix = 10.0
+    imp_D: Matrix = 80.0
+    imp_K: Matrix = 120.0
+    goal: tuple[float, ...] | None = None
+    start: tuple[float, ...] | None = None
+    ic_shifts: tuple[tuple[float, float, float], ...] = PAPER_IC_SHIFTS
+    edges: tuple[tuple[int, int], ...] | None = None
+    q_bar: float | tuple[float, ...] = 1000.0
+    Q: Matrix = 0.01
+    R: Matrix = 20.0
+    S: Matrix = 1.0
+    T: float = 45.0
+    quadrature_step: float = 0.01
+    margin: float = 0.001
+    c1: float = 1e-4
+    c2: float = 0.9
+    grad_rtol: float = 1e-6
+    cost_rtol: float = 1e-12
+    max_iterations: int = 1000
+    max_time: float = 600.0
+    first_step: float = 1e-3
+    baseline_Q: Matrix = 1.0
+    baseline_R: Matrix = 1000.0
+    name: str = field(default="custom", compare=False)
+
+    def __post_init__(self) -> None:
+        N = check_n_robots(self.n_robots)
+        set_ = object.__setattr__
+        for key in ("imp_M", "imp_D", "imp_K", "Q", "R", "S", "baseline_Q", "baseline_R", "q_bar"):
+            set_(self, key, _freeze(getattr(self, key)))
+        for key, paper in (("goal", PAPER_GOAL), ("start", PAPER_START)):
+            value = getattr(self, key)
+            if value is None:
+                if N != 2:
+                    raise ConfigError(f"{key}: the paper's {key} is for 2 robots; give a {9 * N}-vector for N = {N}")
+                value = paper
+            set_(self, key, _freeze(value))
+        shifts = np.asarray(self.ic_shifts, dtype=float)
+        if shifts.ndim != 2 or shifts.shape[1] != DIM or shifts.shape[0] < 1:
+            raise ConfigError(f"ic_shifts: expected shape (S, 3) with S >= 1 but received {shifts.shape}")
+        set_(self, "ic_shifts", _freeze(shifts))
+        set_(self, "edges", validate_edges(all_pairs(N) if self.edges is None else self.edges, N))
+        for key in ("T", "quadrature_step", "max_time", "first_step", "grad_rtol", "cost_rtol"):
+            set_(self, key, check_positive(getattr(self, key), key))
+        if not (isinstance(self.margin, int | float) and np.isfinite(self.margin) and self.margin >= 0):
+            raise ConfigError(f"margin σ must be a number >= 0 [1/s]; received {self.margin!r}")
+        set_(self, "margin", float(self.margin))
+        # everything below raises a ConfigError naming the field if it is wrong
+        self.bfgs_settings()
+        self.build_cost_problem()
+        nx, nu = STATE_PER_ROBOT * N, 6 * N
+        as_weight_matrix(self.baseline_Q, nx, "baseline_Q", definite=False)
+        as_weight_matrix(self.baseline_R, nu, "baseline_R", definite=True)
+
+    def build_model(self) -> TeamModel:
+        M, D, K = (np.asarray(v) if np.ndim(v) else float(v) * np.eye(DIM) for v in (self.imp_M, self.imp_D, self.imp_K))
+        return build_team_model(M, D, K, self.n_robots)
+
+    def initial_conditions(self) -> np.ndarray:
+        """x0 (S × 9N): ``start`` with the ξ_d and ξ of every robot shifted by each row of ``ic_shifts``."""
+        x = np.tile(np.asarray(self.start, dtype=float), (len(self.ic_shifts), 1))
+        shifts = np.asarray(self.ic_shifts, dtype=float)
+        for r in range(self.n_robots):
+            for offset in (0, DIM):
+                c = STATE_PER_ROBOT * r + offset
+                x[:, c : c + DIM] += shifts
+        return x
+
+    def build_cost_problem(self) -> CostProblem:
+        return build_cost_problem(
+            self.build_model(), self.edges, np.asarray(self.goal), self.initial_conditions(), self.Q, self.R,
+            self.S, self.q_bar, self.T, self.quadrature_step,
+        )
+
+    def bfgs_settings(self) -> BfgsSettings:
+        if isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int):
+            raise ConfigError(f"max_iterations must be an integer >= 1; received {self.max_iterations!r}")
+        return BfgsSettings(
+            c1=float(self.c1), c2=float(self.c2), margin=self.margin, grad_rtol=self.grad_rtol,
+            cost_rtol=self.cost_rtol, max_iterations=self.max_iterations, max_time=self.max_time,
+            first_step=self.first_step,
+        )
+
+    def to_dict(self) -> dict:
+        """Plain JSON/TOML-ready values (nested lists), with ``name``."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = np.asarray(v).tolist() if isinstance(v, tuple) else v
+        return out
+
+
+PRESETS: dict[str, DesignConfig] = {
+    "paper": DesignConfig(name="paper"),
+    "fast": DesignConfig(Q=1.0, T=20.0, margin=0.01, name="fast"),
+}
+
+
+def preset(name: str) -> DesignConfig:
+    """The named preset; ConfigError listing the presets if unknown."""
+    if name not in PRESETS:
+        raise ConfigError(f"unknown preset {name!r}; available presets: {', '.join(PRESETS)}")
+    return PRESETS[name]
+
+
+def field_names() -> tuple[str, ...]:
+    return tuple(f.name for f in dataclasses.fields(DesignConfig) if f.name != "name")
+
+
+def config_from_mapping(values: dict, base: DesignConfig | None = None) -> DesignConfig:
+    """``base`` (or the preset named by ``values["preset"]``, else the defaults) with ``values`` replacing fields."""
+    values = dict(values)
+    preset_name = values.pop("preset", None)
+    unknown = sorted(set(values) - set(field_names()))
+    if unknown:
+        raise ConfigError(
+            f"unknown configuration key(s) {', '.join(map(repr, unknown))}; valid keys: preset, {', '.join(field_names())}"
+        )
+    if preset_name is not None:
+        base = preset(str(preset_name))
+    base = DesignConfig() if base is None else base
+    return dataclasses.replace(base, **values)
+
+
+def load_config(path: str | Path, base: DesignConfig | None = None) -> DesignConfig:
+    """Read a TOML file into a DesignConfig (see the module docstring); ConfigError on unknown keys or bad values."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            values = tomllib.load(fh)
+    except FileNotFoundError as exc:
+        raise ConfigError(f"configuration file {str(path)!r} does not exist") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"configuration file {str(path)!r} is not valid TOML: {exc}") from exc
+    cfg = config_from_mapping(values, base)
+    return dataclasses.replace(cfg, name=f"{cfg.name}+{path.name}")

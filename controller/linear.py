@@ -1,0 +1,89 @@
+"""The linear-model prediction: the closed loop ẋ = (A − BK)(x − x_e) on a time grid, and formation read-outs.
+
+:func:`simulate_linear` propagates exactly (matrix exponential on a uniform grid, no integration error beyond round-off)
+and returns absolute states. :func:`formation_error` is the figure the tests and experiments quote: the largest
+deviation of the edge lengths ‖ξ_i − ξ_j‖ from their goal values over the grid and over the initial conditions [m].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from controller.checks import check_positive, check_shape
+from controller.model import DIM, STATE_PER_ROBOT
+from controller.rigidity import validate_edges
+
+
+@dataclass(frozen=True, eq=False)
+class LinearTrajectory:
+    """Absolute states ``x`` (S × n_t × 9N) at ``times`` (n_t,) [s] of the closed loop from each initial condition."""
+
+    times: np.ndarray
+    x: np.ndarray
+
+    def positions(self) -> np.ndarray:
+        """ξ (S × n_t × N × 3) [m]."""
+        S, nt, nx = self.x.shape
+        return self.x.reshape(S, nt, nx // STATE_PER_ROBOT, STATE_PER_ROBOT)[..., DIM : 2 * DIM]
+
+    def desired_positions(self) -> np.ndarray:
+        """ξ_d (S × n_t × N × 3) [m]."""
+        S, nt, nx = self.x.shape
+        return self.x.reshape(S, nt, nx // STATE_PER_ROBOT, STATE_PER_ROBOT)[..., :DIM]
+
+
+def simulate_linear(A, B, K, x_e, x0, duration: float, dt: float = 0.01) -> LinearTrajectory:
+    """Closed loop ẋ = A x + B u, u = −K (x − x_e), from each row of x0 (S × 9N) over [0, duration] every dt [s]."""
+    A = np.asarray(A, dtype=float)
+    nx = A.shape[0]
+    A = check_shape(A, (nx, nx), "A")
+    B = check_shape(B, (nx, np.shape(B)[1]), "B")
+    K = check_shape(K, (B.shape[1], nx), "gain K")
+    x_e = check_shape(x_e, (nx,), "goal x_e")
+    x0 = np.atleast_2d(np.asarray(x0, dtype=float))
+    x0 = check_shape(x0, (x0.shape[0], nx), "initial conditions x0")
+    duration, dt = check_positive(duration, "duration [s]"), check_positive(dt, "dt [s]")
+    n = int(np.ceil(duration / dt - 1e-9))
+    times = dt * np.arange(n + 1)
+    PhiT = scipy.linalg.expm((A - B @ K) * dt).T
+    xt = np.empty((n + 1, x0.shape[0], nx))
+    xt[0] = x0 - x_e
+    for k in range(n):
+        np.matmul(xt[k], PhiT, out=xt[k + 1])
+    return LinearTrajectory(times, xt.transpose(1, 0, 2) + x_e)
+
+
+def edge_lengths(positions: np.ndarray, edges) -> np.ndarray:
+    """‖ξ_i − ξ_j‖ for each edge: positions (… × N × 3) -> (… × E) [m]."""
+    edges = validate_edges(edges, positions.shape[-2])
+    i = np.array([e[0] for e in edges])
+    j = np.array([e[1] for e in edges])
+    return np.linalg.norm(positions[..., i, :] - positions[..., j, :], axis=-1)
+
+
+def formation_error(traj: LinearTrajectory, edges, x_e, desired: bool = False) -> float:
+    """max over time, initial conditions and edges of |‖ξ_i − ξ_j‖ − p_ij| [m], p_ij the goal's edge lengths.
+
+    ``desired=True`` measures the desired positions ξ_d instead (what drives the internal force, NOTES §6).
+    """
+    pos = traj.desired_positions() if desired else traj.positions()
+    n_robots = pos.shape[-2]
+    goal = np.asarray(x_e, dtype=float).reshape(n_robots, STATE_PER_ROBOT)[:, DIM : 2 * DIM]
+    return float(np.max(np.abs(edge_lengths(pos, edges) - edge_lengths(goal, edges))))
+
+
+def time_to_goal(traj: LinearTrajectory, x_e, tol: float = 0.01) -> float:
+    """First time [s] after which every robot of every initial condition stays within ``tol`` [m] of its goal ξ;
+    ``inf`` if that does not happen on the grid."""
+    pos = traj.positions()
+    n_robots = pos.shape[-2]
+    goal = np.asarray(x_e, dtype=float).reshape(n_robots, STATE_PER_ROBOT)[:, DIM : 2 * DIM]
+    dist = np.max(np.linalg.norm(pos - goal, axis=-1), axis=(0, 2))  # worst robot, worst IC, per time
+    outside = np.nonzero(dist > tol)[0]
+    if outside.size == 0:
+        return 0.0
+    last = outside[-1]
+    return float(traj.times[last + 1]) if last + 1 < traj.times.size else float("inf")

@@ -1,0 +1,80 @@
+"""From a DesignConfig to both gains: the margin-σ LQR start, Algorithm 1, and the standard LQR baseline.
+
+:func:`run_design` is what ``coopsim design`` and the experiments call; :meth:`TeamDesign.to_design` gives the
+:class:`~controller.io.Design` written to ``design.npz``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from controller.config import DesignConfig
+from controller.cost import CostProblem, closed_loop, compute_cost, spectral_abscissa
+from controller.design import DesignResult, design_gain
+from controller.io import Design
+from controller.lqr import LqrResult, design_lqr
+from controller.model import TeamModel
+
+
+@dataclass(frozen=True, eq=False)
+class TeamDesign:
+    """Everything one design run produced.
+
+    ``start``: LQR with the design's own Q, R for A + σI (Algorithm 1's K_0). ``baseline``: standard LQR with
+    baseline_Q, baseline_R, no margin. ``baseline_cost``: J(K_lqr) under the same J as the relaxed design.
+    """
+
+    config: DesignConfig
+    model: TeamModel
+    problem: CostProblem
+    start: LqrResult
+    baseline: LqrResult
+    result: DesignResult
+    baseline_cost: float
+    wall_time: float
+
+    def to_design(self) -> Design:
+        m, c = self.model, self.config
+        return Design(
+            K=self.result.K, K_lqr=self.baseline.K, A=m.A, B=m.B, x_e=self.problem.x_e, x0=self.problem.x0,
+            edges=np.array(c.edges, dtype=np.int64), cost_history=self.result.cost_history,
+            imp_M=m.imp_M, imp_D=m.imp_D, imp_K=m.imp_K, T=c.T, n_robots=c.n_robots,
+        )
+
+    def summary(self) -> dict:
+        """JSON-ready figures of the run (design.json without versions and config)."""
+        r = self.result
+        return {
+            "stop_reason": r.stop_reason,
+            "iterations": r.iterations,
+            "cost_start": r.history[0].cost,
+            "cost_final": r.cost,
+            "grad_norm_start": r.history[0].grad_norm,
+            "grad_norm_final": r.grad_norm,
+            "baseline_cost": self.baseline_cost,
+            "slowest_eigenvalue_real": {
+                "relaxed": r.spectral_abscissa,
+                "start": self.start.spectral_abscissa,
+                "lqr_baseline": spectral_abscissa(closed_loop(self.problem, self.baseline.K)),
+            },
+            "riccati_residual": {"start": self.start.riccati_residual, "lqr_baseline": self.baseline.riccati_residual},
+            "evaluations": int(sum(h.evaluations for h in r.history)),
+            "quadrature_intervals": self.problem.n_intervals,
+            "design_time_s": r.wall_time,
+            "wall_time_s": self.wall_time,
+        }
+
+
+def run_design(config: DesignConfig, progress=None) -> TeamDesign:
+    """Design the relaxed gain (Algorithm 1 from the margin-σ LQR) and the LQR baseline for ``config``."""
+    t0 = time.perf_counter()
+    model = config.build_model()
+    problem = config.build_cost_problem()
+    start = design_lqr(model.A, model.B, config.Q, config.R, margin=config.margin)
+    baseline = design_lqr(model.A, model.B, config.baseline_Q, config.baseline_R)
+    result = design_gain(problem, start.K, config.bfgs_settings(), progress=progress)
+    baseline_cost = compute_cost(problem, baseline.K)
+    return TeamDesign(config, model, problem, start, baseline, result, baseline_cost, time.perf_counter() - t0)
