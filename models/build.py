@@ -1,0 +1,353 @@
+"""Scene builder: N LWR-like arms on a planar mobile platform, optionally holding one object, written as plain MJCF.
+
+``python -m models.build`` regenerates ``models/lwr.xml``, ``models/scene_bar.xml`` and ``models/scene_free.xml``
+(``--check`` only compares them with what the builder makes now and exits 1 on a difference).
+
+Layout of every scene, designed for Pinocchio's MJCF reader (first body under ``<worldbody>`` only, no ``<frame>``,
+no ``<include>``, several joints in one body merged into one composite joint):
+
+    worldbody
+      platform_xstage   slide  platform_x    (5 kg carriage; bodies with a joint must have mass in MuJoCo)
+        platform_ystage slide  platform_y    (5 kg carriage)
+          platform      hinge  platform_yaw  (80 kg base; the arms are mounted on its top)
+            armK_base → armK_link1..7 (armK_j1..7) → armK_tool (sites armK_wrist, armK_ee)
+      floor (a plain geom after the platform), light
+
+The platform joints are nested bodies rather than three joints in one body, so that each joint keeps its own name
+in Pinocchio. Each is driven by a velocity servo (``platform_x_vel``, ``platform_y_vel``, ``platform_yaw_vel``).
+
+The object hangs from every grip point through an unactuated hinge about the vertical (the J7 axis, since the tool
+points down): the object body is a child of arm 1's tool through ``{obj}_arm1_yaw``; at every other arm k a small
+grip body ``{obj}_armK_grip`` (hinge ``{obj}_armK_yaw``) is tied to the object by two site-based ``connect``
+equalities 5 cm apart on the tool axis (``{obj}_armK_connect_a``/``_b``): together a yaw hinge closing the loop.
+The bar is split at its middle by a stiff axial slide ``bar_axial`` (k = 2e5 N/m, c = 200 N·s/m) whose spring force
+k·q + c·q̇ is the ground truth of the internal force along the bar (+ = stretch).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from controller.atomic import write_text_atomic
+from models import arm as lwr
+from models import home
+
+MODELS_DIR = Path(__file__).resolve().parent
+TIMESTEP = 0.001
+"""[s]"""
+EQ_SOLREF = (0.002, 1.0)
+"""Equality time constant [s] and damping ratio: 0.002 cuts the static violation to ~1e-6 m (ENGINE_NOTES)."""
+EQ_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
+"""Stiffer than MuJoCo's default (0.9, 0.95, ...), and so written into the file."""
+CONNECT_HALF_SPACING = 0.025
+"""The two connects of a closure sit ±2.5 cm from the grip point on the vertical [m]."""
+BAR_RADIUS = 0.02
+AXIAL_STIFFNESS = 2.0e5
+"""Stiffness of ``bar_axial`` [N/m]."""
+AXIAL_DAMPING = 200.0
+"""Damping of ``bar_axial`` [N·s/m]."""
+PLATFORM_MASS = 80.0
+CARRIAGE_MASS = 5.0
+PLATFORM_HALF_SIZE = (0.30, 0.45, 0.35)
+PLATFORM_TOP = 0.87
+"""Height of the arms' mounting flanges above the floor [m]: shoulders (joint 2) 1.18 m high, level with the
+wrist centres when the grip points are at 1.0 m, which keeps joint 2 away from its singular q2 = 0."""
+PLATFORM_KV = (2000.0, 2000.0, 300.0)
+"""Velocity-servo gains x, y [N·s/m] and yaw [N·m·s/rad]."""
+PLATFORM_CTRL = (2.0, 2.0, 2.0)
+"""Velocity command limits x, y [m/s] and yaw [rad/s]."""
+POSTURE_PREFERENCE = np.array([0.0, 0.8, 0.0, 1.6, 0.0, 0.8, 0.0])
+"""Null-space target of the home IK [rad]: elbow up, wrist bent down, joints 1, 3, 5, 7 centred."""
+GRAVITY = 9.81
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """The carried object: ``kind`` is ``"bar"`` (split by ``bar_axial``) or ``"plate"`` (one rigid body)."""
+
+    kind: str
+    mass: float
+    """[kg]"""
+
+
+@dataclass(frozen=True)
+class SceneLayout:
+    """Everything a scene is made from. Mount poses are in the platform frame; grip points are world positions at
+    ``home``, with the platform at ``platform_home`` = (x [m], y [m], yaw [rad])."""
+
+    name: str
+    mounts: tuple[tuple[float, float, float], ...]
+    """Per arm: x, y [m] of the arm's base on the platform top, and the base's yaw [rad] (its forward direction)."""
+    grips: tuple[tuple[float, float, float], ...]
+    platform_home: tuple[float, float, float]
+    obj: ObjectSpec | None = None
+    posture: tuple[float, ...] = field(default=tuple(POSTURE_PREFERENCE))
+
+    def __post_init__(self) -> None:
+        if len(self.mounts) != len(self.grips) or len(self.mounts) < 1:
+            raise ValueError(f"layout {self.name!r}: expected one grip point per mount, got {len(self.mounts)} "
+                             f"mounts and {len(self.grips)} grips")
+        if self.obj is not None and self.obj.kind not in ("bar", "plate"):
+            raise ValueError(f"layout {self.name!r}: unknown object kind {self.obj.kind!r}; options: bar, plate")
+        if self.obj is not None and self.obj.kind == "bar" and len(self.grips) != 2:
+            raise ValueError(f"layout {self.name!r}: a bar needs 2 arms, got {len(self.grips)}")
+
+    @property
+    def n_arms(self) -> int:
+        return len(self.mounts)
+
+
+PAPER_GRIPS = ((1.769, 2.08, 1.0), (1.769, 1.52, 1.0))
+"""The paper's initial end-effector positions [m] (NOTES §6)."""
+REACH = 0.55
+"""Horizontal distance from an arm's base to its grip point at home [m]: the elbow then sits near 90°."""
+BAR_MASS = 2.0
+"""[kg]"""
+PLATE_MASS = 3.0
+"""[kg]"""
+
+_PAPER_PLATFORM = (PAPER_GRIPS[0][0] - REACH, 0.5 * (PAPER_GRIPS[0][1] + PAPER_GRIPS[1][1]), 0.0)
+_PAPER_MOUNTS = ((0.0, PAPER_GRIPS[0][1] - _PAPER_PLATFORM[1], 0.0), (0.0, PAPER_GRIPS[1][1] - _PAPER_PLATFORM[1], 0.0))
+SCENE_BAR = SceneLayout("scene_bar", _PAPER_MOUNTS, PAPER_GRIPS, _PAPER_PLATFORM, ObjectSpec("bar", BAR_MASS))
+SCENE_FREE = SceneLayout("scene_free", _PAPER_MOUNTS, PAPER_GRIPS, _PAPER_PLATFORM, None)
+
+
+def make_triangle_layout(mount_radius: float = 0.42, grip_radius: float = 0.16) -> SceneLayout:
+    """Three arms at the corners of the platform, facing its centre, holding a triangular plate above it."""
+    angles = np.deg2rad([90.0, 210.0, 330.0])
+    mounts = tuple((mount_radius * np.cos(a), mount_radius * np.sin(a), a + np.pi) for a in angles)
+    grips = tuple((grip_radius * np.cos(a), grip_radius * np.sin(a), 1.0) for a in angles)
+    return SceneLayout("scene_plate3", mounts, grips, (0.0, 0.0, 0.0), ObjectSpec("plate", PLATE_MASS))
+
+
+def _quat_z(yaw: float) -> np.ndarray:
+    return np.array([np.cos(0.5 * yaw), 0.0, 0.0, np.sin(0.5 * yaw)])
+
+
+def _rot_z(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _mat_to_quat(rot: np.ndarray) -> np.ndarray:
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rot).reshape(-1))
+    return quat
+
+
+def tool_rotation_home(layout: SceneLayout, k: int) -> np.ndarray:
+    """R_world_tool of arm k at home: the tool points down and its x axis back at the arm's base, which is the
+    q = 0 flange frame pitched by 180° about the base's y axis (joint 7 then sits mid-range)."""
+    pitch_y = np.diag([-1.0, 1.0, -1.0])
+    return _rot_z(layout.platform_home[2] + layout.mounts[k][2]) @ pitch_y
+
+
+def _add_platform(spec: mujoco.MjSpec) -> mujoco.MjsBody:
+    slide, hinge = mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE
+    xstage = spec.worldbody.add_body(name="platform_xstage", mass=CARRIAGE_MASS, inertia=[0.1, 0.1, 0.1],
+                                     ipos=[0.0, 0.0, 0.1])
+    xstage.explicitinertial = True
+    xstage.add_joint(name="platform_x", type=slide, axis=[1.0, 0.0, 0.0])
+    ystage = xstage.add_body(name="platform_ystage", mass=CARRIAGE_MASS, inertia=[0.1, 0.1, 0.1],
+                                     ipos=[0.0, 0.0, 0.1])
+    ystage.explicitinertial = True
+    ystage.add_joint(name="platform_y", type=slide, axis=[0.0, 1.0, 0.0])
+    platform = ystage.add_body(name="platform")
+    platform.add_joint(name="platform_yaw", type=hinge, axis=[0.0, 0.0, 1.0])
+    hx, hy, hz = PLATFORM_HALF_SIZE
+    platform.mass = PLATFORM_MASS
+    platform.ipos = [0.0, 0.0, PLATFORM_TOP - hz]
+    platform.inertia = [PLATFORM_MASS * (4 * hy**2 + 4 * hz**2) / 12, PLATFORM_MASS * (4 * hx**2 + 4 * hz**2) / 12,
+                        PLATFORM_MASS * (4 * hx**2 + 4 * hy**2) / 12]
+    platform.explicitinertial = True
+    platform.add_geom(name="platform_geom", type=mujoco.mjtGeom.mjGEOM_BOX, size=[hx, hy, hz],
+                      pos=[0.0, 0.0, PLATFORM_TOP - hz], mass=0.0, rgba=[0.3, 0.32, 0.36, 1.0],
+                      contype=lwr.ROBOT_CONTYPE, conaffinity=0)
+    for joint, kv, limit in zip(("platform_x", "platform_y", "platform_yaw"), PLATFORM_KV, PLATFORM_CTRL, strict=True):
+        act = spec.add_actuator(name=f"{joint}_vel", target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                                ctrlrange=[-limit, limit])
+        act.set_to_velocity(kv=kv)
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    return platform
+
+
+def _add_closure(spec: mujoco.MjSpec, obj_body: mujoco.MjsBody, obj_name: str, tool: mujoco.MjsBody, k: int,
+                 R_tool_obj: np.ndarray, p_obj_grip: np.ndarray) -> None:
+    """Tie the object to arm k's grip point: a hinged small body on the tool, two connects on its vertical axis."""
+    grip = tool.add_body(name=f"{obj_name}_arm{k}_grip", pos=[0.0, 0.0, lwr.TOOL_LENGTH],
+                         quat=_mat_to_quat(R_tool_obj), mass=0.05, inertia=[2e-5, 2e-5, 2e-5],
+                         ipos=[0.0, 0.0, 0.01])  # MjSpec.to_xml drops an <inertial> whose pos is exactly zero
+    grip.add_joint(name=f"{obj_name}_arm{k}_yaw", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0.0, 0.0, 1.0])
+    grip.add_geom(name=f"{obj_name}_arm{k}_grip_geom", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.025, 0.03, 0.0],
+                  mass=0.0, rgba=[0.9, 0.8, 0.2, 1.0], contype=0, conaffinity=0)
+    for tag, dz in (("a", CONNECT_HALF_SPACING), ("b", -CONNECT_HALF_SPACING)):
+        grip.add_site(name=f"{obj_name}_arm{k}_grip_{tag}", pos=[0.0, 0.0, dz], size=[0.006, 0.0, 0.0])
+        obj_body.add_site(name=f"{obj_name}_arm{k}_{tag}", pos=list(p_obj_grip + [0.0, 0.0, dz]),
+                          size=[0.006, 0.0, 0.0])
+        spec.add_equality(name=f"{obj_name}_arm{k}_connect_{tag}", type=mujoco.mjtEq.mjEQ_CONNECT,
+                          objtype=mujoco.mjtObj.mjOBJ_SITE, name1=f"{obj_name}_arm{k}_{tag}",
+                          name2=f"{obj_name}_arm{k}_grip_{tag}", solref=list(EQ_SOLREF), solimp=list(EQ_SOLIMP))
+
+
+def _add_object(spec: mujoco.MjSpec, layout: SceneLayout, tools: list[mujoco.MjsBody]) -> None:
+    """The object's frame: origin at grip 1, z up, x towards grip 2 (yaw only)."""
+    obj = layout.obj
+    grips = np.asarray(layout.grips)
+    delta = grips[1] - grips[0]
+    R_world_obj = _rot_z(np.arctan2(delta[1], delta[0]))
+    R_tool1_obj = tool_rotation_home(layout, 0).T @ R_world_obj
+    p_obj = (grips - grips[0]) @ R_world_obj  # grip points in the object frame
+    root = tools[0].add_body(name=obj.kind, pos=[0.0, 0.0, lwr.TOOL_LENGTH], quat=_mat_to_quat(R_tool1_obj))
+    root.add_joint(name=f"{obj.kind}_arm1_yaw", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0.0, 0.0, 1.0])
+    rgba = [0.2, 0.7, 0.3, 1.0]
+    if obj.kind == "bar":
+        half = 0.5 * p_obj[1, 0]
+        far = root.add_body(name="bar_far", pos=[half, 0.0, 0.0])
+        far.add_joint(name="bar_axial", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1.0, 0.0, 0.0],
+                      stiffness=AXIAL_STIFFNESS, damping=AXIAL_DAMPING)
+        half_mass = 0.5 * obj.mass
+        lateral = half_mass * (3 * BAR_RADIUS**2 + half**2) / 12
+        for body in (root, far):
+            body.mass = half_mass
+            body.ipos = [0.5 * half, 0.0, 0.0]
+            body.inertia = [0.5 * half_mass * BAR_RADIUS**2, lateral, lateral]
+            body.explicitinertial = True
+            body.add_geom(name=f"{body.name}_geom", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[BAR_RADIUS, 0.0, 0.0],
+                          fromto=[0.0, 0.0, 0.0, half, 0.0, 0.0], mass=0.0, rgba=rgba,
+                          contype=lwr.ROBOT_CONTYPE, conaffinity=lwr.ROBOT_CONAFFINITY)
+        # the far half carries the closure; its frame is the bar's shifted by `half` along x
+        closure_body, p_closure = far, p_obj - [half, 0.0, 0.0]
+    else:
+        # a thin uniform triangle has the second moments of three equal point masses at its edge midpoints
+        mids = 0.5 * (p_obj + np.roll(p_obj, -1, axis=0))
+        com = p_obj.mean(axis=0)
+        rel = mids - com
+        inertia = (obj.mass / 3) * sum(np.dot(r, r) * np.eye(3) - np.outer(r, r) for r in rel)
+        root.mass = obj.mass
+        root.ipos = com
+        root.fullinertia = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2],
+                            inertia[1, 2]]
+        root.explicitinertial = True
+        for i in range(len(p_obj)):
+            a, b = p_obj[i], p_obj[(i + 1) % len(p_obj)]
+            root.add_geom(name=f"{obj.kind}_edge{i + 1}_geom", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                          size=[0.015, 0.0, 0.0], fromto=[*a, *b], mass=0.0, rgba=rgba,
+                          contype=lwr.ROBOT_CONTYPE, conaffinity=lwr.ROBOT_CONAFFINITY)
+        closure_body, p_closure = root, p_obj
+    for k in range(1, layout.n_arms):
+        R_toolk_obj = tool_rotation_home(layout, k).T @ R_world_obj
+        _add_closure(spec, closure_body, obj.kind, tools[k], k + 1, R_toolk_obj, p_closure[k])
+
+
+def _build_spec_without_key(layout: SceneLayout) -> mujoco.MjSpec:
+    spec = mujoco.MjSpec()
+    spec.modelname = layout.name
+    spec.compiler.degree = True
+    spec.option.timestep = TIMESTEP
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    platform = _add_platform(spec)
+    tools = []
+    for k, (mx, my, myaw) in enumerate(layout.mounts):
+        tools.append(lwr.add_arm(spec, platform, f"arm{k + 1}_", pos=[mx, my, PLATFORM_TOP], quat=_quat_z(myaw)))
+    if layout.obj is not None:
+        _add_object(spec, layout, tools)
+    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[6.0, 6.0, 0.05],
+                            rgba=[0.8, 0.8, 0.78, 1.0], contype=1, conaffinity=3)
+    spec.worldbody.add_light(name="light", pos=[0.0, 0.0, 4.0], dir=[0.0, 0.0, -1.0],
+                             type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
+    return spec
+
+
+def find_closures(model: mujoco.MjModel) -> list[home.Closure]:
+    """The object's connect equalities, named ``{obj}_armK_connect_{a,b}``, in model order."""
+    closures = []
+    for eq_id in range(model.neq):
+        name = model.equality(eq_id).name
+        if model.eq_type[eq_id] == mujoco.mjtEq.mjEQ_CONNECT and "_connect_" in name:
+            arm = int(name.split("_arm")[1].split("_")[0]) - 1
+            closures.append(home.Closure(eq_id, arm, int(model.eq_obj1id[eq_id]), int(model.eq_obj2id[eq_id])))
+    return closures
+
+
+def _arm_addresses(model: mujoco.MjModel, k: int) -> tuple[np.ndarray, np.ndarray]:
+    joints = [model.joint(f"arm{k + 1}_j{i}") for i in range(1, lwr.N_JOINTS + 1)]
+    return np.array([int(j.qposadr[0]) for j in joints]), np.array([int(j.dofadr[0]) for j in joints])
+
+
+def solve_home(model: mujoco.MjModel, layout: SceneLayout) -> tuple[np.ndarray, np.ndarray]:
+    """(qpos, ctrl) of the ``home`` keyframe: platform at ``platform_home``, each ee site on its grip point with the
+    tool pointing down, object joints at zero, arm motors holding the configuration (``compute_holding_qfrc``)."""
+    data = mujoco.MjData(model)
+    for joint, value in zip(("platform_x", "platform_y", "platform_yaw"), layout.platform_home, strict=True):
+        data.qpos[model.joint(joint).qposadr[0]] = value
+    for k in range(layout.n_arms):
+        qpos_adr, dof_adr = _arm_addresses(model, k)
+        data.qpos[qpos_adr] = home.solve_arm_ik(
+            model, data, qpos_adr, dof_adr, model.site(f"arm{k + 1}_ee").id, np.asarray(layout.grips[k]),
+            tool_rotation_home(layout, k), np.asarray(layout.posture))
+    qpos = data.qpos.copy()
+    data.qpos[:] = qpos
+    mujoco.mj_forward(model, data)
+    object_body = model.body(layout.obj.kind).id if layout.obj is not None else None
+    ee_ids = np.array([model.site(f"arm{k + 1}_ee").id for k in range(layout.n_arms)])
+    qfrc = home.compute_holding_qfrc(model, data, object_body, ee_ids, find_closures(model))
+    ctrl = np.zeros(model.nu)
+    for k in range(layout.n_arms):
+        _, dof_adr = _arm_addresses(model, k)
+        for i, dof in enumerate(dof_adr, start=1):
+            ctrl[model.actuator(f"arm{k + 1}_j{i}_motor").id] = qfrc[dof]
+    return qpos, ctrl
+
+
+def build_scene_spec(layout: SceneLayout) -> mujoco.MjSpec:
+    """The scene's MjSpec, ``home`` keyframe included."""
+    spec = _build_spec_without_key(layout)
+    qpos, ctrl = solve_home(spec.compile(), layout)
+    spec.add_key(name="home", time=0.0, qpos=qpos, qvel=np.zeros(len(qpos)), ctrl=ctrl)
+    return spec
+
+
+def build_scene_xml(layout: SceneLayout) -> str:
+    """The scene as MJCF text, exactly as written to ``models/<layout.name>.xml``."""
+    return build_scene_spec(layout).to_xml()
+
+
+def build_arm_xml() -> str:
+    """The arm alone as MJCF text (``models/lwr.xml``)."""
+    return lwr.build_arm_spec().to_xml()
+
+
+def build_all() -> dict[str, str]:
+    """File name → MJCF text of every committed model file."""
+    return {"lwr.xml": build_arm_xml(), **{f"{layout.name}.xml": build_scene_xml(layout)
+                                             for layout in (SCENE_BAR, SCENE_FREE)}}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m models.build", description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=MODELS_DIR, help="directory to write into (default: models/)")
+    parser.add_argument("--check", action="store_true", help="compare with the files instead of writing them")
+    args = parser.parse_args(argv)
+    stale = []
+    for name, text in build_all().items():
+        path = args.out / name
+        if args.check:
+            if not path.exists() or path.read_text(encoding="utf-8") != text:
+                stale.append(name)
+        else:
+            write_text_atomic(path, text)
+            print(f"wrote {path}")
+    if stale:
+        print(f"out of date: {', '.join(stale)} (run python -m models.build)", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
