@@ -118,10 +118,12 @@ SCENE_BAR = SceneLayout("scene_bar", _PAPER_MOUNTS, PAPER_GRIPS, _PAPER_PLATFORM
 SCENE_FREE = SceneLayout("scene_free", _PAPER_MOUNTS, PAPER_GRIPS, _PAPER_PLATFORM, None)
 
 
-def make_triangle_layout(mount_radius: float = 0.42, grip_radius: float = 0.16) -> SceneLayout:
-    """Three arms at the corners of the platform, facing its centre, holding a triangular plate above it."""
+def make_triangle_layout(mount_radius: float = 0.25) -> SceneLayout:
+    """Three arms on the platform top, 120° apart and facing outwards, holding a triangular plate around it at the
+    same reach and height as the paper's scene (grip points ``REACH`` beyond the mounts, 1.0 m high)."""
     angles = np.deg2rad([90.0, 210.0, 330.0])
-    mounts = tuple((mount_radius * np.cos(a), mount_radius * np.sin(a), a + np.pi) for a in angles)
+    grip_radius = mount_radius + REACH
+    mounts = tuple((mount_radius * np.cos(a), mount_radius * np.sin(a), a) for a in angles)
     grips = tuple((grip_radius * np.cos(a), grip_radius * np.sin(a), 1.0) for a in angles)
     return SceneLayout("scene_plate3", mounts, grips, (0.0, 0.0, 0.0), ObjectSpec("plate", PLATE_MASS))
 

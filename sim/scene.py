@@ -1,0 +1,308 @@
+"""A scene: the MuJoCo model, every id the simulation needs (resolved once, by name), and its Pinocchio twins.
+
+    scene = load_scene("bar")                 # or "free", or a path to an MJCF file made by models.build
+    data = scene.make_data()                  # MjData at the `home` keyframe, mj_forward done
+    ids = scene.ids                           # SceneIds: stacked (N, 7) arrays per arm, platform, object
+    twin = scene.pin_control                  # Pinocchio: platform + arms, no object (use this for control)
+    q, v = twin.q_from_mujoco(data.qpos), twin.v_from_mujoco(data.qvel)
+
+Two Pinocchio models are offered, both read from MJCF by ``pin.buildModelFromMJCF``:
+
+- ``pin_control``: the platform and the arms with their tools, the object and the grip bodies removed (their subtrees
+  under each ``armK_tool`` are deleted with MjSpec before Pinocchio reads the text). This is what the impedance layer
+  wants: per arm, ``M[np.ix_(v_arm, v_arm)]``, the bias and the ee Jacobian, with the platform's dofs in the same
+  model so that its motion enters the arms' dynamics. For ``bar`` it is the same model as ``free``'s.
+- ``pin_full``: everything in the tree, object included (the loop-closing equalities are dropped by the reader); the
+  agreement tests compare it with MuJoCo.
+
+Joint order: Pinocchio and MuJoCo both number joints depth-first in file order, but the control model lacks the
+object's joints, so the mapping is explicit: ``twin.qpos_adr[i]`` is the MuJoCo ``qpos`` index of Pinocchio's
+``q[i]``, ``twin.dof_adr[i]`` the MuJoCo ``qvel``/``qfrc`` index of ``v[i]``. Every joint is a 1-dof hinge or slide
+(nq = nv), so one array each suffices.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from controller.errors import ConfigError
+from models import home
+from models.arm import N_JOINTS
+from models.build import MODELS_DIR, find_closures
+
+SCENES = {"bar": MODELS_DIR / "scene_bar.xml", "free": MODELS_DIR / "scene_free.xml"}
+"""Scene name → committed MJCF file."""
+PLATFORM_JOINTS = ("platform_x", "platform_y", "platform_yaw")
+OBJECT_KINDS = ("bar", "plate")
+HOME_KEY = "home"
+
+
+@dataclass(frozen=True)
+class SceneIds:
+    """MuJoCo ids and addresses, arrays stacked over the N arms (row k = arm k + 1, column i = joint i + 1)."""
+
+    arm_joint_ids: np.ndarray
+    """(N, 7)"""
+    arm_qpos_adr: np.ndarray
+    """(N, 7) indices into ``data.qpos``."""
+    arm_dof_adr: np.ndarray
+    """(N, 7) indices into ``data.qvel``, ``qfrc_*``."""
+    arm_actuator_ids: np.ndarray
+    """(N, 7) indices into ``data.ctrl`` (torque motors, gear 1)."""
+    wrist_site_ids: np.ndarray
+    """(N,) F/T sensor sites at the flanges."""
+    ee_site_ids: np.ndarray
+    """(N,) grip points, on the J7 axes."""
+    tool_body_ids: np.ndarray
+    """(N,)"""
+    wrist_force_adr: np.ndarray
+    """(N, 3) indices into ``data.sensordata``: force on the tool in the wrist-site frame [N]."""
+    wrist_torque_adr: np.ndarray
+    """(N, 3) torque on the tool about the wrist site, in its frame [N·m]."""
+    platform_joint_ids: np.ndarray
+    """(3,) x, y, yaw."""
+    platform_qpos_adr: np.ndarray
+    platform_dof_adr: np.ndarray
+    platform_actuator_ids: np.ndarray
+    """(3,) velocity servos."""
+    platform_body_id: int
+    home_key_id: int
+    object_body_id: int | None
+    """The object's root body (``bar`` or ``plate``), None without an object."""
+    object_joint_ids: np.ndarray
+    """Unactuated joints of the object and its grip bodies (hinges, ``bar_axial``)."""
+    closure_eq_ids: np.ndarray
+    """The connect equalities closing the loop."""
+    bar_axial_qpos_adr: int | None
+    bar_axial_dof_adr: int | None
+
+
+@dataclass(frozen=True)
+class PinocchioTwin:
+    """A Pinocchio model read from the scene's MJCF, with the map from MuJoCo's state to it."""
+
+    model: pin.Model
+    qpos_adr: np.ndarray
+    """(nq,) MuJoCo qpos index of each Pinocchio q entry."""
+    dof_adr: np.ndarray
+    """(nv,) MuJoCo dof index of each Pinocchio v entry."""
+    arm_v_idx: np.ndarray
+    """(N, 7) indices of each arm's joints into Pinocchio's q and v."""
+    platform_v_idx: np.ndarray
+    """(3,) x, y, yaw in Pinocchio's q and v."""
+    ee_frame_ids: np.ndarray
+    """(N,) frames of the ``armK_ee`` sites."""
+    wrist_frame_ids: np.ndarray
+    """(N,) frames of the ``armK_wrist`` sites."""
+
+    def q_from_mujoco(self, qpos: np.ndarray) -> np.ndarray:
+        return qpos[self.qpos_adr]
+
+    def v_from_mujoco(self, qvel: np.ndarray) -> np.ndarray:
+        return qvel[self.dof_adr]
+
+
+def _name_list(model: mujoco.MjModel, objtype: mujoco.mjtObj, count: int) -> list[str]:
+    return [mujoco.mj_id2name(model, objtype, i) or f"<unnamed {i}>" for i in range(count)]
+
+
+class Scene:
+    """A loaded scene; see the module docstring. Build with :func:`load_scene`."""
+
+    def __init__(self, path: Path, name: str | None = None) -> None:
+        self.path = Path(path)
+        self.name = name or self.path.stem
+        try:
+            self.model = mujoco.MjModel.from_xml_path(str(self.path))
+        except ValueError as exc:
+            raise ConfigError(f"scene file {self.path} does not load in MuJoCo: {exc}") from exc
+        self.n_arms = self._count_arms()
+        self._closures = find_closures(self.model)
+        self.ids = self._resolve_ids()
+        m, ids = self.model, self.ids
+        self.arm_torque_limits = m.actuator_ctrlrange[ids.arm_actuator_ids, 1].copy()
+        """(N, 7) [N·m]"""
+        self.arm_joint_ranges = m.jnt_range[ids.arm_joint_ids].copy()
+        """(N, 7, 2) [rad]"""
+        self.arm_joint_damping = m.dof_damping[ids.arm_dof_adr].copy()
+        """(N, 7) viscous joint friction [N·m·s/rad]: in MuJoCo's qfrc_passive, not in Pinocchio's rnea."""
+        if ids.bar_axial_dof_adr is not None:
+            axial_joint = m.joint("bar_axial").id
+            self.bar_axial_stiffness = float(m.jnt_stiffness[axial_joint])
+            """[N/m]"""
+            self.bar_axial_damping = float(m.dof_damping[ids.bar_axial_dof_adr])
+            """[N·s/m]"""
+
+    # --- names → ids -------------------------------------------------------------------------------------------------
+    def _id(self, objtype: mujoco.mjtObj, name: str, count: int, kind: str) -> int:
+        i = mujoco.mj_name2id(self.model, objtype, name)
+        if i < 0:
+            names = ", ".join(_name_list(self.model, objtype, count))
+            raise ConfigError(f"scene {self.name!r} ({self.path}): no {kind} named {name!r}; available {kind}s: "
+                              f"{names}")
+        return i
+
+    def _joint(self, name: str) -> int:
+        return self._id(mujoco.mjtObj.mjOBJ_JOINT, name, self.model.njnt, "joint")
+
+    def _site(self, name: str) -> int:
+        return self._id(mujoco.mjtObj.mjOBJ_SITE, name, self.model.nsite, "site")
+
+    def _body(self, name: str) -> int:
+        return self._id(mujoco.mjtObj.mjOBJ_BODY, name, self.model.nbody, "body")
+
+    def _actuator(self, name: str) -> int:
+        return self._id(mujoco.mjtObj.mjOBJ_ACTUATOR, name, self.model.nu, "actuator")
+
+    def _sensor_adr(self, name: str) -> np.ndarray:
+        sensor = self._id(mujoco.mjtObj.mjOBJ_SENSOR, name, self.model.nsensor, "sensor")
+        adr = int(self.model.sensor_adr[sensor])
+        return np.arange(adr, adr + int(self.model.sensor_dim[sensor]))
+
+    def _count_arms(self) -> int:
+        n = 0
+        while mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"arm{n + 1}_base") >= 0:
+            n += 1
+        if n == 0:
+            self._body("arm1_base")  # raises, listing the bodies
+        return n
+
+    def _resolve_ids(self) -> SceneIds:
+        m = self.model
+        arms = [f"arm{k + 1}_" for k in range(self.n_arms)]
+        joint_ids = np.array([[self._joint(f"{a}j{i}") for i in range(1, N_JOINTS + 1)] for a in arms])
+        platform_joints = np.array([self._joint(j) for j in PLATFORM_JOINTS])
+        object_body = None
+        object_joints: list[int] = []
+        for kind in OBJECT_KINDS:
+            if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, kind) >= 0:
+                object_body = self._body(kind)
+        if object_body is not None:
+            kind = m.body(object_body).name
+            object_joints.append(self._joint(f"{kind}_arm1_yaw"))
+            if kind == "bar":
+                object_joints.append(self._joint("bar_axial"))
+            object_joints += [self._joint(f"{kind}_arm{k + 1}_yaw") for k in range(1, self.n_arms)]
+        closures = np.array([c.eq_id for c in self._closures], dtype=int)
+        if object_body is not None and len(closures) != 2 * (self.n_arms - 1):
+            raise ConfigError(f"scene {self.name!r}: expected {2 * (self.n_arms - 1)} closing connect equalities "
+                              f"(named <object>_armK_connect_a/b), found {len(closures)}")
+        axial = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "bar_axial")
+        home_key = self._id(mujoco.mjtObj.mjOBJ_KEY, HOME_KEY, m.nkey, "keyframe")
+        return SceneIds(
+            arm_joint_ids=joint_ids,
+            arm_qpos_adr=m.jnt_qposadr[joint_ids],
+            arm_dof_adr=m.jnt_dofadr[joint_ids],
+            arm_actuator_ids=np.array([[self._actuator(f"{a}j{i}_motor") for i in range(1, N_JOINTS + 1)]
+                                       for a in arms]),
+            wrist_site_ids=np.array([self._site(f"{a}wrist") for a in arms]),
+            ee_site_ids=np.array([self._site(f"{a}ee") for a in arms]),
+            tool_body_ids=np.array([self._body(f"{a}tool") for a in arms]),
+            wrist_force_adr=np.array([self._sensor_adr(f"{a}wrist_force") for a in arms]),
+            wrist_torque_adr=np.array([self._sensor_adr(f"{a}wrist_torque") for a in arms]),
+            platform_joint_ids=platform_joints,
+            platform_qpos_adr=m.jnt_qposadr[platform_joints],
+            platform_dof_adr=m.jnt_dofadr[platform_joints],
+            platform_actuator_ids=np.array([self._actuator(f"{j}_vel") for j in PLATFORM_JOINTS]),
+            platform_body_id=self._body("platform"),
+            home_key_id=home_key,
+            object_body_id=object_body,
+            object_joint_ids=np.array(object_joints, dtype=int),
+            closure_eq_ids=closures,
+            bar_axial_qpos_adr=int(m.jnt_qposadr[axial]) if axial >= 0 else None,
+            bar_axial_dof_adr=int(m.jnt_dofadr[axial]) if axial >= 0 else None,
+        )
+
+    # --- state ---------------------------------------------------------------------------------------------------------
+    def make_data(self) -> mujoco.MjData:
+        """A fresh MjData at the ``home`` keyframe (qpos, zero qvel, holding torques in ctrl), ``mj_forward`` done."""
+        data = mujoco.MjData(self.model)
+        mujoco.mj_resetDataKeyframe(self.model, data, self.ids.home_key_id)
+        mujoco.mj_forward(self.model, data)
+        return data
+
+    def compute_holding_qfrc(self, data: mujoco.MjData) -> np.ndarray:
+        """Generalised forces (nv) holding ``data``'s configuration at rest with the object's weight shared equally
+        and no internal force (see ``models.home.compute_holding_qfrc``); needs ``mj_forward`` done."""
+        return home.compute_holding_qfrc(self.model, data, self.ids.object_body_id, self.ids.ee_site_ids,
+                                         self._closures)
+
+    def read_wrist_forces_world(self, data: mujoco.MjData) -> np.ndarray:
+        """(N, 3) force [N] each arm's flange exerts on its tool (and all it carries), in the world frame."""
+        R = data.site_xmat[self.ids.wrist_site_ids].reshape(-1, 3, 3)
+        return np.einsum("kij,kj->ki", R, data.sensordata[self.ids.wrist_force_adr])
+
+    def read_bar_tension(self, data: mujoco.MjData) -> float:
+        """Ground-truth internal force along the bar [N], + = stretch: k q + c q̇ of ``bar_axial``."""
+        if self.ids.bar_axial_dof_adr is None:
+            raise ConfigError(f"scene {self.name!r} has no bar_axial joint (no bar)")
+        return (self.bar_axial_stiffness * data.qpos[self.ids.bar_axial_qpos_adr]
+                + self.bar_axial_damping * data.qvel[self.ids.bar_axial_dof_adr])
+
+    # --- Pinocchio ---------------------------------------------------------------------------------------------------
+    @cached_property
+    def pin_full(self) -> PinocchioTwin:
+        """Pinocchio's model of the whole tree (object included, loop closures dropped)."""
+        return self._make_twin(pin.buildModelFromMJCF(str(self.path)))
+
+    @cached_property
+    def pin_control(self) -> PinocchioTwin:
+        """Pinocchio's model of the platform and the arms with their tools, without object or grip bodies."""
+        spec = mujoco.MjSpec.from_file(str(self.path))
+        for k in range(self.n_arms):
+            for child in list(spec.body(f"arm{k + 1}_tool").bodies):
+                spec.delete(child)
+        for element in [*spec.equalities, *spec.keys]:
+            spec.delete(element)
+        with tempfile.TemporaryDirectory(prefix="coopsim_pin_") as tmp:
+            path = Path(tmp) / f"{self.path.stem}_control.xml"
+            path.write_text(spec.to_xml(), encoding="utf-8")
+            return self._make_twin(pin.buildModelFromMJCF(str(path)))
+
+    def _make_twin(self, pm: pin.Model) -> PinocchioTwin:
+        qpos_adr, dof_adr = np.zeros(pm.nq, dtype=int), np.zeros(pm.nv, dtype=int)
+        v_of_joint: dict[str, int] = {}
+        for j in range(1, pm.njoints):
+            name, joint = pm.names[j], pm.joints[j]
+            if joint.nq != 1 or joint.nv != 1:
+                raise ConfigError(f"scene {self.name!r}: Pinocchio joint {name!r} has nq={joint.nq}, nv={joint.nv}; "
+                                  "only 1-dof hinges and slides are supported (one joint per body)")
+            mj_joint = self._joint(name)
+            qpos_adr[joint.idx_q] = self.model.jnt_qposadr[mj_joint]
+            dof_adr[joint.idx_v] = self.model.jnt_dofadr[mj_joint]
+            v_of_joint[name] = joint.idx_v
+
+        def frame(name: str) -> int:
+            fid = pm.getFrameId(name)
+            if fid >= pm.nframes:
+                raise ConfigError(f"scene {self.name!r}: Pinocchio has no frame {name!r}")
+            return fid
+
+        arms = [f"arm{k + 1}_" for k in range(self.n_arms)]
+        return PinocchioTwin(
+            model=pm,
+            qpos_adr=qpos_adr,
+            dof_adr=dof_adr,
+            arm_v_idx=np.array([[v_of_joint[f"{a}j{i}"] for i in range(1, N_JOINTS + 1)] for a in arms]),
+            platform_v_idx=np.array([v_of_joint[j] for j in PLATFORM_JOINTS]),
+            ee_frame_ids=np.array([frame(f"{a}ee") for a in arms]),
+            wrist_frame_ids=np.array([frame(f"{a}wrist") for a in arms]),
+        )
+
+
+def load_scene(name_or_path: str | Path) -> Scene:
+    """A scene by name (``"bar"``, ``"free"``) or by the path of an MJCF file made by ``models.build``."""
+    if isinstance(name_or_path, str) and name_or_path in SCENES:
+        return Scene(SCENES[name_or_path], name_or_path)
+    path = Path(name_or_path)
+    if path.suffix == ".xml" and path.exists():
+        return Scene(path)
+    raise ConfigError(f"unknown scene {str(name_or_path)!r}: expected one of {', '.join(SCENES)} or the path of an "
+                      "existing .xml file")
