@@ -57,7 +57,7 @@ class DesignConfig:
         edges: rigid edges (i, j), 0-based robots; ``None`` means all pairs.
         q_bar: rigidity weight q̄_k (inside the square), scalar or one per edge.
         Q, R, S: state (9N × 9N, PSD), input (6N × 6N, SPD) and terminal (9N × 9N, PSD) weights of J.
-        T: horizon [s]. quadrature_step: largest grid step h [s] of the cost (T/h rounded up to an even count).
+        T: horizon [s]. quadrature_step: largest grid step h [s] of the cost (T/h rounded up to a multiple of 4).
         margin: stability margin σ [1/s] for the start LQR and every trial gain.
         c1, c2: Wolfe constants. grad_rtol, cost_rtol, max_iterations, max_time [s], first_step: see BfgsSettings.
         baseline_Q, baseline_R: weights of the standard LQR baseline (MATLAB ``lqr``, no margin).

@@ -7,9 +7,10 @@ For u = −K x̃ (K is 6N × 9N; the column of K̄ on the constant state is zero
 
 averaged over the S initial conditions, with g_k(x) = xᵀ Q_k x (:mod:`controller.rigidity`, q̄_k inside the square).
 
-Discretisation. The closed loop is LTI, so it is propagated exactly on the uniform grid t_k = k h, h = T/n (n even):
-x̃_{k+1} = Φ x̃_k, Φ = expm(A_cl h). The integral is composite Simpson, error O(h⁴): with the default h ≈ 0.01 s the
-cost agrees with a solve_ivp evaluation at rtol 1e-12 to better than 1e-8 relative for both presets (test_cost.py).
+Discretisation. The closed loop is LTI, so it is propagated exactly on the uniform grid t_k = k h, h = T/n (n a
+multiple of 4): x̃_{k+1} = Φ x̃_k, Φ = expm(A_cl h). The integral is composite Boole (5-point Newton–Cotes), error
+O(h⁶): with the default h = 0.01 s the cost agrees with a solve_ivp evaluation at rtol 1e-12 to about 1e-9 relative for
+both presets, at the start gain and at the optimum (composite Simpson, O(h⁴), gave 4e-7 at the start; test_cost.py).
 
 Gradient. The code differentiates exactly this discretised J = Σ_k w_k ℓ(x̃_k) + x̃_nᵀ S x̃_n (per IC, then averaged):
 λ_n = w_n ∇ℓ(x̃_n) + 2 S x̃_n, λ_k = w_k ∇ℓ(x̃_k) + Φᵀ λ_{k+1}; G = dJ/dΦ = Σ_k λ_{k+1} x̃_kᵀ;
@@ -57,7 +58,7 @@ class CostProblem:
     S: np.ndarray
     q_bar: np.ndarray
     T: float
-    n_intervals: int
+    n_intervals: int  # a multiple of 4
 
     @property
     def h(self) -> float:
@@ -68,12 +69,14 @@ class CostProblem:
     def n_ics(self) -> int:
         return self.X0.shape[0]
 
-    def simpson_weights(self) -> np.ndarray:
-        """Composite Simpson weights on the n + 1 grid points (n even)."""
-        w = np.full(self.n_intervals + 1, 2.0)
-        w[1::2] = 4.0
-        w[0] = w[-1] = 1.0
-        return w * (self.h / 3.0)
+    def quadrature_weights(self) -> np.ndarray:
+        """Composite Boole (5-point Newton–Cotes) weights on the n + 1 grid points (n a multiple of 4), O(h⁶)."""
+        w = np.empty(self.n_intervals + 1)
+        w[0::4] = 14.0
+        w[1::2] = 32.0
+        w[2::4] = 12.0
+        w[0] = w[-1] = 7.0
+        return w * (2.0 * self.h / 45.0)
 
 
 @dataclass(frozen=True)
@@ -135,7 +138,7 @@ def build_cost_problem(
         raise ConfigError(f"q_bar must be >= 0 for every edge; received {qb.tolist()}")
     T = check_positive(T, "horizon T [s]")
     step = check_positive(step, "quadrature step [s]")
-    n = max(2, 2 * math.ceil(T / step / 2.0))
+    n = max(4, 4 * math.ceil(T / step / 4.0))
     return CostProblem(model, op, x_e, x0, x0 - x_e, Qm, Rm, Sm, qb, T, n)
 
 
@@ -193,7 +196,7 @@ def _evaluate(problem: CostProblem, K: np.ndarray, need_grad: bool):
     X = _propagate(Phi, problem.X0, n)
     nx = X.shape[2]
     Xr = X.reshape(-1, nx)
-    w = np.repeat(problem.simpson_weights() / S, S)  # one weight per row, rows ordered (k, s)
+    w = np.repeat(problem.quadrature_weights() / S, S)  # one weight per row, rows ordered (k, s)
     ell, grad_ell = _integrand(problem, K, Xr, need_grad)
     XN = X[n]
     cost = float(w @ ell + np.einsum("si,ij,sj->", XN, problem.S, XN) / S)

@@ -1,0 +1,113 @@
+"""Algorithm 1 on the two presets: convergence, monotone cost, stability guard, formation error, determinism.
+
+The formation error is measured on the linear closed loop (controller.linear, exact propagation, dt = 0.01 s over
+0–600 s, long enough for both gains to reach the goal): the largest |‖ξ_1 − ξ_2‖ − 0.56 m| over the grid and over the
+five initial conditions. Golden costs (regenerate with ``coopsim design --preset fast|paper``, see design.json).
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from controller.blas import limit_blas_threads
+from controller.config import preset
+from controller.cost import closed_loop, compute_cost, compute_cost_and_gradient, spectral_abscissa
+from controller.design import (
+    STOP_GRADIENT,
+    STOP_MAX_ITERATIONS,
+    STOP_TIME,
+    BfgsSettings,
+    _line_search,
+    _Objective,
+    design_gain,
+)
+from controller.errors import ConfigError, DesignError
+from controller.linear import formation_error, simulate_linear
+from controller.pipeline import run_design
+
+GOLDEN_COST = {"fast": (186.795, 0.01), "paper": (19.462, 0.01)}
+MIN_FORMATION_RATIO = {"fast": 20.0, "paper": 5.0}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _one_blas_thread():
+    limit_blas_threads(1)
+
+
+@pytest.fixture(scope="module")
+def designs():
+    return {name: run_design(preset(name)) for name in ("fast", "paper")}
+
+
+@pytest.mark.parametrize("name", ["fast", "paper"])
+def test_design_converges_with_monotone_cost(designs, name):
+    team = designs[name]
+    r = team.result
+    assert r.stop_reason == STOP_GRADIENT
+    assert r.grad_norm <= r.history[0].grad_norm / 100
+    costs = r.cost_history
+    assert np.all(np.diff(costs) < 0), "every accepted BFGS step lowers the cost"
+    assert r.cost == pytest.approx(GOLDEN_COST[name][0], abs=GOLDEN_COST[name][1])
+    assert r.cost < team.baseline_cost
+    assert r.spectral_abscissa <= -team.config.margin
+    # the recorded final figures are those of the returned gain
+    cg = compute_cost_and_gradient(team.problem, r.K)
+    assert cg.cost == r.cost and np.linalg.norm(cg.gradient) == r.grad_norm
+
+
+@pytest.mark.parametrize("name", ["fast", "paper"])
+def test_relaxed_design_keeps_the_formation_far_better_than_lqr(designs, name):
+    team = designs[name]
+    c = team.config
+    errors = {}
+    for label, K in (("relaxed", team.result.K), ("lqr", team.baseline.K)):
+        traj = simulate_linear(team.model.A, team.model.B, K, c.goal, team.problem.x0, duration=600.0, dt=0.01)
+        errors[label] = formation_error(traj, c.edges, c.goal)
+    assert errors["lqr"] == pytest.approx(0.164, abs=0.002)  # NOTES §6: 164 mm
+    assert errors["lqr"] / errors["relaxed"] >= MIN_FORMATION_RATIO[name], errors
+
+
+def test_identical_inputs_give_an_identical_gain():
+    cfg = dataclasses.replace(preset("fast"), max_iterations=15)
+    a, b = run_design(cfg), run_design(cfg)
+    assert a.result.K.tobytes() == b.result.K.tobytes()
+    assert a.result.cost_history.tobytes() == b.result.cost_history.tobytes()
+
+
+def test_caps_and_stop_reasons():
+    problem = preset("fast").build_cost_problem()
+    start = run_design(dataclasses.replace(preset("fast"), max_iterations=1)).start.K
+    r = design_gain(problem, start, BfgsSettings(margin=0.01, max_iterations=3))
+    assert (r.stop_reason, r.iterations, len(r.history)) == (STOP_MAX_ITERATIONS, 3, 4)
+    assert all(h.step > 0 and h.evaluations >= 1 and h.time >= 0 for h in r.history[1:])
+    r = design_gain(problem, start, BfgsSettings(margin=0.01, max_time=1e-9))
+    assert (r.stop_reason, r.iterations) == (STOP_TIME, 0)
+
+
+def test_non_stabilising_start_is_rejected():
+    problem = preset("fast").build_cost_problem()
+    with pytest.raises(DesignError, match=r"does not stabilise the team with margin σ = 0\.01"):
+        design_gain(problem, np.zeros((12, 18)), BfgsSettings(margin=0.01))
+
+
+def test_line_search_rejects_gains_without_margin():
+    team = run_design(dataclasses.replace(preset("fast"), max_iterations=1))
+    problem, K = team.problem, team.start.K
+    obj = _Objective(problem, K.shape, margin=0.01)
+    cg = compute_cost_and_gradient(problem, K)
+    d = -cg.gradient.ravel()
+    huge = 10.0 * np.linalg.norm(K) / np.linalg.norm(d)  # a step 10× the gain itself: unstable
+    assert spectral_abscissa(closed_loop(problem, K + huge * d.reshape(K.shape))) > -0.01
+    trial = _line_search(obj, K.ravel(), cg.cost, cg.gradient.ravel(), d, huge, BfgsSettings(margin=0.01))
+    assert trial is not None
+    K_new = K + trial.alpha * d.reshape(K.shape)
+    assert spectral_abscissa(closed_loop(problem, K_new)) <= -0.01
+    assert compute_cost(problem, K_new) <= cg.cost + 1e-4 * trial.alpha * (cg.gradient.ravel() @ d)
+
+
+def test_bad_settings():
+    with pytest.raises(ConfigError, match="0 < c1 < c2 < 1"):
+        BfgsSettings(c1=0.9, c2=0.1)
+    with pytest.raises(ConfigError, match="max_iterations must be an integer >= 1"):
+        BfgsSettings(max_iterations=0)
