@@ -65,8 +65,10 @@ class Design:
         for key, shape in expected.items():
             value = np.asarray(getattr(self, key))
             if value.shape != shape or (key in ("x0", "edges") and value.shape[0] < 1):
-                shown = tuple("S" if key == "x0" and i == 0 else "E" if key == "edges" and i == 0 else s
-                              for i, s in enumerate(shape))
+                dims = [str(v) for v in shape]
+                if key in ("x0", "edges"):
+                    dims[0] = "S" if key == "x0" else "E"
+                shown = "(" + ", ".join(dims) + ("," if len(dims) == 1 else "") + ")"
                 raise ShapeError(f"design: {key} expected shape {shown} (N = {N}) but received {value.shape}")
             if key == "edges":
                 if not np.issubdtype(value.dtype, np.integer) or value.min() < 0 or value.max() >= N:

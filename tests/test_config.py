@@ -1,0 +1,104 @@
+"""DesignConfig: paper defaults, the two presets of NOTES §6, TOML files, validation in one place."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from controller.config import PAPER_GOAL, PAPER_IC_SHIFTS, PAPER_START, DesignConfig, load_config, preset
+from controller.errors import ConfigError, ShapeError
+
+
+def test_defaults_are_the_paper_values():
+    c = DesignConfig()
+    assert (c.n_robots, c.imp_M, c.imp_D, c.imp_K) == (2, 10.0, 80.0, 120.0)
+    assert (c.q_bar, c.Q, c.R, c.S) == (1000.0, 0.01, 20.0, 1.0)
+    assert (c.baseline_Q, c.baseline_R) == (1.0, 1000.0)
+    assert c.goal == PAPER_GOAL and c.start == PAPER_START and c.edges == ((0, 1),)
+    assert 0 < c.c1 < c.c2 < 1
+
+
+def test_presets_are_notes_section_6():
+    fast, paper = preset("fast"), preset("paper")
+    assert (fast.Q, fast.T, fast.margin) == (1.0, 20.0, 0.01)
+    assert (paper.Q, paper.T, paper.margin) == (0.01, 45.0, 0.001)
+    for c in (fast, paper):
+        assert (c.q_bar, c.R, c.S, c.ic_shifts) == (1000.0, 20.0, 1.0, PAPER_IC_SHIFTS)
+    with pytest.raises(ConfigError, match="unknown preset 'slow'; available presets: paper, fast"):
+        preset("slow")
+
+
+def test_initial_conditions_shift_the_whole_formation():
+    x0 = preset("fast").initial_conditions()
+    assert x0.shape == (5, 18)
+    np.testing.assert_array_equal(x0[0], PAPER_START)
+    delta = (x0[1] - x0[0]).reshape(2, 9)
+    np.testing.assert_allclose(delta, [[0.05, 0, 0, 0.05, 0, 0, 0, 0, 0]] * 2, atol=1e-15)
+    pos = x0.reshape(5, 2, 9)[:, :, 3:6]
+    np.testing.assert_allclose(np.linalg.norm(pos[:, 0] - pos[:, 1], axis=1), 0.56, atol=1e-12)
+
+
+def test_toml_file_overrides_the_base(tmp_path):
+    f = tmp_path / "d.toml"
+    f.write_text('preset = "paper"\nT = 30.0\nR = 5.0\nedges = [[1, 0]]\nimp_K = [[120, 0, 0], [0, 100, 0], [0, 0, 90]]\n')
+    c = load_config(f)
+    assert (c.T, c.R, c.Q, c.margin, c.edges) == (30.0, 5.0, 0.01, 0.001, ((1, 0),))
+    np.testing.assert_array_equal(c.build_model().imp_K, np.diag([120.0, 100.0, 90.0]))
+    g = tmp_path / "e.toml"
+    g.write_text("max_iterations = 7\n")
+    assert load_config(g, base=preset("fast")) == dataclasses.replace(preset("fast"), max_iterations=7)
+
+
+def test_unknown_toml_key_lists_the_valid_ones(tmp_path):
+    f = tmp_path / "bad.toml"
+    f.write_text("horizon = 3.0\n")
+    with pytest.raises(ConfigError, match=r"unknown configuration key\(s\) 'horizon'; valid keys: preset, n_robots, "
+                       r"imp_M, .*, T, "):
+        load_config(f)
+    f.write_text('preset = "medium"\n')
+    with pytest.raises(ConfigError, match="unknown preset 'medium'"):
+        load_config(f)
+    f.write_text("T = [\n")
+    with pytest.raises(ConfigError, match="is not valid TOML"):
+        load_config(f)
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_config(tmp_path / "missing.toml")
+
+
+def test_every_bad_value_is_a_clear_error():
+    base = preset("fast")
+
+    def bad(**kw):
+        return dataclasses.replace(base, **kw)
+
+    for T in (0.0, -5.0):
+        with pytest.raises(ConfigError, match=r"T must be > 0"):
+            bad(T=T)
+    with pytest.raises(ConfigError, match=r"impedance M must be symmetric;"):
+        bad(imp_M=[[10, 1, 0], [0, 10, 0], [0, 0, 10]])
+    with pytest.raises(ConfigError, match="impedance D must be symmetric positive definite"):
+        bad(imp_D=[[80, 0, 0], [0, 0, 0], [0, 0, 80]])
+    with pytest.raises(ConfigError, match="input weight R must be symmetric positive definite"):
+        bad(R=-20.0)
+    with pytest.raises(ConfigError, match="state weight Q must be symmetric positive semi-definite"):
+        bad(Q=-1.0)
+    with pytest.raises(ConfigError, match="terminal weight S must be symmetric positive semi-definite"):
+        bad(S=np.diag([-1.0] * 18))
+    with pytest.raises(ShapeError, match=r"state weight Q: expected shape \(18, 18\) but received \(3, 3\)"):
+        bad(Q=np.eye(3))
+    with pytest.raises(ConfigError, match="edge \\(0, 5\\) refers to robot 5, which does not exist"):
+        bad(edges=((0, 5),))
+    start = list(PAPER_START)
+    start[0] += 0.1
+    with pytest.raises(ConfigError, match="breaks Assumption 2"):
+        bad(start=tuple(start))
+    with pytest.raises(ConfigError, match="0 < c1 < c2 < 1"):
+        bad(c1=0.5, c2=0.5)
+    with pytest.raises(ConfigError, match="margin σ must be a number >= 0"):
+        bad(margin=-0.01)
+    with pytest.raises(ConfigError, match="give a 27-vector for N = 3"):
+        DesignConfig(n_robots=3)
+    with pytest.raises(ConfigError, match=r"ic_shifts: expected shape \(S, 3\)"):
+        bad(ic_shifts=((0.0, 0.0),))
+    with pytest.raises(ConfigError, match="baseline_R must be symmetric positive definite"):
+        bad(baseline_R=0.0)

@@ -1,0 +1,42 @@
+"""``coopsim design``: runs small through main(argv), writes design.npz/json with the documented keys."""
+
+import json
+
+import numpy as np
+import pytest
+
+from controller.io import DESIGN_KEYS, load_design
+from experiments.design import main
+
+
+def test_design_command_writes_both_files(tmp_path, capsys):
+    cfg = tmp_path / "short.toml"
+    cfg.write_text("max_iterations = 4\n")
+    out = tmp_path / "out"
+    assert main(["--preset", "fast", "--config", str(cfg), "--out", str(out), "--every", "1"]) == 0
+    err = capsys.readouterr().err
+    assert "iter    4  J " in err and "|grad|" in err and "stop: max_iterations" in err
+    with np.load(out / "design.npz") as raw:
+        assert sorted(raw.files) == sorted(DESIGN_KEYS)
+    d = load_design(out / "design.npz")
+    assert d.K.shape == (12, 18) and d.K_lqr.shape == (12, 18) and d.x0.shape == (5, 18)
+    assert d.edges.tolist() == [[0, 1]] and d.T == 20.0 and d.n_robots == 2 and d.cost_history.size == 5
+    info = json.loads((out / "design.json").read_text())
+    assert info["stop_reason"] == "max_iterations" and info["iterations"] == 4
+    assert info["config"]["T"] == 20.0 and info["config"]["max_iterations"] == 4
+    assert info["cost_final"] == pytest.approx(d.cost_history[-1])
+    assert info["baseline_cost"] > info["cost_final"]
+    for key in ("relaxed", "lqr_baseline"):
+        assert info["slowest_eigenvalue_real"][key] < 0
+    assert {"numpy", "scipy", "python"} <= set(info["versions"])
+    assert info["wall_time_s"] > 0 and info["grad_norm_final"] > 0
+
+
+def test_bad_arguments_exit_with_status_2(tmp_path, capsys):
+    assert main(["--preset", "slow", "--out", str(tmp_path)]) == 2
+    assert "unknown preset 'slow'; available presets: paper, fast" in capsys.readouterr().err
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text("T = -1.0\n")
+    assert main(["--config", str(cfg), "--out", str(tmp_path)]) == 2
+    assert "T must be > 0" in capsys.readouterr().err
+    assert not (tmp_path / "design.npz").exists()
