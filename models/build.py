@@ -35,6 +35,7 @@ import mujoco
 import numpy as np
 
 from controller.atomic import write_text_atomic
+from controller.errors import ConfigError
 from models import arm as lwr
 from models import home
 
@@ -91,12 +92,12 @@ class SceneLayout:
 
     def __post_init__(self) -> None:
         if len(self.mounts) != len(self.grips) or len(self.mounts) < 1:
-            raise ValueError(f"layout {self.name!r}: expected one grip point per mount, got {len(self.mounts)} "
+            raise ConfigError(f"layout {self.name!r}: expected one grip point per mount, got {len(self.mounts)} "
                              f"mounts and {len(self.grips)} grips")
         if self.obj is not None and self.obj.kind not in ("bar", "plate"):
-            raise ValueError(f"layout {self.name!r}: unknown object kind {self.obj.kind!r}; options: bar, plate")
+            raise ConfigError(f"layout {self.name!r}: unknown object kind {self.obj.kind!r}; options: bar, plate")
         if self.obj is not None and self.obj.kind == "bar" and len(self.grips) != 2:
-            raise ValueError(f"layout {self.name!r}: a bar needs 2 arms, got {len(self.grips)}")
+            raise ConfigError(f"layout {self.name!r}: a bar needs 2 arms, got {len(self.grips)}")
 
     @property
     def n_arms(self) -> int:

@@ -10,6 +10,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from controller.errors import ConfigError
+
 IK_TOLERANCE = 1e-12
 """Stop when the pose error (position [m] and rotation [rad]) is below this."""
 IK_MAX_ITERATIONS = 500
@@ -42,7 +44,7 @@ def solve_arm_ik(model: mujoco.MjModel, data: mujoco.MjData, qpos_adr: np.ndarra
     """Arm joint angles [rad] putting ``site_id`` at (p_target, R_target), nearest to ``q_preferred``.
 
     Newton steps on the 6-D pose error, dq = J⁺ e + (I − J⁺ J) γ (q_pref − q), from q_pref; every other joint stays
-    at ``data.qpos``. Raises RuntimeError if it does not converge.
+    at ``data.qpos``. Raises ConfigError if it does not converge (a grip point out of reach).
     """
     q = q_preferred.astype(float).copy()
     jacp, jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
@@ -59,8 +61,9 @@ def solve_arm_ik(model: mujoco.MjModel, data: mujoco.MjData, qpos_adr: np.ndarra
         J_pinv = np.linalg.pinv(J)
         dq = J_pinv @ error + (np.eye(len(q)) - J_pinv @ J) @ (POSTURE_GAIN * (q_preferred - q))
         q = q + dq
-    raise RuntimeError(f"IK for site {model.site(site_id).name!r} did not converge: pose error "
-                       f"{np.linalg.norm(error):.3g} after {IK_MAX_ITERATIONS} iterations")
+    raise ConfigError(f"IK for site {model.site(site_id).name!r} did not converge: pose error "
+                       f"{np.linalg.norm(error):.3g} after {IK_MAX_ITERATIONS} iterations: is the grip point "
+                      f"{p_target} within the arm's reach?")
 
 
 def compute_grip_shares(grips: np.ndarray, com: np.ndarray, weight: float) -> np.ndarray:

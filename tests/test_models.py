@@ -1,0 +1,134 @@
+"""models: the arm as stated, the builder's output equal to the committed files, and files Pinocchio reads whole."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from controller.errors import ConfigError
+from models import arm, build
+
+FILES = ("lwr.xml", "scene_bar.xml", "scene_free.xml")
+NAMED = {
+    "body": mujoco.mjtObj.mjOBJ_BODY, "joint": mujoco.mjtObj.mjOBJ_JOINT, "geom": mujoco.mjtObj.mjOBJ_GEOM,
+    "site": mujoco.mjtObj.mjOBJ_SITE, "actuator": mujoco.mjtObj.mjOBJ_ACTUATOR,
+    "sensor": mujoco.mjtObj.mjOBJ_SENSOR, "equality": mujoco.mjtObj.mjOBJ_EQUALITY,
+    "key": mujoco.mjtObj.mjOBJ_KEY, "light": mujoco.mjtObj.mjOBJ_LIGHT,
+}
+COUNT = {"body": "nbody", "joint": "njnt", "geom": "ngeom", "site": "nsite", "actuator": "nu",
+         "sensor": "nsensor", "equality": "neq", "key": "nkey", "light": "nlight"}
+
+
+@pytest.fixture(scope="module")
+def built() -> dict[str, str]:
+    return build.build_all()
+
+
+@pytest.fixture(scope="module")
+def plate_model() -> mujoco.MjModel:
+    return build.build_scene_spec(build.make_triangle_layout()).compile()
+
+
+def test_committed_files_equal_the_builder_output(built: dict[str, str]) -> None:
+    stale = [name for name, text in built.items()
+             if (build.MODELS_DIR / name).read_text(encoding="utf-8") != text]
+    assert not stale, f"run python -m models.build: {stale} differ"
+
+
+def test_check_mode_reports_a_stale_file(tmp_path: Path, built: dict[str, str]) -> None:
+    for name, text in built.items():
+        (tmp_path / name).write_text(text, encoding="utf-8")
+    assert build.main(["--check", "--out", str(tmp_path)]) == 0
+    (tmp_path / "scene_bar.xml").write_text(built["scene_bar.xml"].replace('mass="2.5"', 'mass="2.6"', 1))
+    assert build.main(["--check", "--out", str(tmp_path)]) == 1
+
+
+@pytest.mark.parametrize("name", FILES)
+def test_every_element_is_named(name: str) -> None:
+    model = mujoco.MjModel.from_xml_path(str(build.MODELS_DIR / name))
+    for kind, objtype in NAMED.items():
+        first = 1 if kind == "body" else 0  # the world body
+        unnamed = [i for i in range(first, getattr(model, COUNT[kind])) if not mujoco.mj_id2name(model, objtype, i)]
+        assert not unnamed, f"{name}: unnamed {kind}s {unnamed}"
+
+
+def test_every_element_of_the_plate_scene_is_named(plate_model: mujoco.MjModel) -> None:
+    for kind, objtype in NAMED.items():
+        first = 1 if kind == "body" else 0
+        assert all(mujoco.mj_id2name(plate_model, objtype, i) for i in range(first, getattr(plate_model, COUNT[kind])))
+
+
+@pytest.mark.parametrize("name", FILES)
+def test_files_suit_pinocchio_reader(name: str) -> None:
+    """One root body holding everything, no <frame>/<include>, settings pinned; Pinocchio reads every joint and
+    all the mass."""
+    path = build.MODELS_DIR / name
+    root = ET.parse(path).getroot()
+    assert root.find(".//frame") is None and root.find(".//include") is None
+    assert len(root.find("worldbody").findall("body")) == 1
+    option = root.find("option")
+    assert option.get("timestep") == "0.001" and option.get("integrator") == "implicitfast"
+    for connect in root.iter("connect"):
+        assert connect.get("solref") == "0.002" and connect.get("solimp") is not None
+    model = mujoco.MjModel.from_xml_path(str(path))
+    pm = pin.buildModelFromMJCF(str(path))
+    assert pm.njoints - 1 == model.njnt and pm.nv == model.nv
+    assert sum(inertia.mass for inertia in pm.inertias) == pytest.approx(model.body_subtreemass[0], abs=1e-9)
+
+
+def test_arm_mass_and_inertias_are_physical() -> None:
+    model = mujoco.MjModel.from_xml_path(str(build.MODELS_DIR / "lwr.xml"))
+    assert arm.arm_mass() == pytest.approx(16.0)
+    assert model.body_subtreemass[0] == pytest.approx(16.0, abs=1e-6)
+    for b in range(1, model.nbody):
+        I1, I2, I3 = model.body_inertia[b]
+        assert min(I1, I2, I3) > 0 and I1 + I2 >= I3 and I2 + I3 >= I1 and I1 + I3 >= I2, model.body(b).name
+
+
+def test_arm_kinematics_as_stated() -> None:
+    """At q = 0: joint 2 at 0.3105 m, joint 4 0.40 m above it, joint 6 0.39 m above that, flange 0.078 m further;
+    axes z, y, z, y, z, y, z; the ee on the J7 axis."""
+    model = mujoco.MjModel.from_xml_path(str(build.MODELS_DIR / "lwr.xml"))
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    anchor = {i: data.xanchor[model.joint(f"j{i}").id] for i in range(1, 8)}
+    assert anchor[2][2] == pytest.approx(0.3105)
+    assert anchor[4][2] - anchor[2][2] == pytest.approx(0.40)
+    assert anchor[6][2] - anchor[4][2] == pytest.approx(0.39)
+    assert data.site("wrist").xpos[2] - anchor[6][2] == pytest.approx(0.078)
+    axes = np.array([data.xaxis[model.joint(f"j{i}").id] for i in range(1, 8)])
+    np.testing.assert_allclose(axes, [[0, 0, 1], [0, 1, 0]] * 3 + [[0, 0, 1]], atol=1e-12)
+    np.testing.assert_allclose(data.site("ee").xpos[:2], 0.0, atol=1e-12)
+
+
+def test_three_arm_plate_scene_builds_and_compiles(plate_model: mujoco.MjModel) -> None:
+    data = mujoco.MjData(plate_model)
+    mujoco.mj_resetDataKeyframe(plate_model, data, 0)
+    mujoco.mj_forward(plate_model, data)
+    layout = build.make_triangle_layout()
+    ee = [data.site(f"arm{k + 1}_ee").xpos for k in range(3)]
+    np.testing.assert_allclose(ee, layout.grips, atol=1e-3)
+    assert plate_model.neq == 4 and plate_model.nu == 3 * 7 + 3
+
+
+def test_bad_layouts_are_rejected() -> None:
+    mounts, grips = build.SCENE_BAR.mounts, build.SCENE_BAR.grips
+    with pytest.raises(ConfigError, match="one grip point per mount"):
+        build.SceneLayout("x", mounts, grips[:1], (0.0, 0.0, 0.0))
+    with pytest.raises(ConfigError, match="unknown object kind 'rope'"):
+        build.SceneLayout("x", mounts, grips, (0.0, 0.0, 0.0), build.ObjectSpec("rope", 1.0))
+    with pytest.raises(ConfigError, match="a bar needs 2 arms"):
+        three = build.make_triangle_layout()
+        build.SceneLayout("x", three.mounts, three.grips, (0.0, 0.0, 0.0), build.ObjectSpec("bar", 1.0))
+
+
+def test_unreachable_grip_point_is_a_clear_error() -> None:
+    far = build.SceneLayout("far", build.SCENE_FREE.mounts, ((3.5, 2.08, 1.0), (3.5, 1.52, 1.0)),
+                            build.SCENE_FREE.platform_home)
+    with pytest.raises(ConfigError, match="within the arm's reach"):
+        build.build_scene_spec(far)

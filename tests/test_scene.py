@@ -1,0 +1,180 @@
+"""sim.scene: loading by name or path, names resolved to ids, the home keyframe and what it holds."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from controller.errors import ConfigError
+from models import build
+from sim.scene import Scene, load_scene
+
+PAPER_GRIPS = np.array([[1.769, 2.08, 1.0], [1.769, 1.52, 1.0]])
+HOLD_STEPS = 1000
+"""1 s at the files' 1 ms step."""
+
+
+@pytest.fixture(scope="module")
+def bar() -> Scene:
+    return load_scene("bar")
+
+
+@pytest.fixture(scope="module")
+def free() -> Scene:
+    return load_scene("free")
+
+
+@pytest.fixture(scope="module")
+def plate_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("plate") / "scene_plate3.xml"
+    path.write_text(build.build_scene_xml(build.make_triangle_layout()), encoding="utf-8")
+    return path
+
+
+def hold_home(scene: Scene, steps: int = HOLD_STEPS) -> tuple[mujoco.MjData, np.ndarray, np.ndarray]:
+    """Step from home with the arm motors set to the holding torques every step; (data, home qpos, home ee)."""
+    data = scene.make_data()
+    qpos0, ee0 = data.qpos.copy(), data.site_xpos[scene.ids.ee_site_ids].copy()
+    for _ in range(steps):
+        data.ctrl[scene.ids.arm_actuator_ids] = scene.compute_holding_qfrc(data)[scene.ids.arm_dof_adr]
+        mujoco.mj_step(scene.model, data)
+    mujoco.mj_forward(scene.model, data)
+    return data, qpos0, ee0
+
+
+def warnings_of(data: mujoco.MjData) -> dict[str, int]:
+    return {mujoco.mjtWarning(i).name: int(data.warning[i].number) for i in range(len(data.warning))
+            if data.warning[i].number}
+
+
+def closure_violation(scene: Scene, data: mujoco.MjData) -> float:
+    """Largest distance between the two sites of any closing connect [m]."""
+    m = scene.model
+    return max((np.linalg.norm(data.site_xpos[m.eq_obj1id[e]] - data.site_xpos[m.eq_obj2id[e]])
+                for e in scene.ids.closure_eq_ids), default=0.0)
+
+
+def test_load_by_name_and_path(bar: Scene) -> None:
+    assert bar.name == "bar" and bar.n_arms == 2
+    by_path = load_scene(bar.path)
+    np.testing.assert_array_equal(by_path.ids.arm_qpos_adr, bar.ids.arm_qpos_adr)
+
+
+def test_unknown_scene_lists_the_scenes() -> None:
+    with pytest.raises(ConfigError, match=r"unknown scene 'barr'.*bar, free"):
+        load_scene("barr")
+
+
+def test_missing_element_lists_the_available_names(tmp_path: Path) -> None:
+    spec = mujoco.MjSpec.from_file(str(build.MODELS_DIR / "scene_free.xml"))
+    spec.delete(spec.sensor("arm2_wrist_torque"))
+    path = tmp_path / "broken.xml"
+    path.write_text(spec.to_xml(), encoding="utf-8")
+    with pytest.raises(ConfigError, match=r"no sensor named 'arm2_wrist_torque'.*arm1_wrist_torque, arm2_wrist_force"):
+        Scene(path)
+
+
+def test_ids_point_at_the_named_elements(bar: Scene) -> None:
+    m, ids = bar.model, bar.ids
+    for k in range(bar.n_arms):
+        for i in range(7):
+            assert m.joint(ids.arm_joint_ids[k, i]).name == f"arm{k + 1}_j{i + 1}"
+            assert m.actuator(ids.arm_actuator_ids[k, i]).trnid[0] == ids.arm_joint_ids[k, i]
+        assert m.site(ids.ee_site_ids[k]).name == f"arm{k + 1}_ee"
+    assert [m.joint(j).name for j in ids.object_joint_ids] == ["bar_arm1_yaw", "bar_axial", "bar_arm2_yaw"]
+    assert [m.equality(e).name for e in ids.closure_eq_ids] == ["bar_arm2_connect_a", "bar_arm2_connect_b"]
+    assert bar.bar_axial_stiffness == 2e5 and bar.bar_axial_damping == 200.0
+
+
+def test_joint_ranges_and_torque_limits_as_stated(bar: Scene) -> None:
+    stated_range = np.deg2rad([170, 120, 170, 120, 170, 120, 170])
+    stated_torque = np.array([176, 176, 100, 100, 100, 38, 38])
+    for k in range(bar.n_arms):
+        # the file keeps 6 significant digits: 2.0944 rad is 120.0003°
+        np.testing.assert_allclose(bar.arm_joint_ranges[k, :, 1], stated_range, atol=1e-5)
+        np.testing.assert_allclose(bar.arm_joint_ranges[k, :, 0], -stated_range, atol=1e-5)
+        np.testing.assert_array_equal(bar.arm_torque_limits[k], stated_torque)
+    assert np.all(bar.model.actuator_ctrllimited[bar.ids.arm_actuator_ids])
+
+
+@pytest.mark.parametrize("name", ["bar", "free"])
+def test_home_puts_the_grip_points_at_the_paper_positions(name: str) -> None:
+    scene = load_scene(name)
+    data = scene.make_data()
+    np.testing.assert_allclose(data.site_xpos[scene.ids.ee_site_ids], PAPER_GRIPS, atol=1e-3)
+    # the platform under them: the grip centroid 0.55 m ahead of its centre, level with the paper's formation
+    platform = data.qpos[scene.ids.platform_qpos_adr]
+    np.testing.assert_allclose(platform, [PAPER_GRIPS[:, 0].mean() - build.REACH, PAPER_GRIPS[:, 1].mean(), 0.0])
+    assert np.all(data.qvel == 0.0)
+
+
+def test_home_posture_is_comfortable(bar: Scene) -> None:
+    """Joint margins ≥ 25° and the 6×7 ee Jacobian well away from rank loss."""
+    data = bar.make_data()
+    q = data.qpos[bar.ids.arm_qpos_adr]
+    margin = np.minimum(bar.arm_joint_ranges[..., 1] - q, q - bar.arm_joint_ranges[..., 0])
+    assert np.rad2deg(margin).min() > 25.0
+    jacp, jacr = np.zeros((3, bar.model.nv)), np.zeros((3, bar.model.nv))
+    for k in range(bar.n_arms):
+        mujoco.mj_jacSite(bar.model, data, jacp, jacr, bar.ids.ee_site_ids[k])
+        J = np.vstack([jacp, jacr])[:, bar.ids.arm_dof_adr[k]]
+        assert np.linalg.svd(J, compute_uv=False).min() > 0.1
+
+
+def test_home_satisfies_the_bar_equality_without_internal_force(bar: Scene) -> None:
+    data = bar.make_data()
+    assert closure_violation(bar, data) < 1e-4
+    assert bar.read_bar_tension(data) == 0.0
+    qfrc = bar.compute_holding_qfrc(data)
+    passive = bar.model.jnt_dofadr[bar.ids.object_joint_ids]
+    assert np.abs(qfrc[passive]).max() < 1e-9
+    np.testing.assert_allclose(data.ctrl[bar.ids.arm_actuator_ids], qfrc[bar.ids.arm_dof_adr], atol=1e-3)
+
+
+@pytest.mark.parametrize("name", ["bar", "free", "plate"])
+def test_home_holds_for_one_second(name: str, plate_path: Path) -> None:
+    scene = load_scene(plate_path) if name == "plate" else load_scene(name)
+    data, qpos0, ee0 = hold_home(scene)
+    assert warnings_of(data) == {}
+    assert np.abs(data.qpos - qpos0).max() < 1e-4
+    assert np.abs(data.site_xpos[scene.ids.ee_site_ids] - ee0).max() < 1e-5
+    assert closure_violation(scene, data) < 1e-4
+
+
+def test_holding_fails_without_compensation(free: Scene) -> None:
+    """The hold test can fail: with the motors off the arms fall."""
+    data = free.make_data()
+    data.ctrl[:] = 0.0
+    qpos0 = data.qpos.copy()
+    for _ in range(200):
+        mujoco.mj_step(free.model, data)
+    assert np.abs(data.qpos - qpos0).max() > 0.01
+
+
+@pytest.mark.parametrize("name", ["bar", "free"])
+def test_static_wrist_forces_add_up_to_the_carried_weight(name: str) -> None:
+    """Read after 0.2 s of holding (the sensors are one step old and the soft equality settles): the flanges carry
+    the tools, the grip body and the bar."""
+    scene = load_scene(name)
+    data, _, _ = hold_home(scene, steps=200)
+    mujoco.mj_step(scene.model, data)
+    m = scene.model
+    carried = sum(m.body_subtreemass[b] for b in scene.ids.tool_body_ids)
+    expected = carried * np.linalg.norm(m.opt.gravity)
+    total = scene.read_wrist_forces_world(data).sum(axis=0)
+    assert abs(total[2] - expected) < 0.01 * expected
+    assert np.abs(total[:2]).max() < 0.01 * expected
+    if name == "bar":
+        assert carried == pytest.approx(2 * 0.3 + 2.0 + 0.05)
+        # shared: each arm carries its tool and half the bar (arm 2 also the 0.05 kg grip body)
+        per_arm = scene.read_wrist_forces_world(data)[:, 2] / np.linalg.norm(m.opt.gravity)
+        np.testing.assert_allclose(per_arm, [0.3 + 1.0, 0.3 + 1.0 + 0.05], atol=0.01)
+
+
+def test_make_data_is_at_rest_and_unwarned(free: Scene) -> None:
+    data = free.make_data()
+    assert warnings_of(data) == {}
+    assert data.time == 0.0
