@@ -11,7 +11,7 @@ no ``<include>``, several joints in one body merged into one composite joint):
         platform_ystage slide  platform_y    (5 kg carriage)
           platform      hinge  platform_yaw  (80 kg base; the arms are mounted on its top)
             armK_base → armK_link1..7 (armK_j1..7) → armK_tool (sites armK_wrist, armK_ee)
-      floor (a plain geom after the platform), light
+      floor (a plain geom of the world body, which Pinocchio ignores), light
 
 The platform joints are nested bodies rather than three joints in one body, so that each joint keeps its own name
 in Pinocchio. Each is driven by a velocity servo (``platform_x_vel``, ``platform_y_vel``, ``platform_yaw_vel``).
@@ -55,10 +55,14 @@ AXIAL_DAMPING = 200.0
 """Damping of ``bar_axial`` [N·s/m]."""
 PLATFORM_MASS = 80.0
 CARRIAGE_MASS = 5.0
-PLATFORM_HALF_SIZE = (0.30, 0.45, 0.35)
-PLATFORM_TOP = 0.87
-"""Height of the arms' mounting flanges above the floor [m]: shoulders (joint 2) 1.18 m high, level with the
-wrist centres when the grip points are at 1.0 m, which keeps joint 2 away from its singular q2 = 0."""
+PLATFORM_HALF_SIZE = (0.30, 0.45, 0.215)
+"""The base box, its top at ``PLATFORM_TOP`` and its bottom 2 cm above the floor [m]."""
+PLATFORM_TOP = 0.45
+"""Height of the arms' mounting flanges above the floor [m]. With the grip points at 1.0 m the shoulders (joint 2,
+0.76 m) sit 0.42 m below the wrist centres (1.178 m), so that the wrist can come over the shoulder without folding
+the elbow past its limit: measured by the sweep in ``tests/test_models.py``, every arm keeps ≥ 4° joint margin when
+the formation moves ±0.3 m along x or y or turns ±45° relative to the platform (heights 0.38–0.87 m and reaches
+0.30–0.55 m were searched; this pair had the best worst-case margin)."""
 PLATFORM_KV = (2000.0, 2000.0, 300.0)
 """Velocity-servo gains x, y [N·s/m] and yaw [N·m·s/rad]."""
 PLATFORM_CTRL = (2.0, 2.0, 2.0)
@@ -106,8 +110,8 @@ class SceneLayout:
 
 PAPER_GRIPS = ((1.769, 2.08, 1.0), (1.769, 1.52, 1.0))
 """The paper's initial end-effector positions [m] (NOTES §6)."""
-REACH = 0.55
-"""Horizontal distance from an arm's base to its grip point at home [m]: the elbow then sits near 90°."""
+REACH = 0.35
+"""Horizontal distance from an arm's base to its grip point at home [m] (elbow and wrist then near 93°)."""
 BAR_MASS = 2.0
 """[kg]"""
 PLATE_MASS = 3.0
@@ -171,7 +175,7 @@ def _add_platform(spec: mujoco.MjSpec) -> mujoco.MjsBody:
     platform.explicitinertial = True
     platform.add_geom(name="platform_geom", type=mujoco.mjtGeom.mjGEOM_BOX, size=[hx, hy, hz],
                       pos=[0.0, 0.0, PLATFORM_TOP - hz], mass=0.0, rgba=[0.3, 0.32, 0.36, 1.0],
-                      contype=lwr.ROBOT_CONTYPE, conaffinity=0)
+                      contype=0, conaffinity=0)  # the slides carry it: no floor contact, no friction
     for joint, kv, limit in zip(("platform_x", "platform_y", "platform_yaw"), PLATFORM_KV, PLATFORM_CTRL, strict=True):
         act = spec.add_actuator(name=f"{joint}_vel", target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT,
                                 ctrlrange=[-limit, limit])

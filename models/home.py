@@ -17,6 +17,8 @@ IK_TOLERANCE = 1e-12
 IK_MAX_ITERATIONS = 500
 POSTURE_GAIN = 0.3
 """Fraction of the posture error corrected per IK step, in the task's null space."""
+MAX_STEP = 0.2
+"""Largest joint change per IK step [rad]: keeps the Newton steps in the region where they converge."""
 
 
 @dataclass(frozen=True)
@@ -60,7 +62,7 @@ def solve_arm_ik(model: mujoco.MjModel, data: mujoco.MjData, qpos_adr: np.ndarra
         J = np.vstack([jacp[:, dof_adr], jacr[:, dof_adr]])
         J_pinv = np.linalg.pinv(J)
         dq = J_pinv @ error + (np.eye(len(q)) - J_pinv @ J) @ (POSTURE_GAIN * (q_preferred - q))
-        q = q + dq
+        q = q + dq * min(1.0, MAX_STEP / np.abs(dq).max())
     raise ConfigError(f"IK for site {model.site(site_id).name!r} did not converge: pose error "
                        f"{np.linalg.norm(error):.3g} after {IK_MAX_ITERATIONS} iterations: is the grip point "
                       f"{p_target} within the arm's reach?")

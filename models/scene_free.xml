@@ -15,10 +15,10 @@
         <inertial pos="0 0 0.1" mass="5" diaginertia="0.1 0.1 0.1"/>
         <joint name="platform_y" type="slide" axis="0 1 0"/>
         <body name="platform">
-          <inertial pos="0 0 0.52" mass="80" diaginertia="8.66667 5.66667 7.8"/>
+          <inertial pos="0 0 0.235" mass="80" diaginertia="6.63267 3.63267 7.8"/>
           <joint name="platform_yaw"/>
-          <geom name="platform_geom" size="0.3 0.45 0.35" pos="0 0 0.52" type="box" contype="2" conaffinity="0" rgba="0.3 0.32 0.36 1" mass="0"/>
-          <body name="arm1_base" pos="0 0.28 0.87">
+          <geom name="platform_geom" size="0.3 0.45 0.215" pos="0 0 0.235" type="box" contype="0" conaffinity="0" rgba="0.3 0.32 0.36 1" mass="0"/>
+          <body name="arm1_base" pos="0 0.28 0.45">
             <inertial pos="0 0 0.055" mass="2.5" diaginertia="0.00558333 0.00558333 0.006125"/>
             <geom name="arm1_base_geom" size="0.07 0.055" pos="0 0 0.055" quat="0 1 0 0" type="capsule" contype="2" rgba="0.35 0.35 0.38 1" mass="0"/>
             <body name="arm1_link1" pos="0 0 0.11">
@@ -63,7 +63,7 @@
               </body>
             </body>
           </body>
-          <body name="arm2_base" pos="0 -0.28 0.87">
+          <body name="arm2_base" pos="0 -0.28 0.45">
             <inertial pos="0 0 0.055" mass="2.5" diaginertia="0.00558333 0.00558333 0.006125"/>
             <geom name="arm2_base_geom" size="0.07 0.055" pos="0 0 0.055" quat="0 1 0 0" type="capsule" contype="2" rgba="0.35 0.35 0.38 1" mass="0"/>
             <body name="arm2_link1" pos="0 0 0.11">
@@ -141,6 +141,6 @@
   </sensor>
 
   <keyframe>
-    <key name="home" qpos="1.219 1.8 0 0 0.787619 0 1.60155 0 0.752423 0 0 0.787619 0 1.60155 0 0.752423 0" ctrl="0 0 0 0 -32.4118 0 -9.60886 0 0 0 0 -32.4118 0 -9.60886 0 0 0"/>
+    <key name="home" qpos="1.419 1.8 0 0 -0.0989473 0 1.61983 0 1.62071 0 0 -0.0989473 0 1.61983 0 1.62071 0" ctrl="0 0 0 0 -10.8641 0 -14.0427 0 0 0 0 -10.8641 0 -14.0427 0 0 0"/>
   </keyframe>
 </mujoco>

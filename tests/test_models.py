@@ -11,7 +11,7 @@ import pinocchio as pin
 import pytest
 
 from controller.errors import ConfigError
-from models import arm, build
+from models import arm, build, home
 
 FILES = ("lwr.xml", "scene_bar.xml", "scene_free.xml")
 NAMED = {
@@ -132,3 +132,31 @@ def test_unreachable_grip_point_is_a_clear_error() -> None:
                             build.SCENE_FREE.platform_home)
     with pytest.raises(ConfigError, match="within the arm's reach"):
         build.build_scene_spec(far)
+
+
+RELATIVE_MOVES = [(dx, 0.0, 0.0) for dx in (-0.3, -0.15, 0.15, 0.3)] + [(0.0, dy, 0.0) for dy in (-0.3, 0.3)] + [
+    (0.0, 0.0, yaw) for yaw in (-45.0, -22.5, 22.5, 45.0)
+]
+
+
+@pytest.mark.parametrize(("dx", "dy", "yaw_deg"), RELATIVE_MOVES)
+def test_arms_have_margin_for_the_formation_moving_on_the_platform(dx: float, dy: float, yaw_deg: float) -> None:
+    """With the platform at home, the grip points moved by ±0.3 m along x or y, or the formation turned ±45° about
+    its centre, are reached with the tools still pointing down, every joint ≥ 3° inside its range, not singular."""
+    model = mujoco.MjModel.from_xml_path(str(build.MODELS_DIR / "scene_free.xml"))
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    layout = build.SCENE_FREE
+    grips = np.asarray(layout.grips)
+    centre = grips.mean(axis=0)
+    targets = (grips - centre) @ build._rot_z(np.deg2rad(yaw_deg)).T + centre + [dx, dy, 0.0]
+    jacp, jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+    for k in range(layout.n_arms):
+        qpos_adr, dof_adr = build._arm_addresses(model, k)
+        site = model.site(f"arm{k + 1}_ee").id
+        q = home.solve_arm_ik(model, data, qpos_adr, dof_adr, site, targets[k], build.tool_rotation_home(layout, k),
+                              data.qpos[qpos_adr].copy())
+        limits = model.jnt_range[model.dof_jntid[dof_adr]]
+        assert np.rad2deg(np.minimum(limits[:, 1] - q, q - limits[:, 0])).min() > 3.0
+        mujoco.mj_jacSite(model, data, jacp, jacr, site)
+        assert np.linalg.svd(np.vstack([jacp, jacr])[:, dof_adr], compute_uv=False).min() > 0.05
