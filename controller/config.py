@@ -76,7 +76,7 @@ class DesignConfig:
     R: Matrix = 20.0
     S: Matrix = 1.0
     T: float = 45.0
-    quadrature_step: float = 0.01
+    quadrature_step: float = 0.02
     margin: float = 0.001
     c1: float = 1e-4
     c2: float = 0.9

@@ -9,8 +9,9 @@ averaged over the S initial conditions, with g_k(x) = xᵀ Q_k x (:mod:`controll
 
 Discretisation. The closed loop is LTI, so it is propagated exactly on the uniform grid t_k = k h, h = T/n (n a
 multiple of 4): x̃_{k+1} = Φ x̃_k, Φ = expm(A_cl h). The integral is composite Boole (5-point Newton–Cotes), error
-O(h⁶): with the default h = 0.01 s the cost agrees with a solve_ivp evaluation at rtol 1e-12 to about 1e-9 relative for
-both presets, at the start gain and at the optimum (composite Simpson, O(h⁴), gave 4e-7 at the start; test_cost.py).
+O(h⁶). Measured against :func:`compute_cost_reference` (solve_ivp, rtol 1e-12) for both presets at the start gain, the
+optimum and the LQR baseline: ≤ 2.3e-7 relative at the default h = 0.02 s, ≤ 5e-9 at h = 0.01 s (composite Simpson,
+O(h⁴), gave 4e-7 at h = 0.01 s). Only the quadrature is approximate; the propagation is exact to round-off.
 
 Gradient. The code differentiates exactly this discretised J = Σ_k w_k ℓ(x̃_k) + x̃_nᵀ S x̃_n (per IC, then averaged):
 λ_n = w_n ∇ℓ(x̃_n) + 2 S x̃_n, λ_k = w_k ∇ℓ(x̃_k) + Φᵀ λ_{k+1}; G = dJ/dΦ = Σ_k λ_{k+1} x̃_kᵀ;
@@ -38,6 +39,27 @@ from controller.rigidity import EdgeOperator, extended_rigidity_matrix
 
 #: steps propagated per matmul in the forward pass (powers Φ¹…Φ^m are formed once per evaluation)
 _FORWARD_BLOCK = 16
+#: rows (grid points × initial conditions) per chunk of the integrand evaluation
+_ROW_CHUNK = 1024
+
+
+@dataclass(frozen=True, eq=False)
+class _Grouped:
+    """The problem in the grouped state order [ξ_d,0..N−1 | ξ_0..N−1 | ξ̇_0..N−1] (x_g = x[perm]).
+
+    A permutation of the state is a similarity transform, so J is unchanged; in this order all positions (and all
+    velocities) are one contiguous column range, so the hot path takes edge differences with plain matmuls on views.
+    ``diff`` (3E × 3N) gives ξ_i − ξ_j per edge; ``dp_goal`` is that difference at the goal.
+    """
+
+    perm: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    Q: np.ndarray
+    S: np.ndarray
+    X0: np.ndarray
+    diff: np.ndarray
+    dp_goal: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,6 +81,7 @@ class CostProblem:
     q_bar: np.ndarray
     T: float
     n_intervals: int  # a multiple of 4
+    grouped: _Grouped
 
     @property
     def h(self) -> float:
@@ -139,7 +162,12 @@ def build_cost_problem(
     T = check_positive(T, "horizon T [s]")
     step = check_positive(step, "quadrature step [s]")
     n = max(4, 4 * math.ceil(T / step / 4.0))
-    return CostProblem(model, op, x_e, x0, x0 - x_e, Qm, Rm, Sm, qb, T, n)
+    perm = np.concatenate([position_indices(N, offset) for offset in (0, 3, 6)])
+    grouped = _Grouped(
+        perm=perm, A=model.A[np.ix_(perm, perm)], B=model.B[perm], Q=Qm[np.ix_(perm, perm)],
+        S=Sm[np.ix_(perm, perm)], X0=(x0 - x_e)[:, perm], diff=op.diff, dp_goal=op.diff @ x_e[op.pos_idx],
+    )
+    return CostProblem(model, op, x_e, x0, x0 - x_e, Qm, Rm, Sm, qb, T, n, grouped)
 
 
 def closed_loop(problem: CostProblem, K: np.ndarray) -> np.ndarray:
@@ -168,43 +196,61 @@ def _propagate(Phi: np.ndarray, X0: np.ndarray, n: int) -> np.ndarray:
     return X[: n + 1]
 
 
-def _integrand(problem: CostProblem, K: np.ndarray, Xr: np.ndarray, need_grad: bool):
-    """ℓ for every row of Xr (x̃ rows) and, if asked, ∇ℓ (rows)."""
-    W = problem.Q + K.T @ problem.R @ K
-    XW = Xr @ W
-    quad = np.einsum("mi,mi->m", XW, Xr)
-    dp, dv = problem.edges.differences(Xr + problem.x_e)
-    g = np.einsum("mei,mei->me", dp, dv)
-    qg = g * problem.q_bar
-    ell = quad + np.einsum("me,me->m", qg, qg)
-    if not need_grad:
-        return ell, None
-    c = 2.0 * qg * problem.q_bar  # dℓ/dg_k = 2 q̄_k² g_k
-    m = Xr.shape[0]
-    grad = 2.0 * XW
-    diff = problem.edges.diff
-    grad[:, problem.edges.pos_idx] += (c[:, :, None] * dv).reshape(m, -1) @ diff
-    grad[:, problem.edges.vel_idx] += (c[:, :, None] * dp).reshape(m, -1) @ diff
+def _integrand(problem: CostProblem, Kg: np.ndarray, Xr: np.ndarray, need_grad: bool):
+    """ℓ for every row of Xr (x̃ rows, grouped order) and, if asked, ∇ℓ (rows, grouped order).
+
+    Rows are processed in chunks of :data:`_ROW_CHUNK` so that the temporaries stay in cache (about 2× faster for
+    N = 8 than one pass over all rows).
+    """
+    gp = problem.grouped
+    m, nx = Xr.shape
+    n3, E = nx // 3, len(problem.edges.edges)
+    W = gp.Q + Kg.T @ problem.R @ Kg
+    DT = np.ascontiguousarray(gp.diff.T)
+    qb, qb2 = problem.q_bar, 2.0 * problem.q_bar**2
+    ell = np.empty(m)
+    grad = np.empty((m, nx)) if need_grad else None
+    for a in range(0, m, _ROW_CHUNK):
+        X = Xr[a : a + _ROW_CHUNK]
+        r = X.shape[0]
+        XW = X @ W
+        dp = X[:, n3 : 2 * n3] @ DT  # ξ_i − ξ_j on the absolute state: x̃ part + goal part
+        dp += gp.dp_goal
+        dv = X[:, 2 * n3 :] @ DT  # the goal is at rest
+        g = np.einsum("mek,mek->me", dp.reshape(r, E, 3), dv.reshape(r, E, 3))
+        qg = g * qb
+        ell[a : a + r] = np.einsum("mi,mi->m", XW, X) + np.einsum("me,me->m", qg, qg)
+        if need_grad:
+            c = np.repeat(g * qb2, 3, axis=1)  # dℓ/dg_k = 2 q̄_k² g_k, one column per coordinate
+            G = grad[a : a + r]
+            np.multiply(XW, 2.0, out=G)
+            dv *= c
+            dp *= c
+            G[:, n3 : 2 * n3] += dv @ gp.diff
+            G[:, 2 * n3 :] += dp @ gp.diff
     return ell, grad
 
 
 def _evaluate(problem: CostProblem, K: np.ndarray, need_grad: bool):
     K = check_shape(K, (problem.model.n_inputs, problem.model.n_states), "gain K")
+    gp = problem.grouped
     h, n, S = problem.h, problem.n_intervals, problem.n_ics
-    A_cl = closed_loop(problem, K)
+    Kg = K[:, gp.perm]
+    A_cl = gp.A - gp.B @ Kg
     Phi = scipy.linalg.expm(A_cl * h)
-    X = _propagate(Phi, problem.X0, n)
+    X = _propagate(Phi, gp.X0, n)
     nx = X.shape[2]
     Xr = X.reshape(-1, nx)
     w = np.repeat(problem.quadrature_weights() / S, S)  # one weight per row, rows ordered (k, s)
-    ell, grad_ell = _integrand(problem, K, Xr, need_grad)
+    ell, grad_ell = _integrand(problem, Kg, Xr, need_grad)
     XN = X[n]
-    cost = float(w @ ell + np.einsum("si,ij,sj->", XN, problem.S, XN) / S)
+    cost = float(w @ ell + np.einsum("si,ij,sj->", XN, gp.S, XN) / S)
     if not need_grad:
         return cost, None
 
-    C = (w[:, None] * grad_ell).reshape(n + 1, S, nx)
-    C[n] += (2.0 / S) * XN @ problem.S
+    C = grad_ell.reshape(n + 1, S, nx)
+    C *= w.reshape(n + 1, S, 1)
+    C[n] += (2.0 / S) * XN @ gp.S
     Lam = np.empty_like(C)
     Lam[n] = C[n]
     for k in range(n - 1, -1, -1):  # λ_k = c_k + Φᵀ λ_{k+1}, as rows: λ_kᵀ = c_kᵀ + λ_{k+1}ᵀ Φ
@@ -213,7 +259,8 @@ def _evaluate(problem: CostProblem, K: np.ndarray, need_grad: bool):
     G = Lam[1:].reshape(-1, nx).T @ X[:-1].reshape(-1, nx)  # dJ/dΦ
     dA = h * scipy.linalg.expm_frechet(A_cl.T * h, G, compute_expm=False)
     gram = (Xr * w[:, None]).T @ Xr  # Σ_k w_k x̃_k x̃_kᵀ (already averaged over ICs)
-    grad = -problem.model.B.T @ dA + 2.0 * problem.R @ K @ gram
+    grad = np.empty_like(K)
+    grad[:, gp.perm] = -gp.B.T @ dA + 2.0 * problem.R @ Kg @ gram
     return cost, grad
 
 
