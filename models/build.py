@@ -28,16 +28,15 @@ from __future__ import annotations
 
 import argparse
 import sys
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from controller.atomic import write_text_atomic
-from controller.errors import ConfigError
 from models import arm as lwr
 from models import home
+from models.layout import SCENE_BAR, SCENE_FREE, SceneLayout, rotation_z
 
 MODELS_DIR = Path(__file__).resolve().parent
 TIMESTEP = 0.001
@@ -67,92 +66,16 @@ PLATFORM_KV = (2000.0, 2000.0, 300.0)
 """Velocity-servo gains x, y [N·s/m] and yaw [N·m·s/rad]."""
 PLATFORM_CTRL = (2.0, 2.0, 2.0)
 """Velocity command limits x, y [m/s] and yaw [rad/s]."""
-POSTURE_PREFERENCE = np.array([0.0, 0.8, 0.0, 1.6, 0.0, 0.8, 0.0])
-"""Null-space target of the home IK [rad]: elbow up, wrist bent down, joints 1, 3, 5, 7 centred."""
-GRAVITY = 9.81
-
-
-@dataclass(frozen=True)
-class ObjectSpec:
-    """The carried object: ``kind`` is ``"bar"`` (split by ``bar_axial``) or ``"plate"`` (one rigid body)."""
-
-    kind: str
-    mass: float
-    """[kg]"""
-
-
-@dataclass(frozen=True)
-class SceneLayout:
-    """Everything a scene is made from. Mount poses are in the platform frame; grip points are world positions at
-    ``home``, with the platform at ``platform_home`` = (x [m], y [m], yaw [rad])."""
-
-    name: str
-    mounts: tuple[tuple[float, float, float], ...]
-    """Per arm: x, y [m] of the arm's base on the platform top, and the base's yaw [rad] (its forward direction)."""
-    grips: tuple[tuple[float, float, float], ...]
-    platform_home: tuple[float, float, float]
-    obj: ObjectSpec | None = None
-    posture: tuple[float, ...] = field(default=tuple(POSTURE_PREFERENCE))
-
-    def __post_init__(self) -> None:
-        if len(self.mounts) != len(self.grips) or len(self.mounts) < 1:
-            raise ConfigError(f"layout {self.name!r}: expected one grip point per mount, got {len(self.mounts)} "
-                             f"mounts and {len(self.grips)} grips")
-        if self.obj is not None and self.obj.kind not in ("bar", "plate"):
-            raise ConfigError(f"layout {self.name!r}: unknown object kind {self.obj.kind!r}; options: bar, plate")
-        if self.obj is not None and self.obj.kind == "bar" and len(self.grips) != 2:
-            raise ConfigError(f"layout {self.name!r}: a bar needs 2 arms, got {len(self.grips)}")
-
-    @property
-    def n_arms(self) -> int:
-        return len(self.mounts)
-
-
-PAPER_GRIPS = ((1.769, 2.08, 1.0), (1.769, 1.52, 1.0))
-"""The paper's initial end-effector positions [m] (NOTES §6)."""
-REACH = 0.35
-"""Horizontal distance from an arm's base to its grip point at home [m] (elbow and wrist then near 93°)."""
-BAR_MASS = 2.0
-"""[kg]"""
-PLATE_MASS = 3.0
-"""[kg]"""
-
-_PAPER_PLATFORM = (PAPER_GRIPS[0][0] - REACH, 0.5 * (PAPER_GRIPS[0][1] + PAPER_GRIPS[1][1]), 0.0)
-_PAPER_MOUNTS = ((0.0, PAPER_GRIPS[0][1] - _PAPER_PLATFORM[1], 0.0), (0.0, PAPER_GRIPS[1][1] - _PAPER_PLATFORM[1], 0.0))
-SCENE_BAR = SceneLayout("scene_bar", _PAPER_MOUNTS, PAPER_GRIPS, _PAPER_PLATFORM, ObjectSpec("bar", BAR_MASS))
-SCENE_FREE = SceneLayout("scene_free", _PAPER_MOUNTS, PAPER_GRIPS, _PAPER_PLATFORM, None)
-
-
-def make_triangle_layout(mount_radius: float = 0.25) -> SceneLayout:
-    """Three arms on the platform top, 120° apart and facing outwards, holding a triangular plate around it at the
-    same reach and height as the paper's scene (grip points ``REACH`` beyond the mounts, 1.0 m high)."""
-    angles = np.deg2rad([90.0, 210.0, 330.0])
-    grip_radius = mount_radius + REACH
-    mounts = tuple((mount_radius * np.cos(a), mount_radius * np.sin(a), a) for a in angles)
-    grips = tuple((grip_radius * np.cos(a), grip_radius * np.sin(a), 1.0) for a in angles)
-    return SceneLayout("scene_plate3", mounts, grips, (0.0, 0.0, 0.0), ObjectSpec("plate", PLATE_MASS))
 
 
 def _quat_z(yaw: float) -> np.ndarray:
     return np.array([np.cos(0.5 * yaw), 0.0, 0.0, np.sin(0.5 * yaw)])
 
 
-def _rot_z(yaw: float) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 def _mat_to_quat(rot: np.ndarray) -> np.ndarray:
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rot).reshape(-1))
     return quat
-
-
-def tool_rotation_home(layout: SceneLayout, k: int) -> np.ndarray:
-    """R_world_tool of arm k at home: the tool points down and its x axis back at the arm's base, which is the
-    q = 0 flange frame pitched by 180° about the base's y axis (joint 7 then sits mid-range)."""
-    pitch_y = np.diag([-1.0, 1.0, -1.0])
-    return _rot_z(layout.platform_home[2] + layout.mounts[k][2]) @ pitch_y
 
 
 def _add_platform(spec: mujoco.MjSpec) -> mujoco.MjsBody:
@@ -207,8 +130,8 @@ def _add_object(spec: mujoco.MjSpec, layout: SceneLayout, tools: list[mujoco.Mjs
     obj = layout.obj
     grips = np.asarray(layout.grips)
     delta = grips[1] - grips[0]
-    R_world_obj = _rot_z(np.arctan2(delta[1], delta[0]))
-    R_tool1_obj = tool_rotation_home(layout, 0).T @ R_world_obj
+    R_world_obj = rotation_z(np.arctan2(delta[1], delta[0]))
+    R_tool1_obj = layout.tool_rotation_home(0).T @ R_world_obj
     p_obj = (grips - grips[0]) @ R_world_obj  # grip points in the object frame
     root = tools[0].add_body(name=obj.kind, pos=[0.0, 0.0, lwr.TOOL_LENGTH], quat=_mat_to_quat(R_tool1_obj))
     root.add_joint(name=f"{obj.kind}_arm1_yaw", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0.0, 0.0, 1.0])
@@ -248,7 +171,7 @@ def _add_object(spec: mujoco.MjSpec, layout: SceneLayout, tools: list[mujoco.Mjs
                           contype=lwr.ROBOT_CONTYPE, conaffinity=lwr.ROBOT_CONAFFINITY)
         closure_body, p_closure = root, p_obj
     for k in range(1, layout.n_arms):
-        R_toolk_obj = tool_rotation_home(layout, k).T @ R_world_obj
+        R_toolk_obj = layout.tool_rotation_home(k).T @ R_world_obj
         _add_closure(spec, closure_body, obj.kind, tools[k], k + 1, R_toolk_obj, p_closure[k])
 
 
@@ -271,22 +194,6 @@ def _build_spec_without_key(layout: SceneLayout) -> mujoco.MjSpec:
     return spec
 
 
-def find_closures(model: mujoco.MjModel) -> list[home.Closure]:
-    """The object's connect equalities, named ``{obj}_armK_connect_{a,b}``, in model order."""
-    closures = []
-    for eq_id in range(model.neq):
-        name = model.equality(eq_id).name
-        if model.eq_type[eq_id] == mujoco.mjtEq.mjEQ_CONNECT and "_connect_" in name:
-            arm = int(name.split("_arm")[1].split("_")[0]) - 1
-            closures.append(home.Closure(eq_id, arm, int(model.eq_obj1id[eq_id]), int(model.eq_obj2id[eq_id])))
-    return closures
-
-
-def _arm_addresses(model: mujoco.MjModel, k: int) -> tuple[np.ndarray, np.ndarray]:
-    joints = [model.joint(f"arm{k + 1}_j{i}") for i in range(1, lwr.N_JOINTS + 1)]
-    return np.array([int(j.qposadr[0]) for j in joints]), np.array([int(j.dofadr[0]) for j in joints])
-
-
 def solve_home(model: mujoco.MjModel, layout: SceneLayout) -> tuple[np.ndarray, np.ndarray]:
     """(qpos, ctrl) of the ``home`` keyframe: platform at ``platform_home``, each ee site on its grip point with the
     tool pointing down, object joints at zero, arm motors holding the configuration (``compute_holding_qfrc``)."""
@@ -294,19 +201,19 @@ def solve_home(model: mujoco.MjModel, layout: SceneLayout) -> tuple[np.ndarray, 
     for joint, value in zip(("platform_x", "platform_y", "platform_yaw"), layout.platform_home, strict=True):
         data.qpos[model.joint(joint).qposadr[0]] = value
     for k in range(layout.n_arms):
-        qpos_adr, dof_adr = _arm_addresses(model, k)
+        qpos_adr, dof_adr = home.arm_addresses(model, k)
         data.qpos[qpos_adr] = home.solve_arm_ik(
             model, data, qpos_adr, dof_adr, model.site(f"arm{k + 1}_ee").id, np.asarray(layout.grips[k]),
-            tool_rotation_home(layout, k), np.asarray(layout.posture))
+            layout.tool_rotation_home(k), np.asarray(layout.posture))
     qpos = data.qpos.copy()
     data.qpos[:] = qpos
     mujoco.mj_forward(model, data)
     object_body = model.body(layout.obj.kind).id if layout.obj is not None else None
     ee_ids = np.array([model.site(f"arm{k + 1}_ee").id for k in range(layout.n_arms)])
-    qfrc = home.compute_holding_qfrc(model, data, object_body, ee_ids, find_closures(model))
+    qfrc = home.compute_holding_qfrc(model, data, object_body, ee_ids, home.find_closures(model))
     ctrl = np.zeros(model.nu)
     for k in range(layout.n_arms):
-        _, dof_adr = _arm_addresses(model, k)
+        _, dof_adr = home.arm_addresses(model, k)
         for i, dof in enumerate(dof_adr, start=1):
             ctrl[model.actuator(f"arm{k + 1}_j{i}_motor").id] = qfrc[dof]
     return qpos, ctrl

@@ -104,3 +104,20 @@ def compute_holding_qfrc(model: mujoco.MjModel, data: mujoco.MjData, object_body
         force = up * shares[closure.arm] / per_arm[closure.arm]
         qfrc -= (jac1 - jac2).T @ force
     return qfrc
+
+
+def find_closures(model: mujoco.MjModel) -> list[Closure]:
+    """The object's connect equalities, named ``{obj}_armK_connect_{a,b}``, in model order."""
+    closures = []
+    for eq_id in range(model.neq):
+        name = model.equality(eq_id).name
+        if model.eq_type[eq_id] == mujoco.mjtEq.mjEQ_CONNECT and "_connect_" in name:
+            arm = int(name.split("_arm")[1].split("_")[0]) - 1
+            closures.append(Closure(eq_id, arm, int(model.eq_obj1id[eq_id]), int(model.eq_obj2id[eq_id])))
+    return closures
+
+
+def arm_addresses(model: mujoco.MjModel, k: int, n_joints: int = 7) -> tuple[np.ndarray, np.ndarray]:
+    """(qpos addresses, dof addresses) of arm k's joints ``arm{k+1}_j1..``, k 0-based."""
+    joints = [model.joint(f"arm{k + 1}_j{i}") for i in range(1, n_joints + 1)]
+    return np.array([int(j.qposadr[0]) for j in joints]), np.array([int(j.dofadr[0]) for j in joints])

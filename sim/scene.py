@@ -35,12 +35,13 @@ import pinocchio as pin
 from controller.errors import ConfigError
 from models import home
 from models.arm import N_JOINTS
-from models.build import MODELS_DIR, find_closures
+from models.build import MODELS_DIR
+from models.home import find_closures
+from models.layout import OBJECT_KINDS
 
 SCENES = {"bar": MODELS_DIR / "scene_bar.xml", "free": MODELS_DIR / "scene_free.xml"}
 """Scene name → committed MJCF file."""
 PLATFORM_JOINTS = ("platform_x", "platform_y", "platform_yaw")
-OBJECT_KINDS = ("bar", "plate")
 HOME_KEY = "home"
 
 

@@ -12,6 +12,7 @@ import pytest
 
 from controller.errors import ConfigError
 from models import arm, build, home
+from models.layout import SCENE_BAR, SCENE_FREE, ObjectSpec, SceneLayout, make_triangle_layout, rotation_z
 
 FILES = ("lwr.xml", "scene_bar.xml", "scene_free.xml")
 NAMED = {
@@ -31,7 +32,7 @@ def built() -> dict[str, str]:
 
 @pytest.fixture(scope="module")
 def plate_model() -> mujoco.MjModel:
-    return build.build_scene_spec(build.make_triangle_layout()).compile()
+    return build.build_scene_spec(make_triangle_layout()).compile()
 
 
 def test_committed_files_equal_the_builder_output(built: dict[str, str]) -> None:
@@ -110,26 +111,26 @@ def test_three_arm_plate_scene_builds_and_compiles(plate_model: mujoco.MjModel) 
     data = mujoco.MjData(plate_model)
     mujoco.mj_resetDataKeyframe(plate_model, data, 0)
     mujoco.mj_forward(plate_model, data)
-    layout = build.make_triangle_layout()
+    layout = make_triangle_layout()
     ee = [data.site(f"arm{k + 1}_ee").xpos for k in range(3)]
     np.testing.assert_allclose(ee, layout.grips, atol=1e-3)
     assert plate_model.neq == 4 and plate_model.nu == 3 * 7 + 3
 
 
 def test_bad_layouts_are_rejected() -> None:
-    mounts, grips = build.SCENE_BAR.mounts, build.SCENE_BAR.grips
+    mounts, grips = SCENE_BAR.mounts, SCENE_BAR.grips
     with pytest.raises(ConfigError, match="one grip point per mount"):
-        build.SceneLayout("x", mounts, grips[:1], (0.0, 0.0, 0.0))
+        SceneLayout("x", mounts, grips[:1], (0.0, 0.0, 0.0))
     with pytest.raises(ConfigError, match="unknown object kind 'rope'"):
-        build.SceneLayout("x", mounts, grips, (0.0, 0.0, 0.0), build.ObjectSpec("rope", 1.0))
+        SceneLayout("x", mounts, grips, (0.0, 0.0, 0.0), ObjectSpec("rope", 1.0))
     with pytest.raises(ConfigError, match="a bar needs 2 arms"):
-        three = build.make_triangle_layout()
-        build.SceneLayout("x", three.mounts, three.grips, (0.0, 0.0, 0.0), build.ObjectSpec("bar", 1.0))
+        three = make_triangle_layout()
+        SceneLayout("x", three.mounts, three.grips, (0.0, 0.0, 0.0), ObjectSpec("bar", 1.0))
 
 
 def test_unreachable_grip_point_is_a_clear_error() -> None:
-    far = build.SceneLayout("far", build.SCENE_FREE.mounts, ((3.5, 2.08, 1.0), (3.5, 1.52, 1.0)),
-                            build.SCENE_FREE.platform_home)
+    far = SceneLayout("far", SCENE_FREE.mounts, ((3.5, 2.08, 1.0), (3.5, 1.52, 1.0)),
+                            SCENE_FREE.platform_home)
     with pytest.raises(ConfigError, match="within the arm's reach"):
         build.build_scene_spec(far)
 
@@ -146,15 +147,15 @@ def test_arms_have_margin_for_the_formation_moving_on_the_platform(dx: float, dy
     model = mujoco.MjModel.from_xml_path(str(build.MODELS_DIR / "scene_free.xml"))
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, 0)
-    layout = build.SCENE_FREE
+    layout = SCENE_FREE
     grips = np.asarray(layout.grips)
     centre = grips.mean(axis=0)
-    targets = (grips - centre) @ build._rot_z(np.deg2rad(yaw_deg)).T + centre + [dx, dy, 0.0]
+    targets = (grips - centre) @ rotation_z(np.deg2rad(yaw_deg)).T + centre + [dx, dy, 0.0]
     jacp, jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
     for k in range(layout.n_arms):
-        qpos_adr, dof_adr = build._arm_addresses(model, k)
+        qpos_adr, dof_adr = home.arm_addresses(model, k)
         site = model.site(f"arm{k + 1}_ee").id
-        q = home.solve_arm_ik(model, data, qpos_adr, dof_adr, site, targets[k], build.tool_rotation_home(layout, k),
+        q = home.solve_arm_ik(model, data, qpos_adr, dof_adr, site, targets[k], layout.tool_rotation_home(k),
                               data.qpos[qpos_adr].copy())
         limits = model.jnt_range[model.dof_jntid[dof_adr]]
         assert np.rad2deg(np.minimum(limits[:, 1] - q, q - limits[:, 0])).min() > 3.0

@@ -10,6 +10,7 @@ import pytest
 
 from controller.errors import ConfigError
 from models import build
+from models.layout import REACH, make_triangle_layout
 from sim.scene import Scene, load_scene
 
 PAPER_GRIPS = np.array([[1.769, 2.08, 1.0], [1.769, 1.52, 1.0]])
@@ -30,7 +31,7 @@ def free() -> Scene:
 @pytest.fixture(scope="module")
 def plate_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("plate") / "scene_plate3.xml"
-    path.write_text(build.build_scene_xml(build.make_triangle_layout()), encoding="utf-8")
+    path.write_text(build.build_scene_xml(make_triangle_layout()), encoding="utf-8")
     return path
 
 
@@ -107,7 +108,7 @@ def test_home_puts_the_grip_points_at_the_paper_positions(name: str) -> None:
     np.testing.assert_allclose(data.site_xpos[scene.ids.ee_site_ids], PAPER_GRIPS, atol=1e-3)
     # the platform under them: the grip centroid 0.55 m ahead of its centre, level with the paper's formation
     platform = data.qpos[scene.ids.platform_qpos_adr]
-    np.testing.assert_allclose(platform, [PAPER_GRIPS[:, 0].mean() - build.REACH, PAPER_GRIPS[:, 1].mean(), 0.0])
+    np.testing.assert_allclose(platform, [PAPER_GRIPS[:, 0].mean() - REACH, PAPER_GRIPS[:, 1].mean(), 0.0])
     assert np.all(data.qvel == 0.0)
 
 
