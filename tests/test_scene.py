@@ -179,3 +179,19 @@ def test_make_data_is_at_rest_and_unwarned(free: Scene) -> None:
     data = free.make_data()
     assert warnings_of(data) == {}
     assert data.time == 0.0
+
+
+def test_bar_axial_joint_reads_a_stretch_as_positive_tension(bar: Scene) -> None:
+    """Pull the bar's halves apart by 10 N (equal and opposite, through their centres of mass): after settling,
+    k q + c q̇ of ``bar_axial`` reads +10 N, while the holding arms do not notice."""
+    data = bar.make_data()
+    m = bar.model
+    near, far = m.body("bar").id, m.body("bar_far").id
+    axis = data.xmat[near].reshape(3, 3)[:, 0]  # the bar's x axis, from grip 1 towards grip 2
+    for _ in range(300):
+        data.ctrl[bar.ids.arm_actuator_ids] = bar.compute_holding_qfrc(data)[bar.ids.arm_dof_adr]
+        data.xfrc_applied[near, :3] = -10.0 * axis
+        data.xfrc_applied[far, :3] = 10.0 * axis
+        mujoco.mj_step(m, data)
+    assert bar.read_bar_tension(data) == pytest.approx(10.0, abs=0.05)
+    assert data.qpos[bar.ids.bar_axial_qpos_adr] == pytest.approx(10.0 / bar.bar_axial_stiffness, rel=0.01)
