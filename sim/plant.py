@@ -1,0 +1,110 @@
+"""The loop's view of a scene: every index and constant the 1 kHz loop needs, taken once from a :class:`Scene`.
+
+The loop only gathers and scatters through the integer arrays of a :class:`Plant`; names are resolved by
+``sim.scene`` (whose errors list the available names). The one thing computed here is what hangs beyond each wrist
+sensor at home: the tool body (which the control twin models) and, for arms 2..N, the grip body (which it does not;
+it is not part of the object either), so that the sensor reading can be split into the object's wrench.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from sim.impedance import ArmLayout
+from sim.scene import Scene, load_scene
+
+
+@dataclass(frozen=True, eq=False)
+class Plant:
+    """Resolved indices of one scene. Arm arrays are flattened robot-major (N·J,) where noted."""
+
+    scene: Scene
+    model: mujoco.MjModel
+    pin_model: pin.Model
+    layout: ArmLayout
+    pin_from_mj_q: np.ndarray  # (nq_pin,) qpos index of each Pinocchio q entry
+    pin_from_mj_v: np.ndarray  # (nv_pin,) qvel index of each Pinocchio v entry
+    arm_actuators: np.ndarray  # (N·J,) ctrl index, in the order of the layout's arm joints
+    platform_actuators: np.ndarray  # (3,)
+    platform_qpos: np.ndarray  # (3,) qpos index of x, y, yaw
+    platform_qvel: np.ndarray  # (3,)
+    arm_qpos: np.ndarray  # (N·J,) MuJoCo qpos index of the arm joints
+    joint_range: np.ndarray  # (N·J, 2) [rad]
+    force_adr: np.ndarray  # (N, 3) sensordata index of the wrist forces (site frame)
+    torque_adr: np.ndarray  # (N, 3) sensordata index of the wrist torques (site frame)
+    sensor_site_ids: np.ndarray  # (N,)
+    ee_site_ids: np.ndarray  # (N,)
+    grip_mass: np.ndarray  # (N,) [kg] bodies beyond the tool that are not the object (grip bodies)
+    payload_mass: float  # [kg], 0 without an object
+    axial_dof: int  # qvel index of ``bar_axial``, −1 without a bar
+    home_qpos: np.ndarray  # (nq,) MuJoCo qpos at home
+    drawn_bodies: tuple[str, ...]  # bodies with geometry, for the 3-D view
+
+    @property
+    def n_robots(self) -> int:
+        return self.layout.n_robots
+
+
+def _subtree(model: mujoco.MjModel, root: int) -> list[int]:
+    out = [root]
+    for b in range(root + 1, model.nbody):
+        if model.body_parentid[b] in out:
+            out.append(b)
+    return out
+
+
+def build_plant(scene: Scene | str) -> Plant:
+    """The :class:`Plant` of a :class:`~sim.scene.Scene` (or of a scene name, ``"bar"`` / ``"free"``)."""
+    if not isinstance(scene, Scene):
+        scene = load_scene(scene)
+    m, ids, twin = scene.model, scene.ids, scene.pin_control
+    data = scene.make_data()
+    n = scene.n_arms
+    yaw = float(data.qpos[ids.platform_qpos_adr[2]])
+    c, s = np.cos(yaw), np.sin(yaw)
+    rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    obj = set(_subtree(m, ids.object_body_id)) if ids.object_body_id is not None else set()
+    sensor_offset, tool_com, tool_mass, grip_mass, home_rot = [], [], [], [], []
+    for k in range(n):
+        e, w, tool = ids.ee_site_ids[k], ids.wrist_site_ids[k], ids.tool_body_ids[k]
+        r_ee = data.site_xmat[e].reshape(3, 3)
+        sensor_offset.append(r_ee.T @ (data.site_xpos[w] - data.site_xpos[e]))
+        # the tool body is in the control twin (rnea knows its weight); remove it from the reading
+        tool_com.append(r_ee.T @ (data.xipos[tool] - data.site_xpos[e]))
+        tool_mass.append(float(m.body_mass[tool]))
+        extra = [b for b in _subtree(m, tool)[1:] if b not in obj]
+        grip_mass.append(float(sum(m.body_mass[b] for b in extra)))
+        home_rot.append(rz.T @ r_ee)
+    arm_q = ids.arm_qpos_adr
+    layout = ArmLayout(
+        ee_frames=tuple(int(f) for f in twin.ee_frame_ids),
+        q_index=twin.arm_v_idx.copy(),  # every joint is 1-dof: q and v indices coincide
+        v_index=twin.arm_v_idx.copy(),
+        platform_v_index=twin.platform_v_idx.copy(),
+        sensor_offset=np.array(sensor_offset),
+        tool_com_offset=np.array(tool_com),
+        tool_mass=np.array(tool_mass),
+        home_rotation=np.array(home_rot),
+        q_home=data.qpos[arm_q].copy(),
+        torque_limit=np.abs(scene.arm_torque_limits).astype(float),
+        grip_mass=np.array(grip_mass),
+    )
+    payload = float(m.body_subtreemass[ids.object_body_id]) if ids.object_body_id is not None else 0.0
+    drawn = tuple(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in range(1, m.nbody)
+                  if np.any(m.geom_bodyid == b))
+    return Plant(
+        scene=scene, model=m, pin_model=twin.model, layout=layout,
+        pin_from_mj_q=twin.qpos_adr.copy(), pin_from_mj_v=twin.dof_adr.copy(),
+        arm_actuators=ids.arm_actuator_ids.ravel().copy(), platform_actuators=ids.platform_actuator_ids.copy(),
+        platform_qpos=ids.platform_qpos_adr.copy(), platform_qvel=ids.platform_dof_adr.copy(),
+        arm_qpos=arm_q.ravel().copy(), joint_range=scene.arm_joint_ranges.reshape(-1, 2).copy(),
+        force_adr=ids.wrist_force_adr.copy(), torque_adr=ids.wrist_torque_adr.copy(),
+        sensor_site_ids=ids.wrist_site_ids.copy(), ee_site_ids=ids.ee_site_ids.copy(),
+        grip_mass=np.array(grip_mass), payload_mass=payload,
+        axial_dof=-1 if ids.bar_axial_dof_adr is None else int(ids.bar_axial_dof_adr),
+        home_qpos=data.qpos.copy(), drawn_bodies=drawn,
+    )
