@@ -45,6 +45,8 @@ EQ_SOLREF = (0.002, 1.0)
 """Equality time constant [s] and damping ratio: 0.002 cuts the static violation to ~1e-6 m (ENGINE_NOTES)."""
 EQ_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
 """Stiffer than MuJoCo's default (0.9, 0.95, ...), and so written into the file."""
+GRIP_MASS = 0.05
+"""The small hinged grip body on the tool of every arm but the first [kg]."""
 CONNECT_HALF_SPACING = 0.025
 """The two connects of a closure sit ±2.5 cm from the grip point on the vertical [m]."""
 BAR_RADIUS = 0.02
@@ -110,9 +112,10 @@ def _add_platform(spec: mujoco.MjSpec) -> mujoco.MjsBody:
 def _add_closure(spec: mujoco.MjSpec, obj_body: mujoco.MjsBody, obj_name: str, tool: mujoco.MjsBody, k: int,
                  R_tool_obj: np.ndarray, p_obj_grip: np.ndarray) -> None:
     """Tie the object to arm k's grip point: a hinged small body on the tool, two connects on its vertical axis."""
+    # ipos is not zero because MjSpec.to_xml drops an <inertial> whose pos is exactly zero
     grip = tool.add_body(name=f"{obj_name}_arm{k}_grip", pos=[0.0, 0.0, lwr.TOOL_LENGTH],
-                         quat=_mat_to_quat(R_tool_obj), mass=0.05, inertia=[2e-5, 2e-5, 2e-5],
-                         ipos=[0.0, 0.0, 0.01])  # MjSpec.to_xml drops an <inertial> whose pos is exactly zero
+                         quat=_mat_to_quat(R_tool_obj), mass=GRIP_MASS, inertia=[2e-5, 2e-5, 2e-5],
+                         ipos=[0.0, 0.0, 0.01])
     grip.add_joint(name=f"{obj_name}_arm{k}_yaw", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0.0, 0.0, 1.0])
     grip.add_geom(name=f"{obj_name}_arm{k}_grip_geom", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.025, 0.03, 0.0],
                   mass=0.0, rgba=[0.9, 0.8, 0.2, 1.0], contype=0, conaffinity=0)

@@ -103,11 +103,13 @@ class PinocchioTwin:
     wrist_frame_ids: np.ndarray
     """(N,) frames of the ``armK_wrist`` sites."""
 
-    def q_from_mujoco(self, qpos: np.ndarray) -> np.ndarray:
-        return qpos[self.qpos_adr]
+    def q_from_mujoco(self, qpos: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Pinocchio's q from MuJoCo's ``qpos`` (into ``out`` if given, allocation-free)."""
+        return np.take(qpos, self.qpos_adr, out=out)
 
-    def v_from_mujoco(self, qvel: np.ndarray) -> np.ndarray:
-        return qvel[self.dof_adr]
+    def v_from_mujoco(self, qvel: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Pinocchio's v from MuJoCo's ``qvel`` (or any dof-indexed vector such as ``qfrc_bias``)."""
+        return np.take(qvel, self.dof_adr, out=out)
 
 
 def _name_list(model: mujoco.MjModel, objtype: mujoco.mjtObj, count: int) -> list[str]:
@@ -134,12 +136,13 @@ class Scene:
         """(N, 7, 2) [rad]"""
         self.arm_joint_damping = m.dof_damping[ids.arm_dof_adr].copy()
         """(N, 7) viscous joint friction [N·m·s/rad]: in MuJoCo's qfrc_passive, not in Pinocchio's rnea."""
+        self.bar_axial_stiffness: float | None = None
+        """k of ``bar_axial`` [N/m]; None without a bar."""
+        self.bar_axial_damping: float | None = None
+        """c of ``bar_axial`` [N·s/m]; None without a bar."""
         if ids.bar_axial_dof_adr is not None:
-            axial_joint = m.joint("bar_axial").id
-            self.bar_axial_stiffness = float(m.jnt_stiffness[axial_joint])
-            """[N/m]"""
+            self.bar_axial_stiffness = float(m.jnt_stiffness[m.joint("bar_axial").id])
             self.bar_axial_damping = float(m.dof_damping[ids.bar_axial_dof_adr])
-            """[N·s/m]"""
 
     # --- names → ids -------------------------------------------------------------------------------------------------
     def _id(self, objtype: mujoco.mjtObj, name: str, count: int, kind: str) -> int:
@@ -230,8 +233,9 @@ class Scene:
         return data
 
     def compute_holding_qfrc(self, data: mujoco.MjData) -> np.ndarray:
-        """Generalised forces (nv) holding ``data``'s configuration at rest with the object's weight shared equally
-        and no internal force (see ``models.home.compute_holding_qfrc``); needs ``mj_forward`` done."""
+        """Generalised forces (nv) holding ``data``'s configuration at rest, the object's weight shared among the grip
+        points without internal force (half each for the bar; see ``models.home.compute_holding_qfrc``). Needs
+        ``mj_forward`` done; the arm motors take ``qfrc[ids.arm_dof_adr]`` (gear 1)."""
         return home.compute_holding_qfrc(self.model, data, self.ids.object_body_id, self.ids.ee_site_ids,
                                          self._closures)
 
