@@ -111,3 +111,19 @@ def test_bad_settings():
         BfgsSettings(c1=0.9, c2=0.1)
     with pytest.raises(ConfigError, match="max_iterations must be an integer >= 1"):
         BfgsSettings(max_iterations=0)
+
+
+def test_three_robot_design_descends_and_keeps_the_margin():
+    def triangle(center, angle):
+        a = angle + 2 * np.pi * np.arange(3) / 3
+        pts = 0.3 * np.stack([np.cos(a), np.sin(a), np.zeros(3)], axis=1) + np.asarray(center)
+        return tuple(np.concatenate([np.concatenate([p, p, np.zeros(3)]) for p in pts]).tolist())
+
+    cfg = dataclasses.replace(preset("fast"), n_robots=3, edges=None, T=10.0, max_iterations=30,
+                              goal=triangle((0.0, 0.0, 1.0), np.pi / 2), start=triangle((1.0, 0.5, 1.0), 0.0))
+    team = run_design(cfg)
+    assert cfg.edges == ((0, 1), (0, 2), (1, 2))
+    assert np.all(np.diff(team.result.cost_history) < 0)
+    assert team.result.cost < 0.2 * team.result.history[0].cost
+    assert team.result.spectral_abscissa <= -cfg.margin
+    assert team.to_design().K.shape == (18, 27)
