@@ -47,17 +47,23 @@ def bench_presets(repeats: int) -> None:
             team = run_design(preset(name))
             times.append(time.perf_counter() - t0)
         r = team.result
-        print(f"   {name:5s}: {statistics.median(times):6.2f} s  (runs {', '.join(f'{t:.2f}' for t in times)}); "
-              f"J {r.cost:.6g} after {r.iterations} iterations, {sum(h.evaluations for h in r.history)} "
-              f"evaluations, stop {r.stop_reason}; baseline J {team.baseline_cost:.6g}")
+        print(
+            f"   {name:5s}: {statistics.median(times):6.2f} s  (runs {', '.join(f'{t:.2f}' for t in times)}); "
+            f"J {r.cost:.6g} after {r.iterations} iterations, {sum(h.evaluations for h in r.history)} "
+            f"evaluations, stop {r.stop_reason}; baseline J {team.baseline_cost:.6g}"
+        )
 
 
 def bench_scaling() -> None:
-    print("2. one cost+gradient evaluation (complete edge graph, fast weights, T = 20 s, h = 0.02 s, 5 ICs), median of 7:")
+    print(
+        "2. one cost+gradient evaluation (complete edge graph, fast weights, T = 20 s, h = 0.02 s, 5 ICs), median of 7:"
+    )
     ns, ts = [], []
     for n in N_VALUES:
         cfg = dataclasses.replace(
-            preset("fast"), n_robots=n, edges=None,
+            preset("fast"),
+            n_robots=n,
+            edges=None,
             goal=_polygon_state(n, 0.28, (-0.8, -0.95, 1.0), np.pi / 2),
             start=_polygon_state(n, 0.28, (1.769, 1.8, 1.0), 0.0),
         )
@@ -73,8 +79,10 @@ def bench_scaling() -> None:
         t_cost = min(timeit_once(lambda p=problem, k=K: compute_cost(p, k)) for _ in range(5))
         ns.append(n)
         ts.append(t)
-        print(f"   N = {n}: {len(cfg.edges):2d} edges, K {K.shape[0]}×{K.shape[1]}: {1e3 * t:7.2f} ms "
-              f"(cost only {1e3 * t_cost:6.2f} ms)")
+        print(
+            f"   N = {n}: {len(cfg.edges):2d} edges, K {K.shape[0]}×{K.shape[1]}: {1e3 * t:7.2f} ms "
+            f"(cost only {1e3 * t_cost:6.2f} ms)"
+        )
     slope = np.polyfit(np.log(ns), np.log(ts), 1)[0]
     print(f"   growth exponent (log t vs log N, N = {ns[0]}..{ns[-1]}): {slope:.2f}")
 
@@ -87,14 +95,18 @@ def timeit_once(fn) -> float:
 
 def bench_peer(budget: float) -> None:
     cfg: DesignConfig = preset("fast")
-    print(f"3. naive peer: scipy BFGS with finite-difference gradients, fast preset, same start and cost, "
-          f"budget {budget:.0f} s:")
+    print(
+        f"3. naive peer: scipy BFGS with finite-difference gradients, fast preset, same start and cost, "
+        f"budget {budget:.0f} s:"
+    )
     team = run_design(cfg)
     r = team.result
     target = r.cost * (1 + TARGET_RTOL)
     t_ours = next(h.time for h in r.history if h.cost <= target)
-    print(f"   Algorithm 1 (adjoint gradient): J {r.cost:.6f} in {r.wall_time:.2f} s; "
-          f"J <= {target:.6f} after {t_ours:.2f} s")
+    print(
+        f"   Algorithm 1 (adjoint gradient): J {r.cost:.6f} in {r.wall_time:.2f} s; "
+        f"J <= {target:.6f} after {t_ours:.2f} s"
+    )
 
     problem, K0 = team.problem, team.start.K
     trace: list[tuple[float, float]] = []
@@ -108,17 +120,27 @@ def bench_peer(budget: float) -> None:
         if intermediate_result.fun <= target or trace[-1][0] > budget:
             raise StopIteration
 
-    res = scipy.optimize.minimize(fun, K0.ravel(), method="BFGS", callback=callback, options={"maxiter": 100000})
+    res = scipy.optimize.minimize(
+        fun, K0.ravel(), method="BFGS", callback=callback, options={"maxiter": 100000}
+    )
     elapsed = time.perf_counter() - t0
     reached = next((t for t, f in trace if f <= target), None)
     at_ours = min((f for t, f in trace if t <= r.wall_time), default=float(fun(K0.ravel())))
-    print(f"   scipy BFGS + FD: {len(trace)} iterations, {res.nfev} cost evaluations in {elapsed:.1f} s, "
-          f"final J {res.fun:.6f}")
-    print(f"   cost the peer had reached after {r.wall_time:.2f} s (when Algorithm 1 finished): {at_ours:.6f}")
+    print(
+        f"   scipy BFGS + FD: {len(trace)} iterations, {res.nfev} cost evaluations in {elapsed:.1f} s, "
+        f"final J {res.fun:.6f}"
+    )
+    print(
+        f"   cost the peer had reached after {r.wall_time:.2f} s (when Algorithm 1 finished): {at_ours:.6f}"
+    )
     if reached is not None:
-        print(f"   time to J <= {target:.6f}: peer {reached:.1f} s vs {t_ours:.2f} s -> ratio {reached / t_ours:.0f}×")
+        print(
+            f"   time to J <= {target:.6f}: peer {reached:.1f} s vs {t_ours:.2f} s -> ratio {reached / t_ours:.0f}×"
+        )
     else:
-        print(f"   the peer did not reach J <= {target:.6f} within {budget:.0f} s -> ratio > {budget / t_ours:.0f}×")
+        print(
+            f"   the peer did not reach J <= {target:.6f} within {budget:.0f} s -> ratio > {budget / t_ours:.0f}×"
+        )
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -19,7 +19,9 @@ def check_shape(value, shape: tuple[int, ...], name: str) -> np.ndarray:
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{name}: expected a numeric array of shape {shape} but received {value!r}") from exc
+        raise ConfigError(
+            f"{name}: expected a numeric array of shape {shape} but received {value!r}"
+        ) from exc
     if arr.shape != tuple(shape):
         raise ShapeError(f"{name}: expected shape {tuple(shape)} but received {arr.shape}")
     if not np.all(np.isfinite(arr)):

@@ -28,8 +28,46 @@ from controller.model import DIM, STATE_PER_ROBOT, TeamModel, build_team_model
 from controller.rigidity import all_pairs, validate_edges
 
 #: paper, Section IV: x0 and x_e, robot 1 then robot 2, each [ξ_d, ξ, ξ̇] [m, m/s]
-PAPER_START = (1.769, 2.08, 1.0, 1.769, 2.08, 1.0, 0.0, 0.0, 0.0, 1.769, 1.52, 1.0, 1.769, 1.52, 1.0, 0.0, 0.0, 0.0)
-PAPER_GOAL = (-1.08, -0.95, 1.0, -1.08, -0.95, 1.0, 0.0, 0.0, 0.0, -0.52, -0.95, 1.0, -0.52, -0.95, 1.0, 0.0, 0.0, 0.0)
+PAPER_START = (
+    1.769,
+    2.08,
+    1.0,
+    1.769,
+    2.08,
+    1.0,
+    0.0,
+    0.0,
+    0.0,
+    1.769,
+    1.52,
+    1.0,
+    1.769,
+    1.52,
+    1.0,
+    0.0,
+    0.0,
+    0.0,
+)
+PAPER_GOAL = (
+    -1.08,
+    -0.95,
+    1.0,
+    -1.08,
+    -0.95,
+    1.0,
+    0.0,
+    0.0,
+    0.0,
+    -0.52,
+    -0.95,
+    1.0,
+    -0.52,
+    -0.95,
+    1.0,
+    0.0,
+    0.0,
+    0.0,
+)
 #: the five initial conditions: the whole formation shifted by these offsets [m] (NOTES §6), in this order
 PAPER_IC_SHIFTS = ((0.0, 0.0, 0.0), (0.05, 0.0, 0.0), (-0.05, 0.0, 0.0), (0.0, 0.05, 0.0), (0.0, -0.05, 0.0))
 
@@ -98,7 +136,9 @@ class DesignConfig:
             value = getattr(self, key)
             if value is None:
                 if N != 2:
-                    raise ConfigError(f"{key}: the paper's {key} is for 2 robots; give a {9 * N}-vector for N = {N}")
+                    raise ConfigError(
+                        f"{key}: the paper's {key} is for 2 robots; give a {9 * N}-vector for N = {N}"
+                    )
                 value = paper
             set_(self, key, _freeze(value))
         shifts = np.asarray(self.ic_shifts, dtype=float)
@@ -119,7 +159,10 @@ class DesignConfig:
         as_weight_matrix(self.baseline_R, nu, "baseline_R", definite=True)
 
     def build_model(self) -> TeamModel:
-        M, D, K = (np.asarray(v) if np.ndim(v) else float(v) * np.eye(DIM) for v in (self.imp_M, self.imp_D, self.imp_K))
+        M, D, K = (
+            np.asarray(v) if np.ndim(v) else float(v) * np.eye(DIM)
+            for v in (self.imp_M, self.imp_D, self.imp_K)
+        )
         return build_team_model(M, D, K, self.n_robots)
 
     def initial_conditions(self) -> np.ndarray:
@@ -134,16 +177,29 @@ class DesignConfig:
 
     def build_cost_problem(self) -> CostProblem:
         return build_cost_problem(
-            self.build_model(), self.edges, np.asarray(self.goal), self.initial_conditions(), self.Q, self.R,
-            self.S, self.q_bar, self.T, self.quadrature_step,
+            self.build_model(),
+            self.edges,
+            np.asarray(self.goal),
+            self.initial_conditions(),
+            self.Q,
+            self.R,
+            self.S,
+            self.q_bar,
+            self.T,
+            self.quadrature_step,
         )
 
     def bfgs_settings(self) -> BfgsSettings:
         if isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int):
             raise ConfigError(f"max_iterations must be an integer >= 1; received {self.max_iterations!r}")
         return BfgsSettings(
-            c1=float(self.c1), c2=float(self.c2), margin=self.margin, grad_rtol=self.grad_rtol,
-            cost_rtol=self.cost_rtol, max_iterations=self.max_iterations, max_time=self.max_time,
+            c1=float(self.c1),
+            c2=float(self.c2),
+            margin=self.margin,
+            grad_rtol=self.grad_rtol,
+            cost_rtol=self.cost_rtol,
+            max_iterations=self.max_iterations,
+            max_time=self.max_time,
             first_step=self.first_step,
         )
 

@@ -150,7 +150,9 @@ def build_cost_problem(
     check_assumption_2(x_e, N, "goal x_e")
     vel = float(np.max(np.abs(x_e[position_indices(N, 6)])))
     if vel > 1e-12:
-        raise ConfigError(f"goal x_e must be at rest (ξ̇ = 0) to be an equilibrium; largest |ξ̇| is {vel:.3g} m/s")
+        raise ConfigError(
+            f"goal x_e must be at rest (ξ̇ = 0) to be an equilibrium; largest |ξ̇| is {vel:.3g} m/s"
+        )
     check_assumption_2(x0, N, "initial conditions x0")
     Qm = as_weight_matrix(Q, nx, "state weight Q", definite=False)
     Rm = as_weight_matrix(R, nu, "input weight R", definite=True)
@@ -164,8 +166,14 @@ def build_cost_problem(
     n = max(4, 4 * math.ceil(T / step / 4.0))
     perm = np.concatenate([position_indices(N, offset) for offset in (0, 3, 6)])
     grouped = _Grouped(
-        perm=perm, A=model.A[np.ix_(perm, perm)], B=model.B[perm], Q=Qm[np.ix_(perm, perm)],
-        S=Sm[np.ix_(perm, perm)], X0=(x0 - x_e)[:, perm], diff=op.diff, dp_goal=op.diff @ x_e[op.pos_idx],
+        perm=perm,
+        A=model.A[np.ix_(perm, perm)],
+        B=model.B[perm],
+        Q=Qm[np.ix_(perm, perm)],
+        S=Sm[np.ix_(perm, perm)],
+        X0=(x0 - x_e)[:, perm],
+        diff=op.diff,
+        dp_goal=op.diff @ x_e[op.pos_idx],
     )
     return CostProblem(model, op, x_e, x0, x0 - x_e, Qm, Rm, Sm, qb, T, n, grouped)
 
@@ -275,7 +283,9 @@ def compute_cost_and_gradient(problem: CostProblem, K: np.ndarray) -> CostAndGra
     return CostAndGradient(cost, grad)
 
 
-def compute_cost_reference(problem: CostProblem, K: np.ndarray, rtol: float = 1e-12, atol: float = 1e-14) -> float:
+def compute_cost_reference(
+    problem: CostProblem, K: np.ndarray, rtol: float = 1e-12, atol: float = 1e-14
+) -> float:
     """J(K) by an independent route: solve_ivp (DOP853) on [x̃ ; ∫ℓ dt] with the dense Q̄_k of eq. 21, per IC.
 
     Slow and readable; the reference the fast grid evaluation is tested against.
@@ -289,7 +299,9 @@ def compute_cost_reference(problem: CostProblem, K: np.ndarray, rtol: float = 1e
     def rhs(_t, z):
         x = z[:nx]
         xbar = np.append(x, 1.0)
-        ell = x @ W @ x + sum((q * (xbar @ Qb @ xbar)) ** 2 for q, Qb in zip(problem.q_bar, Qbars, strict=True))
+        ell = x @ W @ x + sum(
+            (q * (xbar @ Qb @ xbar)) ** 2 for q, Qb in zip(problem.q_bar, Qbars, strict=True)
+        )
         return np.append(A_cl @ x, ell)
 
     total = 0.0

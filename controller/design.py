@@ -159,7 +159,9 @@ def _line_search(obj: _Objective, k, f0, g0, d, alpha, s: BfgsSettings) -> _Tria
     return None
 
 
-def design_gain(problem: CostProblem, K_start: np.ndarray, settings: BfgsSettings, progress=None) -> DesignResult:
+def design_gain(
+    problem: CostProblem, K_start: np.ndarray, settings: BfgsSettings, progress=None
+) -> DesignResult:
     """Minimise J from the stabilising ``K_start`` by Algorithm 1; ``progress(record)`` is called per iteration.
 
     Raises DesignError if K_start does not place every closed-loop eigenvalue left of −σ.
@@ -193,8 +195,9 @@ def design_gain(problem: CostProblem, K_start: np.ndarray, settings: BfgsSetting
         trial = _line_search(obj, k, f, g, d, alpha, settings)
         if trial is None and D is not None:  # the quasi-Newton model went bad: restart from steepest descent
             D, d = None, -g
-            trial = _line_search(obj, k, f, g, d, settings.first_step * np.linalg.norm(k) / np.linalg.norm(g),
-                                 settings)
+            trial = _line_search(
+                obj, k, f, g, d, settings.first_step * np.linalg.norm(k) / np.linalg.norm(g), settings
+            )
         if trial is None:
             stop = STOP_LINE_SEARCH
             break
@@ -209,8 +212,9 @@ def design_gain(problem: CostProblem, K_start: np.ndarray, settings: BfgsSetting
         f_old = f
         k, f, g = k + p, trial.cost, trial.grad
         gn = float(np.linalg.norm(g))
-        history.append(IterationRecord(it, f, gn, float(np.linalg.norm(p)), trial.evaluations,
-                                       time.perf_counter() - t0))
+        history.append(
+            IterationRecord(it, f, gn, float(np.linalg.norm(p)), trial.evaluations, time.perf_counter() - t0)
+        )
         if progress is not None:
             progress(history[-1])
         if gn <= settings.grad_rtol * g0_norm:

@@ -58,9 +58,17 @@ class Design:
         x0 = np.asarray(self.x0)
         edges = np.asarray(self.edges)
         expected = {
-            "K": (nu, nx), "K_lqr": (nu, nx), "A": (nx, nx), "B": (nx, nu), "x_e": (nx,),
-            "x0": (x0.shape[0] if x0.ndim == 2 else -1, nx), "edges": (edges.shape[0] if edges.ndim == 2 else -1, 2),
-            "cost_history": (np.size(self.cost_history),), "imp_M": (3, 3), "imp_D": (3, 3), "imp_K": (3, 3),
+            "K": (nu, nx),
+            "K_lqr": (nu, nx),
+            "A": (nx, nx),
+            "B": (nx, nu),
+            "x_e": (nx,),
+            "x0": (x0.shape[0] if x0.ndim == 2 else -1, nx),
+            "edges": (edges.shape[0] if edges.ndim == 2 else -1, 2),
+            "cost_history": (np.size(self.cost_history),),
+            "imp_M": (3, 3),
+            "imp_D": (3, 3),
+            "imp_K": (3, 3),
         }
         for key, shape in expected.items():
             value = np.asarray(getattr(self, key))
@@ -72,8 +80,10 @@ class Design:
                 raise ShapeError(f"design: {key} expected shape {shown} (N = {N}) but received {value.shape}")
             if key == "edges":
                 if not np.issubdtype(value.dtype, np.integer) or value.min() < 0 or value.max() >= N:
-                    raise ConfigError(f"design: edges must be integer robot indices in 0..{N - 1}; received "
-                                      f"{value.tolist()}")
+                    raise ConfigError(
+                        f"design: edges must be integer robot indices in 0..{N - 1}; received "
+                        f"{value.tolist()}"
+                    )
                 value = value.astype(np.int64)
             else:
                 value = value.astype(float)
@@ -109,8 +119,10 @@ def load_design(path: str | os.PathLike[str]) -> Design:
     with np.load(path, allow_pickle=False) as data:
         missing = [k for k in DESIGN_KEYS if k not in data.files]
         if missing:
-            raise ConfigError(f"design file {str(path)!r} lacks key(s) {', '.join(missing)}; "
-                              f"expected keys: {', '.join(DESIGN_KEYS)}")
+            raise ConfigError(
+                f"design file {str(path)!r} lacks key(s) {', '.join(missing)}; "
+                f"expected keys: {', '.join(DESIGN_KEYS)}"
+            )
         values = {k: data[k] for k in DESIGN_KEYS}
     values["T"] = float(values["T"])
     return Design(**values)

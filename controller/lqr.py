@@ -59,7 +59,9 @@ def design_lqr(A, B, Q, R, margin: float = 0.0) -> LqrResult:
     try:
         P = scipy.linalg.solve_continuous_are(As, B, Qm, Rm)
     except (np.linalg.LinAlgError, ValueError) as exc:
-        raise DesignError(f"the CARE has no stabilising solution for this (A + {sigma}·I, B, Q, R): {exc}") from exc
+        raise DesignError(
+            f"the CARE has no stabilising solution for this (A + {sigma}·I, B, Q, R): {exc}"
+        ) from exc
     P = 0.5 * (P + P.T)
     res = riccati_residual(As, B, Qm, Rm, P)
     if not res <= RICCATI_RTOL:
@@ -67,5 +69,7 @@ def design_lqr(A, B, Q, R, margin: float = 0.0) -> LqrResult:
     K = np.linalg.solve(Rm, B.T @ P)
     abscissa = float(np.max(np.linalg.eigvals(A - B @ K).real))
     if abscissa > -sigma + 1e-9 * max(1.0, sigma):
-        raise DesignError(f"the LQR gain does not reach the margin: slowest eigenvalue {abscissa:.6g} > −{sigma:g}")
+        raise DesignError(
+            f"the LQR gain does not reach the margin: slowest eigenvalue {abscissa:.6g} > −{sigma:g}"
+        )
     return LqrResult(K, P, res, abscissa)

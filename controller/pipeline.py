@@ -39,9 +39,19 @@ class TeamDesign:
     def to_design(self) -> Design:
         m, c = self.model, self.config
         return Design(
-            K=self.result.K, K_lqr=self.baseline.K, A=m.A, B=m.B, x_e=self.problem.x_e, x0=self.problem.x0,
-            edges=np.array(c.edges, dtype=np.int64), cost_history=self.result.cost_history,
-            imp_M=m.imp_M, imp_D=m.imp_D, imp_K=m.imp_K, T=c.T, n_robots=c.n_robots,
+            K=self.result.K,
+            K_lqr=self.baseline.K,
+            A=m.A,
+            B=m.B,
+            x_e=self.problem.x_e,
+            x0=self.problem.x0,
+            edges=np.array(c.edges, dtype=np.int64),
+            cost_history=self.result.cost_history,
+            imp_M=m.imp_M,
+            imp_D=m.imp_D,
+            imp_K=m.imp_K,
+            T=c.T,
+            n_robots=c.n_robots,
         )
 
     def summary(self) -> dict:
@@ -60,7 +70,10 @@ class TeamDesign:
                 "start": self.start.spectral_abscissa,
                 "lqr_baseline": spectral_abscissa(closed_loop(self.problem, self.baseline.K)),
             },
-            "riccati_residual": {"start": self.start.riccati_residual, "lqr_baseline": self.baseline.riccati_residual},
+            "riccati_residual": {
+                "start": self.start.riccati_residual,
+                "lqr_baseline": self.baseline.riccati_residual,
+            },
             "evaluations": int(sum(h.evaluations for h in r.history)),
             "quadrature_intervals": self.problem.n_intervals,
             "design_time_s": r.wall_time,
@@ -77,4 +90,6 @@ def run_design(config: DesignConfig, progress=None) -> TeamDesign:
     baseline = design_lqr(model.A, model.B, config.baseline_Q, config.baseline_R)
     result = design_gain(problem, start.K, config.bfgs_settings(), progress=progress)
     baseline_cost = compute_cost(problem, baseline.K)
-    return TeamDesign(config, model, problem, start, baseline, result, baseline_cost, time.perf_counter() - t0)
+    return TeamDesign(
+        config, model, problem, start, baseline, result, baseline_cost, time.perf_counter() - t0
+    )

@@ -105,7 +105,9 @@ class EdgeOperator:
         for k, (i, j) in enumerate(edges):
             diff[DIM * k : DIM * k + DIM, DIM * i : DIM * i + DIM] = eye
             diff[DIM * k : DIM * k + DIM, DIM * j : DIM * j + DIM] = -eye
-        return cls(edges, n_robots, diff, position_indices(n_robots, DIM), position_indices(n_robots, 2 * DIM))
+        return cls(
+            edges, n_robots, diff, position_indices(n_robots, DIM), position_indices(n_robots, 2 * DIM)
+        )
 
     def differences(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(dξ, dξ̇), each (m, E, 3): ξ_i − ξ_j and ξ̇_i − ξ̇_j for every row of X and every edge."""

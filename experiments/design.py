@@ -35,10 +35,14 @@ def _versions() -> dict[str, str]:
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="coopsim design", description=__doc__.split("\n\n")[0])
-    p.add_argument("--preset", default="fast", help=f"base configuration: {' | '.join(PRESETS)} (default fast)")
+    p.add_argument(
+        "--preset", default="fast", help=f"base configuration: {' | '.join(PRESETS)} (default fast)"
+    )
     p.add_argument("--config", type=Path, help="TOML file of DesignConfig fields overriding the preset")
     p.add_argument("--out", type=Path, help="output directory (default results/design/<preset>)")
-    p.add_argument("--every", type=int, default=10, help="print progress every this many iterations (default 10)")
+    p.add_argument(
+        "--every", type=int, default=10, help="print progress every this many iterations (default 10)"
+    )
     return p
 
 
@@ -57,11 +61,18 @@ def main(argv: list[str] | None = None) -> int:
 
     def progress(rec) -> None:
         if rec.iteration % every == 0:
-            print(f"iter {rec.iteration:4d}  J {rec.cost:.8g}  |grad| {rec.grad_norm:.3e}  step {rec.step:.2e}  "
-                  f"t {rec.time:.2f}s", file=sys.stderr, flush=True)
+            print(
+                f"iter {rec.iteration:4d}  J {rec.cost:.8g}  |grad| {rec.grad_norm:.3e}  step {rec.step:.2e}  "
+                f"t {rec.time:.2f}s",
+                file=sys.stderr,
+                flush=True,
+            )
 
-    print(f"coopsim design: preset {args.preset} ({config.name}), N = {config.n_robots}, T = {config.T} s, "
-          f"σ = {config.margin} 1/s", file=sys.stderr)
+    print(
+        f"coopsim design: preset {args.preset} ({config.name}), N = {config.n_robots}, T = {config.T} s, "
+        f"σ = {config.margin} 1/s",
+        file=sys.stderr,
+    )
     try:
         team = run_design(config, progress=progress)
     except DesignError as exc:
@@ -69,16 +80,22 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     summary = team.summary()
     r = team.result
-    print(f"iter {r.iterations:4d}  J {r.cost:.8g}  |grad| {r.grad_norm:.3e}  stop: {r.stop_reason}  "
-          f"(baseline J {team.baseline_cost:.6g}, {team.wall_time:.2f} s)", file=sys.stderr)
+    print(
+        f"iter {r.iterations:4d}  J {r.cost:.8g}  |grad| {r.grad_norm:.3e}  stop: {r.stop_reason}  "
+        f"(baseline J {team.baseline_cost:.6g}, {team.wall_time:.2f} s)",
+        file=sys.stderr,
+    )
     save_design(out / "design.npz", team.to_design())
-    write_json_atomic(out / "design.json", {
-        "preset": args.preset,
-        "config_file": str(args.config) if args.config is not None else None,
-        "config": config.to_dict(),
-        **summary,
-        "versions": _versions(),
-    })
+    write_json_atomic(
+        out / "design.json",
+        {
+            "preset": args.preset,
+            "config_file": str(args.config) if args.config is not None else None,
+            "config": config.to_dict(),
+            **summary,
+            "versions": _versions(),
+        },
+    )
     print(f"wrote {out / 'design.npz'} and {out / 'design.json'}")
     return 0
 

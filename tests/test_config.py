@@ -40,7 +40,9 @@ def test_initial_conditions_shift_the_whole_formation():
 
 def test_toml_file_overrides_the_base(tmp_path):
     f = tmp_path / "d.toml"
-    f.write_text('preset = "paper"\nT = 30.0\nR = 5.0\nedges = [[1, 0]]\nimp_K = [[120, 0, 0], [0, 100, 0], [0, 0, 90]]\n')
+    f.write_text(
+        'preset = "paper"\nT = 30.0\nR = 5.0\nedges = [[1, 0]]\nimp_K = [[120, 0, 0], [0, 100, 0], [0, 0, 90]]\n'
+    )
     c = load_config(f)
     assert (c.T, c.R, c.Q, c.margin, c.edges) == (30.0, 5.0, 0.01, 0.001, ((1, 0),))
     np.testing.assert_array_equal(c.build_model().imp_K, np.diag([120.0, 100.0, 90.0]))
@@ -52,8 +54,11 @@ def test_toml_file_overrides_the_base(tmp_path):
 def test_unknown_toml_key_lists_the_valid_ones(tmp_path):
     f = tmp_path / "bad.toml"
     f.write_text("horizon = 3.0\n")
-    with pytest.raises(ConfigError, match=r"unknown configuration key\(s\) 'horizon'; valid keys: preset, n_robots, "
-                       r"imp_M, .*, T, "):
+    with pytest.raises(
+        ConfigError,
+        match=r"unknown configuration key\(s\) 'horizon'; valid keys: preset, n_robots, "
+        r"imp_M, .*, T, ",
+    ):
         load_config(f)
     f.write_text('preset = "medium"\n')
     with pytest.raises(ConfigError, match="unknown preset 'medium'"):

@@ -16,8 +16,13 @@ def _forbidden_modules_after_importing(modules, extra=""):
         "bad = sorted(n for n in sys.modules if n.split('.')[0] in ('mujoco', 'pinocchio'))\n"
         "print(','.join(bad))\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         cwd=Path(controller.__file__).parent.parent)
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=Path(controller.__file__).parent.parent,
+    )
     return out.stdout.strip()
 
 

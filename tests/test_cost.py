@@ -20,7 +20,9 @@ from controller.model import build_team_model
 def _triangle_problem(T=5.0):
     """N = 3 robots in a 0.5 m triangle moving 1 m and turning; all three edges rigid."""
     model = build_team_model(10 * np.eye(3), 80 * np.eye(3), 120 * np.eye(3), 3)
-    corners = 0.5 / np.sqrt(3) * np.array([[np.cos(a), np.sin(a), 0.0] for a in (0, 2 * np.pi / 3, 4 * np.pi / 3)])
+    corners = (
+        0.5 / np.sqrt(3) * np.array([[np.cos(a), np.sin(a), 0.0] for a in (0, 2 * np.pi / 3, 4 * np.pi / 3)])
+    )
     rot = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 
     def state(points):
@@ -76,7 +78,9 @@ def test_cost_check_can_fail(fast_problem):
     # the same reference with g evaluated on x̃ instead of x = x̃ + x_e (the mistake NOTES §2 warns of) disagrees
     K = design_lqr(fast_problem.model.A, fast_problem.model.B, 1.0, 20.0, 0.01).K
     p = fast_problem
-    wrong = build_cost_problem(p.model, p.edges.edges, np.zeros_like(p.x_e), p.X0, p.Q, p.R, p.S, p.q_bar, p.T, 0.01)
+    wrong = build_cost_problem(
+        p.model, p.edges.edges, np.zeros_like(p.x_e), p.X0, p.Q, p.R, p.S, p.q_bar, p.T, 0.01
+    )
     assert abs(compute_cost(wrong, K) - compute_cost_reference(p, K)) / compute_cost_reference(p, K) > 1e-3
 
 
@@ -98,8 +102,18 @@ def test_gradient_matches_central_differences_three_robots():
 
 def test_bad_input_is_rejected(fast_problem):
     p = fast_problem
-    args = dict(model=p.model, edges=[(0, 1)], x_e=p.x_e, x0=p.x0, Q=1.0, R=20.0, S=1.0, q_bar=1000.0, T=20.0,
-                step=0.01)
+    args = dict(
+        model=p.model,
+        edges=[(0, 1)],
+        x_e=p.x_e,
+        x0=p.x0,
+        Q=1.0,
+        R=20.0,
+        S=1.0,
+        q_bar=1000.0,
+        T=20.0,
+        step=0.01,
+    )
 
     def build(**kw):
         return build_cost_problem(**{**args, **kw})
@@ -116,7 +130,9 @@ def test_bad_input_is_rejected(fast_problem):
         build(R=R)
     with pytest.raises(ShapeError, match=r"state weight Q: expected shape \(18, 18\) but received \(9, 9\)"):
         build(Q=np.eye(9))
-    with pytest.raises(ShapeError, match=r"initial conditions x0: expected shape \(5, 18\) but received \(5, 9\)"):
+    with pytest.raises(
+        ShapeError, match=r"initial conditions x0: expected shape \(5, 18\) but received \(5, 9\)"
+    ):
         build(x0=p.x0[:, :9])
     with pytest.raises(ShapeError, match=r"goal x_e: expected shape \(18,\) but received \(17,\)"):
         build(x_e=p.x_e[:17])

@@ -62,7 +62,9 @@ def test_relaxed_design_keeps_the_formation_far_better_than_lqr(designs, name):
     c = team.config
     errors = {}
     for label, K in (("relaxed", team.result.K), ("lqr", team.baseline.K)):
-        traj = simulate_linear(team.model.A, team.model.B, K, c.goal, team.problem.x0, duration=600.0, dt=0.01)
+        traj = simulate_linear(
+            team.model.A, team.model.B, K, c.goal, team.problem.x0, duration=600.0, dt=0.01
+        )
         errors[label] = formation_error(traj, c.edges, c.goal)
     assert errors["lqr"] == pytest.approx(0.164, abs=0.002)  # NOTES §6: 164 mm
     assert errors["lqr"] / errors["relaxed"] >= MIN_FORMATION_RATIO[name], errors
@@ -119,8 +121,15 @@ def test_three_robot_design_descends_and_keeps_the_margin():
         pts = 0.3 * np.stack([np.cos(a), np.sin(a), np.zeros(3)], axis=1) + np.asarray(center)
         return tuple(np.concatenate([np.concatenate([p, p, np.zeros(3)]) for p in pts]).tolist())
 
-    cfg = dataclasses.replace(preset("fast"), n_robots=3, edges=None, T=10.0, max_iterations=30,
-                              goal=triangle((0.0, 0.0, 1.0), np.pi / 2), start=triangle((1.0, 0.5, 1.0), 0.0))
+    cfg = dataclasses.replace(
+        preset("fast"),
+        n_robots=3,
+        edges=None,
+        T=10.0,
+        max_iterations=30,
+        goal=triangle((0.0, 0.0, 1.0), np.pi / 2),
+        start=triangle((1.0, 0.5, 1.0), 0.0),
+    )
     team = run_design(cfg)
     assert cfg.edges == ((0, 1), (0, 2), (1, 2))
     assert np.all(np.diff(team.result.cost_history) < 0)

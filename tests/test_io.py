@@ -12,9 +12,19 @@ def _design(N=2):
     m = build_team_model(10 * np.eye(3), 80 * np.eye(3), 120 * np.eye(3), N)
     rng = np.random.default_rng(0)
     return Design(
-        K=rng.standard_normal((6 * N, 9 * N)), K_lqr=rng.standard_normal((6 * N, 9 * N)), A=m.A, B=m.B,
-        x_e=np.zeros(9 * N), x0=np.ones((5, 9 * N)), edges=np.array([[0, 1]]), cost_history=np.array([3.0, 2.0]),
-        imp_M=m.imp_M, imp_D=m.imp_D, imp_K=m.imp_K, T=20.0, n_robots=N,
+        K=rng.standard_normal((6 * N, 9 * N)),
+        K_lqr=rng.standard_normal((6 * N, 9 * N)),
+        A=m.A,
+        B=m.B,
+        x_e=np.zeros(9 * N),
+        x0=np.ones((5, 9 * N)),
+        edges=np.array([[0, 1]]),
+        cost_history=np.array([3.0, 2.0]),
+        imp_M=m.imp_M,
+        imp_D=m.imp_D,
+        imp_K=m.imp_K,
+        T=20.0,
+        n_robots=N,
     )
 
 
@@ -45,7 +55,9 @@ def test_wrong_shapes_say_expected_and_received(tmp_path):
     arrays = {k: np.asarray(getattr(d, k)) for k in DESIGN_KEYS}
     arrays["K"] = arrays["K"].T
     np.savez(tmp_path / "design.npz", **arrays)
-    with pytest.raises(ShapeError, match=r"design: K expected shape \(12, 18\) \(N = 2\) but received \(18, 12\)"):
+    with pytest.raises(
+        ShapeError, match=r"design: K expected shape \(12, 18\) \(N = 2\) but received \(18, 12\)"
+    ):
         load_design(tmp_path / "design.npz")
     with pytest.raises(ShapeError, match=r"x0 expected shape \(S, 18\) \(N = 2\) but received \(18,\)"):
         Design(**{**{k: getattr(d, k) for k in DESIGN_KEYS}, "x0": np.zeros(18)})

@@ -63,8 +63,11 @@ def test_edge_operator_equals_dense_forms():
 def test_edge_set_validation():
     assert validate_edges([[0, 1], (1, 2)], 3) == ((0, 1), (1, 2))
     assert all_pairs(4) == ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
-    with pytest.raises(ConfigError, match=r"edge \(0, 2\) refers to robot 2, which does not exist; robots are "
-                       r"numbered 0..1"):
+    with pytest.raises(
+        ConfigError,
+        match=r"edge \(0, 2\) refers to robot 2, which does not exist; robots are "
+        r"numbered 0..1",
+    ):
         validate_edges([(0, 2)], 2)
     with pytest.raises(ConfigError, match="refers to robot -1"):
         validate_edges([(-1, 0)], 2)
