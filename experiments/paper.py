@@ -1,0 +1,327 @@
+"""``coopsim paper``: the paper's Section IV experiment, end to end.
+
+    coopsim paper [--preset paper|fast] [--out DIR] [--jobs N]
+
+1. Designs the relaxed gain and the LQR baseline for the preset (or reuses ``DIR/design/design.npz`` when the
+   configuration hash stored beside it matches).
+2. Runs both gains × both scenes (``free``, ``bar``) × the five initial conditions in MuJoCo, in parallel processes,
+   each until the team has settled at the goal or a maximum duration. The maximum is taken from the linear model:
+   1.25 × its predicted time to within 1 cm of the goal (worst initial condition) + 10 s, so that both controllers
+   have time to finish (NOTES §6: ≈135 s for the LQR, ≈270 s for the ``paper`` relaxed design).
+3. Computes the linear-model prediction of each run on the run's own time grid.
+4. Writes, atomically: ``summary.json`` and ``summary.md`` (per gain and scene, mean and worst over the initial
+   conditions, the LQR/relaxed ratios and the linear-vs-physics path deviation), figures as PNG
+   (``fig4_paths_<scene>.png``, ``fig5_axial_force.png``, ``distance_<scene>.png``), one ``<run>.rrd`` per run
+   (replay: ``rerun DIR/<run>.rrd``) and each run's ``runs/<run>/run.npz`` and ``summary.json``.
+
+A run that fails is reported in the summary (its error and what it recorded) and does not stop the others.
+The options ``--ics``, ``--scenes``, ``--gains`` and ``--max-duration`` shorten the experiment (the tests use them);
+the defaults are the paper's experiment.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import sys
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from controller.atomic import write_json_atomic, write_text_atomic
+from controller.blas import limit_blas_threads
+from controller.config import PRESETS, DesignConfig, preset
+from controller.errors import CoopsimError
+from controller.io import Design, load_design, save_design
+from controller.linear import simulate_linear, time_to_goal
+from controller.pipeline import run_design
+from experiments import figures
+
+SCENES = ("free", "bar")
+GAINS = ("relaxed", "lqr")
+#: metrics of a run's summary.json aggregated over the initial conditions: key -> (label, unit)
+METRICS = {
+    "max_formation_error": ("max formation error |d − 0.56 m|", "mm"),
+    "peak_axial_force": ("peak |internal force| along the bar", "N"),
+    "rms_axial_force": ("RMS internal force along the bar", "N"),
+    "post_transient_peak_axial_force": (f"peak |internal force| after t = {5.0:g} s", "N"),
+    "final_goal_error": ("final goal error (worst robot)", "mm"),
+    "time_to_goal": ("time to within 1 cm of the goal", "s"),
+    "clip_count": ("torque clipping (joint-steps)", ""),
+    "linear_deviation": ("max path deviation from the linear model", "mm"),
+}
+#: the start-up transient excluded from ``post_transient_peak_axial_force`` [s]
+TRANSIENT = 5.0
+_SCALE = {"mm": 1000.0, "N": 1.0, "s": 1.0, "": 1.0}
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One MuJoCo run of the experiment."""
+
+    scene: str
+    gain: str
+    ic: int
+    duration: float  # [s] upper bound; the run stops earlier once settled
+
+    @property
+    def name(self) -> str:
+        return f"{self.scene}_{self.gain}_ic{self.ic}"
+
+
+def hash_config(config: DesignConfig) -> str:
+    """SHA-256 of the configuration's canonical JSON: a cached design is reused only for the same configuration."""
+    text = json.dumps(config.to_dict(), sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def obtain_design(config: DesignConfig, out: Path, log) -> tuple[Design, dict]:
+    """Load ``out/design/design.npz`` if its stored hash matches ``config``; otherwise design and write it."""
+    npz, meta_path = out / "design" / "design.npz", out / "design" / "design.json"
+    digest = hash_config(config)
+    if npz.is_file() and meta_path.is_file():
+        meta = json.loads(meta_path.read_text())
+        if meta.get("config_hash") == digest:
+            log(f"reusing the cached design {npz} (configuration hash {digest[:12]})")
+            return load_design(npz), meta
+    log(f"designing the relaxed gain and the LQR baseline (preset {config.name}) ...")
+    team = run_design(config)
+    design = team.to_design()
+    meta = {"config_hash": digest, "config": config.to_dict(), **team.summary()}
+    save_design(npz, design)
+    write_json_atomic(meta_path, meta)
+    r = team.result
+    log(f"design: J {r.cost:.6g} after {r.iterations} iterations ({r.stop_reason}), {team.wall_time:.1f} s")
+    return design, meta
+
+
+def plan_runs(design: Design, ics, scenes, gains, max_duration: float | None) -> list[RunSpec]:
+    """The runs, with each gain's duration bound from the linear model (see the module docstring)."""
+    runs = []
+    for gain in gains:
+        if max_duration is None:
+            K = design.K if gain == "relaxed" else design.K_lqr
+            traj = simulate_linear(design.A, design.B, K, design.x_e, design.x0[list(ics)], duration=900.0, dt=0.1)
+            t_goal = time_to_goal(traj, design.x_e, tol=0.01)
+            duration = 900.0 if not np.isfinite(t_goal) else float(np.ceil(1.25 * t_goal + 10.0))
+        else:
+            duration = float(max_duration)
+        runs += [RunSpec(scene, gain, ic, duration) for scene in scenes for ic in ics]
+    return runs
+
+
+def execute_run(design_path: str, spec: RunSpec, out: str) -> dict:
+    """Worker: one MuJoCo run, written to ``out/runs/<name>/`` and ``out/<name>.rrd``; returns its summary."""
+    limit_blas_threads(1)
+    from sim.loop import SimConfig, run_simulation, write_run
+
+    design = load_design(design_path)
+    config = SimConfig(scene=spec.scene, gain=spec.gain, ic=spec.ic, duration=spec.duration)
+    result = run_simulation(design, config)
+    run_dir = Path(out) / "runs" / spec.name
+    write_run(run_dir, result)
+    os.replace(run_dir / "run.rrd", Path(out) / f"{spec.name}.rrd")  # one recording per run beside the summary
+    return {"name": spec.name, **result.summary}
+
+
+def predict_linear(design: Design, spec: RunSpec, t: np.ndarray) -> np.ndarray:
+    """The linear model's grip-point positions ξ (T, N, 3) [m] at the run's times ``t`` (uniform grid)."""
+    K = design.K if spec.gain == "relaxed" else design.K_lqr
+    dt = float(t[1] - t[0]) if t.size > 1 else 0.01
+    traj = simulate_linear(design.A, design.B, K, design.x_e, design.x0[spec.ic], duration=max(t[-1], dt), dt=dt)
+    return traj.positions()[0][: t.size]
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="coopsim paper", description=__doc__.split("\n\n")[0])
+    p.add_argument("--preset", default="paper", help=f"design preset: {' | '.join(PRESETS)} (default paper)")
+    p.add_argument("--out", type=Path, help="output directory (default results/paper/<preset>)")
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel processes (default: the cores)")
+    p.add_argument("--ics", type=int, nargs="+", help="initial conditions to run (default: all rows of x0)")
+    p.add_argument("--scenes", nargs="+", default=list(SCENES), help=f"scenes (default {' '.join(SCENES)})")
+    p.add_argument("--gains", nargs="+", default=list(GAINS), help=f"gains (default {' '.join(GAINS)})")
+    p.add_argument("--max-duration", type=float, help="upper bound of every run [s] (default: from the linear model)")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+
+    def log(msg: str) -> None:
+        print(f"[{time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
+
+    try:
+        config = preset(args.preset)
+        bad = [s for s in args.scenes if s not in SCENES] + [g for g in args.gains if g not in GAINS]
+        if bad:
+            raise CoopsimError(f"unknown scene/gain {bad}; scenes: {', '.join(SCENES)}; gains: {', '.join(GAINS)}")
+        if args.jobs < 1:
+            raise CoopsimError(f"--jobs must be >= 1; received {args.jobs}")
+    except CoopsimError as exc:
+        print(f"coopsim paper: {exc}", file=sys.stderr)
+        return 2
+    out = args.out if args.out is not None else Path("results") / "paper" / args.preset
+    t_start = time.perf_counter()
+    limit_blas_threads(1)
+    design, design_meta = obtain_design(config, out, log)
+    ics = args.ics if args.ics is not None else list(range(design.x0.shape[0]))
+    bad_ics = [i for i in ics if not 0 <= i < design.x0.shape[0]]
+    if bad_ics:
+        print(f"coopsim paper: --ics {bad_ics} out of range 0..{design.x0.shape[0] - 1}", file=sys.stderr)
+        return 2
+    runs = plan_runs(design, ics, args.scenes, args.gains, args.max_duration)
+    durations = {g: next(r.duration for r in runs if r.gain == g) for g in args.gains}
+    log(f"{len(runs)} runs on {args.jobs} processes; duration bounds {durations} s (runs stop once settled)")
+
+    results: dict[str, dict] = {}
+    design_path = str(out / "design" / "design.npz")
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        pending = {pool.submit(execute_run, design_path, spec, str(out)): spec for spec in runs}
+        while pending:
+            done, _ = wait(pending, timeout=30.0, return_when=FIRST_COMPLETED)
+            for future in done:
+                spec = pending.pop(future)
+                try:
+                    results[spec.name] = future.result()
+                    s = results[spec.name]
+                    log(f"[{len(results)}/{len(runs)}] {spec.name}: {s['stop_reason']} at {s['sim_time']:.1f} s "
+                        f"simulated, {s['real_time_factor']:.0f}x real time")
+                except Exception as exc:  # noqa: BLE001  a failed run is reported, the others go on
+                    results[spec.name] = {"name": spec.name, "error": f"{type(exc).__name__}: {exc}"}
+                    log(f"[{len(results)}/{len(runs)}] {spec.name}: FAILED — {exc}")
+            if not done:
+                log(f"... {len(results)}/{len(runs)} runs done, {time.perf_counter() - t_start:.0f} s elapsed")
+
+    traces = collect_traces(design, runs, out, results)
+    summary = summarise(runs, results, design_meta, args.preset, time.perf_counter() - t_start)
+    write_json_atomic(out / "summary.json", summary)
+    write_text_atomic(out / "summary.md", format_summary_md(summary))
+    draw_figures(out, traces, ics[0], design)
+    failed = [n for n, r in results.items() if "error" in r]
+    log(f"wrote {out / 'summary.md'}, figures and {len(runs) - len(failed)} recordings; "
+        f"{len(failed)} failed; {time.perf_counter() - t_start:.0f} s in all")
+    return 1 if failed else 0
+
+
+def collect_traces(design: Design, runs, out: Path, results: dict) -> dict[str, dict[str, figures.Trace]]:
+    """Read each finished run back, add its linear-model prediction, and note the path deviation in its result."""
+    from sim.record import load_run_npz
+
+    traces: dict[str, dict[str, figures.Trace]] = {}
+    for spec in runs:
+        if "error" in results.get(spec.name, {"error": "missing"}):
+            continue
+        rec = load_run_npz(out / "runs" / spec.name / "run.npz")
+        xi_lin = predict_linear(design, spec, rec.t)
+        results[spec.name]["linear_deviation"] = float(np.max(np.linalg.norm(rec.xi - xi_lin, axis=-1)))
+        late = rec.t > TRANSIENT
+        results[spec.name]["post_transient_peak_axial_force"] = (
+            float(np.max(np.abs(rec.f_axial[late]))) if spec.scene == "bar" and late.any() else None)
+        key = f"{spec.scene}_ic{spec.ic}"
+        traces.setdefault(key, {})[spec.gain] = figures.Trace(rec.t, rec.xi, rec.f_axial[:, 0])
+        traces[key][f"{spec.gain}_linear"] = figures.Trace(rec.t, xi_lin)
+    return traces
+
+
+def summarise(runs, results: dict, design_meta: dict, preset_name: str, wall_time: float) -> dict:
+    """Mean and worst over the initial conditions of each metric, per gain and scene, and the LQR/relaxed ratios."""
+    table: dict[str, dict[str, dict]] = {}
+    for scene in dict.fromkeys(r.scene for r in runs):
+        table[scene] = {}
+        for gain in dict.fromkeys(r.gain for r in runs):
+            rows = [results[r.name] for r in runs if r.scene == scene and r.gain == gain]
+            ok = [row for row in rows if "error" not in row]
+            entry: dict = {"runs": len(rows), "failed": [row["name"] for row in rows if "error" in row],
+                           "not_settled": [row["name"] for row in ok if row.get("time_to_goal") is None]}
+            for key in METRICS:
+                if scene != "bar" and "axial" in key:
+                    entry[key] = {"mean": None, "worst": None}
+                    continue
+                # a goal never reached counts as an infinite time; other missing values (e.g. no data after the
+                # transient) are left out; final_goal_error is per robot: take the worst
+                values = [row.get(key) for row in ok]
+                if key == "time_to_goal":
+                    values = [np.inf if v is None else float(v) for v in values]
+                values = [float(np.max(v)) for v in values if v is not None]
+                entry[key] = {"mean": float(np.mean(values)) if values else None,
+                              "worst": float(np.max(values)) if values else None}
+            table[scene][gain] = entry
+    ratios = {}
+    for scene, gains in table.items():
+        if "relaxed" in gains and "lqr" in gains:
+            ratios[scene] = {}
+            for key in ("max_formation_error", "peak_axial_force", "rms_axial_force", "post_transient_peak_axial_force"):
+                a, b = gains["lqr"][key]["mean"], gains["relaxed"][key]["mean"]
+                ratios[scene][key] = None if a is None or b is None or b == 0 else a / b
+    return {
+        "preset": preset_name,
+        "design": {k: design_meta.get(k) for k in ("cost_final", "baseline_cost", "iterations", "stop_reason",
+                                                   "slowest_eigenvalue_real", "wall_time_s")},
+        "table": table,
+        "lqr_over_relaxed": ratios,
+        "runs": results,
+        "wall_time_s": wall_time,
+    }
+
+
+def _fmt(value, unit: str) -> str:
+    if value is None:
+        return "–"
+    if not np.isfinite(value):
+        return "not reached"
+    v = value * _SCALE[unit]
+    return f"{v:.0f}" if unit == "" else f"{v:.3g}"
+
+
+def format_summary_md(summary: dict) -> str:
+    """The summary table in Markdown: one row per metric, columns gain × scene (mean / worst over the ICs)."""
+    lines = [f"# coopsim paper — preset `{summary['preset']}`", ""]
+    d = summary["design"]
+    lines += [f"Design: J = {d['cost_final']:.6g} (LQR baseline under the same J: {d['baseline_cost']:.6g}), "
+              f"{d['iterations']} BFGS iterations, stop: {d['stop_reason']}.", ""]
+    cols = [(scene, gain) for scene, gains in summary["table"].items() for gain in gains]
+    lines.append("| metric | " + " | ".join(f"{s} / {g}" for s, g in cols) + " |")
+    lines.append("|---|" + "---|" * len(cols))
+    for key, (label, unit) in METRICS.items():
+        cells = []
+        for scene, gain in cols:
+            e = summary["table"][scene][gain][key]
+            cells.append(f"{_fmt(e['mean'], unit)} / {_fmt(e['worst'], unit)}")
+        lines.append(f"| {label} [{unit or 'count'}] | " + " | ".join(cells) + " |")
+    lines += ["", "Cells: mean / worst over the initial conditions. LQR ÷ relaxed (means):", ""]
+    for scene, r in summary["lqr_over_relaxed"].items():
+        parts = [f"{k}: {v:.3g}×" for k, v in r.items() if v is not None]
+        lines.append(f"- {scene}: " + ", ".join(parts))
+    failed = [n for n, r in summary["runs"].items() if "error" in r]
+    if failed:
+        lines += ["", "Failed runs:", ""] + [f"- {n}: {summary['runs'][n]['error']}" for n in failed]
+    lines += ["", f"Wall time: {summary['wall_time_s']:.0f} s.", ""]
+    return "\n".join(lines)
+
+
+def draw_figures(out: Path, traces: dict, ic: int, design: Design) -> None:
+    """Fig. 4 (paths), Fig. 5 (axial force) and the distance over time, for one initial condition."""
+    rest = float(np.linalg.norm(design.x0[ic, 3:6] - design.x0[ic, 12:15]))
+    for scene in SCENES:
+        tr = traces.get(f"{scene}_ic{ic}")
+        if not tr:
+            continue
+        keep = {k: tr[k] for k in ("relaxed", "relaxed_linear", "lqr") if k in tr}
+        figures.plot_top_view(out / f"fig4_paths_{scene}.png", keep,
+                              f"Top view, scene '{scene}', initial condition {ic}")
+        figures.plot_distance(out / f"distance_{scene}.png", tr, rest,
+                              f"Distance between the grip points, scene '{scene}', initial condition {ic}")
+    tr = traces.get(f"bar_ic{ic}")
+    if tr:
+        keep = {k: tr[k] for k in ("relaxed", "lqr") if k in tr}
+        figures.plot_axial_force(out / "fig5_axial_force.png", keep,
+                                 f"Internal force along the bar (+ stretch), initial condition {ic}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
