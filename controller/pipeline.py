@@ -78,6 +78,13 @@ class TeamDesign:
             "quadrature_intervals": self.problem.n_intervals,
             "design_time_s": r.wall_time,
             "wall_time_s": self.wall_time,
+            "history": {
+                "cost": [h.cost for h in r.history],
+                "grad_norm": [h.grad_norm for h in r.history],
+                "step": [h.step for h in r.history],
+                "evaluations": [h.evaluations for h in r.history],
+                "time_s": [h.time for h in r.history],
+            },
         }
 
 

@@ -151,3 +151,33 @@ def test_bad_input_is_rejected(fast_problem):
             build(T=T)
     with pytest.raises(ShapeError, match=r"gain K: expected shape \(12, 18\) but received \(18, 12\)"):
         compute_cost(p, np.zeros((18, 12)))
+
+
+def _discrete_cost_readable(problem, K):
+    """The same discretised J, written plainly: state order of the model, dense Q̄_k on x̄ = [x̃; 1], one step at a
+    time (slow, readable reference for the grouped, chunked implementation)."""
+    import scipy.linalg
+
+    from controller.rigidity import extended_rigidity_matrix
+
+    A_cl = problem.model.A - problem.model.B @ K
+    Phi = scipy.linalg.expm(A_cl * problem.h)
+    Qbars = [extended_rigidity_matrix(e, problem.x_e, problem.model.n_robots) for e in problem.edges.edges]
+    w = problem.quadrature_weights()
+    total = 0.0
+    for x in problem.X0:
+        for k in range(problem.n_intervals + 1):
+            xbar = np.append(x, 1.0)
+            rig = sum((q * (xbar @ Qb @ xbar)) ** 2 for q, Qb in zip(problem.q_bar, Qbars, strict=True))
+            u = -K @ x
+            total += w[k] * (rig + u @ problem.R @ u + x @ problem.Q @ x)
+            if k < problem.n_intervals:
+                x = Phi @ x
+        total += x @ problem.S @ x
+    return total / problem.n_ics
+
+
+def test_fast_evaluation_equals_a_readable_reference():
+    problem = _triangle_problem(T=2.0)
+    K = _perturbed_start(problem, 0.01, 5)
+    assert compute_cost(problem, K) == pytest.approx(_discrete_cost_readable(problem, K), rel=1e-10)

@@ -30,6 +30,8 @@ def test_design_command_writes_both_files(tmp_path, capsys):
         assert info["slowest_eigenvalue_real"][key] < 0
     assert {"numpy", "scipy", "python"} <= set(info["versions"])
     assert info["wall_time_s"] > 0 and info["grad_norm_final"] > 0
+    assert info["history"]["cost"] == pytest.approx(d.cost_history.tolist(), rel=0, abs=0)
+    assert len(info["history"]["grad_norm"]) == len(info["history"]["time_s"]) == 5
 
 
 def test_bad_arguments_exit_with_status_2(tmp_path, capsys):
