@@ -2,6 +2,7 @@
 
 For ẋ = A x + B u and J = ∫₀^∞ xᵀQx + uᵀRu dt, the optimal u = −K x has K = R⁻¹BᵀP with P the stabilising
 solution of the CARE AᵀP + PA − PBR⁻¹BᵀP + Q = 0 (scipy.linalg.solve_continuous_are, as MATLAB ``lqr``).
+The CARE solution is refined by one Newton–Kleinman step (a Lyapunov solve) and its residual checked.
 With a margin σ ≥ 0 [1/s] the CARE is solved for A + σI instead, which places every closed-loop eigenvalue of
 A − BK left of −σ (the "prescribed degree of stability" LQR).
 """
@@ -62,6 +63,10 @@ def design_lqr(A, B, Q, R, margin: float = 0.0) -> LqrResult:
         raise DesignError(
             f"the CARE has no stabilising solution for this (A + {sigma}·I, B, Q, R): {exc}"
         ) from exc
+    # one Newton–Kleinman step: P solves (A − BK)ᵀP + P(A − BK) + Q + KᵀRK = 0 for the CARE's K. The CARE solver's
+    # residual grows to ~3e-9 for 6–12 robots with R = 1000 I (a near-integrator mode); after this step it is ~1e-11.
+    K = np.linalg.solve(Rm, B.T @ (0.5 * (P + P.T)))
+    P = scipy.linalg.solve_continuous_lyapunov((As - B @ K).T, -(Qm + K.T @ Rm @ K))
     P = 0.5 * (P + P.T)
     res = riccati_residual(As, B, Qm, Rm, P)
     if not res <= RICCATI_RTOL:

@@ -21,6 +21,7 @@ from controller.design import (
     _line_search,
     _Objective,
     design_gain,
+    update_inverse_hessian,
 )
 from controller.errors import ConfigError, DesignError
 from controller.linear import formation_error, simulate_linear
@@ -136,3 +137,18 @@ def test_three_robot_design_descends_and_keeps_the_margin():
     assert team.result.cost < 0.2 * team.result.history[0].cost
     assert team.result.spectral_abscissa <= -cfg.margin
     assert team.to_design().K.shape == (18, 27)
+
+
+def test_inverse_hessian_update_is_the_papers_formula_and_meets_the_secant_condition():
+    rng = np.random.default_rng(0)
+    X = rng.standard_normal((6, 6))
+    D = X @ X.T + np.eye(6)
+    p, q = rng.standard_normal(6), rng.standard_normal(6)
+    q = q if p @ q > 0 else -q
+    r = p - D @ q
+    pq = p @ q
+    expected = D + (np.outer(r, p) + np.outer(p, r)) / pq - (r @ q) / pq**2 * np.outer(p, p)
+    update_inverse_hessian(D, p, q)
+    np.testing.assert_allclose(D, expected, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(D @ q, p, rtol=1e-10)
+    np.testing.assert_allclose(D, D.T, atol=1e-12)
