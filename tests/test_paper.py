@@ -1,0 +1,113 @@
+"""The paper's experiment end to end, shortened (fast preset, initial condition 0, 20 s per run), through the same
+code path as ``coopsim paper``; and its regression values (tests/golden/paper_short.json)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from experiments import paper
+from sim.record import load_run_npz, read_rrd_scalars
+
+_spec = importlib.util.spec_from_file_location("golden_regenerate", Path(__file__).parent / "golden" / "regenerate.py")
+golden = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(golden)
+
+RUNS = [f"{scene}_{gain}_ic0" for scene in ("free", "bar") for gain in ("relaxed", "lqr")]
+
+
+@pytest.fixture(scope="module")
+def short_experiment(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper")
+    assert paper.main([*golden.SHORT_ARGS, "--out", str(out)]) == 0
+    return out, json.loads((out / "summary.json").read_text())
+
+
+def test_outputs_are_complete(short_experiment):
+    out, summary = short_experiment
+    for name in ("fig4_paths_free.png", "fig4_paths_bar.png", "fig5_axial_force.png", "distance_free.png",
+                 "distance_bar.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+    for run in RUNS:
+        assert (out / f"{run}.rrd").stat().st_size > 10_000
+        assert (out / "runs" / run / "run.npz").is_file()
+        assert summary["runs"][run]["stop_reason"] in ("duration", "settled")
+    assert "| metric |" in (out / "summary.md").read_text()
+    assert not list(out.rglob("*.tmp*")), "a temporary file was left behind"
+
+
+def test_recording_replays_the_same_internal_force(short_experiment):
+    out, _ = short_experiment
+    record = load_run_npz(out / "runs" / "bar_lqr_ic0" / "run.npz")
+    t, f = read_rrd_scalars(out / "bar_lqr_ic0.rrd", "plots/f_axial/edge_0")
+    np.testing.assert_allclose(t, record.t, atol=1e-9)
+    np.testing.assert_array_equal(f, record.f_axial[:, 0])
+
+
+def test_the_papers_claims_hold_on_the_short_run(short_experiment):
+    _, summary = short_experiment
+    table = summary["table"]
+    # with the bar, the relaxed design squeezes the bar far less than the LQR (Fig. 5)
+    assert table["bar"]["lqr"]["peak_axial_force"]["worst"] > 3.0 * table["bar"]["relaxed"]["peak_axial_force"]["worst"]
+    assert table["bar"]["lqr"]["rms_axial_force"]["worst"] > 20.0 * table["bar"]["relaxed"]["rms_axial_force"]["worst"]
+    # without the bar, the LQR formation shrinks by ~0.16 m halfway (Fig. 4) while the relaxed one keeps its shape
+    assert table["free"]["lqr"]["max_formation_error"]["worst"] > 0.10
+    assert table["free"]["relaxed"]["max_formation_error"]["worst"] < 0.01
+    assert summary["lqr_over_relaxed"]["free"]["max_formation_error"] > 10.0
+
+
+def test_headline_metrics_match_the_golden_values(short_experiment):
+    """Tolerance: 3 % relative + 0.05 N / 1 mm absolute — the same code on another CPU (e.g. with or without
+    AVX-512) need not be bit-identical (ENGINE_NOTES). Regenerate: ``python tests/golden/regenerate.py``."""
+    _, summary = short_experiment
+    stored = json.loads(golden.GOLDEN.read_text())
+    measured = golden.extract_headline(summary)
+    assert set(measured) == set(stored["values"])
+    for key, want in stored["values"].items():
+        atol = 0.05 if "force" in key else 1e-3
+        assert measured[key] == pytest.approx(want, rel=0.03, abs=atol), (key, stored["versions"])
+    assert stored["versions"]["mujoco"].split(".")[:2] == mujoco.__version__.split(".")[:2]
+
+
+def test_cached_design_is_reused_only_for_the_same_configuration(short_experiment, monkeypatch):
+    out, _ = short_experiment
+    config = paper.preset("fast")
+
+    def refuse(*_):
+        raise AssertionError("the cached design should have been reused")
+
+    monkeypatch.setattr(paper, "run_design", refuse)
+    design, meta = paper.obtain_design(config, out, log=lambda _: None)
+    assert meta["config_hash"] == paper.hash_config(config)
+    assert design.K.shape == (12, 18)
+    other = paper.preset("paper")
+    assert paper.hash_config(other) != paper.hash_config(config)
+    with pytest.raises(AssertionError, match="should have been reused"):
+        paper.obtain_design(other, out, log=lambda _: None)
+
+
+def test_a_failed_run_is_reported_and_the_others_kept():
+    runs = [paper.RunSpec("bar", "relaxed", 0, 1.0), paper.RunSpec("bar", "lqr", 0, 1.0)]
+    ok = {"name": "bar_relaxed_ic0", "stop_reason": "duration", "peak_axial_force": 1.0, "rms_axial_force": 0.5,
+          "max_formation_error": 0.001, "final_goal_error": [0.1, 0.2], "time_to_goal": None, "clip_count": 0,
+          "linear_deviation": 0.002, "post_transient_peak_axial_force": None}
+    results = {"bar_relaxed_ic0": ok, "bar_lqr_ic0": {"name": "bar_lqr_ic0", "error": "SimulationError: boom"}}
+    meta = {"cost_final": 1.0, "baseline_cost": 2.0, "iterations": 3, "stop_reason": "gradient_norm"}
+    summary = paper.summarise(runs, results, meta, "fast", 1.0)
+    assert summary["table"]["bar"]["lqr"]["failed"] == ["bar_lqr_ic0"]
+    assert summary["table"]["bar"]["relaxed"]["final_goal_error"]["worst"] == 0.2
+    assert summary["table"]["bar"]["relaxed"]["time_to_goal"]["worst"] == np.inf
+    text = paper.format_summary_md(summary)
+    assert "bar_lqr_ic0: SimulationError: boom" in text and "not reached" in text
+
+
+def test_bad_arguments_are_refused(capsys):
+    assert paper.main(["--preset", "nope"]) == 2
+    assert "unknown preset 'nope'" in capsys.readouterr().err
+    assert paper.main(["--scenes", "moon"]) == 2
+    assert "unknown scene/gain ['moon']" in capsys.readouterr().err
