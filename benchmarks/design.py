@@ -8,7 +8,7 @@
    0.28 m radius translated 2.6 m and turned 90°. Median of 7; growth exponent = least-squares slope of log t on log N.
 3. A naive peer on the same cost and start (``fast`` preset, margin-σ LQR start): scipy.optimize.minimize(method="BFGS")
    with its default finite-difference gradient. Reported: the time each method needs to reach the relaxed design's
-   final cost within 1e-4 relative, and the cost the peer has reached when Algorithm 1 has finished.
+   final cost within 1e-3, 1e-4 and 1e-6 relative, and the cost the peer has reached when Algorithm 1 has finished.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from controller.lqr import design_lqr
 from controller.pipeline import run_design
 
 N_VALUES = (2, 3, 4, 6, 8)
-TARGET_RTOL = 1e-4
+TARGET_RTOLS = (1e-3, 1e-4, 1e-6)
 
 
 def _polygon_state(n: int, radius: float, center, angle: float) -> tuple[float, ...]:
@@ -101,30 +101,27 @@ def bench_peer(budget: float) -> None:
     )
     team = run_design(cfg)
     r = team.result
-    target = r.cost * (1 + TARGET_RTOL)
-    t_ours = next(h.time for h in r.history if h.cost <= target)
-    print(
-        f"   Algorithm 1 (adjoint gradient): J {r.cost:.6f} in {r.wall_time:.2f} s; "
-        f"J <= {target:.6f} after {t_ours:.2f} s"
-    )
+    targets = {rtol: r.cost * (1 + rtol) for rtol in TARGET_RTOLS}
+    ours = {rtol: next(h.time for h in r.history if h.cost <= t) for rtol, t in targets.items()}
+    print(f"   Algorithm 1 (adjoint gradient): J {r.cost:.6f} in {r.wall_time:.2f} s")
 
     problem, K0 = team.problem, team.start.K
     trace: list[tuple[float, float]] = []
     t0 = time.perf_counter()
+    tightest = min(targets.values())
 
     def fun(k):
         return compute_cost(problem, k.reshape(K0.shape))
 
     def callback(intermediate_result):
         trace.append((time.perf_counter() - t0, float(intermediate_result.fun)))
-        if intermediate_result.fun <= target or trace[-1][0] > budget:
+        if intermediate_result.fun <= tightest or trace[-1][0] > budget:
             raise StopIteration
 
     res = scipy.optimize.minimize(
         fun, K0.ravel(), method="BFGS", callback=callback, options={"maxiter": 100000}
     )
     elapsed = time.perf_counter() - t0
-    reached = next((t for t, f in trace if f <= target), None)
     at_ours = min((f for t, f in trace if t <= r.wall_time), default=float(fun(K0.ravel())))
     print(
         f"   scipy BFGS + FD: {len(trace)} iterations, {res.nfev} cost evaluations in {elapsed:.1f} s, "
@@ -133,14 +130,15 @@ def bench_peer(budget: float) -> None:
     print(
         f"   cost the peer had reached after {r.wall_time:.2f} s (when Algorithm 1 finished): {at_ours:.6f}"
     )
-    if reached is not None:
-        print(
-            f"   time to J <= {target:.6f}: peer {reached:.1f} s vs {t_ours:.2f} s -> ratio {reached / t_ours:.0f}×"
+    for rtol, target in targets.items():
+        reached = next((t for t, f in trace if f <= target), None)
+        head = (
+            f"   time to J <= {target:.6f} (final J + {rtol:g} rel.): Algorithm 1 {ours[rtol]:.2f} s, peer "
         )
-    else:
-        print(
-            f"   the peer did not reach J <= {target:.6f} within {budget:.0f} s -> ratio > {budget / t_ours:.0f}×"
-        )
+        if reached is not None:
+            print(head + f"{reached:.1f} s -> ratio {reached / ours[rtol]:.0f}×")
+        else:
+            print(head + f"not within {elapsed:.0f} s -> ratio > {elapsed / ours[rtol]:.0f}×")
 
 
 def main(argv: list[str] | None = None) -> int:
