@@ -1,4 +1,4 @@
-"""Benchmark of the design (issue 2 item 7); prints its figures. One BLAS thread (controller/blas.py).
+"""Benchmark of the design (issue 2 item 7); prints its figures. One BLAS thread (experiments/threads.py).
 
     python benchmarks/design.py [--repeats 3] [--peer-budget 120]
 
@@ -22,11 +22,11 @@ import time
 import numpy as np
 import scipy.optimize
 
-from controller.blas import limit_blas_threads
 from controller.config import DesignConfig, preset
 from controller.cost import compute_cost, compute_cost_and_gradient
 from controller.lqr import design_lqr
 from controller.pipeline import run_design
+from experiments.threads import limit_blas_threads
 
 N_VALUES = (2, 3, 4, 6, 8)
 TARGET_RTOLS = (1e-3, 1e-4, 1e-6)

@@ -16,11 +16,11 @@ from importlib import metadata
 from pathlib import Path
 
 from controller.atomic import write_json_atomic
-from controller.blas import limit_blas_threads
 from controller.config import PRESETS, load_config, preset
 from controller.errors import ConfigError, DesignError
 from controller.io import save_design
 from controller.pipeline import run_design
+from experiments.threads import limit_blas_threads
 
 
 def _versions() -> dict[str, str]:
@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"coopsim design: {exc}", file=sys.stderr)
         return 2
     out = args.out if args.out is not None else Path("results") / "design" / args.preset
-    limit_blas_threads(1)  # small matrices: one BLAS thread is several times faster (controller/blas.py)
+    limit_blas_threads(1)  # small matrices: one BLAS thread is several times faster (experiments/threads.py)
     every = max(1, args.every)
 
     def progress(rec) -> None:

@@ -34,13 +34,13 @@ from pathlib import Path
 import numpy as np
 
 from controller.atomic import write_json_atomic, write_text_atomic
-from controller.blas import limit_blas_threads
 from controller.config import PRESETS, DesignConfig, preset
 from controller.errors import CoopsimError
 from controller.io import Design, load_design, save_design
 from controller.linear import simulate_linear, time_to_goal
 from controller.pipeline import run_design
 from experiments import figures
+from experiments.threads import limit_blas_threads
 
 SCENES = ("free", "bar")
 GAINS = ("relaxed", "lqr")

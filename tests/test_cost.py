@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from controller.blas import limit_blas_threads
 from controller.config import preset
 from controller.cost import (
     build_cost_problem,
@@ -15,6 +14,7 @@ from controller.cost import (
 from controller.errors import ConfigError, ShapeError
 from controller.lqr import design_lqr
 from controller.model import build_team_model
+from experiments.threads import limit_blas_threads
 
 
 def _triangle_problem(T=5.0):
@@ -55,7 +55,7 @@ def _central_differences(problem, K):
 
 @pytest.fixture(scope="module", autouse=True)
 def _one_blas_thread():
-    limit_blas_threads(1)  # small matrices: several times faster single-threaded (controller/blas.py)
+    limit_blas_threads(1)  # small matrices: several times faster single-threaded (experiments/threads.py)
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,6 @@ import dataclasses
 import numpy as np
 import pytest
 
-from controller.blas import limit_blas_threads
 from controller.config import preset
 from controller.cost import closed_loop, compute_cost, compute_cost_and_gradient, spectral_abscissa
 from controller.design import (
@@ -26,6 +25,7 @@ from controller.design import (
 from controller.errors import ConfigError, DesignError
 from controller.linear import formation_error, simulate_linear
 from controller.pipeline import run_design
+from experiments.threads import limit_blas_threads
 
 GOLDEN_COST = {"fast": (186.795, 0.01), "paper": (19.462, 0.01)}
 MIN_FORMATION_RATIO = {"fast": 20.0, "paper": 5.0}
