@@ -4,60 +4,70 @@ Each arm's grip point ξ_i is made to behave as the impedance (NOTES §1)
 
     M ξ̈_i + D (ξ̇_i − ξ̇_d,i) + K (ξ_i − ξ_d,i) = f_d,i − f_i,     f_i = f*_i − f_motion / N
 
-where f*_i is the force arm i exerts on the object (its wrist sensor, less the weight of the tool beyond the sensor)
-and f_motion = −m_o g (the object's weight, fed forward). The orientation of each grip point is held fixed relative to
-the platform's yaw by a rotational impedance (an acceleration-level PD), and the arm's redundancy by a posture term.
+where f*_i is the force arm i exerts on the object (its wrist sensor, less the weight of what it carries that is not
+the object) and f_motion = −m_o g (the object's weight, fed forward). The orientation of each grip frame is held fixed
+relative to the platform's yaw, R_d = R_z(θ) R_0, by a rotational impedance α = −k_r φ − d_r (ω − θ̇ e_z) with
+φ = ½ vee(R R_dᵀ − R_d Rᵀ) (sin of the angle times the axis, world frame); the redundancy by a posture acceleration
+q̈_0 = k_n (q_home − q) − d_n q̇ in the task's null space.
 
-The Pinocchio model is the platform and the arms without the object; the object enters only through the measured wrench
-W*_i = (f*_i, m*_i) at the grip point. With the platform acceleration q̈_p taken as known (estimated), the arm rows of
-M q̈ + h = τ − Σ J_iᵀ W*_i are M_aa q̈_a + [M_ap q̈_p + h]_a = τ_a − J_aᵀ W*. The commanded grip-point accelerations
-ẍ* = (a_lin, α) (6N) are realised exactly by
+The Pinocchio model is the platform and the arms with their tools, without the object or grip bodies; the rest enters
+only through the measured wrench W_i at the grip point. With the platform acceleration q̈_p taken as known
+(estimated by the caller), the arm rows of M q̈ + h = τ − Σ J_iᵀ W_i are M_aa q̈_a + [M_ap q̈_p + h]_a = τ_a − J_aᵀ W.
+The commanded grip-point accelerations ẍ* = (a_lin, α) (6N) are realised exactly by
 
-    q̈* = J⁺ (ẍ* − c) + (I − J⁺J) q̈_0,    τ = M_aa q̈* + [M_ap q̈_p + h]_a + J_aᵀ W*
+    q̈* = J⁺ (ẍ* − c − J q̈_0) + q̈_0,    τ = M_aa q̈* + [M_ap q̈_p + h]_a + Jᵀ W
 
-with J = J_a the block-diagonal Jacobian of all grip points on all arm joints (6N × 7N), c = J̇v + J_p q̈_p the drift
-acceleration (Pinocchio's classical acceleration for q̈_a = 0), J⁺ = Jᵀ(JJᵀ)⁻¹ and q̈_0 = −k_n (q − q_home) − d_n q̇
-the posture acceleration. All arms are solved as one block-diagonal system (one LAPACK call, no Python loop over
-arms' algebra). Torques are clipped to the actuator limits; the number of clipped entries is counted.
+with J the block-diagonal Jacobian of all grip points on all arm joints (6N × 7N), c = J̇v + J_p q̈_p the drift
+acceleration (Pinocchio's classical acceleration for q̈_a = 0) and J⁺ = Jᵀ(JJᵀ)⁻¹: all arms in one LAPACK call.
 
-Frames: every vector is in the world frame; Jacobians and accelerations are LOCAL_WORLD_ALIGNED (linear part first).
-Units: [m], [m/s], [m/s²], [rad], [N], [N·m], [kg].
+Speed (the loop runs this 1000 times per simulated second): everything above is linear in one feature vector z — the
+desired and actual positions, the twists, the wrenches, the grip frames' rotations, the drift accelerations, the arm
+joints — except for the Jacobian solve. So the team's feedback u = −K (x − x_e), the impedance law, the posture term
+and the controller's Euler step of ξ_d are one precomputed matrix G (:mod:`sim.control_map`, one matmul per step);
+Pinocchio's outputs are written straight into z's slices; M_aa q̈* + h comes from one ``rnea`` with the arm
+accelerations q̈* (no mass matrix is formed). :mod:`sim.impedance_reference` is the same law written plainly, arm by
+arm, for the tests.
+
+Frames: world; Jacobians, twists and accelerations LOCAL_WORLD_ALIGNED (linear part first). Units: SI.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 from scipy.linalg.lapack import dposv
 
-from controller.errors import ConfigError, ShapeError, SimulationError
+from controller.errors import ConfigError, ShapeError
+from sim.control_map import (
+    LawParameters,
+    build_feature_map,
+    build_wrench_map,
+    feature_blocks,
+    output_blocks,
+)
 
 GRAVITY = np.array([0.0, 0.0, -9.81])  # [m/s²], MuJoCo's and Pinocchio's default
 
-# flat indices of the skew part of a 3×3 matrix: vee(E − Eᵀ) = (E21 − E12, E02 − E20, E10 − E01)
-_VEE_PLUS = np.array([7, 2, 3])
-_VEE_MINUS = np.array([5, 6, 1])
 
 
 @dataclass(frozen=True)
 class ImpedanceGains:
     """Gains of the impedance layer besides the translational M, D, K of the design.
 
-    ``rot_stiffness`` [1/s²] and ``rot_damping`` [1/s] act on the orientation error as angular accelerations
-    (α = −k_r φ − d_r (ω − ω_d)); ``null_stiffness`` [1/s²] and ``null_damping`` [1/s] pull the joints to their home
-    posture in the null space of the grip-point task; ``jacobian_damping`` regularises JJᵀ (dimensionless, ≪ 1).
+    ``rot_stiffness`` [1/s²] and ``rot_damping`` [1/s] act on the orientation error as angular accelerations;
+    ``null_stiffness`` [1/s²] and ``null_damping`` [1/s] pull the joints to their home posture in the null space.
     """
 
     rot_stiffness: float = 400.0
     rot_damping: float = 40.0
     null_stiffness: float = 25.0
     null_damping: float = 10.0
-    jacobian_damping: float = 1e-8
 
     def __post_init__(self) -> None:
-        for name in ("rot_stiffness", "rot_damping", "null_stiffness", "null_damping", "jacobian_damping"):
+        for name in ("rot_stiffness", "rot_damping", "null_stiffness", "null_damping"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ConfigError(f"ImpedanceGains.{name} must be finite and >= 0; received {value}")
@@ -68,14 +78,14 @@ class ArmLayout:
     """Where each of the N arms lives in the Pinocchio model, and what hangs beyond its wrist sensor.
 
     ``ee_frames`` (N,) Pinocchio frame ids of the grip points; ``q_index``/``v_index`` (N, J) the arms' joints in
-    Pinocchio's q and v; ``platform_v_index`` (P,) the platform's dofs in v. ``sensor_offset`` (N, 3) is the sensor
-    site's position relative to the grip point and ``tool_com_offset`` (N, 3) the centre of mass of the bodies beyond
-    the tool body (beyond the sensor, in the Pinocchio model) relative to the grip point, both in the grip-point frame
-    [m]; ``tool_mass`` (N,) its mass [kg]; ``grip_mass`` (N,) [kg] the bodies beyond the tool that are neither in the
-    Pinocchio model nor part of the object (a grip body on a passive hinge): their weight is compensated in the
-    torques but not counted as force on the object.
-    ``home_rotation`` (N, 3, 3) is each grip frame's orientation relative to the platform's yaw frame at home, and
-    ``q_home`` (N, J) the home posture [rad]. ``torque_limit`` (N, J) [N·m].
+    Pinocchio's q and v; ``platform_v_index`` (3,) the platform's dofs (x, y, yaw) in v. ``sensor_offset`` (N, 3) is
+    the wrist sensor's position relative to the grip point in the sensor frame and ``tool_com_offset`` (N, 3) the
+    centre of mass of the tool body (beyond the sensor, but in the Pinocchio model) relative to the grip point in the
+    grip frame [m]; ``tool_mass`` (N,) its
+    mass [kg]; ``grip_mass`` (N,) [kg] the bodies beyond the tool that are neither in the Pinocchio model nor part of
+    the object (a grip body on a passive hinge): their weight is compensated in the torques but not counted as force
+    on the object. ``home_rotation`` (N, 3, 3) is each grip frame's orientation relative to the platform's yaw frame
+    at home, ``q_home`` (N, J) the home posture [rad], ``torque_limit`` (N, J) [N·m].
     """
 
     ee_frames: tuple[int, ...]
@@ -96,16 +106,17 @@ class ArmLayout:
 
     @property
     def n_arm_joints(self) -> int:
-        return int(self.q_index.shape[1])
+        return int(np.shape(self.q_index)[1])
 
     def __post_init__(self) -> None:
         n = len(self.ee_frames)
-        j = np.asarray(self.q_index).shape[-1]
+        j = np.shape(self.q_index)[-1]
         if self.grip_mass is None:
             object.__setattr__(self, "grip_mass", np.zeros(n))
         expected = {
-            "q_index": (n, j), "v_index": (n, j), "sensor_offset": (n, 3), "tool_com_offset": (n, 3),
-            "tool_mass": (n,), "grip_mass": (n,), "home_rotation": (n, 3, 3), "q_home": (n, j), "torque_limit": (n, j),
+            "q_index": (n, j), "v_index": (n, j), "platform_v_index": (3,), "sensor_offset": (n, 3),
+            "tool_com_offset": (n, 3), "tool_mass": (n,), "grip_mass": (n,), "home_rotation": (n, 3, 3),
+            "q_home": (n, j), "torque_limit": (n, j),
         }
         for name, shape in expected.items():
             got = np.shape(getattr(self, name))
@@ -113,196 +124,209 @@ class ArmLayout:
                 raise ShapeError(f"ArmLayout.{name} must have shape {shape}; received {got}")
 
 
-@dataclass
-class ArmState:
-    """Grip-point kinematics of all arms at the current state (filled in place by :meth:`ImpedanceLayer.update`)."""
-
-    xi: np.ndarray  # (N, 3) [m]
-    xi_dot: np.ndarray  # (N, 3) [m/s]
-    omega: np.ndarray  # (N, 3) [rad/s]
-    rotation: np.ndarray  # (N, 3, 3) grip frame → world
-    q_arm: np.ndarray  # (N·J,) [rad]
-    v_arm: np.ndarray  # (N·J,) [rad/s]
+def _view_or_none(a: np.ndarray, idx: np.ndarray) -> np.ndarray | None:
+    """``a[i0:i0+n]`` if ``idx`` is a contiguous range (a view, no gather per step), else None."""
+    idx = np.asarray(idx).ravel()
+    if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
+        return a[int(idx[0]) : int(idx[0]) + idx.size]
+    return None
 
 
-@dataclass
 class ImpedanceLayer:
-    """The impedance law of all arms on one Pinocchio model; preallocated, call :meth:`update` then :meth:`torques`.
+    """The team's feedback and every arm's impedance on one Pinocchio model, preallocated.
 
-    ``M``, ``D``, ``K`` are the 3 × 3 translational impedance [kg], [N·s/m], [N/m]; ``payload_mass`` [kg] is the mass
-    of the object whose weight is fed forward as f_motion = −m_o g (0 without an object).
+    ``K``, ``x_e``: the gain (6N × 9N) and goal (9N,) in the scene's coordinates, u = −K (x − x_e). ``M``, ``D``,
+    ``Kimp``: the 3 × 3 translational impedance [kg], [N·s/m], [N/m]. ``payload_mass`` [kg]: the object whose weight
+    is fed forward (0 without one). ``dt`` [s]: the step of the controller's Euler integration of ξ_d. ``edges``
+    (E, 2): formation edges whose force difference and length :attr:`edge_out` provides every step.
+
+    Per step: :meth:`update` (Pinocchio at (q, v, q̈_p)), :meth:`set_wrist_wrenches` (sensor readings), then
+    :meth:`torques` (writes the clipped arm torques into the given output array), and after the physics step
+    :meth:`advance`. Views the loop may read: ``xi_d``, ``xi``, ``xi_dot`` (N, 3), ``u`` (N, 6), ``q_arm`` (N·J,),
+    ``edge_out`` (6E,); :attr:`f_star` (N, 3) is computed on demand.
     """
 
-    model: pin.Model
-    layout: ArmLayout
-    M: np.ndarray
-    D: np.ndarray
-    K: np.ndarray
-    payload_mass: float = 0.0
-    gains: ImpedanceGains = field(default_factory=ImpedanceGains)
-
-    def __post_init__(self) -> None:
-        for name in ("M", "D", "K"):
-            value = np.asarray(getattr(self, name), dtype=float)
-            if value.shape != (3, 3) or not np.all(np.isfinite(value)):
-                raise ShapeError(f"impedance {name} must be a finite 3x3 matrix; received shape {value.shape}")
-            setattr(self, name, value)
-        if not (np.isfinite(self.payload_mass) and self.payload_mass >= 0):
-            raise ConfigError(f"payload_mass must be finite and >= 0 [kg]; received {self.payload_mass}")
-        lay, model = self.layout, self.model
-        n, nj, nv = lay.n_robots, lay.n_arm_joints, model.nv
+    def __init__(self, model: pin.Model, layout: ArmLayout, K: np.ndarray, x_e: np.ndarray, M: np.ndarray,
+                 D: np.ndarray, Kimp: np.ndarray, *, payload_mass: float = 0.0, dt: float = 1e-3,
+                 gains: ImpedanceGains | None = None, edges: np.ndarray | None = None) -> None:
+        self.model, self.layout = model, layout
+        self.gains = gains = gains or ImpedanceGains()
+        n, nj, nv = layout.n_robots, layout.n_arm_joints, model.nv
         self.n, self.nj = n, nj
+        for name, value in (("M", M), ("D", D), ("Kimp", Kimp)):
+            if np.shape(value) != (3, 3) or not np.all(np.isfinite(value)):
+                raise ShapeError(f"impedance {name} must be a finite 3x3 matrix; received shape {np.shape(value)}")
+        if np.shape(K) != (6 * n, 9 * n) or np.shape(x_e) != (9 * n,):
+            raise ShapeError(f"K must be {(6 * n, 9 * n)} and x_e {(9 * n,)} for {n} robots; received "
+                             f"{np.shape(K)} and {np.shape(x_e)}")
+        if not (np.isfinite(payload_mass) and payload_mass >= 0):
+            raise ConfigError(f"payload_mass must be finite and >= 0 [kg]; received {payload_mass}")
+        self.edges = np.zeros((0, 2), int) if edges is None else np.asarray(edges, int).reshape(-1, 2)
+        params = LawParameters(
+            K=np.asarray(K, float), x_e=np.asarray(x_e, float), M=np.asarray(M, float), D=np.asarray(D, float),
+            Kimp=np.asarray(Kimp, float), rot_stiffness=gains.rot_stiffness, rot_damping=gains.rot_damping,
+            null_stiffness=gains.null_stiffness, null_damping=gains.null_damping,
+            q_home=np.asarray(layout.q_home, float).ravel(), home_rotation=np.asarray(layout.home_rotation, float),
+            arm_q=np.asarray(layout.q_index, int).ravel(), arm_v=np.asarray(layout.v_index, int).ravel(),
+            yaw_v=int(layout.platform_v_index[2]), tool_mass=np.asarray(layout.tool_mass, float),
+            tool_com=np.asarray(layout.tool_com_offset, float), grip_mass=np.asarray(layout.grip_mass, float),
+            payload_mass=float(payload_mass), gravity=GRAVITY, dt=float(dt), edges=self.edges)
+        self.G0, self.Gu = build_feature_map(params, n, nj, model.nq, nv)
+        self.G = self.G0 + self.Gu
         self.data = model.createData()
-        m_inv = np.linalg.inv(self.M)
-        # a_lin = [f_d − f, ξ̇_d − ξ̇, ξ_d − ξ] @ G, G = [M⁻¹ ; M⁻¹D ; M⁻¹K]ᵀ stacked (9, 3)
-        self._G = np.ascontiguousarray(np.vstack([m_inv.T, (m_inv @ self.D).T, (m_inv @ self.K).T]))
-        arm_v = np.asarray(lay.v_index, dtype=int).ravel()
-        self._arm_v, self._arm_q = arm_v, np.asarray(lay.q_index, dtype=int).ravel()
-        self._platform_v = np.asarray(lay.platform_v_index, dtype=int)
-        # symmetric gather of M_aa from crba's upper triangle, read through M.T (C-contiguous): M[r,c] = M.T[c,r]
-        rows, cols = np.meshgrid(arm_v, arm_v, indexing="ij")
-        self._m_flat = (np.maximum(rows, cols) * nv + np.minimum(rows, cols)).ravel()
-        self._j_rows = np.zeros((6 * n, nv))  # all grip-point Jacobians stacked, (6N, nv)
-        self._J = np.zeros((6 * n, n * nj))  # arm columns only: block-diagonal since arm i does not move ee j
+        self.zb, self.ob = zb, ob = feature_blocks(n, model.nq, nv), output_blocks(n, nj, len(self.edges))
+        self.z = z = np.zeros(zb.size)
+        z[zb.one] = 1.0
+        self.out = out = np.zeros(ob.size)
+        self.u = out[ob.u].reshape(n, 6)
+        self.edge_out = out[ob.edges]
+        self._b, self._qdd0 = out[ob.b], out[ob.qdd0]
+        self._xi_d_next, self._w_tool = out[ob.xi_d_next], out[ob.w_tool]
+        self.platform_features = out[ob.platform]
+        self.q = z[zb.q]  # Pinocchio's q and v: the loop writes MuJoCo's state here
+        self.v = z[zb.v]
+        self.xi_d = z[zb.xi_d].reshape(n, 3)
+        H = z[zb.H].reshape(n, 4, 4)
+        self._H_rows = [H[i] for i in range(n)]
+        self.xi = H[:, :3, 3]
+        self._R = H[:, :3, :3]
+        self._H, self._cH, self._sH = z[zb.H], z[zb.cH], z[zb.sH]
+        self._twist = z[zb.twist]
+        self.xi_dot = self._twist.reshape(n, 6)[:, :3]
+        self._wrench = z[zb.wrench]
+        self._wrench_t = self._wrench.reshape(n, 2, 3).transpose(0, 2, 1)  # (N, 3, 2): columns f, m
+        drift = z[zb.drift].reshape(n, 6)
+        self._drift_rows = [drift[i] for i in range(n)]
+        self._yaw_q = zb.q.start + int(layout.platform_v_index[2])  # q and v indices coincide (1-dof joints)
+        self._frames = tuple(int(f) for f in layout.ee_frames)
+        arm_v = np.asarray(layout.v_index, dtype=int).ravel()
+        arm_q = np.asarray(layout.q_index, dtype=int).ravel()
+        self._arm_v, self._arm_q = arm_v, arm_q
+        plat_v = np.asarray(layout.platform_v_index, dtype=int)
+        # two acceleration vectors: [q̈_p, 0] for the drift, [q̈_p, q̈*] for the inverse dynamics
+        self._a_fk = np.zeros(nv)
+        self._a_id = np.zeros(nv)
+        self._plat_v = plat_v
+        self._plat_fk = _view_or_none(self._a_fk, plat_v)
+        self._plat_id = _view_or_none(self._a_id, plat_v)
+        self._qdd = _view_or_none(self._a_id, arm_v)
+        self._qdd_buf = np.zeros(n * nj) if self._qdd is None else self._qdd
+        self._j_rows = np.zeros((6 * n, nv))  # per robot [lin ; ang]
+        self._j_blocks = [self._j_rows[6 * i : 6 * i + 6] for i in range(n)]
+        # the arm columns of the grip Jacobians, block-diagonal (6N × N·J): a view when the arms' dofs are contiguous
+        arm_cols = _view_or_none(np.arange(nv), arm_v)
+        self._J_view = arm_cols is not None
+        self._J = self._j_rows[:, arm_cols[0] : arm_cols[-1] + 1] if self._J_view else np.zeros((6 * n, n * nj))
+        self._Jt = self._J.T
+        self._arm_slice = slice(int(arm_cols[0]), int(arm_cols[-1]) + 1) if self._J_view else None
         self._JJt = np.zeros((6 * n, 6 * n))
-        self._M_aa = np.zeros((n * nj, n * nj))
-        self._h = np.zeros(n * nj)
-        self._a0 = np.zeros(nv)
-        self._drift = np.zeros((n, 6))
-        self._twist = np.zeros(6 * n)
-        self._z = np.zeros((n, 9))
-        self._b = np.zeros((n, 6))
-        self._E = np.zeros((n, 3, 3))
-        self._qdd0 = np.zeros(n * nj)
+        self._rhs = np.zeros(6 * n)
+        self._tmp6 = np.zeros(6 * n)
+        self._w_total = np.zeros(6 * n)
         self._tau = np.zeros(n * nj)
-        self._tau_raw = np.zeros(n * nj)
-        self._tmp = np.zeros(n * nj)
-        self._lim = np.asarray(lay.torque_limit, float).ravel()
-        self._q_home = np.asarray(lay.q_home, float).ravel()
-        self._R0t = np.ascontiguousarray(np.transpose(lay.home_rotation, (0, 2, 1)))
-        self._Rd_t = np.zeros((n, 3, 3))
-        self._wrench = np.zeros((n, 6))
-        self._offsets = np.zeros((2 * n, 3))
-        self._cross_b = np.zeros((2 * n, 3))
-        self._local = np.vstack([np.asarray(lay.sensor_offset, float), np.asarray(lay.tool_com_offset, float)])
-        self._tool_weight = np.asarray(lay.tool_mass, float)[:, None] * GRAVITY  # (N, 3) [N]
-        self._cross_b[n:] = self._tool_weight
-        self._payload_share = (self.payload_mass / n) * GRAVITY  # −f_motion/N [N]
-        self._grip_weight = np.asarray(lay.grip_mass, float)[:, None] * GRAVITY  # (N, 3) [N]
-        self.state = ArmState(
-            xi=np.zeros((n, 3)), xi_dot=np.zeros((n, 3)), omega=np.zeros((n, 3)), rotation=np.zeros((n, 3, 3)),
-            q_arm=np.zeros(n * nj), v_arm=np.zeros(n * nj),
-        )
-        self.f_star = np.zeros((n, 3))  # force of each arm on the object [N] (world), for the internal forces
+        self._tmpj = np.zeros(n * nj)
+        self._lim = np.asarray(layout.torque_limit, float).ravel()
+        self._neg_lim = -self._lim
+        self._wrench_map = build_wrench_map(np.asarray(layout.sensor_offset, float))
+        self._sens_loc = np.zeros((n, 6, 1))
+        self._grip_weight = (np.asarray(layout.tool_mass, float) + np.asarray(layout.grip_mass, float))[:, None] \
+            * GRAVITY
+        self._ramp_scale = 1.0
         self.clip_count = 0  # torque entries clipped so far
         self.clip_steps = 0  # steps with at least one clipped torque
 
-    # --- the two phases of one control step -------------------------------------------------------------------
+    # --- one control step ------------------------------------------------------------------------------------
 
-    def update(self, q: np.ndarray, v: np.ndarray, platform_acc: np.ndarray) -> ArmState:
-        """Evaluate the model at (q, v) (Pinocchio order) with the platform acceleration ``platform_acc`` [m/s², rad/s²]."""
-        model, data, st, n = self.model, self.data, self.state, self.n
-        a0 = self._a0
-        a0[self._platform_v] = platform_acc
-        np.take(pin.rnea(model, data, q, v, a0), self._arm_v, out=self._h)  # [M_ap q̈_p + h]_a
-        # rnea leaves neither the world placements nor the accelerations that frame queries read: one kinematics pass
-        pin.forwardKinematics(model, data, q, v, a0)
+    def update(self, platform_acc: np.ndarray) -> None:
+        """Kinematics at (:attr:`q`, :attr:`v`) with the platform acceleration (3,) [m/s², m/s², rad/s²]."""
+        model, data, q, v = self.model, self.data, self.q, self.v
+        if self._plat_fk is not None:
+            self._plat_fk[:] = platform_acc
+            self._plat_id[:] = platform_acc
+        else:
+            self._a_fk[self._plat_v] = platform_acc
+            self._a_id[self._plat_v] = platform_acc
+        pin.forwardKinematics(model, data, q, v, self._a_fk)
         pin.computeJointJacobians(model, data)
-        pin.crba(model, data, q)
-        np.take(data.M.T, self._m_flat, out=self._M_aa.reshape(-1))
         lwa = pin.LOCAL_WORLD_ALIGNED
-        j_rows, drift = self._j_rows, self._drift
-        for i, fid in enumerate(self.layout.ee_frames):
-            j_rows[6 * i : 6 * i + 6] = pin.getFrameJacobian(model, data, fid, lwa)
-            drift[i] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector
-            h = pin.updateFramePlacement(model, data, fid).homogeneous
-            st.xi[i] = h[:3, 3]
-            st.rotation[i] = h[:3, :3]
-        np.take(j_rows, self._arm_v, axis=1, out=self._J)
-        np.matmul(j_rows, v, out=self._twist)
-        tw = self._twist.reshape(n, 6)
-        st.xi_dot[:] = tw[:, :3]
-        st.omega[:] = tw[:, 3:]
-        np.take(q, self._arm_q, out=st.q_arm)
-        np.take(v, self._arm_v, out=st.v_arm)
-        return st
+        for fid, j_block, c_row, h_row in zip(self._frames, self._j_blocks, self._drift_rows, self._H_rows,
+                                              strict=True):
+            j_block[:] = pin.getFrameJacobian(model, data, fid, lwa)
+            c_row[:] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector
+            h_row[:] = pin.updateFramePlacement(model, data, fid).homogeneous
+        if not self._J_view:
+            self._j_rows.take(self._arm_v, axis=1, out=self._J)
+        np.matmul(self._j_rows, v, out=self._twist)
 
-    def set_wrist_wrenches(self, force: np.ndarray, torque: np.ndarray) -> np.ndarray:
-        """Object wrench W*_i at the grip points from the wrist sensors' world-frame ``force``, ``torque`` (N, 3).
+    def set_wrist_wrenches(self, sensor: np.ndarray, rotation: np.ndarray) -> None:
+        """The wrench W_i beyond the Pinocchio model, at the grip point, world frame, from the wrist sensors.
 
-        The sensors read the force the arm exerts on everything beyond the sensor site, at that site. The wrench of
-        what the Pinocchio model lacks, at the grip point, is the reading less the tool body's weight (its acceleration
-        is neglected), with the moment moved to the grip point: W = (f_s + m_t g, m_s + (p_s − p_e) × f_s +
-        (c_t − p_e) × m_t g); it enters the torques. The force on the object is f* = f_s + (m_t + m_grip) g; it is
-        returned (N, 3) [N] and kept in :attr:`f_star`. Call after :meth:`update` (uses the grip frames' rotation).
+        ``sensor`` (N, 6): each sensor's force and torque in its site frame (what the arm exerts on everything beyond
+        the site, at the site); ``rotation`` (N, 3, 3): the sensor sites' orientation (site → world) at the time of
+        the reading. W = (R f + m_t g, R (m + s × f) + (R c) × m_t g): the tool body, which the Pinocchio model
+        holds, is removed (its acceleration neglected; its weight terms come from G, see :mod:`sim.control_map`),
+        and the moment is moved to the grip point.
         """
-        n, w = self.n, self._wrench
-        np.matmul(self.state.rotation, self._local.reshape(2, n, 3)[..., None], out=self._offsets.reshape(2, n, 3, 1))
-        self._cross_b[:n] = force
-        r, f = self._offsets, self._cross_b
-        moment = _cross_rows(r, f)
-        np.add(force, self._tool_weight, out=w[:, :3])
-        np.add(torque, moment[:n], out=w[:, 3:])
-        w[:, 3:] += moment[n:]
-        np.add(w[:, :3], self._grip_weight, out=self.f_star)
-        return self.f_star
+        np.matmul(self._wrench_map, sensor[:, :, None], out=self._sens_loc)
+        np.matmul(rotation, self._sens_loc.reshape(self.n, 2, 3).transpose(0, 2, 1), out=self._wrench_t)
 
-    def torques(self, xi_d: np.ndarray, xi_dot_d: np.ndarray, f_d: np.ndarray, yaw: float, yaw_rate: float
-                ) -> np.ndarray:
-        """Arm torques (N·J,) [N·m], clipped, for the targets ξ_d, ξ̇_d, f_d (N, 3) and the platform yaw [rad], rate.
+    @property
+    def f_star(self) -> np.ndarray:
+        """Force of each arm on the object f*_i (N, 3) [N], world frame."""
+        return self._wrench.reshape(self.n, 6)[:, :3] + self._grip_weight
 
-        Call after :meth:`update` and :meth:`set_wrist_wrenches`.
+    @property
+    def q_arm(self) -> np.ndarray:
+        """The arm joints (N·J,) [rad]."""
+        return self.q[self._arm_q]
+
+    def set_ramp(self, scale: float) -> None:
+        """Scale u by ``scale`` ∈ [0, 1] from now on (a smooth start; 1 = off)."""
+        self._ramp_scale = float(scale)
+        self.G = self.G0 + self._ramp_scale * self.Gu
+
+    def torques(self, out: np.ndarray) -> int:
+        """Write the clipped arm torques (N·J,) [N·m] into ``out``; return how many entries were clipped.
+
+        Call after :meth:`update` and :meth:`set_wrist_wrenches`. Also evaluates u (:attr:`u`), the platform
+        features and the next ξ_d (applied by :meth:`advance`). Raises :class:`numpy.linalg.LinAlgError` if the
+        grip-point Jacobians lose rank.
         """
-        st, g, n = self.state, self.gains, self.n
-        z, b = self._z, self._b
-        # translational impedance: a_lin = M⁻¹ (f_d − f − D (ξ̇ − ξ̇_d) − K (ξ − ξ_d)), f = f* − f_motion/N
-        np.subtract(f_d, self.f_star, out=z[:, 0:3])
-        z[:, 0:3] -= self._payload_share
-        np.subtract(xi_dot_d, st.xi_dot, out=z[:, 3:6])
-        np.subtract(xi_d, st.xi, out=z[:, 6:9])
-        np.matmul(z, self._G, out=b[:, :3])
-        # rotational impedance about R_d = R_z(yaw) R_0: φ = ½ vee(E − Eᵀ), E = R R_dᵀ (sin θ · axis, world frame)
-        c, s = np.cos(yaw), np.sin(yaw)
-        rz_t = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-        np.matmul(self._R0t, rz_t, out=self._Rd_t)
-        np.matmul(st.rotation, self._Rd_t, out=self._E)
-        e = self._E.reshape(n, 9)
-        phi = np.take(e, _VEE_PLUS, axis=1)
-        phi -= np.take(e, _VEE_MINUS, axis=1)
-        alpha = b[:, 3:]
-        np.multiply(phi, -0.5 * g.rot_stiffness, out=alpha)
-        alpha -= g.rot_damping * st.omega
-        alpha[:, 2] += g.rot_damping * yaw_rate
-        b -= self._drift
-        # q̈* = J⁺ (ẍ* − c − J q̈0) + q̈0 ;  τ = M_aa q̈* + h + Jᵀ W*
-        qdd0, J = self._qdd0, self._J
-        np.subtract(self._q_home, st.q_arm, out=qdd0)
-        qdd0 *= g.null_stiffness
-        qdd0 -= g.null_damping * st.v_arm
-        rhs = b.reshape(-1) - J @ qdd0
-        np.matmul(J, J.T, out=self._JJt)
-        if g.jacobian_damping:
-            self._JJt.flat[:: 6 * n + 1] += g.jacobian_damping
-        _, y, info = dposv(self._JJt, rhs)
+        z = self.z
+        yaw = float(z[self._yaw_q])
+        np.multiply(self._H, math.cos(yaw), out=self._cH)
+        np.multiply(self._H, math.sin(yaw), out=self._sH)
+        np.matmul(self.G, z, out=self.out)  # [u ; ẍ* − c ; q̈_0 ; ξ_d⁺ ; w_tool ; platform ; edges]
+        J, Jt = self._J, self._Jt
+        np.matmul(J, self._qdd0, out=self._tmp6)
+        np.subtract(self._b, self._tmp6, out=self._rhs)
+        np.matmul(J, Jt, out=self._JJt)
+        _, y, info = dposv(self._JJt, self._rhs)
         if info != 0:
-            raise SimulationError(f"the grip-point Jacobians are singular (LAPACK dposv info={info})")
-        qdd = J.T @ y
-        qdd += qdd0
-        tau = self._tau_raw
-        np.matmul(self._M_aa, qdd, out=tau)
-        tau += self._h
-        tau += J.T @ self._wrench.reshape(-1)
-        out = self._tau
-        np.clip(tau, -self._lim, self._lim, out=out)
-        if np.abs(tau).max() > 0.0 and not np.array_equal(tau, out):
-            clipped = int(np.count_nonzero(tau != out))
+            raise np.linalg.LinAlgError(f"the grip-point Jacobians are singular (LAPACK dposv info={info})")
+        qdd = self._qdd_buf
+        np.matmul(Jt, y, out=qdd)
+        qdd += self._qdd0
+        if self._qdd is None:
+            self._a_id[self._arm_v] = qdd
+        tau_id = pin.rnea(self.model, self.data, self.q, self.v, self._a_id)  # M_aa q̈* + [M_ap q̈_p + h]_a
+        tau = self._tau
+        np.add(self._wrench, self._w_tool, out=self._w_total)
+        np.matmul(Jt, self._w_total, out=tau)
+        if self._arm_slice is not None:
+            tau += tau_id[self._arm_slice]
+        else:
+            tau += tau_id[self._arm_v]
+        np.maximum(tau, self._neg_lim, out=out)
+        np.minimum(out, self._lim, out=out)
+        np.subtract(tau, out, out=self._tmpj)
+        if self._tmpj.any():
+            clipped = int(np.count_nonzero(self._tmpj))
             self.clip_count += clipped
             self.clip_steps += 1
-        return out
+            return clipped
+        return 0
 
-
-def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise a × b of (k, 3) arrays in closed form (np.cross costs ~25 µs on small arrays)."""
-    ax, ay, az = a[:, 0], a[:, 1], a[:, 2]
-    bx, by, bz = b[:, 0], b[:, 1], b[:, 2]
-    return np.stack([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx], axis=1)
+    def advance(self) -> None:
+        """ξ_d ← ξ_d + Δt ξ̇_d (explicit Euler at the physics step), with the ξ̇_d of the last :meth:`torques`."""
+        self.xi_d.reshape(-1)[:] = self._xi_d_next

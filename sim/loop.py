@@ -25,7 +25,7 @@ import mujoco
 import numpy as np
 
 from controller.atomic import write_json_atomic
-from controller.errors import ConfigError, SimulationError
+from controller.errors import ConfigError
 from sim.design_check import check_design, initial_offset
 from sim.frame_map import fit_frame_map
 from sim.impedance import ImpedanceGains, ImpedanceLayer
@@ -124,6 +124,14 @@ def run_simulation(design: Any, config: SimConfig, *, progress: Callable[[float]
     return _Run(design, config, plant).execute(progress)
 
 
+def _contiguous(idx: np.ndarray) -> slice | None:
+    """``slice(a, b)`` if ``idx`` is the range a..b−1 (a view instead of a gather), else None."""
+    idx = np.asarray(idx).ravel()
+    if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
+        return slice(int(idx[0]), int(idx[0]) + idx.size)
+    return None
+
+
 class _Run:
     """The state of one run; :meth:`execute` is the hot loop."""
 
@@ -136,7 +144,8 @@ class _Run:
         d.qvel[:] = 0.0
         mujoco.mj_forward(m, d)
         xi_home = d.site_xpos[plant.ee_site_ids].copy()
-        home = PlatformHome.from_poses(d.qpos[plant.platform_qpos], xi_home, edge=tuple(design.edges[0]))
+        self.edges = np.asarray(design.edges, int).reshape(-1, 2)
+        home = PlatformHome.from_poses(d.qpos[plant.platform_qpos], xi_home, edge=tuple(self.edges[0]))
         fmap = fit_frame_map(np.asarray(design.x0)[0], xi_home)
         shift = fmap.R @ initial_offset(design, config.ic)
         if abs(shift[2]) > 1e-9:
@@ -145,156 +154,151 @@ class _Run:
         d.qpos[plant.platform_qpos[:2]] += shift[:2]  # the object hangs from the arms: it moves along
         mujoco.mj_forward(m, d)
         K = np.asarray(design.K if config.gain == "relaxed" else design.K_lqr, float)
-        self.K_sim = np.ascontiguousarray(fmap.gain_to_sim(K))
-        self.x_e = fmap.state_to_sim(np.asarray(design.x_e, float))
-        self.goal = self.x_e.reshape(-1, 3, 3)[:, 1, :].copy()
-        self.edges = np.asarray(design.edges, int).reshape(-1, 2)
-        self.layer = ImpedanceLayer(plant.pin_model, plant.layout, np.asarray(design.imp_M, float),
-                                    np.asarray(design.imp_D, float), np.asarray(design.imp_K, float),
-                                    payload_mass=plant.payload_mass, gains=config.impedance)
-        self.follower = PlatformFollower(home, gain=config.platform_gain, edge=tuple(self.edges[0]))
+        x_e = fmap.state_to_sim(np.asarray(design.x_e, float))
+        self.goal = x_e.reshape(-1, 3, 3)[:, 1, :].copy()
+        self.layer = ImpedanceLayer(plant.pin_model, plant.layout, fmap.gain_to_sim(K), x_e,
+                                    np.asarray(design.imp_M, float), np.asarray(design.imp_D, float),
+                                    np.asarray(design.imp_K, float), payload_mass=plant.payload_mass, dt=self.dt,
+                                    gains=config.impedance, edges=self.edges)
+        self.follower = PlatformFollower(home, gain=config.platform_gain)
         self.fmap = fmap
 
     def execute(self, progress: Callable[[float], None] | None) -> SimResult:
         cfg, plant, m, d, layer = self.config, self.plant, self.plant.model, self.data, self.layer
         n, dt = plant.n_robots, self.dt
+        n_edges = len(self.edges)
         n_steps = int(round(cfg.duration / dt))
         every = cfg.record_every
         capacity = n_steps // every + 2
-        buf = RunBuffer(capacity, n, len(self.edges), m.nq, plant.layout.n_arm_joints)
+        buf = RunBuffer(capacity, n, n_edges, m.nq, plant.layout.n_arm_joints)
         body_ids = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in plant.drawn_bodies])
         pose_pos = np.zeros((capacity, len(body_ids), 3))
         pose_quat = np.zeros((capacity, len(body_ids), 4))
 
-        # --- views and buffers used in the hot path --------------------------------------------------------
+        # --- views and buffers of the hot path (gathers only where the indices are not a contiguous range) --------
         qpos, qvel, ctrl, sensordata, site_xmat = d.qpos, d.qvel, d.ctrl, d.sensordata, d.site_xmat
-        q_pin = np.zeros(plant.pin_model.nq)
-        v_pin = np.zeros(plant.pin_model.nv)
+        q_pin, v_pin = layer.q, layer.v  # slices of the layer's feature vector
         q_map, v_map = plant.pin_from_mj_q, plant.pin_from_mj_v
         p_qpos, p_qvel = plant.platform_qpos, plant.platform_qvel
-        arm_act, plat_act = plant.arm_actuators, plant.platform_actuators
-        sens_idx = np.concatenate([plant.force_adr, plant.torque_adr])  # (2N, 3)
-        sens_raw = np.zeros((2 * n, 3))
-        sens_world = np.zeros((2, n, 3, 1))
-        sens_site = plant.sensor_site_ids
+        sens_idx = np.concatenate([plant.force_adr, plant.torque_adr], axis=1)  # (N, 6)
+        sens_slice = _contiguous(sens_idx)
+        sens = sensordata[sens_slice].reshape(n, 6) if sens_slice else np.zeros((n, 6))
         rot_s = np.zeros((n, 3, 3))
-        x = np.zeros((n, 3, 3))  # per robot [ξ_d, ξ, ξ̇]
-        x_flat = x.reshape(-1)
-        x_e, K_sim = self.x_e, self.K_sim
-        dx = np.zeros(9 * n)
-        u = np.zeros(6 * n)
-        u_r = u.reshape(n, 6)
-        xi_d = x[:, 0, :]
-        v_plat_prev = np.zeros(3)
+        sens_site = plant.sensor_site_ids
+        arm_slice = _contiguous(plant.arm_actuators)
+        tau_out = ctrl[arm_slice] if arm_slice else np.zeros(plant.arm_actuators.size)
+        plat_slice = _contiguous(plant.platform_actuators)
+        cmd_out = ctrl[plat_slice] if plat_slice else np.zeros(3)
+        pq_slice, pv_slice = _contiguous(p_qpos), _contiguous(p_qvel)
+        v_plat = qvel[pv_slice] if pv_slice else np.zeros(3)
+        v_prev = np.zeros(3)
         a_plat = np.zeros(3)
-        ei, ej = self.edges[:, 0], self.edges[:, 1]
-        k_ax = float(m.jnt_stiffness[m.dof_jntid[plant.axial_dof]]) if plant.axial_dof >= 0 else 0.0
+        inv_dt = 1.0 / dt
+        edge_out, plat_features = layer.edge_out, layer.platform_features
         axial_dof = plant.axial_dof
-        rest = None
-        peak_axial = peak_true = sumsq_axial = sumsq_true = 0.0
-        max_form_err = 0.0
+        qfrc_passive = d.qfrc_passive
+        follower = self.follower
+        peak_axial = peak_true = sumsq_axial = sumsq_true = max_form_err = 0.0
+        f_ax = [0.0] * n_edges
+        dist = [0.0] * n_edges
+        rest = [0.0] * n_edges
         lo, hi = plant.joint_range[:, 0], plant.joint_range[:, 1]
         ramp = cfg.ramp_time
         goal = self.goal
+        max_err_sq = cfg.max_tracking_error**2
+        settle_sq, speed_sq = cfg.settle_tol**2, cfg.settle_speed**2
         stop_reason = "duration"
         row = 0
         k = 0
-        progress_every = max(1, n_steps // 100)
+        progress_every = max(every, (n_steps // 100) // every * every)
         wall0 = time.perf_counter()
 
         for k in range(n_steps + 1):
-            t = k * dt
-            np.take(qpos, q_map, out=q_pin)
-            np.take(qvel, v_map, out=v_pin)
-            v_plat = qvel[p_qvel]
-            if k:
-                np.subtract(v_plat, v_plat_prev, out=a_plat)
-                a_plat *= 1.0 / dt
-            v_plat_prev[:] = v_plat
-            st = layer.update(q_pin, v_pin, a_plat)
+            qpos.take(q_map, out=q_pin)
+            qvel.take(v_map, out=v_pin)
+            if not pv_slice:
+                qvel.take(p_qvel, out=v_plat)
+            np.subtract(v_plat, v_prev, out=a_plat)  # q̈_p ≈ the servo's acceleration over the last step
+            a_plat *= inv_dt
+            v_prev[:] = v_plat
+            layer.update(a_plat)
             if k == 0:
-                xi_d[:] = st.xi  # Assumption 2: ξ_d(0) = ξ(0)
-                d0 = st.xi[ej] - st.xi[ei]
-                rest = np.sqrt(np.einsum("ek,ek->e", d0, d0))
-            x[:, 1, :] = st.xi
-            x[:, 2, :] = st.xi_dot
-            np.subtract(x_e, x_flat, out=dx)
-            np.matmul(K_sim, dx, out=u)  # u = −K (x − x_e)
-            if ramp and t < ramp:
-                s = t / ramp
-                u *= s * s * (3.0 - 2.0 * s)
-            # wrist sensors (one step old) to the world frame
-            np.take(sensordata, sens_idx, out=sens_raw)
-            np.take(site_xmat, sens_site, axis=0, out=rot_s.reshape(n, 9))
-            np.matmul(rot_s, sens_raw.reshape(2, n, 3, 1), out=sens_world)
-            f_star = layer.set_wrist_wrenches(sens_world[0, :, :, 0], sens_world[1, :, :, 0])
-            xi_dot_d = u_r[:, :3]
+                layer.xi_d[:] = layer.xi  # Assumption 2: ξ_d(0) = ξ(0)
+                a_plat[:] = 0.0
+            if not sens_slice:
+                sensordata.take(sens_idx, out=sens)
+            site_xmat.take(sens_site, axis=0, out=rot_s.reshape(n, 9))
+            layer.set_wrist_wrenches(sens, rot_s)  # the readings of the last mj_step (one step old)
+            if ramp:
+                t = k * dt
+                s = min(t / ramp, 1.0)
+                layer.set_ramp(s * s * (3.0 - 2.0 * s))
+                if s >= 1.0:
+                    ramp = 0.0
+            pose = qpos[pq_slice].tolist() if pq_slice else qpos[p_qpos].tolist()
             try:
-                tau = layer.torques(xi_d, xi_dot_d, u_r[:, 3:], qpos[p_qpos[2]], qvel[p_qvel[2]])
-            except SimulationError:
+                layer.torques(tau_out)
+            except np.linalg.LinAlgError:
                 stop_reason = "singular"
                 break
-            cmd = self.follower.compute_command(qpos[p_qpos], xi_d, xi_dot_d)
+            follower.compute_command(pose, plat_features.tolist(), cmd_out)
             # internal force along each edge at the full rate (eqs. 6, 8): ½ (f*_j − f*_i)·e_ij, + = stretch
-            e_vec = st.xi[ej] - st.xi[ei]
-            dist = np.sqrt(np.einsum("ek,ek->e", e_vec, e_vec))
-            f_ax = 0.5 * np.einsum("ek,ek->e", f_star[ej] - f_star[ei], e_vec) / dist
-            fa = float(np.abs(f_ax).max())
-            peak_axial = max(peak_axial, fa)
-            sumsq_axial += fa * fa
-            ferr = float(np.abs(dist - rest).max())
-            max_form_err = max(max_form_err, ferr)
-            f_true = -float(d.qfrc_passive[axial_dof]) if axial_dof >= 0 else math.nan
+            ev = edge_out.tolist()
+            for e in range(n_edges):
+                dfx, dfy, dfz, dx, dy, dz = ev[6 * e : 6 * e + 6]
+                de = math.sqrt(dx * dx + dy * dy + dz * dz)
+                fa = 0.5 * (dfx * dx + dfy * dy + dfz * dz) / de
+                f_ax[e], dist[e] = fa, de
+                if k == 0:
+                    rest[e] = de
+                sumsq_axial += fa * fa
+                if abs(fa) > peak_axial:
+                    peak_axial = abs(fa)
+                if abs(de - rest[e]) > max_form_err:
+                    max_form_err = abs(de - rest[e])
             if axial_dof >= 0:
-                peak_true = max(peak_true, abs(f_true))
+                f_true = -qfrc_passive[axial_dof]  # k q + c q̇ of the bar's slide, same instant as the sensors
                 sumsq_true += f_true * f_true
+                if abs(f_true) > peak_true:
+                    peak_true = abs(f_true)
+            else:
+                f_true = math.nan
 
             if k % every == 0:
-                if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(q_pin))):
-                    stop_reason = "non_finite"
+                stop_reason = self._check(tau_out, q_pin, layer, lo, hi, max_err_sq)
+                if stop_reason != "duration":
                     break
-                if d.warning.number.any():
-                    stop_reason = "mujoco_warning"
-                    break
-                q_arm = st.q_arm
-                if np.any(q_arm <= lo) or np.any(q_arm >= hi):
-                    stop_reason = "joint_limit"
-                    break
-                err = x[:, 1, :] - xi_d
-                if float(np.einsum("ik,ik->i", err, err).max()) > cfg.max_tracking_error**2:
-                    stop_reason = "tracking_error"
-                    break
-                buf.t[row] = t
-                buf.xi[row] = st.xi
-                buf.xi_d[row] = xi_d
-                buf.xi_dot[row] = st.xi_dot
-                buf.u[row] = u_r
+                buf.t[row] = k * dt
+                buf.xi[row] = layer.xi
+                buf.xi_d[row] = layer.xi_d
+                buf.xi_dot[row] = layer.xi_dot
+                buf.u[row] = layer.u
+                f_star = layer.f_star
                 buf.f_int[row] = f_star - f_star.mean(axis=0)
                 buf.f_axial[row] = f_ax
                 buf.f_axial_true[row] = f_true
                 buf.distance[row] = dist
                 buf.q[row] = qpos
-                buf.tau[row] = tau.reshape(n, -1)
-                buf.platform[row] = qpos[p_qpos]
+                buf.tau[row] = tau_out.reshape(n, -1)
+                buf.platform[row] = pose
                 row += 1
                 if cfg.stop_when_settled and k:
-                    g = st.xi - goal
-                    if float(np.einsum("ik,ik->i", g, g).max()) <= cfg.settle_tol**2 and \
-                            float(np.einsum("ik,ik->i", st.xi_dot, st.xi_dot).max()) <= cfg.settle_speed**2:
+                    g = layer.xi - goal
+                    v = layer.xi_dot
+                    if float(np.einsum("ik,ik->i", g, g).max()) <= settle_sq and \
+                            float(np.einsum("ik,ik->i", v, v).max()) <= speed_sq:
                         stop_reason = "settled"
-                        # poses of this row below, then stop
-                if progress is not None and k % progress_every < every:
+                if progress is not None and k % progress_every == 0:
                     progress(k / n_steps)
             if k == n_steps:
-                if (k % every == 0) and row:
-                    pose_pos[row - 1] = d.xpos[body_ids]
-                    pose_quat[row - 1] = d.xquat[body_ids]
                 break
-            ctrl[arm_act] = tau
-            ctrl[plat_act] = cmd
+            if not arm_slice:
+                ctrl[plant.arm_actuators] = tau_out
+            if not plat_slice:
+                ctrl[plant.platform_actuators] = cmd_out
             mujoco.mj_step(m, d)
-            np.add(xi_d, dt * xi_dot_d, out=xi_d)
-            if k % every == 0:  # the poses of row−1 (state t_k): mj_step's forward pass computed them
+            layer.advance()
+            if k % every == 0:  # the poses of the row just written (state t_k): mj_step's forward pass made them
                 pose_pos[row - 1] = d.xpos[body_ids]
                 pose_quat[row - 1] = d.xquat[body_ids]
             if stop_reason == "settled":
@@ -302,22 +306,37 @@ class _Run:
         wall = time.perf_counter() - wall0
         if progress is not None:
             progress(min(1.0, k / max(n_steps, 1)))
-        n_run = k  # steps taken
-        record = buf.finish(row, edges=self.edges, rest_length=rest if rest is not None else np.zeros(len(self.edges)))
+        n_run = max(k, 1)
+        record = buf.finish(row, edges=self.edges, rest_length=np.array(rest))
         poses = BodyPoses(t=record.t.copy(), names=plant.drawn_bodies, xpos=pose_pos[:row].copy(),
                           xquat=pose_quat[:row].copy())
         stats = {
-            "steps": n_run, "wall_time": wall, "peak_axial": peak_axial, "rms_axial": math.sqrt(sumsq_axial / max(n_run, 1)),
+            "steps": k, "wall_time": wall, "peak_axial": peak_axial,
+            "rms_axial": math.sqrt(sumsq_axial / (n_run * max(n_edges, 1))),
             "peak_axial_true": peak_true if axial_dof >= 0 else math.nan,
-            "rms_axial_true": math.sqrt(sumsq_true / max(n_run, 1)) if axial_dof >= 0 else math.nan,
+            "rms_axial_true": math.sqrt(sumsq_true / n_run) if axial_dof >= 0 else math.nan,
             "max_formation_error": max_form_err, "clip_count": layer.clip_count, "clip_steps": layer.clip_steps,
-            "k_axial": k_ax,
         }
         summary = summarize(record, self.goal, stats, cfg, stop_reason, STOP_REASONS[stop_reason], plant.joint_range,
                             plant.arm_qpos, plant.layout.torque_limit)
         shapes = tuple(describe_body_shapes(m, plant.drawn_bodies))
         return SimResult(record=record, poses=poses, summary=summary, stop_reason=stop_reason, config=cfg,
                          shapes=shapes)
+
+    def _check(self, tau: np.ndarray, q_pin: np.ndarray, layer: ImpedanceLayer, lo: np.ndarray, hi: np.ndarray,
+               max_err_sq: float) -> str:
+        """The stop reason found at a recorded row ("duration" = none)."""
+        if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(q_pin)) and np.all(np.isfinite(layer.u))):
+            return "non_finite"
+        if self.data.warning.number.any():
+            return "mujoco_warning"
+        q_arm = layer.q_arm
+        if np.any(q_arm <= lo) or np.any(q_arm >= hi):
+            return "joint_limit"
+        err = layer.xi - layer.xi_d
+        if float(np.einsum("ik,ik->i", err, err).max()) > max_err_sq:
+            return "tracking_error"
+        return "duration"
 
 
 def write_run(out_dir: str | Path, result: SimResult, *, rrd_name: str = "run.rrd") -> None:

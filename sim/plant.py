@@ -38,7 +38,6 @@ class Plant:
     torque_adr: np.ndarray  # (N, 3) sensordata index of the wrist torques (site frame)
     sensor_site_ids: np.ndarray  # (N,)
     ee_site_ids: np.ndarray  # (N,)
-    grip_mass: np.ndarray  # (N,) [kg] bodies beyond the tool that are not the object (grip bodies)
     payload_mass: float  # [kg], 0 without an object
     axial_dof: int  # qvel index of ``bar_axial``, −1 without a bar
     home_qpos: np.ndarray  # (nq,) MuJoCo qpos at home
@@ -71,8 +70,8 @@ def build_plant(scene: Scene | str) -> Plant:
     sensor_offset, tool_com, tool_mass, grip_mass, home_rot = [], [], [], [], []
     for k in range(n):
         e, w, tool = ids.ee_site_ids[k], ids.wrist_site_ids[k], ids.tool_body_ids[k]
-        r_ee = data.site_xmat[e].reshape(3, 3)
-        sensor_offset.append(r_ee.T @ (data.site_xpos[w] - data.site_xpos[e]))
+        r_ee, r_w = data.site_xmat[e].reshape(3, 3), data.site_xmat[w].reshape(3, 3)
+        sensor_offset.append(r_w.T @ (data.site_xpos[w] - data.site_xpos[e]))
         # the tool body is in the control twin (rnea knows its weight); remove it from the reading
         tool_com.append(r_ee.T @ (data.xipos[tool] - data.site_xpos[e]))
         tool_mass.append(float(m.body_mass[tool]))
@@ -104,7 +103,7 @@ def build_plant(scene: Scene | str) -> Plant:
         arm_qpos=arm_q.ravel().copy(), joint_range=scene.arm_joint_ranges.reshape(-1, 2).copy(),
         force_adr=ids.wrist_force_adr.copy(), torque_adr=ids.wrist_torque_adr.copy(),
         sensor_site_ids=ids.wrist_site_ids.copy(), ee_site_ids=ids.ee_site_ids.copy(),
-        grip_mass=np.array(grip_mass), payload_mass=payload,
+        payload_mass=payload,
         axial_dof=-1 if ids.bar_axial_dof_adr is None else int(ids.bar_axial_dof_adr),
         home_qpos=data.qpos.copy(), drawn_bodies=drawn,
     )

@@ -8,8 +8,8 @@ formation (ξ_d, integrated by the controller, so known exactly and smooth) at t
     θ* = ψ_d − ψ_0,   p* = c_d − R_z(θ*) r_c
     v_cmd = ṗ* + k (p* − p),   ω_cmd = ψ̇_d + k (θ* − θ)
 
-with the feed-forward ṗ* = ċ_d − ψ̇_d Sᵀ... computed from ξ̇_d in closed form (ψ̇ = (d × ḋ)_z / |d_xy|²). Scalars
-are handled with :mod:`math` (numpy is slower on 2-vectors). The platform acceleration, which the arms' inverse
+with the feed-forward ṗ* = ċ_d − ψ̇_d e_z × o, o = R_z(θ*) r_c (ṗ*_x = ċ_x + ψ̇ o_y, ṗ*_y = ċ_y − ψ̇ o_x), and ψ̇ = (d × ḋ)_z / |d_xy|² from ξ_d, ξ̇_d of the first edge. Scalars are handled with
+:mod:`math` (numpy is slower on a handful of scalars). The platform acceleration, which the arms' inverse
 dynamics need, is estimated as the velocity difference over the last step (what the servo actually did then).
 """
 
@@ -45,27 +45,21 @@ class PlatformHome:
 class PlatformFollower:
     """The velocity command of the platform from the desired formation; keeps the heading unwrapped."""
 
-    def __init__(self, home: PlatformHome, gain: float = 8.0, edge: tuple[int, int] = (0, 1)) -> None:
+    def __init__(self, home: PlatformHome, gain: float = 8.0) -> None:
         if not (np.isfinite(gain) and gain > 0):
             raise ConfigError(f"platform gain must be finite and > 0 [1/s]; received {gain}")
-        self.home, self.gain, self.edge = home, float(gain), edge
-        self.command = np.zeros(3)  # (v_x [m/s], v_y [m/s], ω [rad/s])
-        self.target = np.zeros(3)
+        self.home, self.gain = home, float(gain)
+        self.target = (0.0, 0.0, 0.0)  # the platform pose the law drives to (x, y, yaw)
         self._psi_prev: float | None = None
 
-    def compute_command(self, pose: np.ndarray, xi_d: np.ndarray, xi_dot_d: np.ndarray) -> np.ndarray:
-        """Velocity command (3,) for the platform ``pose`` (x, y, yaw) and the desired ξ_d, ξ̇_d (N, 3)."""
-        i, j = self.edge
-        n = xi_d.shape[0]
-        cx = cy = vx = vy = 0.0
-        for r in range(n):  # N is 2-4: plain floats beat numpy reductions here
-            cx += xi_d[r, 0]
-            cy += xi_d[r, 1]
-            vx += xi_dot_d[r, 0]
-            vy += xi_dot_d[r, 1]
-        cx, cy, vx, vy = cx / n, cy / n, vx / n, vy / n
-        dx, dy = xi_d[j, 0] - xi_d[i, 0], xi_d[j, 1] - xi_d[i, 1]
-        ddx, ddy = xi_dot_d[j, 0] - xi_dot_d[i, 0], xi_dot_d[j, 1] - xi_dot_d[i, 1]
+    def compute_command(self, pose: list[float], features: list[float], out: np.ndarray) -> None:
+        """Write the velocity command (v_x [m/s], v_y [m/s], ω [rad/s]) into ``out`` (3,).
+
+        ``pose``: the platform's (x, y, yaw); ``features``: the desired formation's centroid (x, y), centroid velocity
+        (x, y), first-edge vector d (x, y) and its rate ḋ (x, y) — linear in ξ_d and u, so the impedance layer's one
+        matmul provides them (``ImpedanceLayer.platform_features``). Plain floats: numpy is slower on scalars.
+        """
+        cx, cy, vx, vy, dx, dy, ddx, ddy = features
         psi = math.atan2(dy, dx)
         if self._psi_prev is not None:  # unwrap: stay within π of the previous heading
             psi += 2.0 * math.pi * round((self._psi_prev - psi) / (2.0 * math.pi))
@@ -77,10 +71,7 @@ class PlatformFollower:
         ox, oy = c * rx - s * ry, s * rx + c * ry  # R_z(θ*) r_c
         px, py = cx - ox, cy - oy
         k = self.gain
-        cmd = self.command
-        cmd[0] = vx + psi_dot * oy + k * (px - pose[0])
-        cmd[1] = vy - psi_dot * ox + k * (py - pose[1])
-        cmd[2] = psi_dot + k * (th_t - pose[2])
-        t = self.target
-        t[0], t[1], t[2] = px, py, th_t
-        return cmd
+        out[0] = vx + psi_dot * oy + k * (px - pose[0])
+        out[1] = vy - psi_dot * ox + k * (py - pose[1])
+        out[2] = psi_dot + k * (th_t - pose[2])
+        self.target = (px, py, th_t)

@@ -1,0 +1,185 @@
+"""The linear part of one control step as one matrix: ``out = G z`` (see :mod:`sim.impedance`).
+
+The feature vector z holds, robot after robot within each block (N robots, J arm joints each):
+
+    xi_d (3N)    desired positions ξ_d [m]
+    H, cH, sH (16N each)  grip frames' homogeneous transforms (row-major 4×4), and H times cos θ and sin θ of the
+                 platform yaw θ (so that the orientation error about R_d = R_z(θ) R_0 is linear in z)
+    twist (6N)   grip-point twists [v ; ω] [m/s ; rad/s]
+    wrench (6N)  measured wrench at the grip point without the tool's weight, world frame [f ; m] [N ; N·m]
+    drift (6N)   c = J̇v + J_p q̈_p [lin ; ang]
+    q, v         Pinocchio's configuration and velocity (platform and arms)
+    one (1)      the constant 1
+
+and G maps it to, in this order:
+
+    u (6N)        u = −K (x − x_e), x_i = [ξ_d,i ; ξ_i ; ξ̇_i], u_i = [ξ̇_d,i ; f_d,i]
+    b (6N)        ẍ* − c, the commanded grip-point acceleration less the drift [lin ; ang]
+    qdd0 (JN)     posture acceleration k_n (q_home − q) − d_n q̇ of the arm joints
+    xi_d_next (3N) ξ_d + Δt ξ̇_d (the controller's explicit Euler step)
+    w_tool (6N)   the tool body's weight and its moment about the grip point, to add to the wrench for Jᵀ W
+    platform (8)  for the platform law: centroid of ξ_d (x, y), of ξ̇_d (x, y), first edge of ξ_d (x, y), of ξ̇_d (x, y)
+    edges (6E)    per formation edge (i, j): f*_j − f*_i and ξ_j − ξ_i
+
+With E = R R_dᵀ = (R R_0ᵀ) R_zᵀ and F = R R_0ᵀ (linear in R), the orientation error ½ vee(E − Eᵀ) is
+½ (F20 s + F21 c − F12, F02 − F20 c + F21 s, F10 c − F11 s − F00 s − F01 c): linear in (H, cH, sH).
+
+G = G0 + s Gu where Gu holds everything that passes through u and s ∈ [0, 1] is the optional start-up ramp.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+# ½ vee(E − Eᵀ) in terms of F = R R_0ᵀ: per component a list of (F row, F column, coefficient, factor) where the
+# factor is 1, cos θ or sin θ (see the module docstring)
+_PHI_TERMS = (
+    ((2, 0, 1.0, "s"), (2, 1, 1.0, "c"), (1, 2, -1.0, "1")),
+    ((0, 2, 1.0, "1"), (2, 0, -1.0, "c"), (2, 1, 1.0, "s")),
+    ((1, 0, 1.0, "c"), (1, 1, -1.0, "s"), (0, 0, -1.0, "s"), (0, 1, -1.0, "c")),
+)
+
+
+class Blocks:
+    """Consecutive named slices of a vector (``.name`` is a slice, ``.size`` the total length)."""
+
+    def __init__(self, sizes: list[tuple[str, int]]) -> None:
+        start = 0
+        for name, size in sizes:
+            setattr(self, name, slice(start, start + size))
+            start += size
+        self.size = start
+
+
+def feature_blocks(n: int, nq: int, nv: int) -> Blocks:
+    return Blocks([("xi_d", 3 * n), ("H", 16 * n), ("cH", 16 * n), ("sH", 16 * n), ("twist", 6 * n),
+                   ("wrench", 6 * n), ("drift", 6 * n), ("q", nq), ("v", nv), ("one", 1)])
+
+
+def output_blocks(n: int, nj: int, n_edges: int) -> Blocks:
+    return Blocks([("u", 6 * n), ("b", 6 * n), ("qdd0", nj * n), ("xi_d_next", 3 * n), ("w_tool", 6 * n),
+                   ("platform", 8), ("edges", 6 * n_edges)])
+
+
+@dataclass(frozen=True)
+class LawParameters:
+    """What G is made of: the gain and goal in scene coordinates, the impedance, the gains, the loads."""
+
+    K: np.ndarray  # (6N, 9N)
+    x_e: np.ndarray  # (9N,) [m, m, m/s]
+    M: np.ndarray  # (3, 3) [kg]
+    D: np.ndarray  # (3, 3) [N·s/m]
+    Kimp: np.ndarray  # (3, 3) [N/m]
+    rot_stiffness: float  # [1/s²]
+    rot_damping: float  # [1/s]
+    null_stiffness: float  # [1/s²]
+    null_damping: float  # [1/s]
+    q_home: np.ndarray  # (N·J,) [rad]
+    home_rotation: np.ndarray  # (N, 3, 3) R_0: grip frames relative to the platform's yaw frame at home
+    arm_q: np.ndarray  # (N·J,) arm joints in Pinocchio's q
+    arm_v: np.ndarray  # (N·J,) arm joints in Pinocchio's v
+    yaw_v: int  # the platform yaw in Pinocchio's v
+    tool_mass: np.ndarray  # (N,) [kg], in the Pinocchio model, beyond the sensor
+    tool_com: np.ndarray  # (N, 3) [m] tool centre of mass relative to the grip point, grip frame
+    grip_mass: np.ndarray  # (N,) [kg], neither in the Pinocchio model nor part of the object
+    payload_mass: float  # [kg]
+    gravity: np.ndarray  # (3,) [m/s²]
+    dt: float  # [s]
+    edges: np.ndarray  # (E, 2)
+
+
+def build_feature_map(p: LawParameters, n: int, nj: int, nq: int, nv: int) -> tuple[np.ndarray, np.ndarray]:
+    """G0, Gu (rows: :func:`output_blocks`, columns: :func:`feature_blocks`)."""
+    zb, ob = feature_blocks(n, nq, nv), output_blocks(n, nj, len(p.edges))
+    G0 = np.zeros((ob.size, zb.size))
+    Gu = np.zeros_like(G0)
+    one = zb.one.start
+    xyz = np.arange(3)
+
+    def pos(i: int) -> np.ndarray:  # ξ_i inside H_i (column 3 of the 4×4)
+        return zb.H.start + 16 * i + 4 * xyz + 3
+
+    # u = −K (P z − x_e), x_i = [ξ_d,i ; ξ_i ; ξ̇_i]
+    P = np.zeros((9 * n, zb.size))
+    for i in range(n):
+        P[9 * i + xyz, zb.xi_d.start + 3 * i + xyz] = 1.0
+        P[9 * i + 3 + xyz, pos(i)] = 1.0
+        P[9 * i + 6 + xyz, zb.twist.start + 6 * i + xyz] = 1.0
+    U = -p.K @ P
+    U[:, one] += p.K @ p.x_e
+    Gu[ob.u] = U
+    m_inv = np.linalg.inv(p.M)
+    g = p.gravity
+    for i in range(n):
+        lin = ob.b.start + 6 * i + xyz
+        ang = lin + 3
+        w_f = zb.wrench.start + 6 * i + xyz  # measured force (without the tool's weight)
+        # a_lin = M⁻¹ (f_d − f) + M⁻¹D (ξ̇_d − ξ̇) + M⁻¹K (ξ_d − ξ),
+        # f = f* − f_motion/N = W_f + m_t g + (m_grip + m_o/N) g
+        Gu[lin] += m_inv @ U[6 * i + 3 + xyz] + (m_inv @ p.D) @ U[6 * i + xyz]
+        G0[np.ix_(lin, w_f)] -= m_inv
+        G0[lin, one] -= m_inv @ ((p.tool_mass[i] + p.grip_mass[i] + p.payload_mass / n) * g)
+        G0[np.ix_(lin, zb.twist.start + 6 * i + xyz)] -= m_inv @ p.D
+        G0[np.ix_(lin, zb.xi_d.start + 3 * i + xyz)] += m_inv @ p.Kimp
+        G0[np.ix_(lin, pos(i))] -= m_inv @ p.Kimp
+        # α = −k_r ½ vee(E − Eᵀ) − d_r ω + d_r θ̇ e_z, F[a, b] = Σ_j R[a, j] R_0[b, j]
+        for k in range(3):
+            for a, b_, coef, factor in _PHI_TERMS[k]:
+                base = {"1": zb.H, "c": zb.cH, "s": zb.sH}[factor].start + 16 * i + 4 * a
+                G0[ang[k], base + xyz] -= 0.5 * p.rot_stiffness * coef * p.home_rotation[i][b_]
+            G0[ang[k], zb.twist.start + 6 * i + 3 + k] -= p.rot_damping
+        G0[ang[2], zb.v.start + p.yaw_v] += p.rot_damping
+        # − c (drift stored [lin ; ang])
+        G0[lin, zb.drift.start + 6 * i + xyz] -= 1.0
+        G0[ang, zb.drift.start + 6 * i + 3 + xyz] -= 1.0
+        # tool weight w = m_t g at its centre of mass r = R c: moment r × w, R read from H
+        w = p.tool_mass[i] * g
+        wt = ob.w_tool.start + 6 * i
+        G0[wt + xyz, one] = w
+        for a in range(3):  # (r × w)_a = r_b w_c − r_c w_b, (a, b, c) cyclic; r_b = Σ_j R[b, j] c_j
+            b_, c_ = (a + 1) % 3, (a + 2) % 3
+            for j in range(3):
+                G0[wt + 3 + a, zb.H.start + 16 * i + 4 * b_ + j] += p.tool_com[i, j] * w[c_]
+                G0[wt + 3 + a, zb.H.start + 16 * i + 4 * c_ + j] -= p.tool_com[i, j] * w[b_]
+    for k in range(nj * n):
+        G0[ob.qdd0.start + k, zb.q.start + p.arm_q[k]] = -p.null_stiffness
+        G0[ob.qdd0.start + k, zb.v.start + p.arm_v[k]] = -p.null_damping
+        G0[ob.qdd0.start + k, one] = p.null_stiffness * p.q_home[k]
+    for i in range(n):
+        G0[ob.xi_d_next.start + 3 * i + xyz, zb.xi_d.start + 3 * i + xyz] = 1.0
+        Gu[ob.xi_d_next.start + 3 * i + xyz] += p.dt * U[6 * i + xyz]
+    op = ob.platform.start
+    for i in range(n):  # centroids of ξ_d and ξ̇_d
+        G0[op + np.arange(2), zb.xi_d.start + 3 * i + np.arange(2)] += 1.0 / n
+        Gu[op + 2 + np.arange(2)] += U[6 * i + np.arange(2)] / n
+    if len(p.edges):
+        i, j = p.edges[0]  # the heading: the first edge's direction
+        G0[op + 4 + np.arange(2), zb.xi_d.start + 3 * j + np.arange(2)] += 1.0
+        G0[op + 4 + np.arange(2), zb.xi_d.start + 3 * i + np.arange(2)] -= 1.0
+        Gu[op + 6 + np.arange(2)] += U[6 * j + np.arange(2)] - U[6 * i + np.arange(2)]
+    for e, (i, j) in enumerate(p.edges):
+        r = ob.edges.start + 6 * e
+        for k in range(3):  # f*_j − f*_i, f* = W_f + (m_t + m_grip) g
+            G0[r + k, zb.wrench.start + 6 * j + k] += 1.0
+            G0[r + k, zb.wrench.start + 6 * i + k] -= 1.0
+            G0[r + k, one] = ((p.tool_mass[j] + p.grip_mass[j]) - (p.tool_mass[i] + p.grip_mass[i])) * g[k]
+            G0[r + 3 + k, pos(j)[k]] += 1.0
+            G0[r + 3 + k, pos(i)[k]] -= 1.0
+    return G0, Gu
+
+
+def build_wrench_map(sensor_offset: np.ndarray) -> np.ndarray:
+    """(N, 6, 6): a sensor reading [f ; m] (site frame) ↦ [f ; m'], m' = m + s × f.
+
+    ``sensor_offset`` (N, 3): s = p_sensor − p_grip in the sensor frame [m], so that m' is the moment about the grip
+    point; rotating the result by the sensor's orientation gives W in the world frame.
+    """
+    n = len(sensor_offset)
+    T = np.zeros((n, 6, 6))
+    for i in range(n):
+        s = np.asarray(sensor_offset[i], float)
+        skew = np.array([[0.0, -s[2], s[1]], [s[2], 0.0, -s[0]], [-s[1], s[0], 0.0]])
+        T[i] = np.block([[np.eye(3), np.zeros((3, 3))], [skew, np.eye(3)]])
+    return T

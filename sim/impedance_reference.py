@@ -1,0 +1,52 @@
+"""A plain, arm-by-arm implementation of the impedance law of :mod:`sim.impedance`, for the tests (slow).
+
+It follows the docstring of :mod:`sim.impedance` line by line with general numpy (explicit mass matrix, pseudo-inverse
+per arm, np.linalg.solve), so that the fused implementation can be compared with it to round-off.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from sim.impedance import GRAVITY, ArmLayout, ImpedanceGains
+
+
+def reference_torques(model: pin.Model, layout: ArmLayout, q: np.ndarray, v: np.ndarray, platform_acc: np.ndarray,
+                      xi_d: np.ndarray, xi_dot_d: np.ndarray, f_d: np.ndarray, wrench: np.ndarray, yaw: float,
+                      yaw_rate: float, M: np.ndarray, D: np.ndarray, Kimp: np.ndarray, payload_mass: float,
+                      gains: ImpedanceGains) -> np.ndarray:
+    """The same law as :class:`ImpedanceLayer`, arm by arm with plain numpy (slow; for the tests). Unclipped τ (N·J,).
+
+    ``wrench`` (N, 6): W_i at the grip point, world frame (force, moment) beyond the Pinocchio model.
+    """
+    data = model.createData()
+    a0 = np.zeros(model.nv)
+    a0[layout.platform_v_index] = platform_acc
+    tau_id = pin.rnea(model, data, q, v, a0).copy()
+    Mfull = pin.crba(model, data, q).copy()
+    Mfull = np.triu(Mfull) + np.triu(Mfull, 1).T
+    pin.forwardKinematics(model, data, q, v, a0)
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    c, s = np.cos(yaw), np.sin(yaw)
+    rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    out = []
+    for i, fid in enumerate(layout.ee_frames):
+        idx = np.asarray(layout.v_index[i])
+        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        twist = J @ v
+        drift = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).vector
+        pose = data.oMf[fid]
+        f_obj = wrench[i, :3] + float(layout.grip_mass[i]) * GRAVITY
+        f = f_obj + payload_mass / len(layout.ee_frames) * GRAVITY
+        a_lin = np.linalg.solve(M, f_d[i] - f - D @ (twist[:3] - xi_dot_d[i]) - Kimp @ (pose.translation - xi_d[i]))
+        E = pose.rotation @ (rz @ layout.home_rotation[i]).T
+        phi = 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
+        alpha = -gains.rot_stiffness * phi - gains.rot_damping * (twist[3:] - np.array([0.0, 0.0, yaw_rate]))
+        Ja = J[:, idx]
+        qa = q[np.asarray(layout.q_index[i])]
+        qdd0 = gains.null_stiffness * (np.asarray(layout.q_home[i]) - qa) - gains.null_damping * v[idx]
+        qdd = np.linalg.pinv(Ja) @ (np.concatenate([a_lin, alpha]) - drift - Ja @ qdd0) + qdd0
+        out.append(Mfull[np.ix_(idx, idx)] @ qdd + tau_id[idx] + Ja.T @ wrench[i])
+    return np.concatenate(out)
