@@ -13,7 +13,9 @@ import pytest
 from controller.config import preset
 from controller.cost import closed_loop, compute_cost, compute_cost_and_gradient, spectral_abscissa
 from controller.design import (
+    STOP_COST_CHANGE,
     STOP_GRADIENT,
+    STOP_LINE_SEARCH,
     STOP_MAX_ITERATIONS,
     STOP_TIME,
     BfgsSettings,
@@ -24,6 +26,7 @@ from controller.design import (
 )
 from controller.errors import ConfigError, DesignError
 from controller.linear import formation_error, simulate_linear
+from controller.lqr import design_lqr
 from controller.pipeline import run_design
 from experiments.threads import limit_blas_threads
 
@@ -34,6 +37,12 @@ MIN_FORMATION_RATIO = {"fast": 20.0, "paper": 5.0}
 @pytest.fixture(scope="module", autouse=True)
 def _one_blas_thread():
     limit_blas_threads(1)
+
+
+def _fast_start(margin=0.01):
+    """The fast preset's cost problem and its margin-σ LQR start (Q = I, R = 20 I, as run_design makes it)."""
+    problem = preset("fast").build_cost_problem()
+    return problem, design_lqr(problem.model.A, problem.model.B, 1.0, 20.0, margin=margin).K
 
 
 @pytest.fixture(scope="module")
@@ -79,8 +88,7 @@ def test_identical_inputs_give_an_identical_gain():
 
 
 def test_caps_and_stop_reasons():
-    problem = preset("fast").build_cost_problem()
-    start = run_design(dataclasses.replace(preset("fast"), max_iterations=1)).start.K
+    problem, start = _fast_start()
     r = design_gain(problem, start, BfgsSettings(margin=0.01, max_iterations=3))
     assert (r.stop_reason, r.iterations, len(r.history)) == (STOP_MAX_ITERATIONS, 3, 4)
     assert all(h.step > 0 and h.evaluations >= 1 and h.time >= 0 for h in r.history[1:])
@@ -94,19 +102,73 @@ def test_non_stabilising_start_is_rejected():
         design_gain(problem, np.zeros((12, 18)), BfgsSettings(margin=0.01))
 
 
-def test_line_search_rejects_gains_without_margin():
-    team = run_design(dataclasses.replace(preset("fast"), max_iterations=1))
-    problem, K = team.problem, team.start.K
-    obj = _Objective(problem, K.shape, margin=0.01)
+def test_stability_guard_uses_the_margin_not_zero():
+    # LQR for A + 0.004 I leaves the slowest mode at about −0.008 1/s: stable, but inside the margin σ = 0.01
+    problem, K_in = _fast_start(margin=0.004)
+    _, K_out = _fast_start(margin=0.01)
+    a_in, a_out = (spectral_abscissa(closed_loop(problem, K)) for K in (K_in, K_out))
+    assert -0.01 < a_in < 0.0 and a_out <= -0.01
+    obj = _Objective(problem, K_in.shape, margin=0.01)
+    assert not obj.stable(K_in.ravel()) and obj.stable(K_out.ravel())
+    with pytest.raises(DesignError, match=r"real part -0\.00[0-9]+ \(needs <= -0\.01\)"):
+        design_gain(problem, K_in, BfgsSettings(margin=0.01))
+
+
+def test_line_search_rejects_gains_without_margin_and_returns_a_wolfe_step():
+    problem, K = _fast_start()
+    settings = BfgsSettings(margin=0.01)
+    obj = _Objective(problem, K.shape, margin=settings.margin)
+    evaluated = []  # the slowest eigenvalue of every gain whose cost the line search asked for
+    cost, cost_and_grad = obj.cost, obj.cost_and_grad
+
+    def spy(fn):
+        def wrapped(k):
+            evaluated.append(spectral_abscissa(closed_loop(problem, k.reshape(K.shape))))
+            return fn(k)
+
+        return wrapped
+
+    obj.cost, obj.cost_and_grad = spy(cost), spy(cost_and_grad)
     cg = compute_cost_and_gradient(problem, K)
-    d = -cg.gradient.ravel()
+    g0 = cg.gradient.ravel()
+    d = -g0
     huge = 10.0 * np.linalg.norm(K) / np.linalg.norm(d)  # a step 10× the gain itself: unstable
-    assert spectral_abscissa(closed_loop(problem, K + huge * d.reshape(K.shape))) > -0.01
-    trial = _line_search(obj, K.ravel(), cg.cost, cg.gradient.ravel(), d, huge, BfgsSettings(margin=0.01))
-    assert trial is not None
+    assert spectral_abscissa(closed_loop(problem, K + huge * d.reshape(K.shape))) > 0.0
+    trial = _line_search(obj, K.ravel(), cg.cost, g0, d, huge, settings)
+    assert trial is not None and evaluated
+    assert max(evaluated) <= -settings.margin, "a gain inside the margin was evaluated, not rejected"
     K_new = K + trial.alpha * d.reshape(K.shape)
-    assert spectral_abscissa(closed_loop(problem, K_new)) <= -0.01
-    assert compute_cost(problem, K_new) <= cg.cost + 1e-4 * trial.alpha * (cg.gradient.ravel() @ d)
+    assert spectral_abscissa(closed_loop(problem, K_new)) <= -settings.margin
+    # weak Wolfe (eq. 26): sufficient decrease and curvature, at the returned step
+    assert compute_cost(problem, K_new) == trial.cost
+    assert trial.cost <= cg.cost + settings.c1 * trial.alpha * (g0 @ d)
+    assert trial.grad @ d >= settings.c2 * (g0 @ d)
+    assert trial.evaluations == len(evaluated)
+    # a far too short first trial passes Armijo but not the curvature condition: the step must grow
+    tiny = 1e-9 * np.linalg.norm(K) / np.linalg.norm(d)
+    short = _line_search(obj, K.ravel(), cg.cost, g0, d, tiny, settings)
+    assert short is not None and short.alpha >= 4 * tiny
+    assert short.grad @ d >= settings.c2 * (g0 @ d)
+
+
+def test_stops_on_relative_cost_change():
+    problem, K = _fast_start()
+    r = design_gain(problem, K, BfgsSettings(margin=0.01, grad_rtol=1e-30, cost_rtol=1e-3))
+    assert r.stop_reason == STOP_COST_CHANGE and 1 <= r.iterations < 1000
+    last, before = r.history[-1].cost, r.history[-2].cost
+    assert abs(before - last) <= 1e-3 * abs(last)
+    earlier = [
+        abs(a.cost - b.cost) / abs(b.cost) for a, b in zip(r.history[:-2], r.history[1:-1], strict=True)
+    ]
+    assert min(earlier) > 1e-3
+
+
+def test_stops_when_the_line_search_fails():
+    # one trial per line search and a first step 100× the gain: the only trial is unstable, nothing is accepted
+    problem, K = _fast_start()
+    r = design_gain(problem, K, BfgsSettings(margin=0.01, first_step=100.0, max_trials=1))
+    assert (r.stop_reason, r.iterations) == (STOP_LINE_SEARCH, 0)
+    np.testing.assert_array_equal(r.K, K)
 
 
 def test_bad_settings():

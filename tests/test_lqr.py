@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from controller.errors import ConfigError, DesignError
+from controller.errors import ConfigError, DesignError, ShapeError
 from controller.lqr import RICCATI_RTOL, design_lqr, riccati_residual
 from controller.model import build_team_model
 
@@ -27,10 +27,15 @@ def test_baseline_riccati_residual_and_gain(model):
     np.testing.assert_allclose(P_lyap, res.P, rtol=1e-8, atol=1e-8 * np.abs(res.P).max())
 
 
-def test_residual_check_can_fail(model):
+def test_residual_check_can_fail(model, monkeypatch):
     res = design_lqr(model.A, model.B, 1.0, 1000.0)
     P_bad = res.P * (1 + 1e-6)
     assert riccati_residual(model.A, model.B, np.eye(18), 1000.0 * np.eye(12), P_bad) > RICCATI_RTOL
+    # design_lqr itself refuses an inaccurate solution: spoil the Newton–Kleinman refinement by 1e-6
+    solve = scipy.linalg.solve_continuous_lyapunov
+    monkeypatch.setattr(scipy.linalg, "solve_continuous_lyapunov", lambda a, q: (1 + 1e-6) * solve(a, q))
+    with pytest.raises(DesignError, match=r"the CARE solution is inaccurate: relative residual .* > 1e-09"):
+        design_lqr(model.A, model.B, 1.0, 1000.0)
 
 
 @pytest.mark.parametrize("sigma", [0.001, 0.01, 0.5])
@@ -41,6 +46,12 @@ def test_margin_places_every_eigenvalue_left_of_minus_sigma(model, sigma):
 
 
 def test_bad_input(model):
+    with pytest.raises(ShapeError, match=r"B: expected shape \(18, 12\) but received \(17, 12\)"):
+        design_lqr(model.A, model.B[:17], 1.0, 1.0)
+    with pytest.raises(
+        ShapeError, match=r"LQR input weight R: expected shape \(12, 12\) but received \(6, 6\)"
+    ):
+        design_lqr(model.A, model.B, 1.0, np.eye(6))
     with pytest.raises(ConfigError, match="LQR input weight R must be symmetric positive definite"):
         design_lqr(model.A, model.B, 1.0, -1.0)
     with pytest.raises(ConfigError, match="LQR state weight Q must be symmetric positive semi-definite"):
