@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from models.arm import LWR_LINKS
 from models.build import MODELS_DIR
 from sim.scene import load_scene
 
@@ -96,7 +97,9 @@ def test_arm_alone_agrees() -> None:
     points = [(mujoco.mjtObj.mjOBJ_SITE, model.site(name).id, pm.getFrameId(name)) for name in ("ee", "wrist")]
     errors = compare_dynamics(model, pm, adr, adr, points, np.random.default_rng(1))
     assert errors.worst() < TOLERANCE, errors
-    assert np.abs(pm.armature - model.dof_armature).max() == 0.0
+    # the agreement covers the armature: it is the stated, non-zero one, and Pinocchio has it too
+    np.testing.assert_array_equal(model.dof_armature, [link.armature for link in LWR_LINKS])
+    assert model.dof_armature.min() > 0 and np.abs(pm.armature - model.dof_armature).max() == 0.0
 
 
 @pytest.mark.parametrize("name", ["bar", "free"])
@@ -149,14 +152,14 @@ def test_control_model_of_bar_scene_maps_onto_mujoco() -> None:
 
 
 def _panda_urdf() -> Path:
+    """The Panda URDF of example-robot-data, a declared dependency: its absence is a failure, not a skip."""
     try:
         robots = Path(importlib.metadata.distribution("example-robot-data").locate_file(
             "cmeel.prefix/share/example-robot-data/robots"))
     except importlib.metadata.PackageNotFoundError:
-        pytest.skip("example-robot-data is not installed")
+        pytest.fail("example-robot-data is not installed; it is a dependency of coopsim (pip install -e '.[test]')")
     path = robots / "panda_description" / "urdf" / "panda.urdf"
-    if not path.exists():
-        pytest.skip(f"no Panda URDF at {path}")
+    assert path.exists(), f"example-robot-data has no Panda URDF at {path}"
     return path
 
 
