@@ -14,16 +14,25 @@ from controller.errors import ConfigError, ShapeError
 SYMMETRY_RTOL = 1e-10
 
 
-def check_shape(value, shape: tuple[int, ...], name: str) -> np.ndarray:
-    """Return ``value`` as a finite float array of exactly ``shape``; raise ShapeError/ConfigError otherwise."""
+def _format_shape(shape: tuple) -> str:
+    return "(" + ", ".join(map(str, shape)) + ("," if len(shape) == 1 else "") + ")"
+
+
+def check_shape(value, shape: tuple[int | str, ...], name: str) -> np.ndarray:
+    """Return ``value`` as a finite float array of ``shape``; raise ShapeError/ConfigError otherwise.
+
+    A ``str`` entry of ``shape`` is a named dimension of any size: ``("S", 18)`` accepts (5, 18) and (1, 18).
+    """
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
         raise ConfigError(
-            f"{name}: expected a numeric array of shape {shape} but received {value!r}"
+            f"{name}: expected a numeric array of shape {_format_shape(shape)} but received {value!r}"
         ) from exc
-    if arr.shape != tuple(shape):
-        raise ShapeError(f"{name}: expected shape {tuple(shape)} but received {arr.shape}")
+    if arr.ndim != len(shape) or any(
+        not isinstance(d, str) and n != d for n, d in zip(arr.shape, shape, strict=True)
+    ):
+        raise ShapeError(f"{name}: expected shape {_format_shape(shape)} but received {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ConfigError(f"{name}: every entry must be finite; received non-finite entries")
     return arr
@@ -32,55 +41,78 @@ def check_shape(value, shape: tuple[int, ...], name: str) -> np.ndarray:
 def _check_symmetric(arr: np.ndarray, name: str) -> None:
     if arr.ndim != 2 or arr.shape[0] != arr.shape[1]:
         raise ShapeError(f"{name}: expected a square matrix but received shape {arr.shape}")
-    scale = max(1.0, float(np.linalg.norm(arr)))
+    tol = SYMMETRY_RTOL * max(1.0, float(np.linalg.norm(arr)))
     asym = float(np.linalg.norm(arr - arr.T))
-    if asym > SYMMETRY_RTOL * scale:
-        raise ConfigError(f"{name} must be symmetric; ‖X − Xᵀ‖ = {asym:.3g}")
+    if asym > tol:
+        raise ConfigError(f"{name} must be symmetric; expected ‖X − Xᵀ‖ <= {tol:.3g}, received {asym:.3g}")
+
+
+def _check_definite(value, shape: tuple[int, int], name: str, strict: bool) -> np.ndarray:
+    arr = check_shape(value, shape, name)
+    _check_symmetric(arr, name)
+    lam = float(np.linalg.eigvalsh(arr).min())
+    ok = lam > 0.0 if strict else lam >= -1e-12 * max(1.0, float(np.linalg.norm(arr)))
+    if not ok:
+        kind, bound = ("definite", "> 0") if strict else ("semi-definite", ">= 0")
+        raise ConfigError(
+            f"{name} must be symmetric positive {kind}; expected every eigenvalue {bound}, "
+            f"received smallest eigenvalue {lam:.3g}"
+        )
+    return arr
 
 
 def check_spd(value, shape: tuple[int, int], name: str) -> np.ndarray:
     """Return ``value`` as a symmetric positive definite matrix of ``shape``."""
-    arr = check_shape(value, shape, name)
-    _check_symmetric(arr, name)
-    lam = float(np.linalg.eigvalsh(arr).min())
-    if lam <= 0.0:
-        raise ConfigError(f"{name} must be symmetric positive definite; smallest eigenvalue {lam:.3g}")
-    return arr
+    return _check_definite(value, shape, name, strict=True)
 
 
 def check_psd(value, shape: tuple[int, int], name: str) -> np.ndarray:
     """Return ``value`` as a symmetric positive semi-definite matrix of ``shape`` (eigenvalues ≥ −1e-12·‖X‖)."""
-    arr = check_shape(value, shape, name)
-    _check_symmetric(arr, name)
-    lam = float(np.linalg.eigvalsh(arr).min())
-    if lam < -1e-12 * max(1.0, float(np.linalg.norm(arr))):
-        raise ConfigError(f"{name} must be symmetric positive semi-definite; smallest eigenvalue {lam:.3g}")
-    return arr
+    return _check_definite(value, shape, name, strict=False)
+
+
+def _as_float(value, name: str, expected: str) -> float:
+    if isinstance(value, bool | str):
+        raise ConfigError(f"{name}: expected {expected} but received {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{name}: expected {expected} but received {value!r}") from exc
+    if not np.isfinite(v):
+        raise ConfigError(f"{name}: expected {expected} but received {value!r}")
+    return v
 
 
 def check_positive(value, name: str) -> float:
     """Return ``value`` as a finite float > 0."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{name}: expected a positive number but received {value!r}") from exc
-    if not np.isfinite(v) or v <= 0.0:
+    v = _as_float(value, name, "a positive number")
+    if v <= 0.0:
         raise ConfigError(f"{name} must be > 0; received {value!r}")
     return v
 
 
+def check_nonnegative(value, name: str) -> float:
+    """Return ``value`` as a finite float ≥ 0."""
+    v = _as_float(value, name, "a number >= 0")
+    if v < 0.0:
+        raise ConfigError(f"{name} must be >= 0; received {value!r}")
+    return v
+
+
+def check_integer(value, name: str, minimum: int) -> int:
+    """Return ``value`` as an int ≥ ``minimum`` (bools and floats are refused)."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or int(value) < minimum:
+        raise ConfigError(f"{name} must be an integer >= {minimum}; received {value!r}")
+    return int(value)
+
+
 def check_n_robots(value) -> int:
     """Return ``value`` as an int ≥ 2."""
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or int(value) < 2:
-        raise ConfigError(f"n_robots must be an integer >= 2; received {value!r}")
-    return int(value)
+    return check_integer(value, "n_robots", 2)
 
 
 def as_weight_matrix(value, n: int, name: str, definite: bool) -> np.ndarray:
     """Expand a scalar weight w to w·I (n × n), or check a full n × n matrix; SPD if ``definite`` else PSD."""
-    arr = np.asarray(value, dtype=float) if not isinstance(value, str) else None
-    if arr is None:
-        raise ConfigError(f"{name}: expected a number or an ({n}, {n}) matrix but received {value!r}")
-    if arr.ndim == 0:
-        arr = float(arr) * np.eye(n)
-    return check_spd(arr, (n, n), name) if definite else check_psd(arr, (n, n), name)
+    if np.ndim(value) == 0:
+        value = _as_float(value, name, f"a number or an ({n}, {n}) matrix") * np.eye(n)
+    return check_spd(value, (n, n), name) if definite else check_psd(value, (n, n), name)

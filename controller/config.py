@@ -116,13 +116,14 @@ class DesignConfig:
     T: float = 45.0
     quadrature_step: float = 0.02
     margin: float = 0.001
-    c1: float = 1e-4
-    c2: float = 0.9
-    grad_rtol: float = 1e-6
-    cost_rtol: float = 1e-12
-    max_iterations: int = 1000
-    max_time: float = 600.0
-    first_step: float = 1e-3
+    # the solver's defaults live in BfgsSettings
+    c1: float = BfgsSettings.c1
+    c2: float = BfgsSettings.c2
+    grad_rtol: float = BfgsSettings.grad_rtol
+    cost_rtol: float = BfgsSettings.cost_rtol
+    max_iterations: int = BfgsSettings.max_iterations
+    max_time: float = BfgsSettings.max_time
+    first_step: float = BfgsSettings.first_step
     baseline_Q: Matrix = 1.0
     baseline_R: Matrix = 1000.0
     name: str = field(default="custom", compare=False)
@@ -146,13 +147,12 @@ class DesignConfig:
             raise ConfigError(f"ic_shifts: expected shape (S, 3) with S >= 1 but received {shifts.shape}")
         set_(self, "ic_shifts", _freeze(shifts))
         set_(self, "edges", validate_edges(all_pairs(N) if self.edges is None else self.edges, N))
-        for key in ("T", "quadrature_step", "max_time", "first_step", "grad_rtol", "cost_rtol"):
+        for key in ("T", "quadrature_step"):
             set_(self, key, check_positive(getattr(self, key), key))
-        if not (isinstance(self.margin, int | float) and np.isfinite(self.margin) and self.margin >= 0):
-            raise ConfigError(f"margin σ must be a number >= 0 [1/s]; received {self.margin!r}")
-        set_(self, "margin", float(self.margin))
         # everything below raises a ConfigError naming the field if it is wrong
-        self.bfgs_settings()
+        bfgs = self.bfgs_settings()  # validates the solver's fields, which are stored as it normalised them
+        for key in _shared_bfgs_fields():
+            set_(self, key, getattr(bfgs, key))
         self.build_cost_problem()
         nx, nu = STATE_PER_ROBOT * N, 6 * N
         as_weight_matrix(self.baseline_Q, nx, "baseline_Q", definite=False)
@@ -190,18 +190,8 @@ class DesignConfig:
         )
 
     def bfgs_settings(self) -> BfgsSettings:
-        if isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int):
-            raise ConfigError(f"max_iterations must be an integer >= 1; received {self.max_iterations!r}")
-        return BfgsSettings(
-            c1=float(self.c1),
-            c2=float(self.c2),
-            margin=self.margin,
-            grad_rtol=self.grad_rtol,
-            cost_rtol=self.cost_rtol,
-            max_iterations=self.max_iterations,
-            max_time=self.max_time,
-            first_step=self.first_step,
-        )
+        """The solver settings: every BfgsSettings field this config has (the others keep their defaults)."""
+        return BfgsSettings(**{key: getattr(self, key) for key in _shared_bfgs_fields()})
 
     def to_dict(self) -> dict:
         """Plain JSON/TOML-ready values (nested lists), with ``name``."""
@@ -210,6 +200,12 @@ class DesignConfig:
             v = getattr(self, f.name)
             out[f.name] = np.asarray(v).tolist() if isinstance(v, tuple) else v
         return out
+
+
+def _shared_bfgs_fields() -> tuple[str, ...]:
+    """The BfgsSettings fields that DesignConfig also has (c1, c2, margin, tolerances, caps, first_step)."""
+    own = {f.name for f in dataclasses.fields(DesignConfig)}
+    return tuple(f.name for f in dataclasses.fields(BfgsSettings) if f.name in own)
 
 
 PRESETS: dict[str, DesignConfig] = {

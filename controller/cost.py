@@ -143,8 +143,7 @@ def build_cost_problem(
     N, nx, nu = model.n_robots, model.n_states, model.n_inputs
     op = EdgeOperator.build(edges, N)
     x_e = check_shape(x_e, (nx,), "goal x_e")
-    x0 = np.atleast_2d(np.asarray(x0, dtype=float))
-    x0 = check_shape(x0, (x0.shape[0], nx), "initial conditions x0")
+    x0 = check_shape(np.atleast_2d(x0), ("S", nx), "initial conditions x0")
     if x0.shape[0] < 1:
         raise ConfigError("initial conditions x0: expected at least one row")
     check_assumption_2(x_e, N, "goal x_e")

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.checks import check_positive, check_shape
+from controller.checks import check_integer, check_nonnegative, check_positive, check_shape
 from controller.cost import (
     CostProblem,
     closed_loop,
@@ -60,16 +60,17 @@ class BfgsSettings:
     max_trials: int = 50
 
     def __post_init__(self) -> None:
-        if not 0.0 < self.c1 < self.c2 < 1.0:
+        set_ = object.__setattr__
+        c1, c2 = check_positive(self.c1, "c1"), check_positive(self.c2, "c2")
+        if not c1 < c2 < 1.0:
             raise ConfigError(f"Wolfe constants need 0 < c1 < c2 < 1; received c1={self.c1}, c2={self.c2}")
-        if not self.margin >= 0.0:
-            raise ConfigError(f"margin σ must be >= 0 [1/s]; received {self.margin}")
+        set_(self, "c1", c1)
+        set_(self, "c2", c2)
+        set_(self, "margin", check_nonnegative(self.margin, "margin σ [1/s]"))
         for name in ("grad_rtol", "cost_rtol", "max_time", "first_step"):
-            check_positive(getattr(self, name), name)
+            set_(self, name, check_positive(getattr(self, name), name))
         for name in ("max_iterations", "max_trials"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ConfigError(f"{name} must be an integer >= 1; received {v!r}")
+            set_(self, name, check_integer(getattr(self, name), name, 1))
 
 
 @dataclass(frozen=True)

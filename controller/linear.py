@@ -37,14 +37,12 @@ class LinearTrajectory:
 
 def simulate_linear(A, B, K, x_e, x0, duration: float, dt: float = 0.01) -> LinearTrajectory:
     """Closed loop ẋ = A x + B u, u = −K (x − x_e), from each row of x0 (S × 9N) over [0, duration] every dt [s]."""
-    A = np.asarray(A, dtype=float)
-    nx = A.shape[0]
+    nx = check_shape(A, ("n", "n"), "A").shape[0]
     A = check_shape(A, (nx, nx), "A")
-    B = check_shape(B, (nx, np.shape(B)[1]), "B")
+    B = check_shape(B, (nx, "m"), "B")
     K = check_shape(K, (B.shape[1], nx), "gain K")
     x_e = check_shape(x_e, (nx,), "goal x_e")
-    x0 = np.atleast_2d(np.asarray(x0, dtype=float))
-    x0 = check_shape(x0, (x0.shape[0], nx), "initial conditions x0")
+    x0 = check_shape(np.atleast_2d(x0), ("S", nx), "initial conditions x0")
     duration, dt = check_positive(duration, "duration [s]"), check_positive(dt, "dt [s]")
     n = int(np.ceil(duration / dt - 1e-9))
     times = dt * np.arange(n + 1)

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from controller.checks import as_weight_matrix, check_shape
-from controller.errors import ConfigError, DesignError
+from controller.checks import as_weight_matrix, check_nonnegative, check_shape
+from controller.errors import DesignError
 
 #: largest accepted relative Riccati residual ‖res‖_F / (‖Q‖_F + ‖AᵀP + PA‖_F + ‖PBR⁻¹BᵀP‖_F)
 RICCATI_RTOL = 1e-9
@@ -45,17 +45,13 @@ def design_lqr(A, B, Q, R, margin: float = 0.0) -> LqrResult:
 
     Raises DesignError if the CARE has no stabilising solution or its residual exceeds :data:`RICCATI_RTOL`.
     """
-    A = np.asarray(A, dtype=float)
-    n = A.shape[0]
+    n = check_shape(A, ("n", "n"), "A").shape[0]
     A = check_shape(A, (n, n), "A")
-    B = np.asarray(B, dtype=float)
-    B = check_shape(B, (n, B.shape[1] if B.ndim == 2 else -1), "B")
+    B = check_shape(B, (n, "m"), "B")
     m = B.shape[1]
     Qm = as_weight_matrix(Q, n, "LQR state weight Q", definite=False)
     Rm = as_weight_matrix(R, m, "LQR input weight R", definite=True)
-    sigma = float(margin)
-    if not np.isfinite(sigma) or sigma < 0.0:
-        raise ConfigError(f"LQR margin σ must be >= 0 [1/s]; received {margin!r}")
+    sigma = check_nonnegative(margin, "LQR margin σ [1/s]")
     As = A + sigma * np.eye(n)
     try:
         P = scipy.linalg.solve_continuous_are(As, B, Qm, Rm)

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.checks import check_n_robots, check_spd
+from controller.errors import ConfigError
 
 #: Cartesian dimension (translations only).
 DIM = 3
@@ -57,8 +58,6 @@ class TeamModel:
 
     def _robot(self, i: int) -> int:
         if not 0 <= int(i) < self.n_robots:
-            from controller.errors import ConfigError
-
             raise ConfigError(f"robot index {i} out of range; expected 0 <= i < {self.n_robots}")
         return int(i)
 

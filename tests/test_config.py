@@ -99,7 +99,7 @@ def test_every_bad_value_is_a_clear_error():
         bad(start=tuple(start))
     with pytest.raises(ConfigError, match="0 < c1 < c2 < 1"):
         bad(c1=0.5, c2=0.5)
-    with pytest.raises(ConfigError, match="margin σ must be a number >= 0"):
+    with pytest.raises(ConfigError, match=r"margin σ \[1/s\] must be >= 0; received -0\.01"):
         bad(margin=-0.01)
     with pytest.raises(ConfigError, match="give a 27-vector for N = 3"):
         DesignConfig(n_robots=3)

@@ -131,7 +131,7 @@ def test_bad_input_is_rejected(fast_problem):
     with pytest.raises(ShapeError, match=r"state weight Q: expected shape \(18, 18\) but received \(9, 9\)"):
         build(Q=np.eye(9))
     with pytest.raises(
-        ShapeError, match=r"initial conditions x0: expected shape \(5, 18\) but received \(5, 9\)"
+        ShapeError, match=r"initial conditions x0: expected shape \(S, 18\) but received \(5, 9\)"
     ):
         build(x0=p.x0[:, :9])
     with pytest.raises(ShapeError, match=r"goal x_e: expected shape \(18,\) but received \(17,\)"):

@@ -46,7 +46,7 @@ def test_margin_places_every_eigenvalue_left_of_minus_sigma(model, sigma):
 
 
 def test_bad_input(model):
-    with pytest.raises(ShapeError, match=r"B: expected shape \(18, 12\) but received \(17, 12\)"):
+    with pytest.raises(ShapeError, match=r"B: expected shape \(18, m\) but received \(17, 12\)"):
         design_lqr(model.A, model.B[:17], 1.0, 1.0)
     with pytest.raises(
         ShapeError, match=r"LQR input weight R: expected shape \(12, 12\) but received \(6, 6\)"
@@ -56,7 +56,7 @@ def test_bad_input(model):
         design_lqr(model.A, model.B, 1.0, -1.0)
     with pytest.raises(ConfigError, match="LQR state weight Q must be symmetric positive semi-definite"):
         design_lqr(model.A, model.B, -1.0, 1.0)
-    with pytest.raises(ConfigError, match="LQR margin σ must be >= 0"):
+    with pytest.raises(ConfigError, match=r"LQR margin σ \[1/s\] must be >= 0; received -0\.1"):
         design_lqr(model.A, model.B, 1.0, 1.0, margin=-0.1)
     with pytest.raises(DesignError, match="no stabilising solution"):
         design_lqr(model.A, np.zeros_like(model.B), 1.0, 1.0)  # uncontrollable integrators
