@@ -33,6 +33,16 @@ def _versions() -> dict[str, str]:
     return out
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1 but received {text!r}")
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="coopsim design", description=__doc__.split("\n\n")[0])
     p.add_argument(
@@ -41,7 +51,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--config", type=Path, help="TOML file of DesignConfig fields overriding the preset")
     p.add_argument("--out", type=Path, help="output directory (default results/design/<preset>)")
     p.add_argument(
-        "--every", type=int, default=10, help="print progress every this many iterations (default 10)"
+        "--every",
+        type=_positive_int,
+        default=10,
+        help="print progress every this many iterations (default 10)",
     )
     return p
 
@@ -57,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out = args.out if args.out is not None else Path("results") / "design" / args.preset
     limit_blas_threads(1)  # small matrices: one BLAS thread is several times faster (experiments/threads.py)
-    every = max(1, args.every)
+    every = args.every
 
     def progress(rec) -> None:
         if rec.iteration % every == 0:

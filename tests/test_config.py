@@ -1,11 +1,13 @@
 """DesignConfig: paper defaults, the two presets of NOTES §6, TOML files, validation in one place."""
 
 import dataclasses
+import re
 
 import numpy as np
 import pytest
 
 from controller.config import PAPER_GOAL, PAPER_IC_SHIFTS, PAPER_START, DesignConfig, load_config, preset
+from controller.design import BfgsSettings
 from controller.errors import ConfigError, ShapeError
 
 
@@ -36,6 +38,21 @@ def test_initial_conditions_shift_the_whole_formation():
     np.testing.assert_allclose(delta, [[0.05, 0, 0, 0.05, 0, 0, 0, 0, 0]] * 2, atol=1e-15)
     pos = x0.reshape(5, 2, 9)[:, :, 3:6]
     np.testing.assert_allclose(np.linalg.norm(pos[:, 0] - pos[:, 1], axis=1), 0.56, atol=1e-12)
+
+
+def test_every_field_is_documented_and_every_solver_default_comes_from_bfgs_settings():
+    attributes = DesignConfig.__doc__.split("Attributes:")[1]
+    for f in dataclasses.fields(DesignConfig):
+        if f.name != "name":  # each field is listed as "name:" or "name," (units in brackets may follow)
+            pattern = rf"(^|[\s.,]){f.name}( \[[^\]]*\])?[,:]"
+            assert re.search(pattern, attributes, re.MULTILINE), (
+                f"DesignConfig field {f.name} is not documented"
+            )
+    c = DesignConfig()
+    for key in ("c1", "c2", "grad_rtol", "cost_rtol", "max_iterations", "max_time", "first_step"):
+        assert getattr(c, key) == getattr(BfgsSettings(), key)
+        assert getattr(c.bfgs_settings(), key) == getattr(c, key)
+    assert c.bfgs_settings().margin == c.margin == 0.001
 
 
 def test_toml_file_overrides_the_base(tmp_path):

@@ -131,6 +131,20 @@ def test_bad_input_is_rejected(fast_problem):
     with pytest.raises(ShapeError, match=r"state weight Q: expected shape \(18, 18\) but received \(9, 9\)"):
         build(Q=np.eye(9))
     with pytest.raises(
+        ShapeError, match=r"input weight R: expected shape \(12, 12\) but received \(18, 18\)"
+    ):
+        build(R=np.eye(18))
+    with pytest.raises(
+        ShapeError, match=r"terminal weight S: expected shape \(18, 18\) but received \(12, 12\)"
+    ):
+        build(S=np.eye(12))
+    with pytest.raises(ConfigError, match="initial conditions x0: expected at least one row"):
+        build(x0=np.zeros((0, 18)))
+    with pytest.raises(ConfigError, match=r"q_bar must be >= 0 for every edge; received \[-1\.0\]"):
+        build(q_bar=-1.0)
+    with pytest.raises(ConfigError, match="initial conditions x0: every entry must be finite"):
+        build(x0=np.full((1, 18), np.nan))
+    with pytest.raises(
         ShapeError, match=r"initial conditions x0: expected shape \(S, 18\) but received \(5, 9\)"
     ):
         build(x0=p.x0[:, :9])

@@ -41,4 +41,21 @@ def test_bad_arguments_exit_with_status_2(tmp_path, capsys):
     cfg.write_text("T = -1.0\n")
     assert main(["--config", str(cfg), "--out", str(tmp_path)]) == 2
     assert "T must be > 0" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--every", "0", "--out", str(tmp_path)])
+    assert exit_info.value.code == 2
+    assert "--every: expected an integer >= 1 but received '0'" in capsys.readouterr().err
     assert not (tmp_path / "design.npz").exists()
+
+
+def test_a_failed_design_exits_with_status_1_and_writes_nothing(tmp_path, capsys, monkeypatch):
+    import experiments.design as command
+    from controller.errors import DesignError
+
+    def fail(config, progress=None):
+        raise DesignError("the CARE has no stabilising solution")
+
+    monkeypatch.setattr(command, "run_design", fail)
+    assert main(["--out", str(tmp_path)]) == 1
+    assert "design failed: the CARE has no stabilising solution" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []

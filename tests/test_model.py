@@ -71,6 +71,25 @@ def test_layout_indices():
         model.xi_index(3)
 
 
+@pytest.mark.parametrize("which", [0, 1, 2])
+def test_every_impedance_matrix_must_be_symmetric_positive_definite(imp, which):
+    name = "MDK"[which]
+    mats = list(imp)
+    skew = mats[which].copy()
+    skew[0, 2] += 0.5  # ‖X − Xᵀ‖_F = 0.5·√2
+    with pytest.raises(
+        ConfigError, match=rf"impedance {name} must be symmetric; expected ‖X − Xᵀ‖ <= .*, received 0\.707"
+    ):
+        build_team_model(*[skew if k == which else m for k, m in enumerate(mats)], 2)
+    indefinite = np.diag([1.0, 1.0, -1.0])
+    with pytest.raises(
+        ConfigError,
+        match=rf"impedance {name} must be symmetric positive definite; expected every eigenvalue > 0, "
+        r"received smallest eigenvalue -1",
+    ):
+        build_team_model(*[indefinite if k == which else m for k, m in enumerate(mats)], 2)
+
+
 def test_bad_impedance_and_team_size(imp):
     M, D, K = imp
     bad = M.copy()
