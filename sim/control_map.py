@@ -6,7 +6,8 @@ The feature vector z holds, robot after robot within each block (N robots, J arm
     H, cH, sH (16N each)  grip frames' homogeneous transforms (row-major 4×4), and H times cos θ and sin θ of the
                  platform yaw θ (so that the orientation error about R_d = R_z(θ) R_0 is linear in z)
     twist (6N)   grip-point twists [v ; ω] [m/s ; rad/s]
-    wrench (6N)  measured wrench at the grip point without the tool's weight, world frame [f ; m] [N ; N·m]
+    wrench (6N)  measured wrench at the grip point, tool body included, world frame [f ; m] [N ; N·m]
+    acc (3N)     the grip points' commanded acceleration of the previous step [m/s²] (the sensors are one step old)
     drift (6N)   c = J̇v + J_p q̈_p [lin ; ang]
     q, v         Pinocchio's configuration and velocity (platform and arms)
     one (1)      the constant 1
@@ -14,10 +15,13 @@ The feature vector z holds, robot after robot within each block (N robots, J arm
 and G maps it to, in this order:
 
     u (6N)        u = −K (x − x_e), x_i = [ξ_d,i ; ξ_i ; ξ̇_i], u_i = [ξ̇_d,i ; f_d,i]
+    tracking (3N) ξ_i − ξ_d,i;   goal_error (3N) ξ_i − ξ_goal,i (for the loop's checks)
     b (6N)        ẍ* − c, the commanded grip-point acceleration less the drift [lin ; ang]
+    acc (3N)      a_lin, the commanded linear acceleration (copied into z's ``acc`` for the next step)
     qdd0 (JN)     posture acceleration k_n (q_home − q) − d_n q̇ of the arm joints
     xi_d_next (3N) ξ_d + Δt ξ̇_d (the controller's explicit Euler step)
-    w_tool (6N)   the tool body's weight and its moment about the grip point, to add to the wrench for Jᵀ W
+    w_tool (6N)   the tool body's weight and inertia m_t (g − a) and the weight's moment about the grip point, to add
+                  to the wrench for Jᵀ W (the Pinocchio model holds the tool: only what is beyond it acts on it)
     platform (8)  for the platform law: centroid of ξ_d (x, y), of ξ̇_d (x, y), first edge of ξ_d (x, y), of ξ̇_d (x, y)
     edges (6E)    per formation edge (i, j): f*_j − f*_i and ξ_j − ξ_i
 
@@ -54,13 +58,16 @@ class Blocks:
 
 
 def feature_blocks(n: int, nq: int, nv: int) -> Blocks:
-    return Blocks([("xi_d", 3 * n), ("H", 16 * n), ("cH", 16 * n), ("sH", 16 * n), ("twist", 6 * n),
-                   ("wrench", 6 * n), ("drift", 6 * n), ("q", nq), ("v", nv), ("one", 1)])
+    """z's blocks; the first four (``recorded``) are what a run records of z."""
+    return Blocks([("xi_d", 3 * n), ("H", 16 * n), ("twist", 6 * n), ("wrench", 6 * n), ("acc", 3 * n),
+                   ("cH", 16 * n), ("sH", 16 * n), ("drift", 6 * n), ("q", nq), ("v", nv), ("one", 1)])
 
 
 def output_blocks(n: int, nj: int, n_edges: int) -> Blocks:
-    return Blocks([("u", 6 * n), ("b", 6 * n), ("qdd0", nj * n), ("xi_d_next", 3 * n), ("w_tool", 6 * n),
-                   ("platform", 8), ("edges", 6 * n_edges)])
+    """G's output blocks; the first three are what a run records of them."""
+    return Blocks([("u", 6 * n), ("tracking", 3 * n), ("goal_error", 3 * n), ("b", 6 * n), ("acc", 3 * n),
+                   ("qdd0", nj * n), ("xi_d_next", 3 * n), ("w_tool", 6 * n), ("platform", 8),
+                   ("edges", 6 * n_edges)])
 
 
 @dataclass(frozen=True)
@@ -110,6 +117,11 @@ def build_feature_map(p: LawParameters, n: int, nj: int, nq: int, nv: int) -> tu
     U = -p.K @ P
     U[:, one] += p.K @ p.x_e
     Gu[ob.u] = U
+    for i in range(n):
+        G0[ob.tracking.start + 3 * i + xyz, pos(i)] = 1.0
+        G0[ob.tracking.start + 3 * i + xyz, zb.xi_d.start + 3 * i + xyz] = -1.0
+        G0[ob.goal_error.start + 3 * i + xyz, pos(i)] = 1.0
+        G0[ob.goal_error.start + 3 * i + xyz, one] = -p.x_e[9 * i + 3 + xyz]
     m_inv = np.linalg.inv(p.M)
     g = p.gravity
     for i in range(n):
@@ -117,13 +129,17 @@ def build_feature_map(p: LawParameters, n: int, nj: int, nq: int, nv: int) -> tu
         ang = lin + 3
         w_f = zb.wrench.start + 6 * i + xyz  # measured force (without the tool's weight)
         # a_lin = M⁻¹ (f_d − f) + M⁻¹D (ξ̇_d − ξ̇) + M⁻¹K (ξ_d − ξ),
-        # f = f* − f_motion/N = W_f + m_t g + (m_grip + m_o/N) g
-        Gu[lin] += m_inv @ U[6 * i + 3 + xyz] + (m_inv @ p.D) @ U[6 * i + xyz]
-        G0[np.ix_(lin, w_f)] -= m_inv
-        G0[lin, one] -= m_inv @ ((p.tool_mass[i] + p.grip_mass[i] + p.payload_mass / n) * g)
-        G0[np.ix_(lin, zb.twist.start + 6 * i + xyz)] -= m_inv @ p.D
-        G0[np.ix_(lin, zb.xi_d.start + 3 * i + xyz)] += m_inv @ p.Kimp
-        G0[np.ix_(lin, pos(i))] -= m_inv @ p.Kimp
+        # f = f* − f_motion/N,  f* = W_f + (m_t + m_grip)(g − a) (what the sensor carries besides the object)
+        carried = p.tool_mass[i] + p.grip_mass[i]
+        acc = zb.acc.start + 3 * i + xyz
+        for rows, gu, g0 in ((lin, Gu, G0), (ob.acc.start + 3 * i + xyz, Gu, G0)):
+            gu[rows] += m_inv @ U[6 * i + 3 + xyz] + (m_inv @ p.D) @ U[6 * i + xyz]
+            g0[np.ix_(rows, w_f)] -= m_inv
+            g0[rows, one] -= m_inv @ ((carried + p.payload_mass / n) * g)
+            g0[np.ix_(rows, acc)] += m_inv * carried
+            g0[np.ix_(rows, zb.twist.start + 6 * i + xyz)] -= m_inv @ p.D
+            g0[np.ix_(rows, zb.xi_d.start + 3 * i + xyz)] += m_inv @ p.Kimp
+            g0[np.ix_(rows, pos(i))] -= m_inv @ p.Kimp
         # α = −k_r ½ vee(E − Eᵀ) − d_r ω + d_r θ̇ e_z, F[a, b] = Σ_j R[a, j] R_0[b, j]
         for k in range(3):
             for a, b_, coef, factor in _PHI_TERMS[k]:
@@ -134,10 +150,11 @@ def build_feature_map(p: LawParameters, n: int, nj: int, nq: int, nv: int) -> tu
         # − c (drift stored [lin ; ang])
         G0[lin, zb.drift.start + 6 * i + xyz] -= 1.0
         G0[ang, zb.drift.start + 6 * i + 3 + xyz] -= 1.0
-        # tool weight w = m_t g at its centre of mass r = R c: moment r × w, R read from H
+        # tool weight w = m_t g at its centre of mass r = R c: moment r × w, R read from H; force m_t (g − a)
         w = p.tool_mass[i] * g
         wt = ob.w_tool.start + 6 * i
         G0[wt + xyz, one] = w
+        G0[wt + xyz, acc] = -p.tool_mass[i]
         for a in range(3):  # (r × w)_a = r_b w_c − r_c w_b, (a, b, c) cyclic; r_b = Σ_j R[b, j] c_j
             b_, c_ = (a + 1) % 3, (a + 2) % 3
             for j in range(3):
@@ -161,25 +178,31 @@ def build_feature_map(p: LawParameters, n: int, nj: int, nq: int, nv: int) -> tu
         Gu[op + 6 + np.arange(2)] += U[6 * j + np.arange(2)] - U[6 * i + np.arange(2)]
     for e, (i, j) in enumerate(p.edges):
         r = ob.edges.start + 6 * e
-        for k in range(3):  # f*_j − f*_i, f* = W_f + (m_t + m_grip) g
+        mi, mj = p.tool_mass[i] + p.grip_mass[i], p.tool_mass[j] + p.grip_mass[j]
+        for k in range(3):  # f*_j − f*_i, f* = W_f + (m_t + m_grip)(g − a)
             G0[r + k, zb.wrench.start + 6 * j + k] += 1.0
             G0[r + k, zb.wrench.start + 6 * i + k] -= 1.0
-            G0[r + k, one] = ((p.tool_mass[j] + p.grip_mass[j]) - (p.tool_mass[i] + p.grip_mass[i])) * g[k]
+            G0[r + k, one] = (mj - mi) * g[k]
+            G0[r + k, zb.acc.start + 3 * j + k] -= mj
+            G0[r + k, zb.acc.start + 3 * i + k] += mi
             G0[r + 3 + k, pos(j)[k]] += 1.0
             G0[r + 3 + k, pos(i)[k]] -= 1.0
     return G0, Gu
 
 
-def build_wrench_map(sensor_offset: np.ndarray) -> np.ndarray:
-    """(N, 6, 6): a sensor reading [f ; m] (site frame) ↦ [f ; m'], m' = m + s × f.
+def build_wrench_map(sensor_offset: np.ndarray, sensor_rotation: np.ndarray) -> np.ndarray:
+    """(N, 6, 6): a sensor reading [f ; m] (sensor frame) ↦ [R_es f ; R_es m'] in the grip frame, m' = m + s × f.
 
     ``sensor_offset`` (N, 3): s = p_sensor − p_grip in the sensor frame [m], so that m' is the moment about the grip
-    point; rotating the result by the sensor's orientation gives W in the world frame.
+    point; ``sensor_rotation`` (N, 3, 3): R_es, the sensor frame in the grip frame. Rotating the result by the grip
+    frame's orientation gives W in the world frame.
     """
     n = len(sensor_offset)
     T = np.zeros((n, 6, 6))
     for i in range(n):
         s = np.asarray(sensor_offset[i], float)
+        r = np.asarray(sensor_rotation[i], float)
         skew = np.array([[0.0, -s[2], s[1]], [s[2], 0.0, -s[0]], [-s[1], s[0], 0.0]])
-        T[i] = np.block([[np.eye(3), np.zeros((3, 3))], [skew, np.eye(3)]])
+        z = np.zeros((3, 3))
+        T[i] = np.block([[r, z], [z, r]]) @ np.block([[np.eye(3), z], [skew, np.eye(3)]])
     return T

@@ -85,7 +85,8 @@ class ArmLayout:
     mass [kg]; ``grip_mass`` (N,) [kg] the bodies beyond the tool that are neither in the Pinocchio model nor part of
     the object (a grip body on a passive hinge): their weight is compensated in the torques but not counted as force
     on the object. ``home_rotation`` (N, 3, 3) is each grip frame's orientation relative to the platform's yaw frame
-    at home, ``q_home`` (N, J) the home posture [rad], ``torque_limit`` (N, J) [N·m].
+    at home, ``q_home`` (N, J) the home posture [rad], ``torque_limit`` (N, J) [N·m], ``sensor_rotation`` (N, 3, 3)
+    the sensor frame's orientation in the grip frame (identity by default).
     """
 
     ee_frames: tuple[int, ...]
@@ -99,6 +100,7 @@ class ArmLayout:
     q_home: np.ndarray
     torque_limit: np.ndarray
     grip_mass: np.ndarray | None = None
+    sensor_rotation: np.ndarray | None = None
 
     @property
     def n_robots(self) -> int:
@@ -113,10 +115,12 @@ class ArmLayout:
         j = np.shape(self.q_index)[-1]
         if self.grip_mass is None:
             object.__setattr__(self, "grip_mass", np.zeros(n))
+        if self.sensor_rotation is None:
+            object.__setattr__(self, "sensor_rotation", np.tile(np.eye(3), (n, 1, 1)))
         expected = {
             "q_index": (n, j), "v_index": (n, j), "platform_v_index": (3,), "sensor_offset": (n, 3),
             "tool_com_offset": (n, 3), "tool_mass": (n,), "grip_mass": (n,), "home_rotation": (n, 3, 3),
-            "q_home": (n, j), "torque_limit": (n, j),
+            "q_home": (n, j), "torque_limit": (n, j), "sensor_rotation": (n, 3, 3),
         }
         for name, shape in expected.items():
             got = np.shape(getattr(self, name))
@@ -179,8 +183,11 @@ class ImpedanceLayer:
         z[zb.one] = 1.0
         self.out = out = np.zeros(ob.size)
         self.u = out[ob.u].reshape(n, 6)
+        self.tracking = out[ob.tracking].reshape(n, 3)  # ξ − ξ_d
+        self.goal_error = out[ob.goal_error].reshape(n, 3)  # ξ − ξ_goal
         self.edge_out = out[ob.edges]
         self._b, self._qdd0 = out[ob.b], out[ob.qdd0]
+        self._acc_out, self._acc = out[ob.acc], z[zb.acc]
         self._xi_d_next, self._w_tool = out[ob.xi_d_next], out[ob.w_tool]
         self.platform_features = out[ob.platform]
         self.q = z[zb.q]  # Pinocchio's q and v: the loop writes MuJoCo's state here
@@ -222,24 +229,40 @@ class ImpedanceLayer:
         self._JJt = np.zeros((6 * n, 6 * n))
         self._rhs = np.zeros(6 * n)
         self._tmp6 = np.zeros(6 * n)
-        self._w_total = np.zeros(6 * n)
+        self._YW = np.zeros((6 * n, 2), order="F")
+        self._y_col = self._YW[:, :1]  # F-contiguous: LAPACK overwrites it in place
+        self._JtYW = np.zeros((n * nj, 2))
         self._tau = np.zeros(n * nj)
         self._tmpj = np.zeros(n * nj)
         self._lim = np.asarray(layout.torque_limit, float).ravel()
         self._neg_lim = -self._lim
-        self._wrench_map = build_wrench_map(np.asarray(layout.sensor_offset, float))
+        self._wrench_map = build_wrench_map(np.asarray(layout.sensor_offset, float),
+                                            np.asarray(layout.sensor_rotation, float))
         self._sens_loc = np.zeros((n, 6, 1))
-        self._grip_weight = (np.asarray(layout.tool_mass, float) + np.asarray(layout.grip_mass, float))[:, None] \
-            * GRAVITY
+        self.carried_mass = np.asarray(layout.tool_mass, float) + np.asarray(layout.grip_mass, float)
+        self._plat_acc = np.zeros(3)
+        self._v_prev: np.ndarray | None = None
+        self._inv_dt = 1.0 / dt
         self._ramp_scale = 1.0
         self.clip_count = 0  # torque entries clipped so far
         self.clip_steps = 0  # steps with at least one clipped torque
 
     # --- one control step ------------------------------------------------------------------------------------
 
-    def update(self, platform_acc: np.ndarray) -> None:
-        """Kinematics at (:attr:`q`, :attr:`v`) with the platform acceleration (3,) [m/s², m/s², rad/s²]."""
+    def update(self, platform_acc: np.ndarray | None = None) -> None:
+        """Kinematics at (:attr:`q`, :attr:`v`) with the platform acceleration (3,) [m/s², m/s², rad/s²].
+
+        Without ``platform_acc`` it is estimated as the platform's velocity change over the last step divided by
+        ``dt`` (what the velocity servo actually did then; zero at the first call).
+        """
         model, data, q, v = self.model, self.data, self.q, self.v
+        if platform_acc is None:
+            v_p = v[self._plat_v]
+            platform_acc = self._plat_acc
+            if self._v_prev is not None:
+                np.subtract(v_p, self._v_prev, out=platform_acc)
+                platform_acc *= self._inv_dt
+            self._v_prev = v_p
         if self._plat_fk is not None:
             self._plat_fk[:] = platform_acc
             self._plat_id[:] = platform_acc
@@ -258,22 +281,24 @@ class ImpedanceLayer:
             self._j_rows.take(self._arm_v, axis=1, out=self._J)
         np.matmul(self._j_rows, v, out=self._twist)
 
-    def set_wrist_wrenches(self, sensor: np.ndarray, rotation: np.ndarray) -> None:
+    def set_wrist_wrenches(self, sensor: np.ndarray) -> None:
         """The wrench W_i beyond the Pinocchio model, at the grip point, world frame, from the wrist sensors.
 
         ``sensor`` (N, 6): each sensor's force and torque in its site frame (what the arm exerts on everything beyond
-        the site, at the site); ``rotation`` (N, 3, 3): the sensor sites' orientation (site → world) at the time of
-        the reading. W = (R f + m_t g, R (m + s × f) + (R c) × m_t g): the tool body, which the Pinocchio model
-        holds, is removed (its acceleration neglected; its weight terms come from G, see :mod:`sim.control_map`),
-        and the moment is moved to the grip point.
+        the site, at the site). W = (R f + m_t g, R (m + s × f) + (R c) × m_t g): the tool body, which the Pinocchio
+        model holds, is removed (its acceleration neglected; its weight terms come from G, see
+        :mod:`sim.control_map`), and the moment is moved to the grip point. R is the grip frame's orientation now
+        (from :meth:`update`); MuJoCo's readings are one step old, so the force is turned by at most |ω| Δt
+        (~1 mrad at 1 rad/s) against the frame it was measured in.
         """
         np.matmul(self._wrench_map, sensor[:, :, None], out=self._sens_loc)
-        np.matmul(rotation, self._sens_loc.reshape(self.n, 2, 3).transpose(0, 2, 1), out=self._wrench_t)
+        np.matmul(self._R, self._sens_loc.reshape(self.n, 2, 3).transpose(0, 2, 1), out=self._wrench_t)
 
     @property
     def f_star(self) -> np.ndarray:
-        """Force of each arm on the object f*_i (N, 3) [N], world frame."""
-        return self._wrench.reshape(self.n, 6)[:, :3] + self._grip_weight
+        """Force of each arm on the object f*_i (N, 3) [N], world frame: W_f + (m_t + m_grip)(g − a)."""
+        return compute_object_force(self._wrench.reshape(self.n, 6)[:, :3], self._acc.reshape(self.n, 3),
+                                    self.carried_mass)
 
     @property
     def q_arm(self) -> np.ndarray:
@@ -297,26 +322,25 @@ class ImpedanceLayer:
         np.multiply(self._H, math.cos(yaw), out=self._cH)
         np.multiply(self._H, math.sin(yaw), out=self._sH)
         np.matmul(self.G, z, out=self.out)  # [u ; ẍ* − c ; q̈_0 ; ξ_d⁺ ; w_tool ; platform ; edges]
-        J, Jt = self._J, self._Jt
+        # q̈* = q̈_0 + Jᵀ y, (JJᵀ) y = b − J q̈_0, solved in place in column 0 of YW; column 1 holds W + w_tool so that
+        # one matmul gives both Jᵀ y and Jᵀ W
+        J, Jt, yw = self._J, self._Jt, self._YW
         np.matmul(J, self._qdd0, out=self._tmp6)
-        np.subtract(self._b, self._tmp6, out=self._rhs)
+        np.subtract(self._b, self._tmp6, out=yw[:, 0])
+        np.add(self._wrench, self._w_tool, out=yw[:, 1])
         np.matmul(J, Jt, out=self._JJt)
-        _, y, info = dposv(self._JJt, self._rhs)
+        _, _, info = dposv(self._JJt, self._y_col, overwrite_b=1)
         if info != 0:
             raise np.linalg.LinAlgError(f"the grip-point Jacobians are singular (LAPACK dposv info={info})")
+        jt_yw = self._JtYW
+        np.matmul(Jt, yw, out=jt_yw)
         qdd = self._qdd_buf
-        np.matmul(Jt, y, out=qdd)
-        qdd += self._qdd0
+        np.add(jt_yw[:, 0], self._qdd0, out=qdd)
         if self._qdd is None:
             self._a_id[self._arm_v] = qdd
         tau_id = pin.rnea(self.model, self.data, self.q, self.v, self._a_id)  # M_aa q̈* + [M_ap q̈_p + h]_a
         tau = self._tau
-        np.add(self._wrench, self._w_tool, out=self._w_total)
-        np.matmul(Jt, self._w_total, out=tau)
-        if self._arm_slice is not None:
-            tau += tau_id[self._arm_slice]
-        else:
-            tau += tau_id[self._arm_v]
+        np.add(jt_yw[:, 1], tau_id[self._arm_slice] if self._arm_slice is not None else tau_id[self._arm_v], out=tau)
         np.maximum(tau, self._neg_lim, out=out)
         np.minimum(out, self._lim, out=out)
         np.subtract(tau, out, out=self._tmpj)
@@ -328,5 +352,12 @@ class ImpedanceLayer:
         return 0
 
     def advance(self) -> None:
-        """ξ_d ← ξ_d + Δt ξ̇_d (explicit Euler at the physics step), with the ξ̇_d of the last :meth:`torques`."""
+        """After the physics step: ξ_d ← ξ_d + Δt ξ̇_d (explicit Euler), and keep the commanded acceleration, which is
+        what the grip points did during the step the next sensor readings come from."""
         self.xi_d.reshape(-1)[:] = self._xi_d_next
+        self._acc[:] = self._acc_out
+
+
+def compute_object_force(wrench_force: np.ndarray, acc: np.ndarray, carried_mass: np.ndarray) -> np.ndarray:
+    """f* = W_f + m_c (g − a) [N] (..., N, 3): the sensor force less what the carried bodies (tool, grip) take."""
+    return wrench_force + np.asarray(carried_mass)[:, None] * (GRAVITY - acc)

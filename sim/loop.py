@@ -28,10 +28,10 @@ from controller.atomic import write_json_atomic
 from controller.errors import ConfigError
 from sim.design_check import check_design, initial_offset
 from sim.frame_map import fit_frame_map
-from sim.impedance import ImpedanceGains, ImpedanceLayer
+from sim.impedance import ImpedanceGains, ImpedanceLayer, compute_object_force
 from sim.plant import Plant, build_plant
 from sim.platform import PlatformFollower, PlatformHome
-from sim.record import BodyPoses, RunBuffer, RunRecord, describe_body_shapes, save_run_npz, write_run_rrd
+from sim.record import BodyPoses, RunRecord, describe_body_shapes, save_run_npz, write_run_rrd
 from sim.summary import summarize
 
 SCENES = ("bar", "free")
@@ -170,30 +170,32 @@ class _Run:
         n_steps = int(round(cfg.duration / dt))
         every = cfg.record_every
         capacity = n_steps // every + 2
-        buf = RunBuffer(capacity, n, n_edges, m.nq, plant.layout.n_arm_joints)
+        # raw rows, turned into a RunRecord after the loop: z's recorded blocks (ξ_d, H, twist, wrench, acc), G's
+        # (u, tracking, goal error), qpos, τ, and per row [t, f_axial_true, f_axial (E), distance (E)]
+        zb, ob = layer.zb, layer.ob
+        z_rec, out_rec = layer.z[: zb.acc.stop], layer.out[: ob.goal_error.stop]
+        rec_z = np.zeros((capacity, z_rec.size))
+        rec_out = np.zeros((capacity, out_rec.size))
+        rec_q = np.zeros((capacity, m.nq))
+        rec_tau = np.zeros((capacity, plant.arm_actuators.size))
+        rec_s = np.zeros((capacity, 2 + 2 * n_edges))
         body_ids = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in plant.drawn_bodies])
         pose_pos = np.zeros((capacity, len(body_ids), 3))
         pose_quat = np.zeros((capacity, len(body_ids), 4))
 
-        # --- views and buffers of the hot path (gathers only where the indices are not a contiguous range) --------
-        qpos, qvel, ctrl, sensordata, site_xmat = d.qpos, d.qvel, d.ctrl, d.sensordata, d.site_xmat
+        # --- views of the hot path (gathers only where the indices are not a contiguous range) -----------------
+        qpos, qvel, ctrl, sensordata = d.qpos, d.qvel, d.ctrl, d.sensordata
         q_pin, v_pin = layer.q, layer.v  # slices of the layer's feature vector
         q_map, v_map = plant.pin_from_mj_q, plant.pin_from_mj_v
-        p_qpos, p_qvel = plant.platform_qpos, plant.platform_qvel
         sens_idx = np.concatenate([plant.force_adr, plant.torque_adr], axis=1)  # (N, 6)
         sens_slice = _contiguous(sens_idx)
         sens = sensordata[sens_slice].reshape(n, 6) if sens_slice else np.zeros((n, 6))
-        rot_s = np.zeros((n, 3, 3))
-        sens_site = plant.sensor_site_ids
         arm_slice = _contiguous(plant.arm_actuators)
         tau_out = ctrl[arm_slice] if arm_slice else np.zeros(plant.arm_actuators.size)
         plat_slice = _contiguous(plant.platform_actuators)
         cmd_out = ctrl[plat_slice] if plat_slice else np.zeros(3)
-        pq_slice, pv_slice = _contiguous(p_qpos), _contiguous(p_qvel)
-        v_plat = qvel[pv_slice] if pv_slice else np.zeros(3)
-        v_prev = np.zeros(3)
-        a_plat = np.zeros(3)
-        inv_dt = 1.0 / dt
+        p_qpos = plant.platform_qpos
+        pq_slice = _contiguous(p_qpos)
         edge_out, plat_features = layer.edge_out, layer.platform_features
         axial_dof = plant.axial_dof
         qfrc_passive = d.qfrc_passive
@@ -202,9 +204,9 @@ class _Run:
         f_ax = [0.0] * n_edges
         dist = [0.0] * n_edges
         rest = [0.0] * n_edges
-        lo, hi = plant.joint_range[:, 0], plant.joint_range[:, 1]
+        mid = plant.joint_range.mean(axis=1)
+        half = 0.5 * (plant.joint_range[:, 1] - plant.joint_range[:, 0])
         ramp = cfg.ramp_time
-        goal = self.goal
         max_err_sq = cfg.max_tracking_error**2
         settle_sq, speed_sq = cfg.settle_tol**2, cfg.settle_speed**2
         stop_reason = "duration"
@@ -216,31 +218,23 @@ class _Run:
         for k in range(n_steps + 1):
             qpos.take(q_map, out=q_pin)
             qvel.take(v_map, out=v_pin)
-            if not pv_slice:
-                qvel.take(p_qvel, out=v_plat)
-            np.subtract(v_plat, v_prev, out=a_plat)  # q̈_p ≈ the servo's acceleration over the last step
-            a_plat *= inv_dt
-            v_prev[:] = v_plat
-            layer.update(a_plat)
+            layer.update()  # q̈_p estimated as the servo's acceleration over the last step
             if k == 0:
                 layer.xi_d[:] = layer.xi  # Assumption 2: ξ_d(0) = ξ(0)
-                a_plat[:] = 0.0
             if not sens_slice:
                 sensordata.take(sens_idx, out=sens)
-            site_xmat.take(sens_site, axis=0, out=rot_s.reshape(n, 9))
-            layer.set_wrist_wrenches(sens, rot_s)  # the readings of the last mj_step (one step old)
+            layer.set_wrist_wrenches(sens)  # the readings of the last mj_step (one step old)
             if ramp:
-                t = k * dt
-                s = min(t / ramp, 1.0)
+                s = min(k * dt / ramp, 1.0)
                 layer.set_ramp(s * s * (3.0 - 2.0 * s))
                 if s >= 1.0:
                     ramp = 0.0
-            pose = qpos[pq_slice].tolist() if pq_slice else qpos[p_qpos].tolist()
             try:
                 layer.torques(tau_out)
             except np.linalg.LinAlgError:
                 stop_reason = "singular"
                 break
+            pose = qpos[pq_slice].tolist() if pq_slice else qpos[p_qpos].tolist()
             follower.compute_command(pose, plat_features.tolist(), cmd_out)
             # internal force along each edge at the full rate (eqs. 6, 8): ½ (f*_j − f*_i)·e_ij, + = stretch
             ev = edge_out.tolist()
@@ -257,7 +251,7 @@ class _Run:
                 if abs(de - rest[e]) > max_form_err:
                     max_form_err = abs(de - rest[e])
             if axial_dof >= 0:
-                f_true = -qfrc_passive[axial_dof]  # k q + c q̇ of the bar's slide, same instant as the sensors
+                f_true = -float(qfrc_passive[axial_dof])  # k q + c q̇ of the bar's slide, same time as the sensors
                 sumsq_true += f_true * f_true
                 if abs(f_true) > peak_true:
                     peak_true = abs(f_true)
@@ -265,29 +259,17 @@ class _Run:
                 f_true = math.nan
 
             if k % every == 0:
-                stop_reason = self._check(tau_out, q_pin, layer, lo, hi, max_err_sq)
+                stop_reason = self._check(tau_out, layer, mid, half, max_err_sq)
                 if stop_reason != "duration":
                     break
-                buf.t[row] = k * dt
-                buf.xi[row] = layer.xi
-                buf.xi_d[row] = layer.xi_d
-                buf.xi_dot[row] = layer.xi_dot
-                buf.u[row] = layer.u
-                f_star = layer.f_star
-                buf.f_int[row] = f_star - f_star.mean(axis=0)
-                buf.f_axial[row] = f_ax
-                buf.f_axial_true[row] = f_true
-                buf.distance[row] = dist
-                buf.q[row] = qpos
-                buf.tau[row] = tau_out.reshape(n, -1)
-                buf.platform[row] = pose
+                rec_z[row] = z_rec
+                rec_out[row] = out_rec
+                rec_q[row] = qpos
+                rec_tau[row] = tau_out
+                rec_s[row] = [k * dt, f_true, *f_ax, *dist]
                 row += 1
-                if cfg.stop_when_settled and k:
-                    g = layer.xi - goal
-                    v = layer.xi_dot
-                    if float(np.einsum("ik,ik->i", g, g).max()) <= settle_sq and \
-                            float(np.einsum("ik,ik->i", v, v).max()) <= speed_sq:
-                        stop_reason = "settled"
+                if cfg.stop_when_settled and k and self._settled(layer, settle_sq, speed_sq):
+                    stop_reason = "settled"
                 if progress is not None and k % progress_every == 0:
                     progress(k / n_steps)
             if k == n_steps:
@@ -301,13 +283,13 @@ class _Run:
             if k % every == 0:  # the poses of the row just written (state t_k): mj_step's forward pass made them
                 pose_pos[row - 1] = d.xpos[body_ids]
                 pose_quat[row - 1] = d.xquat[body_ids]
-            if stop_reason == "settled":
-                break
+                if stop_reason == "settled":
+                    break
         wall = time.perf_counter() - wall0
         if progress is not None:
             progress(min(1.0, k / max(n_steps, 1)))
         n_run = max(k, 1)
-        record = buf.finish(row, edges=self.edges, rest_length=np.array(rest))
+        record = self._make_record(row, rec_z, rec_out, rec_q, rec_tau, rec_s, np.array(rest))
         poses = BodyPoses(t=record.t.copy(), names=plant.drawn_bodies, xpos=pose_pos[:row].copy(),
                           xquat=pose_quat[:row].copy())
         stats = {
@@ -323,20 +305,50 @@ class _Run:
         return SimResult(record=record, poses=poses, summary=summary, stop_reason=stop_reason, config=cfg,
                          shapes=shapes)
 
-    def _check(self, tau: np.ndarray, q_pin: np.ndarray, layer: ImpedanceLayer, lo: np.ndarray, hi: np.ndarray,
+    def _check(self, tau: np.ndarray, layer: ImpedanceLayer, mid: np.ndarray, half: np.ndarray,
                max_err_sq: float) -> str:
         """The stop reason found at a recorded row ("duration" = none)."""
-        if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(q_pin)) and np.all(np.isfinite(layer.u))):
+        if not math.isfinite(float(tau.sum()) + float(layer.out.sum())):  # G z carries any NaN of z into out
             return "non_finite"
         if self.data.warning.number.any():
             return "mujoco_warning"
-        q_arm = layer.q_arm
-        if np.any(q_arm <= lo) or np.any(q_arm >= hi):
+        if np.any(np.abs(layer.q_arm - mid) >= half):
             return "joint_limit"
-        err = layer.xi - layer.xi_d
-        if float(np.einsum("ik,ik->i", err, err).max()) > max_err_sq:
+        e = layer.tracking
+        if float(np.einsum("ik,ik->i", e, e).max()) > max_err_sq:
             return "tracking_error"
         return "duration"
+
+    @staticmethod
+    def _settled(layer: ImpedanceLayer, settle_sq: float, speed_sq: float) -> bool:
+        g, v = layer.goal_error, layer.xi_dot
+        return float(np.einsum("ik,ik->i", g, g).max()) <= settle_sq and \
+            float(np.einsum("ik,ik->i", v, v).max()) <= speed_sq
+
+    def _make_record(self, rows: int, rec_z: np.ndarray, rec_out: np.ndarray, rec_q: np.ndarray,
+                     rec_tau: np.ndarray, rec_s: np.ndarray, rest: np.ndarray) -> RunRecord:
+        """The RunRecord of the first ``rows`` raw rows (see :meth:`execute`)."""
+        n, zb, ob, e = self.plant.n_robots, self.layer.zb, self.layer.ob, len(self.edges)
+        z, out = rec_z[:rows], rec_out[:rows]
+        H = z[:, zb.H].reshape(rows, n, 4, 4)
+        wrench = z[:, zb.wrench].reshape(rows, n, 6)
+        f_star = compute_object_force(wrench[:, :, :3], z[:, zb.acc].reshape(rows, n, 3), self.layer.carried_mass)
+        return RunRecord(
+            t=rec_s[:rows, 0].copy(),
+            xi=H[:, :, :3, 3].copy(),
+            xi_d=z[:, zb.xi_d].reshape(rows, n, 3).copy(),
+            xi_dot=z[:, zb.twist].reshape(rows, n, 6)[:, :, :3].copy(),
+            u=out[:, ob.u].reshape(rows, n, 6).copy(),
+            f_int=f_star - f_star.mean(axis=1, keepdims=True),
+            f_axial=rec_s[:rows, 2 : 2 + e].copy(),
+            f_axial_true=np.repeat(rec_s[:rows, 1:2], e, axis=1),
+            distance=rec_s[:rows, 2 + e : 2 + 2 * e].copy(),
+            q=rec_q[:rows].copy(),
+            tau=rec_tau[:rows].reshape(rows, n, -1).copy(),
+            platform=rec_q[:rows][:, self.plant.platform_qpos].copy(),
+            edges=self.edges,
+            rest_length=rest,
+        )
 
 
 def write_run(out_dir: str | Path, result: SimResult, *, rrd_name: str = "run.rrd") -> None:

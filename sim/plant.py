@@ -67,11 +67,12 @@ def build_plant(scene: Scene | str) -> Plant:
     c, s = np.cos(yaw), np.sin(yaw)
     rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     obj = set(_subtree(m, ids.object_body_id)) if ids.object_body_id is not None else set()
-    sensor_offset, tool_com, tool_mass, grip_mass, home_rot = [], [], [], [], []
+    sensor_offset, sensor_rot, tool_com, tool_mass, grip_mass, home_rot = [], [], [], [], [], []
     for k in range(n):
         e, w, tool = ids.ee_site_ids[k], ids.wrist_site_ids[k], ids.tool_body_ids[k]
         r_ee, r_w = data.site_xmat[e].reshape(3, 3), data.site_xmat[w].reshape(3, 3)
         sensor_offset.append(r_w.T @ (data.site_xpos[w] - data.site_xpos[e]))
+        sensor_rot.append(r_ee.T @ r_w)
         # the tool body is in the control twin (rnea knows its weight); remove it from the reading
         tool_com.append(r_ee.T @ (data.xipos[tool] - data.site_xpos[e]))
         tool_mass.append(float(m.body_mass[tool]))
@@ -91,6 +92,7 @@ def build_plant(scene: Scene | str) -> Plant:
         q_home=data.qpos[arm_q].copy(),
         torque_limit=np.abs(scene.arm_torque_limits).astype(float),
         grip_mass=np.array(grip_mass),
+        sensor_rotation=np.array(sensor_rot),
     )
     payload = float(m.body_subtreemass[ids.object_body_id]) if ids.object_body_id is not None else 0.0
     drawn = tuple(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in range(1, m.nbody)
