@@ -49,7 +49,8 @@ class _Grouped:
 
     A permutation of the state is a similarity transform, so J is unchanged; in this order all positions (and all
     velocities) are one contiguous column range, so the hot path takes edge differences with plain matmuls on views.
-    ``diff`` (3E × 3N) gives ξ_i − ξ_j per edge; ``dp_goal`` is that difference at the goal.
+    ``diff_T`` is the edge difference operator transposed (3N × 3E, contiguous); ``dp_goal`` the differences at the
+    goal; ``row_weights`` the quadrature weight of every (grid point, initial condition) row, divided by S.
     """
 
     perm: np.ndarray
@@ -58,8 +59,9 @@ class _Grouped:
     Q: np.ndarray
     S: np.ndarray
     X0: np.ndarray
-    diff: np.ndarray
+    diff_T: np.ndarray
     dp_goal: np.ndarray
+    row_weights: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,14 +69,13 @@ class CostProblem:
     """Everything J needs: the team model, the goal, the initial conditions, the weights and the time grid.
 
     Build it with :func:`build_cost_problem`, which validates every input once.
-    ``X0`` holds the initial deviations x̃_s(0) = x0_s − x_e as rows (S × 9N); ``q_bar`` has one weight per edge.
+    ``x0`` holds the initial conditions as rows (S × 9N); ``q_bar`` has one weight per edge.
     """
 
     model: TeamModel
     edges: EdgeOperator
     x_e: np.ndarray
     x0: np.ndarray
-    X0: np.ndarray
     Q: np.ndarray
     R: np.ndarray
     S: np.ndarray
@@ -90,16 +91,27 @@ class CostProblem:
 
     @property
     def n_ics(self) -> int:
-        return self.X0.shape[0]
+        return self.x0.shape[0]
+
+    @property
+    def X0(self) -> np.ndarray:
+        """The initial deviations x̃_s(0) = x0_s − x_e as rows (S × 9N) [m, m/s]."""
+        return self.x0 - self.x_e
 
     def quadrature_weights(self) -> np.ndarray:
-        """Composite Boole (5-point Newton–Cotes) weights on the n + 1 grid points (n a multiple of 4), O(h⁶)."""
-        w = np.empty(self.n_intervals + 1)
-        w[0::4] = 14.0
-        w[1::2] = 32.0
-        w[2::4] = 12.0
-        w[0] = w[-1] = 7.0
-        return w * (2.0 * self.h / 45.0)
+        """Composite Boole weights on the problem's n + 1 grid points (see :func:`boole_weights`)."""
+        return boole_weights(self.n_intervals, self.h)
+
+
+def boole_weights(n: int, h: float) -> np.ndarray:
+    """Composite Boole (5-point Newton–Cotes) weights on n + 1 points spaced h [s] (n a multiple of 4), O(h⁶):
+    2h/45 · (7, 32, 12, 32, 14, 32, 12, 32, …, 14, 32, 12, 32, 7)."""
+    w = np.empty(n + 1)
+    w[0::4] = 14.0
+    w[1::2] = 32.0
+    w[2::4] = 12.0
+    w[0] = w[-1] = 7.0
+    return w * (2.0 * h / 45.0)
 
 
 @dataclass(frozen=True)
@@ -138,7 +150,8 @@ def build_cost_problem(
 
     ``x_e`` (9N,) is the goal, an equilibrium (ξ_d = ξ, ξ̇ = 0); ``x0`` (S × 9N) the initial conditions, each with
     ξ_d = ξ (Assumption 2); Q, S (9N × 9N, PSD), R (6N × 6N, SPD) are scalars (times I) or matrices; ``q_bar`` a
-    scalar or one weight per edge; T [s] the horizon; ``step`` [s] the largest grid step (rounded so T/h is even).
+    scalar or one weight per edge; T [s] the horizon; ``step`` [s] the largest grid step (T/h is rounded up to a
+    multiple of 4, as Boole's rule needs).
     """
     N, nx, nu = model.n_robots, model.n_states, model.n_inputs
     op = EdgeOperator.build(edges, N)
@@ -171,10 +184,11 @@ def build_cost_problem(
         Q=Qm[np.ix_(perm, perm)],
         S=Sm[np.ix_(perm, perm)],
         X0=(x0 - x_e)[:, perm],
-        diff=op.diff,
+        diff_T=np.ascontiguousarray(op.diff.T),
         dp_goal=op.diff @ x_e[op.pos_idx],
+        row_weights=np.repeat(boole_weights(n, T / n) / x0.shape[0], x0.shape[0]),
     )
-    return CostProblem(model, op, x_e, x0, x0 - x_e, Qm, Rm, Sm, qb, T, n, grouped)
+    return CostProblem(model, op, x_e, x0, Qm, Rm, Sm, qb, T, n, grouped)
 
 
 def closed_loop(problem: CostProblem, K: np.ndarray) -> np.ndarray:
@@ -213,7 +227,7 @@ def _integrand(problem: CostProblem, Kg: np.ndarray, Xr: np.ndarray, need_grad: 
     m, nx = Xr.shape
     n3, E = nx // 3, len(problem.edges.edges)
     W = gp.Q + Kg.T @ problem.R @ Kg
-    DT = np.ascontiguousarray(gp.diff.T)
+    DT, diff = gp.diff_T, problem.edges.diff
     qb, qb2 = problem.q_bar, 2.0 * problem.q_bar**2
     ell = np.empty(m)
     grad = np.empty((m, nx)) if need_grad else None
@@ -233,8 +247,8 @@ def _integrand(problem: CostProblem, Kg: np.ndarray, Xr: np.ndarray, need_grad: 
             np.multiply(XW, 2.0, out=G)
             dv *= c
             dp *= c
-            G[:, n3 : 2 * n3] += dv @ gp.diff
-            G[:, 2 * n3 :] += dp @ gp.diff
+            G[:, n3 : 2 * n3] += dv @ diff
+            G[:, 2 * n3 :] += dp @ diff
     return ell, grad
 
 
@@ -248,21 +262,20 @@ def _evaluate(problem: CostProblem, K: np.ndarray, need_grad: bool):
     X = _propagate(Phi, gp.X0, n)
     nx = X.shape[2]
     Xr = X.reshape(-1, nx)
-    w = np.repeat(problem.quadrature_weights() / S, S)  # one weight per row, rows ordered (k, s)
+    w = gp.row_weights  # one weight per row, rows ordered (k, s)
     ell, grad_ell = _integrand(problem, Kg, Xr, need_grad)
     XN = X[n]
     cost = float(w @ ell + np.einsum("si,ij,sj->", XN, gp.S, XN) / S)
     if not need_grad:
         return cost, None
 
-    C = grad_ell.reshape(n + 1, S, nx)
-    C *= w.reshape(n + 1, S, 1)
-    C[n] += (2.0 / S) * XN @ gp.S
-    Lam = np.empty_like(C)
-    Lam[n] = C[n]
+    Lam = grad_ell.reshape(n + 1, S, nx)  # c_k, turned into λ_k in place
+    Lam *= w.reshape(n + 1, S, 1)
+    Lam[n] += (2.0 / S) * XN @ gp.S
+    step = np.empty((S, nx))
     for k in range(n - 1, -1, -1):  # λ_k = c_k + Φᵀ λ_{k+1}, as rows: λ_kᵀ = c_kᵀ + λ_{k+1}ᵀ Φ
-        np.matmul(Lam[k + 1], Phi, out=Lam[k])
-        Lam[k] += C[k]
+        np.matmul(Lam[k + 1], Phi, out=step)
+        Lam[k] += step
     G = Lam[1:].reshape(-1, nx).T @ X[:-1].reshape(-1, nx)  # dJ/dΦ
     dA = h * scipy.linalg.expm_frechet(A_cl.T * h, G, compute_expm=False)
     gram = (Xr * w[:, None]).T @ Xr  # Σ_k w_k x̃_k x̃_kᵀ (already averaged over ICs)

@@ -10,7 +10,8 @@ between ξ_j and ξ̇_i. The cost regulates x̃ = x − x_e but g must see the a
     Q̄_k = [[Q_k, Q_k x_e], [x_eᵀ Q_k, x_eᵀ Q_k x_e]]   so that   x̄ᵀ Q̄_k x̄ = xᵀ Q_k x.
 
 :func:`rigidity_matrix` and :func:`extended_rigidity_matrix` build these dense matrices (readable reference, tests);
-:class:`EdgeOperator` evaluates all edges at once on many states without forming them (the cost's hot path).
+:class:`EdgeOperator` holds the edge set and the difference operator with which the cost evaluates every edge on
+many states at once without forming them.
 """
 
 from __future__ import annotations
@@ -85,17 +86,18 @@ def extended_rigidity_matrix(edge: tuple[int, int], x_e: np.ndarray, n_robots: i
 
 @dataclass(frozen=True, eq=False)
 class EdgeOperator:
-    """All edges' g_k and ∇g_k on many states at once, through position/velocity differences.
+    """A validated edge set and its difference operator.
 
-    States are the rows of an (m × 9N) array (absolute states, not x̃). ``diff`` is the (3E × 3N) operator giving
-    ξ_i − ξ_j for every edge, 3 rows per edge. Equal to the dense Q_k forms (tests compare them to 1e-12).
+    ``diff`` (3E × 3N) maps the stacked positions (ξ_0, …, ξ_{N−1}) to the stacked differences ξ_i − ξ_j, three rows
+    per edge; ``pos_idx`` (3N) are the state indices of those positions. With dξ = diff ξ and dξ̇ = diff ξ̇, the
+    rigidity term of edge k is g_k = dξ_kᵀ dξ̇_k = xᵀ Q_k x (the cost's hot path works this way; tests compare it
+    with the dense Q_k to 1e-12).
     """
 
     edges: Edges
     n_robots: int
     diff: np.ndarray
     pos_idx: np.ndarray
-    vel_idx: np.ndarray
 
     @classmethod
     def build(cls, edges, n_robots: int) -> EdgeOperator:
@@ -105,27 +107,5 @@ class EdgeOperator:
         for k, (i, j) in enumerate(edges):
             diff[DIM * k : DIM * k + DIM, DIM * i : DIM * i + DIM] = eye
             diff[DIM * k : DIM * k + DIM, DIM * j : DIM * j + DIM] = -eye
-        return cls(
-            edges, n_robots, diff, position_indices(n_robots, DIM), position_indices(n_robots, 2 * DIM)
-        )
-
-    def differences(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(dξ, dξ̇), each (m, E, 3): ξ_i − ξ_j and ξ̇_i − ξ̇_j for every row of X and every edge."""
-        m = X.shape[0]
-        dp = (X[:, self.pos_idx] @ self.diff.T).reshape(m, len(self.edges), DIM)
-        dv = (X[:, self.vel_idx] @ self.diff.T).reshape(m, len(self.edges), DIM)
-        return dp, dv
-
-    def values(self, X: np.ndarray) -> np.ndarray:
-        """g (m × E): g_k = xᵀ Q_k x for every row x of X and every edge k."""
-        dp, dv = self.differences(X)
-        return np.einsum("mei,mei->me", dp, dv)
-
-    def weighted_gradient(self, X: np.ndarray, c: np.ndarray) -> np.ndarray:
-        """Σ_k c_k ∇g_k(x) = Σ_k 2 c_k Q_k x for every row x of X (c is m × E); returns m × 9N."""
-        dp, dv = self.differences(X)
-        m = X.shape[0]
-        out = np.zeros((m, STATE_PER_ROBOT * self.n_robots))
-        out[:, self.pos_idx] = (c[:, :, None] * dv).reshape(m, -1) @ self.diff
-        out[:, self.vel_idx] = (c[:, :, None] * dp).reshape(m, -1) @ self.diff
-        return out
+        diff.setflags(write=False)
+        return cls(edges, n_robots, diff, position_indices(n_robots, DIM))

@@ -49,15 +49,16 @@ def test_extended_form_sees_the_absolute_state():
 
 
 def test_edge_operator_equals_dense_forms():
+    # g_k = (diff ξ)_kᵀ (diff ξ̇)_k, the way the cost evaluates it, against xᵀ Q_k x with the dense Q_k
     rng = np.random.default_rng(2)
     op = EdgeOperator.build(EDGES, N)
     X = rng.standard_normal((50, 9 * N))
-    c = rng.standard_normal((50, len(EDGES)))
-    Qs = [rigidity_matrix(e, N) for e in EDGES]
-    g_dense = np.stack([np.einsum("mi,ij,mj->m", X, Q, X) for Q in Qs], axis=1)
-    np.testing.assert_allclose(op.values(X), g_dense, rtol=1e-12, atol=1e-12)
-    grad_dense = sum(2.0 * c[:, [k]] * (X @ Q) for k, Q in enumerate(Qs))
-    np.testing.assert_allclose(op.weighted_gradient(X, c), grad_dense, rtol=1e-12, atol=1e-12)
+    dp = (X[:, op.pos_idx] @ op.diff.T).reshape(50, len(EDGES), 3)
+    dv = (X[:, op.pos_idx + 3] @ op.diff.T).reshape(50, len(EDGES), 3)
+    g_dense = np.stack([np.einsum("mi,ij,mj->m", X, rigidity_matrix(e, N), X) for e in EDGES], axis=1)
+    np.testing.assert_allclose(np.einsum("mek,mek->me", dp, dv), g_dense, rtol=1e-12, atol=1e-12)
+    p, _ = _split(X[0])
+    np.testing.assert_array_equal(dp[0], [p[i] - p[j] for i, j in EDGES])
 
 
 def test_edge_set_validation():
