@@ -145,6 +145,11 @@ def update_inverse_hessian(D: np.ndarray, p: np.ndarray, q: np.ndarray) -> None:
     D += np.outer(p, v)
 
 
+def _first_step(settings: BfgsSettings, k: np.ndarray, d: np.ndarray) -> float:
+    """The trial step γ along an unscaled direction d that gives ‖ΔK‖ = first_step·‖K‖."""
+    return settings.first_step * float(np.linalg.norm(k)) / float(np.linalg.norm(d))
+
+
 def _line_search(obj: _Objective, k, f0, g0, d, alpha, s: BfgsSettings) -> _Trial | None:
     """Weak-Wolfe step along d from k, or None if none was found within ``s.max_trials`` evaluations."""
     slope0 = float(g0 @ d)
@@ -205,13 +210,11 @@ def design_gain(
         d = -g if D is None else -(D @ g)
         if D is not None and g @ d >= 0.0:
             D, d = None, -g
-        alpha = settings.first_step * np.linalg.norm(k) / np.linalg.norm(d) if D is None else 1.0
+        alpha = _first_step(settings, k, d) if D is None else 1.0
         trial = _line_search(obj, k, f, g, d, alpha, settings)
         if trial is None and D is not None:  # the quasi-Newton model went bad: restart from steepest descent
             D, d = None, -g
-            trial = _line_search(
-                obj, k, f, g, d, settings.first_step * np.linalg.norm(k) / np.linalg.norm(g), settings
-            )
+            trial = _line_search(obj, k, f, g, d, _first_step(settings, k, d), settings)
         if trial is None:
             stop = STOP_LINE_SEARCH
             break
