@@ -209,7 +209,6 @@ def solve_home(model: mujoco.MjModel, layout: SceneLayout) -> tuple[np.ndarray, 
             model, data, qpos_adr, dof_adr, model.site(f"arm{k + 1}_ee").id, np.asarray(layout.grips[k]),
             layout.tool_rotation_home(k), np.asarray(layout.posture))
     qpos = data.qpos.copy()
-    data.qpos[:] = qpos
     mujoco.mj_forward(model, data)
     object_body = model.body(layout.obj.kind).id if layout.obj is not None else None
     ee_ids = np.array([model.site(f"arm{k + 1}_ee").id for k in range(layout.n_arms)])

@@ -5,6 +5,7 @@ Both work on a compiled MuJoCo model, so that the keyframe is solved on exactly 
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass
 
 import mujoco
@@ -94,9 +95,7 @@ def compute_holding_qfrc(model: mujoco.MjModel, data: mujoco.MjData, object_body
     up = -np.asarray(model.opt.gravity) / np.linalg.norm(model.opt.gravity)
     weight = model.body_subtreemass[object_body] * np.linalg.norm(model.opt.gravity)
     shares = compute_grip_shares(data.site_xpos[ee_site_ids], data.subtree_com[object_body], weight)
-    per_arm = {}
-    for closure in closures:
-        per_arm[closure.arm] = per_arm.get(closure.arm, 0) + 1
+    per_arm = Counter(closure.arm for closure in closures)
     jac1, jac2 = np.zeros((3, model.nv)), np.zeros((3, model.nv))
     for closure in closures:
         mujoco.mj_jacSite(model, data, jac1, None, closure.site1)

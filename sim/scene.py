@@ -183,13 +183,15 @@ class Scene:
         arms = [f"arm{k + 1}_" for k in range(self.n_arms)]
         joint_ids = np.array([[self._joint(f"{a}j{i}") for i in range(1, N_JOINTS + 1)] for a in arms])
         platform_joints = np.array([self._joint(j) for j in PLATFORM_JOINTS])
-        object_body = None
+        body_of = {kind: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, kind) for kind in OBJECT_KINDS}
+        found = [(kind, i) for kind, i in body_of.items() if i >= 0]
+        if len(found) > 1:
+            raise ConfigError(f"scene {self.name!r}: expected at most one object body but found "
+                              f"{', '.join(kind for kind, _ in found)}")
+        object_body = found[0][1] if found else None
         object_joints: list[int] = []
-        for kind in OBJECT_KINDS:
-            if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, kind) >= 0:
-                object_body = self._body(kind)
-        if object_body is not None:
-            kind = m.body(object_body).name
+        if found:
+            kind = found[0][0]
             object_joints.append(self._joint(f"{kind}_arm1_yaw"))
             if kind == "bar":
                 object_joints.append(self._joint("bar_axial"))

@@ -78,6 +78,15 @@ def test_missing_element_lists_the_available_names(tmp_path: Path) -> None:
         Scene(path)
 
 
+def test_two_objects_are_refused(tmp_path: Path) -> None:
+    spec = mujoco.MjSpec.from_file(str(build.MODELS_DIR / "scene_bar.xml"))
+    spec.worldbody.add_body(name="plate", pos=[0.0, 0.0, 2.0])
+    path = tmp_path / "two_objects.xml"
+    path.write_text(spec.to_xml(), encoding="utf-8")
+    with pytest.raises(ConfigError, match="expected at most one object body but found bar, plate"):
+        Scene(path)
+
+
 def test_ids_point_at_the_named_elements(bar: Scene) -> None:
     m, ids = bar.model, bar.ids
     for k in range(bar.n_arms):
