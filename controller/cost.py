@@ -34,11 +34,10 @@ from scipy.integrate import solve_ivp
 
 from controller.checks import as_weight_matrix, check_positive, check_shape
 from controller.errors import ConfigError
+from controller.linear import propagate
 from controller.model import TeamModel, position_indices
 from controller.rigidity import EdgeOperator, extended_rigidity_matrix
 
-#: steps propagated per matmul in the forward pass (powers Φ¹…Φ^m are formed once per evaluation)
-_FORWARD_BLOCK = 16
 #: rows (grid points × initial conditions) per chunk of the integrand evaluation
 _ROW_CHUNK = 1024
 
@@ -201,22 +200,6 @@ def spectral_abscissa(A_cl: np.ndarray) -> float:
     return float(np.max(np.linalg.eigvals(A_cl).real))
 
 
-def _propagate(Phi: np.ndarray, X0: np.ndarray, n: int) -> np.ndarray:
-    """States x̃_k, k = 0…n, as an (n+1, S, 9N) array, x̃_{k+1} = Φ x̃_k, m steps per matmul."""
-    S, nx = X0.shape
-    m = _FORWARD_BLOCK
-    powers = np.empty((m, nx, nx))
-    powers[0] = Phi.T
-    for i in range(1, m):
-        powers[i] = powers[i - 1] @ Phi.T
-    P = powers.transpose(1, 0, 2).reshape(nx, m * nx)  # [Φᵀ, (Φ²)ᵀ, …]
-    X = np.empty((n + 1 + m, S, nx))
-    X[0] = X0
-    for a in range(0, n, m):
-        X[a + 1 : a + 1 + m] = (X[a] @ P).reshape(S, m, nx).transpose(1, 0, 2)
-    return X[: n + 1]
-
-
 def _integrand(problem: CostProblem, Kg: np.ndarray, Xr: np.ndarray, need_grad: bool):
     """ℓ for every row of Xr (x̃ rows, grouped order) and, if asked, ∇ℓ (rows, grouped order).
 
@@ -259,7 +242,7 @@ def _evaluate(problem: CostProblem, K: np.ndarray, need_grad: bool):
     Kg = K[:, gp.perm]
     A_cl = gp.A - gp.B @ Kg
     Phi = scipy.linalg.expm(A_cl * h)
-    X = _propagate(Phi, gp.X0, n)
+    X = propagate(Phi, gp.X0, n)
     nx = X.shape[2]
     Xr = X.reshape(-1, nx)
     w = gp.row_weights  # one weight per row, rows ordered (k, s)

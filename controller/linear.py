@@ -16,6 +16,29 @@ from controller.checks import check_positive, check_shape
 from controller.model import DIM, STATE_PER_ROBOT
 from controller.rigidity import validate_edges
 
+#: steps propagated per matmul by :func:`propagate` (the powers Φ¹…Φ^m are formed once per call)
+PROPAGATION_BLOCK = 16
+
+
+def propagate(Phi: np.ndarray, X0: np.ndarray, n: int) -> np.ndarray:
+    """x_k = Φ^k x_0, k = 0…n, for every row of X0 (S × n_x), as an (n+1, S, n_x) array.
+
+    x_{a+j} = Φ^j x_a for j = 1…m in one matmul with [Φᵀ, (Φ²)ᵀ, …, (Φ^m)ᵀ], m = :data:`PROPAGATION_BLOCK`: one
+    Python step per m grid steps (the cost's forward pass and :func:`simulate_linear`).
+    """
+    S, nx = X0.shape
+    m = PROPAGATION_BLOCK
+    powers = np.empty((m, nx, nx))
+    powers[0] = Phi.T
+    for i in range(1, m):
+        powers[i] = powers[i - 1] @ Phi.T
+    P = powers.transpose(1, 0, 2).reshape(nx, m * nx)  # [Φᵀ, (Φ²)ᵀ, …]
+    X = np.empty((n + 1 + m, S, nx))
+    X[0] = X0
+    for a in range(0, n, m):
+        X[a + 1 : a + 1 + m] = (X[a] @ P).reshape(S, m, nx).transpose(1, 0, 2)
+    return X[: n + 1]
+
 
 @dataclass(frozen=True, eq=False)
 class LinearTrajectory:
@@ -46,11 +69,7 @@ def simulate_linear(A, B, K, x_e, x0, duration: float, dt: float = 0.01) -> Line
     duration, dt = check_positive(duration, "duration [s]"), check_positive(dt, "dt [s]")
     n = int(np.ceil(duration / dt - 1e-9))
     times = dt * np.arange(n + 1)
-    PhiT = scipy.linalg.expm((A - B @ K) * dt).T
-    xt = np.empty((n + 1, x0.shape[0], nx))
-    xt[0] = x0 - x_e
-    for k in range(n):
-        np.matmul(xt[k], PhiT, out=xt[k + 1])
+    xt = propagate(scipy.linalg.expm((A - B @ K) * dt), x0 - x_e, n)
     return LinearTrajectory(times, xt.transpose(1, 0, 2) + x_e)
 
 
