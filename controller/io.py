@@ -23,7 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from controller.atomic import atomic_path
+from controller.checks import check_positive, check_shape
 from controller.errors import ConfigError, ShapeError
+from controller.rigidity import validate_edges
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,47 +52,32 @@ class Design:
             raise ConfigError(f"design: n_robots must be an integer >= 2; received {self.n_robots!r}")
         N = int(n)
         object.__setattr__(self, "n_robots", N)
-        T = float(np.asarray(self.T))
-        if not np.isfinite(T) or T <= 0:
-            raise ConfigError(f"design: T must be > 0 [s]; received {self.T!r}")
-        object.__setattr__(self, "T", T)
+        object.__setattr__(self, "T", check_positive(self.T, "design: T [s]"))
         nx, nu = 9 * N, 6 * N
-        x0 = np.asarray(self.x0)
-        edges = np.asarray(self.edges)
-        expected = {
+        shapes = {
             "K": (nu, nx),
             "K_lqr": (nu, nx),
             "A": (nx, nx),
             "B": (nx, nu),
             "x_e": (nx,),
-            "x0": (x0.shape[0] if x0.ndim == 2 else -1, nx),
-            "edges": (edges.shape[0] if edges.ndim == 2 else -1, 2),
-            "cost_history": (np.size(self.cost_history),),
+            "x0": ("S", nx),
+            "cost_history": ("n",),
             "imp_M": (3, 3),
             "imp_D": (3, 3),
             "imp_K": (3, 3),
         }
-        for key, shape in expected.items():
-            value = np.asarray(getattr(self, key))
-            if value.shape != shape or (key in ("x0", "edges") and value.shape[0] < 1):
-                dims = [str(v) for v in shape]
-                if key in ("x0", "edges"):
-                    dims[0] = "S" if key == "x0" else "E"
-                shown = "(" + ", ".join(dims) + ("," if len(dims) == 1 else "") + ")"
-                raise ShapeError(f"design: {key} expected shape {shown} (N = {N}) but received {value.shape}")
-            if key == "edges":
-                if not np.issubdtype(value.dtype, np.integer) or value.min() < 0 or value.max() >= N:
-                    raise ConfigError(
-                        f"design: edges must be integer robot indices in 0..{N - 1}; received "
-                        f"{value.tolist()}"
-                    )
-                value = value.astype(np.int64)
-            else:
-                value = value.astype(float)
-                if not np.all(np.isfinite(value)):
-                    raise ConfigError(f"design: {key} has non-finite entries")
+        for key, shape in shapes.items():
+            value = check_shape(getattr(self, key), shape, f"design (N = {N}): {key}")
             value.setflags(write=False)
             object.__setattr__(self, key, value)
+        if self.x0.shape[0] < 1:
+            raise ShapeError("design: x0 expected at least one initial condition (S >= 1) but received none")
+        edges = np.asarray(self.edges)
+        if edges.ndim != 2 or edges.shape[1] != 2:
+            raise ShapeError(f"design (N = {N}): edges: expected shape (E, 2) but received {edges.shape}")
+        edges = np.array(validate_edges(edges.tolist(), N), dtype=np.int64)
+        edges.setflags(write=False)
+        object.__setattr__(self, "edges", edges)
 
 
 DESIGN_KEYS = tuple(f.name for f in fields(Design))

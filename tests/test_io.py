@@ -56,12 +56,22 @@ def test_wrong_shapes_say_expected_and_received(tmp_path):
     arrays["K"] = arrays["K"].T
     np.savez(tmp_path / "design.npz", **arrays)
     with pytest.raises(
-        ShapeError, match=r"design: K expected shape \(12, 18\) \(N = 2\) but received \(18, 12\)"
+        ShapeError, match=r"design \(N = 2\): K: expected shape \(12, 18\) but received \(18, 12\)"
     ):
         load_design(tmp_path / "design.npz")
-    with pytest.raises(ShapeError, match=r"x0 expected shape \(S, 18\) \(N = 2\) but received \(18,\)"):
+    with pytest.raises(ShapeError, match=r"x0: expected shape \(S, 18\) but received \(18,\)"):
         Design(**{**{k: getattr(d, k) for k in DESIGN_KEYS}, "x0": np.zeros(18)})
-    with pytest.raises(ConfigError, match=r"edges must be integer robot indices in 0..1"):
+    with pytest.raises(ConfigError, match=r"edge \(0, 2\) refers to robot 2, which does not exist"):
         Design(**{**{k: getattr(d, k) for k in DESIGN_KEYS}, "edges": np.array([[0, 2]])})
-    with pytest.raises(ConfigError, match="T must be > 0"):
+    with pytest.raises(ConfigError, match="pair of integer robot indices"):
+        Design(**{**{k: getattr(d, k) for k in DESIGN_KEYS}, "edges": np.array([[0.0, 1.0]])})
+    with pytest.raises(ShapeError, match=r"edges: expected shape \(E, 2\) but received \(2,\)"):
+        Design(**{**{k: getattr(d, k) for k in DESIGN_KEYS}, "edges": np.array([0, 1])})
+    with pytest.raises(ShapeError, match="x0 expected at least one initial condition"):
+        Design(**{**{k: getattr(d, k) for k in DESIGN_KEYS}, "x0": np.zeros((0, 18))})
+    with pytest.raises(ConfigError, match="A: every entry must be finite"):
+        Design(**{**{k: getattr(d, k) for k in DESIGN_KEYS}, "A": np.full((18, 18), np.inf)})
+    with pytest.raises(ConfigError, match="n_robots must be an integer >= 2"):
+        Design(**{**{k: getattr(d, k) for k in DESIGN_KEYS}, "n_robots": 2.0})
+    with pytest.raises(ConfigError, match=r"design: T \[s\] must be > 0; received 0\.0"):
         Design(**{**{k: getattr(d, k) for k in DESIGN_KEYS}, "T": 0.0})
