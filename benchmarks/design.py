@@ -70,13 +70,10 @@ def bench_scaling() -> None:
         problem = cfg.build_cost_problem()
         K = design_lqr(problem.model.A, problem.model.B, cfg.Q, cfg.R, cfg.margin).K
         compute_cost_and_gradient(problem, K)  # warm-up
-        samples = []
-        for _ in range(7):
-            t0 = time.perf_counter()
-            compute_cost_and_gradient(problem, K)
-            samples.append(time.perf_counter() - t0)
-        t = statistics.median(samples)
-        t_cost = min(timeit_once(lambda p=problem, k=K: compute_cost(p, k)) for _ in range(5))
+        t = statistics.median(
+            time_once(lambda p=problem, k=K: compute_cost_and_gradient(p, k)) for _ in range(7)
+        )
+        t_cost = min(time_once(lambda p=problem, k=K: compute_cost(p, k)) for _ in range(5))
         ns.append(n)
         ts.append(t)
         print(
@@ -87,7 +84,8 @@ def bench_scaling() -> None:
     print(f"   growth exponent (log t vs log N, N = {ns[0]}..{ns[-1]}): {slope:.2f}")
 
 
-def timeit_once(fn) -> float:
+def time_once(fn) -> float:
+    """Wall time of one call of ``fn`` [s]."""
     t0 = time.perf_counter()
     fn()
     return time.perf_counter() - t0
