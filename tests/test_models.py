@@ -123,9 +123,16 @@ def test_bad_layouts_are_rejected() -> None:
         SceneLayout("x", mounts, grips[:1], (0.0, 0.0, 0.0))
     with pytest.raises(ConfigError, match="unknown object kind 'rope'"):
         SceneLayout("x", mounts, grips, (0.0, 0.0, 0.0), ObjectSpec("rope", 1.0))
+    three = make_triangle_layout()
     with pytest.raises(ConfigError, match="a bar needs 2 arms"):
-        three = make_triangle_layout()
         SceneLayout("x", three.mounts, three.grips, (0.0, 0.0, 0.0), ObjectSpec("bar", 1.0))
+    with pytest.raises(ConfigError, match=r"grips: expected one \(x, y, z\) per arm, shape \(2, 3\), but "
+                       r"received shape \(2, 2\)"):
+        SceneLayout("x", mounts, ((1.0, 2.0), (1.0, 1.5)), (0.0, 0.0, 0.0))
+    with pytest.raises(ConfigError, match="posture: expected 7 joint angles"):
+        SceneLayout("x", mounts, grips, (0.0, 0.0, 0.0), posture=(0.0, 0.8))
+    with pytest.raises(ConfigError, match=r"platform_home: expected \(x, y, yaw\)"):
+        SceneLayout("x", mounts, grips, (0.0, 0.0))
 
 
 def test_unreachable_grip_point_is_a_clear_error() -> None:
