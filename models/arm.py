@@ -88,15 +88,29 @@ def arm_mass() -> float:
     return BASE_MASS + sum(link.mass for link in LWR_LINKS) + TOOL_MASS
 
 
-def _add_cylinder_link(body: mujoco.MjsBody, name: str, mass: float, radius: float, length: float,
-                       rgba: tuple[float, float, float, float], z0: float = 0.0) -> None:
+def _add_cylinder_link(
+    body: mujoco.MjsBody,
+    name: str,
+    mass: float,
+    radius: float,
+    length: float,
+    rgba: tuple[float, float, float, float],
+    z0: float = 0.0,
+) -> None:
     body.mass = mass
     body.ipos = [0.0, 0.0, z0 + 0.5 * length]
     body.inertia = compute_cylinder_inertia(mass, radius, length)
     body.explicitinertial = True
-    body.add_geom(name=f"{name}_geom", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[radius, 0.0, 0.0],
-                  fromto=[0.0, 0.0, z0, 0.0, 0.0, z0 + length], mass=0.0, rgba=list(rgba),
-                  contype=ROBOT_CONTYPE, conaffinity=ROBOT_CONAFFINITY)
+    body.add_geom(
+        name=f"{name}_geom",
+        type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+        size=[radius, 0.0, 0.0],
+        fromto=[0.0, 0.0, z0, 0.0, 0.0, z0 + length],
+        mass=0.0,
+        rgba=list(rgba),
+        contype=ROBOT_CONTYPE,
+        conaffinity=ROBOT_CONAFFINITY,
+    )
 
 
 def add_arm(spec: mujoco.MjSpec, parent: mujoco.MjsBody, prefix: str, pos, quat) -> mujoco.MjsBody:
@@ -116,19 +130,40 @@ def add_arm(spec: mujoco.MjSpec, parent: mujoco.MjsBody, prefix: str, pos, quat)
         z0 = 0.04 if i == N_JOINTS else 0.0
         shade = (1.0, 0.55, 0.1, 1.0) if i % 2 else (0.85, 0.85, 0.85, 1.0)
         _add_cylinder_link(body, f"{prefix}link{i}", link.mass, link.radius, link.length - z0, shade, z0)
-        joint = body.add_joint(name=f"{prefix}j{i}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=list(link.axis),
-                               range=[-link.range_deg, link.range_deg], armature=link.armature, damping=link.damping)
+        joint = body.add_joint(
+            name=f"{prefix}j{i}",
+            type=mujoco.mjtJoint.mjJNT_HINGE,
+            axis=list(link.axis),
+            range=[-link.range_deg, link.range_deg],
+            armature=link.armature,
+            damping=link.damping,
+        )
         joint.limited = mujoco.mjtLimited.mjLIMITED_TRUE
-        act = spec.add_actuator(name=f"{prefix}j{i}_motor", target=f"{prefix}j{i}",
-                                trntype=mujoco.mjtTrn.mjTRN_JOINT, ctrlrange=[-link.torque_limit, link.torque_limit])
+        act = spec.add_actuator(
+            name=f"{prefix}j{i}_motor",
+            target=f"{prefix}j{i}",
+            trntype=mujoco.mjtTrn.mjTRN_JOINT,
+            ctrlrange=[-link.torque_limit, link.torque_limit],
+        )
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
     tool = body.add_body(name=f"{prefix}tool", pos=[0.0, 0.0, FLANGE_OFFSET])
     _add_cylinder_link(tool, f"{prefix}tool", TOOL_MASS, TOOL_RADIUS, TOOL_LENGTH, (0.2, 0.2, 0.25, 1.0))
-    tool.add_site(name=f"{prefix}wrist", pos=[0.0, 0.0, 0.0], size=[0.012, 0.0, 0.0], rgba=[0.1, 0.6, 1.0, 1.0])
-    tool.add_site(name=f"{prefix}ee", pos=[0.0, 0.0, TOOL_LENGTH], size=[0.012, 0.0, 0.0], rgba=[1.0, 0.1, 0.1, 1.0])
-    for kind, sensor_type in (("force", mujoco.mjtSensor.mjSENS_FORCE), ("torque", mujoco.mjtSensor.mjSENS_TORQUE)):
-        spec.add_sensor(name=f"{prefix}wrist_{kind}", type=sensor_type, objtype=mujoco.mjtObj.mjOBJ_SITE,
-                        objname=f"{prefix}wrist")
+    tool.add_site(
+        name=f"{prefix}wrist", pos=[0.0, 0.0, 0.0], size=[0.012, 0.0, 0.0], rgba=[0.1, 0.6, 1.0, 1.0]
+    )
+    tool.add_site(
+        name=f"{prefix}ee", pos=[0.0, 0.0, TOOL_LENGTH], size=[0.012, 0.0, 0.0], rgba=[1.0, 0.1, 0.1, 1.0]
+    )
+    for kind, sensor_type in (
+        ("force", mujoco.mjtSensor.mjSENS_FORCE),
+        ("torque", mujoco.mjtSensor.mjSENS_TORQUE),
+    ):
+        spec.add_sensor(
+            name=f"{prefix}wrist_{kind}",
+            type=sensor_type,
+            objtype=mujoco.mjtObj.mjOBJ_SITE,
+            objname=f"{prefix}wrist",
+        )
     return tool
 
 

@@ -82,12 +82,14 @@ def _mat_to_quat(rot: np.ndarray) -> np.ndarray:
 
 def _add_platform(spec: mujoco.MjSpec) -> mujoco.MjsBody:
     slide, hinge = mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE
-    xstage = spec.worldbody.add_body(name="platform_xstage", mass=CARRIAGE_MASS, inertia=[0.1, 0.1, 0.1],
-                                     ipos=[0.0, 0.0, 0.1])
+    xstage = spec.worldbody.add_body(
+        name="platform_xstage", mass=CARRIAGE_MASS, inertia=[0.1, 0.1, 0.1], ipos=[0.0, 0.0, 0.1]
+    )
     xstage.explicitinertial = True
     xstage.add_joint(name="platform_x", type=slide, axis=[1.0, 0.0, 0.0])
-    ystage = xstage.add_body(name="platform_ystage", mass=CARRIAGE_MASS, inertia=[0.1, 0.1, 0.1],
-                                     ipos=[0.0, 0.0, 0.1])
+    ystage = xstage.add_body(
+        name="platform_ystage", mass=CARRIAGE_MASS, inertia=[0.1, 0.1, 0.1], ipos=[0.0, 0.0, 0.1]
+    )
     ystage.explicitinertial = True
     ystage.add_joint(name="platform_y", type=slide, axis=[0.0, 1.0, 0.0])
     platform = ystage.add_body(name="platform")
@@ -95,37 +97,76 @@ def _add_platform(spec: mujoco.MjSpec) -> mujoco.MjsBody:
     hx, hy, hz = PLATFORM_HALF_SIZE
     platform.mass = PLATFORM_MASS
     platform.ipos = [0.0, 0.0, PLATFORM_TOP - hz]
-    platform.inertia = [PLATFORM_MASS * (4 * hy**2 + 4 * hz**2) / 12, PLATFORM_MASS * (4 * hx**2 + 4 * hz**2) / 12,
-                        PLATFORM_MASS * (4 * hx**2 + 4 * hy**2) / 12]
+    platform.inertia = [
+        PLATFORM_MASS * (4 * hy**2 + 4 * hz**2) / 12,
+        PLATFORM_MASS * (4 * hx**2 + 4 * hz**2) / 12,
+        PLATFORM_MASS * (4 * hx**2 + 4 * hy**2) / 12,
+    ]
     platform.explicitinertial = True
-    platform.add_geom(name="platform_geom", type=mujoco.mjtGeom.mjGEOM_BOX, size=[hx, hy, hz],
-                      pos=[0.0, 0.0, PLATFORM_TOP - hz], mass=0.0, rgba=[0.3, 0.32, 0.36, 1.0],
-                      contype=0, conaffinity=0)  # the slides carry it: no floor contact, no friction
-    for joint, kv, limit in zip(("platform_x", "platform_y", "platform_yaw"), PLATFORM_KV, PLATFORM_CTRL, strict=True):
-        act = spec.add_actuator(name=f"{joint}_vel", target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT,
-                                ctrlrange=[-limit, limit])
+    platform.add_geom(
+        name="platform_geom",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[hx, hy, hz],
+        pos=[0.0, 0.0, PLATFORM_TOP - hz],
+        mass=0.0,
+        rgba=[0.3, 0.32, 0.36, 1.0],
+        contype=0,
+        conaffinity=0,
+    )  # the slides carry it: no floor contact, no friction
+    for joint, kv, limit in zip(
+        ("platform_x", "platform_y", "platform_yaw"), PLATFORM_KV, PLATFORM_CTRL, strict=True
+    ):
+        act = spec.add_actuator(
+            name=f"{joint}_vel", target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT, ctrlrange=[-limit, limit]
+        )
         act.set_to_velocity(kv=kv)
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
     return platform
 
 
-def _add_closure(spec: mujoco.MjSpec, obj_body: mujoco.MjsBody, obj_name: str, tool: mujoco.MjsBody, k: int,
-                 R_tool_obj: np.ndarray, p_obj_grip: np.ndarray) -> None:
+def _add_closure(
+    spec: mujoco.MjSpec,
+    obj_body: mujoco.MjsBody,
+    obj_name: str,
+    tool: mujoco.MjsBody,
+    k: int,
+    R_tool_obj: np.ndarray,
+    p_obj_grip: np.ndarray,
+) -> None:
     """Tie the object to arm k's grip point: a hinged small body on the tool, two connects on its vertical axis."""
     # ipos is not zero because MjSpec.to_xml drops an <inertial> whose pos is exactly zero
-    grip = tool.add_body(name=f"{obj_name}_arm{k}_grip", pos=[0.0, 0.0, lwr.TOOL_LENGTH],
-                         quat=_mat_to_quat(R_tool_obj), mass=GRIP_MASS, inertia=[2e-5, 2e-5, 2e-5],
-                         ipos=[0.0, 0.0, 0.01])
+    grip = tool.add_body(
+        name=f"{obj_name}_arm{k}_grip",
+        pos=[0.0, 0.0, lwr.TOOL_LENGTH],
+        quat=_mat_to_quat(R_tool_obj),
+        mass=GRIP_MASS,
+        inertia=[2e-5, 2e-5, 2e-5],
+        ipos=[0.0, 0.0, 0.01],
+    )
     grip.add_joint(name=f"{obj_name}_arm{k}_yaw", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0.0, 0.0, 1.0])
-    grip.add_geom(name=f"{obj_name}_arm{k}_grip_geom", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.025, 0.03, 0.0],
-                  mass=0.0, rgba=[0.9, 0.8, 0.2, 1.0], contype=0, conaffinity=0)
+    grip.add_geom(
+        name=f"{obj_name}_arm{k}_grip_geom",
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[0.025, 0.03, 0.0],
+        mass=0.0,
+        rgba=[0.9, 0.8, 0.2, 1.0],
+        contype=0,
+        conaffinity=0,
+    )
     for tag, dz in (("a", CONNECT_HALF_SPACING), ("b", -CONNECT_HALF_SPACING)):
         grip.add_site(name=f"{obj_name}_arm{k}_grip_{tag}", pos=[0.0, 0.0, dz], size=[0.006, 0.0, 0.0])
-        obj_body.add_site(name=f"{obj_name}_arm{k}_{tag}", pos=list(p_obj_grip + [0.0, 0.0, dz]),
-                          size=[0.006, 0.0, 0.0])
-        spec.add_equality(name=f"{obj_name}_arm{k}_connect_{tag}", type=mujoco.mjtEq.mjEQ_CONNECT,
-                          objtype=mujoco.mjtObj.mjOBJ_SITE, name1=f"{obj_name}_arm{k}_{tag}",
-                          name2=f"{obj_name}_arm{k}_grip_{tag}", solref=list(EQ_SOLREF), solimp=list(EQ_SOLIMP))
+        obj_body.add_site(
+            name=f"{obj_name}_arm{k}_{tag}", pos=list(p_obj_grip + [0.0, 0.0, dz]), size=[0.006, 0.0, 0.0]
+        )
+        spec.add_equality(
+            name=f"{obj_name}_arm{k}_connect_{tag}",
+            type=mujoco.mjtEq.mjEQ_CONNECT,
+            objtype=mujoco.mjtObj.mjOBJ_SITE,
+            name1=f"{obj_name}_arm{k}_{tag}",
+            name2=f"{obj_name}_arm{k}_grip_{tag}",
+            solref=list(EQ_SOLREF),
+            solimp=list(EQ_SOLIMP),
+        )
 
 
 def _add_object(spec: mujoco.MjSpec, layout: SceneLayout, tools: list[mujoco.MjsBody]) -> None:
@@ -142,8 +183,13 @@ def _add_object(spec: mujoco.MjSpec, layout: SceneLayout, tools: list[mujoco.Mjs
     if obj.kind == "bar":
         half = 0.5 * p_obj[1, 0]
         far = root.add_body(name="bar_far", pos=[half, 0.0, 0.0])
-        far.add_joint(name="bar_axial", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1.0, 0.0, 0.0],
-                      stiffness=AXIAL_STIFFNESS, damping=AXIAL_DAMPING)
+        far.add_joint(
+            name="bar_axial",
+            type=mujoco.mjtJoint.mjJNT_SLIDE,
+            axis=[1.0, 0.0, 0.0],
+            stiffness=AXIAL_STIFFNESS,
+            damping=AXIAL_DAMPING,
+        )
         half_mass = 0.5 * obj.mass
         lateral = half_mass * (3 * BAR_RADIUS**2 + half**2) / 12
         for body in (root, far):
@@ -151,9 +197,16 @@ def _add_object(spec: mujoco.MjSpec, layout: SceneLayout, tools: list[mujoco.Mjs
             body.ipos = [0.5 * half, 0.0, 0.0]
             body.inertia = [0.5 * half_mass * BAR_RADIUS**2, lateral, lateral]
             body.explicitinertial = True
-            body.add_geom(name=f"{body.name}_geom", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[BAR_RADIUS, 0.0, 0.0],
-                          fromto=[0.0, 0.0, 0.0, half, 0.0, 0.0], mass=0.0, rgba=rgba,
-                          contype=lwr.ROBOT_CONTYPE, conaffinity=lwr.ROBOT_CONAFFINITY)
+            body.add_geom(
+                name=f"{body.name}_geom",
+                type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                size=[BAR_RADIUS, 0.0, 0.0],
+                fromto=[0.0, 0.0, 0.0, half, 0.0, 0.0],
+                mass=0.0,
+                rgba=rgba,
+                contype=lwr.ROBOT_CONTYPE,
+                conaffinity=lwr.ROBOT_CONAFFINITY,
+            )
         # the far half carries the closure; its frame is the bar's shifted by `half` along x
         closure_body, p_closure = far, p_obj - [half, 0.0, 0.0]
     else:
@@ -164,14 +217,27 @@ def _add_object(spec: mujoco.MjSpec, layout: SceneLayout, tools: list[mujoco.Mjs
         inertia = (obj.mass / 3) * sum(np.dot(r, r) * np.eye(3) - np.outer(r, r) for r in rel)
         root.mass = obj.mass
         root.ipos = com
-        root.fullinertia = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2],
-                            inertia[1, 2]]
+        root.fullinertia = [
+            inertia[0, 0],
+            inertia[1, 1],
+            inertia[2, 2],
+            inertia[0, 1],
+            inertia[0, 2],
+            inertia[1, 2],
+        ]
         root.explicitinertial = True
         for i in range(len(p_obj)):
             a, b = p_obj[i], p_obj[(i + 1) % len(p_obj)]
-            root.add_geom(name=f"{obj.kind}_edge{i + 1}_geom", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-                          size=[0.015, 0.0, 0.0], fromto=[*a, *b], mass=0.0, rgba=rgba,
-                          contype=lwr.ROBOT_CONTYPE, conaffinity=lwr.ROBOT_CONAFFINITY)
+            root.add_geom(
+                name=f"{obj.kind}_edge{i + 1}_geom",
+                type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                size=[0.015, 0.0, 0.0],
+                fromto=[*a, *b],
+                mass=0.0,
+                rgba=rgba,
+                contype=lwr.ROBOT_CONTYPE,
+                conaffinity=lwr.ROBOT_CONAFFINITY,
+            )
         closure_body, p_closure = root, p_obj
     for k in range(1, layout.n_arms):
         R_toolk_obj = layout.tool_rotation_home(k).T @ R_world_obj
@@ -187,13 +253,22 @@ def _build_spec_without_key(layout: SceneLayout) -> mujoco.MjSpec:
     platform = _add_platform(spec)
     tools = []
     for k, (mx, my, myaw) in enumerate(layout.mounts):
-        tools.append(lwr.add_arm(spec, platform, f"arm{k + 1}_", pos=[mx, my, PLATFORM_TOP], quat=_quat_z(myaw)))
+        tools.append(
+            lwr.add_arm(spec, platform, f"arm{k + 1}_", pos=[mx, my, PLATFORM_TOP], quat=_quat_z(myaw))
+        )
     if layout.obj is not None:
         _add_object(spec, layout, tools)
-    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[6.0, 6.0, 0.05],
-                            rgba=[0.8, 0.8, 0.78, 1.0], contype=1, conaffinity=3)
-    spec.worldbody.add_light(name="light", pos=[0.0, 0.0, 4.0], dir=[0.0, 0.0, -1.0],
-                             type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
+    spec.worldbody.add_geom(
+        name="floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[6.0, 6.0, 0.05],
+        rgba=[0.8, 0.8, 0.78, 1.0],
+        contype=1,
+        conaffinity=3,
+    )
+    spec.worldbody.add_light(
+        name="light", pos=[0.0, 0.0, 4.0], dir=[0.0, 0.0, -1.0], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
+    )
     return spec
 
 
@@ -206,8 +281,15 @@ def solve_home(model: mujoco.MjModel, layout: SceneLayout) -> tuple[np.ndarray, 
     for k in range(layout.n_arms):
         qpos_adr, dof_adr = home.arm_addresses(model, k)
         data.qpos[qpos_adr] = home.solve_arm_ik(
-            model, data, qpos_adr, dof_adr, model.site(f"arm{k + 1}_ee").id, np.asarray(layout.grips[k]),
-            layout.tool_rotation_home(k), np.asarray(layout.posture))
+            model,
+            data,
+            qpos_adr,
+            dof_adr,
+            model.site(f"arm{k + 1}_ee").id,
+            np.asarray(layout.grips[k]),
+            layout.tool_rotation_home(k),
+            np.asarray(layout.posture),
+        )
     qpos = data.qpos.copy()
     mujoco.mj_forward(model, data)
     object_body = model.body(layout.obj.kind).id if layout.obj is not None else None
@@ -241,13 +323,17 @@ def build_arm_xml() -> str:
 
 def build_all() -> dict[str, str]:
     """File name → MJCF text of every committed model file."""
-    return {"lwr.xml": build_arm_xml(), **{f"{layout.name}.xml": build_scene_xml(layout)
-                                             for layout in (SCENE_BAR, SCENE_FREE)}}
+    return {
+        "lwr.xml": build_arm_xml(),
+        **{f"{layout.name}.xml": build_scene_xml(layout) for layout in (SCENE_BAR, SCENE_FREE)},
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m models.build", description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=MODELS_DIR, help="directory to write into (default: models/)")
+    parser.add_argument(
+        "--out", type=Path, default=MODELS_DIR, help="directory to write into (default: models/)"
+    )
     parser.add_argument("--check", action="store_true", help="compare with the files instead of writing them")
     args = parser.parse_args(argv)
     stale = []

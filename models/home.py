@@ -42,8 +42,16 @@ def _rotation_error(R_target: np.ndarray, R: np.ndarray) -> np.ndarray:
     return omega
 
 
-def solve_arm_ik(model: mujoco.MjModel, data: mujoco.MjData, qpos_adr: np.ndarray, dof_adr: np.ndarray,
-                 site_id: int, p_target: np.ndarray, R_target: np.ndarray, q_preferred: np.ndarray) -> np.ndarray:
+def solve_arm_ik(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    qpos_adr: np.ndarray,
+    dof_adr: np.ndarray,
+    site_id: int,
+    p_target: np.ndarray,
+    R_target: np.ndarray,
+    q_preferred: np.ndarray,
+) -> np.ndarray:
     """Arm joint angles [rad] putting ``site_id`` at (p_target, R_target), nearest to ``q_preferred``.
 
     Newton steps on the 6-D pose error, dq = J⁺ e + (I − J⁺ J) γ (q_pref − q), from q_pref; every other joint stays
@@ -55,8 +63,12 @@ def solve_arm_ik(model: mujoco.MjModel, data: mujoco.MjData, qpos_adr: np.ndarra
         data.qpos[qpos_adr] = q
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
-        error = np.concatenate([p_target - data.site_xpos[site_id],
-                                _rotation_error(R_target, data.site_xmat[site_id].reshape(3, 3))])
+        error = np.concatenate(
+            [
+                p_target - data.site_xpos[site_id],
+                _rotation_error(R_target, data.site_xmat[site_id].reshape(3, 3)),
+            ]
+        )
         if np.linalg.norm(error) < IK_TOLERANCE:
             return q
         mujoco.mj_jacSite(model, data, jacp, jacr, site_id)
@@ -64,9 +76,11 @@ def solve_arm_ik(model: mujoco.MjModel, data: mujoco.MjData, qpos_adr: np.ndarra
         J_pinv = np.linalg.pinv(J)
         dq = J_pinv @ error + (np.eye(len(q)) - J_pinv @ J) @ (POSTURE_GAIN * (q_preferred - q))
         q = q + dq * min(1.0, MAX_STEP / np.abs(dq).max())
-    raise ConfigError(f"IK for site {model.site(site_id).name!r} did not converge: pose error "
-                       f"{np.linalg.norm(error):.3g} after {IK_MAX_ITERATIONS} iterations: is the grip point "
-                      f"{p_target} within the arm's reach?")
+    raise ConfigError(
+        f"IK for site {model.site(site_id).name!r} did not converge: pose error "
+        f"{np.linalg.norm(error):.3g} after {IK_MAX_ITERATIONS} iterations: is the grip point "
+        f"{p_target} within the arm's reach?"
+    )
 
 
 def compute_grip_shares(grips: np.ndarray, com: np.ndarray, weight: float) -> np.ndarray:
@@ -80,8 +94,13 @@ def compute_grip_shares(grips: np.ndarray, com: np.ndarray, weight: float) -> np
     return np.linalg.lstsq(A, b, rcond=None)[0]
 
 
-def compute_holding_qfrc(model: mujoco.MjModel, data: mujoco.MjData, object_body: int | None,
-                         ee_site_ids: np.ndarray, closures: list[Closure]) -> np.ndarray:
+def compute_holding_qfrc(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    object_body: int | None,
+    ee_site_ids: np.ndarray,
+    closures: list[Closure],
+) -> np.ndarray:
     """Generalised force τ [N·m or N] (nv) holding the current configuration at rest, object weight shared.
 
     At rest M q̈ = τ − c + Jᵀλ = 0, so τ = c − Σ J_eqᵀ λ_eq, with c = ``qfrc_bias`` and λ_eq = w_k/2 upward

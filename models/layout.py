@@ -42,22 +42,32 @@ class SceneLayout:
 
     def __post_init__(self) -> None:
         if len(self.mounts) != len(self.grips) or len(self.mounts) < 1:
-            raise ConfigError(f"layout {self.name!r}: expected one grip point per mount, received {len(self.mounts)} "
-                              f"mounts and {len(self.grips)} grips")
+            raise ConfigError(
+                f"layout {self.name!r}: expected one grip point per mount, received {len(self.mounts)} "
+                f"mounts and {len(self.grips)} grips"
+            )
         for field_name, expected in (("mounts", "(x, y, yaw)"), ("grips", "(x, y, z)")):
             shape = np.shape(getattr(self, field_name))
             if shape != (self.n_arms, 3):
-                raise ConfigError(f"layout {self.name!r}: {field_name}: expected one {expected} per arm, shape "
-                                  f"({self.n_arms}, 3), but received shape {shape}")
+                raise ConfigError(
+                    f"layout {self.name!r}: {field_name}: expected one {expected} per arm, shape "
+                    f"({self.n_arms}, 3), but received shape {shape}"
+                )
         if np.shape(self.posture) != (N_JOINTS,):
-            raise ConfigError(f"layout {self.name!r}: posture: expected {N_JOINTS} joint angles [rad] but received "
-                              f"{self.posture!r}")
+            raise ConfigError(
+                f"layout {self.name!r}: posture: expected {N_JOINTS} joint angles [rad] but received "
+                f"{self.posture!r}"
+            )
         if np.shape(self.platform_home) != (3,):
-            raise ConfigError(f"layout {self.name!r}: platform_home: expected (x, y, yaw) but received "
-                              f"{self.platform_home!r}")
+            raise ConfigError(
+                f"layout {self.name!r}: platform_home: expected (x, y, yaw) but received "
+                f"{self.platform_home!r}"
+            )
         if self.obj is not None and self.obj.kind not in OBJECT_KINDS:
-            raise ConfigError(f"layout {self.name!r}: unknown object kind {self.obj.kind!r}; options: "
-                              f"{', '.join(OBJECT_KINDS)}")
+            raise ConfigError(
+                f"layout {self.name!r}: unknown object kind {self.obj.kind!r}; options: "
+                f"{', '.join(OBJECT_KINDS)}"
+            )
         if self.obj is not None and self.obj.kind == "bar" and len(self.grips) != 2:
             raise ConfigError(f"layout {self.name!r}: a bar needs 2 arms, got {len(self.grips)}")
 

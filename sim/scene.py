@@ -149,8 +149,9 @@ class Scene:
         i = mujoco.mj_name2id(self.model, objtype, name)
         if i < 0:
             names = ", ".join(_name_list(self.model, objtype, count))
-            raise ConfigError(f"scene {self.name!r} ({self.path}): no {kind} named {name!r}; available {kind}s: "
-                              f"{names}")
+            raise ConfigError(
+                f"scene {self.name!r} ({self.path}): no {kind} named {name!r}; available {kind}s: {names}"
+            )
         return i
 
     def _joint(self, name: str) -> int:
@@ -186,8 +187,10 @@ class Scene:
         body_of = {kind: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, kind) for kind in OBJECT_KINDS}
         found = [(kind, i) for kind, i in body_of.items() if i >= 0]
         if len(found) > 1:
-            raise ConfigError(f"scene {self.name!r}: expected at most one object body but found "
-                              f"{', '.join(kind for kind, _ in found)}")
+            raise ConfigError(
+                f"scene {self.name!r}: expected at most one object body but found "
+                f"{', '.join(kind for kind, _ in found)}"
+            )
         object_body = found[0][1] if found else None
         object_joints: list[int] = []
         if found:
@@ -198,16 +201,19 @@ class Scene:
             object_joints += [self._joint(f"{kind}_arm{k + 1}_yaw") for k in range(1, self.n_arms)]
         closures = np.array([c.eq_id for c in self._closures], dtype=int)
         if object_body is not None and len(closures) != 2 * (self.n_arms - 1):
-            raise ConfigError(f"scene {self.name!r}: expected {2 * (self.n_arms - 1)} closing connect equalities "
-                              f"(named <object>_armK_connect_a/b), found {len(closures)}")
+            raise ConfigError(
+                f"scene {self.name!r}: expected {2 * (self.n_arms - 1)} closing connect equalities "
+                f"(named <object>_armK_connect_a/b), found {len(closures)}"
+            )
         axial = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "bar_axial")
         home_key = self._id(mujoco.mjtObj.mjOBJ_KEY, HOME_KEY, m.nkey, "keyframe")
         return SceneIds(
             arm_joint_ids=joint_ids,
             arm_qpos_adr=m.jnt_qposadr[joint_ids],
             arm_dof_adr=m.jnt_dofadr[joint_ids],
-            arm_actuator_ids=np.array([[self._actuator(f"{a}j{i}_motor") for i in range(1, N_JOINTS + 1)]
-                                       for a in arms]),
+            arm_actuator_ids=np.array(
+                [[self._actuator(f"{a}j{i}_motor") for i in range(1, N_JOINTS + 1)] for a in arms]
+            ),
             wrist_site_ids=np.array([self._site(f"{a}wrist") for a in arms]),
             ee_site_ids=np.array([self._site(f"{a}ee") for a in arms]),
             tool_body_ids=np.array([self._body(f"{a}tool") for a in arms]),
@@ -238,8 +244,9 @@ class Scene:
         """Generalised forces (nv) holding ``data``'s configuration at rest, the object's weight shared among the grip
         points without internal force (half each for the bar; see ``models.home.compute_holding_qfrc``). Needs
         ``mj_forward`` done; the arm motors take ``qfrc[ids.arm_dof_adr]`` (gear 1)."""
-        return home.compute_holding_qfrc(self.model, data, self.ids.object_body_id, self.ids.ee_site_ids,
-                                         self._closures)
+        return home.compute_holding_qfrc(
+            self.model, data, self.ids.object_body_id, self.ids.ee_site_ids, self._closures
+        )
 
     def read_wrist_forces_world(self, data: mujoco.MjData) -> np.ndarray:
         """(N, 3) force [N] each arm's flange exerts on its tool (and all it carries), in the world frame."""
@@ -250,8 +257,10 @@ class Scene:
         """Ground-truth internal force along the bar [N], + = stretch: k q + c q̇ of ``bar_axial``."""
         if self.ids.bar_axial_dof_adr is None:
             raise ConfigError(f"scene {self.name!r} has no bar_axial joint (no bar)")
-        return (self.bar_axial_stiffness * data.qpos[self.ids.bar_axial_qpos_adr]
-                + self.bar_axial_damping * data.qvel[self.ids.bar_axial_dof_adr])
+        return (
+            self.bar_axial_stiffness * data.qpos[self.ids.bar_axial_qpos_adr]
+            + self.bar_axial_damping * data.qvel[self.ids.bar_axial_dof_adr]
+        )
 
     # --- Pinocchio ---------------------------------------------------------------------------------------------------
     @cached_property
@@ -279,8 +288,10 @@ class Scene:
         for j in range(1, pm.njoints):
             name, joint = pm.names[j], pm.joints[j]
             if joint.nq != 1 or joint.nv != 1:
-                raise ConfigError(f"scene {self.name!r}: Pinocchio joint {name!r} has nq={joint.nq}, nv={joint.nv}; "
-                                  "only 1-dof hinges and slides are supported (one joint per body)")
+                raise ConfigError(
+                    f"scene {self.name!r}: Pinocchio joint {name!r} has nq={joint.nq}, nv={joint.nv}; "
+                    "only 1-dof hinges and slides are supported (one joint per body)"
+                )
             mj_joint = self._joint(name)
             qpos_adr[joint.idx_q] = self.model.jnt_qposadr[mj_joint]
             dof_adr[joint.idx_v] = self.model.jnt_dofadr[mj_joint]
@@ -311,5 +322,7 @@ def load_scene(name_or_path: str | Path) -> Scene:
     path = Path(name_or_path)
     if path.suffix == ".xml" and path.exists():
         return Scene(path)
-    raise ConfigError(f"unknown scene {str(name_or_path)!r}: expected one of {', '.join(SCENES)} or the path of an "
-                      "existing .xml file")
+    raise ConfigError(
+        f"unknown scene {str(name_or_path)!r}: expected one of {', '.join(SCENES)} or the path of an "
+        "existing .xml file"
+    )

@@ -16,13 +16,27 @@ from models.layout import SCENE_BAR, SCENE_FREE, ObjectSpec, SceneLayout, make_t
 
 FILES = ("lwr.xml", "scene_bar.xml", "scene_free.xml")
 NAMED = {
-    "body": mujoco.mjtObj.mjOBJ_BODY, "joint": mujoco.mjtObj.mjOBJ_JOINT, "geom": mujoco.mjtObj.mjOBJ_GEOM,
-    "site": mujoco.mjtObj.mjOBJ_SITE, "actuator": mujoco.mjtObj.mjOBJ_ACTUATOR,
-    "sensor": mujoco.mjtObj.mjOBJ_SENSOR, "equality": mujoco.mjtObj.mjOBJ_EQUALITY,
-    "key": mujoco.mjtObj.mjOBJ_KEY, "light": mujoco.mjtObj.mjOBJ_LIGHT,
+    "body": mujoco.mjtObj.mjOBJ_BODY,
+    "joint": mujoco.mjtObj.mjOBJ_JOINT,
+    "geom": mujoco.mjtObj.mjOBJ_GEOM,
+    "site": mujoco.mjtObj.mjOBJ_SITE,
+    "actuator": mujoco.mjtObj.mjOBJ_ACTUATOR,
+    "sensor": mujoco.mjtObj.mjOBJ_SENSOR,
+    "equality": mujoco.mjtObj.mjOBJ_EQUALITY,
+    "key": mujoco.mjtObj.mjOBJ_KEY,
+    "light": mujoco.mjtObj.mjOBJ_LIGHT,
 }
-COUNT = {"body": "nbody", "joint": "njnt", "geom": "ngeom", "site": "nsite", "actuator": "nu",
-         "sensor": "nsensor", "equality": "neq", "key": "nkey", "light": "nlight"}
+COUNT = {
+    "body": "nbody",
+    "joint": "njnt",
+    "geom": "ngeom",
+    "site": "nsite",
+    "actuator": "nu",
+    "sensor": "nsensor",
+    "equality": "neq",
+    "key": "nkey",
+    "light": "nlight",
+}
 
 
 @pytest.fixture(scope="module")
@@ -36,8 +50,9 @@ def plate_model() -> mujoco.MjModel:
 
 
 def test_committed_files_equal_the_builder_output(built: dict[str, str]) -> None:
-    stale = [name for name, text in built.items()
-             if (build.MODELS_DIR / name).read_text(encoding="utf-8") != text]
+    stale = [
+        name for name, text in built.items() if (build.MODELS_DIR / name).read_text(encoding="utf-8") != text
+    ]
     assert not stale, f"run python -m models.build: {stale} differ"
 
 
@@ -54,14 +69,19 @@ def test_every_element_is_named(name: str) -> None:
     model = mujoco.MjModel.from_xml_path(str(build.MODELS_DIR / name))
     for kind, objtype in NAMED.items():
         first = 1 if kind == "body" else 0  # the world body
-        unnamed = [i for i in range(first, getattr(model, COUNT[kind])) if not mujoco.mj_id2name(model, objtype, i)]
+        unnamed = [
+            i for i in range(first, getattr(model, COUNT[kind])) if not mujoco.mj_id2name(model, objtype, i)
+        ]
         assert not unnamed, f"{name}: unnamed {kind}s {unnamed}"
 
 
 def test_every_element_of_the_plate_scene_is_named(plate_model: mujoco.MjModel) -> None:
     for kind, objtype in NAMED.items():
         first = 1 if kind == "body" else 0
-        assert all(mujoco.mj_id2name(plate_model, objtype, i) for i in range(first, getattr(plate_model, COUNT[kind])))
+        assert all(
+            mujoco.mj_id2name(plate_model, objtype, i)
+            for i in range(first, getattr(plate_model, COUNT[kind]))
+        )
 
 
 @pytest.mark.parametrize("name", FILES)
@@ -126,8 +146,11 @@ def test_bad_layouts_are_rejected() -> None:
     three = make_triangle_layout()
     with pytest.raises(ConfigError, match="a bar needs 2 arms"):
         SceneLayout("x", three.mounts, three.grips, (0.0, 0.0, 0.0), ObjectSpec("bar", 1.0))
-    with pytest.raises(ConfigError, match=r"grips: expected one \(x, y, z\) per arm, shape \(2, 3\), but "
-                       r"received shape \(2, 2\)"):
+    with pytest.raises(
+        ConfigError,
+        match=r"grips: expected one \(x, y, z\) per arm, shape \(2, 3\), but "
+        r"received shape \(2, 2\)",
+    ):
         SceneLayout("x", mounts, ((1.0, 2.0), (1.0, 1.5)), (0.0, 0.0, 0.0))
     with pytest.raises(ConfigError, match="posture: expected 7 joint angles"):
         SceneLayout("x", mounts, grips, (0.0, 0.0, 0.0), posture=(0.0, 0.8))
@@ -136,19 +159,24 @@ def test_bad_layouts_are_rejected() -> None:
 
 
 def test_unreachable_grip_point_is_a_clear_error() -> None:
-    far = SceneLayout("far", SCENE_FREE.mounts, ((3.5, 2.08, 1.0), (3.5, 1.52, 1.0)),
-                            SCENE_FREE.platform_home)
+    far = SceneLayout(
+        "far", SCENE_FREE.mounts, ((3.5, 2.08, 1.0), (3.5, 1.52, 1.0)), SCENE_FREE.platform_home
+    )
     with pytest.raises(ConfigError, match="within the arm's reach"):
         build.build_scene_spec(far)
 
 
-RELATIVE_MOVES = [(dx, 0.0, 0.0) for dx in (-0.3, -0.15, 0.15, 0.3)] + [(0.0, dy, 0.0) for dy in (-0.3, 0.3)] + [
-    (0.0, 0.0, yaw) for yaw in (-45.0, -22.5, 22.5, 45.0)
-]
+RELATIVE_MOVES = (
+    [(dx, 0.0, 0.0) for dx in (-0.3, -0.15, 0.15, 0.3)]
+    + [(0.0, dy, 0.0) for dy in (-0.3, 0.3)]
+    + [(0.0, 0.0, yaw) for yaw in (-45.0, -22.5, 22.5, 45.0)]
+)
 
 
 @pytest.mark.parametrize(("dx", "dy", "yaw_deg"), RELATIVE_MOVES)
-def test_arms_have_margin_for_the_formation_moving_on_the_platform(dx: float, dy: float, yaw_deg: float) -> None:
+def test_arms_have_margin_for_the_formation_moving_on_the_platform(
+    dx: float, dy: float, yaw_deg: float
+) -> None:
     """With the platform at home, the grip points moved by ±0.3 m along x or y, or the formation turned ±45° about
     its centre, are reached with the tools still pointing down, every joint ≥ 3° inside its range, not singular."""
     model = mujoco.MjModel.from_xml_path(str(build.MODELS_DIR / "scene_free.xml"))
@@ -162,8 +190,16 @@ def test_arms_have_margin_for_the_formation_moving_on_the_platform(dx: float, dy
     for k in range(layout.n_arms):
         qpos_adr, dof_adr = home.arm_addresses(model, k)
         site = model.site(f"arm{k + 1}_ee").id
-        q = home.solve_arm_ik(model, data, qpos_adr, dof_adr, site, targets[k], layout.tool_rotation_home(k),
-                              data.qpos[qpos_adr].copy())
+        q = home.solve_arm_ik(
+            model,
+            data,
+            qpos_adr,
+            dof_adr,
+            site,
+            targets[k],
+            layout.tool_rotation_home(k),
+            data.qpos[qpos_adr].copy(),
+        )
         limits = model.jnt_range[model.dof_jntid[dof_adr]]
         assert np.rad2deg(np.minimum(limits[:, 1] - q, q - limits[:, 0])).min() > 3.0
         mujoco.mj_jacSite(model, data, jacp, jacr, site)

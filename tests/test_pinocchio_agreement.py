@@ -52,8 +52,14 @@ def sample_qpos(model: mujoco.MjModel, rng: np.random.Generator) -> np.ndarray:
     return qpos
 
 
-def compare_dynamics(model: mujoco.MjModel, pm: pin.Model, qpos_adr: np.ndarray, dof_adr: np.ndarray,
-                     points: list[tuple[mujoco.mjtObj, int, int]], rng: np.random.Generator) -> Errors:
+def compare_dynamics(
+    model: mujoco.MjModel,
+    pm: pin.Model,
+    qpos_adr: np.ndarray,
+    dof_adr: np.ndarray,
+    points: list[tuple[mujoco.mjtObj, int, int]],
+    rng: np.random.Generator,
+) -> Errors:
     """Max differences MuJoCo − Pinocchio. ``points``: (mjOBJ_SITE or mjOBJ_BODY, MuJoCo id, Pinocchio frame id);
     the MuJoCo quantities are restricted to the dofs Pinocchio has (``dof_adr``); the others must not matter."""
     data, pdata = mujoco.MjData(model), pm.createData()
@@ -94,7 +100,9 @@ def test_arm_alone_agrees() -> None:
     model = mujoco.MjModel.from_xml_path(str(path))
     pm = pin.buildModelFromMJCF(str(path))
     adr = np.arange(model.nv)
-    points = [(mujoco.mjtObj.mjOBJ_SITE, model.site(name).id, pm.getFrameId(name)) for name in ("ee", "wrist")]
+    points = [
+        (mujoco.mjtObj.mjOBJ_SITE, model.site(name).id, pm.getFrameId(name)) for name in ("ee", "wrist")
+    ]
     errors = compare_dynamics(model, pm, adr, adr, points, np.random.default_rng(1))
     assert errors.worst() < TOLERANCE, errors
     # the agreement covers the armature: it is the stated, non-zero one, and Pinocchio has it too
@@ -107,11 +115,17 @@ def test_whole_scene_agrees(name: str) -> None:
     scene = load_scene(name)
     twin = scene.pin_full
     assert twin.model.nv == scene.model.nv
-    points = [(mujoco.mjtObj.mjOBJ_SITE, int(s), int(f)) for s, f in zip(scene.ids.ee_site_ids, twin.ee_frame_ids,
-                                                                      strict=True)]
-    points += [(mujoco.mjtObj.mjOBJ_SITE, int(s), int(f))
-               for s, f in zip(scene.ids.wrist_site_ids, twin.wrist_frame_ids, strict=True)]
-    errors = compare_dynamics(scene.model, twin.model, twin.qpos_adr, twin.dof_adr, points, np.random.default_rng(2))
+    points = [
+        (mujoco.mjtObj.mjOBJ_SITE, int(s), int(f))
+        for s, f in zip(scene.ids.ee_site_ids, twin.ee_frame_ids, strict=True)
+    ]
+    points += [
+        (mujoco.mjtObj.mjOBJ_SITE, int(s), int(f))
+        for s, f in zip(scene.ids.wrist_site_ids, twin.wrist_frame_ids, strict=True)
+    ]
+    errors = compare_dynamics(
+        scene.model, twin.model, twin.qpos_adr, twin.dof_adr, points, np.random.default_rng(2)
+    )
     assert errors.worst() < TOLERANCE, errors
 
 
@@ -125,8 +139,10 @@ def test_control_model_of_bar_scene_maps_onto_mujoco() -> None:
     np.testing.assert_array_equal(twin.arm_v_idx, free.pin_full.arm_v_idx)
     np.testing.assert_array_equal(twin.dof_adr[twin.arm_v_idx], bar.ids.arm_dof_adr)
     np.testing.assert_array_equal(twin.qpos_adr[twin.platform_v_idx], bar.ids.platform_qpos_adr)
-    points = [(mujoco.mjtObj.mjOBJ_SITE, int(s), int(f)) for s, f in zip(bar.ids.ee_site_ids, twin.ee_frame_ids,
-                                                                      strict=True)]
+    points = [
+        (mujoco.mjtObj.mjOBJ_SITE, int(s), int(f))
+        for s, f in zip(bar.ids.ee_site_ids, twin.ee_frame_ids, strict=True)
+    ]
     rng = np.random.default_rng(3)
     data = mujoco.MjData(bar.model)
     jacp, jacr = np.zeros((3, bar.model.nv)), np.zeros((3, bar.model.nv))
@@ -142,8 +158,11 @@ def test_control_model_of_bar_scene_maps_onto_mujoco() -> None:
         for _, site, frame in points:
             mujoco.mj_jacSite(bar.model, data, jacp, jacr, site)
             J_pin = pin.getFrameJacobian(twin.model, pdata, frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-            worst = max(worst, np.abs(data.site_xpos[site] - pdata.oMf[frame].translation).max(),
-                        np.abs(np.vstack([jacp, jacr])[:, twin.dof_adr] - J_pin).max())
+            worst = max(
+                worst,
+                np.abs(data.site_xpos[site] - pdata.oMf[frame].translation).max(),
+                np.abs(np.vstack([jacp, jacr])[:, twin.dof_adr] - J_pin).max(),
+            )
         # the control model's mass matrix is the free scene's, state for state
         M_control = pin.crba(twin.model, pdata, q)
         M_free = pin.crba(free.pin_full.model, free.pin_full.model.createData(), q)
@@ -154,10 +173,15 @@ def test_control_model_of_bar_scene_maps_onto_mujoco() -> None:
 def _panda_urdf() -> Path:
     """The Panda URDF of example-robot-data, a declared dependency: its absence is a failure, not a skip."""
     try:
-        robots = Path(importlib.metadata.distribution("example-robot-data").locate_file(
-            "cmeel.prefix/share/example-robot-data/robots"))
+        robots = Path(
+            importlib.metadata.distribution("example-robot-data").locate_file(
+                "cmeel.prefix/share/example-robot-data/robots"
+            )
+        )
     except importlib.metadata.PackageNotFoundError:
-        pytest.fail("example-robot-data is not installed; it is a dependency of coopsim (pip install -e '.[test]')")
+        pytest.fail(
+            "example-robot-data is not installed; it is a dependency of coopsim (pip install -e '.[test]')"
+        )
     path = robots / "panda_description" / "urdf" / "panda.urdf"
     assert path.exists(), f"example-robot-data has no Panda URDF at {path}"
     return path

@@ -47,15 +47,23 @@ def hold_home(scene: Scene, steps: int = HOLD_STEPS) -> tuple[mujoco.MjData, np.
 
 
 def warnings_of(data: mujoco.MjData) -> dict[str, int]:
-    return {mujoco.mjtWarning(i).name: int(data.warning[i].number) for i in range(len(data.warning))
-            if data.warning[i].number}
+    return {
+        mujoco.mjtWarning(i).name: int(data.warning[i].number)
+        for i in range(len(data.warning))
+        if data.warning[i].number
+    }
 
 
 def closure_violation(scene: Scene, data: mujoco.MjData) -> float:
     """Largest distance between the two sites of any closing connect [m]."""
     m = scene.model
-    return max((np.linalg.norm(data.site_xpos[m.eq_obj1id[e]] - data.site_xpos[m.eq_obj2id[e]])
-                for e in scene.ids.closure_eq_ids), default=0.0)
+    return max(
+        (
+            np.linalg.norm(data.site_xpos[m.eq_obj1id[e]] - data.site_xpos[m.eq_obj2id[e]])
+            for e in scene.ids.closure_eq_ids
+        ),
+        default=0.0,
+    )
 
 
 def test_load_by_name_and_path(bar: Scene) -> None:
@@ -74,7 +82,9 @@ def test_missing_element_lists_the_available_names(tmp_path: Path) -> None:
     spec.delete(spec.sensor("arm2_wrist_torque"))
     path = tmp_path / "broken.xml"
     path.write_text(spec.to_xml(), encoding="utf-8")
-    with pytest.raises(ConfigError, match=r"no sensor named 'arm2_wrist_torque'.*arm1_wrist_torque, arm2_wrist_force"):
+    with pytest.raises(
+        ConfigError, match=r"no sensor named 'arm2_wrist_torque'.*arm1_wrist_torque, arm2_wrist_force"
+    ):
         Scene(path)
 
 
