@@ -6,8 +6,9 @@ The feature vector z holds, robot after robot within each block (N robots, J arm
     H, cH, sH (16N each)  grip frames' homogeneous transforms (row-major 4×4), and H times cos θ and sin θ of the
                  platform yaw θ (so that the orientation error about R_d = R_z(θ) R_0 is linear in z)
     twist (6N)   grip-point twists [v ; ω] [m/s ; rad/s]
-    wrench (6N)  measured wrench at the grip point, tool body included, world frame [f ; m] [N ; N·m]
     acc (3N)     the grip points' commanded acceleration of the previous step [m/s²] (the sensors are one step old)
+    wrench (6N)  measured wrench at the grip point (all beyond the sensor), world frame [f ; m] [N ; N·m]
+    rhs (6N)     scratch for the Jacobian solve (no column of G uses it)
     drift (6N)   c = J̇v + J_p q̈_p [lin ; ang]
     q, v         Pinocchio's configuration and velocity (platform and arms)
     one (1)      the constant 1
@@ -20,8 +21,6 @@ and G maps it to, in this order:
     acc (3N)      a_lin, the commanded linear acceleration (copied into z's ``acc`` for the next step)
     qdd0 (JN)     posture acceleration k_n (q_home − q) − d_n q̇ of the arm joints
     xi_d_next (3N) ξ_d + Δt ξ̇_d (the controller's explicit Euler step)
-    w_tool (6N)   the tool body's weight and inertia m_t (g − a) and the weight's moment about the grip point, to add
-                  to the wrench for Jᵀ W (the Pinocchio model holds the tool: only what is beyond it acts on it)
     platform (8)  for the platform law: centroid of ξ_d (x, y), of ξ̇_d (x, y), first edge of ξ_d (x, y), of ξ̇_d (x, y)
     edges (6E)    per formation edge (i, j): f*_j − f*_i and ξ_j − ξ_i
 
@@ -59,15 +58,15 @@ class Blocks:
 
 def feature_blocks(n: int, nq: int, nv: int) -> Blocks:
     """z's blocks; the first four (``recorded``) are what a run records of z."""
-    return Blocks([("xi_d", 3 * n), ("H", 16 * n), ("twist", 6 * n), ("wrench", 6 * n), ("acc", 3 * n),
-                   ("cH", 16 * n), ("sH", 16 * n), ("drift", 6 * n), ("q", nq), ("v", nv), ("one", 1)])
+    return Blocks([("xi_d", 3 * n), ("H", 16 * n), ("twist", 6 * n), ("acc", 3 * n), ("wrench", 6 * n),
+                   ("rhs", 6 * n), ("cH", 16 * n), ("sH", 16 * n), ("drift", 6 * n), ("q", nq), ("v", nv),
+                   ("one", 1)])
 
 
 def output_blocks(n: int, nj: int, n_edges: int) -> Blocks:
     """G's output blocks; the first three are what a run records of them."""
     return Blocks([("u", 6 * n), ("tracking", 3 * n), ("goal_error", 3 * n), ("b", 6 * n), ("acc", 3 * n),
-                   ("qdd0", nj * n), ("xi_d_next", 3 * n), ("w_tool", 6 * n), ("platform", 8),
-                   ("edges", 6 * n_edges)])
+                   ("qdd0", nj * n), ("xi_d_next", 3 * n), ("platform", 8), ("edges", 6 * n_edges)])
 
 
 @dataclass(frozen=True)
@@ -88,8 +87,7 @@ class LawParameters:
     arm_q: np.ndarray  # (N·J,) arm joints in Pinocchio's q
     arm_v: np.ndarray  # (N·J,) arm joints in Pinocchio's v
     yaw_v: int  # the platform yaw in Pinocchio's v
-    tool_mass: np.ndarray  # (N,) [kg], in the Pinocchio model, beyond the sensor
-    tool_com: np.ndarray  # (N, 3) [m] tool centre of mass relative to the grip point, grip frame
+    tool_mass: np.ndarray  # (N,) [kg], beyond the sensor, not in the Pinocchio model
     grip_mass: np.ndarray  # (N,) [kg], neither in the Pinocchio model nor part of the object
     payload_mass: float  # [kg]
     gravity: np.ndarray  # (3,) [m/s²]
@@ -150,16 +148,6 @@ def build_feature_map(p: LawParameters, n: int, nj: int, nq: int, nv: int) -> tu
         # − c (drift stored [lin ; ang])
         G0[lin, zb.drift.start + 6 * i + xyz] -= 1.0
         G0[ang, zb.drift.start + 6 * i + 3 + xyz] -= 1.0
-        # tool weight w = m_t g at its centre of mass r = R c: moment r × w, R read from H; force m_t (g − a)
-        w = p.tool_mass[i] * g
-        wt = ob.w_tool.start + 6 * i
-        G0[wt + xyz, one] = w
-        G0[wt + xyz, acc] = -p.tool_mass[i]
-        for a in range(3):  # (r × w)_a = r_b w_c − r_c w_b, (a, b, c) cyclic; r_b = Σ_j R[b, j] c_j
-            b_, c_ = (a + 1) % 3, (a + 2) % 3
-            for j in range(3):
-                G0[wt + 3 + a, zb.H.start + 16 * i + 4 * b_ + j] += p.tool_com[i, j] * w[c_]
-                G0[wt + 3 + a, zb.H.start + 16 * i + 4 * c_ + j] -= p.tool_com[i, j] * w[b_]
     for k in range(nj * n):
         G0[ob.qdd0.start + k, zb.q.start + p.arm_q[k]] = -p.null_stiffness
         G0[ob.qdd0.start + k, zb.v.start + p.arm_v[k]] = -p.null_damping

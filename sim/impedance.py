@@ -36,9 +36,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 import pinocchio as pin
-from scipy.linalg.lapack import dposv
 
 from controller.errors import ConfigError, ShapeError
 from sim.control_map import (
@@ -79,12 +79,11 @@ class ArmLayout:
 
     ``ee_frames`` (N,) Pinocchio frame ids of the grip points; ``q_index``/``v_index`` (N, J) the arms' joints in
     Pinocchio's q and v; ``platform_v_index`` (3,) the platform's dofs (x, y, yaw) in v. ``sensor_offset`` (N, 3) is
-    the wrist sensor's position relative to the grip point in the sensor frame and ``tool_com_offset`` (N, 3) the
-    centre of mass of the tool body (beyond the sensor, but in the Pinocchio model) relative to the grip point in the
-    grip frame [m]; ``tool_mass`` (N,) its
-    mass [kg]; ``grip_mass`` (N,) [kg] the bodies beyond the tool that are neither in the Pinocchio model nor part of
-    the object (a grip body on a passive hinge): their weight is compensated in the torques but not counted as force
-    on the object. ``home_rotation`` (N, 3, 3) is each grip frame's orientation relative to the platform's yaw frame
+    the wrist sensor's position relative to the grip point in the sensor frame [m]. Beyond each sensor hang the tool
+    body, ``tool_mass`` (N,) [kg], and bodies that are not part of the object either (a grip body on a passive hinge),
+    ``grip_mass`` (N,) [kg]; none of them is in the Pinocchio model (the sensor reading carries their weight and
+    inertia into the torques), and their m (g − a) is taken off the reading to give the force on the object.
+    ``home_rotation`` (N, 3, 3) is each grip frame's orientation relative to the platform's yaw frame
     at home, ``q_home`` (N, J) the home posture [rad], ``torque_limit`` (N, J) [N·m], ``sensor_rotation`` (N, 3, 3)
     the sensor frame's orientation in the grip frame (identity by default).
     """
@@ -94,7 +93,6 @@ class ArmLayout:
     v_index: np.ndarray
     platform_v_index: np.ndarray
     sensor_offset: np.ndarray
-    tool_com_offset: np.ndarray
     tool_mass: np.ndarray
     home_rotation: np.ndarray
     q_home: np.ndarray
@@ -119,7 +117,7 @@ class ArmLayout:
             object.__setattr__(self, "sensor_rotation", np.tile(np.eye(3), (n, 1, 1)))
         expected = {
             "q_index": (n, j), "v_index": (n, j), "platform_v_index": (3,), "sensor_offset": (n, 3),
-            "tool_com_offset": (n, 3), "tool_mass": (n,), "grip_mass": (n,), "home_rotation": (n, 3, 3),
+            "tool_mass": (n,), "grip_mass": (n,), "home_rotation": (n, 3, 3),
             "q_home": (n, j), "torque_limit": (n, j), "sensor_rotation": (n, 3, 3),
         }
         for name, shape in expected.items():
@@ -173,7 +171,7 @@ class ImpedanceLayer:
             q_home=np.asarray(layout.q_home, float).ravel(), home_rotation=np.asarray(layout.home_rotation, float),
             arm_q=np.asarray(layout.q_index, int).ravel(), arm_v=np.asarray(layout.v_index, int).ravel(),
             yaw_v=int(layout.platform_v_index[2]), tool_mass=np.asarray(layout.tool_mass, float),
-            tool_com=np.asarray(layout.tool_com_offset, float), grip_mass=np.asarray(layout.grip_mass, float),
+            grip_mass=np.asarray(layout.grip_mass, float),
             payload_mass=float(payload_mass), gravity=GRAVITY, dt=float(dt), edges=self.edges)
         self.G0, self.Gu = build_feature_map(params, n, nj, model.nq, nv)
         self.G = self.G0 + self.Gu
@@ -188,7 +186,7 @@ class ImpedanceLayer:
         self.edge_out = out[ob.edges]
         self._b, self._qdd0 = out[ob.b], out[ob.qdd0]
         self._acc_out, self._acc = out[ob.acc], z[zb.acc]
-        self._xi_d_next, self._w_tool = out[ob.xi_d_next], out[ob.w_tool]
+        self._xi_d_next = out[ob.xi_d_next]
         self.platform_features = out[ob.platform]
         self.q = z[zb.q]  # Pinocchio's q and v: the loop writes MuJoCo's state here
         self.v = z[zb.v]
@@ -214,8 +212,6 @@ class ImpedanceLayer:
         self._a_fk = np.zeros(nv)
         self._a_id = np.zeros(nv)
         self._plat_v = plat_v
-        self._plat_fk = _view_or_none(self._a_fk, plat_v)
-        self._plat_id = _view_or_none(self._a_id, plat_v)
         self._qdd = _view_or_none(self._a_id, arm_v)
         self._qdd_buf = np.zeros(n * nj) if self._qdd is None else self._qdd
         self._j_rows = np.zeros((6 * n, nv))  # per robot [lin ; ang]
@@ -227,21 +223,21 @@ class ImpedanceLayer:
         self._Jt = self._J.T
         self._arm_slice = slice(int(arm_cols[0]), int(arm_cols[-1]) + 1) if self._J_view else None
         self._JJt = np.zeros((6 * n, 6 * n))
-        self._rhs = np.zeros(6 * n)
         self._tmp6 = np.zeros(6 * n)
-        self._YW = np.zeros((6 * n, 2), order="F")
-        self._y_col = self._YW[:, :1]  # F-contiguous: LAPACK overwrites it in place
+        self._rhs = z[zb.rhs]
+        self._YW = z[zb.wrench.start : zb.rhs.stop].reshape(2, 6 * n).T  # columns: wrench, rhs (then y)
         self._JtYW = np.zeros((n * nj, 2))
         self._tau = np.zeros(n * nj)
         self._tmpj = np.zeros(n * nj)
         self._lim = np.asarray(layout.torque_limit, float).ravel()
         self._neg_lim = -self._lim
+        self._lim_min = float(self._lim.min())
         self._wrench_map = build_wrench_map(np.asarray(layout.sensor_offset, float),
                                             np.asarray(layout.sensor_rotation, float))
         self._sens_loc = np.zeros((n, 6, 1))
         self.carried_mass = np.asarray(layout.tool_mass, float) + np.asarray(layout.grip_mass, float)
-        self._plat_acc = np.zeros(3)
-        self._v_prev: np.ndarray | None = None
+        self._plat_v_tuple = tuple(int(x) for x in plat_v)
+        self._v_prev: tuple[float, float, float] | None = None
         self._inv_dt = 1.0 / dt
         self._ramp_scale = 1.0
         self.clip_count = 0  # torque entries clipped so far
@@ -256,19 +252,18 @@ class ImpedanceLayer:
         ``dt`` (what the velocity servo actually did then; zero at the first call).
         """
         model, data, q, v = self.model, self.data, self.q, self.v
-        if platform_acc is None:
-            v_p = v[self._plat_v]
-            platform_acc = self._plat_acc
-            if self._v_prev is not None:
-                np.subtract(v_p, self._v_prev, out=platform_acc)
-                platform_acc *= self._inv_dt
-            self._v_prev = v_p
-        if self._plat_fk is not None:
-            self._plat_fk[:] = platform_acc
-            self._plat_id[:] = platform_acc
+        a_fk, a_id, (i0, i1, i2) = self._a_fk, self._a_id, self._plat_v_tuple
+        if platform_acc is None:  # three scalars: plain floats beat numpy here
+            v0, v1, v2 = float(v[i0]), float(v[i1]), float(v[i2])
+            p0, p1, p2 = self._v_prev if self._v_prev is not None else (v0, v1, v2)
+            self._v_prev = (v0, v1, v2)
+            inv = self._inv_dt
+            a0, a1, a2 = (v0 - p0) * inv, (v1 - p1) * inv, (v2 - p2) * inv
         else:
-            self._a_fk[self._plat_v] = platform_acc
-            self._a_id[self._plat_v] = platform_acc
+            a0, a1, a2 = (float(x) for x in platform_acc)
+        a_fk[i0] = a_id[i0] = a0
+        a_fk[i1] = a_id[i1] = a1
+        a_fk[i2] = a_id[i2] = a2
         pin.forwardKinematics(model, data, q, v, self._a_fk)
         pin.computeJointJacobians(model, data)
         lwa = pin.LOCAL_WORLD_ALIGNED
@@ -321,35 +316,36 @@ class ImpedanceLayer:
         yaw = float(z[self._yaw_q])
         np.multiply(self._H, math.cos(yaw), out=self._cH)
         np.multiply(self._H, math.sin(yaw), out=self._sH)
-        np.matmul(self.G, z, out=self.out)  # [u ; ẍ* − c ; q̈_0 ; ξ_d⁺ ; w_tool ; platform ; edges]
-        # q̈* = q̈_0 + Jᵀ y, (JJᵀ) y = b − J q̈_0, solved in place in column 0 of YW; column 1 holds W + w_tool so that
-        # one matmul gives both Jᵀ y and Jᵀ W
-        J, Jt, yw = self._J, self._Jt, self._YW
+        np.matmul(self.G, z, out=self.out)  # [u ; tracking ; goal error ; ẍ* − c ; a ; q̈_0 ; ξ_d⁺ ; platform ; edges]
+        # q̈* = q̈_0 + Jᵀ y, (JJᵀ) y = b − J q̈_0. YW is a view of z's [wrench ; rhs] as the columns of a (6N, 2)
+        # matrix, so that one matmul gives Jᵀ W and Jᵀ y; MuJoCo's Cholesky (cheaper to call than LAPACK's) solves
+        # for y in place
+        J, Jt, yw, rhs = self._J, self._Jt, self._YW, self._rhs
         np.matmul(J, self._qdd0, out=self._tmp6)
-        np.subtract(self._b, self._tmp6, out=yw[:, 0])
-        np.add(self._wrench, self._w_tool, out=yw[:, 1])
+        np.subtract(self._b, self._tmp6, out=rhs)
         np.matmul(J, Jt, out=self._JJt)
-        _, _, info = dposv(self._JJt, self._y_col, overwrite_b=1)
-        if info != 0:
-            raise np.linalg.LinAlgError(f"the grip-point Jacobians are singular (LAPACK dposv info={info})")
+        if mujoco.mju_cholFactor(self._JJt, 1e-12) < self._JJt.shape[0]:
+            raise np.linalg.LinAlgError("the grip-point Jacobians are singular (Cholesky of J Jᵀ lost rank)")
+        mujoco.mju_cholSolve(rhs, self._JJt, rhs)
         jt_yw = self._JtYW
         np.matmul(Jt, yw, out=jt_yw)
         qdd = self._qdd_buf
-        np.add(jt_yw[:, 0], self._qdd0, out=qdd)
+        np.add(jt_yw[:, 1], self._qdd0, out=qdd)
         if self._qdd is None:
             self._a_id[self._arm_v] = qdd
         tau_id = pin.rnea(self.model, self.data, self.q, self.v, self._a_id)  # M_aa q̈* + [M_ap q̈_p + h]_a
+        np.add(jt_yw[:, 0], tau_id[self._arm_slice] if self._arm_slice is not None else tau_id[self._arm_v], out=out)
+        if out.max() <= self._lim_min and out.min() >= -self._lim_min:  # the common case: nothing to clip
+            return 0
         tau = self._tau
-        np.add(jt_yw[:, 1], tau_id[self._arm_slice] if self._arm_slice is not None else tau_id[self._arm_v], out=tau)
+        tau[:] = out
         np.maximum(tau, self._neg_lim, out=out)
         np.minimum(out, self._lim, out=out)
-        np.subtract(tau, out, out=self._tmpj)
-        if self._tmpj.any():
-            clipped = int(np.count_nonzero(self._tmpj))
+        clipped = int(np.count_nonzero(tau != out))
+        if clipped:
             self.clip_count += clipped
             self.clip_steps += 1
-            return clipped
-        return 0
+        return clipped
 
     def advance(self) -> None:
         """After the physics step: ξ_d ← ξ_d + Δt ξ̇_d (explicit Euler), and keep the commanded acceleration, which is

@@ -52,7 +52,9 @@ STOP_REASONS = {
 class SimConfig:
     """One run: which scene, which gain of the design, which initial condition, how long, how to record.
 
-    ``settle_speed`` [m/s] is the 'at rest' bound of the settling test; ``platform_gain`` [1/s] the platform's P gain;
+    The checks (and the settling test) run every ``record_every`` steps; with ``record=False`` only the first row is
+    kept (for benchmarks). ``settle_speed`` [m/s] is the 'at rest' bound of the settling test; ``platform_gain``
+    [1/s] the platform's P gain;
     ``ramp_time`` [s] > 0 blends u in smoothly (u · s(t/ramp), s a smoothstep), OFF (0) for the paper's experiment.
     """
 
@@ -61,6 +63,7 @@ class SimConfig:
     ic: int = 0
     duration: float = 60.0
     record_every: int = 10
+    record: bool = True
     stop_when_settled: bool = True
     settle_tol: float = 0.01
     settle_speed: float = 0.002
@@ -169,16 +172,18 @@ class _Run:
         n_edges = len(self.edges)
         n_steps = int(round(cfg.duration / dt))
         every = cfg.record_every
-        capacity = n_steps // every + 2
-        # raw rows, turned into a RunRecord after the loop: z's recorded blocks (ξ_d, H, twist, wrench, acc), G's
-        # (u, tracking, goal error), qpos, τ, and per row [t, f_axial_true, f_axial (E), distance (E)]
+        capacity = n_steps // every + 2 if cfg.record else 1
+        # raw rows, turned into a RunRecord after the loop: z's recorded blocks (ξ_d, H, twist, acc, wrench), G's
+        # (u, tracking, goal error), qpos, τ, and the step index
         zb, ob = layer.zb, layer.ob
-        z_rec, out_rec = layer.z[: zb.acc.stop], layer.out[: ob.goal_error.stop]
+        z_rec, out_rec = layer.z[: zb.wrench.stop], layer.out[: ob.goal_error.stop]
         rec_z = np.zeros((capacity, z_rec.size))
         rec_out = np.zeros((capacity, out_rec.size))
         rec_q = np.zeros((capacity, m.nq))
         rec_tau = np.zeros((capacity, plant.arm_actuators.size))
-        rec_s = np.zeros((capacity, 2 + 2 * n_edges))
+        rec_k = np.zeros(capacity, dtype=int)  # the step of each row
+        hist_edges = np.zeros((n_steps + 1, 6 * n_edges))  # per step and edge: f*_j − f*_i, ξ_j − ξ_i
+        hist_true = np.full(n_steps + 1, np.nan)  # per step: −qfrc_passive of the axial joint [N]
         body_ids = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in plant.drawn_bodies])
         pose_pos = np.zeros((capacity, len(body_ids), 3))
         pose_quat = np.zeros((capacity, len(body_ids), 4))
@@ -200,16 +205,14 @@ class _Run:
         axial_dof = plant.axial_dof
         qfrc_passive = d.qfrc_passive
         follower = self.follower
-        peak_axial = peak_true = sumsq_axial = sumsq_true = max_form_err = 0.0
-        f_ax = [0.0] * n_edges
-        dist = [0.0] * n_edges
-        rest = [0.0] * n_edges
         mid = plant.joint_range.mean(axis=1)
         half = 0.5 * (plant.joint_range[:, 1] - plant.joint_range[:, 0])
         ramp = cfg.ramp_time
         max_err_sq = cfg.max_tracking_error**2
         settle_sq, speed_sq = cfg.settle_tol**2, cfg.settle_speed**2
         stop_reason = "duration"
+        recording = cfg.record
+        new_row = False
         row = 0
         k = 0
         progress_every = max(every, (n_steps // 100) // every * every)
@@ -236,38 +239,24 @@ class _Run:
                 break
             pose = qpos[pq_slice].tolist() if pq_slice else qpos[p_qpos].tolist()
             follower.compute_command(pose, plat_features.tolist(), cmd_out)
-            # internal force along each edge at the full rate (eqs. 6, 8): ½ (f*_j − f*_i)·e_ij, + = stretch
-            ev = edge_out.tolist()
-            for e in range(n_edges):
-                dfx, dfy, dfz, dx, dy, dz = ev[6 * e : 6 * e + 6]
-                de = math.sqrt(dx * dx + dy * dy + dz * dz)
-                fa = 0.5 * (dfx * dx + dfy * dy + dfz * dz) / de
-                f_ax[e], dist[e] = fa, de
-                if k == 0:
-                    rest[e] = de
-                sumsq_axial += fa * fa
-                if abs(fa) > peak_axial:
-                    peak_axial = abs(fa)
-                if abs(de - rest[e]) > max_form_err:
-                    max_form_err = abs(de - rest[e])
+            # every step: the edges' force difference and length (for the internal force along the bar at the full
+            # rate, eqs. 6 and 8, evaluated after the loop) and the bar's axial spring force, the ground truth
+            hist_edges[k] = edge_out
             if axial_dof >= 0:
-                f_true = -float(qfrc_passive[axial_dof])  # k q + c q̇ of the bar's slide, same time as the sensors
-                sumsq_true += f_true * f_true
-                if abs(f_true) > peak_true:
-                    peak_true = abs(f_true)
-            else:
-                f_true = math.nan
+                hist_true[k] = qfrc_passive[axial_dof]
 
             if k % every == 0:
                 stop_reason = self._check(tau_out, layer, mid, half, max_err_sq)
                 if stop_reason != "duration":
                     break
-                rec_z[row] = z_rec
-                rec_out[row] = out_rec
-                rec_q[row] = qpos
-                rec_tau[row] = tau_out
-                rec_s[row] = [k * dt, f_true, *f_ax, *dist]
-                row += 1
+                if recording or not row:
+                    rec_z[row] = z_rec
+                    rec_out[row] = out_rec
+                    rec_q[row] = qpos
+                    rec_tau[row] = tau_out
+                    rec_k[row] = k
+                    row += 1
+                    new_row = True
                 if cfg.stop_when_settled and k and self._settled(layer, settle_sq, speed_sq):
                     stop_reason = "settled"
                 if progress is not None and k % progress_every == 0:
@@ -280,24 +269,32 @@ class _Run:
                 ctrl[plant.platform_actuators] = cmd_out
             mujoco.mj_step(m, d)
             layer.advance()
-            if k % every == 0:  # the poses of the row just written (state t_k): mj_step's forward pass made them
+            if new_row:  # the poses of the row just written (state t_k): mj_step's forward pass made them
                 pose_pos[row - 1] = d.xpos[body_ids]
                 pose_quat[row - 1] = d.xquat[body_ids]
-                if stop_reason == "settled":
-                    break
+                new_row = False
+            if stop_reason == "settled":
+                break
         wall = time.perf_counter() - wall0
         if progress is not None:
             progress(min(1.0, k / max(n_steps, 1)))
-        n_run = max(k, 1)
-        record = self._make_record(row, rec_z, rec_out, rec_q, rec_tau, rec_s, np.array(rest))
+        # internal force along each edge, ½ (f*_j − f*_i)·e_ij (+ = stretch), and lengths, at every step taken
+        n_done = k + 1 if stop_reason in ("duration", "settled") else k
+        h = hist_edges[: max(n_done, 1)].reshape(-1, n_edges, 6)
+        dist = np.linalg.norm(h[:, :, 3:], axis=2)
+        f_axial = 0.5 * np.einsum("tek,tek->te", h[:, :, :3], h[:, :, 3:]) / dist
+        f_true = -hist_true[: max(n_done, 1)]
+        rest = dist[0].copy()
+        record = self._make_record(row, rec_z, rec_out, rec_q, rec_tau, rec_k, f_axial, f_true, dist, rest)
         poses = BodyPoses(t=record.t.copy(), names=plant.drawn_bodies, xpos=pose_pos[:row].copy(),
                           xquat=pose_quat[:row].copy())
         stats = {
-            "steps": k, "wall_time": wall, "peak_axial": peak_axial,
-            "rms_axial": math.sqrt(sumsq_axial / (n_run * max(n_edges, 1))),
-            "peak_axial_true": peak_true if axial_dof >= 0 else math.nan,
-            "rms_axial_true": math.sqrt(sumsq_true / n_run) if axial_dof >= 0 else math.nan,
-            "max_formation_error": max_form_err, "clip_count": layer.clip_count, "clip_steps": layer.clip_steps,
+            "steps": k, "wall_time": wall, "peak_axial": float(np.abs(f_axial).max()),
+            "rms_axial": float(np.sqrt(np.mean(f_axial**2))),
+            "peak_axial_true": float(np.abs(f_true).max()) if axial_dof >= 0 else math.nan,
+            "rms_axial_true": float(np.sqrt(np.mean(f_true**2))) if axial_dof >= 0 else math.nan,
+            "max_formation_error": float(np.abs(dist - rest).max()), "clip_count": layer.clip_count,
+            "clip_steps": layer.clip_steps,
         }
         summary = summarize(record, self.goal, stats, cfg, stop_reason, STOP_REASONS[stop_reason], plant.joint_range,
                             plant.arm_qpos, plant.layout.torque_limit)
@@ -326,23 +323,24 @@ class _Run:
             float(np.einsum("ik,ik->i", v, v).max()) <= speed_sq
 
     def _make_record(self, rows: int, rec_z: np.ndarray, rec_out: np.ndarray, rec_q: np.ndarray,
-                     rec_tau: np.ndarray, rec_s: np.ndarray, rest: np.ndarray) -> RunRecord:
-        """The RunRecord of the first ``rows`` raw rows (see :meth:`execute`)."""
+                     rec_tau: np.ndarray, rec_k: np.ndarray, f_axial: np.ndarray, f_true: np.ndarray,
+                     dist: np.ndarray, rest: np.ndarray) -> RunRecord:
+        """The RunRecord of the first ``rows`` raw rows and the per-step edge series (see :meth:`execute`)."""
         n, zb, ob, e = self.plant.n_robots, self.layer.zb, self.layer.ob, len(self.edges)
-        z, out = rec_z[:rows], rec_out[:rows]
+        z, out, ks = rec_z[:rows], rec_out[:rows], rec_k[:rows]
         H = z[:, zb.H].reshape(rows, n, 4, 4)
         wrench = z[:, zb.wrench].reshape(rows, n, 6)
         f_star = compute_object_force(wrench[:, :, :3], z[:, zb.acc].reshape(rows, n, 3), self.layer.carried_mass)
         return RunRecord(
-            t=rec_s[:rows, 0].copy(),
+            t=ks * self.dt,
             xi=H[:, :, :3, 3].copy(),
             xi_d=z[:, zb.xi_d].reshape(rows, n, 3).copy(),
             xi_dot=z[:, zb.twist].reshape(rows, n, 6)[:, :, :3].copy(),
             u=out[:, ob.u].reshape(rows, n, 6).copy(),
             f_int=f_star - f_star.mean(axis=1, keepdims=True),
-            f_axial=rec_s[:rows, 2 : 2 + e].copy(),
-            f_axial_true=np.repeat(rec_s[:rows, 1:2], e, axis=1),
-            distance=rec_s[:rows, 2 + e : 2 + 2 * e].copy(),
+            f_axial=f_axial[ks].copy(),
+            f_axial_true=np.repeat(f_true[ks][:, None], e, axis=1),
+            distance=dist[ks].copy(),
             q=rec_q[:rows].copy(),
             tau=rec_tau[:rows].reshape(rows, n, -1).copy(),
             platform=rec_q[:rows][:, self.plant.platform_qpos].copy(),

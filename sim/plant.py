@@ -1,9 +1,11 @@
 """The loop's view of a scene: every index and constant the 1 kHz loop needs, taken once from a :class:`Scene`.
 
 The loop only gathers and scatters through the integer arrays of a :class:`Plant`; names are resolved by
-``sim.scene`` (whose errors list the available names). The one thing computed here is what hangs beyond each wrist
-sensor at home: the tool body (which the control twin models) and, for arms 2..N, the grip body (which it does not;
-it is not part of the object either), so that the sensor reading can be split into the object's wrench.
+``sim.scene`` (whose errors list the available names). What is computed here is what hangs beyond each wrist sensor:
+the tool body and, for arms 2..N, the grip body (not part of the object either). The Pinocchio model the impedance
+layer uses is the scene's control twin with the tool bodies' inertia taken out of the last links, so that everything
+beyond the sensors — tool, grip, object — enters the arm torques through the measured wrench alone (weight and
+inertia alike), while the object's force is the reading less the tool and grip bodies' m (g − a).
 """
 
 from __future__ import annotations
@@ -56,6 +58,24 @@ def _subtree(model: mujoco.MjModel, root: int) -> list[int]:
     return out
 
 
+def remove_tool_inertia(scene: Scene) -> pin.Model:
+    """A copy of the scene's control twin whose last links no longer carry the tool bodies' inertia."""
+    m, ids = scene.model, scene.ids
+    pm = pin.Model(scene.pin_control.model)
+    for k in range(scene.n_arms):
+        body = ids.tool_body_ids[k]
+        frame = pm.frames[pm.getFrameId(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, body))]
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, m.body_iquat[body])
+        rot = rot.reshape(3, 3)
+        tool = pin.Inertia(float(m.body_mass[body]), m.body_ipos[body].copy(),
+                           rot @ np.diag(m.body_inertia[body]) @ rot.T)
+        joint = frame.parentJoint
+        rest = pm.inertias[joint].toDynamicParameters() - frame.placement.act(tool).toDynamicParameters()
+        pm.inertias[joint] = pin.Inertia.FromDynamicParameters(rest)
+    return pm
+
+
 def build_plant(scene: Scene | str) -> Plant:
     """The :class:`Plant` of a :class:`~sim.scene.Scene` (or of a scene name, ``"bar"`` / ``"free"``)."""
     if not isinstance(scene, Scene):
@@ -67,14 +87,12 @@ def build_plant(scene: Scene | str) -> Plant:
     c, s = np.cos(yaw), np.sin(yaw)
     rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     obj = set(_subtree(m, ids.object_body_id)) if ids.object_body_id is not None else set()
-    sensor_offset, sensor_rot, tool_com, tool_mass, grip_mass, home_rot = [], [], [], [], [], []
+    sensor_offset, sensor_rot, tool_mass, grip_mass, home_rot = [], [], [], [], []
     for k in range(n):
         e, w, tool = ids.ee_site_ids[k], ids.wrist_site_ids[k], ids.tool_body_ids[k]
         r_ee, r_w = data.site_xmat[e].reshape(3, 3), data.site_xmat[w].reshape(3, 3)
         sensor_offset.append(r_w.T @ (data.site_xpos[w] - data.site_xpos[e]))
         sensor_rot.append(r_ee.T @ r_w)
-        # the tool body is in the control twin (rnea knows its weight); remove it from the reading
-        tool_com.append(r_ee.T @ (data.xipos[tool] - data.site_xpos[e]))
         tool_mass.append(float(m.body_mass[tool]))
         extra = [b for b in _subtree(m, tool)[1:] if b not in obj]
         grip_mass.append(float(sum(m.body_mass[b] for b in extra)))
@@ -86,7 +104,6 @@ def build_plant(scene: Scene | str) -> Plant:
         v_index=twin.arm_v_idx.copy(),
         platform_v_index=twin.platform_v_idx.copy(),
         sensor_offset=np.array(sensor_offset),
-        tool_com_offset=np.array(tool_com),
         tool_mass=np.array(tool_mass),
         home_rotation=np.array(home_rot),
         q_home=data.qpos[arm_q].copy(),
@@ -98,7 +115,7 @@ def build_plant(scene: Scene | str) -> Plant:
     drawn = tuple(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in range(1, m.nbody)
                   if np.any(m.geom_bodyid == b))
     return Plant(
-        scene=scene, model=m, pin_model=twin.model, layout=layout,
+        scene=scene, model=m, pin_model=remove_tool_inertia(scene), layout=layout,
         pin_from_mj_q=twin.qpos_adr.copy(), pin_from_mj_v=twin.dof_adr.copy(),
         arm_actuators=ids.arm_actuator_ids.ravel().copy(), platform_actuators=ids.platform_actuator_ids.copy(),
         platform_qpos=ids.platform_qpos_adr.copy(), platform_qvel=ids.platform_dof_adr.copy(),

@@ -1,0 +1,113 @@
+"""Speed of the 1 kHz loop against plain ``mj_step`` on the same scene, in one run.
+
+    python benchmarks/sim.py [--design FILE] [--scene bar] [--duration 10] [--repeats 3]
+
+Prints, per measurement, the best (and median) over ``--repeats`` interleaved repetitions, so that another process
+on the machine disturbs all of them alike:
+
+- plain ``mj_step`` from the home pose with the keyframe's holding torques: steps/s and real-time factor;
+- the full loop (Pinocchio impedance + platform law + ``mj_step``), recording off (``SimConfig.record=False``: the
+  checks still run every 10 steps) and on (rows every 10 steps, then ``run.npz``, ``run.rrd`` and ``summary.json``
+  written to a temporary directory; the writing is timed and included);
+- their ratios to plain ``mj_step``, and the control layer's cost per step, (1/loop_off − 1/plain) [µs].
+
+Without ``--design`` it designs the ``fast`` preset in-process first (~2 s). One BLAS thread, like the command-line
+tools. The loop uses the relaxed gain from initial condition 0 for ``--duration`` simulated seconds (no early stop).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import mujoco
+
+from experiments.threads import limit_blas_threads
+
+
+def _plain_steps_per_s(scene_name: str, n_steps: int) -> float:
+    from sim.scene import load_scene
+
+    scene = load_scene(scene_name)
+    model, data = scene.model, scene.make_data()
+    t0 = time.perf_counter()
+    for _ in range(n_steps):
+        mujoco.mj_step(model, data)
+    return n_steps / (time.perf_counter() - t0)
+
+
+def _loop_steps_per_s(design, scene: str, duration: float, record: bool) -> tuple[float, float]:
+    """(steps/s of the loop, steps/s including writing the files) for one run."""
+    from sim.loop import SimConfig, run_simulation, write_run
+
+    config = SimConfig(scene=scene, gain="relaxed", duration=duration, stop_when_settled=False, record=record)
+    result = run_simulation(design, config)
+    loop_wall = result.summary["wall_time"]  # the loop itself, without setting up the run
+    write_wall = 0.0
+    if record:
+        with tempfile.TemporaryDirectory(prefix="coopsim_bench_") as tmp:
+            t0 = time.perf_counter()
+            write_run(Path(tmp), result)
+            write_wall = time.perf_counter() - t0
+    steps = result.summary["steps"]
+    return steps / loop_wall, steps / (loop_wall + write_wall)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--design", type=Path, default=None, help="design.npz (default: design the fast preset now)")
+    p.add_argument("--scene", default="bar", help="bar | free (default bar)")
+    p.add_argument("--duration", type=float, default=10.0, help="simulated seconds per loop run (default 10)")
+    p.add_argument("--repeats", type=int, default=3, help="interleaved repetitions (default 3)")
+    args = p.parse_args(argv)
+    limit_blas_threads(1)
+    here = str(Path(__file__).resolve().parent)
+    sys.path[:] = [x for x in sys.path if str(Path(x or ".").resolve()) != here]  # this file is named sim.py too
+    sys.modules.pop("sim", None)
+
+    from controller.io import load_design
+    from sim.loop import load_plant
+
+    if args.design is None:
+        from controller.config import preset
+        from controller.pipeline import run_design
+
+        design = run_design(preset("fast")).to_design()
+    else:
+        design = load_design(args.design)
+    load_plant(args.scene)  # scene and Pinocchio twin loaded once, outside the timings
+    n_steps = int(round(args.duration * 1000))
+    plain, off, on, on_total = [], [], [], []
+    for _ in range(args.repeats):
+        plain.append(_plain_steps_per_s(args.scene, n_steps))
+        off.append(_loop_steps_per_s(design, args.scene, args.duration, record=False)[0])
+        loop_on, with_files = _loop_steps_per_s(design, args.scene, args.duration, record=True)
+        on.append(loop_on)
+        on_total.append(with_files)
+
+    dt = 1e-3
+
+    def line(name: str, values: list[float]) -> str:
+        best, med = max(values), statistics.median(values)
+        return (f"{name:<44} {best:9.0f} steps/s  {best * dt:5.1f}x real time  (median {med:8.0f}, "
+                f"{med * dt:5.1f}x)")
+
+    print(f"scene {args.scene}, {n_steps} steps of 1 ms per run, best of {args.repeats} interleaved repetitions")
+    print(line("plain mj_step", plain))
+    print(line("full loop, recording off", off))
+    print(line("full loop, recording on (loop only)", on))
+    print(line("full loop, recording on (+ run.npz, run.rrd)", on_total))
+    b_plain, b_off, b_on, b_tot = max(plain), max(off), max(on), max(on_total)
+    print(f"ratio loop/plain: recording off {b_off / b_plain:.2f}, on {b_on / b_plain:.2f}, "
+          f"on with files {b_tot / b_plain:.2f}")
+    print(f"control layer per step (1/loop_off - 1/plain): {1e6 * (1 / b_off - 1 / b_plain):.1f} us; "
+          f"recording per step: {1e6 * (1 / b_tot - 1 / b_off):.1f} us; mj_step: {1e6 / b_plain:.1f} us")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
