@@ -25,7 +25,7 @@ from controller.cost import CostProblem, build_cost_problem
 from controller.design import BfgsSettings
 from controller.errors import ConfigError
 from controller.model import DIM, STATE_PER_ROBOT, TeamModel, build_team_model
-from controller.rigidity import all_pairs, validate_edges
+from controller.rigidity import list_all_pairs, validate_edges
 
 #: paper, Section IV: x0 and x_e, robot 1 then robot 2, each [ξ_d, ξ, ξ̇] [m, m/s]
 PAPER_START = (
@@ -146,7 +146,7 @@ class DesignConfig:
         if shifts.ndim != 2 or shifts.shape[1] != DIM or shifts.shape[0] < 1:
             raise ConfigError(f"ic_shifts: expected shape (S, 3) with S >= 1 but received {shifts.shape}")
         set_(self, "ic_shifts", _freeze(shifts))
-        set_(self, "edges", validate_edges(all_pairs(N) if self.edges is None else self.edges, N))
+        set_(self, "edges", validate_edges(list_all_pairs(N) if self.edges is None else self.edges, N))
         for key in ("T", "quadrature_step"):
             set_(self, key, check_positive(getattr(self, key), key))
         # everything below raises a ConfigError naming the field if it is wrong
@@ -221,18 +221,18 @@ def preset(name: str) -> DesignConfig:
     return PRESETS[name]
 
 
-def field_names() -> tuple[str, ...]:
+def list_field_names() -> tuple[str, ...]:
     return tuple(f.name for f in dataclasses.fields(DesignConfig) if f.name != "name")
 
 
-def config_from_mapping(values: dict, base: DesignConfig | None = None) -> DesignConfig:
+def build_config_from_mapping(values: dict, base: DesignConfig | None = None) -> DesignConfig:
     """``base`` (or the preset named by ``values["preset"]``, else the defaults) with ``values`` replacing fields."""
     values = dict(values)
     preset_name = values.pop("preset", None)
-    unknown = sorted(set(values) - set(field_names()))
+    unknown = sorted(set(values) - set(list_field_names()))
     if unknown:
         raise ConfigError(
-            f"unknown configuration key(s) {', '.join(map(repr, unknown))}; valid keys: preset, {', '.join(field_names())}"
+            f"unknown configuration key(s) {', '.join(map(repr, unknown))}; valid keys: preset, {', '.join(list_field_names())}"
         )
     if preset_name is not None:
         base = preset(str(preset_name))
@@ -250,5 +250,5 @@ def load_config(path: str | Path, base: DesignConfig | None = None) -> DesignCon
         raise ConfigError(f"configuration file {str(path)!r} does not exist") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"configuration file {str(path)!r} is not valid TOML: {exc}") from exc
-    cfg = config_from_mapping(values, base)
+    cfg = build_config_from_mapping(values, base)
     return dataclasses.replace(cfg, name=f"{cfg.name}+{path.name}")

@@ -36,7 +36,7 @@ from controller.checks import as_weight_matrix, check_positive, check_shape
 from controller.errors import ConfigError
 from controller.linear import propagate
 from controller.model import TeamModel, position_indices
-from controller.rigidity import EdgeOperator, extended_rigidity_matrix
+from controller.rigidity import EdgeOperator, build_extended_rigidity_matrix
 
 #: rows (grid points × initial conditions) per chunk of the integrand evaluation
 _ROW_CHUNK = 1024
@@ -98,11 +98,11 @@ class CostProblem:
         return self.x0 - self.x_e
 
     def quadrature_weights(self) -> np.ndarray:
-        """Composite Boole weights on the problem's n + 1 grid points (see :func:`boole_weights`)."""
-        return boole_weights(self.n_intervals, self.h)
+        """Composite Boole weights on the problem's n + 1 grid points (see :func:`compute_boole_weights`)."""
+        return compute_boole_weights(self.n_intervals, self.h)
 
 
-def boole_weights(n: int, h: float) -> np.ndarray:
+def compute_boole_weights(n: int, h: float) -> np.ndarray:
     """Composite Boole (5-point Newton–Cotes) weights on n + 1 points spaced h [s] (n a multiple of 4), O(h⁶):
     2h/45 · (7, 32, 12, 32, 14, 32, 12, 32, …, 14, 32, 12, 32, 7)."""
     w = np.empty(n + 1)
@@ -185,17 +185,17 @@ def build_cost_problem(
         X0=(x0 - x_e)[:, perm],
         diff_T=np.ascontiguousarray(op.diff.T),
         dp_goal=op.diff @ x_e[op.pos_idx],
-        row_weights=np.repeat(boole_weights(n, T / n) / x0.shape[0], x0.shape[0]),
+        row_weights=np.repeat(compute_boole_weights(n, T / n) / x0.shape[0], x0.shape[0]),
     )
     return CostProblem(model, op, x_e, x0, Qm, Rm, Sm, qb, T, n, grouped)
 
 
-def closed_loop(problem: CostProblem, K: np.ndarray) -> np.ndarray:
+def compute_closed_loop(problem: CostProblem, K: np.ndarray) -> np.ndarray:
     """A_cl = A − B K."""
     return problem.model.A - problem.model.B @ K
 
 
-def spectral_abscissa(A_cl: np.ndarray) -> float:
+def compute_spectral_abscissa(A_cl: np.ndarray) -> float:
     """Largest real part of the eigenvalues of A_cl [1/s]; < 0 means asymptotically stable."""
     return float(np.max(np.linalg.eigvals(A_cl).real))
 
@@ -287,8 +287,10 @@ def compute_cost_reference(
     """
     K = check_shape(K, (problem.model.n_inputs, problem.model.n_states), "gain K")
     nx = problem.model.n_states
-    A_cl = closed_loop(problem, K)
-    Qbars = [extended_rigidity_matrix(e, problem.x_e, problem.model.n_robots) for e in problem.edges.edges]
+    A_cl = compute_closed_loop(problem, K)
+    Qbars = [
+        build_extended_rigidity_matrix(e, problem.x_e, problem.model.n_robots) for e in problem.edges.edges
+    ]
     W = problem.Q + K.T @ problem.R @ K
 
     def rhs(_t, z):

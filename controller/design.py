@@ -24,10 +24,10 @@ import numpy as np
 from controller.checks import check_integer, check_nonnegative, check_positive, check_shape
 from controller.cost import (
     CostProblem,
-    closed_loop,
+    compute_closed_loop,
     compute_cost,
     compute_cost_and_gradient,
-    spectral_abscissa,
+    compute_spectral_abscissa,
 )
 from controller.errors import ConfigError, DesignError
 
@@ -120,7 +120,10 @@ class _Objective:
         self.evaluations = 0
 
     def stable(self, k: np.ndarray) -> bool:
-        return spectral_abscissa(closed_loop(self.problem, k.reshape(self.shape))) <= -self.margin
+        return (
+            compute_spectral_abscissa(compute_closed_loop(self.problem, k.reshape(self.shape)))
+            <= -self.margin
+        )
 
     def cost(self, k: np.ndarray) -> float:
         self.evaluations += 1
@@ -189,7 +192,7 @@ def design_gain(
     K_start = check_shape(K_start, shape, "start gain K")
     t0 = time.perf_counter()
     obj = _Objective(problem, shape, settings.margin)
-    abscissa = spectral_abscissa(closed_loop(problem, K_start))
+    abscissa = compute_spectral_abscissa(compute_closed_loop(problem, K_start))
     if abscissa > -settings.margin:
         raise DesignError(
             f"the start gain does not stabilise the team with margin σ = {settings.margin:g} 1/s: "
@@ -249,5 +252,5 @@ def design_gain(
         iterations=len(history) - 1,
         history=tuple(history),
         wall_time=time.perf_counter() - t0,
-        spectral_abscissa=spectral_abscissa(closed_loop(problem, K)),
+        spectral_abscissa=compute_spectral_abscissa(compute_closed_loop(problem, K)),
     )

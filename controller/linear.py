@@ -73,7 +73,7 @@ def simulate_linear(A, B, K, x_e, x0, duration: float, dt: float = 0.01) -> Line
     return LinearTrajectory(times, xt.transpose(1, 0, 2) + x_e)
 
 
-def edge_lengths(positions: np.ndarray, edges) -> np.ndarray:
+def compute_edge_lengths(positions: np.ndarray, edges) -> np.ndarray:
     """‖ξ_i − ξ_j‖ for each edge: positions (… × N × 3) -> (… × E) [m]."""
     edges = validate_edges(edges, positions.shape[-2])
     i = np.array([e[0] for e in edges])
@@ -89,7 +89,7 @@ def formation_error(traj: LinearTrajectory, edges, x_e, desired: bool = False) -
     pos = traj.desired_positions() if desired else traj.positions()
     n_robots = pos.shape[-2]
     goal = np.asarray(x_e, dtype=float).reshape(n_robots, STATE_PER_ROBOT)[:, DIM : 2 * DIM]
-    return float(np.max(np.abs(edge_lengths(pos, edges) - edge_lengths(goal, edges))))
+    return float(np.max(np.abs(compute_edge_lengths(pos, edges) - compute_edge_lengths(goal, edges))))
 
 
 def time_to_goal(traj: LinearTrajectory, x_e, tol: float = 0.01) -> float:

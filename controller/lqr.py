@@ -31,7 +31,9 @@ class LqrResult:
     spectral_abscissa: float
 
 
-def riccati_residual(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, P: np.ndarray) -> float:
+def compute_riccati_residual(
+    A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, P: np.ndarray
+) -> float:
     """Relative residual of AᵀP + PA − PBR⁻¹BᵀP + Q = 0 (see :data:`RICCATI_RTOL`)."""
     AP = A.T @ P + P @ A
     PBRBP = P @ B @ np.linalg.solve(R, B.T @ P)
@@ -64,7 +66,7 @@ def design_lqr(A, B, Q, R, margin: float = 0.0) -> LqrResult:
     K = np.linalg.solve(Rm, B.T @ (0.5 * (P + P.T)))
     P = scipy.linalg.solve_continuous_lyapunov((As - B @ K).T, -(Qm + K.T @ Rm @ K))
     P = 0.5 * (P + P.T)
-    res = riccati_residual(As, B, Qm, Rm, P)
+    res = compute_riccati_residual(As, B, Qm, Rm, P)
     if not res <= RICCATI_RTOL:
         raise DesignError(f"the CARE solution is inaccurate: relative residual {res:.3g} > {RICCATI_RTOL:g}")
     K = np.linalg.solve(Rm, B.T @ P)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.config import DesignConfig
-from controller.cost import CostProblem, closed_loop, compute_cost, spectral_abscissa
+from controller.cost import CostProblem, compute_closed_loop, compute_cost, compute_spectral_abscissa
 from controller.design import DesignResult, design_gain
 from controller.io import Design
 from controller.lqr import LqrResult, design_lqr
@@ -68,7 +68,7 @@ class TeamDesign:
             "slowest_eigenvalue_real": {
                 "relaxed": r.spectral_abscissa,
                 "start": self.start.spectral_abscissa,
-                "lqr_baseline": spectral_abscissa(closed_loop(self.problem, self.baseline.K)),
+                "lqr_baseline": compute_spectral_abscissa(compute_closed_loop(self.problem, self.baseline.K)),
             },
             "riccati_residual": {
                 "start": self.start.riccati_residual,

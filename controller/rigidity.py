@@ -9,7 +9,7 @@ between ξ_j and ξ̇_i. The cost regulates x̃ = x − x_e but g must see the a
 
     Q̄_k = [[Q_k, Q_k x_e], [x_eᵀ Q_k, x_eᵀ Q_k x_e]]   so that   x̄ᵀ Q̄_k x̄ = xᵀ Q_k x.
 
-:func:`rigidity_matrix` and :func:`extended_rigidity_matrix` build these dense matrices (readable reference, tests);
+:func:`build_rigidity_matrix` and :func:`build_extended_rigidity_matrix` build these dense matrices (readable reference, tests);
 :class:`EdgeOperator` holds the edge set and the difference operator with which the cost evaluates every edge on
 many states at once without forming them.
 """
@@ -27,7 +27,7 @@ from controller.model import DIM, STATE_PER_ROBOT, position_indices
 Edges = tuple[tuple[int, int], ...]
 
 
-def all_pairs(n_robots: int) -> Edges:
+def list_all_pairs(n_robots: int) -> Edges:
     """Every pair (i, j), i < j: the complete graph, rigid for any N ≥ 2."""
     return tuple(combinations(range(n_robots), 2))
 
@@ -62,7 +62,7 @@ def validate_edges(edges, n_robots: int) -> Edges:
     return tuple(out)
 
 
-def rigidity_matrix(edge: tuple[int, int], n_robots: int) -> np.ndarray:
+def build_rigidity_matrix(edge: tuple[int, int], n_robots: int) -> np.ndarray:
     """Q_k (9N × 9N, symmetric) with xᵀ Q_k x = (ξ_i − ξ_j)ᵀ(ξ̇_i − ξ̇_j) for edge (i, j)."""
     i, j = validate_edges([edge], n_robots)[0]
     n = STATE_PER_ROBOT * n_robots
@@ -76,9 +76,9 @@ def rigidity_matrix(edge: tuple[int, int], n_robots: int) -> np.ndarray:
     return Q
 
 
-def extended_rigidity_matrix(edge: tuple[int, int], x_e: np.ndarray, n_robots: int) -> np.ndarray:
+def build_extended_rigidity_matrix(edge: tuple[int, int], x_e: np.ndarray, n_robots: int) -> np.ndarray:
     """Q̄_k ((9N+1) × (9N+1)) for the goal x_e, so that [x̃; 1]ᵀ Q̄_k [x̃; 1] = (x̃ + x_e)ᵀ Q_k (x̃ + x_e)."""
-    Q = rigidity_matrix(edge, n_robots)
+    Q = build_rigidity_matrix(edge, n_robots)
     x_e = np.asarray(x_e, dtype=float)
     Qx = Q @ x_e
     return np.block([[Q, Qx[:, None]], [Qx[None, :], np.array([[x_e @ Qx]])]])

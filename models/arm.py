@@ -83,7 +83,7 @@ def compute_cylinder_inertia(mass: float, radius: float, length: float) -> np.nd
     return np.array([lateral, lateral, 0.5 * mass * radius**2])
 
 
-def arm_mass() -> float:
+def compute_arm_mass() -> float:
     """Total mass of one arm including base and tool [kg]."""
     return BASE_MASS + sum(link.mass for link in LWR_LINKS) + TOOL_MASS
 

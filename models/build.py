@@ -279,7 +279,7 @@ def solve_home(model: mujoco.MjModel, layout: SceneLayout) -> tuple[np.ndarray, 
     for joint, value in zip(("platform_x", "platform_y", "platform_yaw"), layout.platform_home, strict=True):
         data.qpos[model.joint(joint).qposadr[0]] = value
     for k in range(layout.n_arms):
-        qpos_adr, dof_adr = home.arm_addresses(model, k)
+        qpos_adr, dof_adr = home.find_arm_addresses(model, k)
         data.qpos[qpos_adr] = home.solve_arm_ik(
             model,
             data,
@@ -297,7 +297,7 @@ def solve_home(model: mujoco.MjModel, layout: SceneLayout) -> tuple[np.ndarray, 
     qfrc = home.compute_holding_qfrc(model, data, object_body, ee_ids, home.find_closures(model))
     ctrl = np.zeros(model.nu)
     for k in range(layout.n_arms):
-        _, dof_adr = home.arm_addresses(model, k)
+        _, dof_adr = home.find_arm_addresses(model, k)
         for i, dof in enumerate(dof_adr, start=1):
             ctrl[model.actuator(f"arm{k + 1}_j{i}_motor").id] = qfrc[dof]
     return qpos, ctrl

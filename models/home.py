@@ -135,7 +135,7 @@ def find_closures(model: mujoco.MjModel) -> list[Closure]:
     return closures
 
 
-def arm_addresses(model: mujoco.MjModel, k: int, n_joints: int = 7) -> tuple[np.ndarray, np.ndarray]:
+def find_arm_addresses(model: mujoco.MjModel, k: int, n_joints: int = 7) -> tuple[np.ndarray, np.ndarray]:
     """(qpos addresses, dof addresses) of arm k's joints ``arm{k+1}_j1..``, k 0-based."""
     joints = [model.joint(f"arm{k + 1}_j{i}") for i in range(1, n_joints + 1)]
     return np.array([int(j.qposadr[0]) for j in joints]), np.array([int(j.dofadr[0]) for j in joints])

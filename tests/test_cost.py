@@ -9,7 +9,7 @@ from controller.cost import (
     compute_cost,
     compute_cost_and_gradient,
     compute_cost_reference,
-    spectral_abscissa,
+    compute_spectral_abscissa,
 )
 from controller.errors import ConfigError, ShapeError
 from controller.lqr import design_lqr
@@ -39,7 +39,7 @@ def _perturbed_start(problem, sigma, seed):
     K = design_lqr(m.A, m.B, problem.Q, problem.R, sigma).K
     rng = np.random.default_rng(seed)
     K = K + 0.05 * np.abs(K).max() * rng.standard_normal(K.shape)
-    assert spectral_abscissa(m.A - m.B @ K) < 0
+    assert compute_spectral_abscissa(m.A - m.B @ K) < 0
     return K
 
 
@@ -172,11 +172,13 @@ def _discrete_cost_readable(problem, K):
     time (slow, readable reference for the grouped, chunked implementation)."""
     import scipy.linalg
 
-    from controller.rigidity import extended_rigidity_matrix
+    from controller.rigidity import build_extended_rigidity_matrix
 
     A_cl = problem.model.A - problem.model.B @ K
     Phi = scipy.linalg.expm(A_cl * problem.h)
-    Qbars = [extended_rigidity_matrix(e, problem.x_e, problem.model.n_robots) for e in problem.edges.edges]
+    Qbars = [
+        build_extended_rigidity_matrix(e, problem.x_e, problem.model.n_robots) for e in problem.edges.edges
+    ]
     w = problem.quadrature_weights()
     total = 0.0
     for x in problem.X0:

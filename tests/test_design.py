@@ -11,7 +11,12 @@ import numpy as np
 import pytest
 
 from controller.config import preset
-from controller.cost import closed_loop, compute_cost, compute_cost_and_gradient, spectral_abscissa
+from controller.cost import (
+    compute_closed_loop,
+    compute_cost,
+    compute_cost_and_gradient,
+    compute_spectral_abscissa,
+)
 from controller.design import (
     STOP_COST_CHANGE,
     STOP_GRADIENT,
@@ -106,7 +111,7 @@ def test_stability_guard_uses_the_margin_not_zero():
     # LQR for A + 0.004 I leaves the slowest mode at about −0.008 1/s: stable, but inside the margin σ = 0.01
     problem, K_in = _fast_start(margin=0.004)
     _, K_out = _fast_start(margin=0.01)
-    a_in, a_out = (spectral_abscissa(closed_loop(problem, K)) for K in (K_in, K_out))
+    a_in, a_out = (compute_spectral_abscissa(compute_closed_loop(problem, K)) for K in (K_in, K_out))
     assert -0.01 < a_in < 0.0 and a_out <= -0.01
     obj = _Objective(problem, K_in.shape, margin=0.01)
     assert not obj.stable(K_in.ravel()) and obj.stable(K_out.ravel())
@@ -123,7 +128,7 @@ def test_line_search_rejects_gains_without_margin_and_returns_a_wolfe_step():
 
     def spy(fn):
         def wrapped(k):
-            evaluated.append(spectral_abscissa(closed_loop(problem, k.reshape(K.shape))))
+            evaluated.append(compute_spectral_abscissa(compute_closed_loop(problem, k.reshape(K.shape))))
             return fn(k)
 
         return wrapped
@@ -133,12 +138,12 @@ def test_line_search_rejects_gains_without_margin_and_returns_a_wolfe_step():
     g0 = cg.gradient.ravel()
     d = -g0
     huge = 10.0 * np.linalg.norm(K) / np.linalg.norm(d)  # a step 10× the gain itself: unstable
-    assert spectral_abscissa(closed_loop(problem, K + huge * d.reshape(K.shape))) > 0.0
+    assert compute_spectral_abscissa(compute_closed_loop(problem, K + huge * d.reshape(K.shape))) > 0.0
     trial = _line_search(obj, K.ravel(), cg.cost, g0, d, huge, settings)
     assert trial is not None and evaluated
     assert max(evaluated) <= -settings.margin, "a gain inside the margin was evaluated, not rejected"
     K_new = K + trial.alpha * d.reshape(K.shape)
-    assert spectral_abscissa(closed_loop(problem, K_new)) <= -settings.margin
+    assert compute_spectral_abscissa(compute_closed_loop(problem, K_new)) <= -settings.margin
     # weak Wolfe (eq. 26): sufficient decrease and curvature, at the returned step
     assert compute_cost(problem, K_new) == trial.cost
     assert trial.cost <= cg.cost + settings.c1 * trial.alpha * (g0 @ d)

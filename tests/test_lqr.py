@@ -5,7 +5,7 @@ import pytest
 import scipy.linalg
 
 from controller.errors import ConfigError, DesignError, ShapeError
-from controller.lqr import RICCATI_RTOL, design_lqr, riccati_residual
+from controller.lqr import RICCATI_RTOL, compute_riccati_residual, design_lqr
 from controller.model import build_team_model
 
 
@@ -30,7 +30,7 @@ def test_baseline_riccati_residual_and_gain(model):
 def test_residual_check_can_fail(model, monkeypatch):
     res = design_lqr(model.A, model.B, 1.0, 1000.0)
     P_bad = res.P * (1 + 1e-6)
-    assert riccati_residual(model.A, model.B, np.eye(18), 1000.0 * np.eye(12), P_bad) > RICCATI_RTOL
+    assert compute_riccati_residual(model.A, model.B, np.eye(18), 1000.0 * np.eye(12), P_bad) > RICCATI_RTOL
     # design_lqr itself refuses an inaccurate solution: spoil the Newton–Kleinman refinement by 1e-6
     solve = scipy.linalg.solve_continuous_lyapunov
     monkeypatch.setattr(scipy.linalg, "solve_continuous_lyapunov", lambda a, q: (1 + 1e-6) * solve(a, q))

@@ -104,7 +104,7 @@ def test_files_suit_pinocchio_reader(name: str) -> None:
 
 def test_arm_mass_and_inertias_are_physical() -> None:
     model = mujoco.MjModel.from_xml_path(str(build.MODELS_DIR / "lwr.xml"))
-    assert arm.arm_mass() == pytest.approx(16.0)
+    assert arm.compute_arm_mass() == pytest.approx(16.0)
     assert model.body_subtreemass[0] == pytest.approx(16.0, abs=1e-6)
     for b in range(1, model.nbody):
         I1, I2, I3 = model.body_inertia[b]
@@ -188,7 +188,7 @@ def test_arms_have_margin_for_the_formation_moving_on_the_platform(
     targets = (grips - centre) @ rotation_z(np.deg2rad(yaw_deg)).T + centre + [dx, dy, 0.0]
     jacp, jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
     for k in range(layout.n_arms):
-        qpos_adr, dof_adr = home.arm_addresses(model, k)
+        qpos_adr, dof_adr = home.find_arm_addresses(model, k)
         site = model.site(f"arm{k + 1}_ee").id
         q = home.solve_arm_ik(
             model,

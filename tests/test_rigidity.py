@@ -6,14 +6,14 @@ import pytest
 from controller.errors import ConfigError
 from controller.rigidity import (
     EdgeOperator,
-    all_pairs,
-    extended_rigidity_matrix,
-    rigidity_matrix,
+    build_extended_rigidity_matrix,
+    build_rigidity_matrix,
+    list_all_pairs,
     validate_edges,
 )
 
 N = 3
-EDGES = all_pairs(N)
+EDGES = list_all_pairs(N)
 
 
 def _split(x):
@@ -24,7 +24,7 @@ def _split(x):
 def test_quadratic_form_is_position_times_velocity_difference():
     rng = np.random.default_rng(0)
     for edge in EDGES:
-        Q = rigidity_matrix(edge, N)
+        Q = build_rigidity_matrix(edge, N)
         np.testing.assert_array_equal(Q, Q.T)
         eig = np.linalg.eigvalsh(Q)
         assert eig.min() < -0.1 and eig.max() > 0.1  # indefinite
@@ -39,8 +39,8 @@ def test_extended_form_sees_the_absolute_state():
     rng = np.random.default_rng(1)
     x_e = rng.standard_normal(9 * N)
     for edge in EDGES:
-        Qb = extended_rigidity_matrix(edge, x_e, N)
-        Q = rigidity_matrix(edge, N)
+        Qb = build_extended_rigidity_matrix(edge, x_e, N)
+        Q = build_rigidity_matrix(edge, N)
         for _ in range(10):
             xt = rng.standard_normal(9 * N)
             xbar = np.append(xt, 1.0)
@@ -55,7 +55,7 @@ def test_edge_operator_equals_dense_forms():
     X = rng.standard_normal((50, 9 * N))
     dp = (X[:, op.pos_idx] @ op.diff.T).reshape(50, len(EDGES), 3)
     dv = (X[:, op.pos_idx + 3] @ op.diff.T).reshape(50, len(EDGES), 3)
-    g_dense = np.stack([np.einsum("mi,ij,mj->m", X, rigidity_matrix(e, N), X) for e in EDGES], axis=1)
+    g_dense = np.stack([np.einsum("mi,ij,mj->m", X, build_rigidity_matrix(e, N), X) for e in EDGES], axis=1)
     np.testing.assert_allclose(np.einsum("mek,mek->me", dp, dv), g_dense, rtol=1e-12, atol=1e-12)
     p, _ = _split(X[0])
     np.testing.assert_array_equal(dp[0], [p[i] - p[j] for i, j in EDGES])
@@ -63,7 +63,7 @@ def test_edge_operator_equals_dense_forms():
 
 def test_edge_set_validation():
     assert validate_edges([[0, 1], (1, 2)], 3) == ((0, 1), (1, 2))
-    assert all_pairs(4) == ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
+    assert list_all_pairs(4) == ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
     with pytest.raises(
         ConfigError,
         match=r"edge \(0, 2\) refers to robot 2, which does not exist; robots are "
