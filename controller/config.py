@@ -27,47 +27,15 @@ from controller.errors import ConfigError
 from controller.model import DIM, STATE_PER_ROBOT, TeamModel, build_team_model
 from controller.rigidity import list_all_pairs, validate_edges
 
-#: paper, Section IV: x0 and x_e, robot 1 then robot 2, each [ξ_d, ξ, ξ̇] [m, m/s]
-PAPER_START = (
-    1.769,
-    2.08,
-    1.0,
-    1.769,
-    2.08,
-    1.0,
-    0.0,
-    0.0,
-    0.0,
-    1.769,
-    1.52,
-    1.0,
-    1.769,
-    1.52,
-    1.0,
-    0.0,
-    0.0,
-    0.0,
-)
-PAPER_GOAL = (
-    -1.08,
-    -0.95,
-    1.0,
-    -1.08,
-    -0.95,
-    1.0,
-    0.0,
-    0.0,
-    0.0,
-    -0.52,
-    -0.95,
-    1.0,
-    -0.52,
-    -0.95,
-    1.0,
-    0.0,
-    0.0,
-    0.0,
-)
+
+def _team_state_at_rest(*positions: tuple[float, float, float]) -> tuple[float, ...]:
+    """The team state [ξ_d, ξ, ξ̇] robot after robot, each robot at rest on its desired position (Assumption 2)."""
+    return tuple(v for p in positions for v in (*p, *p, 0.0, 0.0, 0.0))
+
+
+#: paper, Section IV: x0 and x_e (robot 1 at the first position, robot 2 at the second) [m]
+PAPER_START = _team_state_at_rest((1.769, 2.08, 1.0), (1.769, 1.52, 1.0))
+PAPER_GOAL = _team_state_at_rest((-1.08, -0.95, 1.0), (-0.52, -0.95, 1.0))
 #: the five initial conditions: the whole formation shifted by these offsets [m] (NOTES §6), in this order
 PAPER_IC_SHIFTS = ((0.0, 0.0, 0.0), (0.05, 0.0, 0.0), (-0.05, 0.0, 0.0), (0.0, 0.05, 0.0), (0.0, -0.05, 0.0))
 
