@@ -5,7 +5,9 @@
 Prints, per measurement, the best (and median) over ``--repeats`` interleaved repetitions, so that another process
 on the machine disturbs all of them alike:
 
-- plain ``mj_step`` from the home pose with the keyframe's holding torques: steps/s and real-time factor;
+- plain ``mj_step`` from the home pose with the keyframe's holding torques: steps/s and real-time factor, with
+  collision detection off as in the loop (``SimConfig.contacts=False``: nothing touches the floor in a normal run)
+  and, for reference, on;
 - the full loop (Pinocchio impedance + platform law + ``mj_step``), recording off (``SimConfig.record=False``: the
   checks still run every 10 steps) and on (rows every 10 steps, then ``run.npz``, ``run.rrd`` and ``summary.json``
   written to a temporary directory; the writing is timed and included);
@@ -29,11 +31,14 @@ import mujoco
 from experiments.threads import limit_blas_threads
 
 
-def _plain_steps_per_s(scene_name: str, n_steps: int) -> float:
+def _plain_steps_per_s(scene_name: str, n_steps: int, contacts: bool) -> float:
     from sim.scene import load_scene
 
     scene = load_scene(scene_name)
-    model, data = scene.model, scene.make_data()
+    model = scene.model
+    if not contacts:
+        model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    data = scene.make_data()
     t0 = time.perf_counter()
     for _ in range(n_steps):
         mujoco.mj_step(model, data)
@@ -81,9 +86,10 @@ def main(argv: list[str] | None = None) -> int:
         design = load_design(args.design)
     load_plant(args.scene)  # scene and Pinocchio twin loaded once, outside the timings
     n_steps = int(round(args.duration * 1000))
-    plain, off, on, on_total = [], [], [], []
+    plain, plain_contacts, off, on, on_total = [], [], [], [], []
     for _ in range(args.repeats):
-        plain.append(_plain_steps_per_s(args.scene, n_steps))
+        plain.append(_plain_steps_per_s(args.scene, n_steps, contacts=False))
+        plain_contacts.append(_plain_steps_per_s(args.scene, n_steps, contacts=True))
         off.append(_loop_steps_per_s(design, args.scene, args.duration, record=False)[0])
         loop_on, with_files = _loop_steps_per_s(design, args.scene, args.duration, record=True)
         on.append(loop_on)
@@ -97,7 +103,8 @@ def main(argv: list[str] | None = None) -> int:
                 f"{med * dt:5.1f}x)")
 
     print(f"scene {args.scene}, {n_steps} steps of 1 ms per run, best of {args.repeats} interleaved repetitions")
-    print(line("plain mj_step", plain))
+    print(line("plain mj_step (contacts off, as the loop)", plain))
+    print(line("plain mj_step (contacts on)", plain_contacts))
     print(line("full loop, recording off", off))
     print(line("full loop, recording on (loop only)", on))
     print(line("full loop, recording on (+ run.npz, run.rrd)", on_total))

@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 from controller.errors import ConfigError
+from experiments.threads import limit_blas_threads
 from sim.loop import GAINS, SCENES, SimConfig, run_simulation, write_run
 
 DEFAULT_DESIGN = Path("results/design/fast/design.npz")
@@ -36,6 +37,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="blend u in over this time [s] (default 0: off, as in the paper's experiment)")
     p.add_argument("--record-every", type=int, default=defaults.record_every,
                    help=f"record every n-th 1 ms step (default {defaults.record_every})")
+    p.add_argument("--contacts", action="store_true",
+                   help="turn MuJoCo's collision detection on (off by default: no normal run touches the floor)")
     p.add_argument("--out", type=Path, default=None,
                    help="output directory (default results/simulate/<scene>-<gain>-ic<ic>)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
@@ -62,12 +65,13 @@ class _Progress:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    limit_blas_threads(1)
     try:
         from controller.io import load_design
 
         config = SimConfig(scene=args.scene, gain=args.gain, ic=args.ic, duration=args.duration,
                            record_every=args.record_every, stop_when_settled=not args.no_settle_stop,
-                           ramp_time=args.ramp)
+                           ramp_time=args.ramp, contacts=args.contacts)
         if not args.design.exists():
             raise ConfigError(f"design file {args.design} does not exist (make one with `coopsim design`)")
         design = load_design(args.design)

@@ -13,6 +13,7 @@ warning counters, arm joints inside their range, |ξ_i − ξ_d,i| within the bo
 
 from __future__ import annotations
 
+import copy
 import functools
 import math
 import time
@@ -54,7 +55,9 @@ class SimConfig:
 
     The checks (and the settling test) run every ``record_every`` steps; with ``record=False`` only the first row is
     kept (for benchmarks). ``settle_speed`` [m/s] is the 'at rest' bound of the settling test; ``platform_gain``
-    [1/s] the platform's P gain;
+    [1/s] the platform's P gain; ``contacts`` turns MuJoCo's collision detection on: the scenes' only possible contacts
+    are of robot or bar geoms with the floor, which no normal run makes (runs are bit-identical either way), and
+    detecting them costs ~4 µs of the ~15 µs of a physics step;
     ``ramp_time`` [s] > 0 blends u in smoothly (u · s(t/ramp), s a smoothstep), OFF (0) for the paper's experiment.
     """
 
@@ -69,6 +72,7 @@ class SimConfig:
     settle_speed: float = 0.002
     max_tracking_error: float = 0.25
     ramp_time: float = 0.0
+    contacts: bool = False
     platform_gain: float = 8.0
     impedance: ImpedanceGains = field(default_factory=ImpedanceGains)
 
@@ -140,7 +144,9 @@ class _Run:
 
     def __init__(self, design: Any, config: SimConfig, plant: Plant) -> None:
         self.config, self.plant = config, plant
-        m = plant.model
+        self.model = m = copy.copy(plant.model)  # this run's options, not the shared plant's
+        flag = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        m.opt.disableflags = (m.opt.disableflags & ~flag) | (0 if config.contacts else flag)
         self.dt = float(m.opt.timestep)
         self.data = d = mujoco.MjData(m)
         d.qpos[:] = plant.home_qpos
@@ -167,7 +173,7 @@ class _Run:
         self.fmap = fmap
 
     def execute(self, progress: Callable[[float], None] | None) -> SimResult:
-        cfg, plant, m, d, layer = self.config, self.plant, self.plant.model, self.data, self.layer
+        cfg, plant, m, d, layer = self.config, self.plant, self.model, self.data, self.layer
         n, dt = plant.n_robots, self.dt
         n_edges = len(self.edges)
         n_steps = int(round(cfg.duration / dt))
