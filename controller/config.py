@@ -15,8 +15,10 @@ from __future__ import annotations
 
 import dataclasses
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 
@@ -176,10 +178,13 @@ def _shared_bfgs_fields() -> tuple[str, ...]:
     return tuple(f.name for f in dataclasses.fields(BfgsSettings) if f.name in own)
 
 
-PRESETS: dict[str, DesignConfig] = {
-    "paper": DesignConfig(name="paper"),
-    "fast": DesignConfig(Q=1.0, T=20.0, margin=0.01, name="fast"),
-}
+#: the named presets (read-only: a preset is changed here, in one place, never by a caller)
+PRESETS: Mapping[str, DesignConfig] = MappingProxyType(
+    {
+        "paper": DesignConfig(name="paper"),
+        "fast": DesignConfig(Q=1.0, T=20.0, margin=0.01, name="fast"),
+    }
+)
 
 
 def preset(name: str) -> DesignConfig:

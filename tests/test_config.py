@@ -6,7 +6,15 @@ import re
 import numpy as np
 import pytest
 
-from controller.config import PAPER_GOAL, PAPER_IC_SHIFTS, PAPER_START, DesignConfig, load_config, preset
+from controller.config import (
+    PAPER_GOAL,
+    PAPER_IC_SHIFTS,
+    PAPER_START,
+    PRESETS,
+    DesignConfig,
+    load_config,
+    preset,
+)
 from controller.design import BfgsSettings
 from controller.errors import ConfigError, ShapeError
 
@@ -28,6 +36,8 @@ def test_presets_are_notes_section_6():
         assert (c.q_bar, c.R, c.S, c.ic_shifts) == (1000.0, 20.0, 1.0, PAPER_IC_SHIFTS)
     with pytest.raises(ConfigError, match="unknown preset 'slow'; available presets: paper, fast"):
         preset("slow")
+    with pytest.raises(TypeError):
+        PRESETS["fast"] = paper  # the presets cannot be changed behind other callers' backs
 
 
 def test_initial_conditions_shift_the_whole_formation():
