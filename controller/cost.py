@@ -25,6 +25,7 @@ checks it against central finite differences of J. All initial conditions travel
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -187,6 +188,9 @@ def build_cost_problem(
         dp_goal=op.diff @ x_e[op.pos_idx],
         row_weights=np.repeat(compute_boole_weights(n, T / n) / x0.shape[0], x0.shape[0]),
     )
+    # the grouped copies are derived once, so nothing may change the inputs under them
+    for arr in (x_e, x0, Qm, Rm, Sm, qb, *(getattr(grouped, f.name) for f in dataclasses.fields(grouped))):
+        arr.setflags(write=False)
     return CostProblem(model, op, x_e, x0, Qm, Rm, Sm, qb, T, n, grouped)
 
 

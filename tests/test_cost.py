@@ -100,6 +100,12 @@ def test_gradient_matches_central_differences_three_robots():
     assert np.linalg.norm(G - grad) / np.linalg.norm(G) < 1e-5
 
 
+def test_problem_arrays_are_read_only(fast_problem):
+    for arr in (fast_problem.x_e, fast_problem.x0, fast_problem.Q, fast_problem.R, fast_problem.grouped.X0):
+        with pytest.raises(ValueError, match="read-only"):
+            arr[0] = 1.0
+
+
 def test_bad_input_is_rejected(fast_problem):
     p = fast_problem
     args = dict(
