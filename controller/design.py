@@ -87,20 +87,34 @@ class IterationRecord:
 
 @dataclass(frozen=True, eq=False)
 class DesignResult:
-    """The relaxed gain K and how it was found. ``history[0]`` is the start (iteration 0)."""
+    """The relaxed gain K and how it was found. ``history[0]`` is the start (iteration 0), ``history[-1]`` the gain
+    returned; ``spectral_abscissa`` is the slowest closed-loop eigenvalue's real part of K [1/s]."""
 
     K: np.ndarray
     K_start: np.ndarray
-    cost: float
-    grad_norm: float
     stop_reason: str
-    iterations: int
     history: tuple[IterationRecord, ...]
     wall_time: float
     spectral_abscissa: float
 
     @property
+    def cost(self) -> float:
+        """J(K), the final cost."""
+        return self.history[-1].cost
+
+    @property
+    def grad_norm(self) -> float:
+        """‖∇J(K)‖_F at the final gain."""
+        return self.history[-1].grad_norm
+
+    @property
+    def iterations(self) -> int:
+        """Accepted BFGS steps."""
+        return len(self.history) - 1
+
+    @property
     def cost_history(self) -> np.ndarray:
+        """J after each accepted step, entry 0 the start."""
         return np.array([r.cost for r in self.history])
 
 
@@ -246,10 +260,7 @@ def design_gain(
     return DesignResult(
         K=K,
         K_start=K_start,
-        cost=f,
-        grad_norm=float(np.linalg.norm(g)),
         stop_reason=stop,
-        iterations=len(history) - 1,
         history=tuple(history),
         wall_time=time.perf_counter() - t0,
         spectral_abscissa=compute_spectral_abscissa(compute_closed_loop(problem, K)),
