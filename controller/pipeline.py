@@ -28,13 +28,17 @@ class TeamDesign:
     """
 
     config: DesignConfig
-    model: TeamModel
     problem: CostProblem
     start: LqrResult
     baseline: LqrResult
     result: DesignResult
     baseline_cost: float
     wall_time: float
+
+    @property
+    def model(self) -> TeamModel:
+        """The team model (the cost problem's)."""
+        return self.problem.model
 
     def to_design(self) -> Design:
         m, c = self.model, self.config
@@ -91,12 +95,10 @@ class TeamDesign:
 def run_design(config: DesignConfig, progress=None) -> TeamDesign:
     """Design the relaxed gain (Algorithm 1 from the margin-σ LQR) and the LQR baseline for ``config``."""
     t0 = time.perf_counter()
-    model = config.build_model()
     problem = config.build_cost_problem()
+    model = problem.model
     start = design_lqr(model.A, model.B, config.Q, config.R, margin=config.margin)
     baseline = design_lqr(model.A, model.B, config.baseline_Q, config.baseline_R)
     result = design_gain(problem, start.K, config.bfgs_settings(), progress=progress)
     baseline_cost = compute_cost(problem, baseline.K)
-    return TeamDesign(
-        config, model, problem, start, baseline, result, baseline_cost, time.perf_counter() - t0
-    )
+    return TeamDesign(config, problem, start, baseline, result, baseline_cost, time.perf_counter() - t0)
