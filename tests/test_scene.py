@@ -72,9 +72,23 @@ def test_load_by_name_and_path(bar: Scene) -> None:
     np.testing.assert_array_equal(by_path.ids.arm_qpos_adr, bar.ids.arm_qpos_adr)
 
 
-def test_unknown_scene_lists_the_scenes() -> None:
+def test_unknown_scene_lists_the_scenes(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match=r"unknown scene 'barr'.*bar, free"):
         load_scene("barr")
+    with pytest.raises(
+        ConfigError, match=r"unknown scene '.*missing\.xml': expected one of bar, free or the path"
+    ):
+        load_scene(tmp_path / "missing.xml")
+    broken = tmp_path / "broken.xml"
+    broken.write_text("<mujoco><worldbody><body/></mujoco>", encoding="utf-8")
+    with pytest.raises(ConfigError, match="does not load in MuJoCo"):
+        load_scene(broken)
+
+
+def test_bar_tension_needs_a_bar(free: Scene) -> None:
+    assert free.ids.bar_axial_dof_adr is None and free.bar_axial_stiffness is None
+    with pytest.raises(ConfigError, match="scene 'free' has no bar_axial joint"):
+        free.read_bar_tension(free.make_data())
 
 
 def test_missing_element_lists_the_available_names(tmp_path: Path) -> None:
