@@ -129,6 +129,7 @@ class DesignConfig:
         as_weight_matrix(self.baseline_R, nu, "baseline_R", definite=True)
 
     def build_model(self) -> TeamModel:
+        """The team model ẋ = A x + B u of N robots with this impedance (M [kg], D [N·s/m], K [N/m])."""
         M, D, K = (
             np.asarray(v) if np.ndim(v) else float(v) * np.eye(DIM)
             for v in (self.imp_M, self.imp_D, self.imp_K)
@@ -146,6 +147,7 @@ class DesignConfig:
         return x
 
     def build_cost_problem(self) -> CostProblem:
+        """The cost J(K) of this configuration: model, edges, goal, initial conditions, weights, horizon, grid."""
         return build_cost_problem(
             self.build_model(),
             self.edges,
@@ -195,6 +197,7 @@ def preset(name: str) -> DesignConfig:
 
 
 def list_field_names() -> tuple[str, ...]:
+    """The keys a configuration file may set (every DesignConfig field but ``name``), in declaration order."""
     return tuple(f.name for f in dataclasses.fields(DesignConfig) if f.name != "name")
 
 

@@ -91,6 +91,7 @@ class CostProblem:
 
     @property
     def n_ics(self) -> int:
+        """S, the number of initial conditions J averages over."""
         return self.x0.shape[0]
 
     @property

@@ -50,10 +50,12 @@ class TeamModel:
 
     @property
     def n_states(self) -> int:
+        """9N."""
         return STATE_PER_ROBOT * self.n_robots
 
     @property
     def n_inputs(self) -> int:
+        """6N."""
         return INPUT_PER_ROBOT * self.n_robots
 
     def _robot(self, i: int) -> int:
@@ -83,14 +85,17 @@ class TeamModel:
 
     @property
     def xi_d_indices(self) -> np.ndarray:
+        """State indices of every ξ_d,i, robot after robot (3N)."""
         return position_indices(self.n_robots, offset=0)
 
     @property
     def xi_indices(self) -> np.ndarray:
+        """State indices of every ξ_i, robot after robot (3N)."""
         return position_indices(self.n_robots, offset=DIM)
 
     @property
     def xi_dot_indices(self) -> np.ndarray:
+        """State indices of every ξ̇_i, robot after robot (3N)."""
         return position_indices(self.n_robots, offset=2 * DIM)
 
 

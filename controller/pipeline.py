@@ -41,6 +41,7 @@ class TeamDesign:
         return self.problem.model
 
     def to_design(self) -> Design:
+        """The :class:`~controller.io.Design` written to ``design.npz`` (both gains, model, goal, ICs, edges)."""
         m, c = self.model, self.config
         return Design(
             K=self.result.K,

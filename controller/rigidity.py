@@ -101,6 +101,7 @@ class EdgeOperator:
 
     @classmethod
     def build(cls, edges, n_robots: int) -> EdgeOperator:
+        """Validate ``edges`` (:func:`validate_edges`) and build ``diff`` and ``pos_idx``."""
         edges = validate_edges(edges, n_robots)
         diff = np.zeros((DIM * len(edges), DIM * n_robots))
         eye = np.eye(DIM)

@@ -330,6 +330,7 @@ def build_all() -> dict[str, str]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Write (or with ``--check`` compare) every committed model file; 1 if a file is out of date, else 0."""
     parser = argparse.ArgumentParser(prog="python -m models.build", description=__doc__.splitlines()[0])
     parser.add_argument(
         "--out", type=Path, default=MODELS_DIR, help="directory to write into (default: models/)"

@@ -73,6 +73,7 @@ class SceneLayout:
 
     @property
     def n_arms(self) -> int:
+        """N, the number of arms."""
         return len(self.mounts)
 
     def tool_rotation_home(self, k: int) -> np.ndarray:
