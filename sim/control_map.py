@@ -3,20 +3,20 @@
 The feature vector z holds, robot after robot within each block (N robots, J arm joints each):
 
     xi_d (3N)    desired positions ξ_d [m]
-    H, cH, sH (16N each)  grip frames' homogeneous transforms (row-major 4×4), and H times cos θ and sin θ of the
-                 platform yaw θ (so that the orientation error about R_d = R_z(θ) R_0 is linear in z)
-    twist (6N)   grip-point twists [v ; ω] [m/s ; rad/s]
     acc (3N)     the grip points' commanded acceleration of the previous step [m/s²] (the sensors are one step old)
-    wrench (6N)  measured wrench at the grip point (all beyond the sensor), world frame [f ; m] [N ; N·m]
-    rhs (6N)     scratch for the Jacobian solve (no column of G uses it)
+    H (12N)      grip frames' placements [R | p] (the top 3 rows of the 4×4, row-major)
+    twist (6N)   grip-point twists [v ; ω] [m/s ; rad/s]
+    cH, sH (12N each)  H times cos θ and sin θ of the platform yaw θ (so that the orientation error about
+                 R_d = R_z(θ) R_0 is linear in z)
     drift (6N)   c = J̇v + J_p q̈_p [lin ; ang]
     q, v         Pinocchio's configuration and velocity (platform and arms)
     one (1)      the constant 1
+    wrench (6N)  measured wrench at the grip point (all beyond the sensor), world frame [f ; m] [N ; N·m]
+    rhs (6N)     scratch for the Jacobian solve, after G's columns
 
 and G maps it to, in this order:
 
     u (6N)        u = −K (x − x_e), x_i = [ξ_d,i ; ξ_i ; ξ̇_i], u_i = [ξ̇_d,i ; f_d,i]
-    tracking (3N) ξ_i − ξ_d,i;   goal_error (3N) ξ_i − ξ_goal,i (for the loop's checks)
     b (6N)        ẍ* − c, the commanded grip-point acceleration less the drift [lin ; ang]
     acc (3N)      a_lin, the commanded linear acceleration (copied into z's ``acc`` for the next step)
     qdd0 (JN)     posture acceleration k_n (q_home − q) − d_n q̇ of the arm joints
@@ -57,16 +57,16 @@ class Blocks:
 
 
 def feature_blocks(n: int, nq: int, nv: int) -> Blocks:
-    """z's blocks; the first four (``recorded``) are what a run records of z."""
-    return Blocks([("xi_d", 3 * n), ("H", 16 * n), ("twist", 6 * n), ("acc", 3 * n), ("wrench", 6 * n),
-                   ("rhs", 6 * n), ("cH", 16 * n), ("sH", 16 * n), ("drift", 6 * n), ("q", nq), ("v", nv),
-                   ("one", 1)])
+    """z's blocks; G's columns stop at ``wrench.stop`` (``rhs`` is scratch)."""
+    return Blocks([("xi_d", 3 * n), ("acc", 3 * n), ("H", 12 * n), ("twist", 6 * n), ("cH", 12 * n),
+                   ("sH", 12 * n), ("drift", 6 * n), ("q", nq), ("v", nv), ("one", 1), ("wrench", 6 * n),
+                   ("rhs", 6 * n)])
 
 
 def output_blocks(n: int, nj: int, n_edges: int) -> Blocks:
-    """G's output blocks; the first three are what a run records of them."""
-    return Blocks([("u", 6 * n), ("tracking", 3 * n), ("goal_error", 3 * n), ("b", 6 * n), ("acc", 3 * n),
-                   ("qdd0", nj * n), ("xi_d_next", 3 * n), ("platform", 8), ("edges", 6 * n_edges)])
+    """G's output blocks; ``xi_d_next`` and ``acc`` are adjacent like z's ``xi_d`` and ``acc`` (one copy per step)."""
+    return Blocks([("u", 6 * n), ("b", 6 * n), ("qdd0", nj * n), ("xi_d_next", 3 * n), ("acc", 3 * n),
+                   ("platform", 8), ("edges", 6 * n_edges)])
 
 
 @dataclass(frozen=True)
@@ -98,16 +98,16 @@ class LawParameters:
 def build_feature_map(p: LawParameters, n: int, nj: int, nq: int, nv: int) -> tuple[np.ndarray, np.ndarray]:
     """G0, Gu (rows: :func:`output_blocks`, columns: :func:`feature_blocks`)."""
     zb, ob = feature_blocks(n, nq, nv), output_blocks(n, nj, len(p.edges))
-    G0 = np.zeros((ob.size, zb.size))
+    G0 = np.zeros((ob.size, zb.wrench.stop))
     Gu = np.zeros_like(G0)
     one = zb.one.start
     xyz = np.arange(3)
 
-    def pos(i: int) -> np.ndarray:  # ξ_i inside H_i (column 3 of the 4×4)
-        return zb.H.start + 16 * i + 4 * xyz + 3
+    def pos(i: int) -> np.ndarray:  # ξ_i inside H_i (column 3 of [R | p])
+        return zb.H.start + 12 * i + 4 * xyz + 3
 
     # u = −K (P z − x_e), x_i = [ξ_d,i ; ξ_i ; ξ̇_i]
-    P = np.zeros((9 * n, zb.size))
+    P = np.zeros((9 * n, zb.wrench.stop))
     for i in range(n):
         P[9 * i + xyz, zb.xi_d.start + 3 * i + xyz] = 1.0
         P[9 * i + 3 + xyz, pos(i)] = 1.0
@@ -115,11 +115,6 @@ def build_feature_map(p: LawParameters, n: int, nj: int, nq: int, nv: int) -> tu
     U = -p.K @ P
     U[:, one] += p.K @ p.x_e
     Gu[ob.u] = U
-    for i in range(n):
-        G0[ob.tracking.start + 3 * i + xyz, pos(i)] = 1.0
-        G0[ob.tracking.start + 3 * i + xyz, zb.xi_d.start + 3 * i + xyz] = -1.0
-        G0[ob.goal_error.start + 3 * i + xyz, pos(i)] = 1.0
-        G0[ob.goal_error.start + 3 * i + xyz, one] = -p.x_e[9 * i + 3 + xyz]
     m_inv = np.linalg.inv(p.M)
     g = p.gravity
     for i in range(n):
@@ -141,7 +136,7 @@ def build_feature_map(p: LawParameters, n: int, nj: int, nq: int, nv: int) -> tu
         # α = −k_r ½ vee(E − Eᵀ) − d_r ω + d_r θ̇ e_z, F[a, b] = Σ_j R[a, j] R_0[b, j]
         for k in range(3):
             for a, b_, coef, factor in _PHI_TERMS[k]:
-                base = {"1": zb.H, "c": zb.cH, "s": zb.sH}[factor].start + 16 * i + 4 * a
+                base = {"1": zb.H, "c": zb.cH, "s": zb.sH}[factor].start + 12 * i + 4 * a
                 G0[ang[k], base + xyz] -= 0.5 * p.rot_stiffness * coef * p.home_rotation[i][b_]
             G0[ang[k], zb.twist.start + 6 * i + 3 + k] -= p.rot_damping
         G0[ang[2], zb.v.start + p.yaw_v] += p.rot_damping

@@ -181,21 +181,24 @@ class ImpedanceLayer:
         z[zb.one] = 1.0
         self.out = out = np.zeros(ob.size)
         self.u = out[ob.u].reshape(n, 6)
-        self.tracking = out[ob.tracking].reshape(n, 3)  # ξ − ξ_d
-        self.goal_error = out[ob.goal_error].reshape(n, 3)  # ξ − ξ_goal
         self.edge_out = out[ob.edges]
         self._b, self._qdd0 = out[ob.b], out[ob.qdd0]
-        self._acc_out, self._acc = out[ob.acc], z[zb.acc]
-        self._xi_d_next = out[ob.xi_d_next]
+        self._acc = z[zb.acc]
+        self._next = out[ob.xi_d_next.start : ob.acc.stop]  # [ξ_d⁺ ; a] → z's [ξ_d ; acc] in one copy
+        self._next_dst = z[zb.xi_d.start : zb.acc.stop]
+        self._z_g = z[: zb.wrench.stop]  # what G multiplies
+        self._goal = np.asarray(x_e, float).reshape(n, 3, 3)[:, 1, :].copy()
         self.platform_features = out[ob.platform]
         self.q = z[zb.q]  # Pinocchio's q and v: the loop writes MuJoCo's state here
         self.v = z[zb.v]
         self.xi_d = z[zb.xi_d].reshape(n, 3)
-        H = z[zb.H].reshape(n, 4, 4)
+        H = z[zb.H].reshape(n, 3, 4)
         self._H_rows = [H[i] for i in range(n)]
-        self.xi = H[:, :3, 3]
-        self._R = H[:, :3, :3]
-        self._H, self._cH, self._sH = z[zb.H], z[zb.cH], z[zb.sH]
+        self.xi = H[:, :, 3]
+        self._R = H[:, :, :3]
+        self._H = z[zb.H]
+        self._csH = z[zb.cH.start : zb.sH.stop].reshape(2, 12 * n)  # [cos θ H ; sin θ H]
+        self._cs = np.zeros((2, 1))
         self._twist = z[zb.twist]
         self.xi_dot = self._twist.reshape(n, 6)[:, :3]
         self._wrench = z[zb.wrench]
@@ -238,62 +241,33 @@ class ImpedanceLayer:
         self.carried_mass = np.asarray(layout.tool_mass, float) + np.asarray(layout.grip_mass, float)
         self._plat_v_tuple = tuple(int(x) for x in plat_v)
         self._v_prev: tuple[float, float, float] | None = None
+        self._first = True
+        # the hot path's references, unpacked once per step
+        self._hot = (model, self.data, z, self.q, self.v, self._a_fk, self._a_id, self._plat_v_tuple, self._frames,
+                     self._j_blocks, self._drift_rows, self._H_rows, self._j_rows, self._twist, self._wrench_map,
+                     self._sens_loc, self._R, self._wrench_t, self._H, self._csH, self._cs, self.G, out, self._J,
+                     self._Jt, self._qdd0, self._tmp6, self._b, self._rhs, self._JJt, self._YW, self._JtYW,
+                     self._qdd_buf, self._arm_slice)
         self._inv_dt = 1.0 / dt
         self._ramp_scale = 1.0
         self.clip_count = 0  # torque entries clipped so far
         self.clip_steps = 0  # steps with at least one clipped torque
-
-    # --- one control step ------------------------------------------------------------------------------------
-
-    def update(self, platform_acc: np.ndarray | None = None) -> None:
-        """Kinematics at (:attr:`q`, :attr:`v`) with the platform acceleration (3,) [m/s², m/s², rad/s²].
-
-        Without ``platform_acc`` it is estimated as the platform's velocity change over the last step divided by
-        ``dt`` (what the velocity servo actually did then; zero at the first call).
-        """
-        model, data, q, v = self.model, self.data, self.q, self.v
-        a_fk, a_id, (i0, i1, i2) = self._a_fk, self._a_id, self._plat_v_tuple
-        if platform_acc is None:  # three scalars: plain floats beat numpy here
-            v0, v1, v2 = float(v[i0]), float(v[i1]), float(v[i2])
-            p0, p1, p2 = self._v_prev if self._v_prev is not None else (v0, v1, v2)
-            self._v_prev = (v0, v1, v2)
-            inv = self._inv_dt
-            a0, a1, a2 = (v0 - p0) * inv, (v1 - p1) * inv, (v2 - p2) * inv
-        else:
-            a0, a1, a2 = (float(x) for x in platform_acc)
-        a_fk[i0] = a_id[i0] = a0
-        a_fk[i1] = a_id[i1] = a1
-        a_fk[i2] = a_id[i2] = a2
-        pin.forwardKinematics(model, data, q, v, self._a_fk)
-        pin.computeJointJacobians(model, data)
-        lwa = pin.LOCAL_WORLD_ALIGNED
-        for fid, j_block, c_row, h_row in zip(self._frames, self._j_blocks, self._drift_rows, self._H_rows,
-                                              strict=True):
-            j_block[:] = pin.getFrameJacobian(model, data, fid, lwa)
-            c_row[:] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector
-            h_row[:] = pin.updateFramePlacement(model, data, fid).homogeneous
-        if not self._J_view:
-            self._j_rows.take(self._arm_v, axis=1, out=self._J)
-        np.matmul(self._j_rows, v, out=self._twist)
-
-    def set_wrist_wrenches(self, sensor: np.ndarray) -> None:
-        """The wrench W_i beyond the Pinocchio model, at the grip point, world frame, from the wrist sensors.
-
-        ``sensor`` (N, 6): each sensor's force and torque in its site frame (what the arm exerts on everything beyond
-        the site, at the site). W = (R f + m_t g, R (m + s × f) + (R c) × m_t g): the tool body, which the Pinocchio
-        model holds, is removed (its acceleration neglected; its weight terms come from G, see
-        :mod:`sim.control_map`), and the moment is moved to the grip point. R is the grip frame's orientation now
-        (from :meth:`update`); MuJoCo's readings are one step old, so the force is turned by at most |ω| Δt
-        (~1 mrad at 1 rad/s) against the frame it was measured in.
-        """
-        np.matmul(self._wrench_map, sensor[:, :, None], out=self._sens_loc)
-        np.matmul(self._R, self._sens_loc.reshape(self.n, 2, 3).transpose(0, 2, 1), out=self._wrench_t)
 
     @property
     def f_star(self) -> np.ndarray:
         """Force of each arm on the object f*_i (N, 3) [N], world frame: W_f + (m_t + m_grip)(g − a)."""
         return compute_object_force(self._wrench.reshape(self.n, 6)[:, :3], self._acc.reshape(self.n, 3),
                                     self.carried_mass)
+
+    @property
+    def tracking_error(self) -> np.ndarray:
+        """ξ − ξ_d (N, 3) [m]."""
+        return self.xi - self.xi_d
+
+    @property
+    def goal_error(self) -> np.ndarray:
+        """ξ − ξ_goal (N, 3) [m]."""
+        return self.xi - self._goal
 
     @property
     def q_arm(self) -> np.ndarray:
@@ -303,38 +277,74 @@ class ImpedanceLayer:
     def set_ramp(self, scale: float) -> None:
         """Scale u by ``scale`` ∈ [0, 1] from now on (a smooth start; 1 = off)."""
         self._ramp_scale = float(scale)
-        self.G = self.G0 + self._ramp_scale * self.Gu
+        np.multiply(self.Gu, self._ramp_scale, out=self.G)
+        self.G += self.G0
 
-    def torques(self, out: np.ndarray) -> int:
-        """Write the clipped arm torques (N·J,) [N·m] into ``out``; return how many entries were clipped.
+    # --- one control step ------------------------------------------------------------------------------------
 
-        Call after :meth:`update` and :meth:`set_wrist_wrenches`. Also evaluates u (:attr:`u`), the platform
-        features and the next ξ_d (applied by :meth:`advance`). Raises :class:`numpy.linalg.LinAlgError` if the
-        grip-point Jacobians lose rank.
+    def step(self, sensor: np.ndarray, out: np.ndarray) -> int:
+        """One control step at (:attr:`q`, :attr:`v`): write the clipped arm torques (N·J,) [N·m] into ``out``.
+
+        ``sensor`` (N, 6): each wrist sensor's force and torque in its site frame (what the arm exerts on everything
+        beyond the site, at the site; MuJoCo's readings are one step old). Returns how many torques were clipped.
+        At the first call ξ_d is set to ξ (Assumption 2). Also evaluates u (:attr:`u`), the platform features, the
+        edge values and the next ξ_d (applied by :meth:`advance` after the physics step). Raises
+        :class:`numpy.linalg.LinAlgError` if the grip-point Jacobians lose rank.
+
+        Kinematics: the platform acceleration q̈_p is estimated as its velocity change over the last step divided by
+        Δt (what the servo actually did then; zero at the first call). Wrench: W = (R f, R (m + s × f)) with R the
+        grip frame's orientation now; the readings are one step old, so the force is turned by at most |ω| Δt
+        (~1 mrad at 1 rad/s) against the frame it was measured in.
         """
-        z = self.z
+        (model, data, z, q, v, a_fk, a_id, (i0, i1, i2), frames, j_blocks, drift_rows, h_rows, j_rows, twist,
+         wrench_map, sens_loc, R, wrench_t, H, csH, cs, G, gz_out, J, Jt, qdd0, tmp6, b, rhs, JJt, yw, jt_yw, qdd,
+         arm_slice) = self._hot
+        lwa = pin.LOCAL_WORLD_ALIGNED
+        # kinematics with q̈ = [q̈_p, 0]: placements, Jacobians, drift accelerations (three scalars: plain floats)
+        v0, v1, v2 = float(v[i0]), float(v[i1]), float(v[i2])
+        p0, p1, p2 = self._v_prev if self._v_prev is not None else (v0, v1, v2)
+        self._v_prev = (v0, v1, v2)
+        inv = self._inv_dt
+        a_fk[i0] = a_id[i0] = (v0 - p0) * inv
+        a_fk[i1] = a_id[i1] = (v1 - p1) * inv
+        a_fk[i2] = a_id[i2] = (v2 - p2) * inv
+        pin.forwardKinematics(model, data, q, v, a_fk)
+        pin.computeJointJacobians(model, data)
+        for fid, j_block, c_row, h_row in zip(frames, j_blocks, drift_rows, h_rows, strict=True):
+            j_block[:] = pin.getFrameJacobian(model, data, fid, lwa)
+            c_row[:] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector
+            h_row[:] = pin.updateFramePlacement(model, data, fid).homogeneous[:3]
+        if not self._J_view:
+            j_rows.take(self._arm_v, axis=1, out=J)
+        np.matmul(j_rows, v, out=twist)
+        if self._first:
+            self.xi_d[:] = self.xi
+            self._first = False
+        # the measured wrench at the grip point, world frame
+        np.matmul(wrench_map, sensor[:, :, None], out=sens_loc)
+        np.matmul(R, sens_loc.reshape(self.n, 2, 3).transpose(0, 2, 1), out=wrench_t)
+        # everything linear: [u ; ẍ* − c ; q̈_0 ; ξ_d⁺ ; a ; platform ; edges] = G z
         yaw = float(z[self._yaw_q])
-        np.multiply(self._H, math.cos(yaw), out=self._cH)
-        np.multiply(self._H, math.sin(yaw), out=self._sH)
-        np.matmul(self.G, z, out=self.out)  # [u ; tracking ; goal error ; ẍ* − c ; a ; q̈_0 ; ξ_d⁺ ; platform ; edges]
+        cs[0, 0] = math.cos(yaw)
+        cs[1, 0] = math.sin(yaw)
+        np.multiply(H, cs, out=csH)
+        np.matmul(G, self._z_g, out=gz_out)
         # q̈* = q̈_0 + Jᵀ y, (JJᵀ) y = b − J q̈_0. YW is a view of z's [wrench ; rhs] as the columns of a (6N, 2)
         # matrix, so that one matmul gives Jᵀ W and Jᵀ y; MuJoCo's Cholesky (cheaper to call than LAPACK's) solves
         # for y in place
-        J, Jt, yw, rhs = self._J, self._Jt, self._YW, self._rhs
-        np.matmul(J, self._qdd0, out=self._tmp6)
-        np.subtract(self._b, self._tmp6, out=rhs)
-        np.matmul(J, Jt, out=self._JJt)
-        if mujoco.mju_cholFactor(self._JJt, 1e-12) < self._JJt.shape[0]:
+        np.matmul(J, qdd0, out=tmp6)
+        np.subtract(b, tmp6, out=rhs)
+        np.matmul(J, Jt, out=JJt)
+        if mujoco.mju_cholFactor(JJt, 1e-12) < JJt.shape[0]:
             raise np.linalg.LinAlgError("the grip-point Jacobians are singular (Cholesky of J Jᵀ lost rank)")
-        mujoco.mju_cholSolve(rhs, self._JJt, rhs)
-        jt_yw = self._JtYW
+        mujoco.mju_cholSolve(rhs, JJt, rhs)
         np.matmul(Jt, yw, out=jt_yw)
-        qdd = self._qdd_buf
-        np.add(jt_yw[:, 1], self._qdd0, out=qdd)
+        np.add(jt_yw[:, 1], qdd0, out=qdd)
         if self._qdd is None:
-            self._a_id[self._arm_v] = qdd
-        tau_id = pin.rnea(self.model, self.data, self.q, self.v, self._a_id)  # M_aa q̈* + [M_ap q̈_p + h]_a
-        np.add(jt_yw[:, 0], tau_id[self._arm_slice] if self._arm_slice is not None else tau_id[self._arm_v], out=out)
+            a_id[self._arm_v] = qdd
+        # τ = M_aa q̈* + [M_ap q̈_p + h]_a + Jᵀ W (one rnea with the arm accelerations; no mass matrix is formed)
+        tau_id = pin.rnea(model, data, q, v, a_id)
+        np.add(jt_yw[:, 0], tau_id[arm_slice] if arm_slice is not None else tau_id[self._arm_v], out=out)
         if out.max() <= self._lim_min and out.min() >= -self._lim_min:  # the common case: nothing to clip
             return 0
         tau = self._tau
@@ -350,8 +360,7 @@ class ImpedanceLayer:
     def advance(self) -> None:
         """After the physics step: ξ_d ← ξ_d + Δt ξ̇_d (explicit Euler), and keep the commanded acceleration, which is
         what the grip points did during the step the next sensor readings come from."""
-        self.xi_d.reshape(-1)[:] = self._xi_d_next
-        self._acc[:] = self._acc_out
+        self._next_dst[:] = self._next
 
 
 def compute_object_force(wrench_force: np.ndarray, acc: np.ndarray, carried_mass: np.ndarray) -> np.ndarray:

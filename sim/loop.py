@@ -179,23 +179,23 @@ class _Run:
         n_steps = int(round(cfg.duration / dt))
         every = cfg.record_every
         capacity = n_steps // every + 2 if cfg.record else 1
-        # raw rows, turned into a RunRecord after the loop: z's recorded blocks (ξ_d, H, twist, acc, wrench), G's
-        # (u, tracking, goal error), qpos, τ, and the step index
+        # raw rows, turned into a RunRecord after the loop: z's [ξ_d, acc, H, twist] and wrench, u, qpos, τ, the step
         zb, ob = layer.zb, layer.ob
-        z_rec, out_rec = layer.z[: zb.wrench.stop], layer.out[: ob.goal_error.stop]
-        rec_z = np.zeros((capacity, z_rec.size))
-        rec_out = np.zeros((capacity, out_rec.size))
-        rec_q = np.zeros((capacity, m.nq))
-        rec_tau = np.zeros((capacity, plant.arm_actuators.size))
-        rec_k = np.zeros(capacity, dtype=int)  # the step of each row
-        hist_edges = np.zeros((n_steps + 1, 6 * n_edges))  # per step and edge: f*_j − f*_i, ξ_j − ξ_i
+        z_rec, w_rec, out_rec = layer.z[: zb.twist.stop], layer.z[zb.wrench], layer.out[ob.u]
+        rec_z = np.full((capacity, z_rec.size), np.nan)
+        rec_w = np.full((capacity, w_rec.size), np.nan)
+        rec_out = np.full((capacity, out_rec.size), np.nan)
+        rec_q = np.full((capacity, m.nq), np.nan)
+        rec_tau = np.full((capacity, plant.arm_actuators.size), np.nan)
+        rec_k = np.full(capacity, -1, dtype=int)  # the step of each row
+        hist_edges = np.full((n_steps + 1, 6 * n_edges), np.nan)  # per step and edge: f*_j − f*_i, ξ_j − ξ_i
         hist_true = np.full(n_steps + 1, np.nan)  # per step: −qfrc_passive of the axial joint [N]
         body_ids = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in plant.drawn_bodies])
-        pose_pos = np.zeros((capacity, len(body_ids), 3))
-        pose_quat = np.zeros((capacity, len(body_ids), 4))
+        pose_pos = np.full((capacity, m.nbody, 3), np.nan)  # all bodies (a slice copy), the drawn ones picked after
+        pose_quat = np.full((capacity, m.nbody, 4), np.nan)
 
         # --- views of the hot path (gathers only where the indices are not a contiguous range) -----------------
-        qpos, qvel, ctrl, sensordata = d.qpos, d.qvel, d.ctrl, d.sensordata
+        qpos, qvel, ctrl, sensordata, xpos, xquat = d.qpos, d.qvel, d.ctrl, d.sensordata, d.xpos, d.xquat
         q_pin, v_pin = layer.q, layer.v  # slices of the layer's feature vector
         q_map, v_map = plant.pin_from_mj_q, plant.pin_from_mj_v
         sens_idx = np.concatenate([plant.force_adr, plant.torque_adr], axis=1)  # (N, 6)
@@ -212,7 +212,10 @@ class _Run:
         qfrc_passive = d.qfrc_passive
         follower = self.follower
         mid = plant.joint_range.mean(axis=1)
-        half = 0.5 * (plant.joint_range[:, 1] - plant.joint_range[:, 0])
+        inv_half = 2.0 / (plant.joint_range[:, 1] - plant.joint_range[:, 0])  # 0 for unlimited joints
+        arm_q_slice = _contiguous(plant.layout.q_index)
+        q_arm = layer.q[arm_q_slice] if arm_q_slice else layer.q_arm  # a view, or gathered at each check
+        tmp_arm = np.zeros(q_arm.size)
         ramp = cfg.ramp_time
         max_err_sq = cfg.max_tracking_error**2
         settle_sq, speed_sq = cfg.settle_tol**2, cfg.settle_speed**2
@@ -227,19 +230,15 @@ class _Run:
         for k in range(n_steps + 1):
             qpos.take(q_map, out=q_pin)
             qvel.take(v_map, out=v_pin)
-            layer.update()  # q̈_p estimated as the servo's acceleration over the last step
-            if k == 0:
-                layer.xi_d[:] = layer.xi  # Assumption 2: ξ_d(0) = ξ(0)
             if not sens_slice:
                 sensordata.take(sens_idx, out=sens)
-            layer.set_wrist_wrenches(sens)  # the readings of the last mj_step (one step old)
             if ramp:
                 s = min(k * dt / ramp, 1.0)
                 layer.set_ramp(s * s * (3.0 - 2.0 * s))
                 if s >= 1.0:
                     ramp = 0.0
             try:
-                layer.torques(tau_out)
+                layer.step(sens, tau_out)  # sensors: the readings of the last mj_step (one step old)
             except np.linalg.LinAlgError:
                 stop_reason = "singular"
                 break
@@ -252,11 +251,13 @@ class _Run:
                 hist_true[k] = qfrc_passive[axial_dof]
 
             if k % every == 0:
-                stop_reason = self._check(tau_out, layer, mid, half, max_err_sq)
+                stop_reason = self._check(layer, q_arm if arm_q_slice else layer.q_arm, mid, inv_half, tmp_arm,
+                                          max_err_sq)
                 if stop_reason != "duration":
                     break
                 if recording or not row:
                     rec_z[row] = z_rec
+                    rec_w[row] = w_rec
                     rec_out[row] = out_rec
                     rec_q[row] = qpos
                     rec_tau[row] = tau_out
@@ -276,8 +277,8 @@ class _Run:
             mujoco.mj_step(m, d)
             layer.advance()
             if new_row:  # the poses of the row just written (state t_k): mj_step's forward pass made them
-                pose_pos[row - 1] = d.xpos[body_ids]
-                pose_quat[row - 1] = d.xquat[body_ids]
+                pose_pos[row - 1] = xpos
+                pose_quat[row - 1] = xquat
                 new_row = False
             if stop_reason == "settled":
                 break
@@ -291,9 +292,9 @@ class _Run:
         f_axial = 0.5 * np.einsum("tek,tek->te", h[:, :, :3], h[:, :, 3:]) / dist
         f_true = -hist_true[: max(n_done, 1)]
         rest = dist[0].copy()
-        record = self._make_record(row, rec_z, rec_out, rec_q, rec_tau, rec_k, f_axial, f_true, dist, rest)
-        poses = BodyPoses(t=record.t.copy(), names=plant.drawn_bodies, xpos=pose_pos[:row].copy(),
-                          xquat=pose_quat[:row].copy())
+        record = self._make_record(row, rec_z, rec_w, rec_out, rec_q, rec_tau, rec_k, f_axial, f_true, dist, rest)
+        poses = BodyPoses(t=record.t.copy(), names=plant.drawn_bodies, xpos=pose_pos[:row, body_ids],
+                          xquat=pose_quat[:row, body_ids])
         stats = {
             "steps": k, "wall_time": wall, "peak_axial": float(np.abs(f_axial).max()),
             "rms_axial": float(np.sqrt(np.mean(f_axial**2))),
@@ -308,16 +309,19 @@ class _Run:
         return SimResult(record=record, poses=poses, summary=summary, stop_reason=stop_reason, config=cfg,
                          shapes=shapes)
 
-    def _check(self, tau: np.ndarray, layer: ImpedanceLayer, mid: np.ndarray, half: np.ndarray,
-               max_err_sq: float) -> str:
+    def _check(self, layer: ImpedanceLayer, q_arm: np.ndarray, mid: np.ndarray, inv_half: np.ndarray,
+               tmp: np.ndarray, max_err_sq: float) -> str:
         """The stop reason found at a recorded row ("duration" = none)."""
-        if not math.isfinite(float(tau.sum()) + float(layer.out.sum())):  # G z carries any NaN of z into out
+        if not math.isfinite(float(layer.out.sum())):  # G z carries any NaN of the state or the readings into out
             return "non_finite"
         if self.data.warning.number.any():
             return "mujoco_warning"
-        if np.any(np.abs(layer.q_arm - mid) >= half):
+        np.subtract(q_arm, mid, out=tmp)
+        np.abs(tmp, out=tmp)
+        tmp *= inv_half
+        if tmp.max() >= 1.0:
             return "joint_limit"
-        e = layer.tracking
+        e = layer.tracking_error
         if float(np.einsum("ik,ik->i", e, e).max()) > max_err_sq:
             return "tracking_error"
         return "duration"
@@ -328,21 +332,21 @@ class _Run:
         return float(np.einsum("ik,ik->i", g, g).max()) <= settle_sq and \
             float(np.einsum("ik,ik->i", v, v).max()) <= speed_sq
 
-    def _make_record(self, rows: int, rec_z: np.ndarray, rec_out: np.ndarray, rec_q: np.ndarray,
+    def _make_record(self, rows: int, rec_z: np.ndarray, rec_w: np.ndarray, rec_out: np.ndarray, rec_q: np.ndarray,
                      rec_tau: np.ndarray, rec_k: np.ndarray, f_axial: np.ndarray, f_true: np.ndarray,
                      dist: np.ndarray, rest: np.ndarray) -> RunRecord:
         """The RunRecord of the first ``rows`` raw rows and the per-step edge series (see :meth:`execute`)."""
-        n, zb, ob, e = self.plant.n_robots, self.layer.zb, self.layer.ob, len(self.edges)
+        n, zb, e = self.plant.n_robots, self.layer.zb, len(self.edges)
         z, out, ks = rec_z[:rows], rec_out[:rows], rec_k[:rows]
-        H = z[:, zb.H].reshape(rows, n, 4, 4)
-        wrench = z[:, zb.wrench].reshape(rows, n, 6)
+        H = z[:, zb.H].reshape(rows, n, 3, 4)
+        wrench = rec_w[:rows].reshape(rows, n, 6)
         f_star = compute_object_force(wrench[:, :, :3], z[:, zb.acc].reshape(rows, n, 3), self.layer.carried_mass)
         return RunRecord(
             t=ks * self.dt,
-            xi=H[:, :, :3, 3].copy(),
+            xi=H[:, :, :, 3].copy(),
             xi_d=z[:, zb.xi_d].reshape(rows, n, 3).copy(),
             xi_dot=z[:, zb.twist].reshape(rows, n, 6)[:, :, :3].copy(),
-            u=out[:, ob.u].reshape(rows, n, 6).copy(),
+            u=out.reshape(rows, n, 6).copy(),
             f_int=f_star - f_star.mean(axis=1, keepdims=True),
             f_axial=f_axial[ks].copy(),
             f_axial_true=np.repeat(f_true[ks][:, None], e, axis=1),
