@@ -41,6 +41,15 @@ def _save(fig: plt.Figure, path: Path) -> None:
     plt.close(fig)
 
 
+def _finish(fig: plt.Figure, ax: plt.Axes, path: Path, xlabel: str, ylabel: str, title: str) -> None:
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title, fontsize=10)
+    _save(fig, path)
+
+
 def plot_top_view(path: Path, traces: Mapping[str, Trace], title: str, n_bars: int = 6) -> None:
     """Fig. 4: the grip points' paths seen from above, with the bar (segment ξ_1–ξ_2) drawn at a few instants."""
     fig, ax = plt.subplots(figsize=(6.5, 6))
@@ -55,13 +64,8 @@ def plot_top_view(path: Path, traces: Mapping[str, Trace], title: str, n_bars: i
                 ax.plot(ends[:, 0], ends[:, 1], color=style["color"], lw=3, alpha=0.35, solid_capstyle="round")
     first = next(iter(traces.values()))
     ax.plot(first.xi[0, :, 0], first.xi[0, :, 1], "ko", ms=5, label="start")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
     ax.set_aspect("equal", adjustable="datalim")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
-    ax.set_title(title, fontsize=10)
-    _save(fig, path)
+    _finish(fig, ax, path, "x [m]", "y [m]", title)
 
 
 def plot_axial_force(path: Path, traces: Mapping[str, Trace], title: str) -> None:
@@ -73,12 +77,7 @@ def plot_axial_force(path: Path, traces: Mapping[str, Trace], title: str) -> Non
         style = dict(STYLES[key])
         ax.plot(trace.t, trace.f_axial, lw=1.2, **style)
     ax.axhline(0.0, color="k", lw=0.6)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("internal force along the bar [N]")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title(title, fontsize=10)
-    _save(fig, path)
+    _finish(fig, ax, path, "time [s]", "internal force along the bar [N]", title)
 
 
 def plot_distance(path: Path, traces: Mapping[str, Trace], rest_length: float, title: str) -> None:
@@ -88,9 +87,4 @@ def plot_distance(path: Path, traces: Mapping[str, Trace], rest_length: float, t
         style = dict(STYLES[key])
         ax.plot(trace.t, np.linalg.norm(trace.xi[:, 0] - trace.xi[:, 1], axis=-1), lw=1.2, **style)
     ax.axhline(rest_length, color="k", lw=0.6, ls=":", label=f"rest length {rest_length:.2f} m")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("distance between grip points [m]")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title(title, fontsize=10)
-    _save(fig, path)
+    _finish(fig, ax, path, "time [s]", "distance between grip points [m]", title)
