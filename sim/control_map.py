@@ -20,6 +20,7 @@ and G maps it to, in this order:
     b (6N)        ẍ* − c, the commanded grip-point acceleration less the drift [lin ; ang]
     acc (3N)      a_lin, the commanded linear acceleration (copied into z's ``acc`` for the next step)
     qdd0 (JN)     posture acceleration k_n (q_home − q) − d_n q̇ of the arm joints
+    friction (JN) the arm joints' viscous friction d_j q̇ [N·m] (MuJoCo's joint damping; Pinocchio's rnea omits it)
     xi_d_next (3N) ξ_d + Δt ξ̇_d (the controller's explicit Euler step)
     platform (8)  for the platform law: centroid of ξ_d (x, y), of ξ̇_d (x, y), first edge of ξ_d (x, y), of ξ̇_d (x, y)
     edges (6E)    per formation edge (i, j): f*_j − f*_i and ξ_j − ξ_i
@@ -65,8 +66,8 @@ def feature_blocks(n: int, nq: int, nv: int) -> Blocks:
 
 def output_blocks(n: int, nj: int, n_edges: int) -> Blocks:
     """G's output blocks; ``xi_d_next`` and ``acc`` are adjacent like z's ``xi_d`` and ``acc`` (one copy per step)."""
-    return Blocks([("u", 6 * n), ("b", 6 * n), ("qdd0", nj * n), ("xi_d_next", 3 * n), ("acc", 3 * n),
-                   ("platform", 8), ("edges", 6 * n_edges)])
+    return Blocks([("u", 6 * n), ("b", 6 * n), ("qdd0", nj * n), ("friction", nj * n), ("xi_d_next", 3 * n),
+                   ("acc", 3 * n), ("platform", 8), ("edges", 6 * n_edges)])
 
 
 @dataclass(frozen=True)
@@ -86,6 +87,7 @@ class LawParameters:
     home_rotation: np.ndarray  # (N, 3, 3) R_0: grip frames relative to the platform's yaw frame at home
     arm_q: np.ndarray  # (N·J,) arm joints in Pinocchio's q
     arm_v: np.ndarray  # (N·J,) arm joints in Pinocchio's v
+    joint_damping: np.ndarray  # (N·J,) [N·m·s/rad] viscous friction of the arm joints
     yaw_v: int  # the platform yaw in Pinocchio's v
     tool_mass: np.ndarray  # (N,) [kg], beyond the sensor, not in the Pinocchio model
     grip_mass: np.ndarray  # (N,) [kg], neither in the Pinocchio model nor part of the object
@@ -147,6 +149,7 @@ def build_feature_map(p: LawParameters, n: int, nj: int, nq: int, nv: int) -> tu
         G0[ob.qdd0.start + k, zb.q.start + p.arm_q[k]] = -p.null_stiffness
         G0[ob.qdd0.start + k, zb.v.start + p.arm_v[k]] = -p.null_damping
         G0[ob.qdd0.start + k, one] = p.null_stiffness * p.q_home[k]
+        G0[ob.friction.start + k, zb.v.start + p.arm_v[k]] = p.joint_damping[k]
     for i in range(n):
         G0[ob.xi_d_next.start + 3 * i + xyz, zb.xi_d.start + 3 * i + xyz] = 1.0
         Gu[ob.xi_d_next.start + 3 * i + xyz] += p.dt * U[6 * i + xyz]

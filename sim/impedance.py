@@ -10,12 +10,14 @@ relative to the platform's yaw, R_d = R_z(θ) R_0, by a rotational impedance α 
 φ = ½ vee(R R_dᵀ − R_d Rᵀ) (sin of the angle times the axis, world frame); the redundancy by a posture acceleration
 q̈_0 = k_n (q_home − q) − d_n q̇ in the task's null space.
 
-The Pinocchio model is the platform and the arms with their tools, without the object or grip bodies; the rest enters
-only through the measured wrench W_i at the grip point. With the platform acceleration q̈_p taken as known
-(estimated by the caller), the arm rows of M q̈ + h = τ − Σ J_iᵀ W_i are M_aa q̈_a + [M_ap q̈_p + h]_a = τ_a − J_aᵀ W.
+The Pinocchio model is the platform and the arms, without the tool bodies, the grip bodies or the object; all that
+enters only through the measured wrench W_i at the grip point (weight and inertia alike). With the platform
+acceleration q̈_p taken as known (estimated from its velocity over the last step), the arm rows of
+M q̈ + h + d_j q̇ = τ − Σ J_iᵀ W_i (d_j: the joints' viscous friction, MuJoCo's joint damping, which Pinocchio's rnea
+omits) are M_aa q̈_a + [M_ap q̈_p + h]_a + d_j q̇_a = τ_a − J_aᵀ W.
 The commanded grip-point accelerations ẍ* = (a_lin, α) (6N) are realised exactly by
 
-    q̈* = J⁺ (ẍ* − c − J q̈_0) + q̈_0,    τ = M_aa q̈* + [M_ap q̈_p + h]_a + Jᵀ W
+    q̈* = J⁺ (ẍ* − c − J q̈_0) + q̈_0,    τ = M_aa q̈* + [M_ap q̈_p + h]_a + d_j q̇_a + Jᵀ W
 
 with J the block-diagonal Jacobian of all grip points on all arm joints (6N × 7N), c = J̇v + J_p q̈_p the drift
 acceleration (Pinocchio's classical acceleration for q̈_a = 0) and J⁺ = Jᵀ(JJᵀ)⁻¹: all arms in one LAPACK call.
@@ -170,6 +172,7 @@ class ImpedanceLayer:
             null_stiffness=gains.null_stiffness, null_damping=gains.null_damping,
             q_home=np.asarray(layout.q_home, float).ravel(), home_rotation=np.asarray(layout.home_rotation, float),
             arm_q=np.asarray(layout.q_index, int).ravel(), arm_v=np.asarray(layout.v_index, int).ravel(),
+            joint_damping=np.asarray(model.damping)[np.asarray(layout.v_index, int).ravel()].copy(),
             yaw_v=int(layout.platform_v_index[2]), tool_mass=np.asarray(layout.tool_mass, float),
             grip_mass=np.asarray(layout.grip_mass, float),
             payload_mass=float(payload_mass), gravity=GRAVITY, dt=float(dt), edges=self.edges)
@@ -182,7 +185,7 @@ class ImpedanceLayer:
         self.out = out = np.zeros(ob.size)
         self.u = out[ob.u].reshape(n, 6)
         self.edge_out = out[ob.edges]
-        self._b, self._qdd0 = out[ob.b], out[ob.qdd0]
+        self._b, self._qdd0, self._friction = out[ob.b], out[ob.qdd0], out[ob.friction]
         self._acc = z[zb.acc]
         self._next = out[ob.xi_d_next.start : ob.acc.stop]  # [ξ_d⁺ ; a] → z's [ξ_d ; acc] in one copy
         self._next_dst = z[zb.xi_d.start : zb.acc.stop]
@@ -342,9 +345,11 @@ class ImpedanceLayer:
         np.add(jt_yw[:, 1], qdd0, out=qdd)
         if self._qdd is None:
             a_id[self._arm_v] = qdd
-        # τ = M_aa q̈* + [M_ap q̈_p + h]_a + Jᵀ W (one rnea with the arm accelerations; no mass matrix is formed)
+        # τ = M_aa q̈* + [M_ap q̈_p + h]_a + d_j q̇ + Jᵀ W (one rnea with the arm accelerations; no mass matrix is
+        # formed; the joints' viscous friction, which rnea omits, from G)
         tau_id = pin.rnea(model, data, q, v, a_id)
         np.add(jt_yw[:, 0], tau_id[arm_slice] if arm_slice is not None else tau_id[self._arm_v], out=out)
+        out += self._friction
         if out.max() <= self._lim_min and out.min() >= -self._lim_min:  # the common case: nothing to clip
             return 0
         tau = self._tau

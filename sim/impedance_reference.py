@@ -12,13 +12,24 @@ import pinocchio as pin
 from sim.impedance import GRAVITY, ArmLayout, ImpedanceGains
 
 
+def reference_wrench(layout: ArmLayout, sensor: np.ndarray, grip_rotation: np.ndarray) -> np.ndarray:
+    """W_i (N, 6) at the grip points, world frame, from the sensors' site-frame [f ; m] (N, 6) (np.cross, per arm)."""
+    out = []
+    for i in range(len(sensor)):
+        r = grip_rotation[i] @ layout.sensor_rotation[i]  # sensor frame → world
+        f, m = sensor[i, :3], sensor[i, 3:]
+        out.append(np.concatenate([r @ f, r @ (m + np.cross(layout.sensor_offset[i], f))]))
+    return np.array(out)
+
+
 def reference_torques(model: pin.Model, layout: ArmLayout, q: np.ndarray, v: np.ndarray, platform_acc: np.ndarray,
-                      xi_d: np.ndarray, xi_dot_d: np.ndarray, f_d: np.ndarray, wrench: np.ndarray, yaw: float,
-                      yaw_rate: float, M: np.ndarray, D: np.ndarray, Kimp: np.ndarray, payload_mass: float,
-                      gains: ImpedanceGains) -> np.ndarray:
+                      xi_d: np.ndarray, xi_dot_d: np.ndarray, f_d: np.ndarray, wrench: np.ndarray, acc: np.ndarray,
+                      yaw: float, yaw_rate: float, M: np.ndarray, D: np.ndarray, Kimp: np.ndarray,
+                      payload_mass: float, gains: ImpedanceGains) -> np.ndarray:
     """The same law as :class:`ImpedanceLayer`, arm by arm with plain numpy (slow; for the tests). Unclipped τ (N·J,).
 
-    ``wrench`` (N, 6): W_i at the grip point, world frame (force, moment) beyond the Pinocchio model.
+    ``wrench`` (N, 6): W_i at the grip point, world frame (force, moment), everything beyond the sensor;
+    ``acc`` (N, 3): the grip points' acceleration during the step of the readings [m/s²].
     """
     data = model.createData()
     a0 = np.zeros(model.nv)
@@ -38,7 +49,8 @@ def reference_torques(model: pin.Model, layout: ArmLayout, q: np.ndarray, v: np.
         twist = J @ v
         drift = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).vector
         pose = data.oMf[fid]
-        f_obj = wrench[i, :3] + float(layout.grip_mass[i]) * GRAVITY
+        carried = float(layout.tool_mass[i] + layout.grip_mass[i])
+        f_obj = wrench[i, :3] + carried * (GRAVITY - acc[i])  # the force on the object
         f = f_obj + payload_mass / len(layout.ee_frames) * GRAVITY
         a_lin = np.linalg.solve(M, f_d[i] - f - D @ (twist[:3] - xi_dot_d[i]) - Kimp @ (pose.translation - xi_d[i]))
         E = pose.rotation @ (rz @ layout.home_rotation[i]).T
@@ -48,5 +60,6 @@ def reference_torques(model: pin.Model, layout: ArmLayout, q: np.ndarray, v: np.
         qa = q[np.asarray(layout.q_index[i])]
         qdd0 = gains.null_stiffness * (np.asarray(layout.q_home[i]) - qa) - gains.null_damping * v[idx]
         qdd = np.linalg.pinv(Ja) @ (np.concatenate([a_lin, alpha]) - drift - Ja @ qdd0) + qdd0
-        out.append(Mfull[np.ix_(idx, idx)] @ qdd + tau_id[idx] + Ja.T @ wrench[i])
+        friction = np.asarray(model.damping)[idx] * v[idx]
+        out.append(Mfull[np.ix_(idx, idx)] @ qdd + tau_id[idx] + friction + Ja.T @ wrench[i])
     return np.concatenate(out)

@@ -1,0 +1,154 @@
+"""The impedance layer: the fused step against the plain reference, and the closed loop against M ξ̈ + D ξ̇ + K ξ.
+
+The step-response test drives arm 1 of ``scene_free`` with u = 0 (a zero gain) after a 2 cm step of ξ_d along x. With
+M = 10, D = 80, K = 120 the model is overdamped (ζ = 80 / (2 √1200) ≈ 1.15, poles −2 and −6 s⁻¹: no peak, no
+overshoot), so it checks the whole curve x(t) = A (1 − 1.5 e^{−2t} + 0.5 e^{−6t}) (within 5 % of A at every 1 ms step),
+the 10–90 % rise time (1.196 s) and the value at 2 s, each within 5 % of the model. Measured: curve within 0.075 mm
+(0.4 % of A), rise time equal to the millisecond, arm 2 still within 0.1 mm, orientation within 0.2 mrad.
+"""
+
+import mujoco
+import numpy as np
+import pytest
+
+from controller.errors import ConfigError, ShapeError
+from sim.impedance import ArmLayout, ImpedanceGains, ImpedanceLayer, compute_object_force
+from sim.impedance_reference import reference_torques, reference_wrench
+from sim.plant import build_plant
+
+M, D, K = 10.0 * np.eye(3), 80.0 * np.eye(3), 120.0 * np.eye(3)
+
+
+@pytest.fixture(scope="module")
+def plant_free():
+    return build_plant("free")
+
+
+@pytest.fixture(scope="module")
+def plant_bar():
+    return build_plant("bar")
+
+
+def _layer(plant, gain=None, x_e=None, payload=None):
+    n = plant.n_robots
+    gain = np.zeros((6 * n, 9 * n)) if gain is None else gain
+    x_e = np.zeros(9 * n) if x_e is None else x_e
+    return ImpedanceLayer(plant.pin_model, plant.layout, gain, x_e, M, D, K,
+                          payload_mass=plant.payload_mass if payload is None else payload, dt=1e-3,
+                          edges=np.array([[0, 1]]))
+
+
+@pytest.mark.parametrize("scene", ["free", "bar"])
+def test_fused_step_matches_reference(scene, plant_free, plant_bar):
+    plant = plant_free if scene == "free" else plant_bar
+    rng = np.random.default_rng(3)
+    n = plant.n_robots
+    gain = rng.normal(scale=0.3, size=(6 * n, 9 * n))
+    x_e = rng.normal(size=9 * n)
+    layer = _layer(plant, gain, x_e)
+    layer.q[:] = plant.home_qpos[plant.pin_from_mj_q] + rng.normal(scale=0.2, size=layer.q.size)
+    layer.v[:] = rng.normal(scale=0.5, size=layer.v.size)
+    sensor = rng.normal(scale=5.0, size=(n, 6))
+    out = np.zeros(plant.layout.n_arm_joints * n)
+    layer._lim[:] = 1e9  # compare unclipped torques
+    layer._lim_min = 1e9
+    layer.step(sensor, out)
+    # the reference, from the same state: ξ_d = ξ at the first step, platform acceleration 0, previous acc 0
+    xi, xi_dot = layer.xi.copy(), layer.xi_dot.copy()
+    x = np.concatenate([np.concatenate([xi[i], xi[i], xi_dot[i]]) for i in range(n)])
+    u = (-gain @ (x - x_e)).reshape(n, 6)
+    wrench = reference_wrench(plant.layout, sensor, layer._R.copy())
+    np.testing.assert_allclose(layer._wrench.reshape(n, 6), wrench, rtol=0, atol=1e-12)
+    yaw_q = plant.layout.platform_v_index[2]
+    tau_ref = reference_torques(plant.pin_model, plant.layout, layer.q.copy(), layer.v.copy(), np.zeros(3), xi,
+                                u[:, :3], u[:, 3:], wrench, np.zeros((n, 3)), float(layer.q[yaw_q]),
+                                float(layer.v[yaw_q]), M, D, K, plant.payload_mass, layer.gains)
+    np.testing.assert_allclose(out, tau_ref, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(layer.u, u, rtol=1e-12, atol=1e-12)
+    # the next ξ_d is one explicit Euler step
+    layer.advance()
+    np.testing.assert_allclose(layer.xi_d, xi + 1e-3 * u[:, :3], atol=1e-15)
+
+
+def test_reference_can_fail(plant_free):
+    """A deliberately different law (posture gain doubled) must not match: the comparison can fail."""
+    rng = np.random.default_rng(4)
+    layer = _layer(plant_free)
+    layer.q[:] = plant_free.home_qpos[plant_free.pin_from_mj_q] + rng.normal(scale=0.2, size=layer.q.size)
+    out = np.zeros(14)
+    layer._lim[:] = 1e9
+    layer._lim_min = 1e9
+    layer.step(np.zeros((2, 6)), out)
+    wrong = ImpedanceGains(null_stiffness=50.0)
+    tau_ref = reference_torques(plant_free.pin_model, plant_free.layout, layer.q.copy(), layer.v.copy(), np.zeros(3),
+                                layer.xi.copy(), np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 6)),
+                                np.zeros((2, 3)), float(layer.q[2]), 0.0, M, D, K, 0.0, wrong)
+    assert np.abs(out - tau_ref).max() > 1e-3
+
+
+def _step_response(plant, step=0.02, duration=2.0):
+    """ξ_x of arm 1 − its start after a step of ξ_d, u = 0, in scene_free (the platform servo holds still)."""
+    m = plant.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = plant.home_qpos
+    mujoco.mj_forward(m, d)
+    layer = _layer(plant, payload=0.0)
+    sens = np.zeros((2, 6))
+    sens_idx = np.concatenate([plant.force_adr, plant.torque_adr], axis=1)
+    tau = np.zeros(14)
+    x, other, angle = [], [], []
+    for k in range(int(duration * 1000) + 1):
+        d.qpos.take(plant.pin_from_mj_q, out=layer.q)
+        d.qvel.take(plant.pin_from_mj_v, out=layer.v)
+        d.sensordata.take(sens_idx, out=sens)
+        layer.step(sens, tau)
+        if k == 0:
+            start = layer.xi.copy()
+            r0 = layer._R[0].copy()
+        x.append(layer.xi[0, 0] - start[0, 0])
+        other.append(np.abs(layer.xi - start)[1].max())
+        angle.append(np.arccos(np.clip((np.trace(layer._R[0].T @ r0) - 1) / 2, -1, 1)))
+        d.ctrl[plant.arm_actuators] = tau
+        d.ctrl[plant.platform_actuators] = 0.0
+        mujoco.mj_step(m, d)
+        layer.advance()
+        if k == 0:
+            layer.xi_d[0, 0] += step  # the step of ξ_d, after t = 0
+    return 1e-3 * np.arange(len(x)), np.array(x), np.array(other), np.array(angle)
+
+
+def test_step_response_is_the_impedance_model(plant_free):
+    step = 0.02
+    t, x, other, angle = _step_response(plant_free, step)
+    s = np.maximum(t - 1e-3, 0.0)  # the step acts from the second step on
+    model = step * (1 - 1.5 * np.exp(-2 * s) + 0.5 * np.exp(-6 * s))  # poles −2, −6: (s + 2)(s + 6) = s² + 8s + 12
+
+    def rise(y):  # 10-90 % rise time
+        return t[np.argmax(y >= 0.9 * step)] - t[np.argmax(y >= 0.1 * step)]
+
+    assert np.abs(x - model).max() <= 0.05 * step  # the whole curve (measured 0.4 %)
+    assert abs(rise(x) - rise(model)) <= 0.05 * rise(model)
+    assert abs(x[-1] - model[-1]) <= 0.05 * step  # steady state (the model is at 97.3 % at 2 s)
+    assert other.max() < 1e-3  # arm 2 does not move
+    assert angle.max() < 1e-3  # the orientation is held [rad]
+
+
+def test_object_force_takes_off_what_the_sensor_carries():
+    f = compute_object_force(np.array([[0.0, 0.0, 3.0]]), np.array([[0.0, 0.0, 0.0]]), np.array([0.3]))
+    np.testing.assert_allclose(f, [[0.0, 0.0, 3.0 - 0.3 * 9.81]])
+    f = compute_object_force(np.array([[1.0, 0.0, 0.0]]), np.array([[2.0, 0.0, 0.0]]), np.array([0.5]))
+    np.testing.assert_allclose(f, [[0.0, 0.0, -0.5 * 9.81]])
+
+
+def test_bad_input(plant_free):
+    with pytest.raises(ConfigError, match="rot_stiffness"):
+        ImpedanceGains(rot_stiffness=-1.0)
+    lay = plant_free.layout
+    with pytest.raises(ShapeError, match="q_home"):
+        ArmLayout(ee_frames=lay.ee_frames, q_index=lay.q_index, v_index=lay.v_index,
+                  platform_v_index=lay.platform_v_index, sensor_offset=lay.sensor_offset, tool_mass=lay.tool_mass,
+                  home_rotation=lay.home_rotation, q_home=lay.q_home[:, :3], torque_limit=lay.torque_limit)
+    with pytest.raises(ShapeError, match="K must be"):
+        ImpedanceLayer(plant_free.pin_model, lay, np.zeros((6, 9)), np.zeros(18), M, D, K)
+    with pytest.raises(ShapeError, match="impedance M"):
+        ImpedanceLayer(plant_free.pin_model, lay, np.zeros((12, 18)), np.zeros(18), np.eye(2), D, K)
