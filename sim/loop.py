@@ -283,6 +283,10 @@ class _Run:
             if stop_reason == "settled":
                 break
         wall = time.perf_counter() - wall0
+        if new_row:  # the last row's poses (the loop ended before stepping): the kinematics of the current state
+            mujoco.mj_kinematics(m, d)
+            pose_pos[row - 1] = xpos
+            pose_quat[row - 1] = xquat
         if progress is not None:
             progress(min(1.0, k / max(n_steps, 1)))
         # internal force along each edge, ½ (f*_j − f*_i)·e_ij (+ = stretch), and lengths, at every step taken

@@ -1,0 +1,152 @@
+"""The 1 kHz loop on the committed scenes with the ``fast`` design: physics vs the linear model, determinism, the
+relaxed gain's lower internal force, sensor vs ground truth, the full transfer, stop reasons, configuration errors.
+
+Golden values (measured with mujoco 4.0.1 / pin 4.1.0 on x86-64; regenerate with
+``python tests/test_loop.py``, which prints them):
+"""
+
+import dataclasses
+import types
+
+import numpy as np
+import pytest
+
+from controller.config import preset
+from controller.errors import ConfigError
+from controller.linear import simulate_linear
+from controller.pipeline import run_design
+from sim.loop import SimConfig, load_plant, run_simulation
+
+#: peak |axial force| [N] over the first 10 s in scene_bar from ic 0, and the LQR/relaxed ratio (tolerance ±15 %)
+GOLDEN_PEAK_RELAXED = 1.016
+GOLDEN_PEAK_LQR = 10.37
+GOLDEN_RATIO = GOLDEN_PEAK_LQR / GOLDEN_PEAK_RELAXED
+RATIO_TOL = 0.15
+
+
+@pytest.fixture(scope="module")
+def design():
+    return run_design(preset("fast")).to_design()
+
+
+@pytest.fixture(scope="module")
+def bar_runs(design):
+    cfg = SimConfig(scene="bar", duration=10.0, stop_when_settled=False)
+    return {g: run_simulation(design, dataclasses.replace(cfg, gain=g)) for g in ("relaxed", "lqr")}
+
+
+@pytest.mark.parametrize("gain", ["relaxed", "lqr"])
+def test_free_scene_follows_the_linear_model(design, gain):
+    """Grip-point paths in scene_free within 2 cm of the linear closed loop (measured: 1.03 cm relaxed, at ~1.2 s while
+    the formation turns, where the robots' tracking errors differ and the model's averaged coupling (1/N) Σ K(ξ_d − ξ)
+    is not the physical per-robot K(ξ_d,i − ξ_i); 0.20 cm LQR)."""
+    res = run_simulation(design, SimConfig(scene="free", gain=gain, duration=8.0, stop_when_settled=False))
+    K = design.K if gain == "relaxed" else design.K_lqr
+    lin = simulate_linear(design.A, design.B, K, design.x_e, design.x0[:1], 8.0, dt=0.01).positions()[0]
+    r = res.record
+    np.testing.assert_allclose(r.t, 0.01 * np.arange(len(r.t)), atol=1e-12)
+    dev = np.linalg.norm(r.xi - lin[: len(r.t)], axis=-1)
+    assert dev.max() < 0.02
+    assert res.stop_reason == "duration" and not res.failed
+
+
+def test_two_runs_are_bit_identical(design):
+    cfg = SimConfig(scene="bar", gain="relaxed", duration=0.5)
+    a, b = run_simulation(design, cfg), run_simulation(design, cfg)
+    for field in dataclasses.fields(a.record):
+        assert np.array_equal(getattr(a.record, field.name), getattr(b.record, field.name), equal_nan=True), field.name
+    assert np.array_equal(a.poses.xpos, b.poses.xpos)
+
+
+def test_relaxed_gain_squeezes_the_bar_less(bar_runs):
+    """Regression: peak internal force along the bar, relaxed vs LQR, first 10 s (ic 0)."""
+    peak = {g: r.summary["peak_axial_force"] for g, r in bar_runs.items()}
+    rms = {g: r.summary["rms_axial_force"] for g, r in bar_runs.items()}
+    assert peak["relaxed"] == pytest.approx(GOLDEN_PEAK_RELAXED, rel=RATIO_TOL)
+    assert peak["lqr"] == pytest.approx(GOLDEN_PEAK_LQR, rel=RATIO_TOL)
+    assert peak["lqr"] / peak["relaxed"] == pytest.approx(GOLDEN_RATIO, rel=RATIO_TOL)
+    assert rms["lqr"] > 10 * rms["relaxed"]
+    assert bar_runs["lqr"].record.f_axial[-1, 0] < 0  # the LQR team squeezes the bar
+
+
+@pytest.mark.parametrize("gain", ["relaxed", "lqr"])
+def test_sensor_force_agrees_with_the_bar_spring(bar_runs, gain):
+    """Internal force along the bar from the wrist sensors vs the axial spring, every recorded row of a moving run:
+    within 5 % or 0.2 N (measured: ≤ 0.11 N, RMS 0.02 N; the sensors and the spring are read at the same instant)."""
+    r = bar_runs[gain].record
+    err = np.abs(r.f_axial[:, 0] - r.f_axial_true[:, 0])
+    assert np.all(err <= np.maximum(0.05 * np.abs(r.f_axial_true[:, 0]), 0.2))
+    s = bar_runs[gain].summary
+    assert s["peak_axial_force"] == pytest.approx(s["peak_axial_force_true"], abs=0.25)
+
+
+def test_full_transfer_reaches_the_goal_within_limits(design):
+    """The relaxed team carries the bar 3.8 m and turns it 90° to within 1 cm of the goal, within joint and torque
+    limits (measured: settled at ~21 s, margins ≥ 25°, torques ≤ 22 % of the limits, no clipping)."""
+    res = run_simulation(design, SimConfig(scene="bar", gain="relaxed", duration=40.0))
+    s = res.summary
+    assert res.stop_reason == "settled" and s["settled"]
+    assert max(s["final_goal_error"]) <= 0.01
+    assert s["time_to_goal"] < 25.0
+    assert s["platform_travel"]["distance"] == pytest.approx(3.8, abs=0.1)
+    assert abs(s["platform_travel"]["yaw_deg"]) == pytest.approx(90.0, abs=2.0)
+    assert s["min_joint_margin_deg"] > 15.0
+    assert max(s["peak_torque_ratio"]) < 0.5
+    assert s["clip_count"] == 0
+    assert s["max_formation_error"] < 0.001
+
+
+def test_initial_condition_moves_the_platform(design):
+    base = run_simulation(design, SimConfig(scene="free", duration=0.05))
+    shifted = run_simulation(design, SimConfig(scene="free", duration=0.05, ic=1))
+    offset = design.x0[1].reshape(2, 3, 3)[0, 1] - design.x0[0].reshape(2, 3, 3)[0, 1]
+    np.testing.assert_allclose(shifted.record.platform[0, :2] - base.record.platform[0, :2], offset[:2], atol=1e-12)
+    np.testing.assert_allclose(shifted.record.xi[0] - base.record.xi[0], np.tile(offset, (2, 1)), atol=1e-9)
+
+
+def test_tracking_bound_stops_and_keeps_the_data(design):
+    res = run_simulation(design, SimConfig(scene="bar", duration=2.0, max_tracking_error=0.002))
+    assert res.stop_reason == "tracking_error" and res.failed
+    assert 0 < len(res.record.t) < 200 and res.summary["failed"]
+    assert res.summary["sim_time"] == res.record.t[-1]
+
+
+def test_joint_limit_stops(design):
+    plant = load_plant("bar")
+    narrow = plant.joint_range.copy()
+    narrow[1] = plant.home_qpos[plant.arm_qpos[1]] + np.array([-0.01, 0.01])  # arm 1, joint 2: ±0.6°
+    res = run_simulation(design, SimConfig(scene="bar", duration=2.0),
+                         plant=dataclasses.replace(plant, joint_range=narrow))
+    assert res.stop_reason == "joint_limit" and res.failed and len(res.record.t) >= 1
+
+
+def test_ramp_softens_the_start(design):
+    cfg = SimConfig(scene="bar", gain="relaxed", duration=0.6, stop_when_settled=False)
+    hard = run_simulation(design, cfg)
+    soft = run_simulation(design, dataclasses.replace(cfg, ramp_time=0.5))
+    assert soft.summary["peak_axial_force"] < hard.summary["peak_axial_force"]
+    np.testing.assert_allclose(soft.record.u[0], 0.0, atol=1e-12)
+
+
+def test_bad_config_and_design(design):
+    with pytest.raises(ConfigError, match="expected one of bar, free"):
+        SimConfig(scene="plate")
+    with pytest.raises(ConfigError, match="expected one of relaxed, lqr"):
+        SimConfig(gain="optimal")
+    with pytest.raises(ConfigError, match="record_every"):
+        SimConfig(record_every=0)
+    with pytest.raises(ConfigError, match="duration"):
+        SimConfig(duration=-1.0)
+    with pytest.raises(ConfigError, match="out of range; the design has 5"):
+        run_simulation(design, SimConfig(ic=5))
+    three = types.SimpleNamespace(**{f.name: getattr(design, f.name) for f in dataclasses.fields(design)})
+    three.n_robots = 3
+    with pytest.raises(ConfigError, match="for 3 robots; the scene has 2 arms"):
+        run_simulation(three, SimConfig())
+
+
+if __name__ == "__main__":  # print the golden values
+    d = run_design(preset("fast")).to_design()
+    cfg = SimConfig(scene="bar", duration=10.0, stop_when_settled=False)
+    for g in ("relaxed", "lqr"):
+        print(g, run_simulation(d, dataclasses.replace(cfg, gain=g)).summary["peak_axial_force"])
