@@ -37,6 +37,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="blend u in over this time [s] (default 0: off, as in the paper's experiment)")
     p.add_argument("--record-every", type=int, default=defaults.record_every,
                    help=f"record every n-th 1 ms step (default {defaults.record_every})")
+    p.add_argument("--max-tracking-error", type=float, default=defaults.max_tracking_error,
+                   help=f"stop when a grip point is this far from its desired position [m] "
+                        f"(default {defaults.max_tracking_error:g})")
     p.add_argument("--contacts", action="store_true",
                    help="turn MuJoCo's collision detection on (off by default: no normal run touches the floor)")
     p.add_argument("--out", type=Path, default=None,
@@ -71,7 +74,8 @@ def main(argv: list[str] | None = None) -> int:
 
         config = SimConfig(scene=args.scene, gain=args.gain, ic=args.ic, duration=args.duration,
                            record_every=args.record_every, stop_when_settled=not args.no_settle_stop,
-                           ramp_time=args.ramp, contacts=args.contacts)
+                           ramp_time=args.ramp, contacts=args.contacts,
+                           max_tracking_error=args.max_tracking_error)
         if not args.design.exists():
             raise ConfigError(f"design file {args.design} does not exist (make one with `coopsim design`)")
         design = load_design(args.design)
