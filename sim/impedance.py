@@ -237,7 +237,8 @@ class ImpedanceLayer:
         self._tmpj = np.zeros(n * nj)
         self._lim = np.asarray(layout.torque_limit, float).ravel()
         self._neg_lim = -self._lim
-        self._lim_min = float(self._lim.min())
+        self._inv_lim = 1.0 / self._lim
+        self._ratio = np.zeros(n * nj)
         self._wrench_map = build_wrench_map(np.asarray(layout.sensor_offset, float),
                                             np.asarray(layout.sensor_rotation, float))
         self._sens_loc = np.zeros((n, 6, 1))
@@ -350,7 +351,9 @@ class ImpedanceLayer:
         tau_id = pin.rnea(model, data, q, v, a_id)
         np.add(jt_yw[:, 0], tau_id[arm_slice] if arm_slice is not None else tau_id[self._arm_v], out=out)
         out += self._friction
-        if out.max() <= self._lim_min and out.min() >= -self._lim_min:  # the common case: nothing to clip
+        r = self._ratio
+        np.multiply(out, self._inv_lim, out=r)
+        if float(r @ r) < 1.0:  # Σ (τ_i/τ_max,i)² < 1: every |τ_i| < τ_max,i, nothing to clip (the common case)
             return 0
         tau = self._tau
         tau[:] = out

@@ -51,7 +51,7 @@ def test_fused_step_matches_reference(scene, plant_free, plant_bar):
     sensor = rng.normal(scale=5.0, size=(n, 6))
     out = np.zeros(plant.layout.n_arm_joints * n)
     layer._lim[:] = 1e9  # compare unclipped torques
-    layer._lim_min = 1e9
+    layer._inv_lim[:] = 1e-9
     layer.step(sensor, out)
     # the reference, from the same state: ξ_d = ξ at the first step, platform acceleration 0, previous acc 0
     xi, xi_dot = layer.xi.copy(), layer.xi_dot.copy()
@@ -77,7 +77,7 @@ def test_reference_can_fail(plant_free):
     layer.q[:] = plant_free.home_qpos[plant_free.pin_from_mj_q] + rng.normal(scale=0.2, size=layer.q.size)
     out = np.zeros(14)
     layer._lim[:] = 1e9
-    layer._lim_min = 1e9
+    layer._inv_lim[:] = 1e-9
     layer.step(np.zeros((2, 6)), out)
     wrong = ImpedanceGains(null_stiffness=50.0)
     tau_ref = reference_torques(plant_free.pin_model, plant_free.layout, layer.q.copy(), layer.v.copy(), np.zeros(3),
@@ -152,3 +152,15 @@ def test_bad_input(plant_free):
         ImpedanceLayer(plant_free.pin_model, lay, np.zeros((6, 9)), np.zeros(18), M, D, K)
     with pytest.raises(ShapeError, match="impedance M"):
         ImpedanceLayer(plant_free.pin_model, lay, np.zeros((12, 18)), np.zeros(18), np.eye(2), D, K)
+
+
+def test_torques_are_clipped_and_counted(plant_free):
+    layer = _layer(plant_free)
+    layer.q[:] = plant_free.home_qpos[plant_free.pin_from_mj_q]
+    out = np.zeros(14)
+    layer._lim[:] = 1.0  # [N·m]: the holding torques of joints 2 and 4 exceed it
+    layer._neg_lim[:] = -1.0
+    layer._inv_lim[:] = 1.0
+    clipped = layer.step(np.zeros((2, 6)), out)
+    assert clipped > 0 and layer.clip_count == clipped and layer.clip_steps == 1
+    assert np.abs(out).max() <= 1.0
