@@ -1,14 +1,20 @@
 """The 1 kHz loop: a designed gain drives impedance-controlled arms on a following platform in a MuJoCo scene.
 
-Each 1 ms step (``mj_step``, implicitfast): read qpos/qvel → Pinocchio (one rnea, one crba, the grip-point Jacobians)
-→ x = per robot [ξ_d ; ξ ; ξ̇] → u = −K (x − x_e) = [ξ̇_d ; f_d] → impedance torques and the platform's velocity
-command → step. ξ_d starts at ξ (Assumption 2) and is integrated by the controller with explicit Euler at the physics
-step, ξ_d ← ξ_d + Δt ξ̇_d. The wrist sensors are MuJoCo's, one step old (computed inside the previous ``mj_step``).
+Each 1 ms step (``mj_step``, implicitfast): read qpos/qvel → the impedance layer (:mod:`sim.impedance`: Pinocchio's
+kinematics with the platform's acceleration, x = per robot [ξ_d ; ξ ; ξ̇], u = −K (x − x_e) = [ξ̇_d ; f_d], the
+impedance torques by one rnea) → the platform's velocity command (:mod:`sim.platform`) → step. ξ_d starts at ξ
+(Assumption 2) and is integrated by the controller with explicit Euler at the physics step, ξ_d ← ξ_d + Δt ξ̇_d.
+The wrist sensors are MuJoCo's, one step old (computed inside the previous ``mj_step``); the ground truth of the
+force along the bar is the ``bar_axial`` spring-damper force of the same instant (−qfrc_passive).
+
+Every step stores each formation edge's force difference and length, so peak and RMS internal force are taken at the
+full 1 kHz after the loop; rows (``run.npz``) are recorded every ``record_every`` steps into preallocated arrays.
 
 Abnormal ends never lose data: :func:`run_simulation` returns a :class:`SimResult` whose ``stop_reason`` is one of
 :data:`STOP_REASONS` and whose record holds every row up to the stop; ``SimResult.failed`` says whether it was
-abnormal (``coopsim simulate`` then writes the files and exits with status 3). The checks (finite torques, MuJoCo's
-warning counters, arm joints inside their range, |ξ_i − ξ_d,i| within the bound, settling) run at every recorded row.
+abnormal (``coopsim simulate`` then writes the files and exits with status 3). The checks (no NaN/Inf in the state,
+readings and commands, MuJoCo's warning counters, arm joints inside their range, |ξ_i − ξ_d,i| within the bound,
+settling) run every ``record_every`` steps; bad input raises :class:`ConfigError` before the run.
 """
 
 from __future__ import annotations
@@ -53,12 +59,16 @@ STOP_REASONS = {
 class SimConfig:
     """One run: which scene, which gain of the design, which initial condition, how long, how to record.
 
-    The checks (and the settling test) run every ``record_every`` steps; with ``record=False`` only the first row is
-    kept (for benchmarks). ``settle_speed`` [m/s] is the 'at rest' bound of the settling test; ``platform_gain``
-    [1/s] the platform's P gain; ``contacts`` turns MuJoCo's collision detection on: the scenes' only possible contacts
-    are of robot or bar geoms with the floor, which no normal run makes (runs are bit-identical either way), and
-    detecting them costs ~4 µs of the ~15 µs of a physics step;
-    ``ramp_time`` [s] > 0 blends u in smoothly (u · s(t/ramp), s a smoothstep), OFF (0) for the paper's experiment.
+    ``scene``: ``bar`` | ``free``; ``gain``: ``relaxed`` (the design's K) | ``lqr`` (its K_lqr); ``ic``: the row of
+    the design's x0 (a rigid translation of row 0: the platform starts moved by it); ``duration`` [s] at most;
+    ``stop_when_settled``: stop once every robot is within ``settle_tol`` [m] of its goal and slower than
+    ``settle_speed`` [m/s]; ``max_tracking_error`` [m]: the bound on |ξ_i − ξ_d,i| that stops a run. The checks
+    (and the settling test) run every ``record_every`` steps, when a row is recorded; with ``record=False`` only the
+    first row is kept (for benchmarks). ``ramp_time`` [s] > 0 blends u in smoothly (u · s(t/ramp), s a smoothstep),
+    OFF (0) for the paper's experiment. ``platform_gain`` [1/s]: the platform law's P gain. ``contacts`` turns
+    MuJoCo's collision detection on: the scenes' only possible contacts are of robot or bar geoms with the floor,
+    which no normal run makes (runs are bit-identical either way), and detecting them costs ~4 µs of the ~15 µs of a
+    physics step. ``impedance``: the rotational and posture gains of the impedance layer.
     """
 
     scene: str = "bar"
