@@ -246,6 +246,10 @@ class ImpedanceLayer:
         self._plat_v_tuple = tuple(int(x) for x in plat_v)
         self._v_prev: tuple[float, float, float] | None = None
         self._first = True
+        self._sensor: np.ndarray | None = None
+        self._sensor_col: np.ndarray | None = None
+        self._sens_loc_t = self._sens_loc.reshape(n, 2, 3).transpose(0, 2, 1)
+        self._jt_w, self._jt_y = self._JtYW[:, 0], self._JtYW[:, 1]
         # the hot path's references, unpacked once per step
         self._hot = (model, self.data, z, self.q, self.v, self._a_fk, self._a_id, self._plat_v_tuple, self._frames,
                      self._j_blocks, self._drift_rows, self._H_rows, self._j_rows, self._twist, self._wrench_map,
@@ -325,8 +329,10 @@ class ImpedanceLayer:
             self.xi_d[:] = self.xi
             self._first = False
         # the measured wrench at the grip point, world frame
-        np.matmul(wrench_map, sensor[:, :, None], out=sens_loc)
-        np.matmul(R, sens_loc.reshape(self.n, 2, 3).transpose(0, 2, 1), out=wrench_t)
+        if sensor is not self._sensor:  # the loop passes the same view of MuJoCo's sensordata every step
+            self._sensor, self._sensor_col = sensor, sensor[:, :, None]
+        np.matmul(wrench_map, self._sensor_col, out=sens_loc)
+        np.matmul(R, self._sens_loc_t, out=wrench_t)
         # everything linear: [u ; ẍ* − c ; q̈_0 ; ξ_d⁺ ; a ; platform ; edges] = G z
         yaw = float(z[self._yaw_q])
         cs[0, 0] = math.cos(yaw)
@@ -343,13 +349,13 @@ class ImpedanceLayer:
             raise np.linalg.LinAlgError("the grip-point Jacobians are singular (Cholesky of J Jᵀ lost rank)")
         mujoco.mju_cholSolve(rhs, JJt, rhs)
         np.matmul(Jt, yw, out=jt_yw)
-        np.add(jt_yw[:, 1], qdd0, out=qdd)
+        np.add(self._jt_y, qdd0, out=qdd)
         if self._qdd is None:
             a_id[self._arm_v] = qdd
         # τ = M_aa q̈* + [M_ap q̈_p + h]_a + d_j q̇ + Jᵀ W (one rnea with the arm accelerations; no mass matrix is
         # formed; the joints' viscous friction, which rnea omits, from G)
         tau_id = pin.rnea(model, data, q, v, a_id)
-        np.add(jt_yw[:, 0], tau_id[arm_slice] if arm_slice is not None else tau_id[self._arm_v], out=out)
+        np.add(self._jt_w, tau_id[arm_slice] if arm_slice is not None else tau_id[self._arm_v], out=out)
         out += self._friction
         r = self._ratio
         np.multiply(out, self._inv_lim, out=r)
