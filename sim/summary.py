@@ -3,10 +3,12 @@
 Keys (SI units; forces [N], lengths [m], times [s]):
 
 - ``scene``, ``gain``, ``ic``, ``stop_reason``, ``failed`` (abnormal stop), ``settled`` (stopped at the goal)
-- ``sim_time``, ``wall_time``, ``real_time_factor`` (sim_time / wall_time of the loop), ``steps``, ``record_every``
+- ``sim_time``, ``wall_time``, ``real_time_factor`` (sim_time / wall_time of the loop), ``steps``, ``record_every``,
+  ``ramp_time``, ``contacts`` (the run's options)
 - ``peak_axial_force``, ``rms_axial_force``: |internal force along the bar| from the wrist sensors, every 1 ms step
 - ``peak_axial_force_true``, ``rms_axial_force_true``: the same from the bar's axial spring (null without a bar)
 - ``peak_axial_force_after_5s``: from the recorded rows with t ≥ 5 s (null if the run is shorter)
+  (forces: the component along each formation edge of the internal force, + = stretch, eqs. 6 and 8)
 - ``max_formation_error``: max over edges and 1 ms steps of |‖ξ_i − ξ_j‖ − rest length|
 - ``max_tracking_error``: max over recorded rows of |ξ_i − ξ_d,i|
 - ``final_goal_error``: per robot |ξ_i − goal_i| at the last recorded row; ``time_to_goal``: the first recorded time
@@ -61,6 +63,7 @@ def summarize(record: RunRecord, goal: np.ndarray, stats: dict[str, Any], config
         "steps": int(stats["steps"]),
         "record_every": int(config.record_every),
         "ramp_time": float(config.ramp_time),
+        "contacts": bool(config.contacts),
         "peak_axial_force": float(stats["peak_axial"]),
         "rms_axial_force": float(stats["rms_axial"]),
         "peak_axial_force_true": _finite_or_none(stats["peak_axial_true"]),
