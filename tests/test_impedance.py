@@ -164,3 +164,30 @@ def test_torques_are_clipped_and_counted(plant_free):
     clipped = layer.step(np.zeros((2, 6)), out)
     assert clipped > 0 and layer.clip_count == clipped and layer.clip_steps == 1
     assert np.abs(out).max() <= 1.0
+
+
+def test_tool_inertia_is_taken_out_of_the_control_twin(plant_bar):
+    """The control model lacks exactly the tool bodies: their mass, and their gravity torque −J_cᵀ m_t g."""
+    import pinocchio as pin
+
+    scene = plant_bar.scene
+    full, cut = scene.pin_control.model, plant_bar.pin_model
+    tools = scene.ids.tool_body_ids
+    m_tools = sum(float(scene.model.body_mass[b]) for b in tools)
+    assert sum(i.mass for i in full.inertias) - sum(i.mass for i in cut.inertias) == pytest.approx(m_tools, abs=1e-12)
+    q = plant_bar.home_qpos[plant_bar.pin_from_mj_q] + np.random.default_rng(5).normal(scale=0.3, size=full.nq)
+    g_full = pin.computeGeneralizedGravity(full, full.createData(), q).copy()
+    g_cut = pin.computeGeneralizedGravity(cut, cut.createData(), q).copy()
+    data = full.createData()
+    pin.computeJointJacobians(full, data, q)
+    pin.updateFramePlacements(full, data)
+    expected = np.zeros(full.nv)
+    for b in tools:
+        name = scene.model.body(b).name
+        fid = full.getFrameId(name)
+        J = pin.getFrameJacobian(full, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        r = data.oMf[fid].rotation @ scene.model.body_ipos[b]  # the tool's centre of mass from its frame, world
+        skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+        J_c = J[:3] - skew @ J[3:]
+        expected -= J_c.T @ (float(scene.model.body_mass[b]) * np.array([0.0, 0.0, -9.81]))
+    np.testing.assert_allclose(g_full - g_cut, expected, atol=1e-10)
