@@ -373,11 +373,17 @@ class _Run:
         )
 
 
-def write_run(out_dir: str | Path, result: SimResult, *, rrd_name: str = "run.rrd") -> None:
-    """Write ``run.npz``, ``rrd_name`` and ``summary.json`` into ``out_dir`` (each atomically)."""
+def write_run(out_dir: str | Path, result: SimResult, *, rrd_name: str = "run.rrd", pose_stride: int = 4) -> None:
+    """Write ``run.npz``, ``rrd_name`` and ``summary.json`` into ``out_dir`` (each atomically).
+
+    The .rrd's time series have every recorded row; its 3-D body poses every ``pose_stride``-th (25 Hz by default:
+    the bodies' transforms are most of a recording's size, ~6 MB per simulated minute at 100 Hz).
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     save_run_npz(out / "run.npz", result.record)
-    write_run_rrd(out / rrd_name, result.record, shapes=result.shapes, poses=result.poses,
+    p = result.poses
+    poses = BodyPoses(t=p.t[::pose_stride], names=p.names, xpos=p.xpos[::pose_stride], xquat=p.xquat[::pose_stride])
+    write_run_rrd(out / rrd_name, result.record, shapes=result.shapes, poses=poses,
                   recording_id=f"coopsim-{result.config.scene}-{result.config.gain}-ic{result.config.ic}")
     write_json_atomic(out / "summary.json", result.summary)
