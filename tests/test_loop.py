@@ -150,3 +150,22 @@ if __name__ == "__main__":  # print the golden values
     cfg = SimConfig(scene="bar", duration=10.0, stop_when_settled=False)
     for g in ("relaxed", "lqr"):
         print(g, run_simulation(d, dataclasses.replace(cfg, gain=g)).summary["peak_axial_force"])
+
+
+def test_checks_see_nan_and_mujoco_warnings(design):
+    """The per-row checks: a NaN anywhere in the state, readings or commands, and a MuJoCo warning counter."""
+    from sim.loop import _Run
+
+    plant = load_plant("bar")
+    run = _Run(design, SimConfig(scene="bar"), plant)
+    layer = run.layer
+    mid = plant.joint_range.mean(axis=1)
+    inv_half = 2.0 / (plant.joint_range[:, 1] - plant.joint_range[:, 0])
+    tmp = np.zeros(mid.size)
+    layer.q[:] = plant.home_qpos[plant.pin_from_mj_q]
+    assert run._check(layer, layer.q_arm, mid, inv_half, tmp, 1.0) == "duration"
+    layer.out[3] = np.nan
+    assert run._check(layer, layer.q_arm, mid, inv_half, tmp, 1.0) == "non_finite"
+    layer.out[3] = 0.0
+    run.data.warning[0].number = 1
+    assert run._check(layer, layer.q_arm, mid, inv_half, tmp, 1.0) == "mujoco_warning"
