@@ -1,7 +1,6 @@
 """Recording of one run: preallocated buffers in the loop, then ``run.npz`` and a rerun ``run.rrd``, both atomic.
 
-The loop writes row k of :class:`RunBuffer`'s arrays in place (no allocation per step); :meth:`RunBuffer.finish`
-returns a frozen :class:`RunRecord` of the rows written. ``run.npz`` holds the record's arrays under the names of
+The loop fills its own preallocated rows and hands a frozen :class:`RunRecord` over at the end. ``run.npz`` holds the record's arrays under the names of
 :data:`RUN_FIELDS`; ``run.rrd`` holds a 3-D view (the bodies' simple geometry moving, end-effector and desired paths)
 and time series of the distance, the formation error and the internal force, all sent in columns
 (``send_columns``: one call per entity, not one per step).
@@ -74,28 +73,6 @@ class RunRecord:
     def formation_error(self) -> np.ndarray:
         """distance − rest length per edge [m], shape (T, E)."""
         return self.distance - self.rest_length
-
-
-class RunBuffer:
-    """Preallocated arrays for up to ``capacity`` rows; the loop fills row k in place, then calls :meth:`finish`."""
-
-    def __init__(self, capacity: int, n_robots: int, n_edges: int, nq: int, n_arm_joints: int) -> None:
-        if capacity < 1:
-            raise ConfigError(f"RunBuffer capacity must be >= 1 row; received {capacity}")
-        sizes = {"T": capacity, "N": n_robots, "E": n_edges, "Q": nq, "J": n_arm_joints, "3": 3, "6": 6}
-        self.capacity = capacity
-        self.arrays: dict[str, np.ndarray] = {
-            name: np.full(tuple(sizes[d] for d in dims), np.nan) for name, (dims, _) in RUN_FIELDS.items()
-        }
-        for name, array in self.arrays.items():
-            setattr(self, name, array)
-
-    def finish(self, n_rows: int, edges: np.ndarray, rest_length: np.ndarray) -> RunRecord:
-        """The first ``n_rows`` rows as a :class:`RunRecord` (copies, so the buffer can be reused)."""
-        if not 0 <= n_rows <= self.capacity:
-            raise ConfigError(f"n_rows must be within 0..{self.capacity}; received {n_rows}")
-        fields = {name: array[:n_rows].copy() for name, array in self.arrays.items()}
-        return RunRecord(**fields, edges=np.asarray(edges, dtype=int), rest_length=np.asarray(rest_length, float))
 
 
 def save_run_npz(path: str | Path, record: RunRecord) -> None:

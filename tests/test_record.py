@@ -7,7 +7,7 @@ import pytest
 from controller.errors import ConfigError, ShapeError
 from sim.record import (
     BodyPoses,
-    RunBuffer,
+    RunRecord,
     describe_body_shapes,
     load_run_npz,
     read_rrd_scalars,
@@ -22,23 +22,16 @@ XML = """
 </body></worldbody></mujoco>"""
 
 
-def _record(n_rows=200, seed=0):
+def _record(n_rows=200, seed=0, n_edges=1):
     rng = np.random.default_rng(seed)
-    buf = RunBuffer(capacity=n_rows + 50, n_robots=2, n_edges=1, nq=7, n_arm_joints=7)
-    for k in range(n_rows):
-        buf.t[k] = 1e-3 * k
-        buf.xi[k] = rng.normal(size=(2, 3))
-        buf.xi_d[k] = buf.xi[k]
-        buf.xi_dot[k] = 0.0
-        buf.u[k] = 0.0
-        buf.f_int[k] = 0.0
-        buf.f_axial[k] = np.sin(k / 10.0)
-        buf.f_axial_true[k] = np.cos(k / 10.0)
-        buf.distance[k] = 0.56 + 0.01 * np.sin(k / 20.0)
-        buf.q[k] = 0.0
-        buf.tau[k] = 0.0
-        buf.platform[k] = 0.0
-    return buf.finish(n_rows, edges=np.array([[0, 1]]), rest_length=np.array([0.56]))
+    k = np.arange(n_rows)
+    xi = rng.normal(size=(n_rows, 2, 3))
+    return RunRecord(
+        t=1e-3 * k, xi=xi, xi_d=xi.copy(), xi_dot=np.zeros((n_rows, 2, 3)), u=np.zeros((n_rows, 2, 6)),
+        f_int=np.zeros((n_rows, 2, 3)), f_axial=np.sin(k / 10.0)[:, None], f_axial_true=np.cos(k / 10.0)[:, None],
+        distance=(0.56 + 0.01 * np.sin(k / 20.0))[:, None], q=np.zeros((n_rows, 7)), tau=np.zeros((n_rows, 2, 7)),
+        platform=np.zeros((n_rows, 3)), edges=np.array([[0, 1]] * n_edges), rest_length=np.full(n_edges, 0.56),
+    )
 
 
 def test_npz_round_trip(tmp_path):
@@ -78,11 +71,6 @@ def test_failed_write_keeps_the_old_file(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.npz"]
 
 
-def test_record_validates_shapes_and_buffer_bounds():
-    buf = RunBuffer(capacity=10, n_robots=2, n_edges=1, nq=7, n_arm_joints=7)
-    with pytest.raises(ConfigError, match="within 0..10"):
-        buf.finish(11, edges=np.array([[0, 1]]), rest_length=np.array([0.56]))
-    with pytest.raises(ShapeError, match=r"RunRecord.f_axial must have shape \(10, 2\)"):
-        buf.finish(10, edges=np.array([[0, 1], [1, 0]]), rest_length=np.array([0.56, 0.56]))
-    with pytest.raises(ConfigError, match="capacity"):
-        RunBuffer(capacity=0, n_robots=2, n_edges=1, nq=7, n_arm_joints=7)
+def test_record_validates_shapes():
+    with pytest.raises(ShapeError, match=r"RunRecord.f_axial must have shape \(200, 2\)"):
+        _record(n_edges=2)
