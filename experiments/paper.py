@@ -47,6 +47,7 @@ GAINS = ("relaxed", "lqr")
 #: metrics of a run's summary.json aggregated over the initial conditions: key -> (label, unit)
 METRICS = {
     "max_formation_error": ("max formation error |d − 0.56 m|", "mm"),
+    "max_desired_formation_error": ("max formation error of the desired positions ξ_d", "mm"),
     "peak_axial_force": ("peak |internal force| along the bar", "N"),
     "rms_axial_force": ("RMS internal force along the bar", "N"),
     "post_transient_peak_axial_force": (f"peak |internal force| after t = {5.0:g} s", "N"),
@@ -219,6 +220,9 @@ def collect_traces(design: Design, runs, out: Path, results: dict) -> dict[str, 
         rec = load_run_npz(out / "runs" / spec.name / "run.npz")
         xi_lin = predict_linear(design, spec, rec.t)
         results[spec.name]["linear_deviation"] = float(np.max(np.linalg.norm(rec.xi - xi_lin, axis=-1)))
+        # what the bar resists: the squeeze is about (K/N) × the error of the *desired* formation (NOTES §6)
+        d_desired = np.linalg.norm(rec.xi_d[:, 0] - rec.xi_d[:, 1], axis=-1)
+        results[spec.name]["max_desired_formation_error"] = float(np.max(np.abs(d_desired - rec.rest_length[0])))
         late = rec.t > TRANSIENT
         results[spec.name]["post_transient_peak_axial_force"] = (
             float(np.max(np.abs(rec.f_axial[late]))) if spec.scene == "bar" and late.any() else None)
@@ -255,7 +259,8 @@ def summarise(runs, results: dict, design_meta: dict, preset_name: str, wall_tim
     for scene, gains in table.items():
         if "relaxed" in gains and "lqr" in gains:
             ratios[scene] = {}
-            for key in ("max_formation_error", "peak_axial_force", "rms_axial_force", "post_transient_peak_axial_force"):
+            for key in ("max_formation_error", "max_desired_formation_error", "peak_axial_force", "rms_axial_force",
+                        "post_transient_peak_axial_force"):
                 a, b = gains["lqr"][key]["mean"], gains["relaxed"][key]["mean"]
                 ratios[scene][key] = None if a is None or b is None or b == 0 else a / b
     return {
