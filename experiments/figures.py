@@ -51,7 +51,8 @@ def _finish(fig: plt.Figure, ax: plt.Axes, path: Path, xlabel: str, ylabel: str,
 
 
 def plot_top_view(path: Path, traces: Mapping[str, Trace], title: str, n_bars: int = 6) -> None:
-    """Fig. 4: the grip points' paths seen from above, with the bar (segment ξ_1–ξ_2) drawn at a few instants."""
+    """Fig. 4: the grip points' paths seen from above, with the bar (segment ξ_1–ξ_2) drawn at ``n_bars`` instants
+    evenly spaced along the path."""
     fig, ax = plt.subplots(figsize=(6.5, 6))
     for key, trace in traces.items():
         style = dict(STYLES[key])
@@ -59,7 +60,10 @@ def plot_top_view(path: Path, traces: Mapping[str, Trace], title: str, n_bars: i
         for i in range(trace.xi.shape[1]):
             ax.plot(trace.xi[:, i, 0], trace.xi[:, i, 1], label=label if i == 0 else None, lw=1.4, **style)
         if not key.endswith("_linear"):
-            for k in np.linspace(0, len(trace.t) - 1, n_bars).astype(int):
+            # instants evenly spaced along the centroid's path, so the bars show the formation along the route
+            centroid = trace.xi[:, :, :2].mean(axis=1)
+            arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(centroid, axis=0), axis=-1))])
+            for k in np.searchsorted(arc, np.linspace(0.0, arc[-1], n_bars)).clip(0, len(arc) - 1):
                 ends = trace.xi[k, :2, :2]
                 ax.plot(ends[:, 0], ends[:, 1], color=style["color"], lw=3, alpha=0.35, solid_capstyle="round")
     first = next(iter(traces.values()))
