@@ -50,14 +50,12 @@ METRICS = {
     "max_desired_formation_error": ("max formation error of the desired positions ξ_d", "mm"),
     "peak_axial_force": ("peak |internal force| along the bar", "N"),
     "rms_axial_force": ("RMS internal force along the bar", "N"),
-    "post_transient_peak_axial_force": (f"peak |internal force| after t = {5.0:g} s", "N"),
+    "peak_axial_force_after_5s": ("peak |internal force| after t = 5 s", "N"),
     "final_goal_error": ("final goal error (worst robot)", "mm"),
     "time_to_goal": ("time to within 1 cm of the goal", "s"),
     "clip_count": ("torque clipping (joint-steps)", ""),
     "linear_deviation": ("max path deviation from the linear model", "mm"),
 }
-#: the start-up transient excluded from ``post_transient_peak_axial_force`` [s]
-TRANSIENT = 5.0
 _SCALE = {"mm": 1000.0, "N": 1.0, "s": 1.0, "": 1.0}
 
 
@@ -223,9 +221,6 @@ def collect_traces(design: Design, runs, out: Path, results: dict) -> dict[str, 
         # what the bar resists: the squeeze is about (K/N) × the error of the *desired* formation (NOTES §6)
         d_desired = np.linalg.norm(rec.xi_d[:, 0] - rec.xi_d[:, 1], axis=-1)
         results[spec.name]["max_desired_formation_error"] = float(np.max(np.abs(d_desired - rec.rest_length[0])))
-        late = rec.t > TRANSIENT
-        results[spec.name]["post_transient_peak_axial_force"] = (
-            float(np.max(np.abs(rec.f_axial[late]))) if spec.scene == "bar" and late.any() else None)
         key = f"{spec.scene}_ic{spec.ic}"
         traces.setdefault(key, {})[spec.gain] = figures.Trace(rec.t, rec.xi, rec.f_axial[:, 0])
         traces[key][f"{spec.gain}_linear"] = figures.Trace(rec.t, xi_lin)
@@ -260,7 +255,7 @@ def summarise(runs, results: dict, design_meta: dict, preset_name: str, wall_tim
         if "relaxed" in gains and "lqr" in gains:
             ratios[scene] = {}
             for key in ("max_formation_error", "max_desired_formation_error", "peak_axial_force", "rms_axial_force",
-                        "post_transient_peak_axial_force"):
+                        "peak_axial_force_after_5s"):
                 a, b = gains["lqr"][key]["mean"], gains["relaxed"][key]["mean"]
                 ratios[scene][key] = None if a is None or b is None or b == 0 else a / b
     return {

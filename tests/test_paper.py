@@ -95,7 +95,7 @@ def test_a_failed_run_is_reported_and_the_others_kept():
     runs = [paper.RunSpec("bar", "relaxed", 0, 1.0), paper.RunSpec("bar", "lqr", 0, 1.0)]
     ok = {"name": "bar_relaxed_ic0", "stop_reason": "duration", "peak_axial_force": 1.0, "rms_axial_force": 0.5,
           "max_formation_error": 0.001, "final_goal_error": [0.1, 0.2], "time_to_goal": None, "clip_count": 0,
-          "linear_deviation": 0.002, "post_transient_peak_axial_force": None}
+          "linear_deviation": 0.002, "peak_axial_force_after_5s": None}
     results = {"bar_relaxed_ic0": ok, "bar_lqr_ic0": {"name": "bar_lqr_ic0", "error": "SimulationError: boom"}}
     meta = {"cost_final": 1.0, "baseline_cost": 2.0, "iterations": 3, "stop_reason": "gradient_norm"}
     summary = paper.summarise(runs, results, meta, "fast", 1.0)
