@@ -243,19 +243,19 @@ class ImpedanceLayer:
                                             np.asarray(layout.sensor_rotation, float))
         self._sens_loc = np.zeros((n, 6, 1))
         self.carried_mass = np.asarray(layout.tool_mass, float) + np.asarray(layout.grip_mass, float)
-        self._plat_v_tuple = tuple(int(x) for x in plat_v)
         self._v_prev: tuple[float, float, float] | None = None
         self._first = True
         self._sensor: np.ndarray | None = None
         self._sensor_col: np.ndarray | None = None
         self._sens_loc_t = self._sens_loc.reshape(n, 2, 3).transpose(0, 2, 1)
         self._jt_w, self._jt_y = self._JtYW[:, 0], self._JtYW[:, 1]
+        self._cs_flat = self._cs.reshape(2)
         # the hot path's references, unpacked once per step
-        self._hot = (model, self.data, z, self.q, self.v, self._a_fk, self._a_id, self._plat_v_tuple, self._frames,
-                     self._j_blocks, self._drift_rows, self._H_rows, self._j_rows, self._twist, self._wrench_map,
-                     self._sens_loc, self._R, self._wrench_t, self._H, self._csH, self._cs, self.G, out, self._J,
-                     self._Jt, self._qdd0, self._tmp6, self._b, self._rhs, self._JJt, self._YW, self._JtYW,
-                     self._qdd_buf, self._arm_slice)
+        self._hot = (model, self.data, z, self.q, self.v, self._a_fk, self._a_id, tuple(int(x) for x in plat_v),
+                     self._frames, self._j_blocks, self._drift_rows, self._H_rows, self._j_rows, self._twist, self._wrench_map, self._sens_loc, self._R, self._wrench_t, self._H, self._csH,
+                     self._cs, self._cs_flat, self._yaw_q, self.G, self._z_g, out, self._J, self._Jt, self._qdd0,
+                     self._tmp6, self._b, self._rhs, self._JJt, self._YW, self._JtYW, self._qdd_buf, self._arm_slice,
+                     self._jt_w, self._jt_y, self._friction, self._inv_lim, self._ratio)
         self._inv_dt = 1.0 / dt
         self._ramp_scale = 1.0
         self.clip_count = 0  # torque entries clipped so far
@@ -305,12 +305,12 @@ class ImpedanceLayer:
         (~1 mrad at 1 rad/s) against the frame it was measured in.
         """
         (model, data, z, q, v, a_fk, a_id, (i0, i1, i2), frames, j_blocks, drift_rows, h_rows, j_rows, twist,
-         wrench_map, sens_loc, R, wrench_t, H, csH, cs, G, gz_out, J, Jt, qdd0, tmp6, b, rhs, JJt, yw, jt_yw, qdd,
-         arm_slice) = self._hot
+         wrench_map, sens_loc, R, wrench_t, H, csH, cs, cs_flat, yaw_q, G, z_g, gz_out, J, Jt, qdd0, tmp6, b, rhs, JJt,
+         yw, jt_yw, qdd, arm_slice, jt_w, jt_y, friction, inv_lim, ratio) = self._hot
         lwa = pin.LOCAL_WORLD_ALIGNED
         # kinematics with q̈ = [q̈_p, 0]: placements, Jacobians, drift accelerations (three scalars: plain floats)
         v0, v1, v2 = float(v[i0]), float(v[i1]), float(v[i2])
-        p0, p1, p2 = self._v_prev if self._v_prev is not None else (v0, v1, v2)
+        p0, p1, p2 = self._v_prev or (v0, v1, v2)
         self._v_prev = (v0, v1, v2)
         inv = self._inv_dt
         a_fk[i0] = a_id[i0] = (v0 - p0) * inv
@@ -324,7 +324,7 @@ class ImpedanceLayer:
             h_row[:] = pin.updateFramePlacement(model, data, fid).homogeneous[:3]
         if not self._J_view:
             j_rows.take(self._arm_v, axis=1, out=J)
-        np.matmul(j_rows, v, out=twist)
+        np.dot(j_rows, v, out=twist)
         if self._first:
             self.xi_d[:] = self.xi
             self._first = False
@@ -334,11 +334,11 @@ class ImpedanceLayer:
         np.matmul(wrench_map, self._sensor_col, out=sens_loc)
         np.matmul(R, self._sens_loc_t, out=wrench_t)
         # everything linear: [u ; ẍ* − c ; q̈_0 ; ξ_d⁺ ; a ; platform ; edges] = G z
-        yaw = float(z[self._yaw_q])
-        cs[0, 0] = math.cos(yaw)
-        cs[1, 0] = math.sin(yaw)
+        yaw = z[yaw_q]
+        cs_flat[0] = math.cos(yaw)
+        cs_flat[1] = math.sin(yaw)
         np.multiply(H, cs, out=csH)
-        np.matmul(G, self._z_g, out=gz_out)
+        np.dot(G, z_g, out=gz_out)  # np.dot: less call overhead than np.matmul, the same BLAS gemv
         # q̈* = q̈_0 + Jᵀ y, (JJᵀ) y = b − J q̈_0. YW is a view of z's [wrench ; rhs] as the columns of a (6N, 2)
         # matrix, so that one matmul gives Jᵀ W and Jᵀ y; MuJoCo's Cholesky (cheaper to call than LAPACK's) solves
         # for y in place
@@ -349,17 +349,16 @@ class ImpedanceLayer:
             raise np.linalg.LinAlgError("the grip-point Jacobians are singular (Cholesky of J Jᵀ lost rank)")
         mujoco.mju_cholSolve(rhs, JJt, rhs)
         np.matmul(Jt, yw, out=jt_yw)
-        np.add(self._jt_y, qdd0, out=qdd)
+        np.add(jt_y, qdd0, out=qdd)
         if self._qdd is None:
             a_id[self._arm_v] = qdd
         # τ = M_aa q̈* + [M_ap q̈_p + h]_a + d_j q̇ + Jᵀ W (one rnea with the arm accelerations; no mass matrix is
         # formed; the joints' viscous friction, which rnea omits, from G)
         tau_id = pin.rnea(model, data, q, v, a_id)
-        np.add(self._jt_w, tau_id[arm_slice] if arm_slice is not None else tau_id[self._arm_v], out=out)
-        out += self._friction
-        r = self._ratio
-        np.multiply(out, self._inv_lim, out=r)
-        if float(r @ r) < 1.0:  # Σ (τ_i/τ_max,i)² < 1: every |τ_i| < τ_max,i, nothing to clip (the common case)
+        np.add(jt_w, tau_id[arm_slice] if arm_slice is not None else tau_id[self._arm_v], out=out)
+        np.add(out, friction, out=out)
+        np.multiply(out, inv_lim, out=ratio)
+        if ratio.dot(ratio) < 1.0:  # Σ (τ_i/τ_max,i)² < 1: every |τ_i| < τ_max,i, nothing to clip (the common case)
             return 0
         tau = self._tau
         tau[:] = out

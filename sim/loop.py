@@ -217,10 +217,13 @@ class _Run:
         cmd_out = ctrl[plat_slice] if plat_slice else np.zeros(3)
         p_qpos = plant.platform_qpos
         pq_slice = _contiguous(p_qpos)
+        plat_pose = qpos[pq_slice] if pq_slice else None  # a view of the platform's (x, y, yaw)
         edge_out, plat_features = layer.edge_out, layer.platform_features
         axial_dof = plant.axial_dof
         qfrc_passive = d.qfrc_passive
-        follower = self.follower
+        command = self.follower.compute_command
+        step = layer.step
+        advance = layer.advance
         mid = plant.joint_range.mean(axis=1)
         inv_half = 2.0 / (plant.joint_range[:, 1] - plant.joint_range[:, 0])  # 0 for unlimited joints
         arm_q_slice = _contiguous(plant.layout.q_index)
@@ -235,6 +238,7 @@ class _Run:
         row = 0
         k = 0
         progress_every = max(every, (n_steps // 100) // every * every)
+        mj_step = mujoco.mj_step
         wall0 = time.perf_counter()
 
         for k in range(n_steps + 1):
@@ -248,12 +252,11 @@ class _Run:
                 if s >= 1.0:
                     ramp = 0.0
             try:
-                layer.step(sens, tau_out)  # sensors: the readings of the last mj_step (one step old)
+                step(sens, tau_out)  # sensors: the readings of the last mj_step (one step old)
             except np.linalg.LinAlgError:
                 stop_reason = "singular"
                 break
-            pose = qpos[pq_slice].tolist() if pq_slice else qpos[p_qpos].tolist()
-            follower.compute_command(pose, plat_features.tolist(), cmd_out)
+            command(plat_pose.tolist() if pq_slice else qpos[p_qpos].tolist(), plat_features.tolist(), cmd_out)
             # every step: the edges' force difference and length (for the internal force along the bar at the full
             # rate, eqs. 6 and 8, evaluated after the loop) and the bar's axial spring force, the ground truth
             hist_edges[k] = edge_out
@@ -284,8 +287,8 @@ class _Run:
                 ctrl[plant.arm_actuators] = tau_out
             if not plat_slice:
                 ctrl[plant.platform_actuators] = cmd_out
-            mujoco.mj_step(m, d)
-            layer.advance()
+            mj_step(m, d)
+            advance()
             if new_row:  # the poses of the row just written (state t_k): mj_step's forward pass made them
                 pose_pos[row - 1] = xpos
                 pose_quat[row - 1] = xquat
