@@ -1,4 +1,11 @@
-"""Checks that a design fits a scene and an initial condition, with messages that name what was expected."""
+"""What only the simulator can check about a design: that it fits the scene and has the initial condition asked for.
+
+A design's own keys, shapes, finiteness and edges are validated once, by ``controller.io.Design`` (built in memory or
+read by ``controller.io.load_design``). Other objects with the same fields (the tests' small designs) are checked
+where the simulator uses them: the impedance layer checks the shapes of K, x_e and the impedance and the edges (with
+``controller.rigidity.validate_edges``, the design's own checker), :func:`sim.frame_map.fit_frame_map` the formation
+of x0.
+"""
 
 from __future__ import annotations
 
@@ -6,45 +13,17 @@ from typing import Any
 
 import numpy as np
 
-from controller.errors import ConfigError, ShapeError
-
-#: design field -> shape in terms of N robots, E edges, S initial conditions
-DESIGN_FIELDS: dict[str, tuple[str, ...]] = {
-    "K": ("6N", "9N"),
-    "K_lqr": ("6N", "9N"),
-    "x_e": ("9N",),
-    "x0": ("S", "9N"),
-    "edges": ("E", "2"),
-    "imp_M": ("3", "3"),
-    "imp_D": ("3", "3"),
-    "imp_K": ("3", "3"),
-}
+from controller.errors import ConfigError
 
 
 def check_design(design: Any, n_robots: int, ic: int) -> None:
-    """Raise :class:`ConfigError`/:class:`ShapeError` unless ``design`` is for ``n_robots`` and has row ``ic``."""
-    missing = [name for name in (*DESIGN_FIELDS, "n_robots") if not hasattr(design, name)]
-    if missing:
-        raise ConfigError(f"the design lacks {missing}; a design has {sorted((*DESIGN_FIELDS, 'n_robots'))}")
+    """Raise :class:`ConfigError` unless ``design`` is for the scene's ``n_robots`` arms and has initial condition ``ic``."""
     if int(design.n_robots) != n_robots:
-        raise ConfigError(f"the design is for {int(design.n_robots)} robots; the scene has {n_robots} arms")
-    x0 = np.asarray(design.x0)
-    sizes = {"6N": 6 * n_robots, "9N": 9 * n_robots, "S": x0.shape[0] if x0.ndim else -1,
-             "E": np.shape(design.edges)[0] if np.ndim(design.edges) else -1, "2": 2, "3": 3}
-    for name, dims in DESIGN_FIELDS.items():
-        value = np.asarray(getattr(design, name))
-        expected = tuple(sizes[d] for d in dims)
-        if value.shape != expected:
-            raise ShapeError(f"design.{name} must have shape {expected} {dims} for N={n_robots}; "
-                             f"received {value.shape}")
-        if not np.all(np.isfinite(value)):
-            raise ConfigError(f"design.{name} holds NaN or Inf")
-    edges = np.asarray(design.edges)
-    if sizes["E"] < 1 or np.any(edges < 0) or np.any(edges >= n_robots) or np.any(edges[:, 0] == edges[:, 1]):
-        raise ConfigError(f"design.edges must be pairs of distinct robots among 0..{n_robots - 1}; "
-                          f"received {edges.tolist()}")
-    if not 0 <= ic < sizes["S"]:
-        raise ConfigError(f"initial condition {ic} out of range; the design has {sizes['S']} (0..{sizes['S'] - 1})")
+        raise ConfigError(f"the design is for {int(design.n_robots)} robots; the scene has {n_robots} arms "
+                          f"(expected a design with n_robots = {n_robots})")
+    n_ic = int(np.shape(design.x0)[0]) if np.ndim(design.x0) == 2 else 0
+    if not 0 <= ic < n_ic:
+        raise ConfigError(f"initial condition {ic} out of range; the design has {n_ic} (0..{n_ic - 1})")
 
 
 def initial_offset(design: Any, ic: int, tol: float = 1e-6) -> np.ndarray:

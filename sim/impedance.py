@@ -43,6 +43,7 @@ import numpy as np
 import pinocchio as pin
 
 from controller.errors import ConfigError, ShapeError
+from controller.rigidity import validate_edges
 from sim.control_map import (
     LawParameters,
     build_feature_map,
@@ -165,7 +166,9 @@ class ImpedanceLayer:
                              f"{np.shape(K)} and {np.shape(x_e)}")
         if not (np.isfinite(payload_mass) and payload_mass >= 0):
             raise ConfigError(f"payload_mass must be finite and >= 0 [kg]; received {payload_mass}")
-        self.edges = np.zeros((0, 2), int) if edges is None else np.asarray(edges, int).reshape(-1, 2)
+        # edges: pairs of distinct robots (controller.rigidity's one checker; a Design has passed it already)
+        self.edges = np.zeros((0, 2), int) if edges is None else \
+            np.array(validate_edges(np.asarray(edges).reshape(-1, 2).tolist(), n), dtype=int).reshape(-1, 2)
         params = LawParameters(
             K=np.asarray(K, float), x_e=np.asarray(x_e, float), M=np.asarray(M, float), D=np.asarray(D, float),
             Kimp=np.asarray(Kimp, float), rot_stiffness=gains.rot_stiffness, rot_damping=gains.rot_damping,

@@ -152,6 +152,8 @@ def test_bad_input(plant_free):
         ImpedanceLayer(plant_free.pin_model, lay, np.zeros((6, 9)), np.zeros(18), M, D, K)
     with pytest.raises(ShapeError, match="impedance M"):
         ImpedanceLayer(plant_free.pin_model, lay, np.zeros((12, 18)), np.zeros(18), np.eye(2), D, K)
+    with pytest.raises(ConfigError, match="refers to robot 2, which does not exist"):
+        ImpedanceLayer(plant_free.pin_model, lay, np.zeros((12, 18)), np.zeros(18), M, D, K, edges=np.array([[0, 2]]))
 
 
 def test_torques_are_clipped_and_counted(plant_free):
