@@ -254,11 +254,14 @@ class ImpedanceLayer:
         self._jt_w, self._jt_y = self._JtYW[:, 0], self._JtYW[:, 1]
         self._cs_flat = self._cs.reshape(2)
         # the hot path's references, unpacked once per step
+        # per grip frame: (frame id, its Jacobian rows, its drift row, its [R | p] rows), zipped once
+        self._frame_rows = tuple(zip(self._frames, self._j_blocks, self._drift_rows, self._H_rows, strict=True))
         self._hot = (model, self.data, z, self.q, self.v, self._a_fk, self._a_id, tuple(int(x) for x in plat_v),
-                     self._frames, self._j_blocks, self._drift_rows, self._H_rows, self._j_rows, self._twist, self._wrench_map, self._sens_loc, self._R, self._wrench_t, self._H, self._csH,
-                     self._cs, self._cs_flat, self._yaw_q, self.G, self._z_g, out, self._J, self._Jt, self._qdd0,
-                     self._tmp6, self._b, self._rhs, self._JJt, self._YW, self._JtYW, self._qdd_buf, self._arm_slice,
-                     self._jt_w, self._jt_y, self._friction, self._inv_lim, self._ratio)
+                     self._frame_rows, self._j_rows, self._twist, self._wrench_map, self._sens_loc, self._R,
+                     self._wrench_t, self._H, self._csH, self._cs, self._cs_flat, self._yaw_q, self.G, self._z_g, out,
+                     self._J, self._Jt, self._qdd0, self._tmp6, self._b, self._rhs, self._JJt, self._YW, self._JtYW,
+                     self._qdd_buf, self._arm_slice, self._jt_w, self._jt_y, self._friction, self._inv_lim,
+                     self._ratio)
         self._inv_dt = 1.0 / dt
         self._ramp_scale = 1.0
         self.clip_count = 0  # torque entries clipped so far
@@ -307,8 +310,7 @@ class ImpedanceLayer:
         grip frame's orientation now; the readings are one step old, so the force is turned by at most |ω| Δt
         (~1 mrad at 1 rad/s) against the frame it was measured in.
         """
-        (model, data, z, q, v, a_fk, a_id, (i0, i1, i2), frames, j_blocks, drift_rows, h_rows, j_rows, twist,
-         wrench_map, sens_loc, R, wrench_t, H, csH, cs, cs_flat, yaw_q, G, z_g, gz_out, J, Jt, qdd0, tmp6, b, rhs, JJt,
+        (model, data, z, q, v, a_fk, a_id, (i0, i1, i2), frame_rows, j_rows, twist, wrench_map, sens_loc, R, wrench_t, H, csH, cs, cs_flat, yaw_q, G, z_g, gz_out, J, Jt, qdd0, tmp6, b, rhs, JJt,
          yw, jt_yw, qdd, arm_slice, jt_w, jt_y, friction, inv_lim, ratio) = self._hot
         lwa = pin.LOCAL_WORLD_ALIGNED
         # kinematics with q̈ = [q̈_p, 0]: placements, Jacobians, drift accelerations (three scalars: plain floats)
@@ -321,7 +323,7 @@ class ImpedanceLayer:
         a_fk[i2] = a_id[i2] = (v2 - p2) * inv
         pin.forwardKinematics(model, data, q, v, a_fk)
         pin.computeJointJacobians(model, data)
-        for fid, j_block, c_row, h_row in zip(frames, j_blocks, drift_rows, h_rows, strict=True):
+        for fid, j_block, c_row, h_row in frame_rows:
             j_block[:] = pin.getFrameJacobian(model, data, fid, lwa)
             c_row[:] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector
             h_row[:] = pin.updateFramePlacement(model, data, fid).homogeneous[:3]

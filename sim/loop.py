@@ -159,6 +159,7 @@ class _Run:
         m.opt.disableflags = (m.opt.disableflags & ~flag) | (0 if config.contacts else flag)
         self.dt = float(m.opt.timestep)
         self.data = d = mujoco.MjData(m)
+        self._warnings = d.warning.number  # a live view of MuJoCo's warning counters
         d.qpos[:] = plant.home_qpos
         d.qvel[:] = 0.0
         mujoco.mj_forward(m, d)
@@ -331,7 +332,7 @@ class _Run:
         """The stop reason found at a recorded row ("duration" = none)."""
         if not math.isfinite(float(layer.out.sum())):  # G z carries any NaN of the state or the readings into out
             return "non_finite"
-        if self.data.warning.number.any():
+        if self._warnings.any():
             return "mujoco_warning"
         np.subtract(q_arm, mid, out=tmp)
         np.abs(tmp, out=tmp)
