@@ -254,8 +254,12 @@ class ImpedanceLayer:
         self._jt_w, self._jt_y = self._JtYW[:, 0], self._JtYW[:, 1]
         self._cs_flat = self._cs.reshape(2)
         # the hot path's references, unpacked once per step
-        # per grip frame: (frame id, its Jacobian rows, its drift row, its [R | p] rows), zipped once
-        self._frame_rows = tuple(zip(self._frames, self._j_blocks, self._drift_rows, self._H_rows, strict=True))
+        # per grip frame, zipped once: frame id, its Jacobian rows, drift row and [R | p] rows, and its placement in
+        # data.oMf (a live reference: getFrameJacobian stores oMi[parent] · placement there, so no
+        # updateFramePlacement is needed)
+        placements = [self.data.oMf[f] for f in self._frames]
+        self._frame_rows = tuple(zip(self._frames, self._j_blocks, self._drift_rows, self._H_rows, placements,
+                                     strict=True))
         self._hot = (model, self.data, z, self.q, self.v, self._a_fk, self._a_id, tuple(int(x) for x in plat_v),
                      self._frame_rows, self._j_rows, self._twist, self._wrench_map, self._sens_loc, self._R,
                      self._wrench_t, self._H, self._csH, self._cs, self._cs_flat, self._yaw_q, self.G, self._z_g, out,
@@ -323,10 +327,10 @@ class ImpedanceLayer:
         a_fk[i2] = a_id[i2] = (v2 - p2) * inv
         pin.forwardKinematics(model, data, q, v, a_fk)
         pin.computeJointJacobians(model, data)
-        for fid, j_block, c_row, h_row in frame_rows:
-            j_block[:] = pin.getFrameJacobian(model, data, fid, lwa)
+        for fid, j_block, c_row, h_row, o_m_f in frame_rows:
+            j_block[:] = pin.getFrameJacobian(model, data, fid, lwa)  # also updates data.oMf[fid], i.e. o_m_f
             c_row[:] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector
-            h_row[:] = pin.updateFramePlacement(model, data, fid).homogeneous[:3]
+            h_row[:] = o_m_f.homogeneous[:3]
         if not self._J_view:
             j_rows.take(self._arm_v, axis=1, out=J)
         np.dot(j_rows, v, out=twist)

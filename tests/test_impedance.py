@@ -9,6 +9,7 @@ the 10–90 % rise time (1.196 s) and the value at 2 s, each within 5 % of the m
 
 import mujoco
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from controller.errors import ConfigError, ShapeError
@@ -53,6 +54,10 @@ def test_fused_step_matches_reference(scene, plant_free, plant_bar):
     layer._lim[:] = 1e9  # compare unclipped torques
     layer._inv_lim[:] = 1e-9
     layer.step(sensor, out)
+    # the grip placements are read from data.oMf, which getFrameJacobian updates (no updateFramePlacement call)
+    for i, fid in enumerate(plant.layout.ee_frames):
+        np.testing.assert_array_equal(layer._H_rows[i],
+                                      pin.updateFramePlacement(plant.pin_model, layer.data, fid).homogeneous[:3])
     # the reference, from the same state: ξ_d = ξ at the first step, platform acceleration 0, previous acc 0
     xi, xi_dot = layer.xi.copy(), layer.xi_dot.copy()
     x = np.concatenate([np.concatenate([xi[i], xi[i], xi_dot[i]]) for i in range(n)])
