@@ -11,7 +11,8 @@ on the machine disturbs all of them alike:
 - the full loop (Pinocchio impedance + platform law + ``mj_step``), recording off (``SimConfig.record=False``: the
   checks still run every 10 steps) and on (rows every 10 steps, then ``run.npz``, ``run.rrd`` and ``summary.json``
   written to a temporary directory; the writing is timed and included);
-- their ratios to plain ``mj_step``, and the control layer's cost per step, (1/loop_off − 1/plain) [µs].
+- their ratios to plain ``mj_step``, and the control layer's cost per step, (1/loop_off − 1/plain) [µs];
+- the machine's 1-minute load average before and after (another busy core slows every measurement).
 
 Without ``--design`` it designs the ``fast`` preset in-process first (~2 s). One BLAS thread, like the command-line
 tools. The loop uses the relaxed gain from initial condition 0 for ``--duration`` simulated seconds (no early stop).
@@ -20,6 +21,7 @@ tools. The loop uses the relaxed gain from initial condition 0 for ``--duration`
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import tempfile
@@ -86,6 +88,7 @@ def main(argv: list[str] | None = None) -> int:
         design = load_design(args.design)
     load_plant(args.scene)  # scene and Pinocchio twin loaded once, outside the timings
     n_steps = int(round(args.duration * 1000))
+    load_before = os.getloadavg()[0]
     plain, plain_contacts, off, on, on_total = [], [], [], [], []
     for _ in range(args.repeats):
         plain.append(_plain_steps_per_s(args.scene, n_steps, contacts=False))
@@ -102,7 +105,8 @@ def main(argv: list[str] | None = None) -> int:
         return (f"{name:<44} {best:9.0f} steps/s  {best * dt:5.1f}x real time  (median {med:8.0f}, "
                 f"{med * dt:5.1f}x)")
 
-    print(f"scene {args.scene}, {n_steps} steps of 1 ms per run, best of {args.repeats} interleaved repetitions")
+    print(f"scene {args.scene}, {n_steps} steps of 1 ms per run, best of {args.repeats} interleaved repetitions; "
+          f"1-min load average {load_before:.2f} before, {os.getloadavg()[0]:.2f} after ({os.cpu_count()} cores)")
     print(line("plain mj_step (contacts off, as the loop)", plain))
     print(line("plain mj_step (contacts on)", plain_contacts))
     print(line("full loop, recording off", off))
