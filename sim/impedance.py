@@ -27,8 +27,9 @@ desired and actual positions, the twists, the wrenches, the grip frames' rotatio
 joints — except for the Jacobian solve. So the team's feedback u = −K (x − x_e), the impedance law, the posture term
 and the controller's Euler step of ξ_d are one precomputed matrix G (:mod:`sim.control_map`, one matmul per step);
 Pinocchio's outputs are written straight into z's slices; M_aa q̈* + h comes from one ``rnea`` with the arm
-accelerations q̈* (no mass matrix is formed). :mod:`sim.impedance_reference` is the same law written plainly, arm by
-arm, for the tests.
+accelerations q̈* (no mass matrix is formed). Where numba is installed, :mod:`sim.kernels` does the numpy part in
+two compiled calls instead of ~15 (~10 µs less per step). :mod:`sim.impedance_reference` is the same law written
+plainly, arm by arm, for the tests.
 
 Frames: world; Jacobians, twists and accelerations LOCAL_WORLD_ALIGNED (linear part first). Units: SI.
 """
@@ -44,6 +45,7 @@ import pinocchio as pin
 
 from controller.errors import ConfigError, ShapeError
 from controller.rigidity import validate_edges
+from sim import kernels
 from sim.control_map import (
     LawParameters,
     build_feature_map,
@@ -143,7 +145,9 @@ class ImpedanceLayer:
     ``K``, ``x_e``: the gain (6N × 9N) and goal (9N,) in the scene's coordinates, u = −K (x − x_e). ``M``, ``D``,
     ``Kimp``: the 3 × 3 translational impedance [kg], [N·s/m], [N/m]. ``payload_mass`` [kg]: the object whose weight
     is fed forward (0 without one). ``dt`` [s]: the step of the controller's Euler integration of ξ_d. ``edges``
-    (E, 2): formation edges whose force difference and length :attr:`edge_out` provides every step.
+    (E, 2): formation edges whose force difference and length :attr:`edge_out` provides every step. ``compiled``:
+    the linear part of the step in :mod:`sim.kernels`' two numba kernels (None: when numba is installed; False: the
+    numpy path, which does not need it; the two agree to round-off, ~1e-13 relative in ξ over a 10 s run).
 
     Per step: :meth:`update` (Pinocchio at (q, v, q̈_p)), :meth:`set_wrist_wrenches` (sensor readings), then
     :meth:`torques` (writes the clipped arm torques into the given output array), and after the physics step
@@ -153,7 +157,8 @@ class ImpedanceLayer:
 
     def __init__(self, model: pin.Model, layout: ArmLayout, K: np.ndarray, x_e: np.ndarray, M: np.ndarray,
                  D: np.ndarray, Kimp: np.ndarray, *, payload_mass: float = 0.0, dt: float = 1e-3,
-                 gains: ImpedanceGains | None = None, edges: np.ndarray | None = None) -> None:
+                 gains: ImpedanceGains | None = None, edges: np.ndarray | None = None,
+                 compiled: bool | None = None) -> None:
         self.model, self.layout = model, layout
         self.gains = gains = gains or ImpedanceGains()
         n, nj, nv = layout.n_robots, layout.n_arm_joints, model.nv
@@ -268,6 +273,20 @@ class ImpedanceLayer:
                      self._ratio)
         self._inv_dt = 1.0 / dt
         self._ramp_scale = 1.0
+        # the compiled kernels of sim.kernels (numba) for the linear part of the step: by default when numba is
+        # installed and the arms' dofs are contiguous (views, no gathers)
+        contiguous = self._J_view and self._qdd is not None
+        if compiled and not (kernels.AVAILABLE and contiguous):
+            raise ConfigError("compiled=True needs numba installed and the arms' dofs contiguous in Pinocchio's v")
+        self.compiled = bool(kernels.AVAILABLE and contiguous if compiled is None else compiled)
+        if self.compiled:
+            self._g_ptr, self._g_idx, self._g_rc = kernels.csr_pattern(self.G0, self.Gu)
+            self._g_val = self.G[self._g_rc]
+            self._kernel_args = (self._j_rows, self.v, None, self._wrench_map, z, self._g_ptr, self._g_idx,
+                                 self._g_val, out, self._JJt, np.zeros(6), self._arm_slice.start,
+                                 self._arm_slice.stop, zb.H.start, zb.twist.start, zb.cH.start, zb.sH.start,
+                                 zb.wrench.start, zb.rhs.start, self._yaw_q, ob.b.start, ob.qdd0.start, self._qdd,
+                                 self._jt_w, n, 1e-12)
         self.clip_count = 0  # torque entries clipped so far
         self.clip_steps = 0  # steps with at least one clipped torque
 
@@ -297,6 +316,8 @@ class ImpedanceLayer:
         self._ramp_scale = float(scale)
         np.multiply(self.Gu, self._ramp_scale, out=self.G)
         self.G += self.G0
+        if self.compiled:
+            self._g_val[:] = self.G[self._g_rc]
 
     # --- one control step ------------------------------------------------------------------------------------
 
@@ -337,6 +358,16 @@ class ImpedanceLayer:
         if self._first:
             self.xi_d[:] = self.xi
             self._first = False
+        if self.compiled:  # the same arithmetic in two compiled calls (sim.kernels)
+            if sensor is not self._sensor:
+                args = self._kernel_args
+                self._sensor, self._kernel_args = sensor, args[:2] + (sensor,) + args[3:]
+            if not kernels.linear_middle(*self._kernel_args):
+                raise np.linalg.LinAlgError("the grip-point Jacobians are singular (Cholesky of J Jᵀ lost rank)")
+            tau_id = pin.rnea(model, data, q, v, a_id)
+            if kernels.torque_tail(jt_w, tau_id, arm_slice.start, friction, inv_lim, out) < 1.0:
+                return 0
+            return self._clip(out)
         # the measured wrench at the grip point, world frame
         if sensor is not self._sensor:  # the loop passes the same view of MuJoCo's sensordata every step
             self._sensor, self._sensor_col = sensor, sensor[:, :, None]
@@ -369,6 +400,10 @@ class ImpedanceLayer:
         np.multiply(out, inv_lim, out=ratio)
         if ratio.dot(ratio) < 1.0:  # Σ (τ_i/τ_max,i)² < 1: every |τ_i| < τ_max,i, nothing to clip (the common case)
             return 0
+        return self._clip(out)
+
+    def _clip(self, out: np.ndarray) -> int:
+        """Clip ``out`` to ±τ_max in place; count the clipped entries."""
         tau = self._tau
         tau[:] = out
         np.maximum(tau, self._neg_lim, out=out)

@@ -13,6 +13,7 @@ import pinocchio as pin
 import pytest
 
 from controller.errors import ConfigError, ShapeError
+from sim import kernels
 from sim.impedance import ArmLayout, ImpedanceGains, ImpedanceLayer, compute_object_force
 from sim.impedance_reference import reference_torques, reference_wrench
 from sim.plant import build_plant
@@ -30,23 +31,29 @@ def plant_bar():
     return build_plant("bar")
 
 
-def _layer(plant, gain=None, x_e=None, payload=None):
+def _layer(plant, gain=None, x_e=None, payload=None, compiled=None):
     n = plant.n_robots
     gain = np.zeros((6 * n, 9 * n)) if gain is None else gain
     x_e = np.zeros(9 * n) if x_e is None else x_e
     return ImpedanceLayer(plant.pin_model, plant.layout, gain, x_e, M, D, K,
                           payload_mass=plant.payload_mass if payload is None else payload, dt=1e-3,
-                          edges=np.array([[0, 1]]))
+                          edges=np.array([[0, 1]]), compiled=compiled)
 
 
+#: the numpy path always; the compiled kernels (sim.kernels) where numba is installed
+PATHS = [False, pytest.param(True, marks=pytest.mark.skipif(not kernels.AVAILABLE, reason="numba not installed"))]
+
+
+@pytest.mark.parametrize("compiled", PATHS)
 @pytest.mark.parametrize("scene", ["free", "bar"])
-def test_fused_step_matches_reference(scene, plant_free, plant_bar):
+def test_fused_step_matches_reference(scene, compiled, plant_free, plant_bar):
     plant = plant_free if scene == "free" else plant_bar
     rng = np.random.default_rng(3)
     n = plant.n_robots
     gain = rng.normal(scale=0.3, size=(6 * n, 9 * n))
     x_e = rng.normal(size=9 * n)
-    layer = _layer(plant, gain, x_e)
+    layer = _layer(plant, gain, x_e, compiled=compiled)
+    assert layer.compiled == compiled
     layer.q[:] = plant.home_qpos[plant.pin_from_mj_q] + rng.normal(scale=0.2, size=layer.q.size)
     layer.v[:] = rng.normal(scale=0.5, size=layer.v.size)
     sensor = rng.normal(scale=5.0, size=(n, 6))
@@ -161,8 +168,9 @@ def test_bad_input(plant_free):
         ImpedanceLayer(plant_free.pin_model, lay, np.zeros((12, 18)), np.zeros(18), M, D, K, edges=np.array([[0, 2]]))
 
 
-def test_torques_are_clipped_and_counted(plant_free):
-    layer = _layer(plant_free)
+@pytest.mark.parametrize("compiled", PATHS)
+def test_torques_are_clipped_and_counted(plant_free, compiled):
+    layer = _layer(plant_free, compiled=compiled)
     layer.q[:] = plant_free.home_qpos[plant_free.pin_from_mj_q]
     out = np.zeros(14)
     layer._lim[:] = 1.0  # [N·m]: the holding torques of joints 2 and 4 exceed it

@@ -1,0 +1,132 @@
+"""Optional compiled kernels (numba) for the linear part of one impedance step; used when numba is installed.
+
+:meth:`sim.impedance.ImpedanceLayer.step` spends most of its time not computing but calling: about fifteen numpy and
+MuJoCo calls of 0.5–2 µs each for products of a few dozen numbers. :func:`linear_middle` does the same arithmetic
+in one call — the grip twists J v, the wrenches W_i = diag(R_i, R_i) T_i s_i, [cos θ H ; sin θ H], out = G z over G's
+nonzeros (CSR), b − J q̈_0, the Cholesky factor of J Jᵀ and the solve, Jᵀ W and q̈* = q̈_0 + Jᵀ y — and
+:func:`torque_tail` the torque sum and the clip test. The numbers are those of the numpy path up to the order of
+the sums (BLAS's blocked sums against plain loops): ~1e-13 relative in ξ over a 10 s run. Without numba
+(``AVAILABLE`` False) the layer uses its numpy path only.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+try:
+    import numba
+except ImportError:  # optional: the numpy path is complete without it
+    numba = None
+
+AVAILABLE = numba is not None
+
+
+def _linear_middle(j_rows, v, sens, wrench_map, z, g_ptr, g_idx, g_val, out, jjt, loc, c0, c1, z_h, z_twist, z_ch,
+                   z_sh, z_wrench, z_rhs, yaw_q, o_b, o_qdd0, qdd, jt_w, n, mindiag):
+    """The step between Pinocchio's kinematics and its rnea (see the module docstring); False if J Jᵀ lost rank."""
+    m6 = 6 * n
+    nv = v.shape[0]
+    na = c1 - c0
+    for r in range(m6):  # twist = J v
+        acc = 0.0
+        for c in range(nv):
+            acc += j_rows[r, c] * v[c]
+        z[z_twist + r] = acc
+    for i in range(n):  # W_i: the reading moved to the grip point (T_i), then turned into the world by R_i
+        for r in range(6):
+            acc = 0.0
+            for c in range(6):
+                acc += wrench_map[i, r, c] * sens[i, c]
+            loc[r] = acc
+        h = z_h + 12 * i
+        for a in range(3):
+            f = 0.0
+            m = 0.0
+            for b in range(3):
+                rab = z[h + 4 * a + b]
+                f += rab * loc[b]
+                m += rab * loc[3 + b]
+            z[z_wrench + 6 * i + a] = f
+            z[z_wrench + 6 * i + 3 + a] = m
+    cy, sy = math.cos(z[yaw_q]), math.sin(z[yaw_q])
+    for k in range(12 * n):
+        z[z_ch + k] = z[z_h + k] * cy
+        z[z_sh + k] = z[z_h + k] * sy
+    for r in range(out.shape[0]):  # out = G z
+        acc = 0.0
+        for p in range(g_ptr[r], g_ptr[r + 1]):
+            acc += g_val[p] * z[g_idx[p]]
+        out[r] = acc
+    for r in range(m6):  # rhs = b − J q̈_0 and the lower triangle of J Jᵀ
+        acc = 0.0
+        for c in range(na):
+            acc += j_rows[r, c0 + c] * out[o_qdd0 + c]
+        z[z_rhs + r] = out[o_b + r] - acc
+        for s in range(r + 1):
+            acc = 0.0
+            for c in range(na):
+                acc += j_rows[r, c0 + c] * j_rows[s, c0 + c]
+            jjt[r, s] = acc
+    for j in range(m6):  # Cholesky, J Jᵀ = L Lᵀ (L in the lower triangle)
+        d = jjt[j, j]
+        for k in range(j):
+            d -= jjt[j, k] * jjt[j, k]
+        if d < mindiag:
+            return False
+        d = math.sqrt(d)
+        jjt[j, j] = d
+        for i in range(j + 1, m6):
+            s = jjt[i, j]
+            for k in range(j):
+                s -= jjt[i, k] * jjt[j, k]
+            jjt[i, j] = s / d
+    for i in range(m6):  # L Lᵀ y = rhs, in place
+        s = z[z_rhs + i]
+        for k in range(i):
+            s -= jjt[i, k] * z[z_rhs + k]
+        z[z_rhs + i] = s / jjt[i, i]
+    for i in range(m6 - 1, -1, -1):
+        s = z[z_rhs + i]
+        for k in range(i + 1, m6):
+            s -= jjt[k, i] * z[z_rhs + k]
+        z[z_rhs + i] = s / jjt[i, i]
+    for c in range(na):  # Jᵀ W and q̈* = q̈_0 + Jᵀ y
+        aw = 0.0
+        ay = 0.0
+        for r in range(m6):
+            jv = j_rows[r, c0 + c]
+            aw += jv * z[z_wrench + r]
+            ay += jv * z[z_rhs + r]
+        jt_w[c] = aw
+        qdd[c] = ay + out[o_qdd0 + c]
+    return True
+
+
+def _torque_tail(jt_w, tau_id, a0, friction, inv_lim, out):
+    """out = (Jᵀ W + τ_id,arm) + d_j q̇; returns Σ (out_i / τ_max,i)² (< 1: nothing to clip)."""
+    total = 0.0
+    for i in range(out.shape[0]):
+        t = (jt_w[i] + tau_id[a0 + i]) + friction[i]
+        out[i] = t
+        r = t * inv_lim[i]
+        total += r * r
+    return total
+
+
+if AVAILABLE:
+    linear_middle = numba.njit(cache=True, nogil=True)(_linear_middle)
+    torque_tail = numba.njit(cache=True, nogil=True)(_torque_tail)
+else:
+    linear_middle = torque_tail = None
+
+
+def csr_pattern(*matrices: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """Row pointers and column indices of the union of the matrices' nonzeros, and the (rows, cols) to gather."""
+    nonzero = np.zeros(matrices[0].shape, bool)
+    for a in matrices:
+        nonzero |= a != 0
+    rows, cols = np.nonzero(nonzero)
+    ptr = np.searchsorted(rows, np.arange(nonzero.shape[0] + 1)).astype(np.int64)
+    return ptr, cols.astype(np.int64), (rows, cols)
