@@ -280,13 +280,16 @@ class ImpedanceLayer:
             raise ConfigError("compiled=True needs numba installed and the arms' dofs contiguous in Pinocchio's v")
         self.compiled = bool(kernels.AVAILABLE and contiguous if compiled is None else compiled)
         if self.compiled:
-            self._g_ptr, self._g_idx, self._g_rc = kernels.csr_pattern(self.G0, self.Gu)
+            g_int, self._g_rc = kernels.csr_pattern(self.G0, self.Gu)
             self._g_val = self.G[self._g_rc]
-            self._kernel_args = (self._j_rows, self.v, None, self._wrench_map, z, self._g_ptr, self._g_idx,
-                                 self._g_val, out, self._JJt, np.zeros(6), self._arm_slice.start,
-                                 self._arm_slice.stop, zb.H.start, zb.twist.start, zb.cH.start, zb.sH.start,
-                                 zb.wrench.start, zb.rhs.start, self._yaw_q, ob.b.start, ob.qdd0.start, self._qdd,
-                                 self._jt_w, n, 1e-12)
+            offsets = {"c0": self._arm_slice.start, "c1": self._arm_slice.stop, "z_h": zb.H.start,
+                       "z_twist": zb.twist.start, "z_ch": zb.cH.start, "z_sh": zb.sH.start, "z_wrench": zb.wrench.start,
+                       "z_rhs": zb.rhs.start, "yaw_q": self._yaw_q, "o_b": ob.b.start, "o_qdd0": ob.qdd0.start,
+                       "n": n, "z_v": zb.v.start, "nv": nv, "qdd": int(arm_v[0])}
+            self._kernel_args = (self._j_rows, None, self._wrench_map, z, g_int, self._g_val, out, self._JJt,
+                                 np.zeros(6), self._a_id, self._jt_w,
+                                 np.array([offsets[k] for k in kernels.OFFSETS], np.int64),
+                                 tuple(o.rotation for o in placements), tuple(o.translation for o in placements))
         self.clip_count = 0  # torque entries clipped so far
         self.clip_steps = 0  # steps with at least one clipped torque
 
@@ -348,26 +351,28 @@ class ImpedanceLayer:
         a_fk[i2] = a_id[i2] = (v2 - p2) * inv
         pin.forwardKinematics(model, data, q, v, a_fk)
         pin.computeJointJacobians(model, data)
+        compiled = self.compiled
         for fid, j_block, c_row, h_row, o_m_f in frame_rows:
             j_block[:] = pin.getFrameJacobian(model, data, fid, lwa)  # also updates data.oMf[fid], i.e. o_m_f
             c_row[:] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector
-            h_row[:] = o_m_f.homogeneous[:3]
+            if not compiled or self._first:  # the compiled kernel copies H from o_m_f itself
+                h_row[:] = o_m_f.homogeneous[:3]
         if not self._J_view:
             j_rows.take(self._arm_v, axis=1, out=J)
-        np.dot(j_rows, v, out=twist)
         if self._first:
             self.xi_d[:] = self.xi
             self._first = False
-        if self.compiled:  # the same arithmetic in two compiled calls (sim.kernels)
+        if compiled:  # the same arithmetic in two compiled calls (sim.kernels)
             if sensor is not self._sensor:
                 args = self._kernel_args
-                self._sensor, self._kernel_args = sensor, args[:2] + (sensor,) + args[3:]
+                self._sensor, self._kernel_args = sensor, args[:1] + (sensor,) + args[2:]
             if not kernels.linear_middle(*self._kernel_args):
                 raise np.linalg.LinAlgError("the grip-point Jacobians are singular (Cholesky of J Jᵀ lost rank)")
             tau_id = pin.rnea(model, data, q, v, a_id)
             if kernels.torque_tail(jt_w, tau_id, arm_slice.start, friction, inv_lim, out) < 1.0:
                 return 0
             return self._clip(out)
+        np.dot(j_rows, v, out=twist)
         # the measured wrench at the grip point, world frame
         if sensor is not self._sensor:  # the loop passes the same view of MuJoCo's sensordata every step
             self._sensor, self._sensor_col = sensor, sensor[:, :, None]

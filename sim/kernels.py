@@ -23,16 +23,37 @@ except ImportError:  # optional: the numpy path is complete without it
 AVAILABLE = numba is not None
 
 
-def _linear_middle(j_rows, v, sens, wrench_map, z, g_ptr, g_idx, g_val, out, jjt, loc, c0, c1, z_h, z_twist, z_ch,
-                   z_sh, z_wrench, z_rhs, yaw_q, o_b, o_qdd0, qdd, jt_w, n, mindiag):
-    """The step between Pinocchio's kinematics and its rnea (see the module docstring); False if J Jᵀ lost rank."""
+#: the integer arguments of :func:`linear_middle`, in the order of its ``offsets`` array
+OFFSETS = ("c0", "c1", "z_h", "z_twist", "z_ch", "z_sh", "z_wrench", "z_rhs", "yaw_q", "o_b", "o_qdd0", "n", "z_v",
+           "nv", "qdd")
+MINDIAG = 1e-12  # a pivot of J Jᵀ below it: rank lost (MuJoCo's mju_cholFactor's test, as in the numpy path)
+
+
+def _linear_middle(j_rows, sens, wrench_map, z, g_int, g_val, out, jjt, loc, a_id, jt_w, offsets, rotations,
+                   translations):
+    """The step between Pinocchio's kinematics and its rnea (see the module docstring); False if J Jᵀ lost rank.
+
+    ``offsets``: the integers named in :data:`OFFSETS` (arm columns c0:c1 of ``j_rows``, block starts in z and out,
+    N, where v starts in z and its size, where q̈* starts in ``a_id``); ``g_int``: G's CSR row pointers, then its
+    column indices; ``rotations``, ``translations``: the grip frames' placements (live views of Pinocchio's data),
+    copied into z's H first.
+    """
+    c0, c1, z_h, z_twist, z_ch, z_sh = offsets[0], offsets[1], offsets[2], offsets[3], offsets[4], offsets[5]
+    z_wrench, z_rhs, yaw_q, o_b, o_qdd0, n = offsets[6], offsets[7], offsets[8], offsets[9], offsets[10], offsets[11]
+    z_v, nv, qdd = offsets[12], offsets[13], offsets[14]
     m6 = 6 * n
-    nv = v.shape[0]
     na = c1 - c0
+    n_out = out.shape[0]
+    for i in range(n):  # H_i = [R_i | p_i]
+        rot, pos = rotations[i], translations[i]
+        for a in range(3):
+            for b in range(3):
+                z[z_h + 12 * i + 4 * a + b] = rot[a, b]
+            z[z_h + 12 * i + 4 * a + 3] = pos[a]
     for r in range(m6):  # twist = J v
         acc = 0.0
         for c in range(nv):
-            acc += j_rows[r, c] * v[c]
+            acc += j_rows[r, c] * z[z_v + c]
         z[z_twist + r] = acc
     for i in range(n):  # W_i: the reading moved to the grip point (T_i), then turned into the world by R_i
         for r in range(6):
@@ -56,8 +77,8 @@ def _linear_middle(j_rows, v, sens, wrench_map, z, g_ptr, g_idx, g_val, out, jjt
         z[z_sh + k] = z[z_h + k] * sy
     for r in range(out.shape[0]):  # out = G z
         acc = 0.0
-        for p in range(g_ptr[r], g_ptr[r + 1]):
-            acc += g_val[p] * z[g_idx[p]]
+        for p in range(g_int[r], g_int[r + 1]):
+            acc += g_val[p] * z[g_int[n_out + 1 + p]]
         out[r] = acc
     for r in range(m6):  # rhs = b − J q̈_0 and the lower triangle of J Jᵀ
         acc = 0.0
@@ -73,7 +94,7 @@ def _linear_middle(j_rows, v, sens, wrench_map, z, g_ptr, g_idx, g_val, out, jjt
         d = jjt[j, j]
         for k in range(j):
             d -= jjt[j, k] * jjt[j, k]
-        if d < mindiag:
+        if d < MINDIAG:
             return False
         d = math.sqrt(d)
         jjt[j, j] = d
@@ -100,7 +121,7 @@ def _linear_middle(j_rows, v, sens, wrench_map, z, g_ptr, g_idx, g_val, out, jjt
             aw += jv * z[z_wrench + r]
             ay += jv * z[z_rhs + r]
         jt_w[c] = aw
-        qdd[c] = ay + out[o_qdd0 + c]
+        a_id[qdd + c] = ay + out[o_qdd0 + c]
     return True
 
 
@@ -122,11 +143,11 @@ else:
     linear_middle = torque_tail = None
 
 
-def csr_pattern(*matrices: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
-    """Row pointers and column indices of the union of the matrices' nonzeros, and the (rows, cols) to gather."""
+def csr_pattern(*matrices: np.ndarray) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """[row pointers ; column indices] (int64) of the union of the matrices' nonzeros, and the (rows, cols) of it."""
     nonzero = np.zeros(matrices[0].shape, bool)
     for a in matrices:
         nonzero |= a != 0
     rows, cols = np.nonzero(nonzero)
-    ptr = np.searchsorted(rows, np.arange(nonzero.shape[0] + 1)).astype(np.int64)
-    return ptr, cols.astype(np.int64), (rows, cols)
+    ptr = np.searchsorted(rows, np.arange(nonzero.shape[0] + 1))
+    return np.concatenate([ptr, cols]).astype(np.int64), (rows, cols)
