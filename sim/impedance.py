@@ -338,8 +338,9 @@ class ImpedanceLayer:
         grip frame's orientation now; the readings are one step old, so the force is turned by at most |ω| Δt
         (~1 mrad at 1 rad/s) against the frame it was measured in.
         """
-        (model, data, z, q, v, a_fk, a_id, (i0, i1, i2), frame_rows, j_rows, twist, wrench_map, sens_loc, R, wrench_t, H, csH, cs, cs_flat, yaw_q, G, z_g, gz_out, J, Jt, qdd0, tmp6, b, rhs, JJt,
-         yw, jt_yw, qdd, arm_slice, jt_w, jt_y, friction, inv_lim, ratio) = self._hot
+        (model, data, z, q, v, a_fk, a_id, (i0, i1, i2), frame_rows, j_rows, twist, wrench_map, sens_loc, R,
+         wrench_t, H, csH, cs, cs_flat, yaw_q, G, z_g, gz_out, J, Jt, qdd0, tmp6, b, rhs, JJt, yw, jt_yw, qdd, arm_slice,
+         jt_w, jt_y, friction, inv_lim, ratio) = self._hot
         lwa = pin.LOCAL_WORLD_ALIGNED
         # kinematics with q̈ = [q̈_p, 0]: placements, Jacobians, drift accelerations (three scalars: plain floats)
         v0, v1, v2 = float(v[i0]), float(v[i1]), float(v[i2])
