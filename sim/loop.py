@@ -319,7 +319,7 @@ class _Run:
             "peak_axial_true": float(np.abs(f_true).max()) if axial_dof >= 0 else math.nan,
             "rms_axial_true": float(np.sqrt(np.mean(f_true**2))) if axial_dof >= 0 else math.nan,
             "max_formation_error": float(np.abs(dist - rest).max()), "clip_count": layer.clip_count,
-            "clip_steps": layer.clip_steps,
+            "clip_steps": layer.clip_steps, "compiled_kernels": layer.compiled,
         }
         summary = summarize(record, self.goal, stats, cfg, stop_reason, STOP_REASONS[stop_reason], plant.joint_range,
                             plant.arm_qpos, plant.layout.torque_limit)

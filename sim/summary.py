@@ -4,7 +4,8 @@ Keys (SI units; forces [N], lengths [m], times [s]):
 
 - ``scene``, ``gain``, ``ic``, ``stop_reason``, ``failed`` (abnormal stop), ``settled`` (stopped at the goal)
 - ``sim_time``, ``wall_time``, ``real_time_factor`` (sim_time / wall_time of the loop), ``steps``, ``record_every``,
-  ``ramp_time``, ``contacts`` (the run's options)
+  ``ramp_time``, ``contacts`` (the run's options), ``compiled_kernels`` (the impedance step ran sim.kernels' numba
+  kernels; False: the numpy path, equal to round-off ~1e-10)
 - ``peak_axial_force``, ``rms_axial_force``: |internal force along the bar| from the wrist sensors, every 1 ms step
 - ``peak_axial_force_true``, ``rms_axial_force_true``: the same from the bar's axial spring (null without a bar)
 - ``peak_axial_force_after_5s``: from the recorded rows with t ≥ 5 s (null if the run is shorter)
@@ -64,6 +65,7 @@ def summarize(record: RunRecord, goal: np.ndarray, stats: dict[str, Any], config
         "record_every": int(config.record_every),
         "ramp_time": float(config.ramp_time),
         "contacts": bool(config.contacts),
+        "compiled_kernels": bool(stats["compiled_kernels"]),
         "peak_axial_force": float(stats["peak_axial"]),
         "rms_axial_force": float(stats["rms_axial"]),
         "peak_axial_force_true": _finite_or_none(stats["peak_axial_true"]),

@@ -40,8 +40,15 @@ def _layer(plant, gain=None, x_e=None, payload=None, compiled=None):
                           edges=np.array([[0, 1]]), compiled=compiled)
 
 
-#: the numpy path always; the compiled kernels (sim.kernels) where numba is installed
-PATHS = [False, pytest.param(True, marks=pytest.mark.skipif(not kernels.AVAILABLE, reason="numba not installed"))]
+def test_compiled_kernels_are_the_default(plant_bar):
+    """numba is a dependency, so a default layer runs sim.kernels (the numpy path stays selectable and tested)."""
+    assert kernels.AVAILABLE
+    assert _layer(plant_bar).compiled
+    assert not _layer(plant_bar, compiled=False).compiled
+
+
+#: both paths: the numpy one and the compiled kernels (numba is a dependency: its absence fails here, not skips)
+PATHS = [False, True]
 
 
 @pytest.mark.parametrize("compiled", PATHS)

@@ -51,7 +51,7 @@ def main() -> int:
         "command": "python tests/golden/regenerate.py",
         "coopsim_paper_args": SHORT_ARGS,
         "units": "forces [N], lengths [m]",
-        "versions": {p: metadata.version(p) for p in ("mujoco", "pin", "numpy", "scipy")},
+        "versions": {p: metadata.version(p) for p in ("mujoco", "pin", "numpy", "scipy", "numba")},
         "machine": platform.machine(),
         "values": extract_headline(summary),
     }
