@@ -1,5 +1,7 @@
 """Run recording: npz round trip, rerun round trip read with rerun's own reader, atomic writes."""
 
+import os
+
 import mujoco
 import numpy as np
 import pytest
@@ -41,6 +43,9 @@ def test_npz_round_trip(tmp_path):
     np.testing.assert_array_equal(back.f_axial, rec.f_axial)
     np.testing.assert_array_equal(back.formation_error, rec.distance - 0.56)
     assert [p.name for p in tmp_path.iterdir()] == ["run.npz"]  # no temporary file left behind
+    mask = os.umask(0)
+    os.umask(mask)
+    assert (tmp_path / "run.npz").stat().st_mode & 0o777 == 0o666 & ~mask  # not mkstemp's 0600
 
 
 def test_rrd_series_read_back_with_rerun_reader_equal_the_npz(tmp_path):
