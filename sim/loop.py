@@ -255,7 +255,8 @@ class _Run:
             try:
                 step(sens, tau_out)  # sensors: the readings of the last mj_step (one step old)
             except np.linalg.LinAlgError:
-                stop_reason = "singular"
+                # a diverged MuJoCo resets its data, often to a singular pose: report the cause, not the symptom
+                stop_reason = "mujoco_warning" if self._warnings.any() else "singular"
                 break
             command(plat_pose.tolist() if pq_slice else qpos[p_qpos].tolist(), plat_features.tolist(), cmd_out)
             # every step: the edges' force difference and length (for the internal force along the bar at the full

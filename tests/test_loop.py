@@ -8,6 +8,7 @@ Golden values (measured with mujoco 4.0.1 / pin 4.1.0 on x86-64; regenerate with
 import dataclasses
 import types
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -118,6 +119,20 @@ def test_joint_limit_stops(design):
     res = run_simulation(design, SimConfig(scene="bar", duration=2.0),
                          plant=dataclasses.replace(plant, joint_range=narrow))
     assert res.stop_reason == "joint_limit" and res.failed and len(res.record.t) >= 1
+
+
+def test_diverging_physics_stops_on_the_mujoco_warning(design, tmp_path, monkeypatch):
+    """An undamped 1e12 N/m axial spring makes MuJoCo diverge at once; it warns and resets its data silently. The
+    loop must stop on that warning (not on what the reset pose looks like), keeping what it recorded."""
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes MUJOCO_LOG.TXT into the working directory
+    plant = load_plant("bar")
+    m = plant.model
+    joint = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "bar_axial")
+    m.jnt_stiffness[joint] = 1e12
+    m.dof_damping[m.jnt_dofadr[joint]] = 0.0
+    res = run_simulation(design, SimConfig(scene="bar", duration=2.0, max_tracking_error=100.0), plant=plant)
+    assert res.stop_reason == "mujoco_warning" and res.failed and res.summary["failed"]
+    assert len(res.record.t) >= 1 and res.summary["sim_time"] < 0.1
 
 
 def test_ramp_softens_the_start(design):
