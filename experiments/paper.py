@@ -201,9 +201,9 @@ def main(argv: list[str] | None = None) -> int:
     write_json_atomic(out / "summary.json", summary)
     write_text_atomic(out / "summary.md", format_summary_md(summary))
     draw_figures(out, traces, ics[0], design)
-    failed = [n for n, r in results.items() if "error" in r]
+    failed = [n for n, r in results.items() if "error" in r or r.get("failed")]
     log(f"wrote {out / 'summary.md'}, figures and {len(runs) - len(failed)} recordings; "
-        f"{len(failed)} failed; {time.perf_counter() - t_start:.0f} s in all")
+        f"{len(failed)} failed or stopped abnormally; {time.perf_counter() - t_start:.0f} s in all")
     return 1 if failed else 0
 
 
@@ -236,6 +236,7 @@ def summarise(runs, results: dict, design_meta: dict, preset_name: str, wall_tim
             rows = [results[r.name] for r in runs if r.scene == scene and r.gain == gain]
             ok = [row for row in rows if "error" not in row]
             entry: dict = {"runs": len(rows), "failed": [row["name"] for row in rows if "error" in row],
+                           "abnormal_stop": [f"{row['name']} ({row['stop_reason']})" for row in ok if row.get("failed")],
                            "not_settled": [row["name"] for row in ok if row.get("time_to_goal") is None]}
             for key in METRICS:
                 if scene != "bar" and "axial" in key:
@@ -300,6 +301,10 @@ def format_summary_md(summary: dict) -> str:
     failed = [n for n, r in summary["runs"].items() if "error" in r]
     if failed:
         lines += ["", "Failed runs:", ""] + [f"- {n}: {summary['runs'][n]['error']}" for n in failed]
+    abnormal = [a for gains in summary["table"].values() for e in gains.values() for a in e["abnormal_stop"]]
+    if abnormal:
+        lines += ["", "Runs stopped abnormally (their data up to the stop is included above):", ""]
+        lines += [f"- {a}" for a in abnormal]
     lines += ["", f"Wall time: {summary['wall_time_s']:.0f} s.", ""]
     return "\n".join(lines)
 

@@ -97,6 +97,8 @@ def test_a_failed_run_is_reported_and_the_others_kept():
           "max_formation_error": 0.001, "final_goal_error": [0.1, 0.2], "time_to_goal": None, "clip_count": 0,
           "linear_deviation": 0.002, "peak_axial_force_after_5s": None}
     results = {"bar_relaxed_ic0": ok, "bar_lqr_ic0": {"name": "bar_lqr_ic0", "error": "SimulationError: boom"}}
+    runs.append(paper.RunSpec("bar", "relaxed", 1, 1.0))
+    results["bar_relaxed_ic1"] = {**ok, "name": "bar_relaxed_ic1", "failed": True, "stop_reason": "joint_limit"}
     meta = {"cost_final": 1.0, "baseline_cost": 2.0, "iterations": 3, "stop_reason": "gradient_norm"}
     summary = paper.summarise(runs, results, meta, "fast", 1.0)
     assert summary["table"]["bar"]["lqr"]["failed"] == ["bar_lqr_ic0"]
@@ -104,6 +106,8 @@ def test_a_failed_run_is_reported_and_the_others_kept():
     assert summary["table"]["bar"]["relaxed"]["time_to_goal"]["worst"] == np.inf
     text = paper.format_summary_md(summary)
     assert "bar_lqr_ic0: SimulationError: boom" in text and "not reached" in text
+    assert summary["table"]["bar"]["relaxed"]["abnormal_stop"] == ["bar_relaxed_ic1 (joint_limit)"]
+    assert "- bar_relaxed_ic1 (joint_limit)" in text
 
 
 def test_bad_arguments_are_refused(capsys):
