@@ -17,6 +17,7 @@ from controller.errors import ConfigError
 from controller.linear import simulate_linear
 from controller.pipeline import run_design
 from sim.loop import SimConfig, load_plant, run_simulation
+from sim.plant import build_plant
 
 #: peak |axial force| [N] over the first 10 s in scene_bar from ic 0, and the LQR/relaxed ratio (tolerance ±15 %)
 GOLDEN_PEAK_RELAXED = 1.016
@@ -125,7 +126,7 @@ def test_diverging_physics_stops_on_the_mujoco_warning(design, tmp_path, monkeyp
     """An undamped 1e12 N/m axial spring makes MuJoCo diverge at once; it warns and resets its data silently. The
     loop must stop on that warning (not on what the reset pose looks like), keeping what it recorded."""
     monkeypatch.chdir(tmp_path)  # MuJoCo writes MUJOCO_LOG.TXT into the working directory
-    plant = load_plant("bar")
+    plant = build_plant("bar")  # a private copy: load_plant's is cached and shared by the other tests
     m = plant.model
     joint = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "bar_axial")
     m.jnt_stiffness[joint] = 1e12
