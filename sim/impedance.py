@@ -243,7 +243,7 @@ class ImpedanceLayer:
         self._JtYW = np.zeros((n * nj, 2))
         self._tau = np.zeros(n * nj)
         self._tmpj = np.zeros(n * nj)
-        self._lim = np.asarray(layout.torque_limit, float).ravel()
+        self._lim = np.array(layout.torque_limit, float).ravel()  # a copy: the layout may be a shared Plant's
         self._neg_lim = -self._lim
         self._inv_lim = 1.0 / self._lim
         self._ratio = np.zeros(n * nj)

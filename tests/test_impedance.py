@@ -7,6 +7,8 @@ the 10–90 % rise time (1.196 s) and the value at 2 s, each within 5 % of the m
 (0.4 % of A), rise time equal to the millisecond, arm 2 still within 0.1 mm, orientation within 0.2 mrad.
 """
 
+import dataclasses
+
 import mujoco
 import numpy as np
 import pinocchio as pin
@@ -213,3 +215,102 @@ def test_tool_inertia_is_taken_out_of_the_control_twin(plant_bar):
         J_c = J[:3] - skew @ J[3:]
         expected -= J_c.T @ (float(scene.model.body_mass[b]) * np.array([0.0, 0.0, -9.81]))
     np.testing.assert_allclose(g_full - g_cut, expected, atol=1e-10)
+
+
+def test_wrench_map_turns_and_moves_the_reading():
+    """A sensor turned +90° about z in the grip frame, 0.1 m below the grip point: a reading f = (1, 0, 0) N in the
+    sensor frame is (0, 1, 0) N in the grip frame, and about the grip point it adds m' = R (m + s × f) with
+    s = (0, 0, −0.1) m: s × f = (0, −0.1, 0) N·m → (0.1, 0, 0) N·m after the turn (exact to 1e-15)."""
+    from sim.control_map import build_wrench_map
+
+    turn = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # sensor frame → grip frame
+    T = build_wrench_map(np.array([[0.0, 0.0, -0.1]]), turn[None])
+    reading = np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.5])
+    np.testing.assert_allclose(T[0] @ reading, [0.0, 1.0, 0.0, 0.1, 0.0, 0.5], atol=1e-15)
+
+
+@pytest.mark.parametrize("compiled", PATHS)
+def test_turned_sensor_matches_reference(plant_free, compiled):
+    """The layer's world wrench W_i = R_i R_es (f, m + s × f) against the reference, with the sensors turned by
+    random rotations in their grip frames (the committed scenes have R_es = I, which would hide a transposed R_es)."""
+    rng = np.random.default_rng(7)
+    rot = np.array([np.linalg.qr(rng.normal(size=(3, 3)))[0] for _ in range(2)])
+    rot *= np.linalg.det(rot)[:, None, None]  # proper rotations
+    layout = dataclasses.replace(plant_free.layout, sensor_rotation=rot)
+    layer = ImpedanceLayer(plant_free.pin_model, layout, np.zeros((12, 18)), np.zeros(18), M, D, K, dt=1e-3,
+                           compiled=compiled)
+    layer.q[:] = plant_free.home_qpos[plant_free.pin_from_mj_q] + rng.normal(scale=0.2, size=layer.q.size)
+    sensor = rng.normal(scale=5.0, size=(2, 6))
+    layer.step(sensor, np.zeros(14))
+    np.testing.assert_allclose(layer._wrench.reshape(2, 6), reference_wrench(layout, sensor, layer._R.copy()),
+                               rtol=0, atol=1e-12)
+
+
+def _unclipped_torques(plant, compiled):
+    """Holding torques at a perturbed home pose with limits so high that nothing clips (N·J,) [N·m]."""
+    layout = dataclasses.replace(plant.layout, torque_limit=np.full_like(plant.layout.torque_limit, 1e9))
+    layer = ImpedanceLayer(plant.pin_model, layout, np.zeros((12, 18)), np.zeros(18), M, D, K, dt=1e-3,
+                           compiled=compiled)
+    layer.q[:] = plant.home_qpos[plant.pin_from_mj_q] + np.random.default_rng(8).normal(scale=0.2, size=layer.q.size)
+    tau = np.zeros(14)
+    assert layer.step(np.zeros((2, 6)), tau) == 0
+    return layer.q.copy(), tau
+
+
+@pytest.mark.parametrize("compiled", PATHS)
+def test_one_torque_just_over_its_limit_is_clipped_alone(plant_free, compiled):
+    """Limits 1000× the torques except joint 3 of arm 1 at |τ|/1.05: exactly that entry is clipped, to ±its limit,
+    the others are untouched (Σ (τ/τ_max)² ≈ 1.1: the fast 'nothing to clip' test must not skip it). With every
+    |τ| at 0.9 of its limit (Σ (τ/τ_max)² = 14 · 0.81 > 1) nothing is clipped and nothing counted."""
+    q, tau0 = _unclipped_torques(plant_free, compiled)
+    for scale, expected in ((1.05, 1), (0.9, 0)):
+        lim = np.abs(tau0) / 0.9 if expected == 0 else 1e3 * np.abs(tau0)
+        lim[2] = np.abs(tau0[2]) / scale if expected else lim[2]
+        layout = dataclasses.replace(plant_free.layout, torque_limit=lim.reshape(2, 7))
+        layer = ImpedanceLayer(plant_free.pin_model, layout, np.zeros((12, 18)), np.zeros(18), M, D, K, dt=1e-3,
+                               compiled=compiled)
+        layer.q[:] = q
+        out = np.zeros(14)
+        assert layer.step(np.zeros((2, 6)), out) == expected
+        assert (layer.clip_count, layer.clip_steps) == (expected, expected)
+        if expected:
+            assert out[2] == pytest.approx(np.sign(tau0[2]) * lim[2], rel=1e-12)
+        np.testing.assert_allclose(np.delete(out, 2) if expected else out,
+                                   np.delete(tau0, 2) if expected else tau0, rtol=1e-12, atol=1e-12)
+
+
+def test_layer_does_not_write_into_the_layout(plant_free):
+    """The layer keeps its own copy of the torque limits: a loop or test changing them must not reach the layout
+    (a cached, shared Plant's), whose limits the run summary's peak_torque_ratio divides by."""
+    limits = plant_free.layout.torque_limit.copy()
+    layer = _layer(plant_free)
+    layer._lim[:] = limits.ravel() + 1.0
+    np.testing.assert_array_equal(plant_free.layout.torque_limit, limits)
+
+
+@pytest.mark.parametrize("compiled", PATHS)
+def test_platform_acceleration_is_estimated_and_fed_to_the_dynamics(plant_free, compiled):
+    """Two steps at the same q whose platform velocities differ by Δv: the second step's torques are the
+    reference's with the platform acceleration q̈_p = Δv / Δt (and not those with q̈_p = 0, by far)."""
+    rng = np.random.default_rng(9)
+    layer = _layer(plant_free, compiled=compiled)
+    layer._lim[:] = 1e9
+    layer._inv_lim[:] = 1e-9
+    layer.q[:] = plant_free.home_qpos[plant_free.pin_from_mj_q] + rng.normal(scale=0.2, size=layer.q.size)
+    layer.v[:] = rng.normal(scale=0.5, size=layer.v.size)
+    out = np.zeros(14)
+    layer.step(np.zeros((2, 6)), out)
+    plat = np.asarray(plant_free.layout.platform_v_index)
+    dv = np.array([0.3, -0.2, 0.5]) * 1e-3  # [m/s, m/s, rad/s] in one 1 ms step: q̈_p = (0.3, −0.2, 0.5)
+    layer.v[plat] += dv
+    layer.step(np.zeros((2, 6)), out)
+    xi = layer.xi.copy()
+    yaw_q = plant_free.layout.platform_v_index[2]
+
+    def reference(acc_p):
+        return reference_torques(plant_free.pin_model, plant_free.layout, layer.q.copy(), layer.v.copy(), acc_p, xi,
+                                 np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 6)), np.zeros((2, 3)),
+                                 float(layer.q[yaw_q]), float(layer.v[yaw_q]), M, D, K, 0.0, layer.gains)
+
+    np.testing.assert_allclose(out, reference(dv / 1e-3), rtol=1e-9, atol=1e-9)
+    assert np.abs(out - reference(np.zeros(3))).max() > 1e-2
