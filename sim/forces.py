@@ -47,9 +47,14 @@ def compute_axial_force(f_int: np.ndarray, xi: np.ndarray, edge: tuple[int, int]
     n = f.shape[-2]
     if not (0 <= i < n and 0 <= j < n and i != j):
         raise ShapeError(f"edge {edge} is not a pair of distinct robots among 0..{n - 1}")
-    d = x[..., j, :] - x[..., i, :]
-    e = d / np.linalg.norm(d, axis=-1, keepdims=True)
-    return 0.5 * np.einsum("...k,...k->...", f[..., j, :] - f[..., i, :], e)
+    return compute_edge_axial_force(f[..., j, :] - f[..., i, :], x[..., j, :] - x[..., i, :])
+
+
+def compute_edge_axial_force(f_diff: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """½ (f_j − f_i) · d / ‖d‖ [N], + = stretch, from an edge's force difference ``f_diff`` [N] and vector
+    ``d`` = ξ_j − ξ_i [m], both (..., 3); returns shape (...). The mean force cancels in the difference, so f_j − f_i
+    may be taken of the wrist forces f° or of the internal forces f_int alike (the loop's per-step form)."""
+    return 0.5 * np.einsum("...k,...k->...", f_diff, d) / np.linalg.norm(d, axis=-1)
 
 
 def predict_quasistatic_forces(stiffness: np.ndarray, xi_d: np.ndarray, xi: np.ndarray) -> np.ndarray:

@@ -131,12 +131,18 @@ class ArmLayout:
                 raise ShapeError(f"ArmLayout.{name} must have shape {shape}; received {got}")
 
 
-def _view_or_none(a: np.ndarray, idx: np.ndarray) -> np.ndarray | None:
-    """``a[i0:i0+n]`` if ``idx`` is a contiguous range (a view, no gather per step), else None."""
+def contiguous_slice(idx: np.ndarray) -> slice | None:
+    """``slice(a, b)`` if the indices ``idx`` are the range a..b−1 (a view instead of a gather), else None."""
     idx = np.asarray(idx).ravel()
     if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
-        return a[int(idx[0]) : int(idx[0]) + idx.size]
+        return slice(int(idx[0]), int(idx[0]) + idx.size)
     return None
+
+
+def _view_or_none(a: np.ndarray, idx: np.ndarray) -> np.ndarray | None:
+    """``a[idx]`` as a view if ``idx`` is a contiguous range (no gather per step), else None."""
+    sl = contiguous_slice(idx)
+    return None if sl is None else a[sl]
 
 
 class ImpedanceLayer:
@@ -225,7 +231,6 @@ class ImpedanceLayer:
         # two acceleration vectors: [q̈_p, 0] for the drift, [q̈_p, q̈*] for the inverse dynamics
         self._a_fk = np.zeros(nv)
         self._a_id = np.zeros(nv)
-        self._plat_v = plat_v
         self._qdd = _view_or_none(self._a_id, arm_v)
         self._qdd_buf = np.zeros(n * nj) if self._qdd is None else self._qdd
         self._j_rows = np.zeros((6 * n, nv))  # per robot [lin ; ang]
@@ -242,7 +247,6 @@ class ImpedanceLayer:
         self._YW = z[zb.wrench.start : zb.rhs.stop].reshape(2, 6 * n).T  # columns: wrench, rhs (then y)
         self._JtYW = np.zeros((n * nj, 2))
         self._tau = np.zeros(n * nj)
-        self._tmpj = np.zeros(n * nj)
         self._lim = np.array(layout.torque_limit, float).ravel()  # a copy: the layout may be a shared Plant's
         self._neg_lim = -self._lim
         self._inv_lim = 1.0 / self._lim

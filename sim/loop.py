@@ -34,8 +34,9 @@ import numpy as np
 from controller.atomic import write_json_atomic
 from controller.errors import ConfigError
 from sim.design_check import check_design, initial_offset
+from sim.forces import compute_edge_axial_force, compute_internal_forces
 from sim.frame_map import fit_frame_map
-from sim.impedance import ImpedanceGains, ImpedanceLayer, compute_object_force
+from sim.impedance import ImpedanceGains, ImpedanceLayer, compute_object_force, contiguous_slice
 from sim.plant import Plant, build_plant
 from sim.platform import PlatformFollower, PlatformHome
 from sim.record import BodyPoses, RunRecord, describe_body_shapes, save_run_npz, write_run_rrd
@@ -141,14 +142,6 @@ def run_simulation(design: Any, config: SimConfig, *, progress: Callable[[float]
     return _Run(design, config, plant).execute(progress)
 
 
-def _contiguous(idx: np.ndarray) -> slice | None:
-    """``slice(a, b)`` if ``idx`` is the range a..b−1 (a view instead of a gather), else None."""
-    idx = np.asarray(idx).ravel()
-    if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
-        return slice(int(idx[0]), int(idx[0]) + idx.size)
-    return None
-
-
 class _Run:
     """The state of one run; :meth:`execute` is the hot loop."""
 
@@ -210,14 +203,14 @@ class _Run:
         q_pin, v_pin = layer.q, layer.v  # slices of the layer's feature vector
         q_map, v_map = plant.pin_from_mj_q, plant.pin_from_mj_v
         sens_idx = np.concatenate([plant.force_adr, plant.torque_adr], axis=1)  # (N, 6)
-        sens_slice = _contiguous(sens_idx)
+        sens_slice = contiguous_slice(sens_idx)
         sens = sensordata[sens_slice].reshape(n, 6) if sens_slice else np.zeros((n, 6))
-        arm_slice = _contiguous(plant.arm_actuators)
+        arm_slice = contiguous_slice(plant.arm_actuators)
         tau_out = ctrl[arm_slice] if arm_slice else np.zeros(plant.arm_actuators.size)
-        plat_slice = _contiguous(plant.platform_actuators)
+        plat_slice = contiguous_slice(plant.platform_actuators)
         cmd_out = ctrl[plat_slice] if plat_slice else np.zeros(3)
         p_qpos = plant.platform_qpos
-        pq_slice = _contiguous(p_qpos)
+        pq_slice = contiguous_slice(p_qpos)
         plat_pose = qpos[pq_slice] if pq_slice else None  # a view of the platform's (x, y, yaw)
         edge_out, plat_features = layer.edge_out, layer.platform_features
         axial_dof = plant.axial_dof
@@ -227,7 +220,7 @@ class _Run:
         advance = layer.advance
         mid = plant.joint_range.mean(axis=1)
         inv_half = 2.0 / (plant.joint_range[:, 1] - plant.joint_range[:, 0])  # 0 for unlimited joints
-        arm_q_slice = _contiguous(plant.layout.q_index)
+        arm_q_slice = contiguous_slice(plant.layout.q_index)
         q_arm = layer.q[arm_q_slice] if arm_q_slice else layer.q_arm  # a view, or gathered at each check
         tmp_arm = np.zeros(q_arm.size)
         ramp = cfg.ramp_time
@@ -308,7 +301,7 @@ class _Run:
         n_done = k + 1 if stop_reason in ("duration", "settled") else k
         h = hist_edges[: max(n_done, 1)].reshape(-1, n_edges, 6)
         dist = np.linalg.norm(h[:, :, 3:], axis=2)
-        f_axial = 0.5 * np.einsum("tek,tek->te", h[:, :, :3], h[:, :, 3:]) / dist
+        f_axial = compute_edge_axial_force(h[:, :, :3], h[:, :, 3:])
         f_true = -hist_true[: max(n_done, 1)]
         rest = dist[0].copy()
         record = self._make_record(row, rec_z, rec_w, rec_out, rec_q, rec_tau, rec_k, f_axial, f_true, dist, rest)
@@ -366,7 +359,7 @@ class _Run:
             xi_d=z[:, zb.xi_d].reshape(rows, n, 3).copy(),
             xi_dot=z[:, zb.twist].reshape(rows, n, 6)[:, :, :3].copy(),
             u=out.reshape(rows, n, 6).copy(),
-            f_int=f_star - f_star.mean(axis=1, keepdims=True),
+            f_int=compute_internal_forces(f_star),
             f_axial=f_axial[ks].copy(),
             f_axial_true=np.repeat(f_true[ks][:, None], e, axis=1),
             distance=dist[ks].copy(),
