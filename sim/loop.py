@@ -20,6 +20,7 @@ settling) run every ``record_every`` steps; bad input raises :class:`ConfigError
 from __future__ import annotations
 
 import copy
+import dataclasses
 import functools
 import math
 import time
@@ -123,8 +124,19 @@ class SimResult:
 
 @functools.lru_cache(maxsize=4)
 def load_plant(scene: str) -> Plant:
-    """The :class:`Plant` of a committed scene, built once per process (scene files are read-only at run time)."""
-    return build_plant(scene)
+    """The :class:`Plant` of a committed scene, built once per process and shared by every run that asks for it.
+
+    Its arrays (and its layout's) are made read-only, so that writing into the shared Plant raises instead of
+    silently changing later runs; a run copies the MuJoCo model before setting its options. To alter a scene, build a
+    private one with :func:`sim.plant.build_plant` (or ``dataclasses.replace`` the fields that change).
+    """
+    plant = build_plant(scene)
+    for holder in (plant, plant.layout):
+        for f in dataclasses.fields(holder):
+            value = getattr(holder, f.name)
+            if isinstance(value, np.ndarray):
+                value.flags.writeable = False
+    return plant
 
 
 def run_simulation(design: Any, config: SimConfig, *, progress: Callable[[float], None] | None = None,

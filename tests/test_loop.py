@@ -106,20 +106,75 @@ def test_initial_condition_moves_the_platform(design):
     np.testing.assert_allclose(shifted.record.xi[0] - base.record.xi[0], np.tile(offset, (2, 1)), atol=1e-9)
 
 
+@pytest.fixture(scope="module")
+def free_transfer(design):
+    """The relaxed team in scene_free, 25 s, never stopping early: the reference for the stop criteria."""
+    return run_simulation(design, SimConfig(scene="free", gain="relaxed", duration=25.0, stop_when_settled=False))
+
+
 def test_tracking_bound_stops_and_keeps_the_data(design):
-    res = run_simulation(design, SimConfig(scene="bar", duration=2.0, max_tracking_error=0.002))
-    assert res.stop_reason == "tracking_error" and res.failed
-    assert 0 < len(res.record.t) < 200 and res.summary["failed"]
+    """The bound at half the largest |ξ_i − ξ_d,i| of a 2 s bar run: the run stops at the first recorded row whose
+    error exceeds it, keeping every row before (identical to the unbounded run's)."""
+    cfg = SimConfig(scene="bar", duration=2.0, stop_when_settled=False)
+    ref = run_simulation(design, cfg).record
+    err = np.linalg.norm(ref.xi - ref.xi_d, axis=-1).max(axis=1)
+    bound = 0.5 * err.max()
+    first = int(np.argmax(err > bound))
+    res = run_simulation(design, dataclasses.replace(cfg, max_tracking_error=bound))
+    assert res.stop_reason == "tracking_error" and res.failed and res.summary["failed"]
+    assert len(res.record.t) == first > 0
+    np.testing.assert_array_equal(res.record.xi, ref.xi[:first])
     assert res.summary["sim_time"] == res.record.t[-1]
 
 
 def test_joint_limit_stops(design):
+    """Arm 1, joint 2's range narrowed to home ± half its largest excursion in a 2 s bar run: the run stops at the
+    first recorded row where the joint reaches that range."""
     plant = load_plant("bar")
+    cfg = SimConfig(scene="bar", duration=2.0, stop_when_settled=False)
+    ref = run_simulation(design, cfg).record
+    home = plant.home_qpos[plant.arm_qpos[1]]
+    excursion = np.abs(ref.q[:, plant.arm_qpos[1]] - home)
+    half = 0.5 * excursion.max()
+    first = int(np.argmax(excursion >= half))
     narrow = plant.joint_range.copy()
-    narrow[1] = plant.home_qpos[plant.arm_qpos[1]] + np.array([-0.01, 0.01])  # arm 1, joint 2: ±0.6°
-    res = run_simulation(design, SimConfig(scene="bar", duration=2.0),
-                         plant=dataclasses.replace(plant, joint_range=narrow))
-    assert res.stop_reason == "joint_limit" and res.failed and len(res.record.t) >= 1
+    narrow[1] = home + np.array([-half, half])
+    res = run_simulation(design, cfg, plant=dataclasses.replace(plant, joint_range=narrow))
+    assert res.stop_reason == "joint_limit" and res.failed
+    assert len(res.record.t) == first > 0
+
+
+@pytest.mark.parametrize(("tol", "speed"), [(0.05, 10.0), (0.1, 0.02)])
+def test_settling_stops_at_the_first_row_at_the_goal_and_at_rest(design, free_transfer, tol, speed):
+    """With stop_when_settled the run ends at the first recorded row (after t = 0) where every robot is within
+    ``tol`` [m] of its goal and slower than ``speed`` [m/s], computed here from the run that never stops. The first
+    case is decided by the distance alone; in the second the speed bound makes the team wait (checked)."""
+    from sim.loop import _Run
+
+    ref = free_transfer.record
+    goal = _Run(design, SimConfig(scene="free"), load_plant("free")).goal
+    near = np.linalg.norm(ref.xi - goal, axis=-1).max(axis=1) <= tol
+    slow = np.linalg.norm(ref.xi_dot, axis=-1).max(axis=1) <= speed
+    near[0] = False
+    first = int(np.argmax(near & slow))
+    assert (near & slow).any()
+    if speed < 1.0:
+        assert int(np.argmax(near)) < first  # the speed criterion matters here
+    res = run_simulation(design, SimConfig(scene="free", gain="relaxed", duration=25.0, settle_tol=tol,
+                                           settle_speed=speed))
+    assert res.stop_reason == "settled" and not res.failed
+    assert len(res.record.t) == first + 1  # the settled row is recorded, then the loop ends
+    assert res.summary["sim_time"] == pytest.approx(ref.t[first], abs=1e-12)
+
+
+def test_the_shared_plant_is_read_only():
+    """load_plant's Plant is cached and shared by every run: writing into its arrays raises instead of silently
+    changing the runs that follow."""
+    plant = load_plant("bar")
+    with pytest.raises(ValueError, match="read-only"):
+        plant.joint_range[0, 0] = 0.0
+    with pytest.raises(ValueError, match="read-only"):
+        plant.layout.torque_limit[0, 0] = 0.0
 
 
 def test_diverging_physics_stops_on_the_mujoco_warning(design, tmp_path, monkeypatch):
