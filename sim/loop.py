@@ -98,12 +98,18 @@ class SimConfig:
         if isinstance(self.record_every, bool) or not isinstance(self.record_every, int | np.integer) \
                 or self.record_every < 1:
             raise ConfigError(f"record_every must be an integer >= 1 [steps]; received {self.record_every!r}")
-        for name in ("duration", "settle_tol", "settle_speed", "max_tracking_error", "platform_gain"):
+        for name in ("duration", "settle_tol", "settle_speed", "max_tracking_error", "platform_gain", "ramp_time"):
             value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ConfigError(f"SimConfig.{name} must be a finite number > 0; received {value!r}")
-        if not (math.isfinite(self.ramp_time) and self.ramp_time >= 0):
-            raise ConfigError(f"SimConfig.ramp_time must be >= 0 [s]; received {self.ramp_time!r}")
+            minimum = 0.0 if name == "ramp_time" else None  # ramp_time may be 0 (off); the others must be > 0
+            if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer) \
+                    or not math.isfinite(value) or (value < minimum if minimum is not None else value <= 0):
+                raise ConfigError(f"SimConfig.{name} must be a finite number {'>= 0' if minimum is not None else '> 0'}"
+                                  f"; received {value!r}")
+        for name in ("record", "stop_when_settled", "contacts"):
+            if not isinstance(getattr(self, name), bool | np.bool_):
+                raise ConfigError(f"SimConfig.{name} must be True or False; received {getattr(self, name)!r}")
+        if not isinstance(self.impedance, ImpedanceGains):
+            raise ConfigError(f"SimConfig.impedance must be an ImpedanceGains; received {type(self.impedance).__name__}")
 
 
 @dataclass(frozen=True)

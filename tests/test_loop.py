@@ -206,8 +206,19 @@ def test_bad_config_and_design(design):
         SimConfig(gain="optimal")
     with pytest.raises(ConfigError, match="record_every"):
         SimConfig(record_every=0)
-    with pytest.raises(ConfigError, match="duration"):
+    with pytest.raises(ConfigError, match=r"SimConfig.duration must be a finite number > 0; received -1.0"):
         SimConfig(duration=-1.0)
+    with pytest.raises(ConfigError, match=r"SimConfig.duration must be a finite number > 0; received True"):
+        SimConfig(duration=True)
+    with pytest.raises(ConfigError, match=r"SimConfig.ramp_time must be a finite number >= 0; received 'slow'"):
+        SimConfig(ramp_time="slow")
+    with pytest.raises(ConfigError, match=r"SimConfig.ramp_time must be a finite number >= 0; received -0.5"):
+        SimConfig(ramp_time=-0.5)
+    with pytest.raises(ConfigError, match=r"SimConfig.contacts must be True or False; received 'yes'"):
+        SimConfig(contacts="yes")
+    with pytest.raises(ConfigError, match="SimConfig.impedance must be an ImpedanceGains; received int"):
+        SimConfig(impedance=3)
+    assert SimConfig(ramp_time=0).ramp_time == 0  # 0: the ramp is off
     with pytest.raises(ConfigError, match="out of range; the design has 5"):
         run_simulation(design, SimConfig(ic=5))
     three = types.SimpleNamespace(**{f.name: getattr(design, f.name) for f in dataclasses.fields(design)})

@@ -82,10 +82,10 @@ def test_bad_design_files(design_file, tmp_path, capsys):
         arrays = {k: data[k] for k in data.files}
     missing = _write_npz(tmp_path / "missing.npz", **{k: v for k, v in arrays.items() if k != "K_lqr"})
     assert main(["--design", str(missing), "--quiet"]) == 2
-    assert "K_lqr" in capsys.readouterr().err
+    assert "lacks key(s) K_lqr; expected keys: K, K_lqr," in capsys.readouterr().err
     wrong = _write_npz(tmp_path / "wrong.npz", **{**arrays, "K": arrays["K"][:, :-1]})
     assert main(["--design", str(wrong), "--quiet"]) == 2
-    assert "K" in capsys.readouterr().err
+    assert "K: expected shape (12, 18) but received (12, 17)" in capsys.readouterr().err
     # a consistent design for three robots: loads, then the two-arm scene rejects it
     rng = np.random.default_rng(0)
     n = 3
