@@ -60,6 +60,22 @@ def test_two_runs_are_bit_identical(design):
     assert np.array_equal(a.poses.xpos, b.poses.xpos)
 
 
+def test_body_poses_are_those_of_the_recorded_state(design):
+    """Each row's body poses (the .rrd's 3-D view) are the kinematics of that row's qpos, to 1e-12 m, the last row
+    included (it is taken after the loop, not from a physics step)."""
+    res = run_simulation(design, SimConfig(scene="bar", gain="lqr", duration=0.3))
+    plant = load_plant("bar")
+    m = plant.model
+    d = mujoco.MjData(m)
+    ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in res.poses.names]
+    assert len(res.poses.t) == len(res.record.t) == 31
+    for k in (0, 1, 15, 30):
+        d.qpos[:] = res.record.q[k]
+        mujoco.mj_kinematics(m, d)
+        np.testing.assert_allclose(res.poses.xpos[k], d.xpos[ids], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(res.poses.xquat[k], d.xquat[ids], rtol=0, atol=1e-12)
+
+
 def test_relaxed_gain_squeezes_the_bar_less(bar_runs):
     """Regression: peak internal force along the bar, relaxed vs LQR, first 10 s (ic 0)."""
     peak = {g: r.summary["peak_axial_force"] for g, r in bar_runs.items()}
