@@ -10,16 +10,18 @@ Exit status: 0 done, 1 the design failed, 2 bad arguments or configuration.
 from __future__ import annotations
 
 import argparse
+import hashlib
+import json
 import platform
 import sys
 from importlib import metadata
 from pathlib import Path
 
 from controller.atomic import write_json_atomic
-from controller.config import PRESETS, load_config, preset
+from controller.config import PRESETS, DesignConfig, load_config, preset
 from controller.errors import ConfigError, DesignError
 from controller.io import save_design
-from controller.pipeline import run_design
+from controller.pipeline import TeamDesign, run_design
 from experiments.threads import limit_blas_threads
 
 
@@ -31,6 +33,21 @@ def _versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             out[pkg] = "not installed"
     return out
+
+
+def hash_config(config: DesignConfig) -> str:
+    """SHA-256 of the configuration's canonical JSON: a cached design is reused only for the same configuration."""
+    return hashlib.sha256(json.dumps(config.to_dict(), sort_keys=True, default=str).encode()).hexdigest()
+
+
+def write_design_files(out_dir: Path, team: TeamDesign, extra: dict | None = None) -> dict:
+    """Write ``design.npz`` and ``design.json`` (configuration, its hash, the run's figures, versions) atomically
+    into ``out_dir``; return the JSON content. ``extra`` adds keys at the front (e.g. the preset's name)."""
+    meta = {**(extra or {}), "config_hash": hash_config(team.config), "config": team.config.to_dict(),
+            **team.summary(), "versions": _versions()}
+    save_design(out_dir / "design.npz", team.to_design())
+    write_json_atomic(out_dir / "design.json", meta)
+    return meta
 
 
 def _positive_int(text: str) -> int:
@@ -91,24 +108,14 @@ def main(argv: list[str] | None = None) -> int:
     except DesignError as exc:
         print(f"coopsim design: design failed: {exc}", file=sys.stderr)
         return 1
-    summary = team.summary()
     r = team.result
     print(
         f"iter {r.iterations:4d}  J {r.cost:.8g}  |grad| {r.grad_norm:.3e}  stop: {r.stop_reason}  "
         f"(baseline J {team.baseline_cost:.6g}, {team.wall_time:.2f} s)",
         file=sys.stderr,
     )
-    save_design(out / "design.npz", team.to_design())
-    write_json_atomic(
-        out / "design.json",
-        {
-            "preset": args.preset,
-            "config_file": str(args.config) if args.config is not None else None,
-            "config": config.to_dict(),
-            **summary,
-            "versions": _versions(),
-        },
-    )
+    write_design_files(out, team, {"preset": args.preset,
+                                   "config_file": str(args.config) if args.config is not None else None})
     print(f"wrote {out / 'design.npz'} and {out / 'design.json'}")
     return 0
 

@@ -22,7 +22,6 @@ the defaults are the paper's experiment.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import os
 import sys
@@ -36,14 +35,14 @@ import numpy as np
 from controller.atomic import write_json_atomic, write_text_atomic
 from controller.config import PRESETS, DesignConfig, preset
 from controller.errors import CoopsimError
-from controller.io import Design, load_design, save_design
+from controller.io import Design, load_design
 from controller.linear import simulate_linear, time_to_goal
 from controller.pipeline import run_design
 from experiments import figures
+from experiments.design import hash_config, write_design_files
 from experiments.threads import limit_blas_threads
+from sim.loop import GAINS, SCENES
 
-SCENES = ("free", "bar")
-GAINS = ("relaxed", "lqr")
 #: metrics of a run's summary.json aggregated over the initial conditions: key -> (label, unit)
 METRICS = {
     "max_formation_error": ("max formation error |d − 0.56 m|", "mm"),
@@ -73,12 +72,6 @@ class RunSpec:
         return f"{self.scene}_{self.gain}_ic{self.ic}"
 
 
-def hash_config(config: DesignConfig) -> str:
-    """SHA-256 of the configuration's canonical JSON: a cached design is reused only for the same configuration."""
-    text = json.dumps(config.to_dict(), sort_keys=True, default=str)
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
 def obtain_design(config: DesignConfig, out: Path, log) -> tuple[Design, dict]:
     """Load ``out/design/design.npz`` if its stored hash matches ``config``; otherwise design and write it."""
     npz, meta_path = out / "design" / "design.npz", out / "design" / "design.json"
@@ -90,13 +83,10 @@ def obtain_design(config: DesignConfig, out: Path, log) -> tuple[Design, dict]:
             return load_design(npz), meta
     log(f"designing the relaxed gain and the LQR baseline (preset {config.name}) ...")
     team = run_design(config)
-    design = team.to_design()
-    meta = {"config_hash": digest, "config": config.to_dict(), **team.summary()}
-    save_design(npz, design)
-    write_json_atomic(meta_path, meta)
+    meta = write_design_files(out / "design", team)
     r = team.result
     log(f"design: J {r.cost:.6g} after {r.iterations} iterations ({r.stop_reason}), {team.wall_time:.1f} s")
-    return design, meta
+    return team.to_design(), meta
 
 
 def plan_runs(design: Design, ics, scenes, gains, max_duration: float | None) -> list[RunSpec]:
