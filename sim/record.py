@@ -124,20 +124,14 @@ def describe_body_shapes(model: mujoco.MjModel, body_names: Sequence[str]) -> li
                 archetypes.append(rr.Boxes3D(half_sizes=[size], centers=[pos], quaternions=[quat], colors=color))
             elif kind == mujoco.mjtGeom.mjGEOM_SPHERE:
                 archetypes.append(rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], centers=[pos], colors=color))
-            elif kind in (mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_CYLINDER):
-                # MuJoCo's capsule/cylinder is centred on its z axis; rerun's starts at the origin along +z.
-                z = _rotate(quat_wxyz, np.array([0.0, 0.0, 1.0]))
-                base = pos - z * size[1]
-                cls = rr.Capsules3D if kind == mujoco.mjtGeom.mjGEOM_CAPSULE else rr.Cylinders3D
-                if cls is rr.Capsules3D:
-                    archetypes.append(
-                        cls(lengths=[2 * size[1]], radii=[size[0]], translations=[base], quaternions=[quat],
-                            colors=color)
-                    )
-                else:
-                    archetypes.append(
-                        cls(lengths=[2 * size[1]], radii=[size[0]], centers=[pos], quaternions=[quat], colors=color)
-                    )
+            elif kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+                # MuJoCo's capsule is centred on its z axis; rerun's starts at its translation and runs along +z
+                base = pos - _rotate(quat_wxyz, np.array([0.0, 0.0, size[1]]))
+                archetypes.append(rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], translations=[base],
+                                                quaternions=[quat], colors=color))
+            elif kind == mujoco.mjtGeom.mjGEOM_CYLINDER:  # rerun's cylinder is centred, like MuJoCo's
+                archetypes.append(rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], centers=[pos],
+                                                 quaternions=[quat], colors=color))
         shapes.append(BodyShapes(name=name, archetypes=tuple(archetypes)))
     return shapes
 
@@ -223,7 +217,7 @@ def read_rrd_scalars(path: str | Path, entity: str) -> tuple[np.ndarray, np.ndar
         if "Scalars:scalars" not in batch.schema.names:
             continue
         times.append(batch.column("sim_time").cast("int64").to_numpy())
-        values.append(np.array([v[0] for v in batch.column("Scalars:scalars").to_pylist()], dtype=float))
+        values.append(batch.column("Scalars:scalars").flatten().to_numpy().astype(float))
     if not times:
         raise ConfigError(f"no scalar series {entity!r} in {path}")
     t = np.concatenate(times) * 1e-9
