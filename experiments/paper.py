@@ -284,7 +284,10 @@ def format_summary_md(summary: dict) -> str:
             e = summary["table"][scene][gain][key]
             cells.append(f"{_fmt(e['mean'], unit)} / {_fmt(e['worst'], unit)}")
         lines.append(f"| {label} [{unit or 'count'}] | " + " | ".join(cells) + " |")
-    lines += ["", "Cells: mean / worst over the initial conditions. LQR ÷ relaxed (means):", ""]
+    lines += ["", "Cells: mean / worst over the initial conditions. A run stops once every robot is within 1 cm of "
+              "its goal and at rest, so a settled run's final goal error is at most 10 mm. With the bar, the grip "
+              "points' spacing is held by the bar itself; what the controller does to it shows in the desired "
+              "positions' formation error and the internal force.", "", "LQR ÷ relaxed (means):", ""]
     for scene, r in summary["lqr_over_relaxed"].items():
         parts = [f"{k}: {v:.3g}×" for k, v in r.items() if v is not None]
         lines.append(f"- {scene}: " + ", ".join(parts))
