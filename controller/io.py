@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from controller.atomic import atomic_path
-from controller.checks import check_positive, check_shape
-from controller.errors import ConfigError, ShapeError
+from coopsim.atomic import atomic_path
+from coopsim.checks import check_positive, check_shape
+from coopsim.errors import ConfigError, ShapeError
 from controller.rigidity import validate_edges
 
 

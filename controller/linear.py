@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from controller.checks import check_positive, check_shape
+from coopsim.checks import check_positive, check_shape
 from controller.model import DIM, STATE_PER_ROBOT
 from controller.rigidity import validate_edges
 

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from controller.checks import as_weight_matrix, check_nonnegative, check_shape
-from controller.errors import DesignError
+from coopsim.checks import as_weight_matrix, check_nonnegative, check_shape
+from coopsim.errors import DesignError
 
 #: largest accepted relative Riccati residual ‖res‖_F / (‖Q‖_F + ‖AᵀP + PA‖_F + ‖PBR⁻¹BᵀP‖_F)
 RICCATI_RTOL = 1e-9

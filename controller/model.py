@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.checks import check_n_robots, check_spd
-from controller.errors import ConfigError
+from coopsim.checks import check_n_robots, check_spd
+from coopsim.errors import ConfigError
 
 #: Cartesian dimension (translations only).
 DIM = 3
@@ -107,7 +107,7 @@ def position_indices(n_robots: int, offset: int) -> np.ndarray:
 def build_team_model(M: np.ndarray, D: np.ndarray, K: np.ndarray, n_robots: int) -> TeamModel:
     """Build A (9N × 9N) and B (9N × 6N) of NOTES §1 from the impedance M [kg], D [N·s/m], K [N/m] (3 × 3, SPD).
 
-    Raises :class:`~controller.errors.ConfigError` (or its :class:`~controller.errors.ShapeError`) if a matrix is not
+    Raises :class:`~coopsim.errors.ConfigError` (or its :class:`~coopsim.errors.ShapeError`) if a matrix is not
     3 × 3, not symmetric or not positive definite, or if ``n_robots`` < 2.
     """
     n = check_n_robots(n_robots)

@@ -21,7 +21,7 @@ from itertools import combinations
 
 import numpy as np
 
-from controller.errors import ConfigError
+from coopsim.errors import ConfigError
 from controller.model import DIM, STATE_PER_ROBOT, position_indices
 
 Edges = tuple[tuple[int, int], ...]

@@ -17,9 +17,9 @@ import sys
 from importlib import metadata
 from pathlib import Path
 
-from controller.atomic import write_json_atomic
+from coopsim.atomic import write_json_atomic
 from controller.config import PRESETS, DesignConfig, load_config, preset
-from controller.errors import ConfigError, DesignError
+from coopsim.errors import ConfigError, DesignError
 from controller.io import save_design
 from controller.pipeline import TeamDesign, run_design
 from experiments.threads import limit_blas_threads

@@ -16,7 +16,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from controller.atomic import atomic_path  # noqa: E402
+from coopsim.atomic import atomic_path  # noqa: E402
 
 STYLES = {
     "relaxed": {"color": "tab:blue", "label": "relaxed design (physics)"},

@@ -32,9 +32,9 @@ from pathlib import Path
 
 import numpy as np
 
-from controller.atomic import write_json_atomic, write_text_atomic
+from coopsim.atomic import write_json_atomic, write_text_atomic
 from controller.config import PRESETS, DesignConfig, preset
-from controller.errors import CoopsimError
+from coopsim.errors import CoopsimError
 from controller.io import Design, load_design
 from controller.linear import simulate_linear, time_to_goal
 from controller.pipeline import run_design

@@ -16,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-from controller.errors import ConfigError
+from coopsim.errors import ConfigError
 from experiments.threads import limit_blas_threads
 from sim.loop import GAINS, SCENES, SimConfig, run_simulation, write_run
 

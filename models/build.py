@@ -33,8 +33,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from controller.atomic import write_text_atomic
-from models import arm as lwr
+from coopsim.atomic import write_text_atomic
+from models.arms import lwr
 from models import home
 from models.layout import SCENE_BAR, SCENE_FREE, SceneLayout, rotation_z
 

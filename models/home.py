@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from controller.errors import ConfigError
+from coopsim.errors import ConfigError
 
 IK_TOLERANCE = 1e-12
 """Stop when the pose error (position [m] and rotation [rad]) is below this."""

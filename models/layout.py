@@ -10,8 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controller.errors import ConfigError
-from models.arm import N_JOINTS
+from coopsim.errors import ConfigError
+from models.arms.lwr import N_JOINTS
 
 OBJECT_KINDS = ("bar", "plate")
 POSTURE_PREFERENCE = (0.0, 0.8, 0.0, 1.6, 0.0, 0.8, 0.0)

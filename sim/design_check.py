@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from controller.errors import ConfigError
+from coopsim.errors import ConfigError
 
 
 def check_design(design: Any, n_robots: int, ic: int) -> None:

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controller.errors import ShapeError
+from coopsim.errors import ShapeError
 
 
 def _check_forces(f: np.ndarray, name: str) -> np.ndarray:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.errors import ConfigError, ShapeError
+from coopsim.errors import ConfigError, ShapeError
 
 STATE, INPUT = 9, 6  # per robot: [ξ_d, ξ, ξ̇], [ξ̇_d, f_d]
 

@@ -43,7 +43,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from controller.errors import ConfigError, ShapeError
+from coopsim.errors import ConfigError, ShapeError
 from controller.rigidity import validate_edges
 from sim import kernels
 from sim.control_map import (

@@ -32,8 +32,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from controller.atomic import write_json_atomic
-from controller.errors import ConfigError
+from coopsim.atomic import write_json_atomic
+from coopsim.errors import ConfigError
 from sim.design_check import check_design, initial_offset
 from sim.forces import compute_edge_axial_force, compute_internal_forces
 from sim.frame_map import fit_frame_map

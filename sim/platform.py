@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.errors import ConfigError
+from coopsim.errors import ConfigError
 
 
 @dataclass(frozen=True)

@@ -19,8 +19,8 @@ import mujoco
 import numpy as np
 import rerun as rr
 
-from controller.atomic import atomic_path
-from controller.errors import ConfigError, ShapeError
+from coopsim.atomic import atomic_path
+from coopsim.errors import ConfigError, ShapeError
 
 #: name -> (shape in terms of T rows, N robots, E edges, Q = nq, J = arm joints per robot, doc)
 RUN_FIELDS: dict[str, tuple[tuple[str, ...], str]] = {

@@ -32,9 +32,9 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from controller.errors import ConfigError
+from coopsim.errors import ConfigError
 from models import home
-from models.arm import N_JOINTS
+from models.arms.lwr import N_JOINTS
 from models.build import MODELS_DIR
 from models.home import find_closures
 from models.layout import OBJECT_KINDS

@@ -16,7 +16,7 @@ from controller.config import (
     preset,
 )
 from controller.design import BfgsSettings
-from controller.errors import ConfigError, ShapeError
+from coopsim.errors import ConfigError, ShapeError
 
 
 def test_defaults_are_the_paper_values():

@@ -11,7 +11,7 @@ from controller.cost import (
     compute_cost_reference,
     compute_spectral_abscissa,
 )
-from controller.errors import ConfigError, ShapeError
+from coopsim.errors import ConfigError, ShapeError
 from controller.lqr import design_lqr
 from controller.model import build_team_model
 from experiments.threads import limit_blas_threads

@@ -29,7 +29,7 @@ from controller.design import (
     design_gain,
     update_inverse_hessian,
 )
-from controller.errors import ConfigError, DesignError
+from coopsim.errors import ConfigError, DesignError
 from controller.linear import formation_error, simulate_linear
 from controller.lqr import design_lqr
 from controller.pipeline import run_design

@@ -50,7 +50,7 @@ def test_bad_arguments_exit_with_status_2(tmp_path, capsys):
 
 def test_a_failed_design_exits_with_status_1_and_writes_nothing(tmp_path, capsys, monkeypatch):
     import experiments.design as command
-    from controller.errors import DesignError
+    from coopsim.errors import DesignError
 
     def fail(config, progress=None):
         raise DesignError("the CARE has no stabilising solution")

@@ -5,7 +5,7 @@ import types
 import numpy as np
 import pytest
 
-from controller.errors import ShapeError
+from coopsim.errors import ShapeError
 from sim.forces import compute_axial_force, compute_internal_forces, predict_quasistatic_forces
 
 

@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from controller.errors import ConfigError, ShapeError
+from coopsim.errors import ConfigError, ShapeError
 from sim import kernels
 from sim.impedance import ArmLayout, ImpedanceGains, ImpedanceLayer, compute_object_force
 from sim.impedance_reference import reference_torques, reference_wrench

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from controller.errors import ConfigError, ShapeError
+from coopsim.errors import ConfigError, ShapeError
 from controller.io import DESIGN_KEYS, Design, load_design, save_design
 from controller.model import build_team_model
 

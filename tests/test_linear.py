@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from controller.errors import ConfigError, ShapeError
+from coopsim.errors import ConfigError, ShapeError
 from controller.linear import LinearTrajectory, formation_error, simulate_linear, time_to_goal
 from controller.lqr import design_lqr
 from controller.model import build_team_model

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from controller.config import preset
-from controller.errors import ConfigError
+from coopsim.errors import ConfigError
 from controller.linear import simulate_linear
 from controller.pipeline import run_design
 from sim.loop import SimConfig, load_plant, run_simulation

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from controller.errors import ConfigError, ShapeError
+from coopsim.errors import ConfigError, ShapeError
 from controller.model import build_team_model
 
 

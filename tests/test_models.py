@@ -10,8 +10,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from controller.errors import ConfigError
-from models import arm, build, home
+from coopsim.errors import ConfigError
+from models import build, home
+from models.arms import lwr as arm
 from models.layout import SCENE_BAR, SCENE_FREE, ObjectSpec, SceneLayout, make_triangle_layout, rotation_z
 
 FILES = ("lwr.xml", "scene_bar.xml", "scene_free.xml")

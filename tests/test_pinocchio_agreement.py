@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from models.arm import LWR_LINKS
+from models.arms.lwr import LWR_LINKS
 from models.build import MODELS_DIR
 from sim.scene import load_scene
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from controller.errors import ConfigError
+from coopsim.errors import ConfigError
 from sim.platform import PlatformFollower, PlatformHome
 
 XI = np.array([[1.769, 2.08, 1.0], [1.769, 1.52, 1.0]])  # grip points at home [m]

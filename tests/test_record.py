@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from controller.errors import ConfigError, ShapeError
+from coopsim.errors import ConfigError, ShapeError
 from sim.record import (
     BodyPoses,
     RunRecord,

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from controller.errors import ConfigError
+from coopsim.errors import ConfigError
 from controller.rigidity import (
     EdgeOperator,
     build_extended_rigidity_matrix,

@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from controller.errors import ConfigError
+from coopsim.errors import ConfigError
 from models import build
 from models.layout import REACH, make_triangle_layout
 from sim.scene import Scene, load_scene

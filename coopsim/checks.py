@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controller.errors import ConfigError, ShapeError
+from coopsim.errors import ConfigError, ShapeError
 
 #: relative tolerance on symmetry ‖X − Xᵀ‖ ≤ tol·max(1, ‖X‖)
 SYMMETRY_RTOL = 1e-10

@@ -177,3 +177,24 @@ def build_arm_spec() -> mujoco.MjSpec:
     add_arm(spec, spec.worldbody, "", pos=[0.0, 0.0, 0.0], quat=[1.0, 0.0, 0.0, 0.0])
     spec.worldbody.add_light(name="light", pos=[0.0, 0.0, 3.0], dir=[0.0, 0.0, -1.0])
     return spec
+
+
+def _add_lwr(spec: mujoco.MjSpec, parent: mujoco.MjsBody, prefix: str, pos, quat) -> mujoco.MjsBody:
+    return add_arm(spec, parent, prefix, pos, quat)
+
+
+def _make_arm_model():
+    from models.arms import ArmModel
+
+    return ArmModel(
+        name="lwr",
+        description="LWR-like 7-DoF arm (KUKA LWR 4+ kinematics and limits, 16 kg, cylinder inertias)",
+        n_joints=N_JOINTS,
+        posture=(0.0, 0.8, 0.0, 1.6, 0.0, 0.8, 0.0),
+        tool_length=TOOL_LENGTH,
+        add=_add_lwr,
+    )
+
+
+ARM = _make_arm_model()
+"""The registry entry (``models.arms.get_arm("lwr")``)."""
