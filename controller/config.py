@@ -22,12 +22,12 @@ from types import MappingProxyType
 
 import numpy as np
 
-from coopsim.checks import as_weight_matrix, check_n_robots, check_positive
 from controller.cost import CostProblem, build_cost_problem
 from controller.design import BfgsSettings
-from coopsim.errors import ConfigError
 from controller.model import DIM, STATE_PER_ROBOT, TeamModel, build_team_model
 from controller.rigidity import list_all_pairs, validate_edges
+from coopsim.checks import as_weight_matrix, check_n_robots, check_positive
+from coopsim.errors import ConfigError
 
 
 def _team_state_at_rest(*positions: tuple[float, float, float]) -> tuple[float, ...]:

@@ -33,11 +33,11 @@ import numpy as np
 import scipy.linalg
 from scipy.integrate import solve_ivp
 
-from coopsim.checks import as_weight_matrix, check_positive, check_shape
-from coopsim.errors import ConfigError
 from controller.linear import propagate
 from controller.model import TeamModel, position_indices
 from controller.rigidity import EdgeOperator, build_extended_rigidity_matrix
+from coopsim.checks import as_weight_matrix, check_positive, check_shape
+from coopsim.errors import ConfigError
 
 #: rows (grid points × initial conditions) per chunk of the integrand evaluation
 _ROW_CHUNK = 1024

@@ -21,7 +21,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coopsim.checks import check_integer, check_nonnegative, check_positive, check_shape
 from controller.cost import (
     CostProblem,
     compute_closed_loop,
@@ -29,6 +28,7 @@ from controller.cost import (
     compute_cost_and_gradient,
     compute_spectral_abscissa,
 )
+from coopsim.checks import check_integer, check_nonnegative, check_positive, check_shape
 from coopsim.errors import ConfigError, DesignError
 
 #: why a design stopped (DesignResult.stop_reason)

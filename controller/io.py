@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
+from controller.rigidity import validate_edges
 from coopsim.atomic import atomic_path
 from coopsim.checks import check_positive, check_shape
 from coopsim.errors import ConfigError, ShapeError
-from controller.rigidity import validate_edges
 
 
 @dataclass(frozen=True, eq=False)

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from coopsim.checks import check_positive, check_shape
 from controller.model import DIM, STATE_PER_ROBOT
 from controller.rigidity import validate_edges
+from coopsim.checks import check_positive, check_shape
 
 #: steps propagated per matmul by :func:`propagate` (the powers Φ¹…Φ^m are formed once per call)
 PROPAGATION_BLOCK = 16

@@ -21,8 +21,8 @@ from itertools import combinations
 
 import numpy as np
 
-from coopsim.errors import ConfigError
 from controller.model import DIM, STATE_PER_ROBOT, position_indices
+from coopsim.errors import ConfigError
 
 Edges = tuple[tuple[int, int], ...]
 

@@ -17,11 +17,11 @@ import sys
 from importlib import metadata
 from pathlib import Path
 
-from coopsim.atomic import write_json_atomic
 from controller.config import PRESETS, DesignConfig, load_config, preset
-from coopsim.errors import ConfigError, DesignError
 from controller.io import save_design
 from controller.pipeline import TeamDesign, run_design
+from coopsim.atomic import write_json_atomic
+from coopsim.errors import ConfigError, DesignError
 from experiments.threads import limit_blas_threads
 
 

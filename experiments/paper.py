@@ -32,12 +32,12 @@ from pathlib import Path
 
 import numpy as np
 
-from coopsim.atomic import write_json_atomic, write_text_atomic
 from controller.config import PRESETS, DesignConfig, preset
-from coopsim.errors import CoopsimError
 from controller.io import Design, load_design
 from controller.linear import simulate_linear, time_to_goal
 from controller.pipeline import run_design
+from coopsim.atomic import write_json_atomic, write_text_atomic
+from coopsim.errors import CoopsimError
 from experiments import figures
 from experiments.design import hash_config, write_design_files
 from experiments.threads import limit_blas_threads

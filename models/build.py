@@ -34,8 +34,8 @@ import mujoco
 import numpy as np
 
 from coopsim.atomic import write_text_atomic
-from models.arms import lwr
 from models import home
+from models.arms import lwr
 from models.layout import SCENE_BAR, SCENE_FREE, SceneLayout, rotation_z
 
 MODELS_DIR = Path(__file__).resolve().parent

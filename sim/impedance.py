@@ -43,8 +43,8 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from coopsim.errors import ConfigError, ShapeError
 from controller.rigidity import validate_edges
+from coopsim.errors import ConfigError, ShapeError
 from sim import kernels
 from sim.control_map import (
     LawParameters,

@@ -11,9 +11,9 @@ from controller.cost import (
     compute_cost_reference,
     compute_spectral_abscissa,
 )
-from coopsim.errors import ConfigError, ShapeError
 from controller.lqr import design_lqr
 from controller.model import build_team_model
+from coopsim.errors import ConfigError, ShapeError
 from experiments.threads import limit_blas_threads
 
 

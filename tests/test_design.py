@@ -29,10 +29,10 @@ from controller.design import (
     design_gain,
     update_inverse_hessian,
 )
-from coopsim.errors import ConfigError, DesignError
 from controller.linear import formation_error, simulate_linear
 from controller.lqr import design_lqr
 from controller.pipeline import run_design
+from coopsim.errors import ConfigError, DesignError
 from experiments.threads import limit_blas_threads
 
 GOLDEN_COST = {"fast": (186.795, 0.01), "paper": (19.462, 0.01)}

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from coopsim.errors import ConfigError, ShapeError
 from controller.io import DESIGN_KEYS, Design, load_design, save_design
 from controller.model import build_team_model
+from coopsim.errors import ConfigError, ShapeError
 
 
 def _design(N=2):

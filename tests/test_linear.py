@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from coopsim.errors import ConfigError, ShapeError
 from controller.linear import LinearTrajectory, formation_error, simulate_linear, time_to_goal
 from controller.lqr import design_lqr
 from controller.model import build_team_model
+from coopsim.errors import ConfigError, ShapeError
 
 
 @pytest.fixture(scope="module")

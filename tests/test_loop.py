@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from controller.config import preset
-from coopsim.errors import ConfigError
 from controller.linear import simulate_linear
 from controller.pipeline import run_design
+from coopsim.errors import ConfigError
 from sim.loop import SimConfig, load_plant, run_simulation
 from sim.plant import build_plant
 

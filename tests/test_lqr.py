@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from coopsim.errors import ConfigError, DesignError, ShapeError
 from controller.lqr import RICCATI_RTOL, compute_riccati_residual, design_lqr
 from controller.model import build_team_model
+from coopsim.errors import ConfigError, DesignError, ShapeError
 
 
 @pytest.fixture(scope="module")

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from coopsim.errors import ConfigError, ShapeError
 from controller.model import build_team_model
+from coopsim.errors import ConfigError, ShapeError
 
 
 def _spd(rng, scale):

@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from coopsim.errors import ConfigError
 from controller.rigidity import (
     EdgeOperator,
     build_extended_rigidity_matrix,
@@ -11,6 +10,7 @@ from controller.rigidity import (
     list_all_pairs,
     validate_edges,
 )
+from coopsim.errors import ConfigError
 
 N = 3
 EDGES = list_all_pairs(N)
