@@ -14,6 +14,8 @@ arrays, scalars mean "times the identity".
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -26,6 +28,7 @@ from controller.cost import CostProblem, build_cost_problem
 from controller.design import BfgsSettings
 from controller.model import DIM, STATE_PER_ROBOT, TeamModel, build_team_model
 from controller.rigidity import list_all_pairs, validate_edges
+from coopsim import paper
 from coopsim.checks import as_weight_matrix, check_n_robots, check_positive
 from coopsim.errors import ConfigError
 
@@ -35,11 +38,16 @@ def _team_state_at_rest(*positions: tuple[float, float, float]) -> tuple[float, 
     return tuple(v for p in positions for v in (*p, *p, 0.0, 0.0, 0.0))
 
 
+def build_state_at_rest(positions) -> tuple[float, ...]:
+    """The team state (9N,) of robots at rest on ``positions`` (N, 3) [m] with ξ_d = ξ (Assumption 2)."""
+    return _team_state_at_rest(*(tuple(float(v) for v in p) for p in positions))
+
+
 #: paper, Section IV: x0 and x_e (robot 1 at the first position, robot 2 at the second) [m]
-PAPER_START = _team_state_at_rest((1.769, 2.08, 1.0), (1.769, 1.52, 1.0))
-PAPER_GOAL = _team_state_at_rest((-1.08, -0.95, 1.0), (-0.52, -0.95, 1.0))
-#: the five initial conditions: the whole formation shifted by these offsets [m] (NOTES §6), in this order
-PAPER_IC_SHIFTS = ((0.0, 0.0, 0.0), (0.05, 0.0, 0.0), (-0.05, 0.0, 0.0), (0.0, 0.05, 0.0), (0.0, -0.05, 0.0))
+PAPER_START = build_state_at_rest(paper.START_POSITIONS)
+PAPER_GOAL = build_state_at_rest(paper.GOAL_POSITIONS)
+#: the five initial conditions: the whole formation shifted by these offsets [m], in this order
+PAPER_IC_SHIFTS = paper.IC_SHIFTS
 
 Matrix = float | tuple[tuple[float, ...], ...]
 
@@ -228,3 +236,9 @@ def load_config(path: str | Path, base: DesignConfig | None = None) -> DesignCon
         raise ConfigError(f"configuration file {str(path)!r} is not valid TOML: {exc}") from exc
     cfg = build_config_from_mapping(values, base)
     return dataclasses.replace(cfg, name=f"{cfg.name}+{path.name}")
+
+
+def hash_config(config: DesignConfig) -> str:
+    """SHA-256 of the configuration's canonical JSON: a cached design is reused only for the same configuration
+    (the design-relevant hash of a scenario is that of its DesignConfig)."""
+    return hashlib.sha256(json.dumps(config.to_dict(), sort_keys=True, default=str).encode()).hexdigest()

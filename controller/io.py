@@ -2,23 +2,31 @@
 
 Keys (N robots, S initial conditions, E edges; all float64 unless stated):
 
-    K (6N × 9N)        the relaxed gain, u = −K (x − x_e)
-    K_lqr (6N × 9N)    the baseline LQR gain (Q = I, R = 1000 I by default)
+    K_<name> (6N × 9N) one entry per named gain, u = −K (x − x_e): ``K_relaxed`` (the rigidity-relaxed design),
+                       ``K_lqr`` (the standard LQR baseline, Q = I, R = 1000 I by default), and any other
+                       (``K_decentralised``, ...). Files written before gains had names hold ``K`` (read as
+                       ``relaxed``) and ``K_lqr``; both still load.
     A (9N × 9N), B (9N × 6N)   the team model of :mod:`controller.model`
     x_e (9N,)          the goal;  x0 (S × 9N) the initial conditions
     edges (E × 2, int64)       rigid edges, 0-based robots
     cost_history (n,)  J after each BFGS iteration (entry 0: the start)
     imp_M, imp_D, imp_K (3 × 3)  impedance inertia [kg], damping [N·s/m], stiffness [N/m]
     T ()               design horizon [s];  n_robots () int64
+    config_hash ()     str: the SHA-256 of the design configuration (empty if unknown); reuse checks it
 
-:class:`Design` validates keys and shapes whether it is built in memory or read by :func:`load_design`.
+:class:`Design` validates keys and shapes whether it is built in memory or read by :func:`load_design`;
+:func:`select_gain` picks a gain by name for the simulator and the experiments.
 """
 
 from __future__ import annotations
 
 import os
+import re
+import zipfile
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 
@@ -32,8 +40,8 @@ from coopsim.errors import ConfigError, ShapeError
 class Design:
     """The content of ``design.npz`` (see the module docstring for units and shapes)."""
 
-    K: np.ndarray
-    K_lqr: np.ndarray
+    gains: Mapping[str, np.ndarray]
+    """name → gain (6N × 9N), in insertion order (``relaxed``, ``lqr``, then others)."""
     A: np.ndarray
     B: np.ndarray
     x_e: np.ndarray
@@ -45,6 +53,7 @@ class Design:
     imp_K: np.ndarray
     T: float
     n_robots: int
+    config_hash: str = ""
 
     def __post_init__(self) -> None:
         n = np.asarray(self.n_robots)
@@ -54,9 +63,18 @@ class Design:
         object.__setattr__(self, "n_robots", N)
         object.__setattr__(self, "T", check_positive(self.T, "design: T [s]"))
         nx, nu = 9 * N, 6 * N
+        if not isinstance(self.gains, Mapping) or not self.gains:
+            raise ConfigError(f"design: gains must be a non-empty mapping name -> K; received {self.gains!r}")
+        gains = {}
+        for name, K in self.gains.items():
+            if not isinstance(name, str) or not GAIN_NAME.fullmatch(name):
+                raise ConfigError(f"design: gain name {name!r} must match {GAIN_NAME.pattern} (lower-case, digits, _)")
+            value = check_shape(K, (nu, nx), f"design (N = {N}): gain {name!r} (K_{name})")
+            value.setflags(write=False)
+            gains[name] = value
+        object.__setattr__(self, "gains", MappingProxyType(gains))
+        object.__setattr__(self, "config_hash", str(self.config_hash))
         shapes = {
-            "K": (nu, nx),
-            "K_lqr": (nu, nx),
             "A": (nx, nx),
             "B": (nx, nu),
             "x_e": (nx,),
@@ -80,7 +98,19 @@ class Design:
         object.__setattr__(self, "edges", edges)
 
 
-DESIGN_KEYS = tuple(f.name for f in fields(Design))
+GAIN_NAME = re.compile(r"[a-z][a-z0-9_]*")
+DESIGN_KEYS = tuple(f.name for f in fields(Design) if f.name not in ("gains", "config_hash"))
+"""The keys every design file holds besides its gains ``K_<name>`` (and the optional ``config_hash``)."""
+
+
+def select_gain(design, name: str) -> np.ndarray:
+    """The gain named ``name`` of ``design`` (a :class:`Design`, or any object with a ``gains`` mapping);
+    ConfigError listing the design's gains if it has none of that name."""
+    gains = design.gains
+    if name not in gains:
+        raise ConfigError(f"unknown gain {name!r}: this design holds {', '.join(gains)} "
+                          f"(design.npz keys {', '.join('K_' + g for g in gains)})")
+    return np.asarray(gains[name])
 
 
 def save_design(path: str | os.PathLike[str], design: Design) -> Path:
@@ -88,6 +118,8 @@ def save_design(path: str | os.PathLike[str], design: Design) -> Path:
     path = Path(path)
     arrays = {k: np.asarray(getattr(design, k)) for k in DESIGN_KEYS}
     arrays["n_robots"] = np.asarray(design.n_robots, dtype=np.int64)
+    arrays.update({f"K_{name}": np.asarray(K) for name, K in design.gains.items()})
+    arrays["config_hash"] = np.asarray(design.config_hash)
     with atomic_path(path) as tmp:
         np.savez(tmp, **arrays)
     return path
@@ -103,13 +135,24 @@ def load_design(path: str | os.PathLike[str]) -> Design:
         path = path / "design.npz"
     if not path.is_file():
         raise ConfigError(f"design file {str(path)!r} does not exist; `coopsim design` writes one")
-    with np.load(path, allow_pickle=False) as data:
-        missing = [k for k in DESIGN_KEYS if k not in data.files]
-        if missing:
-            raise ConfigError(
-                f"design file {str(path)!r} lacks key(s) {', '.join(missing)}; "
-                f"expected keys: {', '.join(DESIGN_KEYS)}"
-            )
-        values = {k: data[k] for k in DESIGN_KEYS}
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            missing = [k for k in DESIGN_KEYS if k not in data.files]
+            gain_keys = [k for k in data.files if k.startswith("K_")]
+            if "K" in data.files:  # a file written before gains had names: K is the relaxed design
+                gain_keys = ["K", *gain_keys]
+            if missing or not gain_keys:
+                raise ConfigError(
+                    f"design file {str(path)!r} lacks key(s) {', '.join(missing or ['K_<name>'])}; "
+                    f"expected keys: {', '.join(DESIGN_KEYS)} and at least one gain K_<name>"
+                )
+            values = {k: data[k] for k in DESIGN_KEYS}
+            gains = {("relaxed" if k == "K" else k[2:]): data[k] for k in gain_keys}
+            config_hash = str(data["config_hash"]) if "config_hash" in data.files else ""
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(f"design file {str(path)!r} is not a readable design.npz (a NumPy .npz archive): "
+                          f"{type(exc).__name__}: {exc}") from exc
     values["T"] = float(values["T"])
-    return Design(**values)
+    return Design(gains=gains, config_hash=config_hash, **values)

@@ -44,8 +44,7 @@ class TeamDesign:
         """The :class:`~controller.io.Design` written to ``design.npz`` (both gains, model, goal, ICs, edges)."""
         m, c = self.model, self.config
         return Design(
-            K=self.result.K,
-            K_lqr=self.baseline.K,
+            gains={"relaxed": self.result.K, "lqr": self.baseline.K},
             A=m.A,
             B=m.B,
             x_e=self.problem.x_e,

@@ -10,14 +10,12 @@ Exit status: 0 done, 1 the design failed, 2 bad arguments or configuration.
 from __future__ import annotations
 
 import argparse
-import hashlib
-import json
 import platform
 import sys
 from importlib import metadata
 from pathlib import Path
 
-from controller.config import PRESETS, DesignConfig, load_config, preset
+from controller.config import PRESETS, hash_config, load_config, preset
 from controller.io import save_design
 from controller.pipeline import TeamDesign, run_design
 from coopsim.atomic import write_json_atomic
@@ -33,11 +31,6 @@ def _versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             out[pkg] = "not installed"
     return out
-
-
-def hash_config(config: DesignConfig) -> str:
-    """SHA-256 of the configuration's canonical JSON: a cached design is reused only for the same configuration."""
-    return hashlib.sha256(json.dumps(config.to_dict(), sort_keys=True, default=str).encode()).hexdigest()
 
 
 def write_design_files(out_dir: Path, team: TeamDesign, extra: dict | None = None) -> dict:

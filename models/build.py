@@ -1,7 +1,10 @@
 """Scene builder: N LWR-like arms on a planar mobile platform, optionally holding one object, written as plain MJCF.
 
-``python -m models.build`` regenerates ``models/lwr.xml``, ``models/scene_bar.xml`` and ``models/scene_free.xml``
-(``--check`` only compares them with what the builder makes now and exits 1 on a difference).
+``python -m models.build`` regenerates the committed model files: each arm model alone (``models/lwr.xml``,
+``models/panda.xml``) and the scene of every built-in scenario (``models/scene_<scenario>.xml``, from
+:data:`models.layout.BUILT_IN_LAYOUTS`); ``--check`` only compares them with what the builder makes now and exits 1
+on a difference. A layout that is not a built-in's (a scenario file's own team) is built on demand into a cache
+folder by :func:`find_scene_file`, so that MuJoCo and Pinocchio read it from a file as they read the built-ins.
 
 Layout of every scene, designed for Pinocchio's MJCF reader (first body under ``<worldbody>`` only, no ``<frame>``,
 no ``<include>``, several joints in one body merged into one composite joint):
@@ -27,7 +30,9 @@ k·q + c·q̇ is the ground truth of the internal force along the bar (+ = stret
 from __future__ import annotations
 
 import argparse
+import hashlib
 import sys
+import tempfile
 from pathlib import Path
 
 import mujoco
@@ -35,8 +40,9 @@ import numpy as np
 
 from coopsim.atomic import write_text_atomic
 from models import home
-from models.arms import lwr
-from models.layout import SCENE_BAR, SCENE_FREE, SceneLayout, rotation_z
+from models.arms import get_arm
+from models.arms import lwr as lwr
+from models.layout import BUILT_IN_LAYOUTS, SceneLayout, rotation_z
 
 MODELS_DIR = Path(__file__).resolve().parent
 TIMESTEP = 0.001
@@ -49,7 +55,6 @@ GRIP_MASS = 0.05
 """The small hinged grip body on the tool of every arm but the first [kg]."""
 CONNECT_HALF_SPACING = 0.025
 """The two connects of a closure sit ±2.5 cm from the grip point on the vertical [m]."""
-BAR_RADIUS = 0.02
 AXIAL_STIFFNESS = 2.0e5
 """Stiffness of ``bar_axial`` [N/m]."""
 AXIAL_DAMPING = 200.0
@@ -132,12 +137,13 @@ def _add_closure(
     k: int,
     R_tool_obj: np.ndarray,
     p_obj_grip: np.ndarray,
+    tool_length: float,
 ) -> None:
     """Tie the object to arm k's grip point: a hinged small body on the tool, two connects on its vertical axis."""
     # ipos is not zero because MjSpec.to_xml drops an <inertial> whose pos is exactly zero
     grip = tool.add_body(
         name=f"{obj_name}_arm{k}_grip",
-        pos=[0.0, 0.0, lwr.TOOL_LENGTH],
+        pos=[0.0, 0.0, tool_length],
         quat=_mat_to_quat(R_tool_obj),
         mass=GRIP_MASS,
         inertia=[2e-5, 2e-5, 2e-5],
@@ -177,11 +183,13 @@ def _add_object(spec: mujoco.MjSpec, layout: SceneLayout, tools: list[mujoco.Mjs
     R_world_obj = rotation_z(np.arctan2(delta[1], delta[0]))
     R_tool1_obj = layout.tool_rotation_home(0).T @ R_world_obj
     p_obj = (grips - grips[0]) @ R_world_obj  # grip points in the object frame
-    root = tools[0].add_body(name=obj.kind, pos=[0.0, 0.0, lwr.TOOL_LENGTH], quat=_mat_to_quat(R_tool1_obj))
+    tool_lengths = [get_arm(a).tool_length for a in layout.arms]
+    root = tools[0].add_body(name=obj.kind, pos=[0.0, 0.0, tool_lengths[0]], quat=_mat_to_quat(R_tool1_obj))
     root.add_joint(name=f"{obj.kind}_arm1_yaw", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0.0, 0.0, 1.0])
     rgba = [0.2, 0.7, 0.3, 1.0]
     if obj.kind == "bar":
         half = 0.5 * p_obj[1, 0]
+        bar_radius = obj.radius
         far = root.add_body(name="bar_far", pos=[half, 0.0, 0.0])
         far.add_joint(
             name="bar_axial",
@@ -191,16 +199,16 @@ def _add_object(spec: mujoco.MjSpec, layout: SceneLayout, tools: list[mujoco.Mjs
             damping=AXIAL_DAMPING,
         )
         half_mass = 0.5 * obj.mass
-        lateral = half_mass * (3 * BAR_RADIUS**2 + half**2) / 12
+        lateral = half_mass * (3 * bar_radius**2 + half**2) / 12
         for body in (root, far):
             body.mass = half_mass
             body.ipos = [0.5 * half, 0.0, 0.0]
-            body.inertia = [0.5 * half_mass * BAR_RADIUS**2, lateral, lateral]
+            body.inertia = [0.5 * half_mass * bar_radius**2, lateral, lateral]
             body.explicitinertial = True
             body.add_geom(
                 name=f"{body.name}_geom",
                 type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-                size=[BAR_RADIUS, 0.0, 0.0],
+                size=[bar_radius, 0.0, 0.0],
                 fromto=[0.0, 0.0, 0.0, half, 0.0, 0.0],
                 mass=0.0,
                 rgba=rgba,
@@ -210,11 +218,7 @@ def _add_object(spec: mujoco.MjSpec, layout: SceneLayout, tools: list[mujoco.Mjs
         # the far half carries the closure; its frame is the bar's shifted by `half` along x
         closure_body, p_closure = far, p_obj - [half, 0.0, 0.0]
     else:
-        # a thin uniform triangle has the second moments of three equal point masses at its edge midpoints
-        mids = 0.5 * (p_obj + np.roll(p_obj, -1, axis=0))
-        com = p_obj.mean(axis=0)
-        rel = mids - com
-        inertia = (obj.mass / 3) * sum(np.dot(r, r) * np.eye(3) - np.outer(r, r) for r in rel)
+        com, inertia = compute_polygon_inertia(p_obj, obj.mass)
         root.mass = obj.mass
         root.ipos = com
         root.fullinertia = [
@@ -231,7 +235,7 @@ def _add_object(spec: mujoco.MjSpec, layout: SceneLayout, tools: list[mujoco.Mjs
             root.add_geom(
                 name=f"{obj.kind}_edge{i + 1}_geom",
                 type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-                size=[0.015, 0.0, 0.0],
+                size=[obj.radius, 0.0, 0.0],
                 fromto=[*a, *b],
                 mass=0.0,
                 rgba=rgba,
@@ -241,7 +245,7 @@ def _add_object(spec: mujoco.MjSpec, layout: SceneLayout, tools: list[mujoco.Mjs
         closure_body, p_closure = root, p_obj
     for k in range(1, layout.n_arms):
         R_toolk_obj = layout.tool_rotation_home(k).T @ R_world_obj
-        _add_closure(spec, closure_body, obj.kind, tools[k], k + 1, R_toolk_obj, p_closure[k])
+        _add_closure(spec, closure_body, obj.kind, tools[k], k + 1, R_toolk_obj, p_closure[k], tool_lengths[k])
 
 
 def _build_spec_without_key(layout: SceneLayout) -> mujoco.MjSpec:
@@ -253,9 +257,8 @@ def _build_spec_without_key(layout: SceneLayout) -> mujoco.MjSpec:
     platform = _add_platform(spec)
     tools = []
     for k, (mx, my, myaw) in enumerate(layout.mounts):
-        tools.append(
-            lwr.add_arm(spec, platform, f"arm{k + 1}_", pos=[mx, my, PLATFORM_TOP], quat=_quat_z(myaw))
-        )
+        arm = get_arm(layout.arms[k])
+        tools.append(arm.add(spec, platform, f"arm{k + 1}_", [mx, my, PLATFORM_TOP], list(_quat_z(myaw))))
     if layout.obj is not None:
         _add_object(spec, layout, tools)
     spec.worldbody.add_geom(
@@ -279,7 +282,7 @@ def solve_home(model: mujoco.MjModel, layout: SceneLayout) -> tuple[np.ndarray, 
     for joint, value in zip(("platform_x", "platform_y", "platform_yaw"), layout.platform_home, strict=True):
         data.qpos[model.joint(joint).qposadr[0]] = value
     for k in range(layout.n_arms):
-        qpos_adr, dof_adr = home.find_arm_addresses(model, k)
+        qpos_adr, dof_adr = home.find_arm_addresses(model, k, layout.n_joints)
         data.qpos[qpos_adr] = home.solve_arm_ik(
             model,
             data,
@@ -288,7 +291,7 @@ def solve_home(model: mujoco.MjModel, layout: SceneLayout) -> tuple[np.ndarray, 
             model.site(f"arm{k + 1}_ee").id,
             np.asarray(layout.grips[k]),
             layout.tool_rotation_home(k),
-            np.asarray(layout.posture),
+            np.asarray(layout.postures[k]),
         )
     qpos = data.qpos.copy()
     mujoco.mj_forward(model, data)
@@ -297,7 +300,7 @@ def solve_home(model: mujoco.MjModel, layout: SceneLayout) -> tuple[np.ndarray, 
     qfrc = home.compute_holding_qfrc(model, data, object_body, ee_ids, home.find_closures(model))
     ctrl = np.zeros(model.nu)
     for k in range(layout.n_arms):
-        _, dof_adr = home.find_arm_addresses(model, k)
+        _, dof_adr = home.find_arm_addresses(model, k, layout.n_joints)
         for i, dof in enumerate(dof_adr, start=1):
             ctrl[model.actuator(f"arm{k + 1}_j{i}_motor").id] = qfrc[dof]
     return qpos, ctrl
@@ -316,17 +319,61 @@ def build_scene_xml(layout: SceneLayout) -> str:
     return build_scene_spec(layout).to_xml()
 
 
-def build_arm_xml() -> str:
-    """The arm alone as MJCF text (``models/lwr.xml``)."""
-    return lwr.build_arm_spec().to_xml()
+def build_arm_xml(name: str = "lwr") -> str:
+    """One arm model alone as MJCF text (``models/<name>.xml``)."""
+    module = {"lwr": lwr}.get(name)
+    if module is None:
+        from models.arms import panda as module  # noqa: PLC0415
+    return module.build_arm_spec().to_xml()
 
 
 def build_all() -> dict[str, str]:
     """File name → MJCF text of every committed model file."""
     return {
-        "lwr.xml": build_arm_xml(),
-        **{f"{layout.name}.xml": build_scene_xml(layout) for layout in (SCENE_BAR, SCENE_FREE)},
+        "lwr.xml": build_arm_xml("lwr"),
+        "panda.xml": build_arm_xml("panda"),
+        **{f"{layout.name}.xml": build_scene_xml(layout) for layout in BUILT_IN_LAYOUTS.values()},
     }
+
+
+def hash_layout(layout: SceneLayout) -> str:
+    """A short digest of a layout (every field, floats by repr): the cache key of a built-on-demand scene."""
+    return hashlib.sha256(repr(layout).encode()).hexdigest()[:16]
+
+
+def find_scene_file(layout: SceneLayout, cache_dir: Path | None = None) -> Path:
+    """The MJCF file of ``layout``: the committed ``models/<name>.xml`` if it is a built-in's layout, else the file
+    built from it into ``cache_dir`` (default ``$TMPDIR/coopsim-scenes``; written once, atomically, named by
+    :func:`hash_layout`). Raises ConfigError if the layout cannot be built (e.g. a grip point out of reach)."""
+    for built_in in BUILT_IN_LAYOUTS.values():
+        if built_in == layout:
+            return MODELS_DIR / f"{layout.name}.xml"
+    folder = Path(cache_dir) if cache_dir is not None else Path(tempfile.gettempdir()) / "coopsim-scenes"
+    path = folder / f"{layout.name}-{hash_layout(layout)}.xml"
+    if not path.is_file():
+        write_text_atomic(path, build_scene_xml(layout))
+    return path
+
+
+def compute_polygon_inertia(points: np.ndarray, mass: float) -> tuple[np.ndarray, np.ndarray]:
+    """Centre of mass (3,) and inertia (3, 3) about it [kg·m²] of a thin uniform polygon through ``points`` (P, 3)
+    [m] (convex, in order): a fan of triangles from the vertices' mean, each of which has the second moments of
+    three equal point masses at its edge midpoints (so the sum is exact)."""
+    p = np.asarray(points, float)
+    centre = p.mean(axis=0)
+    point_masses, positions = [], []
+    for i in range(len(p)):
+        a, b = p[i], p[(i + 1) % len(p)]
+        area = 0.5 * np.linalg.norm(np.cross(a - centre, b - centre))
+        for mid in (0.5 * (centre + a), 0.5 * (a + b), 0.5 * (b + centre)):
+            point_masses.append(area / 3.0)
+            positions.append(mid)
+    w = np.asarray(point_masses) * (mass / sum(point_masses))
+    r = np.asarray(positions)
+    com = w @ r / mass
+    rel = r - com
+    inertia = sum(wi * (np.dot(ri, ri) * np.eye(3) - np.outer(ri, ri)) for wi, ri in zip(w, rel, strict=True))
+    return com, inertia
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -338,7 +385,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--check", action="store_true", help="compare with the files instead of writing them")
     args = parser.parse_args(argv)
     stale = []
-    for name, text in build_all().items():
+    files = build_all()
+    for name, text in files.items():
         path = args.out / name
         if args.check:
             if not path.exists() or path.read_text(encoding="utf-8") != text:
@@ -349,6 +397,8 @@ def main(argv: list[str] | None = None) -> int:
     if stale:
         print(f"out of date: {', '.join(stale)} (run python -m models.build)", file=sys.stderr)
         return 1
+    if args.check:
+        print(f"up to date: {len(files)} model files in {args.out}")
     return 0
 
 

@@ -22,7 +22,8 @@ and G maps it to, in this order:
     qdd0 (JN)     posture acceleration k_n (q_home − q) − d_n q̇ of the arm joints
     friction (JN) the arm joints' viscous friction d_j q̇ [N·m] (MuJoCo's joint damping; Pinocchio's rnea omits it)
     xi_d_next (3N) ξ_d + Δt ξ̇_d (the controller's explicit Euler step)
-    platform (8)  for the platform law: centroid of ξ_d (x, y), of ξ̇_d (x, y), first edge of ξ_d (x, y), of ξ̇_d (x, y)
+    platform (8)  for the platform law: centroid of ξ_d (x, y), of ξ̇_d (x, y), heading vector h = Σ w_i ξ_d,i (x, y)
+                  and its rate (x, y) (:func:`sim.platform.compute_heading_weights`)
     edges (6E)    per formation edge (i, j): f*_j − f*_i and ξ_j − ξ_i
 
 With E = R R_dᵀ = (R R_0ᵀ) R_zᵀ and F = R R_0ᵀ (linear in R), the orientation error ½ vee(E − Eᵀ) is
@@ -95,6 +96,7 @@ class LawParameters:
     gravity: np.ndarray  # (3,) [m/s²]
     dt: float  # [s]
     edges: np.ndarray  # (E, 2)
+    heading_weights: np.ndarray | None = None  # (N, 2) complex weights of the heading; None: the first edge's
 
 
 def build_feature_map(p: LawParameters, n: int, nj: int, nq: int, nv: int) -> tuple[np.ndarray, np.ndarray]:
@@ -157,11 +159,20 @@ def build_feature_map(p: LawParameters, n: int, nj: int, nq: int, nv: int) -> tu
     for i in range(n):  # centroids of ξ_d and ξ̇_d
         G0[op + np.arange(2), zb.xi_d.start + 3 * i + np.arange(2)] += 1.0 / n
         Gu[op + 2 + np.arange(2)] += U[6 * i + np.arange(2)] / n
-    if len(p.edges):
-        i, j = p.edges[0]  # the heading: the first edge's direction
-        G0[op + 4 + np.arange(2), zb.xi_d.start + 3 * j + np.arange(2)] += 1.0
-        G0[op + 4 + np.arange(2), zb.xi_d.start + 3 * i + np.arange(2)] -= 1.0
-        Gu[op + 6 + np.arange(2)] += U[6 * j + np.arange(2)] - U[6 * i + np.arange(2)]
+    w = p.heading_weights
+    if w is None and len(p.edges):  # the first edge's direction
+        w = np.zeros((n, 2))
+        w[p.edges[0][0], 0], w[p.edges[0][1], 0] = -1.0, 1.0
+    if w is not None:
+        # h = Σ w_i ξ_d,i in complex form: h_x = Σ a x − b y, h_y = Σ b x + a y; ḣ the same of ξ̇_d = u's first part.
+        # Only nonzero weights are written, so that for two robots (w = −1, +1) G is exactly the edge difference
+        xd = zb.xi_d.start
+        for i in range(n):
+            a, b = float(w[i, 0]), float(w[i, 1])
+            for row, col, coef in ((0, 0, a), (0, 1, -b), (1, 0, b), (1, 1, a)):
+                if coef != 0.0:
+                    G0[op + 4 + row, xd + 3 * i + col] += coef
+                    Gu[op + 6 + row] += coef * U[6 * i + col]
     for e, (i, j) in enumerate(p.edges):
         r = ob.edges.start + 6 * e
         mi, mj = p.tool_mass[i] + p.grip_mass[i], p.tool_mass[j] + p.grip_mass[j]

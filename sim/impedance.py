@@ -151,7 +151,9 @@ class ImpedanceLayer:
     ``K``, ``x_e``: the gain (6N × 9N) and goal (9N,) in the scene's coordinates, u = −K (x − x_e). ``M``, ``D``,
     ``Kimp``: the 3 × 3 translational impedance [kg], [N·s/m], [N/m]. ``payload_mass`` [kg]: the object whose weight
     is fed forward (0 without one). ``dt`` [s]: the step of the controller's Euler integration of ξ_d. ``edges``
-    (E, 2): formation edges whose force difference and length :attr:`edge_out` provides every step. ``compiled``:
+    (E, 2): formation edges whose force difference and length :attr:`edge_out` provides every step.
+    ``heading_weights`` (N, 2): the formation heading's weights for the platform features
+    (:func:`sim.platform.compute_heading_weights`; None: the first edge's direction). ``compiled``:
     the linear part of the step in :mod:`sim.kernels`' two numba kernels (None: when numba is installed; False: the
     numpy path, which does not need it; the two agree to round-off, ~1e-13 relative in ξ over a 10 s run).
 
@@ -164,7 +166,7 @@ class ImpedanceLayer:
     def __init__(self, model: pin.Model, layout: ArmLayout, K: np.ndarray, x_e: np.ndarray, M: np.ndarray,
                  D: np.ndarray, Kimp: np.ndarray, *, payload_mass: float = 0.0, dt: float = 1e-3,
                  gains: ImpedanceGains | None = None, edges: np.ndarray | None = None,
-                 compiled: bool | None = None) -> None:
+                 compiled: bool | None = None, heading_weights: np.ndarray | None = None) -> None:
         self.model, self.layout = model, layout
         self.gains = gains = gains or ImpedanceGains()
         n, nj, nv = layout.n_robots, layout.n_arm_joints, model.nv
@@ -189,7 +191,8 @@ class ImpedanceLayer:
             joint_damping=np.asarray(model.damping)[np.asarray(layout.v_index, int).ravel()].copy(),
             yaw_v=int(layout.platform_v_index[2]), tool_mass=np.asarray(layout.tool_mass, float),
             grip_mass=np.asarray(layout.grip_mass, float),
-            payload_mass=float(payload_mass), gravity=GRAVITY, dt=float(dt), edges=self.edges)
+            payload_mass=float(payload_mass), gravity=GRAVITY, dt=float(dt), edges=self.edges,
+            heading_weights=None if heading_weights is None else np.asarray(heading_weights, float))
         self.G0, self.Gu = build_feature_map(params, n, nj, model.nq, nv)
         self.G = self.G0 + self.Gu
         self.data = model.createData()

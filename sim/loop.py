@@ -38,13 +38,16 @@ from sim.design_check import check_design, initial_offset
 from sim.forces import compute_edge_axial_force, compute_internal_forces
 from sim.frame_map import fit_frame_map
 from sim.impedance import ImpedanceGains, ImpedanceLayer, compute_object_force, contiguous_slice
+from controller.io import select_gain
+from models.layout import SceneLayout
 from sim.plant import Plant, build_plant
-from sim.platform import PlatformFollower, PlatformHome
+from sim.scene import load_scene
+from sim.platform import PlatformFollower, PlatformHome, compute_heading_weights
 from sim.record import BodyPoses, RunRecord, describe_body_shapes, save_run_npz, write_run_rrd
 from sim.summary import summarize
 
-SCENES = ("bar", "free")
 GAINS = ("relaxed", "lqr")
+"""The gains every design holds (``controller.io.Design.gains``; a design may hold more, e.g. ``decentralised``)."""
 #: stop reason → abnormal?
 STOP_REASONS = {
     "duration": False,  # ran the whole duration
@@ -61,7 +64,9 @@ STOP_REASONS = {
 class SimConfig:
     """One run: which scene, which gain of the design, which initial condition, how long, how to record.
 
-    ``scene``: ``bar`` | ``free``; ``gain``: ``relaxed`` (the design's K) | ``lqr`` (its K_lqr); ``ic``: the row of
+    ``scene``: the scenario's name (a label of the run; the plant comes from the scenario, ``bar``/``free`` are the
+    paper scenarios' aliases); ``gain``: a gain of the design by name (``relaxed``, ``lqr``, ...); ``seed``: the
+    run's random generator (recorded; every random draw of a run comes from it); ``ic``: the row of
     the design's x0 (a rigid translation of row 0: the platform starts moved by it); ``duration`` [s] at most;
     ``stop_when_settled``: stop once every robot is within ``settle_tol`` [m] of its goal and slower than
     ``settle_speed`` [m/s]; ``max_tracking_error`` [m]: the bound on |ξ_i − ξ_d,i| that stops a run. The checks
@@ -73,9 +78,10 @@ class SimConfig:
     physics step. ``impedance``: the rotational and posture gains of the impedance layer.
     """
 
-    scene: str = "bar"
+    scene: str = "paper_bar"
     gain: str = "relaxed"
     ic: int = 0
+    seed: int = 0
     duration: float = 60.0
     record_every: int = 10
     record: bool = True
@@ -89,10 +95,11 @@ class SimConfig:
     impedance: ImpedanceGains = field(default_factory=ImpedanceGains)
 
     def __post_init__(self) -> None:
-        if self.scene not in SCENES:
-            raise ConfigError(f"unknown scene {self.scene!r}; expected one of {', '.join(SCENES)}")
-        if self.gain not in GAINS:
-            raise ConfigError(f"unknown gain {self.gain!r}; expected one of {', '.join(GAINS)}")
+        for name in ("scene", "gain"):
+            if not isinstance(getattr(self, name), str) or not getattr(self, name):
+                raise ConfigError(f"SimConfig.{name} must be a non-empty name; received {getattr(self, name)!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer) or self.seed < 0:
+            raise ConfigError(f"SimConfig.seed must be an integer >= 0; received {self.seed!r}")
         if isinstance(self.ic, bool) or not isinstance(self.ic, int | np.integer) or self.ic < 0:
             raise ConfigError(f"ic must be a row index >= 0 of the design's x0; received {self.ic!r}")
         if isinstance(self.record_every, bool) or not isinstance(self.record_every, int | np.integer) \
@@ -128,15 +135,25 @@ class SimResult:
         return STOP_REASONS[self.stop_reason]
 
 
-@functools.lru_cache(maxsize=4)
-def load_plant(scene: str) -> Plant:
-    """The :class:`Plant` of a committed scene, built once per process and shared by every run that asks for it.
+def load_plant(scene: str | SceneLayout) -> Plant:
+    """The :class:`Plant` of a scenario's scene (a scenario name or alias, or a layout), built once per process and
+    shared by every run that asks for it (see :func:`_load_plant_of_layout`)."""
+    if isinstance(scene, str):
+        from sim.scenario import load_scenario
+
+        scene = load_scenario(scene).team
+    return _load_plant_of_layout(scene)
+
+
+@functools.lru_cache(maxsize=8)
+def _load_plant_of_layout(layout: SceneLayout) -> Plant:
+    """The :class:`Plant` of a layout's scene, built once per process and shared by every run that asks for it.
 
     Its arrays (and its layout's) are made read-only, so that writing into the shared Plant raises instead of
     silently changing later runs; a run copies the MuJoCo model before setting its options. To alter a scene, build a
     private one with :func:`sim.plant.build_plant` (or ``dataclasses.replace`` the fields that change).
     """
-    plant = build_plant(scene)
+    plant = build_plant(load_scene(layout))
     for holder in (plant, plant.layout):
         for f in dataclasses.fields(holder):
             value = getattr(holder, f.name)
@@ -149,8 +166,8 @@ def run_simulation(design: Any, config: SimConfig, *, progress: Callable[[float]
                    plant: Plant | None = None) -> SimResult:
     """Run ``config.gain`` of ``design`` in ``config.scene`` from ``design.x0[config.ic]``.
 
-    ``design`` has the fields of ``controller.io.Design`` (K, K_lqr, x_e, x0, edges, imp_M, imp_D, imp_K,
-    n_robots). ``plant`` overrides the scene (tests use small or private scenes). ``progress`` is called with the
+    ``design`` has the fields of ``controller.io.Design`` (gains, x_e, x0, edges, imp_M, imp_D, imp_K, n_robots).
+    ``plant`` overrides the scenario's scene (a scenario file's own team, or the tests' private scenes). ``progress`` is called with the
     fraction of ``duration`` done, about 100 times. Bad input raises :class:`ConfigError`; failures in the run are
     reported through ``stop_reason`` with the data so far.
     """
@@ -176,7 +193,8 @@ class _Run:
         mujoco.mj_forward(m, d)
         xi_home = d.site_xpos[plant.ee_site_ids].copy()
         self.edges = np.asarray(design.edges, int).reshape(-1, 2)
-        home = PlatformHome.from_poses(d.qpos[plant.platform_qpos], xi_home, edge=tuple(self.edges[0]))
+        heading = compute_heading_weights(xi_home, tuple(self.edges[0]) if len(self.edges) else (0, 1))
+        home = PlatformHome.from_poses(d.qpos[plant.platform_qpos], xi_home, heading)
         fmap = fit_frame_map(np.asarray(design.x0)[0], xi_home)
         shift = fmap.R @ initial_offset(design, config.ic)
         if abs(shift[2]) > 1e-9:
@@ -184,13 +202,13 @@ class _Run:
                               "only horizontal shifts can be made by moving the platform")
         d.qpos[plant.platform_qpos[:2]] += shift[:2]  # the object hangs from the arms: it moves along
         mujoco.mj_forward(m, d)
-        K = np.asarray(design.K if config.gain == "relaxed" else design.K_lqr, float)
+        K = np.asarray(select_gain(design, config.gain), float)
         x_e = fmap.state_to_sim(np.asarray(design.x_e, float))
         self.goal = x_e.reshape(-1, 3, 3)[:, 1, :].copy()
         self.layer = ImpedanceLayer(plant.pin_model, plant.layout, fmap.gain_to_sim(K), x_e,
                                     np.asarray(design.imp_M, float), np.asarray(design.imp_D, float),
                                     np.asarray(design.imp_K, float), payload_mass=plant.payload_mass, dt=self.dt,
-                                    gains=config.impedance, edges=self.edges)
+                                    gains=config.impedance, edges=self.edges, heading_weights=heading)
         self.follower = PlatformFollower(home, gain=config.platform_gain)
         self.fmap = fmap
 
@@ -210,6 +228,9 @@ class _Run:
         rec_q = np.full((capacity, m.nq), np.nan)
         rec_tau = np.full((capacity, plant.arm_actuators.size), np.nan)
         rec_k = np.full(capacity, -1, dtype=int)  # the step of each row
+        has_object = plant.scene.ids.object_body_id is not None
+        rec_ftrue = np.full((capacity, n, 3), np.nan)  # the grips' true forces on the object (rows; NaN: no object)
+        read_true = plant.scene.read_grip_forces_true
         hist_edges = np.full((n_steps + 1, 6 * n_edges), np.nan)  # per step and edge: f*_j − f*_i, ξ_j − ξ_i
         hist_true = np.full(n_steps + 1, np.nan)  # per step: −qfrc_passive of the axial joint [N]
         body_ids = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in plant.drawn_bodies])
@@ -288,6 +309,8 @@ class _Run:
                     rec_q[row] = qpos
                     rec_tau[row] = tau_out
                     rec_k[row] = k
+                    if has_object:  # of the last step's forward pass, as the sensor readings in this row
+                        rec_ftrue[row] = read_true(d, m)
                     row += 1
                     new_row = True
                 if cfg.stop_when_settled and k and self._settled(layer, settle_sq, speed_sq):
@@ -322,14 +345,20 @@ class _Run:
         f_axial = compute_edge_axial_force(h[:, :, :3], h[:, :, 3:])
         f_true = -hist_true[: max(n_done, 1)]
         rest = dist[0].copy()
-        record = self._make_record(row, rec_z, rec_w, rec_out, rec_q, rec_tau, rec_k, f_axial, f_true, dist, rest)
+        record = self._make_record(row, rec_z, rec_w, rec_out, rec_q, rec_tau, rec_k, f_axial, f_true, dist, rest,
+                                   rec_ftrue)
         poses = BodyPoses(t=record.t.copy(), names=plant.drawn_bodies, xpos=pose_pos[:row, body_ids],
                           xquat=pose_quat[:row, body_ids])
+        # the truth along the edges: the bar's spring at every step; otherwise the grips' true forces, at the rows
+        true_axial = f_true if axial_dof >= 0 else record.f_axial_true[np.isfinite(record.f_axial_true)]
         stats = {
             "steps": k, "wall_time": wall, "peak_axial": float(np.abs(f_axial).max()),
             "rms_axial": float(np.sqrt(np.mean(f_axial**2))),
-            "peak_axial_true": float(np.abs(f_true).max()) if axial_dof >= 0 else math.nan,
-            "rms_axial_true": float(np.sqrt(np.mean(f_true**2))) if axial_dof >= 0 else math.nan,
+            "peak_axial_edges": np.abs(f_axial).max(axis=0).tolist(),
+            "rms_axial_edges": np.sqrt(np.mean(f_axial**2, axis=0)).tolist(),
+            "peak_axial_true": float(np.abs(true_axial).max()) if true_axial.size else math.nan,
+            "rms_axial_true": float(np.sqrt(np.mean(true_axial**2))) if true_axial.size else math.nan,
+            "has_object": has_object, "seed": int(cfg.seed),
             "max_formation_error": float(np.abs(dist - rest).max()), "clip_count": layer.clip_count,
             "clip_steps": layer.clip_steps, "compiled_kernels": layer.compiled,
         }
@@ -364,13 +393,20 @@ class _Run:
 
     def _make_record(self, rows: int, rec_z: np.ndarray, rec_w: np.ndarray, rec_out: np.ndarray, rec_q: np.ndarray,
                      rec_tau: np.ndarray, rec_k: np.ndarray, f_axial: np.ndarray, f_true: np.ndarray,
-                     dist: np.ndarray, rest: np.ndarray) -> RunRecord:
+                     dist: np.ndarray, rest: np.ndarray, rec_ftrue: np.ndarray) -> RunRecord:
         """The RunRecord of the first ``rows`` raw rows and the per-step edge series (see :meth:`execute`)."""
         n, zb, e = self.plant.n_robots, self.layer.zb, len(self.edges)
         z, out, ks = rec_z[:rows], rec_out[:rows], rec_k[:rows]
         H = z[:, zb.H].reshape(rows, n, 3, 4)
         wrench = rec_w[:rows].reshape(rows, n, 6)
         f_star = compute_object_force(wrench[:, :, :3], z[:, zb.acc].reshape(rows, n, 3), self.layer.carried_mass)
+        f_int_true = compute_internal_forces(rec_ftrue[:rows]) if rows else rec_ftrue[:0]
+        xi = H[:, :, :, 3]
+        if self.plant.axial_dof >= 0:  # the bar: its axial spring-damper, at every step
+            axial_true = np.repeat(f_true[ks][:, None], e, axis=1)
+        else:  # no bar: the truth along each edge from the grips' true forces (NaN without an object)
+            i, j = self.edges[:, 0], self.edges[:, 1]
+            axial_true = compute_edge_axial_force(f_int_true[:, j] - f_int_true[:, i], xi[:, j] - xi[:, i])
         return RunRecord(
             t=ks * self.dt,
             xi=H[:, :, :, 3].copy(),
@@ -379,7 +415,8 @@ class _Run:
             u=out.reshape(rows, n, 6).copy(),
             f_int=compute_internal_forces(f_star),
             f_axial=f_axial[ks].copy(),
-            f_axial_true=np.repeat(f_true[ks][:, None], e, axis=1),
+            f_axial_true=axial_true,
+            f_int_true=f_int_true,
             distance=dist[ks].copy(),
             q=rec_q[:rows].copy(),
             tau=rec_tau[:rows].reshape(rows, n, -1).copy(),

@@ -1,14 +1,18 @@
 """Workspace extension: the mobile platform follows the team so that the grip points stay near their home pose on it.
 
 The platform has three velocity-servoed dofs (x [m], y [m], yaw [rad], world frame). At home the team's centroid c
-and heading ψ (the direction of the first formation edge in the horizontal plane) sit at a fixed offset from the
-platform: c = p + R_z(θ) r_c and ψ = θ + ψ_0. The law drives the platform to the pose that puts the *desired*
+and heading ψ sit at a fixed offset from the platform: c = p + R_z(θ) r_c and ψ = θ + ψ_0. The heading is that of
+the whole formation: in complex notation (z = x + i y), ψ = arg h with h = Σ_i w_i ξ_i, w_i = conj(r_i) / Σ_j |r_j|²
+and r_i the home grip points relative to their centroid — the least-squares (Procrustes) rotation of the formation
+from its home shape, h = e^{iφ} exactly when the formation is its home shape turned by φ
+(:func:`compute_heading_weights`). For two robots it is the direction of the edge (i, j), w = (−1, +1): the same
+heading, with integer weights. The law drives the platform to the pose that puts the *desired*
 formation (ξ_d, integrated by the controller, so known exactly and smooth) at that offset:
 
     θ* = ψ_d − ψ_0,   p* = c_d − R_z(θ*) r_c
     v_cmd = ṗ* + k (p* − p),   ω_cmd = ψ̇_d + k (θ* − θ)
 
-with the feed-forward ṗ* = ċ_d − ψ̇_d e_z × o, o = R_z(θ*) r_c (ṗ*_x = ċ_x + ψ̇ o_y, ṗ*_y = ċ_y − ψ̇ o_x), and ψ̇ = (d × ḋ)_z / |d_xy|² from ξ_d, ξ̇_d of the first edge. Scalars are handled with
+with the feed-forward ṗ* = ċ_d − ψ̇_d e_z × o, o = R_z(θ*) r_c (ṗ*_x = ċ_x + ψ̇ o_y, ṗ*_y = ċ_y − ψ̇ o_x), and ψ̇ = (h × ḣ)_z / |h|² from ξ_d, ξ̇_d. Scalars are handled with
 :mod:`math` (numpy is slower on a handful of scalars). The platform acceleration, which the arms' inverse
 dynamics need, is estimated as the velocity difference over the last step (what the servo actually did then).
 """
@@ -31,15 +35,43 @@ class PlatformHome:
     psi_0: float
 
     @classmethod
-    def from_poses(cls, platform: np.ndarray, xi: np.ndarray, edge: tuple[int, int] = (0, 1)) -> PlatformHome:
-        """From the platform pose (x, y, yaw) and the grip points ξ (N, 3) [m] at home."""
+    def from_poses(cls, platform: np.ndarray, xi: np.ndarray, weights: np.ndarray | None = None) -> PlatformHome:
+        """From the platform pose (x, y, yaw) and the grip points ξ (N, 3) [m] at home; ``weights`` (N, 2): the
+        heading weights of :func:`compute_heading_weights` (default: those of ``xi``)."""
         x, y, th = (float(v) for v in platform)
         cx, cy = float(np.mean(xi[:, 0])), float(np.mean(xi[:, 1]))
         c, s = math.cos(th), math.sin(th)
         dx, dy = cx - x, cy - y
-        i, j = edge
-        psi = math.atan2(xi[j, 1] - xi[i, 1], xi[j, 0] - xi[i, 0])
+        w = compute_heading_weights(xi) if weights is None else np.asarray(weights, float)
+        hx, hy = apply_heading_weights(w, xi)
+        psi = math.atan2(hy, hx)
         return cls(r_c=(c * dx + s * dy, -s * dx + c * dy), psi_0=psi - th)
+
+
+def compute_heading_weights(xi_home: np.ndarray, edge: tuple[int, int] = (0, 1)) -> np.ndarray:
+    """(N, 2) complex weights w_i = (Re, Im) of the formation's heading h = Σ w_i ξ_i (module docstring), from the
+    home grip points ``xi_home`` (N, 3) [m]. For N = 2: −1 on ``edge``'s first robot, +1 on its second (h = ξ_j − ξ_i).
+    """
+    xi = np.asarray(xi_home, float)
+    n = len(xi)
+    w = np.zeros((n, 2))
+    if n == 2:
+        i, j = edge
+        w[i, 0], w[j, 0] = -1.0, 1.0
+        return w
+    r = xi[:, :2] - xi[:, :2].mean(axis=0)
+    norm = float(np.sum(r * r))
+    if norm <= 0:
+        raise ConfigError("the home grip points coincide in the horizontal plane: the formation has no heading")
+    w[:, 0], w[:, 1] = r[:, 0] / norm, -r[:, 1] / norm  # conj(r_i) / Σ |r_j|²
+    return w
+
+
+def apply_heading_weights(w: np.ndarray, xi: np.ndarray) -> tuple[float, float]:
+    """h = Σ w_i ξ_i (complex product in the horizontal plane) as (h_x, h_y)."""
+    a, b = w[:, 0], w[:, 1]
+    x, y = xi[:, 0], xi[:, 1]
+    return float(np.sum(a * x - b * y)), float(np.sum(b * x + a * y))
 
 
 class PlatformFollower:
@@ -56,7 +88,7 @@ class PlatformFollower:
         """Write the velocity command (v_x [m/s], v_y [m/s], ω [rad/s]) into ``out`` (3,).
 
         ``pose``: the platform's (x, y, yaw); ``features``: the desired formation's centroid (x, y), centroid velocity
-        (x, y), first-edge vector d (x, y) and its rate ḋ (x, y) — linear in ξ_d and u, so the impedance layer's one
+        (x, y), heading vector h (x, y) and its rate ḣ (x, y) — linear in ξ_d and u, so the impedance layer's one
         matmul provides them (``ImpedanceLayer.platform_features``). Plain floats: numpy is slower on scalars.
         """
         cx, cy, vx, vy, dx, dy, ddx, ddy = features

@@ -31,7 +31,11 @@ RUN_FIELDS: dict[str, tuple[tuple[str, ...], str]] = {
     "u": (("T", "N", "6"), "input u_i = [ξ̇_d,i ; f_d,i] [m/s ; N]"),
     "f_int": (("T", "N", "3"), "internal forces f_int,i from the wrist sensors [N] (world, eq. 6)"),
     "f_axial": (("T", "E"), "internal force along each edge from the sensors [N], + = stretch"),
-    "f_axial_true": (("T", "E"), "the simulator's ground truth of f_axial [N]; NaN where the scene has no bar"),
+    "f_axial_true": (("T", "E"), "the simulator's ground truth of f_axial [N]: the bar's axial spring-damper, else "
+                                 "from f_int_true; NaN without an object"),
+    "f_int_true": (("T", "N", "3"), "ground truth of f_int [N] (world, eq. 6 of the forces the simulator transmits "
+                                    "between grips and object: arm 1's hinge, the others' connects); NaN without an "
+                                    "object"),
     "distance": (("T", "E"), "distance ‖ξ_i − ξ_j‖ of each edge [m]"),
     "q": (("T", "Q"), "MuJoCo qpos"),
     "tau": (("T", "N", "J"), "arm joint torques after clipping [N·m]"),
@@ -51,6 +55,7 @@ class RunRecord:
     f_int: np.ndarray
     f_axial: np.ndarray
     f_axial_true: np.ndarray
+    f_int_true: np.ndarray
     distance: np.ndarray
     q: np.ndarray
     tau: np.ndarray

@@ -1,6 +1,7 @@
 """A scene: the MuJoCo model, every id the simulation needs (resolved once, by name), and its Pinocchio twins.
 
-    scene = load_scene("bar")                 # or "free", or a path to an MJCF file made by models.build
+    scene = load_scene(layout)                # a models.layout.SceneLayout, or the path of an MJCF file made by
+                                              # models.build (sim.scenario.load_scenario(name).scene() does this)
     data = scene.make_data()                  # MjData at the `home` keyframe, mj_forward done
     ids = scene.ids                           # SceneIds: stacked (N, 7) arrays per arm, platform, object
     twin = scene.pin_control                  # Pinocchio: platform + arms, no object (use this for control)
@@ -34,13 +35,10 @@ import pinocchio as pin
 
 from coopsim.errors import ConfigError
 from models import home
-from models.arms.lwr import N_JOINTS
-from models.build import MODELS_DIR
+from models.build import find_scene_file
 from models.home import find_closures
-from models.layout import OBJECT_KINDS
+from models.layout import OBJECT_KINDS, SceneLayout
 
-SCENES = {"bar": MODELS_DIR / "scene_bar.xml", "free": MODELS_DIR / "scene_free.xml"}
-"""Scene name → committed MJCF file."""
 PLATFORM_JOINTS = ("platform_x", "platform_y", "platform_yaw")
 HOME_KEY = "home"
 
@@ -50,13 +48,13 @@ class SceneIds:
     """MuJoCo ids and addresses, arrays stacked over the N arms (row k = arm k + 1, column i = joint i + 1)."""
 
     arm_joint_ids: np.ndarray
-    """(N, 7)"""
+    """(N, J)"""
     arm_qpos_adr: np.ndarray
-    """(N, 7) indices into ``data.qpos``."""
+    """(N, J) indices into ``data.qpos``."""
     arm_dof_adr: np.ndarray
-    """(N, 7) indices into ``data.qvel``, ``qfrc_*``."""
+    """(N, J) indices into ``data.qvel``, ``qfrc_*``."""
     arm_actuator_ids: np.ndarray
-    """(N, 7) indices into ``data.ctrl`` (torque motors, gear 1)."""
+    """(N, J) indices into ``data.ctrl`` (torque motors, gear 1)."""
     wrist_site_ids: np.ndarray
     """(N,) F/T sensor sites at the flanges."""
     ee_site_ids: np.ndarray
@@ -95,7 +93,7 @@ class PinocchioTwin:
     dof_adr: np.ndarray
     """(nv,) MuJoCo dof index of each Pinocchio v entry."""
     arm_v_idx: np.ndarray
-    """(N, 7) indices of each arm's joints into Pinocchio's q and v."""
+    """(N, J) indices of each arm's joints into Pinocchio's q and v."""
     platform_v_idx: np.ndarray
     """(3,) x, y, yaw in Pinocchio's q and v."""
     ee_frame_ids: np.ndarray
@@ -127,6 +125,7 @@ class Scene:
         except ValueError as exc:
             raise ConfigError(f"scene file {self.path} does not load in MuJoCo: {exc}") from exc
         self.n_arms = self._count_arms()
+        self.n_joints = self._count_joints()
         self._closures = find_closures(self.model)
         self.ids = self._resolve_ids()
         m, ids = self.model, self.ids
@@ -179,10 +178,23 @@ class Scene:
             self._body("arm1_base")  # raises, listing the bodies
         return n
 
+    def _count_joints(self) -> int:
+        """J, the joints of every arm (``armK_j1..J``); ConfigError for arms with different joint counts."""
+        counts = []
+        for k in range(self.n_arms):
+            j = 0
+            while mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, f"arm{k + 1}_j{j + 1}") >= 0:
+                j += 1
+            counts.append(j)
+        if len(set(counts)) != 1 or counts[0] == 0:
+            raise ConfigError(f"scene {self.name!r}: every arm needs the same number (>= 1) of joints armK_j1..J; "
+                              f"received {counts} for arms 1..{self.n_arms}")
+        return counts[0]
+
     def _resolve_ids(self) -> SceneIds:
         m = self.model
         arms = [f"arm{k + 1}_" for k in range(self.n_arms)]
-        joint_ids = np.array([[self._joint(f"{a}j{i}") for i in range(1, N_JOINTS + 1)] for a in arms])
+        joint_ids = np.array([[self._joint(f"{a}j{i}") for i in range(1, self.n_joints + 1)] for a in arms])
         platform_joints = np.array([self._joint(j) for j in PLATFORM_JOINTS])
         body_of = {kind: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, kind) for kind in OBJECT_KINDS}
         found = [(kind, i) for kind, i in body_of.items() if i >= 0]
@@ -212,7 +224,7 @@ class Scene:
             arm_qpos_adr=m.jnt_qposadr[joint_ids],
             arm_dof_adr=m.jnt_dofadr[joint_ids],
             arm_actuator_ids=np.array(
-                [[self._actuator(f"{a}j{i}_motor") for i in range(1, N_JOINTS + 1)] for a in arms]
+                [[self._actuator(f"{a}j{i}_motor") for i in range(1, self.n_joints + 1)] for a in arms]
             ),
             wrist_site_ids=np.array([self._site(f"{a}wrist") for a in arms]),
             ee_site_ids=np.array([self._site(f"{a}ee") for a in arms]),
@@ -262,6 +274,29 @@ class Scene:
             + self.bar_axial_damping * data.qvel[self.ids.bar_axial_dof_adr]
         )
 
+    def read_grip_forces_true(self, data: mujoco.MjData, model: mujoco.MjModel | None = None) -> np.ndarray:
+        """(N, 3) force [N] each grip exerts on the object, world frame, as the simulator transmits it: for arm 1 the
+        force through its yaw hinge (``cfrc_int`` of the object's root body, whose subtree is the object), for every
+        other arm the sum of its two closing connects' constraint forces (``efc_force``, + on the object's site).
+
+        This is the ground truth of the forces the wrist sensors estimate (no tool or grip mass to take off, no
+        sensor frame): its internal part (eq. 6) is the truth of ``f_int``. Calls ``mj_rnePostConstraint`` (fills
+        ``cacc``, ``cfrc_int``, ``cfrc_ext`` of the last step's forward pass; mj_step recomputes them, so the run is
+        unchanged). ``model``: the run's copy of the scene's model (default the scene's). Raises ConfigError without
+        an object."""
+        ids = self.ids
+        if ids.object_body_id is None:
+            raise ConfigError(f"scene {self.name!r} has no object: no grip forces to read")
+        mujoco.mj_rnePostConstraint(self.model if model is None else model, data)
+        out = np.zeros((self.n_arms, 3))
+        out[0] = data.cfrc_int[ids.object_body_id, 3:]
+        eq_rows = np.flatnonzero(data.efc_type[: data.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+        forces = data.efc_force[eq_rows].reshape(-1, 3)
+        ids_of_rows = data.efc_id[eq_rows][::3]
+        for closure in self._closures:
+            out[closure.arm] += forces[ids_of_rows == closure.eq_id].sum(axis=0)
+        return out
+
     # --- Pinocchio ---------------------------------------------------------------------------------------------------
     @cached_property
     def pin_full(self) -> PinocchioTwin:
@@ -308,21 +343,23 @@ class Scene:
             model=pm,
             qpos_adr=qpos_adr,
             dof_adr=dof_adr,
-            arm_v_idx=np.array([[v_of_joint[f"{a}j{i}"] for i in range(1, N_JOINTS + 1)] for a in arms]),
+            arm_v_idx=np.array([[v_of_joint[f"{a}j{i}"] for i in range(1, self.n_joints + 1)] for a in arms]),
             platform_v_idx=np.array([v_of_joint[j] for j in PLATFORM_JOINTS]),
             ee_frame_ids=np.array([frame(f"{a}ee") for a in arms]),
             wrist_frame_ids=np.array([frame(f"{a}wrist") for a in arms]),
         )
 
 
-def load_scene(name_or_path: str | Path) -> Scene:
-    """A scene by name (``"bar"``, ``"free"``) or by the path of an MJCF file made by ``models.build``."""
-    if isinstance(name_or_path, str) and name_or_path in SCENES:
-        return Scene(SCENES[name_or_path], name_or_path)
-    path = Path(name_or_path)
-    if path.suffix == ".xml" and path.exists():
+def load_scene(layout_or_path: SceneLayout | str | Path) -> Scene:
+    """The scene of a :class:`~models.layout.SceneLayout` (its committed file for a built-in, else built on demand by
+    :func:`models.build.find_scene_file`), or of the path of an MJCF file made by ``models.build``."""
+    if isinstance(layout_or_path, SceneLayout):
+        name = layout_or_path.name.removeprefix("scene_")
+        return Scene(find_scene_file(layout_or_path), name)
+    path = Path(layout_or_path)
+    if path.suffix == ".xml" and path.is_file():
         return Scene(path)
     raise ConfigError(
-        f"unknown scene {str(name_or_path)!r}: expected one of {', '.join(SCENES)} or the path of an "
-        "existing .xml file"
+        f"scene {str(layout_or_path)!r}: expected a SceneLayout or the path of an existing .xml file made by "
+        "models.build (scenarios by name: sim.scenario.load_scenario; `coopsim scenarios` lists them)"
     )

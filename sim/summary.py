@@ -6,8 +6,12 @@ Keys (SI units; forces [N], lengths [m], times [s]):
 - ``sim_time``, ``wall_time``, ``real_time_factor`` (sim_time / wall_time of the loop), ``steps``, ``record_every``,
   ``ramp_time``, ``contacts`` (the run's options), ``compiled_kernels`` (the impedance step ran sim.kernels' numba
   kernels; False: the numpy path, equal to round-off ~1e-10)
-- ``peak_axial_force``, ``rms_axial_force``: |internal force along the bar| from the wrist sensors, every 1 ms step
-- ``peak_axial_force_true``, ``rms_axial_force_true``: the same from the bar's axial spring (null without a bar)
+- ``seed``: the run's random generator's seed; ``has_object``: the scene has an object (without one, the force keys
+  hold what the sensors read on empty grips, near zero, and the ``_true`` keys are null)
+- ``peak_axial_force``, ``rms_axial_force``: |internal force along the formation's edges| from the wrist sensors,
+  every 1 ms step, the largest over the edges (``..._per_edge``: one value per rigid edge, in the design's order)
+- ``peak_axial_force_true``, ``rms_axial_force_true``: the same from the simulator's truth: the bar's axial spring
+  (every step), or for a plate the grips' transmitted forces (recorded rows); null without an object
 - ``peak_axial_force_after_5s``: from the recorded rows with t ≥ 5 s (null if the run is shorter)
   (forces: the component along each formation edge of the internal force, + = stretch, eqs. 6 and 8)
 - ``max_formation_error``: max over edges and 1 ms steps of |‖ξ_i − ξ_j‖ − rest length|
@@ -66,8 +70,12 @@ def summarize(record: RunRecord, goal: np.ndarray, stats: dict[str, Any], config
         "ramp_time": float(config.ramp_time),
         "contacts": bool(config.contacts),
         "compiled_kernels": bool(stats["compiled_kernels"]),
+        "seed": int(stats.get("seed", 0)),
+        "has_object": bool(stats.get("has_object", True)),
         "peak_axial_force": float(stats["peak_axial"]),
         "rms_axial_force": float(stats["rms_axial"]),
+        "peak_axial_force_per_edge": stats.get("peak_axial_edges"),
+        "rms_axial_force_per_edge": stats.get("rms_axial_edges"),
         "peak_axial_force_true": _finite_or_none(stats["peak_axial_true"]),
         "rms_axial_force_true": _finite_or_none(stats["rms_axial_true"]),
         "peak_axial_force_after_5s": float(np.abs(record.f_axial[late]).max()) if late.any() else None,

@@ -1,4 +1,4 @@
-<mujoco model="scene_bar">
+<mujoco model="scene_paper_bar">
   <compiler angle="radian"/>
 
   <option timestep="0.001" integrator="implicitfast"/>
