@@ -29,6 +29,16 @@ model's magnitudes, a drive class apart as on the real arm (the MuJoCo Menagerie
 Collision geometry: each cylinder + two end spheres of ``panda_collision.urdf`` becomes one capsule between the
 sphere centres; geoms are massless (explicit inertials) and collide with the floor only (``contype=2,
 conaffinity=1``), like the LWR's.
+
+Fit to the scenes' layout (base on the 0.45 m platform top, grip 0.35 m in front at 1.0 m, tool down): the home IK
+from :data:`POSTURE` gives (0, −34.7, 0, −118.9, 0, 84.3, 0)°, every joint ≥ 57° inside its range; moving the
+formation ±0.3 m along x or y or turning it ±45° (the LWR's sweep) keeps every joint ≥ 20.4° inside (J2, formation
+0.3 m back), but 0.3 m forward the arm is nearly stretched (smallest Jacobian singular value 0.054). A platform 5 cm
+lower (0.40 m) with a 0.28 m reach keeps the same joint margin (20.5°) with more stretch left (0.086).
+
+``models/panda.xml`` holds the numbers as ``MjSpec.to_xml`` prints them (%g, 6 significant digits: link 1's
+4.970684 kg is written 4.97068; the arm's 17.421901 kg reads back as 17.421907): the table is exact, the file within
+1e-6 relative.
 """
 
 from __future__ import annotations
@@ -154,7 +164,8 @@ TOOL_YAW = np.pi
 """The tool frame is the flange frame turned by this about z [rad] (J7 mid-range at home; see the docstring)."""
 
 POSTURE = (0.0, -0.3, 0.0, -2.2, 0.0, 1.9, 0.0)
-"""Null-space target of the home IK [rad]: elbow up, wrist bent down, joints 1, 3, 5, 7 centred."""
+"""Null-space target of the home IK [rad]: elbow up (J4 < 0 always on the Panda), wrist bent down (J6 > 0), joints
+1, 3, 5, 7 centred. The LWR's posture (J4 = +1.6 rad) is outside the Panda's J4 range: a scene must use this one."""
 
 
 def compute_rotation_rpy(rpy: Vec3) -> np.ndarray:
