@@ -11,8 +11,9 @@ import sys
 
 #: sub-command -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
+    "scenarios": ("experiments.scenarios", "list the built-in scenarios (teams, objects, goals)"),
     "design": ("experiments.design", "design the relaxed gain and the LQR baseline -> design.npz/json"),
-    "simulate": ("experiments.simulate", "run one gain in one MuJoCo scene -> run.npz, run.rrd, summary.json"),
+    "simulate": ("experiments.simulate", "run one gain in one scenario's MuJoCo scene -> run.npz, run.rrd, summary.json"),
     "paper": ("experiments.paper", "the paper's Section IV experiment: designs, 20 runs, figures, summary"),
 }
 

@@ -1,22 +1,27 @@
 """``coopsim design``: design the relaxed gain and the LQR baseline, write ``design.npz`` and ``design.json``.
 
-    coopsim design [--preset fast|paper] [--config FILE] [--out DIR]
+    coopsim design [--scenario NAME|FILE.toml] [--preset fast|paper] [--config FILE] [--out DIR]
 
-``--config`` reads a TOML file whose keys override the preset (see :mod:`controller.config`). Progress (iteration,
-cost, gradient norm) goes to stderr. Both files are written atomically into DIR (default ``results/design/<preset>``).
+``--scenario`` designs for a scenario's team (its start is the scene's home grip points, its goal and rigid edges
+the scenario's; ``coopsim scenarios`` lists the built-ins) into the design cache ``results/designs/<hash>/`` that
+``coopsim simulate`` reads; without it, the paper's two robots. ``--config`` reads a TOML file whose keys override
+the preset (see :mod:`controller.config`). Progress (iteration, cost, gradient norm) goes to stderr. Both files are
+written atomically into DIR (default ``results/design/<preset>``, or the cache with ``--scenario``).
 Exit status: 0 done, 1 the design failed, 2 bad arguments or configuration.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import platform
 import sys
 from importlib import metadata
 from pathlib import Path
 
-from controller.config import PRESETS, hash_config, load_config, preset
-from controller.io import save_design
+from controller.config import PRESETS, DesignConfig, hash_config, load_config, preset
+from controller.io import Design, load_design, save_design
 from controller.pipeline import TeamDesign, run_design
 from coopsim.atomic import write_json_atomic
 from coopsim.errors import ConfigError, DesignError
@@ -33,14 +38,50 @@ def _versions() -> dict[str, str]:
     return out
 
 
+DESIGN_CACHE = Path("results") / "designs"
+"""Designs by configuration hash: ``DESIGN_CACHE/<hash[:12]>/design.npz`` (``coopsim design --scenario``, and
+``coopsim simulate`` without ``--design``)."""
+
+
+def find_cached_design_dir(config: DesignConfig, cache: Path = DESIGN_CACHE) -> Path:
+    """The cache folder of ``config``'s design."""
+    return Path(cache) / hash_config(config)[:12]
+
+
 def write_design_files(out_dir: Path, team: TeamDesign, extra: dict | None = None) -> dict:
-    """Write ``design.npz`` and ``design.json`` (configuration, its hash, the run's figures, versions) atomically
-    into ``out_dir``; return the JSON content. ``extra`` adds keys at the front (e.g. the preset's name)."""
-    meta = {**(extra or {}), "config_hash": hash_config(team.config), "config": team.config.to_dict(),
+    """Write ``design.json`` (configuration, its hash, the run's figures, versions), then ``design.npz`` (which
+    carries the same hash, so that a reader can tell a mismatched pair), each atomically, into ``out_dir``; return
+    the JSON content. ``extra`` adds keys at the front (e.g. the preset's name)."""
+    digest = hash_config(team.config)
+    meta = {**(extra or {}), "config_hash": digest, "config": team.config.to_dict(),
             **team.summary(), "versions": _versions()}
-    save_design(out_dir / "design.npz", team.to_design())
     write_json_atomic(out_dir / "design.json", meta)
+    save_design(out_dir / "design.npz", dataclasses.replace(team.to_design(), config_hash=digest))
     return meta
+
+
+def obtain_design(config: DesignConfig, directory: Path, log=lambda _msg: None,
+                  extra: dict | None = None) -> tuple[Design, dict]:
+    """The design of ``config`` in ``directory``: reused when ``design.npz`` there carries ``config``'s hash (and
+    ``design.json`` is readable), otherwise designed and written (:func:`write_design_files`)."""
+    npz, meta_path = Path(directory) / "design.npz", Path(directory) / "design.json"
+    digest = hash_config(config)
+    if npz.is_file() and meta_path.is_file():
+        try:
+            design = load_design(npz)
+            meta = json.loads(meta_path.read_text())
+        except (ConfigError, ValueError):
+            design, meta = None, {}
+        if design is not None and design.config_hash == digest and meta.get("config_hash") == digest:
+            log(f"reusing the cached design {npz} (configuration hash {digest[:12]})")
+            return design, meta
+    log(f"designing the relaxed gain and the LQR baseline ({config.name}, N = {config.n_robots}) ...")
+    team = run_design(config)
+    meta = write_design_files(Path(directory), team, extra)
+    r = team.result
+    log(f"design: J {r.cost:.6g} after {r.iterations} iterations ({r.stop_reason}), {team.wall_time:.1f} s "
+        f"-> {npz}")
+    return load_design(npz), meta
 
 
 def _positive_int(text: str) -> int:
@@ -55,8 +96,11 @@ def _positive_int(text: str) -> int:
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="coopsim design", description=__doc__.split("\n\n")[0])
+    p.add_argument("--scenario", help="design for this scenario (a built-in name or a .toml file; "
+                                      "`coopsim scenarios` lists them); default: the paper's two robots")
     p.add_argument(
-        "--preset", default="fast", help=f"base configuration: {' | '.join(PRESETS)} (default fast)"
+        "--preset", default=None, help=f"base configuration: {' | '.join(PRESETS)} (default fast, or the "
+                                       "scenario's)"
     )
     p.add_argument("--config", type=Path, help="TOML file of DesignConfig fields overriding the preset")
     p.add_argument("--out", type=Path, help="output directory (default results/design/<preset>)")
@@ -72,13 +116,25 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        config = preset(args.preset)
+        if args.scenario is not None:
+            from sim.scenario import load_scenario
+
+            scenario = load_scenario(args.scenario)
+            config = scenario.design_config(args.preset)
+        else:
+            scenario, config = None, preset(args.preset or "fast")
         if args.config is not None:
             config = load_config(args.config, base=config)
     except ConfigError as exc:
         print(f"coopsim design: {exc}", file=sys.stderr)
         return 2
-    out = args.out if args.out is not None else Path("results") / "design" / args.preset
+    preset_name = args.preset or (scenario.preset if scenario is not None else "fast")
+    if args.out is not None:
+        out = args.out
+    elif scenario is not None:
+        out = find_cached_design_dir(config)
+    else:
+        out = Path("results") / "design" / preset_name
     limit_blas_threads(1)  # small matrices: one BLAS thread is several times faster (experiments/threads.py)
     every = args.every
 
@@ -92,7 +148,8 @@ def main(argv: list[str] | None = None) -> int:
             )
 
     print(
-        f"coopsim design: preset {args.preset} ({config.name}), N = {config.n_robots}, T = {config.T} s, "
+        f"coopsim design: {'scenario ' + scenario.name + ', ' if scenario else ''}preset {preset_name} "
+        f"({config.name}), N = {config.n_robots}, T = {config.T} s, "
         f"σ = {config.margin} 1/s",
         file=sys.stderr,
     )
@@ -107,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
         f"(baseline J {team.baseline_cost:.6g}, {team.wall_time:.2f} s)",
         file=sys.stderr,
     )
-    write_design_files(out, team, {"preset": args.preset,
+    write_design_files(out, team, {"preset": preset_name, "scenario": scenario.name if scenario else None,
                                    "config_file": str(args.config) if args.config is not None else None})
     print(f"wrote {out / 'design.npz'} and {out / 'design.json'}")
     return 0

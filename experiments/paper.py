@@ -1,10 +1,11 @@
-"""``coopsim paper``: the paper's Section IV experiment, end to end.
+"""``coopsim paper``: the paper's Section IV experiment, end to end — or the same comparison for any scenario.
 
-    coopsim paper [--preset paper|fast] [--out DIR] [--jobs N]
+    coopsim paper [--scenario NAME|FILE.toml] [--preset paper|fast] [--out DIR] [--jobs N]
 
 1. Designs the relaxed gain and the LQR baseline for the preset (or reuses ``DIR/design/design.npz`` when the
-   configuration hash stored beside it matches).
-2. Runs both gains × both scenes (``free``, ``bar``) × the five initial conditions in MuJoCo, in parallel processes,
+   configuration hash stored in it matches).
+2. Runs both gains × both scenes (the scenario without its object, ``free``, and with it, named by the object's kind:
+   ``bar`` for the paper) × the five initial conditions in MuJoCo, in parallel processes,
    each until the team has settled at the goal or a maximum duration. The maximum is taken from the linear model:
    1.25 × its predicted time to within 1 cm of the goal (worst initial condition) + 10 s, so that both controllers
    have time to finish (NOTES §6: ≈135 s for the LQR, ≈270 s for the ``paper`` relaxed design).
@@ -16,7 +17,8 @@
 
 A run that fails is reported in the summary (its error and what it recorded) and does not stop the others.
 The options ``--ics``, ``--scenes``, ``--gains`` and ``--max-duration`` shorten the experiment (the tests use them);
-the defaults are the paper's experiment.
+the defaults are the paper's experiment (scenario ``paper_bar``; output ``results/paper/<preset>``, or
+``results/paper/<scenario>/<preset>`` for another scenario).
 """
 
 from __future__ import annotations
@@ -32,16 +34,16 @@ from pathlib import Path
 
 import numpy as np
 
-from controller.config import PRESETS, DesignConfig, preset
-from controller.io import Design, load_design
+from controller.config import PRESETS, DesignConfig, hash_config, preset
+from controller.io import Design, load_design, select_gain
 from controller.linear import simulate_linear, time_to_goal
-from controller.pipeline import run_design
 from coopsim.atomic import write_json_atomic, write_text_atomic
 from coopsim.errors import CoopsimError
 from experiments import figures
-from experiments.design import hash_config, write_design_files
+from experiments.design import obtain_design as _obtain_design
 from experiments.threads import limit_blas_threads
-from sim.loop import GAINS, SCENES
+from sim.loop import GAINS
+from sim.scenario import Scenario, load_scenario
 
 #: metrics of a run's summary.json aggregated over the initial conditions: key -> (label, unit)
 METRICS = {
@@ -60,12 +62,14 @@ _SCALE = {"mm": 1000.0, "N": 1.0, "s": 1.0, "": 1.0}
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One MuJoCo run of the experiment."""
+    """One MuJoCo run of the experiment: ``scene`` is ``free`` (the scenario without its object) or the object's
+    kind (``bar``, ``plate``); ``scenario`` the scenario that scene runs (None: the paper's, by the scene's alias)."""
 
     scene: str
     gain: str
     ic: int
     duration: float  # [s] upper bound; the run stops earlier once settled
+    scenario: Scenario | None = None
 
     @property
     def name(self) -> str:
@@ -74,44 +78,43 @@ class RunSpec:
 
 def obtain_design(config: DesignConfig, out: Path, log) -> tuple[Design, dict]:
     """Load ``out/design/design.npz`` if its stored hash matches ``config``; otherwise design and write it."""
-    npz, meta_path = out / "design" / "design.npz", out / "design" / "design.json"
-    digest = hash_config(config)
-    if npz.is_file() and meta_path.is_file():
-        meta = json.loads(meta_path.read_text())
-        if meta.get("config_hash") == digest:
-            log(f"reusing the cached design {npz} (configuration hash {digest[:12]})")
-            return load_design(npz), meta
-    log(f"designing the relaxed gain and the LQR baseline (preset {config.name}) ...")
-    team = run_design(config)
-    meta = write_design_files(out / "design", team)
-    r = team.result
-    log(f"design: J {r.cost:.6g} after {r.iterations} iterations ({r.stop_reason}), {team.wall_time:.1f} s")
-    return team.to_design(), meta
+    return _obtain_design(config, out / "design", log)
 
 
-def plan_runs(design: Design, ics, scenes, gains, max_duration: float | None) -> list[RunSpec]:
-    """The runs, with each gain's duration bound from the linear model (see the module docstring)."""
+def list_scenes(scenario: Scenario) -> dict[str, Scenario]:
+    """Scene label → scenario: ``free`` (without the object) and the object's kind (with it)."""
+    scenes = {"free": scenario.without_object()}
+    if scenario.team.obj is not None:
+        scenes[scenario.team.obj.kind] = scenario
+    return scenes
+
+
+def plan_runs(design: Design, ics, scenes, gains, max_duration: float | None,
+              scenarios: dict[str, Scenario] | None = None) -> list[RunSpec]:
+    """The runs, with each gain's duration bound from the linear model (see the module docstring); ``scenarios``:
+    scene label → scenario (None: the paper's, by alias)."""
     runs = []
     for gain in gains:
         if max_duration is None:
-            K = design.K if gain == "relaxed" else design.K_lqr
+            K = select_gain(design, gain)
             traj = simulate_linear(design.A, design.B, K, design.x_e, design.x0[list(ics)], duration=900.0, dt=0.1)
             t_goal = time_to_goal(traj, design.x_e, tol=0.01)
             duration = 900.0 if not np.isfinite(t_goal) else float(np.ceil(1.25 * t_goal + 10.0))
         else:
             duration = float(max_duration)
-        runs += [RunSpec(scene, gain, ic, duration) for scene in scenes for ic in ics]
+        runs += [RunSpec(scene, gain, ic, duration, (scenarios or {}).get(scene)) for scene in scenes for ic in ics]
     return runs
 
 
 def execute_run(design_path: str, spec: RunSpec, out: str) -> dict:
     """Worker: one MuJoCo run, written to ``out/runs/<name>/`` and ``out/<name>.rrd``; returns its summary."""
     limit_blas_threads(1)
-    from sim.loop import SimConfig, run_simulation, write_run
+    from sim.loop import load_plant, run_simulation, write_run
 
     design = load_design(design_path)
-    config = SimConfig(scene=spec.scene, gain=spec.gain, ic=spec.ic, duration=spec.duration)
-    result = run_simulation(design, config)
+    scenario = spec.scenario or load_scenario(spec.scene)
+    config = scenario.sim_config(gain=spec.gain, ic=spec.ic, duration=spec.duration)
+    result = run_simulation(design, config, plant=load_plant(scenario.team))
     run_dir = Path(out) / "runs" / spec.name
     write_run(run_dir, result)
     os.replace(run_dir / "run.rrd", Path(out) / f"{spec.name}.rrd")  # one recording per run beside the summary
@@ -120,7 +123,7 @@ def execute_run(design_path: str, spec: RunSpec, out: str) -> dict:
 
 def predict_linear(design: Design, spec: RunSpec, t: np.ndarray) -> np.ndarray:
     """The linear model's grip-point positions ξ (T, N, 3) [m] at the run's times ``t`` (uniform grid)."""
-    K = design.K if spec.gain == "relaxed" else design.K_lqr
+    K = select_gain(design, spec.gain)
     dt = float(t[1] - t[0]) if t.size > 1 else 0.01
     traj = simulate_linear(design.A, design.B, K, design.x_e, design.x0[spec.ic], duration=max(t[-1], dt), dt=dt)
     return traj.positions()[0][: t.size]
@@ -128,11 +131,15 @@ def predict_linear(design: Design, spec: RunSpec, t: np.ndarray) -> np.ndarray:
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="coopsim paper", description=__doc__.split("\n\n")[0])
+    p.add_argument("--scenario", default="paper_bar",
+                   help="the scenario compared with and without its object (default paper_bar: the paper's)")
     p.add_argument("--preset", default="paper", help=f"design preset: {' | '.join(PRESETS)} (default paper)")
-    p.add_argument("--out", type=Path, help="output directory (default results/paper/<preset>)")
+    p.add_argument("--out", type=Path, help="output directory (default results/paper/<preset>, or "
+                                            "results/paper/<scenario>/<preset> for another scenario)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel processes (default: the cores)")
     p.add_argument("--ics", type=int, nargs="+", help="initial conditions to run (default: all rows of x0)")
-    p.add_argument("--scenes", nargs="+", default=list(SCENES), help=f"scenes (default {' '.join(SCENES)})")
+    p.add_argument("--scenes", nargs="+", default=None,
+                   help="scenes: free and the object's kind (default both: free bar for the paper)")
     p.add_argument("--gains", nargs="+", default=list(GAINS), help=f"gains (default {' '.join(GAINS)})")
     p.add_argument("--max-duration", type=float, help="upper bound of every run [s] (default: from the linear model)")
     return p
@@ -145,16 +152,24 @@ def main(argv: list[str] | None = None) -> int:
         print(f"[{time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
 
     try:
-        config = preset(args.preset)
-        bad = [s for s in args.scenes if s not in SCENES] + [g for g in args.gains if g not in GAINS]
+        scenario = load_scenario(args.scenario)
+        config = scenario.design_config(args.preset)
+        scenarios = list_scenes(scenario)
+        args.scenes = args.scenes or list(scenarios)
+        bad = [s for s in args.scenes if s not in scenarios] + [g for g in args.gains if g not in GAINS]
         if bad:
-            raise CoopsimError(f"unknown scene/gain {bad}; scenes: {', '.join(SCENES)}; gains: {', '.join(GAINS)}")
+            raise CoopsimError(f"unknown scene/gain {bad}; scenes: {', '.join(scenarios)}; gains: {', '.join(GAINS)}")
         if args.jobs < 1:
             raise CoopsimError(f"--jobs must be >= 1; received {args.jobs}")
     except CoopsimError as exc:
         print(f"coopsim paper: {exc}", file=sys.stderr)
         return 2
-    out = args.out if args.out is not None else Path("results") / "paper" / args.preset
+    if args.out is not None:
+        out = args.out
+    elif scenario.name == "paper_bar":
+        out = Path("results") / "paper" / args.preset
+    else:
+        out = Path("results") / "paper" / scenario.name / args.preset
     t_start = time.perf_counter()
     limit_blas_threads(1)
     design, design_meta = obtain_design(config, out, log)
@@ -163,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
     if bad_ics:
         print(f"coopsim paper: --ics {bad_ics} out of range 0..{design.x0.shape[0] - 1}", file=sys.stderr)
         return 2
-    runs = plan_runs(design, ics, args.scenes, args.gains, args.max_duration)
+    runs = plan_runs(design, ics, args.scenes, args.gains, args.max_duration, scenarios)
     durations = {g: next(r.duration for r in runs if r.gain == g) for g in args.gains}
     log(f"{len(runs)} runs on {args.jobs} processes; duration bounds {durations} s (runs stop once settled)")
 
@@ -188,6 +203,7 @@ def main(argv: list[str] | None = None) -> int:
 
     traces = collect_traces(design, runs, out, results)
     summary = summarise(runs, results, design_meta, args.preset, time.perf_counter() - t_start)
+    summary["scenario"] = scenario.name
     write_json_atomic(out / "summary.json", summary)
     write_text_atomic(out / "summary.md", format_summary_md(summary))
     draw_figures(out, traces, ics[0], design)
@@ -209,8 +225,9 @@ def collect_traces(design: Design, runs, out: Path, results: dict) -> dict[str, 
         xi_lin = predict_linear(design, spec, rec.t)
         results[spec.name]["linear_deviation"] = float(np.max(np.linalg.norm(rec.xi - xi_lin, axis=-1)))
         # what the bar resists: the squeeze is about (K/N) × the error of the *desired* formation (NOTES §6)
-        d_desired = np.linalg.norm(rec.xi_d[:, 0] - rec.xi_d[:, 1], axis=-1)
-        results[spec.name]["max_desired_formation_error"] = float(np.max(np.abs(d_desired - rec.rest_length[0])))
+        i, j = rec.edges[:, 0], rec.edges[:, 1]
+        d_desired = np.linalg.norm(rec.xi_d[:, i] - rec.xi_d[:, j], axis=-1)
+        results[spec.name]["max_desired_formation_error"] = float(np.max(np.abs(d_desired - rec.rest_length)))
         key = f"{spec.scene}_ic{spec.ic}"
         traces.setdefault(key, {})[spec.gain] = figures.Trace(rec.t, rec.xi, rec.f_axial[:, 0])
         traces[key][f"{spec.gain}_linear"] = figures.Trace(rec.t, xi_lin)
@@ -229,7 +246,7 @@ def summarise(runs, results: dict, design_meta: dict, preset_name: str, wall_tim
                            "abnormal_stop": [f"{row['name']} ({row['stop_reason']})" for row in ok if row.get("failed")],
                            "not_settled": [row["name"] for row in ok if row.get("time_to_goal") is None]}
             for key in METRICS:
-                if scene != "bar" and "axial" in key:
+                if scene == "free" and "axial" in key:
                     entry[key] = {"mean": None, "worst": None}
                     continue
                 # a goal never reached counts as an infinite time; other missing values (e.g. no data after the
@@ -305,7 +322,7 @@ def format_summary_md(summary: dict) -> str:
 def draw_figures(out: Path, traces: dict, ic: int, design: Design) -> None:
     """Fig. 4 (paths), Fig. 5 (axial force) and the distance over time, for one initial condition."""
     rest = float(np.linalg.norm(design.x0[ic, 3:6] - design.x0[ic, 12:15]))
-    for scene in SCENES:
+    for scene in dict.fromkeys(key.rsplit("_ic", 1)[0] for key in traces):
         tr = traces.get(f"{scene}_ic{ic}")
         if not tr:
             continue
@@ -314,11 +331,13 @@ def draw_figures(out: Path, traces: dict, ic: int, design: Design) -> None:
                               f"Top view, scene '{scene}', initial condition {ic}")
         figures.plot_distance(out / f"distance_{scene}.png", tr, rest,
                               f"Distance between the grip points, scene '{scene}', initial condition {ic}")
-    tr = traces.get(f"bar_ic{ic}")
-    if tr:
+    for scene in [k.rsplit("_ic", 1)[0] for k in traces if k.endswith(f"_ic{ic}") and not k.startswith("free")]:
+        tr = traces[f"{scene}_ic{ic}"]
         keep = {k: tr[k] for k in ("relaxed", "lqr") if k in tr}
-        figures.plot_axial_force(out / "fig5_axial_force.png", keep,
-                                 f"Internal force along the bar (+ stretch), initial condition {ic}")
+        name = "fig5_axial_force.png" if scene == "bar" else f"fig5_axial_force_{scene}.png"
+        figures.plot_axial_force(out / name, keep,
+                                 f"Internal force along the {scene}'s first edge (+ stretch), initial condition {ic}"
+                                 if scene != "bar" else f"Internal force along the bar (+ stretch), initial condition {ic}")
 
 
 if __name__ == "__main__":

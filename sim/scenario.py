@@ -139,7 +139,8 @@ class Scenario:
     edges: tuple[tuple[int, int], ...] | None = None
     ic_shifts: tuple[tuple[float, float, float], ...] = paper.IC_SHIFTS
     preset: str = "fast"
-    design: Mapping[str, Any] = field(default_factory=dict)
+    design: Mapping[str, Any] | tuple = ()
+    """Overrides of the preset's DesignConfig fields; stored as sorted (key, value) pairs (picklable, hashable)."""
     impedance: Any = None
     run: RunSettings = field(default_factory=RunSettings)
 
@@ -166,12 +167,13 @@ class Scenario:
                               f"received {shifts.tolist()}")
         set_(self, "ic_shifts", tuple(tuple(float(v) for v in row) for row in shifts))
         preset(self.preset)  # raises, listing the presets
-        unknown = sorted(set(self.design) - set(DESIGN_FIELDS))
+        design = dict(self.design)
+        unknown = sorted(set(design) - set(DESIGN_FIELDS))
         if unknown:
             raise ConfigError(f"design: unknown key(s) {', '.join(map(repr, unknown))}; valid keys: preset, "
                               f"{', '.join(DESIGN_FIELDS)} (n_robots, start, goal, edges and ic_shifts come from "
                               "the scenario's team, goal, edges and ic_shifts)")
-        set_(self, "design", MappingProxyType(dict(self.design)))
+        set_(self, "design", tuple(sorted((k, _freeze(v)) for k, v in design.items())))
         if self.impedance is None:
             set_(self, "impedance", ImpedanceGains())
         elif not isinstance(self.impedance, ImpedanceGains):
@@ -197,7 +199,7 @@ class Scenario:
         base = preset(preset_name or self.preset)
         home = np.asarray(self.team.grips, dtype=float)
         goal = self.goal.compute_points(home)
-        values = {**self.design, "n_robots": self.n_robots, "start": build_state_at_rest(self.team.grips),
+        values = {**dict(self.design), "n_robots": self.n_robots, "start": build_state_at_rest(self.team.grips),
                   "goal": build_state_at_rest(goal), "edges": self.rigid_edges, "ic_shifts": self.ic_shifts}
         try:
             return build_config_from_mapping(values, base)
@@ -227,6 +229,11 @@ class Scenario:
         obj = "no object" if self.team.obj is None else f"{self.team.obj.kind} {self.team.obj.mass:g} kg"
         arms = ", ".join(f"{self.team.arms.count(a)} × {a}" for a in dict.fromkeys(self.team.arms))
         return f"{self.name}: {arms}, {obj}, {len(self.rigid_edges)} rigid edge(s) — {self.description}"
+
+
+def _freeze(value):
+    """Lists (from TOML) → tuples, so that a scenario stays hashable."""
+    return tuple(_freeze(v) for v in value) if isinstance(value, list | tuple) else value
 
 
 def _check_number(value, name: str) -> float:
@@ -375,7 +382,7 @@ def build_scenario(values: Mapping[str, Any], base: Scenario | None = None) -> S
                         yaw_deg=g.get("yaw_deg", 0.0))
     design_values = dict(values.get("design", {}))
     preset_name = str(design_values.pop("preset", base.preset))
-    design = {**base.design, **design_values}
+    design = {**dict(base.design), **design_values}
     imp = base.impedance
     if "impedance" in values:
         valid = tuple(f.name for f in dataclasses.fields(ImpedanceGains))

@@ -81,7 +81,7 @@ def test_cached_design_is_reused_only_for_the_same_configuration(short_experimen
     def refuse(*_):
         raise AssertionError("the cached design should have been reused")
 
-    monkeypatch.setattr(paper, "run_design", refuse)
+    monkeypatch.setattr("experiments.design.run_design", refuse)
     design, meta = paper.obtain_design(config, out, log=lambda _: None)
     assert meta["config_hash"] == paper.hash_config(config)
     assert design.K.shape == (12, 18)
@@ -114,4 +114,4 @@ def test_bad_arguments_are_refused(capsys):
     assert paper.main(["--preset", "nope"]) == 2
     assert "unknown preset 'nope'" in capsys.readouterr().err
     assert paper.main(["--scenes", "moon"]) == 2
-    assert "unknown scene/gain ['moon']" in capsys.readouterr().err
+    assert "unknown scene/gain ['moon']; scenes: free, bar" in capsys.readouterr().err

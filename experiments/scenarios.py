@@ -1,0 +1,48 @@
+"""``coopsim scenarios``: the built-in scenarios, one line each (``--show NAME|FILE`` prints one in full).
+
+    coopsim scenarios
+    coopsim scenarios --show three_arm_plate
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from coopsim.errors import ConfigError
+from sim.scenario import ALIASES, SCENARIOS, list_scenario_fields, load_scenario
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="coopsim scenarios", description=__doc__.split("\n\n")[0])
+    p.add_argument("--show", metavar="NAME|FILE", help="print one scenario's fields, its design problem and scene")
+    p.add_argument("--fields", action="store_true", help="list the dotted field paths a scenario file may set")
+    args = p.parse_args(argv)
+    if args.fields:
+        print("\n".join(list_scenario_fields()))
+        return 0
+    if args.show is None:
+        for name in SCENARIOS:
+            print(load_scenario(name).describe())
+        print(f"(aliases: {', '.join(f'{a} = {b}' for a, b in ALIASES.items())}; a scenario file: see "
+              "`coopsim scenarios --fields` and scenarios/*.toml)")
+        return 0
+    try:
+        s = load_scenario(args.show)
+    except ConfigError as exc:
+        print(f"coopsim scenarios: {exc}", file=sys.stderr)
+        return 2
+    cfg = s.design_config()
+    print(s.describe())
+    print(f"  arms: {list(s.team.arms)}; mounts (x, y [m], yaw [rad]): {[list(m) for m in s.team.mounts]}")
+    print(f"  home grip points [m]: {[list(g) for g in s.team.grips]}; platform home: {list(s.team.platform_home)}")
+    print(f"  object: {s.team.obj}; rigid edges: {list(s.rigid_edges)}")
+    print(f"  goal grip points [m]: {s.goal.compute_points(__import__('numpy').asarray(s.team.grips)).round(4).tolist()}")
+    print(f"  design: preset {s.preset}, overrides {dict(s.design)}; N = {cfg.n_robots}, T = {cfg.T} s, "
+          f"q_bar = {cfg.q_bar}, margin = {cfg.margin} 1/s")
+    print(f"  impedance: {s.impedance}; run: {s.run}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
