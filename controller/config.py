@@ -111,7 +111,7 @@ class DesignConfig:
         set_ = object.__setattr__
         for key in ("imp_M", "imp_D", "imp_K", "Q", "R", "S", "baseline_Q", "baseline_R", "q_bar"):
             set_(self, key, _freeze(getattr(self, key)))
-        for key, paper in (("goal", PAPER_GOAL), ("start", PAPER_START)):
+        for key, paper_value in (("goal", PAPER_GOAL), ("start", PAPER_START)):
             value = getattr(self, key)
             if value is None:
                 if N != 2:

@@ -24,7 +24,6 @@ the defaults are the paper's experiment (scenario ``paper_bar``; output ``result
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -34,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from controller.config import PRESETS, DesignConfig, hash_config, preset
+from controller.config import PRESETS, DesignConfig
 from controller.io import Design, load_design, select_gain
 from controller.linear import simulate_linear, time_to_goal
 from coopsim.atomic import write_json_atomic, write_text_atomic

@@ -32,18 +32,18 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from controller.io import select_gain
 from coopsim.atomic import write_json_atomic
 from coopsim.errors import ConfigError
+from models.layout import SceneLayout
 from sim.design_check import check_design, initial_offset
 from sim.forces import compute_edge_axial_force, compute_internal_forces
 from sim.frame_map import fit_frame_map
 from sim.impedance import ImpedanceGains, ImpedanceLayer, compute_object_force, contiguous_slice
-from controller.io import select_gain
-from models.layout import SceneLayout
 from sim.plant import Plant, build_plant
-from sim.scene import load_scene
 from sim.platform import PlatformFollower, PlatformHome, compute_heading_weights
 from sim.record import BodyPoses, RunRecord, describe_body_shapes, save_run_npz, write_run_rrd
+from sim.scene import load_scene
 from sim.summary import summarize
 
 GAINS = ("relaxed", "lqr")

@@ -58,7 +58,13 @@ from typing import Any
 
 import numpy as np
 
-from controller.config import DesignConfig, build_config_from_mapping, build_state_at_rest, list_field_names, preset
+from controller.config import (
+    DesignConfig,
+    build_config_from_mapping,
+    build_state_at_rest,
+    list_field_names,
+    preset,
+)
 from controller.rigidity import list_all_pairs, validate_edges
 from coopsim import paper
 from coopsim.errors import ConfigError

@@ -351,8 +351,14 @@ class Scene:
 
 
 def load_scene(layout_or_path: SceneLayout | str | Path) -> Scene:
-    """The scene of a :class:`~models.layout.SceneLayout` (its committed file for a built-in, else built on demand by
+    """The scene of a built-in scenario by name (``"paper_bar"``, or its alias ``"bar"``), of a
+    :class:`~models.layout.SceneLayout` (its committed file for a built-in, else built on demand by
     :func:`models.build.find_scene_file`), or of the path of an MJCF file made by ``models.build``."""
+    if isinstance(layout_or_path, str) and not layout_or_path.endswith(".xml"):
+        from sim.scenario import load_scenario  # a built-in scenario's name or alias: its layout
+
+        scenario = load_scenario(layout_or_path)
+        return Scene(find_scene_file(scenario.team), layout_or_path)
     if isinstance(layout_or_path, SceneLayout):
         name = layout_or_path.name.removeprefix("scene_")
         return Scene(find_scene_file(layout_or_path), name)

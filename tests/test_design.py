@@ -203,7 +203,7 @@ def test_three_robot_design_descends_and_keeps_the_margin():
     assert np.all(np.diff(team.result.cost_history) < 0)
     assert team.result.cost < 0.2 * team.result.history[0].cost
     assert team.result.spectral_abscissa <= -cfg.margin
-    assert team.to_design().K.shape == (18, 27)
+    assert team.to_design().gains["relaxed"].shape == (18, 27)
 
 
 def test_inverse_hessian_update_is_the_papers_formula_and_meets_the_secant_condition():

@@ -17,9 +17,10 @@ def test_design_command_writes_both_files(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "iter    4  J " in err and "|grad|" in err and "stop: max_iterations" in err
     with np.load(out / "design.npz") as raw:
-        assert sorted(raw.files) == sorted(DESIGN_KEYS)
+        assert sorted(raw.files) == sorted([*DESIGN_KEYS, "K_relaxed", "K_lqr", "config_hash"])
+        assert str(raw["config_hash"]) == json.loads((out / "design.json").read_text())["config_hash"]
     d = load_design(out / "design.npz")
-    assert d.K.shape == (12, 18) and d.K_lqr.shape == (12, 18) and d.x0.shape == (5, 18)
+    assert d.gains["relaxed"].shape == (12, 18) and d.gains["lqr"].shape == (12, 18) and d.x0.shape == (5, 18)
     assert d.edges.tolist() == [[0, 1]] and d.T == 20.0 and d.n_robots == 2 and d.cost_history.size == 5
     info = json.loads((out / "design.json").read_text())
     assert info["stop_reason"] == "max_iterations" and info["iterations"] == 4

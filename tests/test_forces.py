@@ -52,7 +52,7 @@ def test_loop_axial_force_is_eq6_of_its_recorded_forces():
     rng = np.random.default_rng(0)
     x0 = np.array([1.769, 2.08, 1, 1.769, 2.08, 1, 0, 0, 0, 1.769, 1.52, 1, 1.769, 1.52, 1, 0, 0, 0])
     design = types.SimpleNamespace(
-        K=0.05 * rng.normal(size=(6 * n, 9 * n)), K_lqr=np.zeros((6 * n, 9 * n)), x0=x0[None, :],
+        gains={"relaxed": 0.05 * rng.normal(size=(6 * n, 9 * n)), "lqr": np.zeros((6 * n, 9 * n))}, x0=x0[None, :],
         x_e=x0 + np.tile([0.1, 0.0, 0.0], 6), edges=np.array([[0, 1]]), imp_M=10 * np.eye(3),
         imp_D=80 * np.eye(3), imp_K=120 * np.eye(3), n_robots=n)
     res = run_simulation(design, SimConfig(scene="bar", gain="relaxed", duration=0.3), plant=plant)

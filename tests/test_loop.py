@@ -43,7 +43,7 @@ def test_free_scene_follows_the_linear_model(design, gain):
     the formation turns, where the robots' tracking errors differ and the model's averaged coupling (1/N) Σ K(ξ_d − ξ)
     is not the physical per-robot K(ξ_d,i − ξ_i); 0.20 cm LQR)."""
     res = run_simulation(design, SimConfig(scene="free", gain=gain, duration=8.0, stop_when_settled=False))
-    K = design.K if gain == "relaxed" else design.K_lqr
+    K = design.gains[gain]
     lin = simulate_linear(design.A, design.B, K, design.x_e, design.x0[:1], 8.0, dt=0.01).positions()[0]
     r = res.record
     np.testing.assert_allclose(r.t, 0.01 * np.arange(len(r.t)), atol=1e-12)
@@ -216,10 +216,12 @@ def test_ramp_softens_the_start(design):
 
 
 def test_bad_config_and_design(design):
-    with pytest.raises(ConfigError, match="expected one of bar, free"):
-        SimConfig(scene="plate")
-    with pytest.raises(ConfigError, match="expected one of relaxed, lqr"):
-        SimConfig(gain="optimal")
+    with pytest.raises(ConfigError, match="unknown scenario 'plate'; built-in scenarios: paper_bar, paper_free"):
+        run_simulation(design, SimConfig(scene="plate"))
+    with pytest.raises(ConfigError, match="unknown gain 'optimal': this design holds relaxed, lqr"):
+        run_simulation(design, SimConfig(gain="optimal"))
+    with pytest.raises(ConfigError, match="SimConfig.seed must be an integer >= 0; received -1"):
+        SimConfig(seed=-1)
     with pytest.raises(ConfigError, match="record_every"):
         SimConfig(record_every=0)
     with pytest.raises(ConfigError, match=r"SimConfig.duration must be a finite number > 0; received -1.0"):

@@ -15,7 +15,8 @@ from models import build, home
 from models.arms import lwr as arm
 from models.layout import SCENE_BAR, SCENE_FREE, ObjectSpec, SceneLayout, make_triangle_layout, rotation_z
 
-FILES = ("lwr.xml", "scene_bar.xml", "scene_free.xml")
+FILES = ("lwr.xml", "panda.xml", "scene_paper_bar.xml", "scene_paper_free.xml", "scene_panda_bar.xml",
+         "scene_three_arm_plate.xml", "scene_four_arm_plate.xml")
 NAMED = {
     "body": mujoco.mjtObj.mjOBJ_BODY,
     "joint": mujoco.mjtObj.mjOBJ_JOINT,
@@ -61,7 +62,7 @@ def test_check_mode_reports_a_stale_file(tmp_path: Path, built: dict[str, str]) 
     for name, text in built.items():
         (tmp_path / name).write_text(text, encoding="utf-8")
     assert build.main(["--check", "--out", str(tmp_path)]) == 0
-    (tmp_path / "scene_bar.xml").write_text(built["scene_bar.xml"].replace('mass="2.5"', 'mass="2.6"', 1))
+    (tmp_path / "scene_paper_bar.xml").write_text(built["scene_paper_bar.xml"].replace('mass="2.5"', 'mass="2.6"', 1))
     assert build.main(["--check", "--out", str(tmp_path)]) == 1
 
 
@@ -145,16 +146,20 @@ def test_bad_layouts_are_rejected() -> None:
     with pytest.raises(ConfigError, match="unknown object kind 'rope'"):
         SceneLayout("x", mounts, grips, (0.0, 0.0, 0.0), ObjectSpec("rope", 1.0))
     three = make_triangle_layout()
-    with pytest.raises(ConfigError, match="a bar needs 2 arms"):
+    with pytest.raises(ConfigError, match="a bar is held at its two ends by 2 arms; received 3"):
         SceneLayout("x", three.mounts, three.grips, (0.0, 0.0, 0.0), ObjectSpec("bar", 1.0))
     with pytest.raises(
         ConfigError,
-        match=r"grips: expected one \(x, y, z\) per arm, shape \(2, 3\), but "
+        match=r"grips: expected one finite \(x, y, z\) per arm, shape \(2, 3\), but "
         r"received shape \(2, 2\)",
     ):
         SceneLayout("x", mounts, ((1.0, 2.0), (1.0, 1.5)), (0.0, 0.0, 0.0))
-    with pytest.raises(ConfigError, match="posture: expected 7 joint angles"):
-        SceneLayout("x", mounts, grips, (0.0, 0.0, 0.0), posture=(0.0, 0.8))
+    with pytest.raises(ConfigError, match=r"postures\[0\]: expected 7 joint angles \[rad\] for arm model 'lwr'"):
+        SceneLayout("x", mounts, grips, (0.0, 0.0, 0.0), postures=((0.0, 0.8), (0.0,) * 7))
+    with pytest.raises(ConfigError, match="unknown arm model 'ur5'; available arm models: lwr, panda"):
+        SceneLayout("x", mounts, grips, (0.0, 0.0, 0.0), arms=("lwr", "ur5"))
+    with pytest.raises(ConfigError, match="a plate needs at least 3 grip points"):
+        SceneLayout("x", mounts, grips, (0.0, 0.0, 0.0), ObjectSpec("plate", 1.0))
     with pytest.raises(ConfigError, match=r"platform_home: expected \(x, y, yaw\)"):
         SceneLayout("x", mounts, grips, (0.0, 0.0))
 
@@ -180,7 +185,7 @@ def test_arms_have_margin_for_the_formation_moving_on_the_platform(
 ) -> None:
     """With the platform at home, the grip points moved by ±0.3 m along x or y, or the formation turned ±45° about
     its centre, are reached with the tools still pointing down, every joint ≥ 3° inside its range, not singular."""
-    model = mujoco.MjModel.from_xml_path(str(build.MODELS_DIR / "scene_free.xml"))
+    model = mujoco.MjModel.from_xml_path(str(build.MODELS_DIR / "scene_paper_free.xml"))
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, 0)
     layout = SCENE_FREE

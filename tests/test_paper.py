@@ -84,7 +84,7 @@ def test_cached_design_is_reused_only_for_the_same_configuration(short_experimen
     monkeypatch.setattr("experiments.design.run_design", refuse)
     design, meta = paper.obtain_design(config, out, log=lambda _: None)
     assert meta["config_hash"] == paper.hash_config(config)
-    assert design.K.shape == (12, 18)
+    assert design.gains["relaxed"].shape == (12, 18) and design.config_hash == meta["config_hash"]
     other = paper.preset("paper")
     assert paper.hash_config(other) != paper.hash_config(config)
     with pytest.raises(AssertionError, match="should have been reused"):

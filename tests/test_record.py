@@ -33,7 +33,8 @@ def _record(n_rows=200, seed=0, n_edges=1):
     return RunRecord(
         t=1e-3 * k, xi=xi, xi_d=xi + 0.1, xi_dot=rng.normal(size=(n_rows, 2, 3)), u=rng.normal(size=(n_rows, 2, 6)),
         f_int=rng.normal(size=(n_rows, 2, 3)), f_axial=np.sin(k / 10.0)[:, None],
-        f_axial_true=np.cos(k / 10.0)[:, None], distance=(0.56 + 0.01 * np.sin(k / 20.0))[:, None],
+        f_axial_true=np.cos(k / 10.0)[:, None],
+        f_int_true=rng.normal(size=(n_rows, 2, 3)), distance=(0.56 + 0.01 * np.sin(k / 20.0))[:, None],
         q=rng.normal(size=(n_rows, 7)), tau=rng.normal(size=(n_rows, 2, 7)), platform=rng.normal(size=(n_rows, 3)),
         edges=np.array([[0, 1]] * n_edges), rest_length=np.full(n_edges, 0.56),
     )

@@ -73,10 +73,10 @@ def test_load_by_name_and_path(bar: Scene) -> None:
 
 
 def test_unknown_scene_lists_the_scenes(tmp_path: Path) -> None:
-    with pytest.raises(ConfigError, match=r"unknown scene 'barr'.*bar, free"):
+    with pytest.raises(ConfigError, match=r"unknown scenario 'barr'; built-in scenarios: paper_bar, paper_free.*bar = paper_bar"):
         load_scene("barr")
     with pytest.raises(
-        ConfigError, match=r"unknown scene '.*missing\.xml': expected one of bar, free or the path"
+        ConfigError, match=r"scene '.*missing\.xml': expected a SceneLayout or the path of an existing .xml"
     ):
         load_scene(tmp_path / "missing.xml")
     broken = tmp_path / "broken.xml"
@@ -92,7 +92,7 @@ def test_bar_tension_needs_a_bar(free: Scene) -> None:
 
 
 def test_missing_element_lists_the_available_names(tmp_path: Path) -> None:
-    spec = mujoco.MjSpec.from_file(str(build.MODELS_DIR / "scene_free.xml"))
+    spec = mujoco.MjSpec.from_file(str(build.MODELS_DIR / "scene_paper_free.xml"))
     spec.delete(spec.sensor("arm2_wrist_torque"))
     path = tmp_path / "broken.xml"
     path.write_text(spec.to_xml(), encoding="utf-8")
@@ -103,7 +103,7 @@ def test_missing_element_lists_the_available_names(tmp_path: Path) -> None:
 
 
 def test_two_objects_are_refused(tmp_path: Path) -> None:
-    spec = mujoco.MjSpec.from_file(str(build.MODELS_DIR / "scene_bar.xml"))
+    spec = mujoco.MjSpec.from_file(str(build.MODELS_DIR / "scene_paper_bar.xml"))
     spec.worldbody.add_body(name="plate", pos=[0.0, 0.0, 2.0])
     path = tmp_path / "two_objects.xml"
     path.write_text(spec.to_xml(), encoding="utf-8")

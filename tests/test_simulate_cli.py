@@ -64,8 +64,9 @@ def _write_npz(path, **arrays):
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--gain", "optimal"], "unknown gain 'optimal'; expected one of relaxed, lqr"),
-        (["--scene", "plate"], "unknown scene 'plate'; expected one of bar, free"),
+        (["--gain", "optimal"], "unknown gain 'optimal': this design holds relaxed, lqr"),
+        (["--scenario", "plate"], "unknown scenario 'plate'; built-in scenarios: paper_bar"),
+        (["--scenario", "paper_bar", "--scene", "bar"], "give one of them"),
         (["--ic", "5"], "initial condition 5 out of range; the design has 5 (0..4)"),
         (["--ic", "-1"], "ic must be a row index >= 0"),
     ],
@@ -80,16 +81,18 @@ def test_bad_design_files(design_file, tmp_path, capsys):
     assert "does not exist" in capsys.readouterr().err
     with np.load(design_file) as data:
         arrays = {k: data[k] for k in data.files}
-    missing = _write_npz(tmp_path / "missing.npz", **{k: v for k, v in arrays.items() if k != "K_lqr"})
+    missing = _write_npz(tmp_path / "missing.npz", **{k: v for k, v in arrays.items() if k != "x_e"})
     assert main(["--design", str(missing), "--quiet"]) == 2
-    assert "lacks key(s) K_lqr; expected keys: K, K_lqr," in capsys.readouterr().err
-    wrong = _write_npz(tmp_path / "wrong.npz", **{**arrays, "K": arrays["K"][:, :-1]})
+    assert "lacks key(s) x_e; expected keys: A, B, x_e," in capsys.readouterr().err
+    wrong = _write_npz(tmp_path / "wrong.npz", **{**arrays, "K_relaxed": arrays["K_relaxed"][:, :-1]})
     assert main(["--design", str(wrong), "--quiet"]) == 2
-    assert "K: expected shape (12, 18) but received (12, 17)" in capsys.readouterr().err
+    assert "gain 'relaxed' (K_relaxed): expected shape (12, 18) but received (12, 17)" in capsys.readouterr().err
+    assert main(["--design", str(design_file), "--gain", "lqr", "--quiet", "--duration", "0.05"] +
+                ["--out", str(tmp_path / "ok")]) == 0
     # a consistent design for three robots: loads, then the two-arm scene rejects it
     rng = np.random.default_rng(0)
     n = 3
-    three = {**arrays, "K": rng.normal(size=(6 * n, 9 * n)), "K_lqr": rng.normal(size=(6 * n, 9 * n)),
+    three = {**arrays, "K_relaxed": rng.normal(size=(6 * n, 9 * n)), "K_lqr": rng.normal(size=(6 * n, 9 * n)),
              "A": np.zeros((9 * n, 9 * n)), "B": np.zeros((9 * n, 6 * n)), "x_e": np.zeros(9 * n),
              "x0": np.zeros((5, 9 * n)), "edges": np.array([[0, 1], [1, 2], [0, 2]]), "n_robots": np.int64(3)}
     assert main(["--design", str(_write_npz(tmp_path / "three.npz", **three)), "--quiet"]) == 2
