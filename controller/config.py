@@ -118,7 +118,7 @@ class DesignConfig:
                     raise ConfigError(
                         f"{key}: the paper's {key} is for 2 robots; give a {9 * N}-vector for N = {N}"
                     )
-                value = paper
+                value = paper_value
             set_(self, key, _freeze(value))
         shifts = np.asarray(self.ic_shifts, dtype=float)
         if shifts.ndim != 2 or shifts.shape[1] != DIM or shifts.shape[0] < 1:

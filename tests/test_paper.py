@@ -11,6 +11,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from controller.config import hash_config, preset
 from experiments import paper
 from sim.record import load_run_npz, read_rrd_scalars
 
@@ -76,17 +77,17 @@ def test_headline_metrics_match_the_golden_values(short_experiment):
 
 def test_cached_design_is_reused_only_for_the_same_configuration(short_experiment, monkeypatch):
     out, _ = short_experiment
-    config = paper.preset("fast")
+    config = preset("fast")
 
     def refuse(*_):
         raise AssertionError("the cached design should have been reused")
 
     monkeypatch.setattr("experiments.design.run_design", refuse)
     design, meta = paper.obtain_design(config, out, log=lambda _: None)
-    assert meta["config_hash"] == paper.hash_config(config)
+    assert meta["config_hash"] == hash_config(config)
     assert design.gains["relaxed"].shape == (12, 18) and design.config_hash == meta["config_hash"]
-    other = paper.preset("paper")
-    assert paper.hash_config(other) != paper.hash_config(config)
+    other = preset("paper")
+    assert hash_config(other) != hash_config(config)
     with pytest.raises(AssertionError, match="should have been reused"):
         paper.obtain_design(other, out, log=lambda _: None)
 
