@@ -1,6 +1,6 @@
 """Speed of the 1 kHz loop against plain ``mj_step`` on the same scene, in one run.
 
-    python benchmarks/sim.py [--design FILE] [--scene bar] [--duration 10] [--repeats 3]
+    python benchmarks/sim.py [--scenario paper_bar|three_arm_plate|...] [--design FILE] [--duration 10] [--repeats 3]
 
 Prints, per measurement, the best (and median) over ``--repeats`` interleaved repetitions, so that another process
 on the machine disturbs all of them alike:
@@ -14,7 +14,7 @@ on the machine disturbs all of them alike:
 - their ratios to plain ``mj_step``, and the control layer's cost per step, (1/loop_off − 1/plain) [µs];
 - the machine's 1-minute load average before and after (another busy core slows every measurement).
 
-Without ``--design`` it designs the ``fast`` preset in-process first (~2 s). One BLAS thread, like the command-line
+Without ``--design`` it designs the scenario's ``fast`` design in-process first (~1–6 s). One BLAS thread, like the command-line
 tools. The loop uses the relaxed gain from initial condition 0 for ``--duration`` simulated seconds (no early stop).
 """
 
@@ -67,7 +67,8 @@ def _loop_steps_per_s(design, scene: str, duration: float, record: bool) -> tupl
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--design", type=Path, default=None, help="design.npz (default: design the fast preset now)")
-    p.add_argument("--scene", default="bar", help="bar | free (default bar)")
+    p.add_argument("--scenario", "--scene", dest="scene", default="paper_bar",
+                   help="a built-in scenario (default paper_bar; bar and free are the paper's aliases)")
     p.add_argument("--duration", type=float, default=10.0, help="simulated seconds per loop run (default 10)")
     p.add_argument("--repeats", type=int, default=3, help="interleaved repetitions (default 3)")
     args = p.parse_args(argv)
@@ -80,10 +81,10 @@ def main(argv: list[str] | None = None) -> int:
     from sim.loop import load_plant
 
     if args.design is None:
-        from controller.config import preset
         from controller.pipeline import run_design
+        from sim.scenario import load_scenario
 
-        design = run_design(preset("fast")).to_design()
+        design = run_design(load_scenario(args.scene).design_config("fast")).to_design()
     else:
         design = load_design(args.design)
     load_plant(args.scene)  # scene and Pinocchio twin loaded once, outside the timings

@@ -39,6 +39,7 @@ import mujoco
 import numpy as np
 
 from coopsim.atomic import write_text_atomic
+from coopsim.errors import ConfigError
 from models import home
 from models.arms import get_arm
 from models.arms import lwr as lwr
@@ -283,16 +284,30 @@ def solve_home(model: mujoco.MjModel, layout: SceneLayout) -> tuple[np.ndarray, 
         data.qpos[model.joint(joint).qposadr[0]] = value
     for k in range(layout.n_arms):
         qpos_adr, dof_adr = home.find_arm_addresses(model, k, layout.n_joints)
-        data.qpos[qpos_adr] = home.solve_arm_ik(
-            model,
-            data,
-            qpos_adr,
-            dof_adr,
-            model.site(f"arm{k + 1}_ee").id,
-            np.asarray(layout.grips[k]),
-            layout.tool_rotation_home(k),
-            np.asarray(layout.postures[k]),
-        )
+        try:
+            q = home.solve_arm_ik(
+                model,
+                data,
+                qpos_adr,
+                dof_adr,
+                model.site(f"arm{k + 1}_ee").id,
+                np.asarray(layout.grips[k]),
+                layout.tool_rotation_home(k),
+                np.asarray(layout.postures[k]),
+            )
+        except ConfigError as exc:
+            raise ConfigError(f"layout {layout.name!r}: team.grips[{k}] = {list(layout.grips[k])}: {exc}") from exc
+        limits = model.jnt_range[model.dof_jntid[dof_adr]]
+        outside = [i for i in range(len(q)) if not limits[i, 0] < q[i] < limits[i, 1]]
+        if outside:
+            i = outside[0]
+            raise ConfigError(
+                f"layout {layout.name!r}: team.grips[{k}] = {list(layout.grips[k])}: the home IK of arm {k + 1} "
+                f"({layout.arms[k]}) reaches it only with joint j{i + 1} at {np.degrees(q[i]):.1f}°, outside its "
+                f"range [{np.degrees(limits[i, 0]):.1f}°, {np.degrees(limits[i, 1]):.1f}°]: move the grip point or "
+                "give a team.postures hint"
+            )
+        data.qpos[qpos_adr] = q
     qpos = data.qpos.copy()
     mujoco.mj_forward(model, data)
     object_body = model.body(layout.obj.kind).id if layout.obj is not None else None

@@ -110,8 +110,9 @@ def test_arm_alone_agrees() -> None:
     assert model.dof_armature.min() > 0 and np.abs(pm.armature - model.dof_armature).max() == 0.0
 
 
-@pytest.mark.parametrize("name", ["bar", "free"])
+@pytest.mark.parametrize("name", ["paper_bar", "paper_free", "panda_bar", "three_arm_plate", "four_arm_plate"])
 def test_whole_scene_agrees(name: str) -> None:
+    """Every built-in scenario's scene: mass matrix, bias and every grip and wrist site's position and Jacobian."""
     scene = load_scene(name)
     twin = scene.pin_full
     assert twin.model.nv == scene.model.nv

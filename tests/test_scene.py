@@ -168,9 +168,13 @@ def test_home_satisfies_the_bar_equality_without_internal_force(bar: Scene) -> N
     np.testing.assert_allclose(data.ctrl[bar.ids.arm_actuator_ids], qfrc[bar.ids.arm_dof_adr], atol=1e-3)
 
 
-@pytest.mark.parametrize("name", ["bar", "free", "plate"])
+BUILT_INS = ["paper_bar", "paper_free", "panda_bar", "three_arm_plate", "four_arm_plate"]
+
+
+@pytest.mark.parametrize("name", [*BUILT_INS, "plate_file"])
 def test_home_holds_for_one_second(name: str, plate_path: Path) -> None:
-    scene = load_scene(plate_path) if name == "plate" else load_scene(name)
+    """Every built-in scenario's scene (and a plate scene read from a path) holds its home for 1 s."""
+    scene = load_scene(plate_path) if name == "plate_file" else load_scene(name)
     data, qpos0, ee0 = hold_home(scene)
     assert warnings_of(data) == {}
     assert np.abs(data.qpos - qpos0).max() < 1e-4
@@ -188,7 +192,7 @@ def test_holding_fails_without_compensation(free: Scene) -> None:
     assert np.abs(data.qpos - qpos0).max() > 0.01
 
 
-@pytest.mark.parametrize("name", ["bar", "free"])
+@pytest.mark.parametrize("name", ["bar", "free", "panda_bar", "three_arm_plate", "four_arm_plate"])
 def test_static_wrist_forces_add_up_to_the_carried_weight(name: str) -> None:
     """Read after 0.2 s of holding (the sensors are one step old and the soft equality settles): the flanges carry
     the tools, the grip body and the bar."""
@@ -206,6 +210,34 @@ def test_static_wrist_forces_add_up_to_the_carried_weight(name: str) -> None:
         # shared: each arm carries its tool and half the bar (arm 2 also the 0.05 kg grip body)
         per_arm = scene.read_wrist_forces_world(data)[:, 2] / np.linalg.norm(m.opt.gravity)
         np.testing.assert_allclose(per_arm, [0.3 + 1.0, 0.3 + 1.0 + 0.05], atol=0.01)
+
+
+@pytest.mark.parametrize("name", ["bar", "panda_bar", "three_arm_plate", "four_arm_plate"])
+def test_true_grip_forces_carry_the_object_without_internal_force(name: str) -> None:
+    """At rest after 0.2 s of holding, the grips' true forces on the object (arm 1's hinge, the others' connects) add
+    up to its weight, each carries its share (half the bar, a third of the triangle, ...), and their internal part
+    (eq. 6) is near zero: the home's holding torques share the weight without squeezing."""
+    from models.home import compute_grip_shares
+    from sim.forces import compute_internal_forces
+
+    scene = load_scene(name)
+    data, _, _ = hold_home(scene, steps=200)
+    mujoco.mj_step(scene.model, data)
+    m, ob = scene.model, scene.ids.object_body_id
+    weight = m.body_subtreemass[ob] * np.linalg.norm(m.opt.gravity)
+    f = scene.read_grip_forces_true(data)
+    assert f.shape == (scene.n_arms, 3)
+    np.testing.assert_allclose(f.sum(axis=0), [0.0, 0.0, weight], atol=1e-3 * weight)
+    shares = compute_grip_shares(data.site_xpos[scene.ids.ee_site_ids], data.subtree_com[ob], weight)
+    np.testing.assert_allclose(f[:, 2], shares, atol=0.02 * weight)
+    f_int = compute_internal_forces(f)
+    np.testing.assert_allclose(f_int.sum(axis=0), 0.0, atol=1e-9)
+    assert np.abs(f_int[:, :2]).max() < 0.02
+
+
+def test_true_grip_forces_need_an_object(free: Scene) -> None:
+    with pytest.raises(ConfigError, match="has no object"):
+        free.read_grip_forces_true(free.make_data())
 
 
 def test_make_data_is_at_rest_and_unwarned(free: Scene) -> None:
