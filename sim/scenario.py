@@ -68,7 +68,7 @@ from controller.config import (
 from controller.rigidity import list_all_pairs, validate_edges
 from coopsim import paper
 from coopsim.errors import ConfigError
-from models.layout import BUILT_IN_LAYOUTS, ObjectSpec, SceneLayout
+from models.layout import BAR_MASS, BUILT_IN_LAYOUTS, OBJECT_KINDS, PLATE_MASS, ObjectSpec, SceneLayout
 
 _DERIVED_DESIGN_FIELDS = ("n_robots", "start", "goal", "edges", "ic_shifts")
 """DesignConfig fields a scenario derives (from its team, goal, edges and initial conditions)."""
@@ -355,7 +355,11 @@ def build_scenario(values: Mapping[str, Any], base: Scenario | None = None) -> S
         if kind == "none":
             obj = None
         else:
-            defaults = {} if obj is None or obj.kind != kind else {"mass": obj.mass, "radius": obj.radius}
+            if kind not in OBJECT_KINDS:
+                raise ConfigError(f"object.kind: unknown object kind {kind!r}; options: "
+                                  f"{', '.join(OBJECT_KINDS)}, none")
+            defaults = {"mass": obj.mass, "radius": obj.radius} if obj is not None and obj.kind == kind else \
+                {"mass": BAR_MASS if kind == "bar" else PLATE_MASS}
             obj = ObjectSpec(kind, **{**defaults, **obj_values})
     layout_values: dict[str, Any] = {"obj": obj}
     if "arms" in team_values:
