@@ -9,6 +9,11 @@ With k = vec(K) (row-major) and g = vec(∇J):
 bracketing with safeguarded quadratic interpolation. A trial gain whose closed loop A − BK has an eigenvalue with real
 part > −σ is rejected like an Armijo failure (the unconstrained optimum is unstable, NOTES §6).
 
+Structured gains: with a ``mask`` (bool, the shape of K) only the entries where it is True are free. The same
+algorithm then runs on the vector z of the free entries (row-major order): K = mat(z) with zeros elsewhere, the
+gradient is the free entries of ∇J (the gradient projected on the pattern) and D is the inverse Hessian of z only,
+so every gain tried and returned has exactly 0.0 outside the pattern (:mod:`controller.structure` builds masks).
+
 Scaling: the raw gradient is about 1e5 times the gain entries, so with D_0 = I the first trial step is shortened to
 ‖ΔK‖ = ``first_step``·‖K‖; after that first step D is replaced by (pᵀq / qᵀq) I before its first update (Nocedal &
 Wright eq. 6.20), which puts D on the problem's scale. If D ever gives an ascent direction, it is reset the same way.
@@ -127,26 +132,42 @@ class _Trial:
 
 
 class _Objective:
-    """J and ∇J on vec(K), with the stability guard; counts evaluations."""
+    """J and ∇J on the free entries z of K, with the stability guard; counts evaluations.
 
-    def __init__(self, problem: CostProblem, shape: tuple[int, int], margin: float) -> None:
-        self.problem, self.shape, self.margin = problem, shape, margin
+    ``free`` None: z = vec(K), every entry free. Otherwise ``free`` holds the flat (row-major) indices of the free
+    entries: K = mat(z) with exact zeros elsewhere and the gradient is ∇J at those indices only.
+    """
+
+    def __init__(
+        self, problem: CostProblem, shape: tuple[int, int], margin: float, free: np.ndarray | None = None
+    ) -> None:
+        self.problem, self.shape, self.margin, self.free = problem, shape, margin, free
         self.evaluations = 0
 
+    def gain(self, k: np.ndarray) -> np.ndarray:
+        """K (shape) from the free entries k."""
+        if self.free is None:
+            return k.reshape(self.shape)
+        K = np.zeros(self.shape)
+        K.flat[self.free] = k
+        return K
+
+    def free_entries(self, K: np.ndarray) -> np.ndarray:
+        """The free entries of K, as a fresh vector."""
+        return K.ravel().copy() if self.free is None else K.ravel()[self.free]
+
     def stable(self, k: np.ndarray) -> bool:
-        return (
-            compute_spectral_abscissa(compute_closed_loop(self.problem, k.reshape(self.shape)))
-            <= -self.margin
-        )
+        return compute_spectral_abscissa(compute_closed_loop(self.problem, self.gain(k))) <= -self.margin
 
     def cost(self, k: np.ndarray) -> float:
         self.evaluations += 1
-        return compute_cost(self.problem, k.reshape(self.shape))
+        return compute_cost(self.problem, self.gain(k))
 
     def cost_and_grad(self, k: np.ndarray) -> tuple[float, np.ndarray]:
         self.evaluations += 1
-        cg = compute_cost_and_gradient(self.problem, k.reshape(self.shape))
-        return cg.cost, cg.gradient.ravel()
+        cg = compute_cost_and_gradient(self.problem, self.gain(k))
+        g = cg.gradient.ravel()
+        return cg.cost, g if self.free is None else g[self.free]
 
 
 def update_inverse_hessian(D: np.ndarray, p: np.ndarray, q: np.ndarray) -> None:
@@ -195,24 +216,47 @@ def _line_search(obj: _Objective, k, f0, g0, d, alpha, s: BfgsSettings) -> _Tria
     return None
 
 
+def _free_indices(mask, shape: tuple[int, int], K_start: np.ndarray) -> np.ndarray:
+    """Flat indices of the True entries of ``mask``; ConfigError if it is not a bool array of ``shape`` with at
+    least one True entry, or if ``K_start`` is not exactly 0.0 outside it."""
+    mask = np.asarray(mask)
+    if mask.dtype != np.bool_ or mask.shape != shape:
+        raise ConfigError(
+            f"gain mask: expected a bool array of shape {shape} but received dtype {mask.dtype}, shape {mask.shape}"
+        )
+    if not mask.any():
+        raise ConfigError("gain mask: expected at least one free entry; received an all-False mask")
+    outside = int(np.count_nonzero(K_start[~mask]))
+    if outside:
+        raise ConfigError(
+            f"start gain K: expected exactly 0.0 outside the gain mask; {outside} entries outside it are nonzero"
+        )
+    return np.flatnonzero(mask)
+
+
 def design_gain(
-    problem: CostProblem, K_start: np.ndarray, settings: BfgsSettings, progress=None
+    problem: CostProblem, K_start: np.ndarray, settings: BfgsSettings, progress=None, mask=None
 ) -> DesignResult:
     """Minimise J from the stabilising ``K_start`` by Algorithm 1; ``progress(record)`` is called per iteration.
 
-    Raises DesignError if K_start does not place every closed-loop eigenvalue left of −σ.
+    ``mask`` (bool, the shape of K, optional): the gain's structure; only its True entries are optimised and the
+    returned K (every trial too) is exactly 0.0 elsewhere, ``K_start`` must already be 0.0 there, and ``grad_norm``
+    in the history is the norm of the projected gradient. None: every entry is free (the unstructured design).
+
+    Raises DesignError if K_start does not place every closed-loop eigenvalue left of −σ; ConfigError on a bad mask.
     """
     shape = (problem.model.n_inputs, problem.model.n_states)
     K_start = check_shape(K_start, shape, "start gain K")
+    free = None if mask is None else _free_indices(mask, shape, K_start)
     t0 = time.perf_counter()
-    obj = _Objective(problem, shape, settings.margin)
+    obj = _Objective(problem, shape, settings.margin, free)
     abscissa = compute_spectral_abscissa(compute_closed_loop(problem, K_start))
     if abscissa > -settings.margin:
         raise DesignError(
             f"the start gain does not stabilise the team with margin σ = {settings.margin:g} 1/s: "
             f"slowest closed-loop eigenvalue has real part {abscissa:.6g} (needs <= {-settings.margin:g})"
         )
-    k = K_start.ravel().copy()
+    k = obj.free_entries(K_start)
     f, g = obj.cost_and_grad(k)
     g0_norm = float(np.linalg.norm(g))
     history = [IterationRecord(0, f, g0_norm, 0.0, obj.evaluations, time.perf_counter() - t0)]
@@ -256,7 +300,7 @@ def design_gain(
         if abs(f_old - f) <= settings.cost_rtol * abs(f):
             stop = STOP_COST_CHANGE
             break
-    K = k.reshape(shape)
+    K = obj.gain(k)
     return DesignResult(
         K=K,
         K_start=K_start,
