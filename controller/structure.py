@@ -28,7 +28,12 @@ coupled team has every eigenvalue left of −σ. The candidates, each checked on
   margin by construction and only the common mode has to be checked.
 
 Of the candidates that meet the margin, the one with the lowest J is returned (the design is local: a lower start
-is closer to a good optimum); DesignError if none does.
+is closer to a good optimum); DesignError if none does. Measured (benchmarks/decentralised.py, N = 2…8, path, ring
+and complete rigid graphs, ``fast`` weights): the truncated LQR met the margin and had the lowest J in every case;
+the own-loop LQR is the fallback (team abscissa −0.0202 1/s for σ' = σ on the ``fast`` preset).
+
+A ``local`` optimum typically sits on the margin (slowest eigenvalue ≈ −σ, where ``full`` ends near −2σ), so its
+Algorithm 1 crawls along the stability boundary and often ends on ``max_iterations`` rather than the gradient test.
 """
 
 from __future__ import annotations
@@ -99,7 +104,7 @@ def build_communication_graph(structure: Structure, n_robots: int, edges) -> Edg
     try:
         return validate_edges(pairs, n)
     except ConfigError as exc:
-        raise ConfigError(f"communication graph: {exc}") from exc
+        raise ConfigError(f"communication graph: {str(exc).removeprefix('edges: ')}") from exc
 
 
 def build_gain_mask(structure: Structure, n_robots: int, edges) -> np.ndarray:

@@ -14,6 +14,7 @@ from controller.structure import (
     build_gain_mask,
     design_structured_gain,
     find_structured_start,
+    list_start_candidates,
     list_structure_names,
     list_unlinked_rigid_edges,
 )
@@ -84,10 +85,10 @@ def test_unknown_structure_and_bad_links_are_config_errors():
         build_gain_mask("ring", 3, PATH3)
     with pytest.raises(
         ConfigError,
-        match=r"communication graph: .*refers to robot 3, which does not exist; robots are numbered 0\.\.2",
+        match=r"communication graph: edge \(0, 3\) refers to robot 3, which does not exist; robots are numbered 0\.\.2",
     ):
         build_gain_mask([(0, 3)], 3, PATH3)
-    with pytest.raises(ConfigError, match=r"communication graph: .*joins a robot to itself"):
+    with pytest.raises(ConfigError, match=r"communication graph: edge \(1, 1\) joins a robot to itself"):
         build_gain_mask([(1, 1)], 3, PATH3)
     with pytest.raises(ConfigError, match="expected one of full, formation, local or a list of robot pairs"):
         build_gain_mask(7, 3, PATH3)
@@ -167,6 +168,14 @@ def test_own_block_lqr_on_the_team_model_leaves_a_slow_shared_mode(fast):
 
     assert -1e-6 < own_block_lqr(1000.0, 0.01) < 0.0
     assert own_block_lqr(1.0, 1.0) == pytest.approx(-0.0343, abs=5e-4)
+    # the start's per-robot LQR designs each loop without the object's spring: the relative modes keep the margin
+    mask = build_gain_mask("local", 2, [(0, 1)])
+    candidates = dict(list_start_candidates(problem, mask, 0.01))
+    assert set(candidates) == {"truncated_lqr", *(f"own_loop_lqr(sigma={0.01 * f:g})" for f in (1, 2, 5, 10))}
+    for K in candidates.values():
+        assert np.all(K[~mask] == 0.0)
+    own = compute_spectral_abscissa(compute_closed_loop(problem, candidates["own_loop_lqr(sigma=0.01)"]))
+    assert own <= -0.01
 
 
 def test_no_structured_start_is_a_design_error(fast, monkeypatch):
