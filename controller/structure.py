@@ -32,8 +32,9 @@ is closer to a good optimum); DesignError if none does. Measured (benchmarks/dec
 and complete rigid graphs, ``fast`` weights): the truncated LQR met the margin and had the lowest J in every case;
 the own-loop LQR is the fallback (team abscissa −0.0202 1/s for σ' = σ on the ``fast`` preset).
 
-A ``local`` optimum typically sits on the margin (slowest eigenvalue ≈ −σ, where ``full`` ends near −2σ), so its
-Algorithm 1 crawls along the stability boundary and often ends on ``max_iterations`` rather than the gradient test.
+A ``local`` design ends close to the margin (slowest eigenvalue −0.0101 to −0.0136 1/s measured for N = 2–4 with
+σ = 0.01, where ``full`` ends at −0.0202): Algorithm 1 then crawls near the stability boundary and for N ≥ 3 often
+ends on ``max_iterations`` (1000) rather than on the gradient test.
 """
 
 from __future__ import annotations
