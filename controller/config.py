@@ -77,6 +77,8 @@ class DesignConfig:
         margin: stability margin σ [1/s] for the start LQR and every trial gain.
         c1, c2: Wolfe constants. grad_rtol, cost_rtol, max_iterations, max_time [s], first_step: see BfgsSettings.
         baseline_Q, baseline_R: weights of the standard LQR baseline (MATLAB ``lqr``, no margin).
+        structure: None, or the communication structure of a third, decentralised gain designed beside the two
+            (``local`` | ``formation`` | ``full`` | an explicit graph of robot pairs; :mod:`controller.structure`).
     """
 
     n_robots: int = 2
@@ -104,6 +106,7 @@ class DesignConfig:
     first_step: float = BfgsSettings.first_step
     baseline_Q: Matrix = 1.0
     baseline_R: Matrix = 1000.0
+    structure: str | tuple[tuple[int, int], ...] | None = None
     name: str = field(default="custom", compare=False)
 
     def __post_init__(self) -> None:
@@ -135,6 +138,12 @@ class DesignConfig:
         nx, nu = STATE_PER_ROBOT * N, 6 * N
         as_weight_matrix(self.baseline_Q, nx, "baseline_Q", definite=False)
         as_weight_matrix(self.baseline_R, nu, "baseline_R", definite=True)
+        if self.structure is not None:
+            from controller.structure import build_gain_mask
+
+            if not isinstance(self.structure, str):
+                set_(self, "structure", tuple(tuple(int(v) for v in e) for e in self.structure))
+            build_gain_mask(self.structure, N, self.edges)  # raises, listing the structures, if unknown
 
     def build_model(self) -> TeamModel:
         """The team model ẋ = A x + B u of N robots with this impedance (M [kg], D [N·s/m], K [N/m])."""
@@ -178,6 +187,8 @@ class DesignConfig:
         out = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
+            if f.name == "structure" and v is None:
+                continue  # no decentralised gain: the same configuration (and hash) as before the field existed
             out[f.name] = np.asarray(v).tolist() if isinstance(v, tuple) else v
         return out
 

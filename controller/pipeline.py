@@ -17,6 +17,7 @@ from controller.design import DesignResult, design_gain
 from controller.io import Design
 from controller.lqr import LqrResult, design_lqr
 from controller.model import TeamModel
+from controller.structure import StructuredDesign, design_structured_gain
 
 
 @dataclass(frozen=True, eq=False)
@@ -34,6 +35,8 @@ class TeamDesign:
     result: DesignResult
     baseline_cost: float
     wall_time: float
+    structured: StructuredDesign | None = None
+    """The decentralised gain (``config.structure``), designed from a structured start; None without a structure."""
 
     @property
     def model(self) -> TeamModel:
@@ -44,7 +47,8 @@ class TeamDesign:
         """The :class:`~controller.io.Design` written to ``design.npz`` (both gains, model, goal, ICs, edges)."""
         m, c = self.model, self.config
         return Design(
-            gains={"relaxed": self.result.K, "lqr": self.baseline.K},
+            gains={"relaxed": self.result.K, "lqr": self.baseline.K,
+                   **({"decentralised": self.structured.result.K} if self.structured is not None else {})},
             A=m.A,
             B=m.B,
             x_e=self.problem.x_e,
@@ -82,6 +86,18 @@ class TeamDesign:
             "quadrature_intervals": self.problem.n_intervals,
             "design_time_s": r.wall_time,
             "wall_time_s": self.wall_time,
+            "decentralised": None if self.structured is None else {
+                "structure": self.structured.structure,
+                "links": [list(e) for e in self.structured.links],
+                "start_method": self.structured.start.method,
+                "cost_start": self.structured.start.cost,
+                "cost_final": self.structured.result.cost,
+                "iterations": self.structured.result.iterations,
+                "stop_reason": self.structured.result.stop_reason,
+                "slowest_eigenvalue_real": self.structured.result.spectral_abscissa,
+                "free_entries": int(self.structured.mask.sum()),
+                "design_time_s": self.structured.start_time + self.structured.result.wall_time,
+            },
             "history": {
                 "cost": [h.cost for h in r.history],
                 "grad_norm": [h.grad_norm for h in r.history],
@@ -101,4 +117,7 @@ def run_design(config: DesignConfig, progress=None) -> TeamDesign:
     baseline = design_lqr(model.A, model.B, config.baseline_Q, config.baseline_R)
     result = design_gain(problem, start.K, config.bfgs_settings(), progress=progress)
     baseline_cost = compute_cost(problem, baseline.K)
-    return TeamDesign(config, problem, start, baseline, result, baseline_cost, time.perf_counter() - t0)
+    structured = None
+    if config.structure is not None:
+        structured = design_structured_gain(problem, config.structure, config.bfgs_settings())
+    return TeamDesign(config, problem, start, baseline, result, baseline_cost, time.perf_counter() - t0, structured)

@@ -39,7 +39,7 @@ def main(argv: list[str] | None = None) -> dict[str, dict]:
         result = run_simulation(design, scenario.sim_config(gain=gain, duration=args.duration), plant=plant)
         rec, s = result.record, result.summary
         summaries[gain] = s
-        for e, (i, j) in enumerate(rec.edges):
+        for e in range(len(rec.edges)):
             ax.plot(rec.t, rec.f_axial[:, e], lw=1.0, color="C0" if gain == "relaxed" else "C3",
                     label=f"{gain}" if e == 0 else None)
         print(f"{gain:>8}: {result.stop_reason} at {s['sim_time']:.1f} s, peak {s['peak_axial_force']:.2f} N, "

@@ -103,6 +103,9 @@ def _parser() -> argparse.ArgumentParser:
                                        "scenario's)"
     )
     p.add_argument("--config", type=Path, help="TOML file of DesignConfig fields overriding the preset")
+    p.add_argument("--structure", default=None,
+                   help="also design the decentralised gain K_decentralised with this communication structure: "
+                        "local | formation | full (controller.structure)")
     p.add_argument("--out", type=Path, help="output directory (default results/design/<preset>)")
     p.add_argument(
         "--every",
@@ -125,6 +128,8 @@ def main(argv: list[str] | None = None) -> int:
             scenario, config = None, preset(args.preset or "fast")
         if args.config is not None:
             config = load_config(args.config, base=config)
+        if args.structure is not None:
+            config = dataclasses.replace(config, structure=args.structure)
     except ConfigError as exc:
         print(f"coopsim design: {exc}", file=sys.stderr)
         return 2
@@ -164,6 +169,11 @@ def main(argv: list[str] | None = None) -> int:
         f"(baseline J {team.baseline_cost:.6g}, {team.wall_time:.2f} s)",
         file=sys.stderr,
     )
+    if team.structured is not None:
+        sd = team.structured
+        print(f"decentralised ({sd.structure}, {int(sd.mask.sum())} free entries, start: {sd.start.method}): "
+              f"J {sd.result.cost:.8g} after {sd.result.iterations} iterations, stop: {sd.result.stop_reason}, "
+              f"slowest eigenvalue {sd.result.spectral_abscissa:.4g} 1/s", file=sys.stderr)
     write_design_files(out, team, {"preset": preset_name, "scenario": scenario.name if scenario else None,
                                    "config_file": str(args.config) if args.config is not None else None})
     print(f"wrote {out / 'design.npz'} and {out / 'design.json'}")

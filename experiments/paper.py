@@ -24,6 +24,7 @@ the defaults are the paper's experiment (scenario ``paper_bar``; output ``result
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 import time
@@ -133,6 +134,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", default="paper_bar",
                    help="the scenario compared with and without its object (default paper_bar: the paper's)")
     p.add_argument("--preset", default="paper", help=f"design preset: {' | '.join(PRESETS)} (default paper)")
+    p.add_argument("--structure", default=None,
+                   help="also design a decentralised gain with this communication structure (local | formation | "
+                        "full) and allow --gains relaxed decentralised lqr")
     p.add_argument("--out", type=Path, help="output directory (default results/paper/<preset>, or "
                                             "results/paper/<scenario>/<preset> for another scenario)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel processes (default: the cores)")
@@ -153,11 +157,15 @@ def main(argv: list[str] | None = None) -> int:
     try:
         scenario = load_scenario(args.scenario)
         config = scenario.design_config(args.preset)
+        if args.structure is not None:
+            config = dataclasses.replace(config, structure=args.structure)
+        valid_gains = (*GAINS, "decentralised") if config.structure is not None else GAINS
         scenarios = list_scenes(scenario)
         args.scenes = args.scenes or list(scenarios)
-        bad = [s for s in args.scenes if s not in scenarios] + [g for g in args.gains if g not in GAINS]
+        bad = [s for s in args.scenes if s not in scenarios] + [g for g in args.gains if g not in valid_gains]
         if bad:
-            raise CoopsimError(f"unknown scene/gain {bad}; scenes: {', '.join(scenarios)}; gains: {', '.join(GAINS)}")
+            raise CoopsimError(f"unknown scene/gain {bad}; scenes: {', '.join(scenarios)}; gains: "
+                               f"{', '.join(valid_gains)} (decentralised needs --structure)")
         if args.jobs < 1:
             raise CoopsimError(f"--jobs must be >= 1; received {args.jobs}")
     except CoopsimError as exc:

@@ -17,6 +17,7 @@ documented in :mod:`sim.summary`.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -38,6 +39,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="design.npz (default: the scenario's design from the cache results/designs/, designed "
                         "there if missing)")
     p.add_argument("--preset", default=None, help="design preset when designing (default: the scenario's)")
+    p.add_argument("--structure", default=None,
+                   help="when designing: also the decentralised gain with this structure (local | formation | full)")
     p.add_argument("--gain", default=defaults.gain,
                    help=f"a gain of the design by name: {' | '.join(GAINS)} (default {defaults.gain})")
     p.add_argument("--ic", type=int, default=defaults.ic, help="row of the design's x0 (default 0)")
@@ -104,6 +107,8 @@ def main(argv: list[str] | None = None) -> int:
             design = load_design(args.design)
         else:
             design_config = scenario.design_config(args.preset)
+            if args.structure is not None:
+                design_config = dataclasses.replace(design_config, structure=args.structure)
             design, _ = obtain_design(design_config, find_cached_design_dir(design_config),
                                       log=lambda msg: print(msg, file=sys.stderr), extra={"scenario": scenario.name})
         label = f"{scenario.name}/{config.gain}/ic{config.ic}"
