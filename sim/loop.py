@@ -40,9 +40,19 @@ from sim.design_check import check_design, initial_offset
 from sim.forces import compute_edge_axial_force, compute_internal_forces
 from sim.frame_map import fit_frame_map
 from sim.impedance import ImpedanceGains, ImpedanceLayer, compute_object_force, contiguous_slice
+from sim.imperfections import (
+    Friction,
+    Imperfections,
+    PlatformPipeline,
+    PushPipeline,
+    SensorPipeline,
+    TorquePipeline,
+    perturb_link_masses,
+)
 from sim.plant import Plant, build_plant
 from sim.platform import PlatformFollower, PlatformHome, compute_heading_weights
 from sim.record import BodyPoses, RunRecord, describe_body_shapes, save_run_npz, write_run_rrd
+from sim.recorder import GrowingArray
 from sim.scene import load_scene
 from sim.summary import summarize
 
@@ -57,7 +67,14 @@ STOP_REASONS = {
     "joint_limit": True,  # an arm joint reached its range
     "tracking_error": True,  # |ξ_i − ξ_d,i| exceeded max_tracking_error
     "singular": True,  # the grip-point Jacobians lost rank
+    "interrupted": True,  # Ctrl-C (KeyboardInterrupt): the data up to the interrupt is kept
 }
+CHECK_EVERY = 10
+"""The safety checks and the settling test run every this many steps (10 ms), whatever ``record_every`` is."""
+HISTORY_CHUNK = 16384
+"""Per-step values grow by this many steps (~16 s) at a time: memory follows the run, not its bound."""
+ROW_CHUNK = 1024
+"""Rows grow by this many at a time."""
 
 
 @dataclass(frozen=True)
@@ -93,6 +110,7 @@ class SimConfig:
     contacts: bool = False
     platform_gain: float = 8.0
     impedance: ImpedanceGains = field(default_factory=ImpedanceGains)
+    imperfections: Imperfections = field(default_factory=Imperfections)
 
     def __post_init__(self) -> None:
         for name in ("scene", "gain"):
@@ -115,6 +133,9 @@ class SimConfig:
         for name in ("record", "stop_when_settled", "contacts"):
             if not isinstance(getattr(self, name), bool | np.bool_):
                 raise ConfigError(f"SimConfig.{name} must be True or False; received {getattr(self, name)!r}")
+        if not isinstance(self.imperfections, Imperfections):
+            raise ConfigError(f"SimConfig.imperfections must be an Imperfections; received "
+                              f"{type(self.imperfections).__name__}")
         if not isinstance(self.impedance, ImpedanceGains):
             raise ConfigError(f"SimConfig.impedance must be an ImpedanceGains; received {type(self.impedance).__name__}")
 
@@ -182,7 +203,10 @@ class _Run:
 
     def __init__(self, design: Any, config: SimConfig, plant: Plant) -> None:
         self.config, self.plant = config, plant
-        self.model = m = copy.copy(plant.model)  # this run's options, not the shared plant's
+        self.model = m = copy.copy(plant.model)  # this run's options (and imperfections), not the shared plant's
+        self.imperfections = imp = config.imperfections
+        self.rng = rng = np.random.default_rng(config.seed)  # every random draw of the run comes from it
+        _apply_friction(m, plant, imp.friction)
         flag = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
         m.opt.disableflags = (m.opt.disableflags & ~flag) | (0 if config.contacts else flag)
         self.dt = float(m.opt.timestep)
@@ -205,37 +229,62 @@ class _Run:
         K = np.asarray(select_gain(design, config.gain), float)
         x_e = fmap.state_to_sim(np.asarray(design.x_e, float))
         self.goal = x_e.reshape(-1, 3, 3)[:, 1, :].copy()
-        self.layer = ImpedanceLayer(plant.pin_model, plant.layout, fmap.gain_to_sim(K), x_e,
+        pin_model, self.link_mass_factors = plant.pin_model, None
+        if imp.model.link_mass_error:
+            arm_joints = [pin_model.getJointId(mujoco.mj_id2name(plant.model, mujoco.mjtObj.mjOBJ_JOINT, int(j)))
+                          for j in plant.scene.ids.arm_joint_ids.ravel()]
+            pin_model, self.link_mass_factors = perturb_link_masses(pin_model, np.array(arm_joints),
+                                                                    imp.model.link_mass_error, rng)
+        assumed_payload = plant.payload_mass + imp.model.payload_mass_error
+        if assumed_payload < 0:
+            raise ConfigError(f"imperfections.model.payload_mass_error {imp.model.payload_mass_error} kg makes the "
+                              f"assumed payload negative (the true one is {plant.payload_mass} kg)")
+        self.layer = ImpedanceLayer(pin_model, plant.layout, fmap.gain_to_sim(K), x_e,
                                     np.asarray(design.imp_M, float), np.asarray(design.imp_D, float),
-                                    np.asarray(design.imp_K, float), payload_mass=plant.payload_mass, dt=self.dt,
+                                    np.asarray(design.imp_K, float), payload_mass=assumed_payload, dt=self.dt,
                                     gains=config.impedance, edges=self.edges, heading_weights=heading)
         self.follower = PlatformFollower(home, gain=config.platform_gain)
         self.fmap = fmap
+        self.seams = self._build_seams(imp, rng)
+
+    def _build_seams(self, imp: Imperfections, rng: np.random.Generator) -> _Seams:
+        """The active imperfections' pieces at the loop's seams (None where nothing is active)."""
+        plant, d, dt, n = self.plant, self.data, self.dt, self.plant.n_robots
+        sensors = SensorPipeline(imp.sensor, n, dt, rng) if imp.sensor.active else None
+        torques = None
+        if imp.actuation.active:
+            home_ctrl = plant.model.key_ctrl[plant.scene.ids.home_key_id][plant.arm_actuators]
+            torques = TorquePipeline(imp.actuation, home_ctrl)
+        platform = PlatformPipeline(imp.platform, dt) if imp.platform.active else None
+        pushes = (*imp.pushes, *imp.random_pushes.draw(rng))
+        push = None
+        if pushes:
+            body = plant.scene.ids.object_body_id
+            if body is None:
+                raise ConfigError(f"imperfections.pushes: scenario {self.config.scene!r} has no object to push")
+            push = PushPipeline(pushes, body, d.xfrc_applied, d.xpos, d.xmat, d.xipos, dt)
+        self.pushes = pushes
+        return _Seams(sensors, torques, platform, push, None, None if push is None else push.wrench)
 
     def execute(self, progress: Callable[[float], None] | None) -> SimResult:
+        """The loop: the step core with its seams (sensors → control → torques, platform → before-step → mj_step →
+        after-step), the checks every ``CHECK_EVERY`` steps, a row every ``record_every`` steps (see the module
+        docstring). Ctrl-C ends it as ``interrupted`` with the data so far."""
         cfg, plant, m, d, layer = self.config, self.plant, self.model, self.data, self.layer
         n, dt = plant.n_robots, self.dt
         n_edges = len(self.edges)
         n_steps = int(round(cfg.duration / dt))
         every = cfg.record_every
-        capacity = n_steps // every + 2 if cfg.record else 1
         # raw rows, turned into a RunRecord after the loop: z's [ξ_d, acc, H, twist] and wrench, u, qpos, τ, the step
         zb, ob = layer.zb, layer.ob
         z_rec, w_rec, out_rec = layer.z[: zb.twist.stop], layer.z[zb.wrench], layer.out[ob.u]
-        rec_z = np.full((capacity, z_rec.size), np.nan)
-        rec_w = np.full((capacity, w_rec.size), np.nan)
-        rec_out = np.full((capacity, out_rec.size), np.nan)
-        rec_q = np.full((capacity, m.nq), np.nan)
-        rec_tau = np.full((capacity, plant.arm_actuators.size), np.nan)
-        rec_k = np.full(capacity, -1, dtype=int)  # the step of each row
+        rows = _Rows(n, m.nq, m.nbody, z_rec.size, w_rec.size, out_rec.size, plant.arm_actuators.size)
         has_object = plant.scene.ids.object_body_id is not None
-        rec_ftrue = np.full((capacity, n, 3), np.nan)  # the grips' true forces on the object (rows; NaN: no object)
         read_true = plant.scene.read_grip_forces_true
-        hist_edges = np.full((n_steps + 1, 6 * n_edges), np.nan)  # per step and edge: f*_j − f*_i, ξ_j − ξ_i
-        hist_true = np.full(n_steps + 1, np.nan)  # per step: −qfrc_passive of the axial joint [N]
+        # per step, in chunks: the edges' force difference and length (f*_j − f*_i, ξ_j − ξ_i), the bar's spring
+        hist = GrowingArray((6 * n_edges,), chunk=HISTORY_CHUNK)
+        hist_true = GrowingArray((), chunk=HISTORY_CHUNK)
         body_ids = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in plant.drawn_bodies])
-        pose_pos = np.full((capacity, m.nbody, 3), np.nan)  # all bodies (a slice copy), the drawn ones picked after
-        pose_quat = np.full((capacity, m.nbody, 4), np.nan)
 
         # --- views of the hot path (gathers only where the indices are not a contiguous range) -----------------
         qpos, qvel, ctrl, sensordata, xpos, xquat = d.qpos, d.qvel, d.ctrl, d.sensordata, d.xpos, d.xquat
@@ -251,6 +300,7 @@ class _Run:
         p_qpos = plant.platform_qpos
         pq_slice = contiguous_slice(p_qpos)
         plat_pose = qpos[pq_slice] if pq_slice else None  # a view of the platform's (x, y, yaw)
+        plat_qvel = plant.platform_qvel
         edge_out, plat_features = layer.edge_out, layer.platform_features
         axial_dof = plant.axial_dof
         qfrc_passive = d.qfrc_passive
@@ -265,90 +315,112 @@ class _Run:
         ramp = cfg.ramp_time
         max_err_sq = cfg.max_tracking_error**2
         settle_sq, speed_sq = cfg.settle_tol**2, cfg.settle_speed**2
+
+        # --- the seams: with no imperfection active each is None and the ideal path runs ----------------------
+        seams = self.seams
+        read_sensors, delay_torques, limit_platform = seams.sensors, seams.torques, seams.platform
+        before_step, after_step = seams.before_step, seams.after_step
+        sens_ctrl = np.zeros((n, 6)) if read_sensors is not None else sens  # what the controller reads
+        sens_raw = sens if sens_slice else np.zeros((n, 6))
+        tau_cmd = np.zeros(tau_out.size) if delay_torques is not None else tau_out  # what the controller computed
+        cmd_cmd = np.zeros(3) if limit_platform is not None else cmd_out  # what the platform law commanded
+        disturbance = seams.wrench if seams.wrench is not None else np.zeros(6)
+
         stop_reason = "duration"
         recording = cfg.record
         new_row = False
-        row = 0
         k = 0
+        hk, hist_chunk, true_chunk = HISTORY_CHUNK, None, None
         progress_every = max(every, (n_steps // 100) // every * every)
         mj_step = mujoco.mj_step
         wall0 = time.perf_counter()
 
-        for k in range(n_steps + 1):
-            qpos.take(q_map, out=q_pin)
-            qvel.take(v_map, out=v_pin)
-            if not sens_slice:
-                sensordata.take(sens_idx, out=sens)
-            if ramp:
-                s = min(k * dt / ramp, 1.0)
-                layer.set_ramp(s * s * (3.0 - 2.0 * s))
-                if s >= 1.0:
-                    ramp = 0.0
-            try:
-                step(sens, tau_out)  # sensors: the readings of the last mj_step (one step old)
-            except np.linalg.LinAlgError:
-                # a diverged MuJoCo resets its data, often to a singular pose: report the cause, not the symptom
-                stop_reason = "mujoco_warning" if self._warnings.any() else "singular"
-                break
-            command(plat_pose.tolist() if pq_slice else qpos[p_qpos].tolist(), plat_features.tolist(), cmd_out)
-            # every step: the edges' force difference and length (for the internal force along the bar at the full
-            # rate, eqs. 6 and 8, evaluated after the loop) and the bar's axial spring force, the ground truth
-            hist_edges[k] = edge_out
-            if axial_dof >= 0:
-                hist_true[k] = qfrc_passive[axial_dof]
+        def record_row() -> None:
+            rows.append(k, z_rec, w_rec, out_rec, qpos, tau_out, read_true(d, m) if has_object else None,
+                        sens_raw, sens_ctrl, disturbance, cmd_out, qvel[plat_qvel])
 
-            if k % every == 0:
-                stop_reason = self._check(layer, q_arm if arm_q_slice else layer.q_arm, mid, inv_half, tmp_arm,
-                                          max_err_sq)
-                if stop_reason != "duration":
+        try:
+            for k in range(n_steps + 1):
+                qpos.take(q_map, out=q_pin)
+                qvel.take(v_map, out=v_pin)
+                if not sens_slice:
+                    sensordata.take(sens_idx, out=sens)
+                if read_sensors is not None:
+                    read_sensors(sens_raw, sens_ctrl)
+                if ramp:
+                    s = min(k * dt / ramp, 1.0)
+                    layer.set_ramp(s * s * (3.0 - 2.0 * s))
+                    if s >= 1.0:
+                        ramp = 0.0
+                try:
+                    step(sens_ctrl, tau_cmd)  # sensors: the readings of the last mj_step (one step old)
+                except np.linalg.LinAlgError:
+                    # a diverged MuJoCo resets its data, often to a singular pose: report the cause, not the symptom
+                    stop_reason = "mujoco_warning" if self._warnings.any() else "singular"
                     break
-                if recording or not row:
-                    rec_z[row] = z_rec
-                    rec_w[row] = w_rec
-                    rec_out[row] = out_rec
-                    rec_q[row] = qpos
-                    rec_tau[row] = tau_out
-                    rec_k[row] = k
-                    if has_object:  # of the last step's forward pass, as the sensor readings in this row
-                        rec_ftrue[row] = read_true(d, m)
-                    row += 1
+                command(plat_pose.tolist() if pq_slice else qpos[p_qpos].tolist(), plat_features.tolist(), cmd_cmd)
+                # every step: the edges' force difference and length (for the internal force along each edge at the
+                # full rate, eqs. 6 and 8, evaluated after the loop) and the bar's axial spring force, the truth
+                if hk == HISTORY_CHUNK:
+                    hist_chunk, true_chunk, hk = hist.new_chunk(), hist_true.new_chunk(), 0
+                hist_chunk[hk] = edge_out
+                if axial_dof >= 0:
+                    true_chunk[hk] = qfrc_passive[axial_dof]
+                hk += 1
+                if delay_torques is not None:
+                    delay_torques(tau_cmd, tau_out)
+                if limit_platform is not None:
+                    limit_platform(cmd_cmd, cmd_out)
+                if before_step is not None:  # e.g. a push's wrench for this step (recorded in this step's row)
+                    before_step(k)
+
+                if k % CHECK_EVERY == 0:
+                    stop_reason = self._check(layer, q_arm if arm_q_slice else layer.q_arm, mid, inv_half, tmp_arm,
+                                              max_err_sq)
+                    if stop_reason != "duration":
+                        break
+                    if cfg.stop_when_settled and k and self._settled(layer, settle_sq, speed_sq):
+                        stop_reason = "settled"
+                if k % every == 0 and (recording or not rows.count) or \
+                        (stop_reason == "settled" or k == n_steps) and (recording or not rows.count) \
+                        and rows.last_step != k:
+                    record_row()
                     new_row = True
-                if cfg.stop_when_settled and k and self._settled(layer, settle_sq, speed_sq):
-                    stop_reason = "settled"
                 if progress is not None and k % progress_every == 0:
                     progress(k / n_steps)
-            if k == n_steps:
-                break
-            if not arm_slice:
-                ctrl[plant.arm_actuators] = tau_out
-            if not plat_slice:
-                ctrl[plant.platform_actuators] = cmd_out
-            mj_step(m, d)
-            advance()
-            if new_row:  # the poses of the row just written (state t_k): mj_step's forward pass made them
-                pose_pos[row - 1] = xpos
-                pose_quat[row - 1] = xquat
-                new_row = False
-            if stop_reason == "settled":
-                break
+                if k == n_steps:
+                    break
+                if not arm_slice:
+                    ctrl[plant.arm_actuators] = tau_out
+                if not plat_slice:
+                    ctrl[plant.platform_actuators] = cmd_out
+                mj_step(m, d)
+                advance()
+                if after_step is not None:
+                    after_step(k)
+                if new_row:  # the poses of the row just written (state t_k): mj_step's forward pass made them
+                    rows.set_poses(xpos, xquat)
+                    new_row = False
+                if stop_reason == "settled":
+                    break
+        except KeyboardInterrupt:
+            stop_reason = "interrupted"
         wall = time.perf_counter() - wall0
         if new_row:  # the last row's poses (the loop ended before stepping): the kinematics of the current state
             mujoco.mj_kinematics(m, d)
-            pose_pos[row - 1] = xpos
-            pose_quat[row - 1] = xquat
+            rows.set_poses(xpos, xquat)
         if progress is not None:
             progress(min(1.0, k / max(n_steps, 1)))
         # internal force along each edge, ½ (f*_j − f*_i)·e_ij (+ = stretch), and lengths, at every step taken
-        n_done = k + 1 if stop_reason in ("duration", "settled") else k
-        h = hist_edges[: max(n_done, 1)].reshape(-1, n_edges, 6)
+        n_done = min(k + 1 if stop_reason in ("duration", "settled") else k, hist.chunk * len(hist._chunks))
+        h = hist.view(max(n_done, 1)).reshape(-1, n_edges, 6)
         dist = np.linalg.norm(h[:, :, 3:], axis=2)
         f_axial = compute_edge_axial_force(h[:, :, :3], h[:, :, 3:])
-        f_true = -hist_true[: max(n_done, 1)]
+        f_true = -hist_true.view(max(n_done, 1))
         rest = dist[0].copy()
-        record = self._make_record(row, rec_z, rec_w, rec_out, rec_q, rec_tau, rec_k, f_axial, f_true, dist, rest,
-                                   rec_ftrue)
-        poses = BodyPoses(t=record.t.copy(), names=plant.drawn_bodies, xpos=pose_pos[:row, body_ids],
-                          xquat=pose_quat[:row, body_ids])
+        record = self._make_record(rows, f_axial, f_true, dist, rest)
+        pos, quat = rows.poses()
+        poses = BodyPoses(t=record.t.copy(), names=plant.drawn_bodies, xpos=pos[:, body_ids], xquat=quat[:, body_ids])
         # the truth along the edges: the bar's spring at every step; otherwise the grips' true forces, at the rows
         true_axial = f_true if axial_dof >= 0 else record.f_axial_true[np.isfinite(record.f_axial_true)]
         stats = {
@@ -358,7 +430,7 @@ class _Run:
             "rms_axial_edges": np.sqrt(np.mean(f_axial**2, axis=0)).tolist(),
             "peak_axial_true": float(np.abs(true_axial).max()) if true_axial.size else math.nan,
             "rms_axial_true": float(np.sqrt(np.mean(true_axial**2))) if true_axial.size else math.nan,
-            "has_object": has_object, "seed": int(cfg.seed),
+            "has_object": has_object, "seed": int(cfg.seed), "imperfections": list(self.imperfections.active),
             "max_formation_error": float(np.abs(dist - rest).max()), "clip_count": layer.clip_count,
             "clip_steps": layer.clip_steps, "compiled_kernels": layer.compiled,
         }
@@ -370,7 +442,7 @@ class _Run:
 
     def _check(self, layer: ImpedanceLayer, q_arm: np.ndarray, mid: np.ndarray, inv_half: np.ndarray,
                tmp: np.ndarray, max_err_sq: float) -> str:
-        """The stop reason found at a recorded row ("duration" = none)."""
+        """The stop reason found at a check (every ``CHECK_EVERY`` steps; "duration" = none)."""
         if not math.isfinite(float(layer.out.sum())):  # G z carries any NaN of the state or the readings into out
             return "non_finite"
         if self._warnings.any():
@@ -391,16 +463,17 @@ class _Run:
         return float(np.einsum("ik,ik->i", g, g).max()) <= settle_sq and \
             float(np.einsum("ik,ik->i", v, v).max()) <= speed_sq
 
-    def _make_record(self, rows: int, rec_z: np.ndarray, rec_w: np.ndarray, rec_out: np.ndarray, rec_q: np.ndarray,
-                     rec_tau: np.ndarray, rec_k: np.ndarray, f_axial: np.ndarray, f_true: np.ndarray,
-                     dist: np.ndarray, rest: np.ndarray, rec_ftrue: np.ndarray) -> RunRecord:
-        """The RunRecord of the first ``rows`` raw rows and the per-step edge series (see :meth:`execute`)."""
+    def _make_record(self, rows: _Rows, f_axial: np.ndarray, f_true: np.ndarray, dist: np.ndarray,
+                     rest: np.ndarray) -> RunRecord:
+        """The RunRecord of the raw rows and the per-step edge series (see :meth:`execute`)."""
         n, zb, e = self.plant.n_robots, self.layer.zb, len(self.edges)
-        z, out, ks = rec_z[:rows], rec_out[:rows], rec_k[:rows]
-        H = z[:, zb.H].reshape(rows, n, 3, 4)
-        wrench = rec_w[:rows].reshape(rows, n, 6)
-        f_star = compute_object_force(wrench[:, :, :3], z[:, zb.acc].reshape(rows, n, 3), self.layer.carried_mass)
-        f_int_true = compute_internal_forces(rec_ftrue[:rows]) if rows else rec_ftrue[:0]
+        r = rows.arrays()
+        count = rows.count
+        z, out, ks = r["z"], r["out"], r["k"]
+        H = z[:, zb.H].reshape(count, n, 3, 4)
+        wrench = r["w"].reshape(count, n, 6)
+        f_star = compute_object_force(wrench[:, :, :3], z[:, zb.acc].reshape(count, n, 3), self.layer.carried_mass)
+        f_int_true = compute_internal_forces(r["ftrue"]) if count else r["ftrue"]
         xi = H[:, :, :, 3]
         if self.plant.axial_dof >= 0:  # the bar: its axial spring-damper, at every step
             axial_true = np.repeat(f_true[ks][:, None], e, axis=1)
@@ -409,21 +482,98 @@ class _Run:
             axial_true = compute_edge_axial_force(f_int_true[:, j] - f_int_true[:, i], xi[:, j] - xi[:, i])
         return RunRecord(
             t=ks * self.dt,
-            xi=H[:, :, :, 3].copy(),
-            xi_d=z[:, zb.xi_d].reshape(rows, n, 3).copy(),
-            xi_dot=z[:, zb.twist].reshape(rows, n, 6)[:, :, :3].copy(),
-            u=out.reshape(rows, n, 6).copy(),
+            xi=xi.copy(),
+            xi_d=z[:, zb.xi_d].reshape(count, n, 3).copy(),
+            xi_dot=z[:, zb.twist].reshape(count, n, 6)[:, :, :3].copy(),
+            u=out.reshape(count, n, 6).copy(),
             f_int=compute_internal_forces(f_star),
             f_axial=f_axial[ks].copy(),
             f_axial_true=axial_true,
             f_int_true=f_int_true,
             distance=dist[ks].copy(),
-            q=rec_q[:rows].copy(),
-            tau=rec_tau[:rows].reshape(rows, n, -1).copy(),
-            platform=rec_q[:rows][:, self.plant.platform_qpos].copy(),
+            q=r["q"],
+            tau=r["tau"].reshape(count, n, -1),
+            platform=r["q"][:, self.plant.platform_qpos].copy(),
             edges=self.edges,
             rest_length=rest,
+            sensor_true=r["sens_raw"].reshape(count, n, 6),
+            sensor_measured=r["sens_ctrl"].reshape(count, n, 6),
+            disturbance=r["wrench"],
+            platform_command=r["cmd"],
+            platform_velocity=r["vel"],
         )
+
+
+@dataclass(frozen=True)
+class _Seams:
+    """The loop's seams: the controller's sensor reading, the torques' way to the motors, the platform command's way
+    to the servo, and hooks before and after each physics step (dm_control's before_step / after_step). None: off,
+    the ideal path. ``wrench``: a live view of the disturbance applied in the current step, for the record."""
+
+    sensors: Callable[[np.ndarray, np.ndarray], None] | None = None
+    torques: Callable[[np.ndarray, np.ndarray], None] | None = None
+    platform: Callable[[np.ndarray, np.ndarray], None] | None = None
+    before_step: Callable[[int], None] | None = None
+    after_step: Callable[[int], None] | None = None
+    wrench: np.ndarray | None = None
+
+
+def _apply_friction(m: mujoco.MjModel, plant: Plant, friction: Friction) -> None:
+    """Coulomb friction (frictionloss) and extra viscous damping on the run's model copy: arm joints and the object's
+    passive yaw hinges (not the bar's axial slide, which is the force gauge)."""
+    if not friction.active:
+        return
+    ids = plant.scene.ids
+    arm = ids.arm_dof_adr.ravel()
+    m.dof_frictionloss[arm] += friction.arm_coulomb
+    m.dof_damping[arm] += friction.arm_viscous
+    hinges = [int(m.jnt_dofadr[j]) for j in ids.object_joint_ids if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
+    m.dof_frictionloss[hinges] += friction.grip_coulomb
+    m.dof_damping[hinges] += friction.grip_viscous
+
+
+class _Rows:
+    """The rows of a run (every ``record_every`` steps), in growing buffers."""
+
+    def __init__(self, n: int, nq: int, nbody: int, nz: int, nw: int, nout: int, ntau: int) -> None:
+        c = ROW_CHUNK
+        self.buffers = {"z": GrowingArray((nz,), c), "w": GrowingArray((nw,), c), "out": GrowingArray((nout,), c),
+                        "q": GrowingArray((nq,), c), "tau": GrowingArray((ntau,), c),
+                        "k": GrowingArray((), c, fill=-1, dtype=int), "ftrue": GrowingArray((n, 3), c),
+                        "sens_raw": GrowingArray((n, 6), c), "sens_ctrl": GrowingArray((n, 6), c),
+                        "wrench": GrowingArray((6,), c), "cmd": GrowingArray((3,), c), "vel": GrowingArray((3,), c)}
+        self.pos, self.quat = GrowingArray((nbody, 3), c), GrowingArray((nbody, 4), c)
+        self.count = 0
+        self.last_step = -1
+
+    def append(self, k, z, w, out, q, tau, ftrue, sens_raw, sens_ctrl, wrench, cmd, vel) -> None:
+        b = self.buffers
+        for name, value in (("z", z), ("w", w), ("out", out), ("q", q), ("tau", tau), ("k", k),
+                            ("sens_raw", sens_raw), ("sens_ctrl", sens_ctrl), ("wrench", wrench), ("cmd", cmd),
+                            ("vel", vel)):
+            b[name].append(value)
+        row = b["ftrue"].next_row()
+        if ftrue is not None:
+            row[...] = ftrue
+        self.count += 1
+        self.last_step = k
+
+    def set_poses(self, xpos: np.ndarray, xquat: np.ndarray) -> None:
+        """The body poses of the last row (written once per row, after its physics step)."""
+        while self.pos.rows < self.count:
+            self.pos.next_row()
+            self.quat.next_row()
+        self.pos._cur[self.pos._i - 1] = xpos
+        self.quat._cur[self.quat._i - 1] = xquat
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {name: buf.view(self.count) for name, buf in self.buffers.items()}
+
+    def poses(self) -> tuple[np.ndarray, np.ndarray]:
+        while self.pos.rows < self.count:  # rows without poses (an interrupt between a row and its step): NaN
+            self.pos.next_row()
+            self.quat.next_row()
+        return self.pos.view(self.count), self.quat.view(self.count)
 
 
 def write_run(out_dir: str | Path, result: SimResult, *, rrd_name: str = "run.rrd", pose_stride: int = 4) -> None:

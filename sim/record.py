@@ -40,7 +40,16 @@ RUN_FIELDS: dict[str, tuple[tuple[str, ...], str]] = {
     "q": (("T", "Q"), "MuJoCo qpos"),
     "tau": (("T", "N", "J"), "arm joint torques after clipping [N·m]"),
     "platform": (("T", "3"), "platform pose (x [m], y [m], yaw [rad])"),
+    "sensor_true": (("T", "N", "6"), "each wrist sensor's reading as MuJoCo computed it [N, N·m] (sensor frame)"),
+    "sensor_measured": (("T", "N", "6"), "what the controller read of it (noise, bias, filter, delay applied)"),
+    "disturbance": (("T", "6"), "the push applied on the object in this row's step: force [N], torque about its "
+                                "com [N·m] (world)"),
+    "platform_command": (("T", "3"), "the velocity sent to the platform's servo (after its limits) [m/s, rad/s]"),
+    "platform_velocity": (("T", "3"), "the platform's realised velocity [m/s, rad/s]"),
 }
+OPTIONAL_FIELDS = ("f_int_true", "sensor_true", "sensor_measured", "disturbance", "platform_command",
+                   "platform_velocity")
+"""Fields a record made before they existed lacks; they load as NaN."""
 
 
 @dataclass(frozen=True)
@@ -62,12 +71,20 @@ class RunRecord:
     platform: np.ndarray
     edges: np.ndarray  # (E, 2) int
     rest_length: np.ndarray  # (E,) [m], the formation's distances at t0
+    sensor_true: np.ndarray | None = None
+    sensor_measured: np.ndarray | None = None
+    disturbance: np.ndarray | None = None
+    platform_command: np.ndarray | None = None
+    platform_velocity: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n_rows = self.t.shape[0]
         sizes = {"T": n_rows, "N": self.xi.shape[1], "E": self.edges.shape[0], "3": 3, "6": 6}
         sizes["Q"] = self.q.shape[1]
         sizes["J"] = self.tau.shape[2]
+        for name in OPTIONAL_FIELDS:  # absent (an older record): NaN of the field's shape
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.full(tuple(sizes[d] for d in RUN_FIELDS[name][0]), np.nan))
         for name, (dims, _) in RUN_FIELDS.items():
             expected = tuple(sizes[d] for d in dims)
             got = getattr(self, name).shape
@@ -91,10 +108,10 @@ def load_run_npz(path: str | Path) -> RunRecord:
     """Read a ``run.npz`` written by :func:`save_run_npz`; missing fields are named in the error."""
     with np.load(path) as data:
         names = [k.name for k in dataclasses.fields(RunRecord)]
-        missing = [n for n in names if n not in data.files]
+        missing = [n for n in names if n not in data.files and n not in OPTIONAL_FIELDS]
         if missing:
             raise ConfigError(f"{path} is not a coopsim run file: missing {missing}; it has {sorted(data.files)}")
-        return RunRecord(**{n: data[n] for n in names})
+        return RunRecord(**{n: data[n] for n in names if n in data.files})
 
 
 # --- rerun ------------------------------------------------------------------------------------------------------

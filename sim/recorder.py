@@ -1,0 +1,66 @@
+"""What a run keeps while it runs: rows every ``record_every`` steps and a few values every step, in buffers that grow
+in chunks — memory follows the work done, not the duration bound asked for (a run bounded at 1e5 s that settles
+after 21 s holds 21 s of data).
+
+:class:`GrowingArray` is the one buffer type: ``append`` writes a row into the current chunk (a new chunk of
+``chunk`` rows is allocated when it is full), ``view`` concatenates what was written. The loop writes the per-step
+edge values through :meth:`GrowingArray.next_row`, which returns the row to fill (a view: no copy per step).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class GrowingArray:
+    """A (rows, *shape) float array that grows by chunks of ``chunk`` rows, filled row by row."""
+
+    def __init__(self, shape: tuple[int, ...], chunk: int = 4096, fill: float = np.nan, dtype=float) -> None:
+        if chunk < 1:
+            raise ValueError(f"chunk must be >= 1; received {chunk}")
+        self.shape, self.chunk, self.fill, self.dtype = tuple(shape), int(chunk), fill, dtype
+        self._chunks: list[np.ndarray] = []
+        self._cur: np.ndarray | None = None
+        self._i = self.chunk  # index into the current chunk (full: a new one is needed)
+        self.rows = 0
+
+    def next_row(self) -> np.ndarray:
+        """The next row (a view into the current chunk) to write into; counts it as written."""
+        if self._i == self.chunk:
+            self._cur = np.full((self.chunk, *self.shape), self.fill, dtype=self.dtype)
+            self._chunks.append(self._cur)
+            self._i = 0
+        row = self._cur[self._i]
+        self._i += 1
+        self.rows += 1
+        return row
+
+    def new_chunk(self) -> np.ndarray:
+        """A new chunk (``chunk`` rows) for a caller that fills rows itself (the loop's per-step values: one index
+        per step instead of a method call); the caller passes the rows it wrote to :meth:`view`."""
+        self._cur = np.full((self.chunk, *self.shape), self.fill, dtype=self.dtype)
+        self._chunks.append(self._cur)
+        self._i = self.chunk
+        return self._cur
+
+    def append(self, values) -> None:
+        """Write one row."""
+        if self._i == self.chunk:
+            self.new_chunk()
+            self._i = 0
+        self._cur[self._i] = values
+        self._i += 1
+        self.rows += 1
+
+    def view(self, rows: int | None = None) -> np.ndarray:
+        """The first ``rows`` rows written (default all) as one array (a copy)."""
+        rows = self.rows if rows is None else min(int(rows), self.chunk * len(self._chunks))
+        if not self._chunks:
+            return np.full((0, *self.shape), self.fill, dtype=self.dtype)
+        out = np.concatenate(self._chunks) if len(self._chunks) > 1 else self._chunks[0]
+        return out[:rows].copy()
+
+    @property
+    def nbytes(self) -> int:
+        """Memory held now [bytes]."""
+        return sum(c.nbytes for c in self._chunks)
