@@ -292,7 +292,8 @@ def list_imperfection_fields() -> tuple[str, ...]:
 
 # --- the runtime pieces the loop calls --------------------------------------------------------------------------
 class SensorPipeline:
-    """Writes the controller's reading (N, 6) from the raw one each step (see :class:`SensorModel`)."""
+    """Writes the controller's reading (N, 6) from the raw one each step (see :class:`SensorModel`); in-place
+    arithmetic on preallocated buffers (a few µs per step)."""
 
     def __init__(self, spec: SensorModel, n: int, dt: float, rng: np.random.Generator) -> None:
         self.rng, self.n = rng, n
@@ -300,28 +301,40 @@ class SensorPipeline:
         self.noisy = bool(spec.noise_force or spec.noise_torque)
         self.bias = np.tile(np.r_[spec.bias_force, spec.bias_torque], (n, 1))
         self.alpha = dt / (spec.filter_time_constant + dt) if spec.filter_time_constant else 1.0
-        self.state: np.ndarray | None = None
+        self.filtered = bool(spec.filter_time_constant)
+        self.state = np.zeros((n, 6))
+        self.started = False
         self.delay = spec.delay_steps
         self.ring = np.zeros((self.delay + 1, n, 6))
         self.count = 0
-        self.tmp = np.zeros((n, 6))
+        self.x = np.zeros((n, 6))
+        self.noise = np.zeros((n, 6))
+        self.diff = np.zeros((n, 6))
 
     def __call__(self, raw: np.ndarray, out: np.ndarray) -> None:
-        x = self.tmp
+        x = self.x
         np.add(raw, self.bias, out=x)
         if self.noisy:
-            x += self.sigma * self.rng.standard_normal((self.n, 6))
-        if self.state is None:  # the filter starts at the first reading (no start-up transient from zero)
-            self.state = x.copy()
-        else:
-            self.state += self.alpha * (x - self.state)
+            self.rng.standard_normal(out=self.noise)
+            self.noise *= self.sigma
+            x += self.noise
+        if self.filtered:
+            if not self.started:  # the filter starts at the first reading (no start-up transient from zero)
+                self.state[:] = x
+                self.started = True
+            else:
+                np.subtract(x, self.state, out=self.diff)
+                self.diff *= self.alpha
+                self.state += self.diff
+            x = self.state
         if not self.delay:
-            out[:] = self.state
+            out[:] = x
             return
-        self.ring[self.count % (self.delay + 1)] = self.state
+        d1 = self.delay + 1
+        self.ring[self.count % d1] = x
         self.count += 1
-        # the reading of `delay` steps ago (the oldest held until as many have come in)
-        out[:] = self.ring[max(self.count - 1 - self.delay, 0) % (self.delay + 1)]
+        # the reading of `delay` steps ago (the first one held until as many have come in)
+        out[:] = self.ring[max(self.count - 1 - self.delay, 0) % d1]
 
 
 class TorquePipeline:
@@ -342,47 +355,59 @@ class TorquePipeline:
 
 
 class PlatformPipeline:
-    """Lag, acceleration limit and velocity limit between the platform law's command and the servo."""
+    """Lag, acceleration limit and velocity limit between the platform law's command and the servo (three scalars:
+    plain floats, cheaper than numpy on 3-vectors)."""
 
     def __init__(self, spec: PlatformModel, dt: float) -> None:
-        self.dt = dt
         self.alpha = dt / (spec.lag + dt) if spec.lag else 1.0
-        self.vmax = None if spec.max_velocity is None else np.asarray(spec.max_velocity)
-        self.dvmax = None if spec.max_acceleration is None else np.asarray(spec.max_acceleration) * dt
-        self.v = np.zeros(3)
+        inf = math.inf
+        self.vmax = (inf, inf, inf) if spec.max_velocity is None else tuple(spec.max_velocity)
+        self.dvmax = (inf, inf, inf) if spec.max_acceleration is None else tuple(a * dt for a in spec.max_acceleration)
+        self.v = [0.0, 0.0, 0.0]
 
     def __call__(self, command: np.ndarray, out: np.ndarray) -> None:
-        target = self.v + self.alpha * (command - self.v)
-        if self.dvmax is not None:
-            target = self.v + np.clip(target - self.v, -self.dvmax, self.dvmax)
-        if self.vmax is not None:
-            target = np.clip(target, -self.vmax, self.vmax)
-        self.v = target
-        out[:] = target
+        a, v = self.alpha, self.v
+        for i, c in enumerate(command.tolist()):
+            dv = a * (c - v[i])
+            lim = self.dvmax[i]
+            dv = lim if dv > lim else -lim if dv < -lim else dv
+            w = v[i] + dv
+            lim = self.vmax[i]
+            v[i] = lim if w > lim else -lim if w < -lim else w
+        out[0], out[1], out[2] = v
 
 
 class PushPipeline:
-    """Writes the active pushes' wrench into ``xfrc_applied`` of the object's root body before each physics step."""
+    """Writes the active pushes' wrench into ``xfrc_applied`` of the object's root body before each physics step
+    (and zeros once a push ends); outside every push it does nothing."""
 
     def __init__(self, pushes: tuple[Push, ...], body: int, xfrc: np.ndarray, xpos: np.ndarray, xmat: np.ndarray,
                  xipos: np.ndarray, dt: float) -> None:
         self.pushes = pushes
-        self.starts = np.array([round(p.start / dt) for p in pushes], dtype=int)
-        self.ends = np.array([round((p.start + p.duration) / dt) for p in pushes], dtype=int)
+        self.starts = [round(p.start / dt) for p in pushes]
+        self.ends = [round((p.start + p.duration) / dt) for p in pushes]
+        self.first, self.last = min(self.starts), max(self.ends)
         self.body, self.xfrc, self.xpos, self.xmat, self.xipos = body, xfrc, xpos, xmat, xipos
         self.wrench = np.zeros(6)  # the applied [f ; τ about the body's com] of the current step (world)
+        self.on = False
 
     def __call__(self, k: int) -> None:
+        if k < self.first or k > self.last:
+            return
         w = self.wrench
         w[:] = 0.0
+        active = False
         for p, a, b in zip(self.pushes, self.starts, self.ends, strict=True):
             if a <= k < b:
+                active = True
                 f = np.asarray(p.force)
                 R = self.xmat[self.body].reshape(3, 3)
                 r = self.xpos[self.body] + R @ np.asarray(p.point) - self.xipos[self.body]  # lever about the com
                 w[:3] += f
                 w[3:] += np.asarray(p.torque) + np.cross(r, f)
-        self.xfrc[self.body] = w  # MuJoCo's xfrc_applied: force and torque at the body's com, world frame
+        if active or self.on:
+            self.xfrc[self.body] = w  # MuJoCo's xfrc_applied: force and torque at the body's com, world frame
+        self.on = active
 
 
 def perturb_link_masses(pm, arm_joint_ids: np.ndarray, sigma: float, rng: np.random.Generator):

@@ -40,6 +40,17 @@ finds its MJCF file), :meth:`Scenario.sim_config` the run's settings. Built-ins 
     platform_gain = 8.0                # [1/s]
     seed = 0                           # the run's random generator (used by imperfections)
 
+    [imperfections.sensor]             # sim.imperfections: every table optional, everything off by default
+    noise_force = 0.5                  # σ [N] per axis; also noise_torque, bias_force, bias_torque,
+                                       # filter_time_constant [s], delay_steps
+    [imperfections.actuation]
+    delay_steps = 2                    # torques reach the motors 2 ms late
+    [imperfections.friction]           # arm_coulomb [N·m], arm_viscous [N·m·s/rad], grip_coulomb, grip_viscous
+    [imperfections.platform]           # max_velocity, max_acceleration (x, y, yaw), lag [s]
+    [[imperfections.pushes]]           # start [s], duration [s], force [N], point [m], torque [N·m]
+    [imperfections.random_pushes]      # count, window [s], force_max [N], duration [s]
+    [imperfections.model]              # payload_mass_error [kg], link_mass_error (relative σ)
+
 Unknown keys are rejected with the list of valid ones; a wrong value names its field (``object.mass``,
 ``team.grips[1]``, ...). Dotted paths (``object.mass``, ``design.q_bar``, ``run.seed``) name the same fields for
 :func:`apply_overrides`.
@@ -68,6 +79,7 @@ from controller.config import (
 from controller.rigidity import list_all_pairs, validate_edges
 from coopsim import paper
 from coopsim.errors import ConfigError
+from sim.imperfections import Imperfections, build_imperfections, list_imperfection_fields
 from models.layout import BAR_MASS, BUILT_IN_LAYOUTS, OBJECT_KINDS, PLATE_MASS, ObjectSpec, SceneLayout
 
 _DERIVED_DESIGN_FIELDS = ("n_robots", "start", "goal", "edges", "ic_shifts")
@@ -149,6 +161,7 @@ class Scenario:
     """Overrides of the preset's DesignConfig fields; stored as sorted (key, value) pairs (picklable, hashable)."""
     impedance: Any = None
     run: RunSettings = field(default_factory=RunSettings)
+    imperfections: Imperfections = field(default_factory=Imperfections)
 
     def __post_init__(self) -> None:
         from sim.impedance import ImpedanceGains  # sim's own type; imported here to keep this module light
@@ -184,6 +197,9 @@ class Scenario:
             set_(self, "impedance", ImpedanceGains())
         elif not isinstance(self.impedance, ImpedanceGains):
             raise ConfigError(f"impedance: expected an ImpedanceGains; received {type(self.impedance).__name__}")
+        if not isinstance(self.imperfections, Imperfections):
+            raise ConfigError(f"imperfections: expected a sim.imperfections.Imperfections; received "
+                              f"{type(self.imperfections).__name__}")
         self.goal.compute_points(np.asarray(self.team.grips))  # checks the goal's size against the team
         self.design_config()  # every design field is checked here, once, with its name
 
@@ -227,7 +243,8 @@ class Scenario:
         from sim.loop import SimConfig
 
         values = {"scene": self.name, "duration": self.run.duration, "platform_gain": self.run.platform_gain,
-                  "impedance": self.impedance, "seed": self.run.seed, **overrides}
+                  "impedance": self.impedance, "seed": self.run.seed, "imperfections": self.imperfections,
+                  **overrides}
         return SimConfig(**values)
 
     def describe(self) -> str:
@@ -310,7 +327,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 
 # --- TOML -------------------------------------------------------------------------------------------------------
 _TOP_KEYS = ("name", "base", "description", "edges", "ic_shifts", "team", "object", "goal", "design", "impedance",
-             "run")
+             "run", "imperfections")
 _TEAM_KEYS = ("arms", "mounts", "grips", "platform_home", "postures")
 _OBJECT_KEYS = ("kind", "mass", "radius", "grasp_points")
 _GOAL_KEYS = ("points", "translation", "yaw_deg")
@@ -402,11 +419,14 @@ def build_scenario(values: Mapping[str, Any], base: Scenario | None = None) -> S
     if "run" in values:
         _reject_unknown(values["run"], _RUN_KEYS, "run")
         run = dataclasses.replace(run, **values["run"])
+    imperfections = base.imperfections
+    if "imperfections" in values:
+        imperfections = build_imperfections(values["imperfections"], base.imperfections)
     edges = values.get("edges", base.edges if team.n_arms == base.team.n_arms else None)
     return Scenario(name=name, team=team, goal=goal, description=str(values.get("description", base.description)),
                     edges=None if edges is None else tuple(tuple(e) for e in edges),
                     ic_shifts=tuple(tuple(s) for s in values.get("ic_shifts", base.ic_shifts)),
-                    preset=preset_name, design=design, impedance=imp, run=run)
+                    preset=preset_name, design=design, impedance=imp, run=run, imperfections=imperfections)
 
 
 def read_scenario_file(path: str | Path) -> Scenario:
@@ -436,7 +456,10 @@ def apply_overrides(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenari
         if head not in _TOP_KEYS or head == "base":
             raise ConfigError(f"unknown scenario field {path!r}; valid fields: "
                               f"{', '.join(list_scenario_fields())}")
-        if rest:
+        if head == "imperfections" and "." in rest:  # imperfections.<table>.<field>
+            table, _, key = rest.partition(".")
+            nested.setdefault(head, {}).setdefault(table, {})[key] = value
+        elif rest:
             nested.setdefault(head, {})[rest] = value
         else:
             nested[head] = value
@@ -451,6 +474,7 @@ def list_scenario_fields() -> tuple[str, ...]:
     out += [f"team.{k}" for k in _TEAM_KEYS] + [f"object.{k}" for k in _OBJECT_KEYS]
     out += [f"goal.{k}" for k in _GOAL_KEYS] + ["design.preset"] + [f"design.{k}" for k in DESIGN_FIELDS]
     out += [f"impedance.{f.name}" for f in dataclasses.fields(ImpedanceGains)] + [f"run.{k}" for k in _RUN_KEYS]
+    out += [f"imperfections.{k}" for k in list_imperfection_fields()]
     return tuple(out)
 
 
