@@ -33,7 +33,7 @@ import mujoco
 import numpy as np
 
 from controller.io import select_gain
-from coopsim.atomic import write_json_atomic
+from coopsim.atomic import atomic_directory, write_json_atomic
 from coopsim.errors import ConfigError
 from models.layout import SceneLayout
 from sim.design_check import check_design, initial_offset
@@ -577,16 +577,18 @@ class _Rows:
 
 
 def write_run(out_dir: str | Path, result: SimResult, *, rrd_name: str = "run.rrd", pose_stride: int = 4) -> None:
-    """Write ``run.npz``, ``rrd_name`` and ``summary.json`` into ``out_dir`` (each atomically).
+    """Write ``run.npz``, ``rrd_name`` and ``summary.json`` into ``out_dir`` as one unit: into a temporary folder
+    that then replaces ``out_dir`` whole (:func:`coopsim.atomic.atomic_directory`), so that a folder never mixes the
+    files of two runs, and an interrupted write leaves the earlier folder as it was.
 
     The .rrd's time series have every recorded row; its 3-D body poses every ``pose_stride``-th (25 Hz by default:
     the bodies' transforms are most of a recording's size, ~6 MB per simulated minute at 100 Hz).
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    save_run_npz(out / "run.npz", result.record)
-    p = result.poses
-    poses = BodyPoses(t=p.t[::pose_stride], names=p.names, xpos=p.xpos[::pose_stride], xquat=p.xquat[::pose_stride])
-    write_run_rrd(out / rrd_name, result.record, shapes=result.shapes, poses=poses,
-                  recording_id=f"coopsim-{result.config.scene}-{result.config.gain}-ic{result.config.ic}")
-    write_json_atomic(out / "summary.json", result.summary)
+    with atomic_directory(out_dir) as out:
+        save_run_npz(out / "run.npz", result.record)
+        p = result.poses
+        poses = BodyPoses(t=p.t[::pose_stride], names=p.names, xpos=p.xpos[::pose_stride],
+                          xquat=p.xquat[::pose_stride])
+        write_run_rrd(out / rrd_name, result.record, shapes=result.shapes, poses=poses,
+                      recording_id=f"coopsim-{result.config.scene}-{result.config.gain}-ic{result.config.ic}")
+        write_json_atomic(out / "summary.json", result.summary)

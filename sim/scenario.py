@@ -79,8 +79,8 @@ from controller.config import (
 from controller.rigidity import list_all_pairs, validate_edges
 from coopsim import paper
 from coopsim.errors import ConfigError
-from sim.imperfections import Imperfections, build_imperfections, list_imperfection_fields
 from models.layout import BAR_MASS, BUILT_IN_LAYOUTS, OBJECT_KINDS, PLATE_MASS, ObjectSpec, SceneLayout
+from sim.imperfections import Imperfections, build_imperfections, list_imperfection_fields
 
 _DERIVED_DESIGN_FIELDS = ("n_robots", "start", "goal", "edges", "ic_shifts")
 """DesignConfig fields a scenario derives (from its team, goal, edges and initial conditions)."""

@@ -269,3 +269,61 @@ def test_checks_see_nan_and_mujoco_warnings(design):
     layer.out[3] = 0.0
     run.data.warning[0].number = 1
     assert run._check(layer, layer.q_arm, mid, inv_half, tmp, 1.0) == "mujoco_warning"
+
+
+def test_ctrl_c_ends_the_run_as_interrupted_with_its_data(design, monkeypatch):
+    """A KeyboardInterrupt in the middle of the loop (here raised by mj_step at step 1234) ends the run as
+    ``interrupted`` (abnormal), with every row up to it and consistent lengths."""
+    import sim.loop as loop
+
+    real_step, calls = mujoco.mj_step, {"n": 0}
+
+    def step_then_interrupt(m, d):
+        calls["n"] += 1
+        if calls["n"] == 1234:
+            raise KeyboardInterrupt
+        real_step(m, d)
+
+    monkeypatch.setattr(loop.mujoco, "mj_step", step_then_interrupt)
+    res = run_simulation(design, SimConfig(scene="bar", duration=5.0))
+    assert res.stop_reason == "interrupted" and res.failed
+    r = res.record
+    assert r.t[-1] == pytest.approx(1.23) and len(r.t) == 124
+    assert res.poses.xpos.shape[0] == len(r.t) and np.isfinite(r.f_axial).all()
+    assert res.summary["steps"] == 1233
+
+
+def test_checks_run_every_10_ms_whatever_record_every_is(design):
+    """With rows every 100 s, a 5 s run still checks (a tight tracking bound stops it at the same step as with rows
+    every 10 ms) and ends on a row at 5 s, so that its summary's times are right."""
+    cfg = SimConfig(scene="bar", gain="relaxed", duration=5.0, stop_when_settled=False)
+    sparse = run_simulation(design, dataclasses.replace(cfg, record_every=100_000))
+    assert sparse.record.t.tolist() == [0.0, 5.0] and sparse.summary["sim_time"] == 5.0
+    assert sparse.summary["real_time_factor"] > 1.0
+    tight = dataclasses.replace(cfg, max_tracking_error=0.004)
+    a = run_simulation(design, tight)
+    b = run_simulation(design, dataclasses.replace(tight, record_every=100_000))
+    assert a.stop_reason == b.stop_reason == "tracking_error"
+    assert a.summary["steps"] == b.summary["steps"]
+
+
+def test_memory_follows_the_run_not_its_bound(tmp_path):
+    """A run bounded at 1e5 s that settles after ~20 s holds 20 s of data: peak RSS of the whole process (Python,
+    MuJoCo, Pinocchio, numba, the design) below 500 MB (measured ≈ 330 MB; before chunked buffers it allocated
+    for the bound: 19 GB within 40 s)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import resource\n"
+        "from controller.config import preset\n"
+        "from controller.pipeline import run_design\n"
+        "from sim.loop import SimConfig, run_simulation\n"
+        "d = run_design(preset('fast')).to_design()\n"
+        "r = run_simulation(d, SimConfig(scene='free', gain='relaxed', duration=1e5))\n"
+        "print(r.stop_reason, r.summary['sim_time'], resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300)
+    reason, sim_time, rss_kb = out.stdout.split()
+    assert reason == "settled" and float(sim_time) < 40.0
+    assert int(rss_kb) / 1024 < 500.0, out.stdout
