@@ -14,6 +14,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "scenarios": ("experiments.scenarios", "list the built-in scenarios (teams, objects, goals)"),
     "design": ("experiments.design", "design the relaxed gain and the LQR baseline -> design.npz/json"),
     "simulate": ("experiments.simulate", "run one gain in one scenario's MuJoCo scene -> run.npz, run.rrd, summary.json"),
+    "hypotheses": ("experiments.hypotheses", "the paper's two open hypotheses under imperfections -> tables, figures"),
     "paper": ("experiments.paper", "the paper's Section IV experiment: designs, 20 runs, figures, summary"),
 }
 

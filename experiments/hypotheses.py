@@ -1,0 +1,289 @@
+"""``coopsim hypotheses``: the paper's two open hypotheses, put to the simulation.
+
+    coopsim hypotheses [--preset paper|fast] [--out DIR] [--jobs N] [--only a|b|bases]
+
+(a) "With the bar the LQR team did not reach the goal — we assume that this is due to the rigid link which causes
+    high effort in a rotation of the object." Which imperfection, at a magnitude plausible for KUKA LWR 4+ arms on an
+    omnidirectional base, makes the LQR team fail to reach the goal with the bar while the relaxed team reaches it?
+    Each candidate of :data:`CANDIDATES` alone, then all together, both gains, the paper's bar scene, initial
+    condition 0, until settled or the bound.
+(b) "The real relaxed path departed from the simulated one ... a light chattering due to a non-perfect following of
+    the platform." A lagging, limited base (:data:`BASES`) under the relaxed gain: the grip points' path deviation
+    from the ideal-base run and the chattering — the RMS of the path's content above 1 Hz (the path less its 1 Hz
+    low-pass), and the platform's velocity ripple.
+(bases) Whether the designs stay within a realistic base's limits: the platform's peak velocity and acceleration
+    of the ideal runs, against :data:`REALISTIC_BASE`.
+
+Writes ``DIR/hypotheses.json``, ``DIR/hypotheses.md`` (tables), ``DIR/hypothesis_a.png`` (internal force and goal
+error over time per candidate), ``DIR/hypothesis_b.png`` (deviation and chattering against the lag; the paths).
+Default ``DIR``: ``results/hypotheses/<preset>``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from coopsim.atomic import write_json_atomic, write_text_atomic
+from coopsim.errors import ConfigError
+from experiments.threads import limit_blas_threads
+
+#: candidate imperfections for (a), with the reason for each magnitude (README, "The paper's open hypotheses")
+CANDIDATES: dict[str, dict] = {
+    "ideal": {},
+    "F/T noise + bias": {"sensor": {"noise_force": 0.3, "noise_torque": 0.02, "bias_force": [0.5, -0.3, 0.5],
+                                    "filter_time_constant": 0.002}},
+    "4 ms loop delay": {"sensor": {"delay_steps": 2}, "actuation": {"delay_steps": 2}},
+    "joint + grip friction": {"friction": {"arm_coulomb": 2.0, "grip_coulomb": 0.5, "arm_viscous": 0.2}},
+    "limited lagging base": {"platform": {"max_velocity": [0.5, 0.5, 0.5], "max_acceleration": [0.5, 0.5, 0.5],
+                                          "lag": 0.1}},
+    "payload +0.5 kg, links ±10 %": {"model": {"payload_mass_error": 0.5, "link_mass_error": 0.1}},
+}
+#: lagging, limited bases for (b): (name, lag [s], max velocity [m/s, rad/s], max acceleration [m/s², rad/s²])
+BASES = (("ideal", 0.0, None, None), ("lag 50 ms", 0.05, None, None), ("lag 100 ms", 0.1, None, None),
+         ("lag 200 ms", 0.2, None, None), ("lag 400 ms", 0.4, None, None),
+         ("lag 100 ms, 0.3 m/s, 0.3 m/s²", 0.1, [0.3, 0.3, 0.3], [0.3, 0.3, 0.3]),
+         ("lag 200 ms, 0.1 m/s, 0.2 m/s²", 0.2, [0.1, 0.1, 0.2], [0.2, 0.2, 0.2]))
+REALISTIC_BASE = {"max_velocity": 0.8, "max_acceleration": 1.0}
+"""A research omnidirectional base carrying two arms: ~0.8 m/s and ~1 m/s² (e.g. KUKA omniRob-class platforms list
+about 1 m/s; at the arms' payload the usable acceleration is below 1 m/s² so as not to tip or slip)."""
+
+
+def _run_one(args: tuple) -> dict:
+    """Worker: one run of the paper's bar scene with imperfections ``values``; a small result row."""
+    preset_name, gain, values, duration, label, record_every = args
+    limit_blas_threads(1)
+    from controller.pipeline import run_design
+    from sim.imperfections import build_imperfections
+    from sim.loop import load_plant, run_simulation
+    from sim.scenario import load_scenario
+
+    scenario = load_scenario("paper_bar")
+    design = _design_cache.get(preset_name)
+    if design is None:
+        design = _design_cache[preset_name] = run_design(scenario.design_config(preset_name)).to_design()
+    cfg = scenario.sim_config(gain=gain, duration=duration, imperfections=build_imperfections(values),
+                              record_every=record_every)
+    res = run_simulation(design, cfg, plant=load_plant(scenario.team))
+    r, s = res.record, res.summary
+    return {"label": label, "gain": gain, "stop_reason": res.stop_reason, "time_to_goal": s["time_to_goal"],
+            "final_goal_error": max(s["final_goal_error"] or [np.nan]), "peak_axial_force": s["peak_axial_force"],
+            "rms_axial_force": s["rms_axial_force"], "sim_time": s["sim_time"],
+            "t": r.t.tolist(), "f_axial": r.f_axial[:, 0].tolist(), "xi": r.xi.tolist(),
+            "platform": r.platform.tolist(), "platform_velocity": r.platform_velocity.tolist()}
+
+
+_design_cache: dict = {}
+
+
+def _lowpass(x: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
+    """Zero-phase first-order low-pass (forward then backward) of the rows of ``x`` (T, ...)."""
+    a = 1.0 - np.exp(-2.0 * np.pi * cutoff * dt)
+    y = x.copy()
+    for sweep in (range(1, len(y)), range(len(y) - 2, -1, -1)):
+        prev = sweep.start - 1 if sweep.step == 1 else sweep.start + 1
+        for i in sweep:
+            y[i] = y[prev] + a * (y[i] - y[prev])
+            prev = i
+    return y
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="coopsim hypotheses", description=__doc__.split("\n\n")[0])
+    p.add_argument("--preset", default="paper", help="design preset (default paper: the hardware's weights)")
+    p.add_argument("--out", type=Path, default=None, help="output directory (default results/hypotheses/<preset>)")
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel processes")
+    p.add_argument("--only", choices=("a", "b", "bases"), default=None, help="one part only")
+    p.add_argument("--duration", type=float, default=None, help="bound of every run [s] (default: 1.25 × the "
+                   "linear model's time to the goal + 10 s per gain)")
+    args = p.parse_args(argv)
+    if args.jobs < 1:
+        print(f"coopsim hypotheses: --jobs must be >= 1; received {args.jobs}", file=sys.stderr)
+        return 2
+    from controller.config import preset
+
+    try:
+        preset(args.preset)
+    except ConfigError as exc:
+        print(f"coopsim hypotheses: {exc}", file=sys.stderr)
+        return 2
+    out = args.out or Path("results") / "hypotheses" / args.preset
+    limit_blas_threads(1)
+    from controller.linear import simulate_linear, time_to_goal
+    from controller.pipeline import run_design
+    from sim.scenario import load_scenario
+
+    t0 = time.perf_counter()
+    design = run_design(load_scenario("paper_bar").design_config(args.preset)).to_design()
+    bounds = {}
+    for gain in ("relaxed", "lqr"):
+        traj = simulate_linear(design.A, design.B, design.gains[gain], design.x_e, design.x0[:1], 900.0, dt=0.1)
+        t_goal = time_to_goal(traj, design.x_e, tol=0.01)
+        bounds[gain] = args.duration or (900.0 if not np.isfinite(t_goal) else float(np.ceil(1.25 * t_goal + 10)))
+    jobs = []
+    if args.only in (None, "a"):
+        for label, values in [*CANDIDATES.items(), ("all together", _merge(CANDIDATES.values()))]:
+            jobs += [(args.preset, g, values, bounds[g], f"a:{label}", 10) for g in ("relaxed", "lqr")]
+    if args.only in (None, "b", "bases"):
+        for label, lag, vmax, amax in BASES:
+            values = {} if label == "ideal" else {"platform": {"lag": lag, "max_velocity": vmax,
+                                                               "max_acceleration": amax}}
+            jobs.append((args.preset, "relaxed", values, bounds["relaxed"], f"b:{label}", 10))
+        jobs.append((args.preset, "lqr", {}, bounds["lqr"], "b:ideal (lqr)", 10))
+    print(f"coopsim hypotheses: {len(jobs)} runs on {args.jobs} processes (bounds {bounds} s)", file=sys.stderr)
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        rows = list(pool.map(_run_one, jobs))
+    result = summarise(rows)
+    result["preset"], result["bounds_s"], result["wall_time_s"] = args.preset, bounds, time.perf_counter() - t0
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / "hypotheses.json", result)
+    write_text_atomic(out / "hypotheses.md", format_markdown(result))
+    plot(out, rows, result)
+    print(format_markdown(result))
+    print(f"wrote {out / 'hypotheses.md'}, hypotheses.json and figures ({result['wall_time_s']:.0f} s)",
+          file=sys.stderr)
+    return 0
+
+
+def _merge(tables) -> dict:
+    merged: dict = {}
+    for values in tables:
+        for key, table in values.items():
+            merged[key] = {**merged.get(key, {}), **table}
+    return merged
+
+
+def summarise(rows: list[dict]) -> dict:
+    """The tables of (a), (b) and the bases, from the result rows."""
+    a = {}
+    for row in rows:
+        if row["label"].startswith("a:"):
+            a.setdefault(row["label"][2:], {})[row["gain"]] = {
+                k: row[k] for k in ("stop_reason", "time_to_goal", "final_goal_error", "peak_axial_force",
+                                    "rms_axial_force", "sim_time")}
+    b, bases = {}, {}
+    ideal = next((r for r in rows if r["label"] == "b:ideal"), None)
+    for row in rows:
+        if not row["label"].startswith("b:"):
+            continue
+        t, xi = np.asarray(row["t"]), np.asarray(row["xi"])
+        vel = np.asarray(row["platform_velocity"])
+        dt = float(t[1] - t[0]) if len(t) > 1 else 0.01
+        smooth = _lowpass(xi, dt, 1.0)
+        chatter = float(np.sqrt(np.mean(np.sum((xi - smooth) ** 2, axis=-1))))
+        ripple = float(np.sqrt(np.mean(np.sum((vel - _lowpass(vel, dt, 1.0))[:, :2] ** 2, axis=-1))))
+        deviation = None
+        if ideal is not None and row is not ideal:
+            n = min(len(t), len(ideal["t"]))
+            deviation = float(np.max(np.linalg.norm(xi[:n] - np.asarray(ideal["xi"])[:n], axis=-1)))
+        acc = np.diff(vel, axis=0) / dt
+        entry = {"stop_reason": row["stop_reason"], "time_to_goal": row["time_to_goal"],
+                 "max_path_deviation_from_ideal_base": deviation, "chattering_rms_above_1hz": chatter,
+                 "platform_velocity_ripple_rms": ripple, "peak_axial_force": row["peak_axial_force"],
+                 "platform_peak_speed": float(np.max(np.hypot(vel[:, 0], vel[:, 1]))),
+                 "platform_peak_acceleration": float(np.max(np.hypot(acc[:, 0], acc[:, 1]))) if len(acc) else 0.0}
+        label = row["label"][2:]
+        b[label] = entry
+        if label.startswith("ideal"):
+            bases[row["gain"]] = {k: entry[k] for k in ("platform_peak_speed", "platform_peak_acceleration")}
+    return {"a": a, "b": b, "bases": bases, "realistic_base": REALISTIC_BASE}
+
+
+def _fmt(v, scale=1.0, digits=3) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, str):
+        return v
+    return f"{v * scale:.{digits}g}"
+
+
+def format_markdown(result: dict) -> str:
+    lines = [f"# The paper's open hypotheses — preset `{result.get('preset', '?')}`", ""]
+    if result["a"]:
+        lines += ["## (a) what makes the LQR team fail with the bar?", "",
+                  "| imperfection | gain | stop | time to 1 cm [s] | final goal error [mm] | peak force [N] | RMS force [N] |",
+                  "|---|---|---|---|---|---|---|"]
+        for label, gains in result["a"].items():
+            for gain, e in gains.items():
+                lines.append(f"| {label} | {gain} | {e['stop_reason']} | {_fmt(e['time_to_goal'])} | "
+                             f"{_fmt(e['final_goal_error'], 1000)} | {_fmt(e['peak_axial_force'])} | "
+                             f"{_fmt(e['rms_axial_force'])} |")
+        lines.append("")
+    if result["b"]:
+        lines += ["## (b) a base that cannot follow: path departure and chattering (relaxed gain)", "",
+                  "| base | stop | time to 1 cm [s] | max deviation from the ideal base [mm] | chattering RMS > 1 Hz "
+                  "[mm] | base velocity ripple [mm/s] | peak force [N] |", "|---|---|---|---|---|---|---|"]
+        for label, e in result["b"].items():
+            lines.append(f"| {label} | {e['stop_reason']} | {_fmt(e['time_to_goal'])} | "
+                         f"{_fmt(e['max_path_deviation_from_ideal_base'], 1000)} | "
+                         f"{_fmt(e['chattering_rms_above_1hz'], 1000)} | {_fmt(e['platform_velocity_ripple_rms'], 1000)}"
+                         f" | {_fmt(e['peak_axial_force'])} |")
+        lines.append("")
+    if result["bases"]:
+        rb = result["realistic_base"]
+        lines += [f"## the base the designs ask for (ideal runs) against a realistic one ({rb['max_velocity']} m/s, "
+                  f"{rb['max_acceleration']} m/s²)", "", "| gain | peak speed [m/s] | peak acceleration [m/s²] | within |",
+                  "|---|---|---|---|"]
+        for gain, e in result["bases"].items():
+            ok = e["platform_peak_speed"] <= rb["max_velocity"] and e["platform_peak_acceleration"] <= \
+                rb["max_acceleration"]
+            lines.append(f"| {gain} | {e['platform_peak_speed']:.3g} | {e['platform_peak_acceleration']:.3g} | "
+                         f"{'yes' if ok else 'no'} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def plot(out: Path, rows: list[dict], result: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    a_rows = [r for r in rows if r["label"].startswith("a:")]
+    if a_rows:
+        fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+        for r in a_rows:
+            style = "-" if r["gain"] == "relaxed" else "--"
+            t, f = np.asarray(r["t"]), np.asarray(r["f_axial"])
+            axes[0].plot(t, f, style, lw=0.8, label=f"{r['label'][2:]} ({r['gain']})")
+            xi = np.asarray(r["xi"])
+            axes[1].plot(t, 1000 * np.linalg.norm(xi - xi[-1:], axis=-1).max(axis=1), style, lw=0.8)
+        axes[0].set(xlabel="time [s]", ylabel="internal force along the bar [N] (+ stretch)",
+                    title="(a) each imperfection: relaxed (solid), LQR (dashed)")
+        axes[1].set(xlabel="time [s]", ylabel="distance to the final position [mm]", yscale="log",
+                    title="(a) progress: every run's grip points to where they ended")
+        axes[0].legend(fontsize=6, ncol=2)
+        fig.tight_layout()
+        fig.savefig(out / "hypothesis_a.png", dpi=120)
+        plt.close(fig)
+    b = result["b"]
+    if b:
+        fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+        labels = [k for k in b if k != "ideal (lqr)"]
+        dev = [1000 * (b[k]["max_path_deviation_from_ideal_base"] or 0.0) for k in labels]
+        chat = [1000 * b[k]["chattering_rms_above_1hz"] for k in labels]
+        x = np.arange(len(labels))
+        axes[0].bar(x - 0.2, dev, 0.4, label="max deviation from the ideal-base path [mm]")
+        axes[0].bar(x + 0.2, chat, 0.4, label="chattering: RMS of the path above 1 Hz [mm]")
+        axes[0].set_xticks(x, labels, rotation=30, ha="right", fontsize=7)
+        axes[0].set(title="(b) relaxed gain, a base that cannot follow", ylabel="[mm]")
+        axes[0].legend(fontsize=7)
+        for r in rows:
+            if r["label"].startswith("b:") and r["gain"] == "relaxed":
+                xi = np.asarray(r["xi"])
+                axes[1].plot(xi[:, 0, 0], xi[:, 0, 1], lw=0.8, label=r["label"][2:])
+        axes[1].set(xlabel="x [m]", ylabel="y [m]", title="(b) grip point 1's path (top view)", aspect="equal")
+        axes[1].legend(fontsize=6)
+        fig.tight_layout()
+        fig.savefig(out / "hypothesis_b.png", dpi=120)
+        plt.close(fig)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
