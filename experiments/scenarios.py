@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+import numpy as np
+
 from coopsim.errors import ConfigError
 from sim.scenario import ALIASES, SCENARIOS, list_scenario_fields, load_scenario
 
@@ -34,10 +36,16 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     cfg = s.design_config()
     print(s.describe())
-    print(f"  arms: {list(s.team.arms)}; mounts (x, y [m], yaw [rad]): {[list(m) for m in s.team.mounts]}")
-    print(f"  home grip points [m]: {[list(g) for g in s.team.grips]}; platform home: {list(s.team.platform_home)}")
+
+    mounts = [[round(m[0], 4), round(m[1], 4), round(float(np.degrees(m[2])), 2)] for m in s.team.mounts]
+    print(f"  arms: {list(s.team.arms)}; mounts (x, y [m], yaw [deg]): {mounts}")
+    home = s.team.platform_home
+    print(f"  home grip points [m]: {np.round(s.team.grips, 4).tolist()}; platform home (x, y [m], yaw [deg]): "
+          f"{[round(home[0], 4), round(home[1], 4), round(float(np.degrees(home[2])), 2)]}")
+    if s.imperfections.active:
+        print(f"  imperfections: {', '.join(s.imperfections.active)}: {s.imperfections}")
     print(f"  object: {s.team.obj}; rigid edges: {list(s.rigid_edges)}")
-    print(f"  goal grip points [m]: {s.goal.compute_points(__import__('numpy').asarray(s.team.grips)).round(4).tolist()}")
+    print(f"  goal grip points [m]: {s.goal.compute_points(np.asarray(s.team.grips)).round(4).tolist()}")
     print(f"  design: preset {s.preset}, overrides {dict(s.design)}; N = {cfg.n_robots}, T = {cfg.T} s, "
           f"q_bar = {cfg.q_bar}, margin = {cfg.margin} 1/s")
     print(f"  impedance: {s.impedance}; run: {s.run}")
