@@ -1,7 +1,8 @@
 """The design configuration: one frozen dataclass, every default in one place, two presets, TOML files.
 
-Defaults are the paper's values (Section IV; NOTES §6). Where the paper is silent (horizon T, margin σ, the five
-initial conditions "around x0") the defaults are the ``paper`` preset's choices. Presets (NOTES §6):
+Defaults are the paper's values (Section IV). Where the paper is silent (horizon T, margin σ, the five initial
+conditions "around x0") the defaults are the ``paper`` preset's choices. Presets (why two, and what each measured:
+``docs/presets.md``):
 
 - ``paper``: Q = 0.01 I, T = 45 s, σ = 0.001 1/s  (the paper's weights as printed; the defaults below)
 - ``fast``:  Q = I,      T = 20 s, σ = 0.01 1/s   (quick runs and tests; the command-line default)
@@ -30,7 +31,7 @@ from controller.model import DIM, STATE_PER_ROBOT, TeamModel, build_team_model
 from controller.rigidity import list_all_pairs, validate_edges
 from coopsim import paper
 from coopsim.checks import as_weight_matrix, check_n_robots, check_positive
-from coopsim.errors import ConfigError
+from coopsim.errors import ConfigError, ShapeError
 
 
 def _team_state_at_rest(*positions: tuple[float, float, float]) -> tuple[float, ...]:
@@ -122,6 +123,16 @@ class DesignConfig:
                         f"{key}: the paper's {key} is for 2 robots; give a {9 * N}-vector for N = {N}"
                     )
                 value = paper_value
+            try:
+                shape = np.shape(value)
+            except ValueError:  # a ragged nested list
+                shape = "a ragged nesting"
+            if shape != (STATE_PER_ROBOT * N,):
+                raise ShapeError(
+                    f"{key}: expected shape ({STATE_PER_ROBOT * N},) ({STATE_PER_ROBOT} values [ξ_d, ξ, ξ̇] per "
+                    f"robot, n_robots = {N}) but received {shape}; a configuration that changes n_robots must "
+                    "also give start and goal for that many robots"
+                )
             set_(self, key, _freeze(value))
         shifts = np.asarray(self.ic_shifts, dtype=float)
         if shifts.ndim != 2 or shifts.shape[1] != DIM or shifts.shape[0] < 1:
@@ -238,14 +249,23 @@ def build_config_from_mapping(values: dict, base: DesignConfig | None = None) ->
 def load_config(path: str | Path, base: DesignConfig | None = None) -> DesignConfig:
     """Read a TOML file into a DesignConfig (see the module docstring); ConfigError on unknown keys or bad values."""
     path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"configuration file {str(path)!r} is a directory; expected a TOML file")
     try:
         with path.open("rb") as fh:
             values = tomllib.load(fh)
     except FileNotFoundError as exc:
         raise ConfigError(f"configuration file {str(path)!r} does not exist") from exc
-    except tomllib.TOMLDecodeError as exc:
+    except OSError as exc:
+        raise ConfigError(f"configuration file {str(path)!r} cannot be read: {exc.strerror or exc}") from exc
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"configuration file {str(path)!r} is not valid TOML: {exc}") from exc
-    cfg = build_config_from_mapping(values, base)
+    try:
+        cfg = build_config_from_mapping(values, base)
+    except ConfigError as exc:
+        raise type(exc)(f"configuration file {str(path)!r}: {exc}") from exc
+    except TypeError as exc:  # a value of the wrong kind that a check did not name (e.g. a table for a number)
+        raise ConfigError(f"configuration file {str(path)!r}: {exc}") from exc
     return dataclasses.replace(cfg, name=f"{cfg.name}+{path.name}")
 
 

@@ -42,6 +42,8 @@ STOP_COST_CHANGE = "relative_cost_change"
 STOP_MAX_ITERATIONS = "max_iterations"
 STOP_TIME = "time_cap"
 STOP_LINE_SEARCH = "line_search_failed"
+#: the stop reasons that mean the design converged (DesignResult.converged)
+CONVERGED_STOPS = frozenset({STOP_GRADIENT, STOP_COST_CHANGE})
 
 
 @dataclass(frozen=True)
@@ -101,6 +103,12 @@ class DesignResult:
     history: tuple[IterationRecord, ...]
     wall_time: float
     spectral_abscissa: float
+
+    @property
+    def converged(self) -> bool:
+        """Whether a convergence test stopped the design (gradient norm or relative cost change); False when a cap
+        (iterations, time) or a failed line search did."""
+        return self.stop_reason in CONVERGED_STOPS
 
     @property
     def cost(self) -> float:

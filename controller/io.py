@@ -135,6 +135,12 @@ def load_design(path: str | os.PathLike[str]) -> Design:
         path = path / "design.npz"
     if not path.is_file():
         raise ConfigError(f"design file {str(path)!r} does not exist; `coopsim design` writes one")
+    if not zipfile.is_zipfile(path):  # np.load would try it as a pickle and say so: misleading for a text file
+        with path.open("rb") as fh:
+            head = fh.read(8)
+        kind = "is truncated or damaged" if head.startswith(b"PK") else f"starts with {head!r}, not a zip header"
+        raise ConfigError(f"design file {str(path)!r} is not a readable design.npz (a NumPy .npz archive, a zip "
+                          f"file): it {kind}; `coopsim design` writes one")
     try:
         with np.load(path, allow_pickle=False) as data:
             missing = [k for k in DESIGN_KEYS if k not in data.files]

@@ -39,6 +39,11 @@ class TeamDesign:
     """The decentralised gain (``config.structure``), designed from a structured start; None without a structure."""
 
     @property
+    def converged(self) -> bool:
+        """Whether every gain designed by Algorithm 1 (the relaxed one, and the decentralised one if any) converged."""
+        return self.result.converged and (self.structured is None or self.structured.result.converged)
+
+    @property
     def model(self) -> TeamModel:
         """The team model (the cost problem's)."""
         return self.problem.model
@@ -66,6 +71,7 @@ class TeamDesign:
         """JSON-ready figures of the run (design.json without versions and config)."""
         r = self.result
         return {
+            "converged": r.converged,
             "stop_reason": r.stop_reason,
             "iterations": r.iterations,
             "cost_start": r.history[0].cost,
@@ -93,6 +99,7 @@ class TeamDesign:
                 "cost_start": self.structured.start.cost,
                 "cost_final": self.structured.result.cost,
                 "iterations": self.structured.result.iterations,
+                "converged": self.structured.result.converged,
                 "stop_reason": self.structured.result.stop_reason,
                 "slowest_eigenvalue_real": self.structured.result.spectral_abscissa,
                 "free_entries": int(self.structured.mask.sum()),

@@ -1,7 +1,8 @@
 """The ``coopsim`` command: one sub-command per experiment script.
 
 Each sub-command is a module of :mod:`experiments` with a ``main(argv=None) -> int``; this dispatcher only picks the
-module, so ``coopsim design --help`` shows that script's own options.
+module, so ``coopsim design --help`` shows that script's own options. Exit status: the command's; 2 without a command
+or with an unknown one (the usage goes to stderr); 130 when a command is interrupted (Ctrl-C) without handling it.
 """
 
 from __future__ import annotations
@@ -28,7 +29,10 @@ def _usage() -> str:
 def main(argv: list[str] | None = None) -> int:
     """Dispatch ``coopsim <command> ...`` to ``experiments.<command>.main``."""
     args = list(sys.argv[1:] if argv is None else argv)
-    if not args or args[0] in ("-h", "--help"):
+    if not args:
+        print(_usage(), file=sys.stderr)
+        return 2
+    if args[0] in ("-h", "--help"):
         print(_usage())
         return 0
     name, rest = args[0], args[1:]
@@ -37,7 +41,11 @@ def main(argv: list[str] | None = None) -> int:
         print(_usage(), file=sys.stderr)
         return 2
     module = importlib.import_module(COMMANDS[name][0])
-    return int(module.main(rest) or 0)
+    try:
+        return int(module.main(rest) or 0)
+    except KeyboardInterrupt:  # a command that handles Ctrl-C itself returns 130 with its own message
+        print(f"\ncoopsim {name}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -1,13 +1,17 @@
 """``coopsim design``: design the relaxed gain and the LQR baseline, write ``design.npz`` and ``design.json``.
 
-    coopsim design [--scenario NAME|FILE.toml] [--preset fast|paper] [--config FILE] [--out DIR]
+    coopsim design [--scenario NAME|FILE.toml] [--preset fast|paper] [--config FILE] [--out DIR] [--accept-unconverged]
 
 ``--scenario`` designs for a scenario's team (its start is the scene's home grip points, its goal and rigid edges
-the scenario's; ``coopsim scenarios`` lists the built-ins) into the design cache ``results/designs/<hash>/`` that
-``coopsim simulate`` reads; without it, the paper's two robots. ``--config`` reads a TOML file whose keys override
-the preset (see :mod:`controller.config`). Progress (iteration, cost, gradient norm) goes to stderr. Both files are
-written atomically into DIR (default ``results/design/<preset>``, or the cache with ``--scenario``).
-Exit status: 0 done, 1 the design failed, 2 bad arguments or configuration.
+the scenario's; ``coopsim scenarios`` lists the built-ins); without it, the paper's two robots. ``--config`` reads a
+TOML file whose keys override the preset (see :mod:`controller.config`). Progress (iteration, cost, gradient norm)
+goes to stderr. The two files are written as one unit into DIR (default ``results/design/<preset>``, or the cache
+with ``--scenario``) and into the design cache ``results/designs/<hash>/`` that ``coopsim simulate`` and
+``coopsim paper`` look in (``COOPSIM_DESIGN_CACHE`` moves it). A design stopped by a cap (``max_iterations``,
+``max_time``) or a failed line search has not converged: it is written only with ``--accept-unconverged``, and its
+``design.json`` says ``"converged": false``.
+Exit status: 0 done, 1 the design failed or did not converge (nothing written) or the files could not be written,
+2 bad arguments or configuration, 130 interrupted (nothing written).
 """
 
 from __future__ import annotations
@@ -15,168 +19,246 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import platform
+import os
+import shutil
 import sys
-from importlib import metadata
+from collections.abc import Callable
 from pathlib import Path
 
 from controller.config import PRESETS, DesignConfig, hash_config, load_config, preset
 from controller.io import Design, load_design, save_design
 from controller.pipeline import TeamDesign, run_design
-from coopsim.atomic import write_json_atomic
+from coopsim.atomic import atomic_path
 from coopsim.errors import ConfigError, DesignError
+from experiments.arguments import check_output_dir, describe, describe_os_error, naming_flag, positive_int
+from experiments.provenance import build_provenance, hash_file
 from experiments.threads import limit_blas_threads
 
-
-def _versions() -> dict[str, str]:
-    out = {"python": platform.python_version()}
-    for pkg in ("coopsim", "numpy", "scipy"):
-        try:
-            out[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            out[pkg] = "not installed"
-    return out
-
-
 DESIGN_CACHE = Path("results") / "designs"
-"""Designs by configuration hash: ``DESIGN_CACHE/<hash[:12]>/design.npz`` (``coopsim design --scenario``, and
-``coopsim simulate`` without ``--design``)."""
+"""Designs by configuration hash: ``DESIGN_CACHE/<hash[:12]>/design.npz`` (relative to the working directory; the
+environment variable ``COOPSIM_DESIGN_CACHE`` names another folder)."""
+NPZ_SHA256_KEY = "design_npz_sha256"
+"""The key of ``design.json`` holding the SHA-256 of the ``design.npz`` written with it: what makes them a pair."""
 
 
-def find_cached_design_dir(config: DesignConfig, cache: Path = DESIGN_CACHE) -> Path:
-    """The cache folder of ``config``'s design."""
-    return Path(cache) / hash_config(config)[:12]
+def design_cache_dir() -> Path:
+    """The design cache folder: ``$COOPSIM_DESIGN_CACHE`` if set, else :data:`DESIGN_CACHE`."""
+    return Path(os.environ.get("COOPSIM_DESIGN_CACHE") or DESIGN_CACHE)
 
 
-def write_design_files(out_dir: Path, team: TeamDesign, extra: dict | None = None) -> dict:
-    """Write ``design.json`` (configuration, its hash, the run's figures, versions), then ``design.npz`` (which
-    carries the same hash, so that a reader can tell a mismatched pair), each atomically, into ``out_dir``; return
-    the JSON content. ``extra`` adds keys at the front (e.g. the preset's name)."""
-    digest = hash_config(team.config)
-    meta = {**(extra or {}), "config_hash": digest, "config": team.config.to_dict(),
-            **team.summary(), "versions": _versions()}
-    write_json_atomic(out_dir / "design.json", meta)
-    save_design(out_dir / "design.npz", dataclasses.replace(team.to_design(), config_hash=digest))
+def find_cached_design_dir(config: DesignConfig, cache: Path | None = None) -> Path:
+    """The cache folder of ``config``'s design (in ``cache``, default :func:`design_cache_dir`)."""
+    return Path(cache if cache is not None else design_cache_dir()) / hash_config(config)[:12]
+
+
+def write_design_pair(out_dir: Path, write_npz: Callable[[Path], object], meta: dict) -> dict:
+    """Write ``design.npz`` (by ``write_npz(path)``) and ``design.json`` (``meta`` plus the npz's SHA-256) into
+    ``out_dir`` as one unit; return the JSON content.
+
+    Both are written to temporary files first; only then is the old ``design.json`` removed, the npz moved into place
+    and the json after it. A failure at any point leaves the old pair, or an npz without a json — never a json beside
+    an npz it was not written with (:func:`read_design_pair` trusts neither a lone npz nor a mismatched pair).
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    json_path = out_dir / "design.json"
+    with atomic_path(json_path) as tmp_json:
+        with atomic_path(out_dir / "design.npz") as tmp_npz:
+            write_npz(tmp_npz)
+            meta = {**meta, NPZ_SHA256_KEY: hash_file(tmp_npz)}
+            tmp_json.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+            json_path.unlink(missing_ok=True)
     return meta
+
+
+def write_design_files(out_dir: Path, team: TeamDesign, extra: dict | None = None,
+                       provenance: dict | None = None) -> dict:
+    """Write ``team``'s ``design.npz`` (carrying the configuration hash) and ``design.json`` (configuration, its
+    hash, whether it converged, the run's figures, provenance) into ``out_dir`` as one unit (:func:`write_design_pair`);
+    return the JSON content. ``extra`` adds keys at the front (e.g. the preset's name)."""
+    digest = hash_config(team.config)
+    meta = {**(extra or {}), "config_hash": digest, "config": team.config.to_dict(), **team.summary(),
+            "provenance": provenance if provenance is not None else build_provenance()}
+    design = dataclasses.replace(team.to_design(), config_hash=digest)
+    return write_design_pair(out_dir, lambda path: save_design(path, design), meta)
+
+
+def read_design_pair(directory: Path, digest: str) -> tuple[Design, dict] | None:
+    """The design in ``directory`` if ``design.npz`` and ``design.json`` are both there, readable, carry the
+    configuration hash ``digest``, and the json names the npz's SHA-256 (when it records one); else None."""
+    npz, meta_path = Path(directory) / "design.npz", Path(directory) / "design.json"
+    if not (npz.is_file() and meta_path.is_file()):
+        return None
+    try:
+        design = load_design(npz)
+        meta = json.loads(meta_path.read_text())
+        sha_ok = NPZ_SHA256_KEY not in meta or meta[NPZ_SHA256_KEY] == hash_file(npz)
+    except (ConfigError, ValueError, OSError):
+        return None
+    if design.config_hash != digest or meta.get("config_hash") != digest or not sha_ok:
+        return None
+    return design, meta
+
+
+def _copy_pair(source: Path, target: Path, meta: dict) -> None:
+    """Copy the trusted pair of ``source`` (its json content ``meta``) into ``target``, as one unit."""
+    body = {k: v for k, v in meta.items() if k != NPZ_SHA256_KEY}
+    write_design_pair(target, lambda path: shutil.copyfile(Path(source) / "design.npz", path), body)
+
+
+def _store_in_cache(config: DesignConfig, directory: Path, meta: dict, log) -> None:
+    """Put the pair of ``directory`` into the design cache too (a failure there only costs a later re-design)."""
+    cache_dir = find_cached_design_dir(config)
+    if Path(cache_dir).resolve() == Path(directory).resolve() or read_design_pair(cache_dir, meta["config_hash"]):
+        return
+    try:
+        _copy_pair(directory, cache_dir, meta)
+    except OSError as exc:
+        log(f"note: could not store the design in the cache {cache_dir}: {describe_os_error(exc)}")
 
 
 def obtain_design(config: DesignConfig, directory: Path, log=lambda _msg: None,
                   extra: dict | None = None) -> tuple[Design, dict]:
-    """The design of ``config`` in ``directory``: reused when ``design.npz`` there carries ``config``'s hash (and
-    ``design.json`` is readable), otherwise designed and written (:func:`write_design_files`)."""
-    npz, meta_path = Path(directory) / "design.npz", Path(directory) / "design.json"
+    """The design of ``config`` in ``directory``: reused when the pair there carries ``config``'s hash
+    (:func:`read_design_pair`), else copied from the design cache when the cache holds it, else designed; a design
+    made here is written into ``directory`` and into the cache. A design that did not converge is used, with a
+    warning in the log."""
+    directory = Path(directory)
     digest = hash_config(config)
-    if npz.is_file() and meta_path.is_file():
-        try:
-            design = load_design(npz)
-            meta = json.loads(meta_path.read_text())
-        except (ConfigError, ValueError):
-            design, meta = None, {}
-        if design is not None and design.config_hash == digest and meta.get("config_hash") == digest:
-            log(f"reusing the cached design {npz} (configuration hash {digest[:12]})")
-            return design, meta
+    found = read_design_pair(directory, digest)
+    if found is not None:
+        log(f"reusing the design {directory / 'design.npz'} (configuration hash {digest[:12]})")
+        return found
+    cache_dir = find_cached_design_dir(config)
+    cached = read_design_pair(cache_dir, digest)
+    if cached is not None:
+        _copy_pair(cache_dir, directory, cached[1])
+        log(f"reusing the cached design {cache_dir / 'design.npz'} (configuration hash {digest[:12]}) "
+            f"-> {directory / 'design.npz'}")
+        return read_design_pair(directory, digest) or cached
     log(f"designing the relaxed gain and the LQR baseline ({config.name}, N = {config.n_robots}) ...")
     team = run_design(config)
-    meta = write_design_files(Path(directory), team, extra)
+    meta = write_design_files(directory, team, extra)
     r = team.result
-    log(f"design: J {r.cost:.6g} after {r.iterations} iterations ({r.stop_reason}), {team.wall_time:.1f} s "
-        f"-> {npz}")
-    return load_design(npz), meta
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1 but received {text!r}")
-    return value
+    log(f"design: J {r.cost:.6g} after {r.iterations} iterations ({r.stop_reason}"
+        f"{'' if team.converged else ': NOT CONVERGED'}), {team.wall_time:.1f} s -> {directory / 'design.npz'}")
+    _store_in_cache(config, directory, meta, log)
+    return load_design(directory / "design.npz"), meta
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="coopsim design", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="coopsim design", description=describe(__doc__))
     p.add_argument("--scenario", help="design for this scenario (a built-in name or a .toml file; "
                                       "`coopsim scenarios` lists them); default: the paper's two robots")
-    p.add_argument(
-        "--preset", default=None, help=f"base configuration: {' | '.join(PRESETS)} (default fast, or the "
-                                       "scenario's)"
-    )
+    p.add_argument("--preset", default=None,
+                   help=f"base configuration: {' | '.join(PRESETS)} (default fast, or the scenario's)")
     p.add_argument("--config", type=Path, help="TOML file of DesignConfig fields overriding the preset")
     p.add_argument("--structure", default=None,
                    help="also design the decentralised gain K_decentralised with this communication structure: "
                         "local | formation | full (controller.structure)")
     p.add_argument("--out", type=Path, help="output directory (default results/design/<preset>)")
-    p.add_argument(
-        "--every",
-        type=_positive_int,
-        default=10,
-        help="print progress every this many iterations (default 10)",
-    )
+    p.add_argument("--every", type=positive_int, default=10,
+                   help="print progress every this many iterations (default 10)")
+    p.add_argument("--accept-unconverged", action="store_true",
+                   help="write a design that stopped on a cap (max_iterations, max_time) or a failed line search, "
+                        "and exit 0 (default: write nothing and exit 1)")
     return p
+
+
+def _read_config(args) -> tuple[object, DesignConfig, str]:
+    """The scenario (or None), the design configuration and the preset's name; ConfigError naming the flag."""
+    scenario = None
+    if args.scenario is not None:
+        from sim.scenario import load_scenario
+
+        with naming_flag(f"--scenario {args.scenario}"):
+            scenario = load_scenario(args.scenario)
+        with naming_flag(f"--preset {args.preset}"):
+            config = scenario.design_config(args.preset)
+    else:
+        with naming_flag(f"--preset {args.preset}"):
+            config = preset(args.preset or "fast")
+    if args.config is not None:
+        with naming_flag(f"--config {args.config}"):
+            config = load_config(args.config, base=config)
+    if args.structure is not None:
+        with naming_flag(f"--structure {args.structure}"):
+            config = dataclasses.replace(config, structure=args.structure)
+    return scenario, config, args.preset or (scenario.preset if scenario is not None else "fast")
+
+
+def _describe_stop(name: str, result) -> str:
+    return f"{name} stopped on {result.stop_reason} after {result.iterations} iterations (|grad| {result.grad_norm:.3e})"
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
     try:
-        if args.scenario is not None:
-            from sim.scenario import load_scenario
-
-            scenario = load_scenario(args.scenario)
-            config = scenario.design_config(args.preset)
+        scenario, config, preset_name = _read_config(args)
+        if args.out is not None:
+            out = args.out
+        elif scenario is not None:
+            out = find_cached_design_dir(config)
         else:
-            scenario, config = None, preset(args.preset or "fast")
-        if args.config is not None:
-            config = load_config(args.config, base=config)
-        if args.structure is not None:
-            config = dataclasses.replace(config, structure=args.structure)
+            out = Path("results") / "design" / preset_name
+        check_output_dir(out, "--out" if args.out is not None else "the output directory")
     except ConfigError as exc:
         print(f"coopsim design: {exc}", file=sys.stderr)
         return 2
-    preset_name = args.preset or (scenario.preset if scenario is not None else "fast")
-    if args.out is not None:
-        out = args.out
-    elif scenario is not None:
-        out = find_cached_design_dir(config)
-    else:
-        out = Path("results") / "design" / preset_name
     limit_blas_threads(1)  # small matrices: one BLAS thread is several times faster (experiments/threads.py)
     every = args.every
 
     def progress(rec) -> None:
         if rec.iteration % every == 0:
-            print(
-                f"iter {rec.iteration:4d}  J {rec.cost:.8g}  |grad| {rec.grad_norm:.3e}  step {rec.step:.2e}  "
-                f"t {rec.time:.2f}s",
-                file=sys.stderr,
-                flush=True,
-            )
+            print(f"iter {rec.iteration:4d}  J {rec.cost:.8g}  |grad| {rec.grad_norm:.3e}  step {rec.step:.2e}  "
+                  f"t {rec.time:.2f}s", file=sys.stderr, flush=True)
 
-    print(
-        f"coopsim design: {'scenario ' + scenario.name + ', ' if scenario else ''}preset {preset_name} "
-        f"({config.name}), N = {config.n_robots}, T = {config.T} s, "
-        f"σ = {config.margin} 1/s",
-        file=sys.stderr,
-    )
+    print(f"coopsim design: {'scenario ' + scenario.name + ', ' if scenario else ''}preset {preset_name} "
+          f"({config.name}), N = {config.n_robots}, T = {config.T} s, σ = {config.margin} 1/s", file=sys.stderr)
     try:
         team = run_design(config, progress=progress)
     except DesignError as exc:
         print(f"coopsim design: design failed: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print("\ncoopsim design: interrupted; nothing written", file=sys.stderr)
+        return 130
     r = team.result
-    print(
-        f"iter {r.iterations:4d}  J {r.cost:.8g}  |grad| {r.grad_norm:.3e}  stop: {r.stop_reason}  "
-        f"(baseline J {team.baseline_cost:.6g}, {team.wall_time:.2f} s)",
-        file=sys.stderr,
-    )
+    print(f"iter {r.iterations:4d}  J {r.cost:.8g}  |grad| {r.grad_norm:.3e}  stop: {r.stop_reason}"
+          f"{'' if r.converged else ' (NOT CONVERGED)'}  (baseline J {team.baseline_cost:.6g}, "
+          f"{team.wall_time:.2f} s)", file=sys.stderr)
     if team.structured is not None:
         sd = team.structured
         print(f"decentralised ({sd.structure}, {int(sd.mask.sum())} free entries, start: {sd.start.method}): "
-              f"J {sd.result.cost:.8g} after {sd.result.iterations} iterations, stop: {sd.result.stop_reason}, "
-              f"slowest eigenvalue {sd.result.spectral_abscissa:.4g} 1/s", file=sys.stderr)
-    write_design_files(out, team, {"preset": preset_name, "scenario": scenario.name if scenario else None,
-                                   "config_file": str(args.config) if args.config is not None else None})
-    print(f"wrote {out / 'design.npz'} and {out / 'design.json'}")
+              f"J {sd.result.cost:.8g} after {sd.result.iterations} iterations, stop: {sd.result.stop_reason}"
+              f"{'' if sd.result.converged else ' (NOT CONVERGED)'}, slowest eigenvalue "
+              f"{sd.result.spectral_abscissa:.4g} 1/s", file=sys.stderr)
+    if not team.converged:
+        stops = [_describe_stop("the relaxed design", r)] if not r.converged else []
+        if team.structured is not None and not team.structured.result.converged:
+            stops.append(_describe_stop("the decentralised design", team.structured.result))
+        verdict = "written anyway (--accept-unconverged)" if args.accept_unconverged else \
+            "nothing written; raise max_iterations / max_time (--config), or pass --accept-unconverged to write it"
+        print(f"coopsim design: not converged: {' and '.join(stops)}; {verdict}", file=sys.stderr)
+        if not args.accept_unconverged:
+            return 1
+    provenance = build_provenance(scenario=scenario.name if scenario else None,
+                                  scenario_file=args.scenario if scenario and args.scenario.endswith(".toml") else None,
+                                  argv=["coopsim", "design", *argv])
+    extra = {"preset": preset_name, "scenario": scenario.name if scenario else None,
+             "config_file": str(args.config) if args.config is not None else None}
+    try:
+        meta = write_design_files(out, team, extra, provenance)
+    except OSError as exc:
+        print(f"coopsim design: cannot write the design into {out}: {describe_os_error(exc)}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"\ncoopsim design: interrupted while writing {out}; it holds the earlier design or none",
+              file=sys.stderr)
+        return 130
+    _store_in_cache(config, out, meta, log=lambda msg: print(msg, file=sys.stderr))
+    print(f"wrote {out / 'design.npz'} and {out / 'design.json'}{'' if team.converged else ' (NOT CONVERGED)'}")
     return 0
 
 
