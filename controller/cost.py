@@ -1,4 +1,4 @@
-"""The design cost J(K) and its exact gradient by a discrete adjoint (NOTES §3–4, paper eqs. 22–27).
+"""The design cost J(K) and its exact gradient by a discrete adjoint (paper eqs. 22–27).
 
 For u = −K x̃ (K is 6N × 9N; the column of K̄ on the constant state is zero) and x = x̃ + x_e,
 
@@ -19,8 +19,8 @@ dJ/dA_cl = h · L_expm(A_clᵀ h, G) (the adjoint of the Fréchet derivative of 
 
     ∇_K J = −Bᵀ dJ/dA_cl + 2 R K Σ_k w_k x̃_k x̃_kᵀ.
 
-This is the discrete counterpart of the continuous adjoint of NOTES §4 (with its sign correction); test_cost.py
-checks it against central finite differences of J. All initial conditions travel together as rows of one array.
+This is the discrete counterpart of the paper's continuous adjoint (eqs. 23–25), whose eq. 25a is printed with both
+signs of its right-hand side flipped (as printed it is unstable backward in time); test_cost.py checks it against central finite differences of J. All initial conditions travel together as rows of one array.
 """
 
 from __future__ import annotations

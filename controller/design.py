@@ -1,4 +1,4 @@
-"""Algorithm 1 of the paper: BFGS on J(K) with a Wolfe line search and a stability guard (NOTES §5–6).
+"""Algorithm 1 of the paper: BFGS on J(K) with a Wolfe line search and a stability guard.
 
 With k = vec(K) (row-major) and g = vec(∇J):
 
@@ -7,7 +7,7 @@ With k = vec(K) (row-major) and g = vec(∇J):
 
 γ satisfies the (weak) Wolfe conditions of eq. 26, J(K + γs) − J(K) ≤ c1 γ gᵀs and g(K + γs)ᵀs ≥ c2 gᵀs, found by
 bracketing with safeguarded quadratic interpolation. A trial gain whose closed loop A − BK has an eigenvalue with real
-part > −σ is rejected like an Armijo failure (the unconstrained optimum is unstable, NOTES §6).
+part > −σ is rejected like an Armijo failure (the unconstrained optimum is unstable: docs/presets.md).
 
 Structured gains: with a ``mask`` (bool, the shape of K) only the entries where it is True are free. The same
 algorithm then runs on the vector z of the free entries (row-major order): K = mat(z) with zeros elsewhere, the

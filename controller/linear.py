@@ -84,7 +84,8 @@ def compute_edge_lengths(positions: np.ndarray, edges) -> np.ndarray:
 def formation_error(traj: LinearTrajectory, edges, x_e, desired: bool = False) -> float:
     """max over time, initial conditions and edges of |‖ξ_i − ξ_j‖ − p_ij| [m], p_ij the goal's edge lengths.
 
-    ``desired=True`` measures the desired positions ξ_d instead (what drives the internal force, NOTES §6).
+    ``desired=True`` measures the desired positions ξ_d instead (what drives the internal force:
+    about (K/N) × the error of the desired formation, docs/presets.md).
     """
     pos = traj.desired_positions() if desired else traj.positions()
     n_robots = pos.shape[-2]

@@ -1,4 +1,4 @@
-"""The linear team model of N impedance-controlled robots carrying one object (NOTES §1, paper eqs. 1–14).
+"""The linear team model of N impedance-controlled robots carrying one object (paper eqs. 1–14).
 
 Per robot i (0-based), with Cartesian dimension 3:
 
@@ -105,7 +105,7 @@ def position_indices(n_robots: int, offset: int) -> np.ndarray:
 
 
 def build_team_model(M: np.ndarray, D: np.ndarray, K: np.ndarray, n_robots: int) -> TeamModel:
-    """Build A (9N × 9N) and B (9N × 6N) of NOTES §1 from the impedance M [kg], D [N·s/m], K [N/m] (3 × 3, SPD).
+    """Build A (9N × 9N) and B (9N × 6N) of eq. 14 from the impedance M [kg], D [N·s/m], K [N/m] (3 × 3, SPD).
 
     Raises :class:`~coopsim.errors.ConfigError` (or its :class:`~coopsim.errors.ShapeError`) if a matrix is not
     3 × 3, not symmetric or not positive definite, or if ``n_robots`` < 2.

@@ -1,4 +1,4 @@
-"""The rigidity terms of the cost (NOTES §2, paper eqs. 15–21).
+"""The rigidity terms of the cost (paper eqs. 15–21).
 
 A rigid edge (i, j) (0-based robots) keeps ‖ξ_i − ξ_j‖ constant, i.e.
 

@@ -10,11 +10,12 @@ import argparse
 import sys
 
 from coopsim.errors import ConfigError
+from experiments.arguments import describe
 from sim.scenario import ALIASES, SCENARIOS, list_scenario_fields, load_scenario
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="coopsim scenarios", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="coopsim scenarios", description=describe(__doc__))
     p.add_argument("--show", metavar="NAME|FILE", help="print one scenario's fields, its design problem and scene")
     p.add_argument("--fields", action="store_true", help="list the dotted field paths a scenario file may set")
     args = p.parse_args(argv)

@@ -8,29 +8,54 @@
 is the paper scenarios' old name. Without ``--design`` the scenario's design is taken from the design cache
 ``results/designs/<hash>/`` (the one ``coopsim design --scenario`` writes), or designed there first. Exit status: 0
 when the run ended normally (its duration, or settled at the goal); 2 on bad input (unknown gain or scenario, a
-design file with missing keys or wrong shapes or for another number of robots, ``--ic`` out of range); 3 when the run
-stopped abnormally (NaN/Inf, a MuJoCo warning, a joint limit, the tracking bound): the files are still written, with
-what was recorded up to the stop, and ``summary.json`` says why (``stop_reason``). The keys of ``summary.json`` are
-documented in :mod:`sim.summary`.
+design file with missing keys or wrong shapes or for another number of robots, ``--ic`` out of range, an output
+folder that cannot be written), checked before the run starts; 3 when the run stopped abnormally (NaN/Inf, a MuJoCo
+warning, a joint limit, the tracking bound): the files are still written, with what was recorded up to the stop, and
+``summary.json`` says why (``stop_reason``); 130 when interrupted (Ctrl-C): the run stops and its files are written
+with what was recorded, ``stop_reason`` ``interrupted``; 1 when the files could not be written. The keys of
+``summary.json`` are documented in :mod:`sim.summary`; its ``provenance`` (the design's path and hashes, the scenario,
+the seed, the command, package versions, the git commit) in :mod:`experiments.provenance`, and ``provenance.json``
+beside ``run.npz`` holds the same.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import inspect
+import json
 import sys
 import time
 from pathlib import Path
 
+from coopsim.atomic import write_json_atomic
 from coopsim.errors import ConfigError
+from experiments.arguments import (
+    check_output_dir,
+    describe,
+    describe_os_error,
+    naming_flag,
+    non_negative_float,
+    non_negative_int,
+    positive_float,
+    positive_int,
+)
+from experiments.provenance import build_provenance
 from experiments.threads import limit_blas_threads
+from sim import record as sim_record
 from sim.loop import GAINS, SimConfig, load_plant, run_simulation, write_run
 from sim.scenario import ALIASES, SCENARIOS, load_scenario
+
+#: SimConfig's field → the flag that sets it (its messages name the field; the user typed the flag)
+_FLAGS = {"gain": "--gain", "ic": "--ic", "seed": "--seed", "duration": "--duration", "ramp_time": "--ramp",
+          "record_every": "--record-every", "max_tracking_error": "--max-tracking-error"}
+INTERRUPTED = "interrupted"
+"""The stop reason of a run stopped by Ctrl-C (sim.loop returns its record so far)."""
 
 
 def _parser() -> argparse.ArgumentParser:
     defaults = SimConfig()
-    p = argparse.ArgumentParser(prog="coopsim simulate", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="coopsim simulate", description=describe(__doc__))
     p.add_argument("--scenario", default=None,
                    help=f"a built-in scenario ({' | '.join(SCENARIOS)}) or a scenario .toml file (default paper_bar)")
     p.add_argument("--scene", default=None, choices=list(ALIASES),
@@ -43,17 +68,17 @@ def _parser() -> argparse.ArgumentParser:
                    help="when designing: also the decentralised gain with this structure (local | formation | full)")
     p.add_argument("--gain", default=defaults.gain,
                    help=f"a gain of the design by name: {' | '.join(GAINS)} (default {defaults.gain})")
-    p.add_argument("--ic", type=int, default=defaults.ic, help="row of the design's x0 (default 0)")
-    p.add_argument("--duration", type=float, default=None,
+    p.add_argument("--ic", type=non_negative_int, default=defaults.ic, help="row of the design's x0 (default 0)")
+    p.add_argument("--duration", type=positive_float, default=None,
                    help="maximum simulated time [s] (default: the scenario's run.duration, 60 for the built-ins)")
-    p.add_argument("--seed", type=int, default=None,
+    p.add_argument("--seed", type=non_negative_int, default=None,
                    help="seed of the run's random generator (default: the scenario's run.seed)")
     p.add_argument("--no-settle-stop", action="store_true", help="run the whole duration even after settling")
-    p.add_argument("--ramp", type=float, default=defaults.ramp_time,
+    p.add_argument("--ramp", type=non_negative_float, default=defaults.ramp_time,
                    help="blend u in over this time [s] (default 0: off, as in the paper's experiment)")
-    p.add_argument("--record-every", type=int, default=defaults.record_every,
+    p.add_argument("--record-every", type=positive_int, default=defaults.record_every,
                    help=f"record every n-th 1 ms step (default {defaults.record_every})")
-    p.add_argument("--max-tracking-error", type=float, default=defaults.max_tracking_error,
+    p.add_argument("--max-tracking-error", type=positive_float, default=defaults.max_tracking_error,
                    help=f"stop when a grip point is this far from its desired position [m] "
                         f"(default {defaults.max_tracking_error:g})")
     p.add_argument("--contacts", action="store_true",
@@ -82,45 +107,121 @@ class _Progress:
               end=end, file=sys.stderr, flush=True)
 
 
+def _build_sim_config(args, scenario) -> SimConfig:
+    """The run's SimConfig from the flags; a ConfigError names the flag, not the dataclass field."""
+    overrides = {"gain": args.gain, "ic": args.ic, "record_every": args.record_every,
+                 "stop_when_settled": not args.no_settle_stop, "ramp_time": args.ramp,
+                 "contacts": args.contacts, "max_tracking_error": args.max_tracking_error}
+    if args.duration is not None:
+        overrides["duration"] = args.duration
+    if args.seed is not None:
+        overrides["seed"] = args.seed
+    try:
+        return scenario.sim_config(**overrides)
+    except ConfigError as exc:
+        message = str(exc)
+        for name, flag in _FLAGS.items():
+            if message.startswith((f"SimConfig.{name} ", f"{name} ")) and name in overrides:
+                raise ConfigError(f"{flag}: {message}") from exc
+        raise
+
+
+def _check_record_every(config: SimConfig, timestep: float) -> None:
+    """A row interval longer than the run would record its first row only."""
+    interval = config.record_every * timestep
+    if interval > config.duration:
+        raise ConfigError(f"--record-every {config.record_every}: one row every {interval:g} s is longer than the "
+                          f"run ({config.duration:g} s, --duration): only its first row would be recorded; expected "
+                          f"at most {int(config.duration / timestep)}")
+
+
+def write_run_with_provenance(out: Path, result, provenance: dict) -> None:
+    """Write the run (:func:`sim.loop.write_run`), then its provenance: into ``summary.json`` (key ``provenance``),
+    into ``run.npz`` when :func:`sim.record.save_run_npz` takes ``metadata``, else into ``provenance.json`` beside it.
+
+    Each file is replaced atomically; ``run.npz`` is written twice in the ``metadata`` case until ``write_run``
+    passes the provenance itself.
+    """
+    write_run(out, result)
+    if "metadata" in inspect.signature(sim_record.save_run_npz).parameters:
+        sim_record.save_run_npz(out / "run.npz", result.record, metadata=provenance)
+        (out / "provenance.json").unlink(missing_ok=True)  # a stale one of an earlier run would contradict it
+    else:
+        write_json_atomic(out / "provenance.json", provenance)
+    summary = json.loads((out / "summary.json").read_text())
+    write_json_atomic(out / "summary.json", {**summary, "provenance": provenance})
+
+
+def _obtain_design(args, scenario):
+    """The design (``--design``, or the scenario's from the cache, designed there if missing) and its file."""
+    from controller.io import load_design
+    from experiments.design import find_cached_design_dir, obtain_design
+
+    if args.design is not None:
+        with naming_flag(f"--design {args.design}"):
+            if not args.design.exists():
+                raise ConfigError("does not exist (make one with `coopsim design`)")
+            design = load_design(args.design)
+        path = args.design / "design.npz" if args.design.is_dir() else args.design
+        return design, path
+    with naming_flag(f"--preset {args.preset}"):
+        design_config = scenario.design_config(args.preset)
+    if args.structure is not None:
+        with naming_flag(f"--structure {args.structure}"):
+            design_config = dataclasses.replace(design_config, structure=args.structure)
+    directory = find_cached_design_dir(design_config)
+    design, _ = obtain_design(design_config, directory, log=lambda msg: print(msg, file=sys.stderr),
+                              extra={"scenario": scenario.name})
+    return design, directory / "design.npz"
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    command = ["coopsim", "simulate", *(sys.argv[1:] if argv is None else argv)]
     limit_blas_threads(1)
+    progress = out = None
     try:
-        from controller.io import load_design
-        from experiments.design import find_cached_design_dir, obtain_design
+        from controller.io import select_gain
 
         if args.scenario is not None and args.scene is not None:
             raise ConfigError(f"--scenario {args.scenario} and --scene {args.scene}: give one of them")
-        scenario = load_scenario(args.scenario or args.scene or "paper_bar")
-        overrides = {"gain": args.gain, "ic": args.ic, "record_every": args.record_every,
-                     "stop_when_settled": not args.no_settle_stop, "ramp_time": args.ramp,
-                     "contacts": args.contacts, "max_tracking_error": args.max_tracking_error}
-        if args.duration is not None:
-            overrides["duration"] = args.duration
-        if args.seed is not None:
-            overrides["seed"] = args.seed
-        config = scenario.sim_config(**overrides)
+        flag = f"--scenario {args.scenario}" if args.scenario is not None else f"--scene {args.scene}"
+        with naming_flag(flag):
+            scenario = load_scenario(args.scenario or args.scene or "paper_bar")
+        config = _build_sim_config(args, scenario)
+        out = args.out or Path("results/simulate") / f"{scenario.name}-{config.gain}-ic{config.ic}"
+        check_output_dir(out, "--out" if args.out is not None else "the output directory")
         plant = load_plant(scenario.team)  # the scene first: a grip point out of reach fails before any design
-        if args.design is not None:
-            if not args.design.exists():
-                raise ConfigError(f"--design {args.design} does not exist (make one with `coopsim design`)")
-            design = load_design(args.design)
-        else:
-            design_config = scenario.design_config(args.preset)
-            if args.structure is not None:
-                design_config = dataclasses.replace(design_config, structure=args.structure)
-            design, _ = obtain_design(design_config, find_cached_design_dir(design_config),
-                                      log=lambda msg: print(msg, file=sys.stderr), extra={"scenario": scenario.name})
+        _check_record_every(config, float(plant.model.opt.timestep))
+        design, design_path = _obtain_design(args, scenario)
+        with naming_flag(f"--gain {config.gain}"):
+            select_gain(design, config.gain)
+        if config.ic >= design.x0.shape[0]:
+            raise ConfigError(f"--ic {config.ic}: initial condition {config.ic} out of range; the design has "
+                              f"{design.x0.shape[0]} (0..{design.x0.shape[0] - 1})")
         label = f"{scenario.name}/{config.gain}/ic{config.ic}"
         progress = None if args.quiet else _Progress(label, config.duration)
         result = run_simulation(design, config, progress=progress, plant=plant)
     except ConfigError as exc:
         print(f"\ncoopsim simulate: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # before the run, or a loop that does not return its record on Ctrl-C
+        print(f"\ncoopsim simulate: interrupted before a record was returned; nothing written"
+              f"{'' if out is None else f' to {out}'}", file=sys.stderr)
+        return 130
     if progress is not None and progress.tty:
         print(file=sys.stderr)
-    out = args.out or Path("results/simulate") / f"{scenario.name}-{config.gain}-ic{config.ic}"
-    write_run(out, result)
+    provenance = build_provenance(design_path=design_path, design_hash=design.config_hash, scenario=scenario.name,
+                                  scenario_file=args.scenario if str(args.scenario).endswith(".toml") else None,
+                                  seed=config.seed, argv=command)
+    try:
+        write_run_with_provenance(out, result, provenance)
+    except OSError as exc:
+        print(f"coopsim simulate: cannot write the run into {out}: {describe_os_error(exc)}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"\ncoopsim simulate: interrupted while writing {out}", file=sys.stderr)
+        return 130
     s = result.summary
     force = (f"peak |axial force| {s['peak_axial_force']:.2f} N, RMS {s['rms_axial_force']:.2f} N"
              if s["has_object"] else "no object")
@@ -128,6 +229,10 @@ def main(argv: list[str] | None = None) -> int:
           f"({s['real_time_factor']:.1f}x real time); {force}; max formation error "
           f"{1000 * s['max_formation_error']:.1f} mm; final goal error "
           f"{max(s['final_goal_error'] or [float('nan')]) * 100:.1f} cm -> {out}")
+    if result.stop_reason == INTERRUPTED:
+        print(f"coopsim simulate: interrupted; the files hold what was recorded up to t = {s['sim_time']:.3f} s",
+              file=sys.stderr)
+        return 130
     if result.failed:
         print(f"coopsim simulate: the run stopped abnormally ({result.stop_reason}); the files hold what was recorded "
               f"up to t = {s['sim_time']:.3f} s", file=sys.stderr)

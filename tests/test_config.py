@@ -1,4 +1,4 @@
-"""DesignConfig: paper defaults, the two presets of NOTES §6, TOML files, validation in one place."""
+"""DesignConfig: paper defaults, the two presets of docs/presets.md, TOML files, validation in one place."""
 
 import dataclasses
 import re

@@ -1,4 +1,4 @@
-"""The cost J and its discrete-adjoint gradient (NOTES §3–4): against an independent evaluation and finite differences."""
+"""The cost J and its discrete-adjoint gradient (paper eqs. 22–27): against an independent evaluation and finite differences."""
 
 import numpy as np
 import pytest
@@ -75,7 +75,7 @@ def test_cost_matches_independent_fine_evaluation(fast_problem):
 
 
 def test_cost_check_can_fail(fast_problem):
-    # the same reference with g evaluated on x̃ instead of x = x̃ + x_e (the mistake NOTES §2 warns of) disagrees
+    # the same reference with g evaluated on x̃ instead of x = x̃ + x_e (the mistake eq. 21 avoids: g is a function of the absolute state) disagrees
     K = design_lqr(fast_problem.model.A, fast_problem.model.B, 1.0, 20.0, 0.01).K
     p = fast_problem
     wrong = build_cost_problem(

@@ -81,7 +81,7 @@ def test_relaxed_design_keeps_the_formation_far_better_than_lqr(designs, name):
             team.model.A, team.model.B, K, c.goal, team.problem.x0, duration=600.0, dt=0.01
         )
         errors[label] = formation_error(traj, c.edges, c.goal)
-    assert errors["lqr"] == pytest.approx(0.164, abs=0.002)  # NOTES §6: 164 mm
+    assert errors["lqr"] == pytest.approx(0.164, abs=0.002)  # docs/presets.md: 164 mm on the linear model
     assert errors["lqr"] / errors["relaxed"] >= MIN_FORMATION_RATIO[name], errors
 
 

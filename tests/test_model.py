@@ -1,4 +1,4 @@
-"""The team model of NOTES §1: blocks, equilibrium, layout, bad input."""
+"""The team model (paper eqs. 1–14): blocks, equilibrium, layout, bad input."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Rigidity terms of NOTES §2: Q_k, Q̄_k, the batched edge operator, edge-set validation."""
+"""Rigidity terms (paper eqs. 15–21): Q_k, Q̄_k, the batched edge operator, edge-set validation."""
 
 import numpy as np
 import pytest

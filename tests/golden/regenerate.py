@@ -1,6 +1,6 @@
 """Regenerate ``tests/golden/paper_short.json``: the headline metrics of the shortened paper experiment.
 
-    python tests/golden/regenerate.py
+    python tests/golden/regenerate.py [--out FILE]
 
 It runs exactly what ``tests/test_paper.py`` runs (``coopsim paper`` with :data:`SHORT_ARGS`, through
 ``experiments.paper.main``) and stores the metrics the test compares, with the versions they were made with. Golden
@@ -10,6 +10,7 @@ and say why in the commit message.
 
 from __future__ import annotations
 
+import argparse
 import json
 import platform
 import sys
@@ -38,7 +39,17 @@ def extract_headline(summary: dict) -> dict:
     }
 
 
-def main() -> int:
+def _parser() -> argparse.ArgumentParser:
+    from experiments.arguments import plain_text
+
+    first, _usage, rest = plain_text(__doc__).split("\n\n", 2)
+    p = argparse.ArgumentParser(prog="python tests/golden/regenerate.py", description=first, epilog=rest)
+    p.add_argument("--out", type=Path, default=GOLDEN, help=f"where to write the golden values (default {GOLDEN})")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
     from experiments import paper
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -55,8 +66,8 @@ def main() -> int:
         "machine": platform.machine(),
         "values": extract_headline(summary),
     }
-    GOLDEN.write_text(json.dumps(golden, indent=2) + "\n")
-    print(f"wrote {GOLDEN}")
+    args.out.write_text(json.dumps(golden, indent=2) + "\n")
+    print(f"wrote {args.out}")
     return 0
 
 
