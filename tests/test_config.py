@@ -134,3 +134,30 @@ def test_every_bad_value_is_a_clear_error():
         bad(ic_shifts=((0.0, 0.0),))
     with pytest.raises(ConfigError, match="baseline_R must be symmetric positive definite"):
         bad(baseline_R=0.0)
+
+
+def test_a_directory_or_an_unreadable_file_is_a_clear_error(tmp_path):
+    with pytest.raises(ConfigError, match=r"configuration file '.*' is a directory; expected a TOML file"):
+        load_config(tmp_path)
+    f = tmp_path / "binary.toml"
+    f.write_bytes(b"\xff\xfe\x00T = 1")
+    with pytest.raises(ConfigError, match="is not valid TOML"):
+        load_config(f)
+    f.write_text("T = { a = 1 }\n")  # a table where a number belongs
+    with pytest.raises(ConfigError, match=r"configuration file '.*binary.toml': "):
+        load_config(f)
+
+
+def test_changing_n_robots_needs_start_and_goal_for_that_many(tmp_path):
+    f = tmp_path / "three.toml"
+    f.write_text("n_robots = 3\n")
+    with pytest.raises(ShapeError, match=re.escape(
+            "three.toml': goal: expected shape (27,) (9 values [ξ_d, ξ, ξ̇] per robot, n_robots = 3) but received "
+            "(18,); a configuration that changes n_robots must also give start and goal")):
+        load_config(f)
+    with pytest.raises(ShapeError, match=r"start: expected shape \(27,\)"):
+        dataclasses.replace(preset("fast"), n_robots=3, goal=tuple(range(27)))
+    with pytest.raises(ShapeError, match=r"goal: expected shape \(18,\) .* but received \(2, 9\)"):
+        dataclasses.replace(preset("fast"), goal=np.reshape(preset("fast").goal, (2, 9)))
+    with pytest.raises(ConfigError, match="the paper's goal is for 2 robots; give a 27-vector for N = 3"):
+        DesignConfig(n_robots=3)

@@ -1,14 +1,21 @@
 """``coopsim simulate``: files and summary of a short run, the .rrd read back with rerun's reader against run.npz,
-exit codes and messages for bad input and for an abnormal stop."""
+provenance, exit codes and messages for bad input (named by flag, before any long work), an abnormal stop, Ctrl-C and
+an unwritable output."""
 
+import dataclasses
+import errno
 import json
+import os
+import tempfile
 
 import numpy as np
 import pytest
 
-from controller.config import preset
+import experiments.simulate as command
+from controller.config import hash_config, preset
 from controller.io import save_design
 from controller.pipeline import run_design
+from experiments.design import find_cached_design_dir, obtain_design
 from experiments.simulate import main
 from sim.record import load_run_npz, read_rrd_scalars
 
@@ -30,7 +37,7 @@ def test_run_writes_files_and_summary(design_file, tmp_path, capsys):
     rc = main(["--design", str(design_file), "--gain", "lqr", "--scene", "bar", "--duration", "1.0",
                "--out", str(out)])
     assert rc == 0
-    assert sorted(p.name for p in out.iterdir()) == ["run.npz", "run.rrd", "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["provenance.json", "run.npz", "run.rrd", "summary.json"]
     summary = json.loads((out / "summary.json").read_text())
     assert SUMMARY_KEYS <= set(summary)
     assert summary["stop_reason"] == "duration" and summary["sim_time"] == pytest.approx(1.0)
@@ -67,18 +74,197 @@ def _write_npz(path, **arrays):
         (["--gain", "optimal"], "unknown gain 'optimal': this design holds relaxed, lqr"),
         (["--scenario", "plate"], "unknown scenario 'plate'; built-in scenarios: paper_bar"),
         (["--scenario", "paper_bar", "--scene", "bar"], "give one of them"),
-        (["--ic", "5"], "initial condition 5 out of range; the design has 5 (0..4)"),
-        (["--ic", "-1"], "ic must be a row index >= 0"),
+        (["--ic", "5"], "--ic 5: initial condition 5 out of range; the design has 5 (0..4)"),
+        (["--record-every", "100000", "--duration", "5"],
+         "--record-every 100000: one row every 100 s is longer than the run (5 s, --duration): only its first row "
+         "would be recorded; expected at most 5000"),
     ],
 )
-def test_bad_arguments(design_file, args, message, capsys):
+def test_bad_arguments(design_file, args, message, capsys, monkeypatch):
+    monkeypatch.setattr(command, "run_simulation", _refuse_run)
     assert main(["--design", str(design_file), "--quiet", *args]) == 2
     assert message in capsys.readouterr().err
+
+
+def _refuse_run(*_args, **_kwargs):
+    raise AssertionError("the run started although the arguments were bad")
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--duration", "nan"], "argument --duration: expected a finite number but received 'nan'"),
+        (["--duration", "inf"], "argument --duration: expected a finite number but received 'inf'"),
+        (["--duration", "-1"], "argument --duration: expected a finite number > 0 but received '-1'"),
+        (["--duration", "0"], "argument --duration: expected a finite number > 0 but received '0'"),
+        (["--record-every", "0"], "argument --record-every: expected an integer >= 1 but received '0'"),
+        (["--record-every", "2.5"], "argument --record-every: expected an integer >= 1 but received '2.5'"),
+        (["--ic", "-1"], "argument --ic: expected an integer >= 0 but received '-1'"),
+        (["--seed", "-3"], "argument --seed: expected an integer >= 0 but received '-3'"),
+        (["--ramp", "-0.5"], "argument --ramp: expected a finite number >= 0 but received '-0.5'"),
+        (["--max-tracking-error", "0"], "argument --max-tracking-error: expected a finite number > 0"),
+    ],
+)
+def test_bad_values_name_the_flag(args, message, capsys, monkeypatch):
+    """Checked by argparse (exit 2) before anything is loaded; no message names a SimConfig field."""
+    monkeypatch.setattr(command, "run_simulation", _refuse_run)
+    with pytest.raises(SystemExit) as info:
+        main(["--quiet", *args])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and "SimConfig" not in err
+
+
+def test_a_bound_as_large_as_1e9_is_accepted(design_file, tmp_path, monkeypatch):
+    """The CLI checks only that --duration is finite and > 0: the loop's memory follows the run, not the bound (the
+    loop's chunked growth), so a huge bound is no input error."""
+    seen = {}
+
+    def capture(design, config, **kwargs):
+        seen["duration"] = config.duration
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(command, "run_simulation", capture)
+    assert main(["--design", str(design_file), "--duration", "1e9", "--quiet", "--out", str(tmp_path / "o")]) == 130
+    assert seen["duration"] == 1e9
+
+
+def test_output_problems_are_found_before_the_run(design_file, tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(command, "run_simulation", _refuse_run)
+    existing = tmp_path / "a_file"
+    existing.write_text("x")
+    assert main(["--design", str(design_file), "--quiet", "--out", str(existing)]) == 2
+    assert f"--out {existing}: exists and is not a directory" in capsys.readouterr().err
+    # a read-only folder holding an earlier run (root ignores permission bits: creating a file fails with EROFS)
+    earlier = tmp_path / "earlier"
+    earlier.mkdir()
+    (earlier / "summary.json").write_text('{"stop_reason": "settled"}')
+    real = tempfile.mkstemp
+
+    def mkstemp(*args, dir=None, **kwargs):
+        if dir is not None and os.path.realpath(dir) == os.path.realpath(earlier):
+            raise OSError(errno.EROFS, os.strerror(errno.EROFS), str(earlier))
+        return real(*args, dir=dir, **kwargs)
+
+    monkeypatch.setattr(tempfile, "mkstemp", mkstemp)
+    assert main(["--design", str(design_file), "--quiet", "--out", str(earlier)]) == 2
+    assert f"--out {earlier}: cannot write into {earlier} (Read-only file system)" in capsys.readouterr().err
+    assert [p.name for p in earlier.iterdir()] == ["summary.json"]
+    assert (earlier / "summary.json").read_text() == '{"stop_reason": "settled"}'
+
+
+def test_a_write_failure_after_the_run_is_a_clear_error(design_file, tmp_path, capsys, monkeypatch):
+    def disk_full(out, result, **kwargs):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(out / "run.npz"))
+
+    monkeypatch.setattr(command, "write_run", disk_full)
+    out = tmp_path / "full"
+    assert main(["--design", str(design_file), "--quiet", "--duration", "0.05", "--out", str(out)]) == 1
+    assert f"cannot write the run into {out}: No space left on device ({out / 'run.npz'})" in capsys.readouterr().err
+
+
+def _short_real_run(stop_reason):
+    """run_simulation, but the run is 0.1 s and its result says ``stop_reason`` (as the loop returns on Ctrl-C)."""
+    real = command.run_simulation
+
+    def run(design, config, **kwargs):
+        result = real(design, dataclasses.replace(config, duration=0.1), **kwargs)
+        return dataclasses.replace(result, stop_reason=stop_reason,
+                                   summary={**result.summary, "stop_reason": stop_reason, "failed": True})
+
+    return run
+
+
+def test_ctrl_c_writes_the_partial_record_and_exits_130(design_file, tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(command, "run_simulation", _short_real_run("interrupted"))
+    out = tmp_path / "interrupted"
+    assert main(["--design", str(design_file), "--quiet", "--duration", "60", "--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted; the files hold what was recorded up to t = 0.100 s" in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["stop_reason"] == "interrupted" and summary["provenance"]["seed"] == 0
+    assert len(load_run_npz(out / "run.npz").t) == 11
+
+
+def test_ctrl_c_before_the_loop_returns_exits_130_and_writes_nothing(design_file, tmp_path, capsys, monkeypatch):
+    def interrupted(*_args, **_kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(command, "run_simulation", interrupted)
+    out = tmp_path / "nothing"
+    assert main(["--design", str(design_file), "--quiet", "--out", str(out)]) == 130
+    assert f"interrupted before a record was returned; nothing written to {out}" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_provenance_is_in_the_summary_and_beside_the_record(design_file, tmp_path):
+    out = tmp_path / "run"
+    assert main(["--design", str(design_file), "--quiet", "--duration", "0.05", "--seed", "7", "--out", str(out)]) == 0
+    prov = json.loads((out / "summary.json").read_text())["provenance"]
+    assert prov == json.loads((out / "provenance.json").read_text())
+    assert prov["design"]["path"] == str(design_file.resolve())
+    assert prov["design"]["config_hash"] == str(np.load(design_file)["config_hash"])
+    assert len(prov["design"]["sha256"]) == 64
+    assert prov["scenario"] == {"name": "paper_bar", "file": None} and prov["seed"] == 7
+    assert prov["command"][:2] == ["coopsim", "simulate"] and "--seed" in prov["command"]
+    assert {"python", "coopsim", "numpy", "mujoco", "pin"} <= set(prov["versions"])
+    assert prov["git"] is None or (len(prov["git"]["commit"]) == 40 and isinstance(prov["git"]["dirty"], bool))
+
+
+def test_provenance_goes_into_run_npz_once_save_run_npz_takes_metadata(design_file, tmp_path, monkeypatch):
+    """The call made once sim.record.save_run_npz has its ``metadata`` parameter (a stand-in with that signature)."""
+    from sim import record
+
+    received = {}
+    real = record.save_run_npz
+
+    def save_run_npz(path, run_record, metadata=None):
+        received["metadata"] = metadata
+        real(path, run_record)
+
+    monkeypatch.setattr(record, "save_run_npz", save_run_npz)
+    out = tmp_path / "run"
+    (out).mkdir()
+    (out / "provenance.json").write_text("{}")  # a stale one of an earlier run
+    assert main(["--design", str(design_file), "--quiet", "--duration", "0.05", "--out", str(out)]) == 0
+    assert received["metadata"] == json.loads((out / "summary.json").read_text())["provenance"]
+    assert not (out / "provenance.json").exists()
+
+
+def test_without_design_the_cached_design_is_used(tmp_path, capsys, monkeypatch):
+    """The defaults connect: a design made for another folder (as ``coopsim paper`` does into its design/) is found
+    by ``coopsim simulate`` without ``--design``, through the design cache."""
+    from sim.scenario import load_scenario
+
+    config = load_scenario("paper_free").design_config()
+    obtain_design(config, tmp_path / "paper" / "design")
+
+    def refuse(*_args, **_kwargs):
+        raise AssertionError("designed again although the cache holds the design")
+
+    monkeypatch.setattr("experiments.design.run_design", refuse)
+    out = tmp_path / "run"
+    assert main(["--scenario", "paper_free", "--quiet", "--duration", "0.05", "--out", str(out)]) == 0
+    assert "reusing the design" in capsys.readouterr().err
+    prov = json.loads((out / "summary.json").read_text())["provenance"]
+    assert prov["design"]["config_hash"] == hash_config(config)
+    assert prov["design"]["path"] == str((find_cached_design_dir(config) / "design.npz").resolve())
 
 
 def test_bad_design_files(design_file, tmp_path, capsys):
     assert main(["--design", str(tmp_path / "nothing.npz"), "--quiet"]) == 2
     assert "does not exist" in capsys.readouterr().err
+    text = tmp_path / "notes.txt"
+    text.write_text("hello\n")
+    assert main(["--design", str(text), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert f"--design {text}: design file '{text}' is not a readable design.npz" in err
+    assert "starts with b'hello\\n', not a zip header" in err and "pickle" not in err
+    truncated = tmp_path / "truncated.npz"
+    truncated.write_bytes(design_file.read_bytes()[:1000])
+    assert main(["--design", str(truncated), "--quiet"]) == 2
+    assert "is not a readable design.npz (a NumPy .npz archive, a zip file): it is truncated or damaged" in \
+        capsys.readouterr().err
     with np.load(design_file) as data:
         arrays = {k: data[k] for k in data.files}
     missing = _write_npz(tmp_path / "missing.npz", **{k: v for k, v in arrays.items() if k != "x_e"})
