@@ -6,16 +6,17 @@
 
 ``--scenario`` is a built-in scenario (``coopsim scenarios`` lists them) or a scenario TOML file; ``--scene bar|free``
 is the paper scenarios' old name. Without ``--design`` the scenario's design is taken from the design cache
-``results/designs/<hash>/`` (the one ``coopsim design --scenario`` writes), or designed there first. Exit status: 0
-when the run ended normally (its duration, or settled at the goal); 2 on bad input (unknown gain or scenario, a
-design file with missing keys or wrong shapes or for another number of robots, ``--ic`` out of range, an output
-folder that cannot be written), checked before the run starts; 3 when the run stopped abnormally (NaN/Inf, a MuJoCo
-warning, a joint limit, the tracking bound): the files are still written, with what was recorded up to the stop, and
-``summary.json`` says why (``stop_reason``); 130 when interrupted (Ctrl-C): the run stops and its files are written
-with what was recorded, ``stop_reason`` ``interrupted``; 1 when the files could not be written. The keys of
-``summary.json`` are documented in :mod:`sim.summary`; its ``provenance`` (the design's path and hashes, the scenario,
-the seed, the command, package versions, the git commit) in :mod:`experiments.provenance`, and ``provenance.json``
-beside ``run.npz`` holds the same.
+``results/designs/<hash>/`` (``coopsim design`` and ``coopsim paper`` put theirs there too), or designed there first.
+
+Exit status: 0 when the run ended normally (its duration, or settled at the goal); 2 on bad input (unknown gain or
+scenario, a design file with missing keys or wrong shapes or for another number of robots, ``--ic`` out of range, an
+output folder that cannot be written), checked before the run starts; 3 when the run stopped abnormally (NaN/Inf, a
+MuJoCo warning, a joint limit, the tracking bound): the files are still written, with what was recorded up to the
+stop, and ``summary.json`` says why (``stop_reason``); 130 when interrupted (Ctrl-C): the run stops and its files
+are written with what was recorded, ``stop_reason`` ``interrupted``; 1 when the files could not be written. The keys
+of ``summary.json`` are documented in :mod:`sim.summary`; its ``provenance`` (the design's path and hashes, the
+scenario, the seed, the command, package versions, the git commit) in :mod:`experiments.provenance`;
+``provenance.json`` beside ``run.npz`` holds the same until ``run.npz`` carries it.
 """
 
 from __future__ import annotations
