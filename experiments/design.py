@@ -193,7 +193,7 @@ def _describe_stop(name: str, result) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    argv = list(sys.argv[1:] if argv is None else argv)
+    command = ["coopsim", "design", *(sys.argv[1:] if argv is None else argv)]
     try:
         scenario, config, preset_name = _read_config(args)
         if args.out is not None:
@@ -245,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
             return 1
     provenance = build_provenance(scenario=scenario.name if scenario else None,
                                   scenario_file=args.scenario if scenario and args.scenario.endswith(".toml") else None,
-                                  argv=["coopsim", "design", *argv])
+                                  argv=command)
     extra = {"preset": preset_name, "scenario": scenario.name if scenario else None,
              "config_file": str(args.config) if args.config is not None else None}
     try:

@@ -122,8 +122,9 @@ def _build_sim_config(args, scenario) -> SimConfig:
     except ConfigError as exc:
         message = str(exc)
         for name, flag in _FLAGS.items():
-            if message.startswith((f"SimConfig.{name} ", f"{name} ")) and name in overrides:
-                raise ConfigError(f"{flag}: {message}") from exc
+            for field_name in (f"SimConfig.{name} ", f"{name} "):
+                if message.startswith(field_name) and name in overrides:
+                    raise ConfigError(f"{flag} {message[len(field_name):]}") from exc
         raise
 
 
