@@ -9,6 +9,7 @@ import tempfile
 
 import numpy as np
 import pytest
+from threadpoolctl import threadpool_limits
 
 from controller.config import hash_config, load_config, preset
 from controller.io import DESIGN_KEYS, load_design, save_design
@@ -209,9 +210,11 @@ def test_design_npz_and_json_are_one_unit(tmp_path, capsys, monkeypatch):
 def test_the_cache_connects_the_commands(tmp_path, capsys, monkeypatch):
     """A design made for one folder (as ``coopsim paper`` does) lands in the cache, where ``coopsim simulate``
     without ``--design`` looks, and a second folder is filled from the cache without designing again."""
+    monkeypatch.setenv("COOPSIM_DESIGN_CACHE", str(tmp_path / "cache"))  # empty: the design below is made here
     config = preset("fast")
     paper_dir = tmp_path / "paper" / "design"
-    design, meta = obtain_design(config, paper_dir)
+    with threadpool_limits(1, user_api="blas"):  # as the commands do: a threaded BLAS is several times slower here
+        design, meta = obtain_design(config, paper_dir)
     cache_dir = find_cached_design_dir(config)
     assert read_design_pair(cache_dir, hash_config(config)) is not None
     _refuse_design(monkeypatch)

@@ -10,6 +10,7 @@ import tempfile
 
 import numpy as np
 import pytest
+from threadpoolctl import threadpool_limits
 
 import experiments.simulate as command
 from controller.config import hash_config, preset
@@ -28,7 +29,8 @@ SUMMARY_KEYS = {
 @pytest.fixture(scope="module")
 def design_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("design") / "design.npz"
-    save_design(path, run_design(preset("fast")).to_design())
+    with threadpool_limits(1, user_api="blas"):
+        save_design(path, run_design(preset("fast")).to_design())
     return path
 
 
@@ -237,8 +239,10 @@ def test_without_design_the_cached_design_is_used(tmp_path, capsys, monkeypatch)
     by ``coopsim simulate`` without ``--design``, through the design cache."""
     from sim.scenario import load_scenario
 
+    monkeypatch.setenv("COOPSIM_DESIGN_CACHE", str(tmp_path / "cache"))  # empty: the design below is made here
     config = load_scenario("paper_free").design_config()
-    obtain_design(config, tmp_path / "paper" / "design")
+    with threadpool_limits(1, user_api="blas"):  # as the commands do: a threaded BLAS is several times slower here
+        obtain_design(config, tmp_path / "paper" / "design")
 
     def refuse(*_args, **_kwargs):
         raise AssertionError("designed again although the cache holds the design")
