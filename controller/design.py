@@ -1,4 +1,4 @@
-"""Algorithm 1 of the paper: BFGS on J(K) with a Wolfe line search and a stability guard (NOTES §5–6).
+"""Algorithm 1 of the paper: BFGS on J(K) with a Wolfe line search and a stability guard.
 
 With k = vec(K) (row-major) and g = vec(∇J):
 
@@ -7,7 +7,7 @@ With k = vec(K) (row-major) and g = vec(∇J):
 
 γ satisfies the (weak) Wolfe conditions of eq. 26, J(K + γs) − J(K) ≤ c1 γ gᵀs and g(K + γs)ᵀs ≥ c2 gᵀs, found by
 bracketing with safeguarded quadratic interpolation. A trial gain whose closed loop A − BK has an eigenvalue with real
-part > −σ is rejected like an Armijo failure (the unconstrained optimum is unstable, NOTES §6).
+part > −σ is rejected like an Armijo failure (the unconstrained optimum is unstable: docs/presets.md).
 
 Structured gains: with a ``mask`` (bool, the shape of K) only the entries where it is True are free. The same
 algorithm then runs on the vector z of the free entries (row-major order): K = mat(z) with zeros elsewhere, the
@@ -42,6 +42,8 @@ STOP_COST_CHANGE = "relative_cost_change"
 STOP_MAX_ITERATIONS = "max_iterations"
 STOP_TIME = "time_cap"
 STOP_LINE_SEARCH = "line_search_failed"
+#: the stop reasons that mean the design converged (DesignResult.converged)
+CONVERGED_STOPS = frozenset({STOP_GRADIENT, STOP_COST_CHANGE})
 
 
 @dataclass(frozen=True)
@@ -101,6 +103,12 @@ class DesignResult:
     history: tuple[IterationRecord, ...]
     wall_time: float
     spectral_abscissa: float
+
+    @property
+    def converged(self) -> bool:
+        """Whether a convergence test stopped the design (gradient norm or relative cost change); False when a cap
+        (iterations, time) or a failed line search did."""
+        return self.stop_reason in CONVERGED_STOPS
 
     @property
     def cost(self) -> float:
