@@ -128,15 +128,6 @@ def _build_sim_config(args, scenario) -> SimConfig:
         raise
 
 
-def _check_record_every(config: SimConfig, timestep: float) -> None:
-    """A row interval longer than the run would record its first row only."""
-    interval = config.record_every * timestep
-    if interval > config.duration:
-        raise ConfigError(f"--record-every {config.record_every}: one row every {interval:g} s is longer than the "
-                          f"run ({config.duration:g} s, --duration): only its first row would be recorded; expected "
-                          f"at most {int(config.duration / timestep)}")
-
-
 def write_run_with_provenance(out: Path, result, provenance: dict) -> None:
     """Write the run (:func:`sim.loop.write_run`), then its provenance: into ``summary.json`` (key ``provenance``),
     into ``run.npz`` when :func:`sim.record.save_run_npz` takes ``metadata``, else into ``provenance.json`` beside it.
@@ -194,7 +185,6 @@ def main(argv: list[str] | None = None) -> int:
         out = args.out or Path("results/simulate") / f"{scenario.name}-{config.gain}-ic{config.ic}"
         check_output_dir(out, "--out" if args.out is not None else "the output directory")
         plant = load_plant(scenario.team)  # the scene first: a grip point out of reach fails before any design
-        _check_record_every(config, float(plant.model.opt.timestep))
         design, design_path = _obtain_design(args, scenario)
         with naming_flag(f"--gain {config.gain}"):
             select_gain(design, config.gain)

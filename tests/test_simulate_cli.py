@@ -78,9 +78,6 @@ def _write_npz(path, **arrays):
         (["--scenario", "paper_bar", "--scene", "bar"], "give one of them"),
         (["--ic", "5"], "--ic 5: initial condition 5 out of range; the design has 5 (0..4)"),
         (["--gain", ""], "--gain must be a non-empty name; received ''"),
-        (["--record-every", "100000", "--duration", "5"],
-         "--record-every 100000: one row every 100 s is longer than the run (5 s, --duration): only its first row "
-         "would be recorded; expected at most 5000"),
     ],
 )
 def test_bad_arguments(design_file, args, message, capsys, monkeypatch):
