@@ -8,9 +8,9 @@
     Each candidate of :data:`CANDIDATES` alone, then all together, both gains, the paper's bar scene, initial
     condition 0, until settled or the bound.
 (b) "The real relaxed path departed from the simulated one ... a light chattering due to a non-perfect following of
-    the platform." A lagging, limited base (:data:`BASES`) under the relaxed gain: the grip points' path deviation
-    from the ideal-base run and the chattering — the RMS of the path's content above 1 Hz (the path less its 1 Hz
-    low-pass), and the platform's velocity ripple.
+    the platform." A lagging, limited base (:data:`BASES`) under the relaxed gain, and arms that are not told the
+    base's acceleration: the grip points' path deviation from the ideal-base run and the chattering — the RMS of the
+    path's content above 1 Hz (the path less its 1 Hz low-pass), and the platform's velocity ripple.
 (bases) Whether the designs stay within a realistic base's limits: the platform's peak velocity and acceleration
     of the ideal runs, against :data:`REALISTIC_BASE`.
 
@@ -49,7 +49,9 @@ CANDIDATES: dict[str, dict] = {
 BASES = (("ideal", 0.0, None, None), ("lag 50 ms", 0.05, None, None), ("lag 100 ms", 0.1, None, None),
          ("lag 200 ms", 0.2, None, None), ("lag 400 ms", 0.4, None, None),
          ("lag 100 ms, 0.3 m/s, 0.3 m/s²", 0.1, [0.3, 0.3, 0.3], [0.3, 0.3, 0.3]),
-         ("lag 200 ms, 0.1 m/s, 0.2 m/s²", 0.2, [0.1, 0.1, 0.2], [0.2, 0.2, 0.2]))
+         ("lag 200 ms, 0.1 m/s, 0.2 m/s²", 0.2, [0.1, 0.1, 0.2], [0.2, 0.2, 0.2]),
+         ("base acceleration unknown to the arms", 0.0, None, None),
+         ("unknown, lag 100 ms, 0.3 m/s, 0.3 m/s²", 0.1, [0.3, 0.3, 0.3], [0.3, 0.3, 0.3]))
 REALISTIC_BASE = {"max_velocity": 0.8, "max_acceleration": 1.0}
 """A research omnidirectional base carrying two arms: ~0.8 m/s and ~1 m/s² (e.g. KUKA omniRob-class platforms list
 about 1 m/s; at the arms' payload the usable acceleration is below 1 m/s² so as not to tip or slip)."""
@@ -134,6 +136,8 @@ def main(argv: list[str] | None = None) -> int:
         for label, lag, vmax, amax in BASES:
             values = {} if label == "ideal" else {"platform": {"lag": lag, "max_velocity": vmax,
                                                                "max_acceleration": amax}}
+            if "unknown" in label:
+                values["model"] = {"platform_acceleration_known": False}
             jobs.append((args.preset, "relaxed", values, bounds["relaxed"], f"b:{label}", 10))
         jobs.append((args.preset, "lqr", {}, bounds["lqr"], "b:ideal (lqr)", 10))
     print(f"coopsim hypotheses: {len(jobs)} runs on {args.jobs} processes (bounds {bounds} s)", file=sys.stderr)
@@ -179,7 +183,7 @@ def summarise(rows: list[dict]) -> dict:
         chatter = float(np.sqrt(np.mean(np.sum((xi - smooth) ** 2, axis=-1))))
         ripple = float(np.sqrt(np.mean(np.sum((vel - _lowpass(vel, dt, 1.0))[:, :2] ** 2, axis=-1))))
         deviation = None
-        if ideal is not None and row is not ideal:
+        if ideal is not None and row is not ideal and row["gain"] == ideal["gain"]:
             n = min(len(t), len(ideal["t"]))
             deviation = float(np.max(np.linalg.norm(xi[:n] - np.asarray(ideal["xi"])[:n], axis=-1)))
         acc = np.diff(vel, axis=0) / dt

@@ -152,6 +152,8 @@ class ImpedanceLayer:
     ``Kimp``: the 3 × 3 translational impedance [kg], [N·s/m], [N/m]. ``payload_mass`` [kg]: the object whose weight
     is fed forward (0 without one). ``dt`` [s]: the step of the controller's Euler integration of ξ_d. ``edges``
     (E, 2): formation edges whose force difference and length :attr:`edge_out` provides every step.
+    ``platform_acceleration``: the inverse dynamics use the platform's acceleration, estimated from its velocity
+    over the last step (False: taken as zero, as an arm controller that does not know its base's motion).
     ``heading_weights`` (N, 2): the formation heading's weights for the platform features
     (:func:`sim.platform.compute_heading_weights`; None: the first edge's direction). ``compiled``:
     the linear part of the step in :mod:`sim.kernels`' two numba kernels (None: when numba is installed; False: the
@@ -166,7 +168,8 @@ class ImpedanceLayer:
     def __init__(self, model: pin.Model, layout: ArmLayout, K: np.ndarray, x_e: np.ndarray, M: np.ndarray,
                  D: np.ndarray, Kimp: np.ndarray, *, payload_mass: float = 0.0, dt: float = 1e-3,
                  gains: ImpedanceGains | None = None, edges: np.ndarray | None = None,
-                 compiled: bool | None = None, heading_weights: np.ndarray | None = None) -> None:
+                 compiled: bool | None = None, heading_weights: np.ndarray | None = None,
+                 platform_acceleration: bool = True) -> None:
         self.model, self.layout = model, layout
         self.gains = gains = gains or ImpedanceGains()
         n, nj, nv = layout.n_robots, layout.n_arm_joints, model.nv
@@ -279,6 +282,7 @@ class ImpedanceLayer:
                      self._qdd_buf, self._arm_slice, self._jt_w, self._jt_y, self._friction, self._inv_lim,
                      self._ratio)
         self._inv_dt = 1.0 / dt
+        self._knows_platform = bool(platform_acceleration)
         self._ramp_scale = 1.0
         # the compiled kernels of sim.kernels (numba) for the linear part of the step: by default when numba is
         # installed and the arms' dofs are contiguous (views, no gathers)
@@ -352,7 +356,7 @@ class ImpedanceLayer:
         # kinematics with q̈ = [q̈_p, 0]: placements, Jacobians, drift accelerations (three scalars: plain floats)
         v0, v1, v2 = float(v[i0]), float(v[i1]), float(v[i2])
         p0, p1, p2 = self._v_prev or (v0, v1, v2)
-        self._v_prev = (v0, v1, v2)
+        self._v_prev = (v0, v1, v2) if self._knows_platform else None  # None: q̈_p taken as zero
         inv = self._inv_dt
         a_fk[i0] = a_id[i0] = (v0 - p0) * inv
         a_fk[i1] = a_id[i1] = (v1 - p1) * inv

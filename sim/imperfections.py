@@ -201,10 +201,13 @@ class RandomPushes:
 class ModelError:
     """Wrong knowledge: the controller feeds forward the weight of ``true payload + payload_mass_error`` [kg] (the
     true object is MuJoCo's); its Pinocchio twin has every arm link's mass (and inertia, com kept) scaled by
-    (1 + ε), ε ~ N(0, ``link_mass_error``²) per link from the run's generator (relative, ≥ 0; clipped at −0.9)."""
+    (1 + ε), ε ~ N(0, ``link_mass_error``²) per link from the run's generator (relative, ≥ 0; clipped at −0.9);
+    ``platform_acceleration_known`` false: the arms' inverse dynamics take the base's acceleration as zero (an arm
+    controller that is not told how its base moves; by default it is estimated from the base's velocity)."""
 
     payload_mass_error: float = 0.0
     link_mass_error: float = 0.0
+    platform_acceleration_known: bool = True
 
     def __post_init__(self) -> None:
         value = self.payload_mass_error
@@ -214,10 +217,13 @@ class ModelError:
                               f"{value!r}")
         object.__setattr__(self, "payload_mass_error", float(value))
         object.__setattr__(self, "link_mass_error", _number(self.link_mass_error, "model.link_mass_error"))
+        if not isinstance(self.platform_acceleration_known, bool):
+            raise ConfigError(f"imperfections.model.platform_acceleration_known must be true or false; received "
+                              f"{self.platform_acceleration_known!r}")
 
     @property
     def active(self) -> bool:
-        return bool(self.payload_mass_error or self.link_mass_error)
+        return bool(self.payload_mass_error or self.link_mass_error or not self.platform_acceleration_known)
 
 
 @dataclass(frozen=True)

@@ -242,7 +242,8 @@ class _Run:
         self.layer = ImpedanceLayer(pin_model, plant.layout, fmap.gain_to_sim(K), x_e,
                                     np.asarray(design.imp_M, float), np.asarray(design.imp_D, float),
                                     np.asarray(design.imp_K, float), payload_mass=assumed_payload, dt=self.dt,
-                                    gains=config.impedance, edges=self.edges, heading_weights=heading)
+                                    gains=config.impedance, edges=self.edges, heading_weights=heading,
+                                    platform_acceleration=imp.model.platform_acceleration_known)
         self.follower = PlatformFollower(home, gain=config.platform_gain)
         self.fmap = fmap
         self.seams = self._build_seams(imp, rng)

@@ -293,3 +293,15 @@ def test_a_push_without_an_object_and_a_negative_payload_are_refused(design):
     with pytest.raises(ConfigError, match="makes the assumed payload negative"):
         _run(design, {"model": {"payload_mass_error": -3.0}}, duration=0.01)
     assert Push(0.0, 0.1, (1, 0, 0)).point == (0.0, 0.0, 0.0)
+
+
+def test_arms_that_do_not_know_the_bases_acceleration_are_thrown_off_by_it(design):
+    """The fast design accelerates the base at up to ~20 m/s² in its first second; arms whose inverse dynamics take
+    the base's acceleration as zero leave the ideal run's path by about a centimetre (measured 10 mm), while knowing it
+    (the default) the ideal path is kept exactly."""
+    unknown = _run(design, {"model": {"platform_acceleration_known": False}}, duration=2.0, scenario="paper_free")
+    ideal = _run(design, {}, duration=2.0, scenario="paper_free")
+    dev = np.abs(unknown.record.xi - ideal.record.xi).max()
+    assert 0.003 < dev < 0.2, dev
+    with pytest.raises(ConfigError, match="platform_acceleration_known must be true or false"):
+        build_imperfections({"model": {"platform_acceleration_known": 1}})
