@@ -1,0 +1,416 @@
+"""One batch runner for every multi-run command (``coopsim paper``, ``coopsim sweep``), on a ``concurrent.futures``
+executor: a local process pool (``--jobs N``), a Dask LocalCluster (``--dask-local``) or an existing Dask cluster
+(``--scheduler ADDRESS``, through ``Client(address).get_executor()``).
+
+A run is :func:`execute_run` of one :class:`RunTask`: a pure module-level function of the scenario, its dotted
+overrides, the design file, the gain, the initial condition, the seed and the duration. It writes its folder as one
+unit — into a temporary sibling ``.<name>.tmp-<id>``, ``manifest.json`` last, then renamed into place — and returns
+one small row (``{"name", **summary}``). A folder is *complete* when its manifest says so, its configuration hash
+(:meth:`RunTask.config_hash`) matches and every file it lists has the listed size; complete folders are skipped
+(counted as skipped), anything else (a truncated ``run.npz``, a missing summary, another configuration) is redone.
+
+Ctrl-C (SIGINT) in the parent: queued runs are cancelled, the local workers are stopped (the process pool's are
+terminated, a LocalCluster is closed), the temporary folders are removed and :class:`BatchInterrupted` is raised
+(the commands exit 130); the finished runs stay, and the next call finishes the rest. A remote cluster's running
+runs cannot be stopped from here: they finish on their workers and either land complete or not at all.
+
+The numba kernels (:mod:`sim.kernels`, ``cache=True``) are loaded once per worker by :func:`warm_worker` (the
+process pool's initializer; ``Client.run`` on Dask workers), from the on-disk cache when it is there.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import functools
+import hashlib
+import json
+import os
+import shutil
+import signal
+import sys
+import time
+import uuid
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from coopsim.atomic import write_json_atomic
+from coopsim.errors import ConfigError, CoopsimError
+from sim.scenario import Scenario
+
+MANIFEST = "manifest.json"
+TMP_MARK = ".tmp-"
+"""Temporary run folders are ``.<name>.tmp-<id>`` beside the run's folder."""
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """One run: ``scenario`` with ``overrides`` (dotted paths, :func:`sim.scenario.apply_overrides`) applied, gain
+    ``gain`` of the design ``design_path`` (whose configuration hash is ``design_hash``), initial condition ``ic``,
+    seed ``seed``, at most ``duration`` [s]; written to ``folder``. ``rrd_path``: where the rerun recording goes
+    (None: no recording — sweeps' default); it may lie outside the folder (``coopsim paper`` keeps its recordings
+    beside its summary)."""
+
+    name: str
+    folder: str
+    scenario: Scenario
+    design_path: str
+    design_hash: str
+    gain: str
+    ic: int
+    seed: int
+    duration: float
+    overrides: tuple[tuple[str, Any], ...] = ()
+    rrd_path: str | None = None
+
+    def config_hash(self) -> str:
+        """sha256 of everything the run's result depends on (not where it is written)."""
+        content = {"scenario": repr(self.scenario), "overrides": [[k, repr(v)] for k, v in self.overrides],
+                   "design_hash": self.design_hash, "gain": self.gain, "ic": int(self.ic), "seed": int(self.seed),
+                   "duration": float(self.duration), "rrd": self.rrd_path is not None}
+        return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()
+
+
+@dataclass(frozen=True)
+class ExecutorChoice:
+    """Where runs go: ``jobs`` local processes, a Dask LocalCluster of ``jobs`` workers (``dask_local``), or the Dask
+    scheduler at ``scheduler``."""
+
+    jobs: int = 1
+    dask_local: bool = False
+    scheduler: str | None = None
+
+    def __post_init__(self) -> None:
+        if isinstance(self.jobs, bool) or not isinstance(self.jobs, int) or self.jobs < 1:
+            raise ConfigError(f"--jobs must be an integer >= 1; received {self.jobs!r}")
+        if self.dask_local and self.scheduler:
+            raise ConfigError("--dask-local and --scheduler exclude each other; received both")
+
+    def describe(self) -> str:
+        if self.scheduler:
+            return f"the Dask cluster at {self.scheduler}"
+        return f"a Dask LocalCluster of {self.jobs} workers" if self.dask_local else f"{self.jobs} processes"
+
+
+@dataclass
+class BatchResult:
+    """``rows``: run name → its row (``{"name", **summary}``, or ``{"name", "error"}`` for a run that raised);
+    ``skipped``: the runs found complete; ``failed``: the runs that raised; ``wall_time`` [s]."""
+
+    rows: dict[str, dict]
+    skipped: list[str]
+    failed: list[str]
+    wall_time: float
+
+
+class BatchInterrupted(CoopsimError):
+    """Ctrl-C stopped a batch; ``result`` holds what finished."""
+
+    def __init__(self, result: BatchResult) -> None:
+        super().__init__(f"interrupted: {len(result.rows)} runs finished and kept")
+        self.result = result
+
+
+def add_executor_arguments(parser) -> None:
+    """``--jobs N | --dask-local | --scheduler ADDRESS`` on an argparse parser."""
+    group = parser.add_argument_group("where the runs go")
+    group.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                       help="local processes, or LocalCluster workers with --dask-local (default: the cores)")
+    group.add_argument("--dask-local", action="store_true", help="run on a Dask LocalCluster of --jobs workers")
+    group.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run on an existing Dask cluster, e.g. tcp://127.0.0.1:8786")
+
+
+def executor_choice_from_args(args) -> ExecutorChoice:
+    return ExecutorChoice(jobs=args.jobs, dask_local=args.dask_local, scheduler=args.scheduler)
+
+
+# --- the worker side ---------------------------------------------------------------------------------------------
+def warm_worker(ignore_sigint: bool = False) -> float:
+    """Load the numba kernels once in this worker (from numba's on-disk cache when present) and limit BLAS to one
+    thread; return the seconds it took. ``ignore_sigint``: a local pool's workers leave Ctrl-C to the parent, which
+    stops them (a terminal sends SIGINT to the whole process group)."""
+    if ignore_sigint:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    t0 = time.perf_counter()
+    from experiments.threads import limit_blas_threads
+    from sim import kernels
+
+    limit_blas_threads(1)
+    if kernels.AVAILABLE:
+        _call_kernels_once(kernels)
+    return time.perf_counter() - t0
+
+
+def _call_kernels_once(kernels, n_robots: int = 2) -> None:
+    """Call both kernels once on dummy arguments with the layouts a run of ``n_robots`` passes (rotations are
+    Pinocchio's Fortran-ordered 3 × 3 views, Jᵀ W a strided view), so that the compile or the cache load happens here
+    and not in the first run. All sizes are 0, so every loop of the kernels runs zero times."""
+    import numpy as np
+
+    f1, f2, f3 = np.zeros(1), np.zeros((1, 1)), np.zeros((1, 1, 1))
+    offsets = np.zeros(len(kernels.OFFSETS), np.int64)
+    rotations = tuple(np.asfortranarray(np.eye(3)) for _ in range(n_robots))
+    translations = tuple(np.zeros(3) for _ in range(n_robots))
+    strided = np.zeros(4)[::2]  # typed 'A' (not contiguous), as the layer's Jᵀ W buffer
+    kernels.linear_middle(f2, f2, f3, f1, np.zeros(2, np.int64), f1, np.zeros(0), f2, f1, f1, strided,
+                          offsets, rotations, translations)
+    kernels.torque_tail(strided, f1, 0, f1, f1, f1)
+
+
+@functools.lru_cache(maxsize=4)
+def _load_design(path: str, digest: str):
+    from controller.io import load_design
+
+    design = load_design(path)
+    if design.config_hash is not None and design.config_hash != digest:
+        raise ConfigError(f"{path}: the design's configuration hash {design.config_hash[:12]} is not the one the "
+                          f"run was planned with ({digest[:12]}); the design changed under the batch")
+    return design
+
+
+def execute_run(task: RunTask) -> dict:
+    """Worker: one run of ``task``, written as one unit into ``task.folder``; returns ``{"name", **summary}``."""
+    from experiments.threads import limit_blas_threads
+    from sim.loop import load_plant, run_simulation
+    from sim.record import save_run_npz
+    from sim.scenario import apply_overrides
+
+    limit_blas_threads(1)
+    scenario = apply_overrides(task.scenario, dict(task.overrides)) if task.overrides else task.scenario
+    config = scenario.sim_config(gain=task.gain, ic=int(task.ic), duration=float(task.duration),
+                                 seed=int(task.seed))
+    result = run_simulation(_load_design(task.design_path, task.design_hash), config,
+                            plant=load_plant(scenario.team))
+    folder = Path(task.folder)
+    tmp = folder.parent / f".{folder.name}{TMP_MARK}{uuid.uuid4().hex[:8]}"
+    try:
+        tmp.mkdir(parents=True)
+        if task.rrd_path is None:
+            save_run_npz(tmp / "run.npz", result.record)
+            write_json_atomic(tmp / "summary.json", result.summary)
+        else:
+            from sim.loop import write_run
+
+            write_run(tmp, result)
+        files = {p.name: p.stat().st_size for p in tmp.iterdir()}
+        external = {}
+        if task.rrd_path is not None and Path(task.rrd_path) != folder / "run.rrd":
+            # the recording lives outside the folder: move it first; until the folder is in place, the run is
+            # not complete and the next call redoes it (overwriting the recording)
+            rrd = Path(task.rrd_path)
+            rrd.parent.mkdir(parents=True, exist_ok=True)
+            external[str(rrd)] = files.pop("run.rrd")
+            os.replace(tmp / "run.rrd", rrd)
+        manifest = {"complete": True, "name": task.name, "config_hash": task.config_hash(),
+                    "design_hash": task.design_hash, "files": files, "external_files": external,
+                    "overrides": {k: v for k, v in task.overrides}, "gain": task.gain, "ic": int(task.ic),
+                    "seed": int(task.seed), "duration": float(task.duration)}
+        write_json_atomic(tmp / MANIFEST, _jsonable(manifest))
+        _swap_into_place(tmp, folder)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return {"name": task.name, **result.summary}
+
+
+def _swap_into_place(tmp: Path, folder: Path) -> None:
+    """Rename ``tmp`` to ``folder``; an existing (stale or broken) ``folder`` is moved aside first and removed."""
+    if folder.exists():
+        old = folder.parent / f".{folder.name}{TMP_MARK}old-{uuid.uuid4().hex[:8]}"
+        os.replace(folder, old)
+        os.replace(tmp, folder)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(tmp, folder)
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if hasattr(value, "item") and callable(value.item):  # numpy scalars
+        return value.item()
+    return value
+
+
+def read_complete_run(task: RunTask) -> dict | None:
+    """The row of ``task``'s folder if it is complete for this task (manifest, hash, files and sizes), else None."""
+    folder = Path(task.folder)
+    try:
+        manifest = json.loads((folder / MANIFEST).read_text())
+        if manifest.get("complete") is not True or manifest.get("config_hash") != task.config_hash():
+            return None
+        listed = {folder / name: size for name, size in manifest["files"].items()}
+        listed.update({Path(p): size for p, size in manifest.get("external_files", {}).items()})
+        if any(not p.is_file() or p.stat().st_size != size for p, size in listed.items()):
+            return None
+        summary = json.loads((folder / "summary.json").read_text())
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None
+    return {"name": task.name, **summary}
+
+
+def remove_temporary_folders(tasks: Sequence[RunTask]) -> int:
+    """Remove every ``.<name>.tmp-*`` folder beside the tasks' folders (left by a killed call); return how many."""
+    removed = 0
+    for parent in {Path(t.folder).parent for t in tasks}:
+        if parent.is_dir():
+            for p in parent.glob(f".*{TMP_MARK}*"):
+                shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
+                removed += 1
+    return removed
+
+
+# --- the parent side ---------------------------------------------------------------------------------------------
+class _LocalPool:
+    """A process pool that can be stopped at once (Python 3.11's ProcessPoolExecutor has no terminate)."""
+
+    def __init__(self, jobs: int) -> None:
+        self.executor = ProcessPoolExecutor(max_workers=jobs, initializer=warm_worker, initargs=(True,))
+
+    def abort(self) -> None:
+        procs = list((getattr(self.executor, "_processes", None) or {}).values())
+        self.executor.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            p.join(timeout=5)
+
+    def close(self) -> None:
+        self.executor.shutdown(wait=True)
+
+    def worker_pids(self) -> list[int]:
+        return list(getattr(self.executor, "_processes", None) or {})
+
+
+class _DaskPool:
+    """A Dask client (on a LocalCluster it started, or an existing scheduler) and its Executor."""
+
+    def __init__(self, choice: ExecutorChoice, log: Callable[[str], None]) -> None:
+        from distributed import Client, LocalCluster
+
+        self.cluster = None
+        if choice.scheduler:
+            self.client = Client(choice.scheduler, timeout="10s")
+        else:
+            self.cluster = LocalCluster(n_workers=choice.jobs, threads_per_worker=1, processes=True,
+                                        dashboard_address=None, host="127.0.0.1")
+            self.client = Client(self.cluster)
+        warm = self.client.run(warm_worker)
+        log(f"Dask: {len(warm)} workers, numba kernels loaded in "
+            f"{', '.join(f'{v:.2f}' for v in warm.values())} s")
+        self.executor: Executor = self.client.get_executor(pure=False)
+
+    def abort(self) -> None:
+        with contextlib.suppress(Exception):
+            self.executor.shutdown(wait=False)
+        self.close()
+
+    def close(self) -> None:
+        with contextlib.suppress(Exception):
+            self.client.close(timeout=5)
+        if self.cluster is not None:
+            with contextlib.suppress(Exception):
+                self.cluster.close(timeout=5)
+
+
+@contextlib.contextmanager
+def open_pool(choice: ExecutorChoice, log: Callable[[str], None]) -> Iterator[_LocalPool | _DaskPool]:
+    """The executor ``choice`` names, closed (or, on an exception, aborted) on exit."""
+    pool = _DaskPool(choice, log) if (choice.dask_local or choice.scheduler) else _LocalPool(choice.jobs)
+    try:
+        yield pool
+    except BaseException:
+        pool.abort()
+        raise
+    pool.close()
+
+
+class Progress:
+    """One line on stderr: done/total, skipped, failed, elapsed, ETA (rewritten in place on a terminal, one line per
+    finished run otherwise)."""
+
+    def __init__(self, total: int, skipped: int, stream=None) -> None:
+        self.total, self.skipped, self.done, self.failed = total, skipped, skipped, 0
+        self.stream = stream or sys.stderr
+        self.t0 = time.perf_counter()
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+
+    def update(self, name: str = "", note: str = "") -> None:
+        elapsed = time.perf_counter() - self.t0
+        new = self.done - self.skipped
+        left = self.total - self.done
+        eta = f"{elapsed / new * left:.0f} s" if new and left else ("0 s" if not left else "–")
+        line = (f"[runs] {self.done}/{self.total} done, {self.skipped} skipped, {self.failed} failed, "
+                f"{elapsed:.0f} s elapsed, ETA {eta}" + (f" — {name}: {note}" if name else ""))
+        if self.tty:
+            print("\r\033[K" + line, end="" if left else "\n", file=self.stream, flush=True)
+        else:
+            print(line, file=self.stream, flush=True)
+
+
+def run_batch(tasks: Sequence[RunTask], choice: ExecutorChoice, log: Callable[[str], None] = lambda _m: None,
+              describe: Callable[[dict], str] | None = None) -> BatchResult:
+    """Run every task not already complete on the executor ``choice`` names; see the module docstring."""
+    names = [t.name for t in tasks]
+    if len(set(names)) != len(names):
+        dup = sorted({n for n in names if names.count(n) > 1})
+        raise ConfigError(f"two runs of one batch would write the same folder: {dup}")
+    t0 = time.perf_counter()
+    removed = remove_temporary_folders(tasks)
+    if removed:
+        log(f"removed {removed} temporary folder(s) left by an interrupted call")
+    rows: dict[str, dict] = {}
+    skipped = []
+    todo = []
+    for task in tasks:
+        row = read_complete_run(task)
+        if row is None:
+            todo.append(task)
+        else:
+            rows[task.name], _ = row, skipped.append(task.name)
+    failed: list[str] = []
+    progress = Progress(len(tasks), len(skipped))
+    log(f"{len(tasks)} runs: {len(skipped)} already complete (skipped), {len(todo)} to run on {choice.describe()}")
+    if not todo:
+        progress.update()
+        return BatchResult(rows, skipped, failed, time.perf_counter() - t0)
+    try:
+        with open_pool(choice, log) as pool:
+            pending = {pool.executor.submit(execute_run, task): task for task in todo}
+            while pending:
+                done, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+                for future in done:
+                    task = pending.pop(future)
+                    try:
+                        rows[task.name] = future.result()
+                        note = describe(rows[task.name]) if describe else rows[task.name].get("stop_reason", "")
+                    except Exception as exc:  # noqa: BLE001  a failed run is reported, the others go on
+                        rows[task.name] = {"name": task.name, "error": f"{type(exc).__name__}: {exc}"}
+                        failed.append(task.name)
+                        progress.failed += 1
+                        note = f"FAILED — {rows[task.name]['error']}"
+                    progress.done += 1
+                    progress.update(task.name, note)
+    except KeyboardInterrupt:
+        for future in list(locals().get("pending", {})):
+            future.cancel()
+        remove_temporary_folders(tasks)
+        result = BatchResult(rows, skipped, failed, time.perf_counter() - t0)
+        if progress.tty:
+            print(file=sys.stderr)
+        raise BatchInterrupted(result) from None
+    return BatchResult(rows, skipped, failed, time.perf_counter() - t0)
+
+
+def task_fields(task: RunTask) -> dict:
+    """The task's parameters as plain values (for result tables)."""
+    out = dataclasses.asdict(task)
+    out.pop("scenario")
+    out["scenario"] = task.scenario.name
+    return out
