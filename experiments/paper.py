@@ -1,6 +1,7 @@
 """``coopsim paper``: the paper's Section IV experiment, end to end — or the same comparison for any scenario.
 
-    coopsim paper [--scenario NAME|FILE.toml] [--preset paper|fast] [--out DIR] [--jobs N]
+    coopsim paper [--scenario NAME|FILE.toml] [--preset paper|fast] [--out DIR] [--jobs N | --dask-local |
+                  --scheduler ADDRESS]
 
 1. Designs the relaxed gain and the LQR baseline for the preset (or reuses ``DIR/design/design.npz`` when the
    configuration hash stored in it matches).
@@ -15,6 +16,13 @@
    (``fig4_paths_<scene>.png``, ``fig5_axial_force.png``, ``distance_<scene>.png``), one ``<run>.rrd`` per run
    (replay: ``rerun DIR/<run>.rrd``) and each run's ``runs/<run>/run.npz`` and ``summary.json``.
 
+The runs go through :mod:`experiments.runner` (a local process pool, or Dask): each run's folder is written as one
+unit with a manifest, so a second call skips the runs already complete (same configuration hash) and redoes broken
+ones; Ctrl-C stops within a few seconds, keeps the finished runs and exits 130 (the next call finishes the rest).
+``DIR/manifest.json`` says what the summary is made of; outputs of an earlier call that it does not hold are listed
+there as ``stale`` (stale figures are removed). Repeated ``--ics``/``--scenes``/``--gains`` values are merged; a bad
+``--ics`` or ``--max-duration`` is refused before the design runs.
+
 A run that fails is reported in the summary (its error and what it recorded) and does not stop the others.
 The options ``--ics``, ``--scenes``, ``--gains`` and ``--max-duration`` shorten the experiment (the tests use them);
 the defaults are the paper's experiment (scenario ``paper_bar``; output ``results/paper/<preset>``, or
@@ -25,22 +33,27 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import os
 import sys
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from controller.config import PRESETS, DesignConfig
-from controller.io import Design, load_design, select_gain
+from controller.io import Design, select_gain
 from controller.linear import simulate_linear, time_to_goal
 from coopsim.atomic import write_json_atomic, write_text_atomic
 from coopsim.errors import CoopsimError
 from experiments import figures
 from experiments.design import obtain_design as _obtain_design
+from experiments.runner import (
+    BatchInterrupted,
+    RunTask,
+    add_executor_arguments,
+    executor_choice_from_args,
+    run_batch,
+)
 from experiments.threads import limit_blas_threads
 from sim.loop import GAINS
 from sim.scenario import Scenario, load_scenario
@@ -106,19 +119,17 @@ def plan_runs(design: Design, ics, scenes, gains, max_duration: float | None,
     return runs
 
 
-def execute_run(design_path: str, spec: RunSpec, out: str) -> dict:
-    """Worker: one MuJoCo run, written to ``out/runs/<name>/`` and ``out/<name>.rrd``; returns its summary."""
-    limit_blas_threads(1)
-    from sim.loop import load_plant, run_simulation, write_run
-
-    design = load_design(design_path)
+def build_task(spec: RunSpec, design_path: Path, design_hash: str, out: Path) -> RunTask:
+    """The runner's task of ``spec``: written to ``out/runs/<name>/``, its recording to ``out/<name>.rrd``."""
     scenario = spec.scenario or load_scenario(spec.scene)
-    config = scenario.sim_config(gain=spec.gain, ic=spec.ic, duration=spec.duration)
-    result = run_simulation(design, config, plant=load_plant(scenario.team))
-    run_dir = Path(out) / "runs" / spec.name
-    write_run(run_dir, result)
-    os.replace(run_dir / "run.rrd", Path(out) / f"{spec.name}.rrd")  # one recording per run beside the summary
-    return {"name": spec.name, **result.summary}
+    return RunTask(name=spec.name, folder=str(out / "runs" / spec.name), scenario=scenario,
+                   design_path=str(design_path), design_hash=design_hash, gain=spec.gain, ic=spec.ic,
+                   seed=scenario.run.seed, duration=spec.duration, rrd_path=str(out / f"{spec.name}.rrd"))
+
+
+def _describe_run(row: dict) -> str:
+    return (f"{row['stop_reason']} at {row['sim_time']:.1f} s simulated, "
+            f"{row['real_time_factor'] or 0:.0f}x real time")
 
 
 def predict_linear(design: Design, spec: RunSpec, t: np.ndarray) -> np.ndarray:
@@ -139,12 +150,12 @@ def _parser() -> argparse.ArgumentParser:
                         "full) and allow --gains relaxed decentralised lqr")
     p.add_argument("--out", type=Path, help="output directory (default results/paper/<preset>, or "
                                             "results/paper/<scenario>/<preset> for another scenario)")
-    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel processes (default: the cores)")
     p.add_argument("--ics", type=int, nargs="+", help="initial conditions to run (default: all rows of x0)")
     p.add_argument("--scenes", nargs="+", default=None,
                    help="scenes: free and the object's kind (default both: free bar for the paper)")
     p.add_argument("--gains", nargs="+", default=list(GAINS), help=f"gains (default {' '.join(GAINS)})")
     p.add_argument("--max-duration", type=float, help="upper bound of every run [s] (default: from the linear model)")
+    add_executor_arguments(p)
     return p
 
 
@@ -166,8 +177,8 @@ def main(argv: list[str] | None = None) -> int:
         if bad:
             raise CoopsimError(f"unknown scene/gain {bad}; scenes: {', '.join(scenarios)}; gains: "
                                f"{', '.join(valid_gains)} (decentralised needs --structure)")
-        if args.jobs < 1:
-            raise CoopsimError(f"--jobs must be >= 1; received {args.jobs}")
+        choice = executor_choice_from_args(args)
+        args.ics, args.scenes, args.gains = check_selection(args, len(config.ic_shifts), log)
     except CoopsimError as exc:
         print(f"coopsim paper: {exc}", file=sys.stderr)
         return 2
@@ -177,7 +188,12 @@ def main(argv: list[str] | None = None) -> int:
         out = Path("results") / "paper" / args.preset
     else:
         out = Path("results") / "paper" / scenario.name / args.preset
+    if out.exists() and not out.is_dir():
+        print(f"coopsim paper: --out {str(out)!r} is a file; expected a directory (new or earlier output)",
+              file=sys.stderr)
+        return 2
     t_start = time.perf_counter()
+    t_start_ns = time.time_ns()
     limit_blas_threads(1)
     design, design_meta = obtain_design(config, out, log)
     ics = args.ics if args.ics is not None else list(range(design.x0.shape[0]))
@@ -187,26 +203,19 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     runs = plan_runs(design, ics, args.scenes, args.gains, args.max_duration, scenarios)
     durations = {g: next(r.duration for r in runs if r.gain == g) for g in args.gains}
-    log(f"{len(runs)} runs on {args.jobs} processes; duration bounds {durations} s (runs stop once settled)")
+    log(f"{len(runs)} runs; duration bounds {durations} s (runs stop once settled)")
 
-    results: dict[str, dict] = {}
-    design_path = str(out / "design" / "design.npz")
-    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        pending = {pool.submit(execute_run, design_path, spec, str(out)): spec for spec in runs}
-        while pending:
-            done, _ = wait(pending, timeout=30.0, return_when=FIRST_COMPLETED)
-            for future in done:
-                spec = pending.pop(future)
-                try:
-                    results[spec.name] = future.result()
-                    s = results[spec.name]
-                    log(f"[{len(results)}/{len(runs)}] {spec.name}: {s['stop_reason']} at {s['sim_time']:.1f} s "
-                        f"simulated, {s['real_time_factor']:.0f}x real time")
-                except Exception as exc:  # noqa: BLE001  a failed run is reported, the others go on
-                    results[spec.name] = {"name": spec.name, "error": f"{type(exc).__name__}: {exc}"}
-                    log(f"[{len(results)}/{len(runs)}] {spec.name}: FAILED — {exc}")
-            if not done:
-                log(f"... {len(results)}/{len(runs)} runs done, {time.perf_counter() - t_start:.0f} s elapsed")
+    design_path = out / "design" / "design.npz"
+    tasks = [build_task(spec, design_path, design_meta["config_hash"], out) for spec in runs]
+    try:
+        batch = run_batch(tasks, choice, log, describe=_describe_run)
+    except BatchInterrupted as exc:
+        done = [n for n, r in exc.result.rows.items() if "error" not in r]
+        write_paper_manifest(out, args, design_meta, runs, exc.result, t_start_ns, complete=False)
+        log(f"interrupted: {len(done)} of {len(runs)} runs are complete and kept in {out / 'runs'}; "
+            "run the same command again to finish the rest (no summary written)")
+        return 130
+    results = {spec.name: batch.rows[spec.name] for spec in runs}
 
     traces = collect_traces(design, runs, out, results)
     summary = summarise(runs, results, design_meta, args.preset, time.perf_counter() - t_start)
@@ -214,10 +223,73 @@ def main(argv: list[str] | None = None) -> int:
     write_json_atomic(out / "summary.json", summary)
     write_text_atomic(out / "summary.md", format_summary_md(summary))
     draw_figures(out, traces, ics[0], design)
+    manifest = write_paper_manifest(out, args, design_meta, runs, batch, t_start_ns, complete=True)
     failed = [n for n, r in results.items() if "error" in r or r.get("failed")]
-    log(f"wrote {out / 'summary.md'}, figures and {len(runs) - len(failed)} recordings; "
-        f"{len(failed)} failed or stopped abnormally; {time.perf_counter() - t_start:.0f} s in all")
+    log(f"wrote {out / 'summary.md'}, figures and {len(runs) - len(failed)} recordings ({len(batch.skipped)} runs "
+        f"reused); {len(failed)} failed or stopped abnormally; {time.perf_counter() - t_start:.0f} s in all")
+    if manifest["stale"]:
+        log(f"{len(manifest['stale'])} outputs of an earlier call are not part of this summary (listed as stale "
+            f"in {out / 'manifest.json'})")
     return 1 if failed else 0
+
+
+def check_selection(args, n_ics: int, log) -> tuple[list[int] | None, list[str], list[str]]:
+    """``--ics``, ``--scenes``, ``--gains`` without repeats (a repeat is merged, with a note), ``--ics`` inside
+    0..n_ics-1 and ``--max-duration`` > 0 — checked before the design runs."""
+    merged = []
+    for flag, values in (("--ics", args.ics), ("--scenes", args.scenes), ("--gains", args.gains)):
+        if values is not None and len(set(values)) != len(values):
+            log(f"{flag} {' '.join(map(str, values))}: repeated values merged")
+            values = list(dict.fromkeys(values))
+        merged.append(values)
+    ics = merged[0]
+    if ics is not None:
+        bad = [i for i in ics if not 0 <= i < n_ics]
+        if bad:
+            raise CoopsimError(f"--ics {bad} out of range: the scenario has {n_ics} initial conditions, "
+                               f"0..{n_ics - 1}")
+    if args.max_duration is not None and not (np.isfinite(args.max_duration) and args.max_duration > 0):
+        raise CoopsimError(f"--max-duration must be a finite number of seconds > 0; received {args.max_duration}")
+    return ics, merged[1], merged[2]
+
+
+def write_paper_manifest(out: Path, args, design_meta: dict, runs, batch, t_start_ns: int,
+                         complete: bool) -> dict:
+    """``out/manifest.json``: what this call's summary is made of (runs, recordings, figures, design), and what in
+    ``out`` is not (``stale``: outputs of an earlier call). Stale figures are removed (they would show runs this
+    summary does not hold); stale run folders and recordings are kept (a later call may reuse them) and listed."""
+    names = [spec.name for spec in runs]
+    produced = {"summary.json", "summary.md", "manifest.json", "design"}
+    produced |= {f"{n}.rrd" for n in names}
+    if complete:
+        produced |= {p.name for p in out.glob("*.png") if p.stat().st_mtime_ns >= t_start_ns}
+    stale = []
+    for p in sorted(out.iterdir()):
+        if p.name in produced or p.name == "runs" or p.name.startswith("."):
+            continue
+        if complete and p.suffix == ".png":
+            p.unlink()
+            continue
+        stale.append(p.name)
+    if (out / "runs").is_dir():
+        stale += [f"runs/{p.name}" for p in sorted((out / "runs").iterdir())
+                  if p.name not in names and not p.name.startswith(".")]
+    if not complete:
+        stale += [n for n in ("summary.json", "summary.md") if (out / n).exists()]
+    finished = [n for n in names if n in batch.rows and "error" not in batch.rows[n]]
+    manifest = {
+        "command": "coopsim paper",
+        "complete": complete,
+        "scenario": args.scenario, "preset": args.preset, "scenes": args.scenes, "gains": args.gains,
+        "ics": sorted({spec.ic for spec in runs}), "max_duration": args.max_duration,
+        "design": {"path": "design/design.npz", "config_hash": design_meta.get("config_hash")},
+        "runs": names, "finished": finished, "skipped": list(batch.skipped), "failed": list(batch.failed),
+        "files": (sorted(produced - {"design", "manifest.json"}) if complete else [])
+        + [f"runs/{n}" for n in finished],
+        "stale": stale,
+    }
+    write_json_atomic(out / "manifest.json", manifest)
+    return manifest
 
 
 def collect_traces(design: Design, runs, out: Path, results: dict) -> dict[str, dict[str, figures.Trace]]:
