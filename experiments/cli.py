@@ -15,6 +15,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "design": ("experiments.design", "design the relaxed gain and the LQR baseline -> design.npz/json"),
     "simulate": ("experiments.simulate", "run one gain in one scenario's MuJoCo scene -> run.npz, run.rrd, summary.json"),
     "paper": ("experiments.paper", "the paper's Section IV experiment: designs, 20 runs, figures, summary"),
+    "sweep": ("experiments.sweep", "parameter grids and Monte Carlo over scenarios -> results.parquet, summary.md"),
 }
 
 

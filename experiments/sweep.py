@@ -1,0 +1,423 @@
+"""``coopsim sweep``: parameter grids and Monte Carlo samples over scenarios, on the batch runner.
+
+    coopsim sweep SWEEP.toml [--out DIR] [--jobs N | --dask-local | --scheduler ADDRESS] [--rrd]
+
+A sweep file names a base scenario (or several), fixed overrides, and axes — grid values or random samples of any
+scenario field by its dotted path (``coopsim sweep --fields`` lists them) — crossed with gains × initial conditions
+× seeds::
+
+    scenario = "paper_free"        # a built-in, a scenario .toml (relative to this file), or a list of them
+    preset = "fast"                # design preset (default: the scenario's)
+    gains = ["relaxed", "lqr"]
+    ics = [0]                      # initial conditions (default [0])
+    seeds = [0]                    # run seeds (default: the scenario's run.seed)
+    duration = 20.0                # each run's bound [s] (runs stop once settled)
+    record_rrd = false             # rerun recordings (off by default: a run's .rrd is ~10 MB a minute)
+
+    [overrides]                    # fixed, for every run
+    "run.platform_gain" = 8.0
+
+    [[axes]]                       # a grid axis
+    path = "design.q_bar"
+    values = [10.0, 100.0, 1000.0, 10000.0, 100000.0]
+
+    [[axes]]                       # a random axis: uniform (low, high) | normal (mean, std) | log-uniform (low, high)
+    path = "object.mass"
+    distribution = "uniform"
+    low = 1.5
+    high = 2.5
+
+    [random]                       # random axes are drawn jointly, `samples` points, from one seeded Generator
+    samples = 50
+    seed = 1
+
+Runs = scenarios × grid points × samples × gains × ICs × seeds. The design is cached per design-relevant hash
+(``hash_config`` of the scenario's DesignConfig, in ``results/designs/<hash>``): a sweep over the object's mass
+designs once, a q̄ sweep once per value; designs are made in this process before the runs are submitted.
+
+Writes into DIR (default ``results/sweeps/<file stem>``): ``results.parquet`` (one row per run: its parameters,
+every scalar summary metric, status, wall time), ``summary.md`` (per scenario, gain and axis value: mean, 5/50/95th
+percentiles, success rate; failed runs listed), figures (``axis_<path>.png``: each metric against each axis;
+``distributions.png`` for random samples), ``sweep.json`` (the plan) and ``runs/<run>/`` (run.npz, summary.json,
+manifest.json). A second call skips the complete runs. Exit status: 0 done, 1 a run failed or stopped abnormally,
+2 bad sweep file or arguments, 130 interrupted (finished runs kept).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import itertools
+import math
+import sys
+import time
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from coopsim.atomic import write_json_atomic, write_text_atomic
+from coopsim.errors import ConfigError, CoopsimError
+from experiments.runner import (
+    BatchInterrupted,
+    RunTask,
+    add_executor_arguments,
+    executor_choice_from_args,
+    run_batch,
+)
+from sim.scenario import Scenario, apply_overrides, list_scenario_fields, load_scenario
+
+DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "log-uniform": ("low", "high")}
+_TOP_KEYS = ("name", "scenario", "preset", "gains", "ics", "seeds", "duration", "record_rrd", "overrides", "axes",
+             "random", "description")
+_AXIS_KEYS = ("path", "values", "distribution", "low", "high", "mean", "std")
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One swept field: ``path`` (dotted), and either grid ``values`` or a random ``distribution`` with its
+    ``params`` (uniform: low, high; normal: mean, std; log-uniform: low, high)."""
+
+    path: str
+    values: tuple | None = None
+    distribution: str | None = None
+    params: tuple[float, ...] = ()
+
+    @property
+    def is_random(self) -> bool:
+        return self.distribution is not None
+
+    def draw(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        a, b = self.params
+        if self.distribution == "uniform":
+            return rng.uniform(a, b, n)
+        if self.distribution == "normal":
+            return rng.normal(a, b, n)
+        return np.exp(rng.uniform(math.log(a), math.log(b), n))
+
+    @property
+    def log_scale(self) -> bool:
+        """Plot on a log axis: log-uniform, or positive grid values spanning at least two decades."""
+        if self.distribution == "log-uniform":
+            return True
+        nums = [v for v in (self.values or ()) if isinstance(v, int | float) and not isinstance(v, bool)]
+        return bool(nums) and len(nums) == len(self.values) and min(nums) > 0 and max(nums) / min(nums) >= 100
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A sweep file's content, validated (see the module docstring)."""
+
+    name: str
+    scenarios: tuple[Scenario, ...]
+    preset: str | None
+    gains: tuple[str, ...]
+    ics: tuple[int, ...]
+    seeds: tuple[int, ...] | None
+    duration: float | None
+    record_rrd: bool
+    overrides: tuple[tuple[str, Any], ...]
+    axes: tuple[Axis, ...]
+    samples: int
+    sample_seed: int
+    description: str = ""
+
+
+def _fail(where: str, expected: str, received) -> ConfigError:
+    return ConfigError(f"{where}: expected {expected}; received {received!r}")
+
+
+def _check_path(path, where: str) -> str:
+    valid = list_scenario_fields()
+    if not isinstance(path, str) or path not in valid:
+        raise ConfigError(f"{where}: unknown scenario field {path!r}; valid fields: {', '.join(valid)}")
+    return path
+
+
+def _freeze(value):
+    return tuple(_freeze(v) for v in value) if isinstance(value, list | tuple) else value
+
+
+def _parse_axis(raw, k: int) -> Axis:
+    where = f"axes[{k}]"
+    if not isinstance(raw, dict):
+        raise _fail(where, "a table with path and values, or path and distribution", raw)
+    unknown = sorted(set(raw) - set(_AXIS_KEYS))
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; valid keys: "
+                          f"{', '.join(_AXIS_KEYS)}")
+    path = _check_path(raw.get("path"), f"{where}.path")
+    where = f"axes[{k}] ({path})"
+    has_values, has_dist = "values" in raw, "distribution" in raw
+    if has_values and has_dist:
+        raise ConfigError(f"{where}: an axis has either grid values or a distribution, not both; received values "
+                          f"{raw['values']!r} and distribution {raw['distribution']!r}")
+    if has_values:
+        values = raw["values"]
+        if not isinstance(values, list) or not values:
+            raise _fail(f"{where}.values", "a non-empty list", values)
+        extra = sorted(set(raw) - {"path", "values"})
+        if extra:
+            raise ConfigError(f"{where}: {', '.join(extra)} belong to a distribution, not to grid values")
+        return Axis(path, values=tuple(_freeze(v) for v in values))
+    if not has_dist:
+        raise ConfigError(f"{where}: expected grid `values` or a `distribution` ({', '.join(DISTRIBUTIONS)})")
+    dist = raw["distribution"]
+    if dist not in DISTRIBUTIONS:
+        raise ConfigError(f"{where}.distribution: unknown distribution {dist!r}; options: "
+                          f"{', '.join(DISTRIBUTIONS)}")
+    names = DISTRIBUTIONS[dist]
+    extra = sorted(set(raw) - {"path", "distribution", *names})
+    if extra or any(n not in raw for n in names):
+        raise ConfigError(f"{where}: a {dist} distribution takes {' and '.join(names)}; received "
+                          f"{', '.join(sorted(set(raw) - {'path', 'distribution'})) or 'none'}")
+    params = []
+    for n in names:
+        v = raw[n]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise _fail(f"{where}.{n}", "a finite number", v)
+        params.append(float(v))
+    a, b = params
+    if (dist != "normal" and not a < b) or (dist == "normal" and b <= 0) or (dist == "log-uniform" and a <= 0):
+        raise ConfigError(f"{where}: expected {'std > 0' if dist == 'normal' else '0 < low < high' if dist == 'log-uniform' else 'low < high'}; "
+                          f"received {dict(zip(names, params, strict=True))}")
+    return Axis(path, distribution=dist, params=tuple(params))
+
+
+def _int_list(values, where: str) -> tuple[int, ...]:
+    if not isinstance(values, list) or not values or any(
+            isinstance(v, bool) or not isinstance(v, int) or v < 0 for v in values):
+        raise _fail(where, "a non-empty list of integers >= 0", values)
+    if len(set(values)) != len(values):
+        raise _fail(where, "no repeated values", values)
+    return tuple(values)
+
+
+def read_sweep(path: str | Path) -> SweepSpec:
+    """A sweep file, validated; ConfigError naming the key that is wrong."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"sweep file {str(path)!r} {'is a directory' if path.is_dir() else 'does not exist'}; "
+                          "expected a .toml file")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"sweep file {str(path)!r} is not valid TOML: {exc}") from exc
+    try:
+        return build_sweep(raw, path.stem, base_dir=path.parent)
+    except ConfigError as exc:
+        raise ConfigError(f"sweep file {str(path)!r}: {exc}") from exc
+
+
+def build_sweep(raw: dict, default_name: str = "sweep", base_dir: Path = Path(".")) -> SweepSpec:
+    """A :class:`SweepSpec` from a TOML-shaped mapping (see the module docstring)."""
+    unknown = sorted(set(raw) - set(_TOP_KEYS))
+    if unknown:
+        raise ConfigError(f"unknown key(s) {', '.join(map(repr, unknown))}; valid keys: {', '.join(_TOP_KEYS)}")
+    names = raw.get("scenario", "paper_bar")
+    names = [names] if isinstance(names, str) else names
+    if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
+        raise _fail("scenario", "a scenario name or .toml path, or a list of them", raw.get("scenario"))
+    scenarios = tuple(load_scenario(n if not n.endswith(".toml") else base_dir / n) for n in names)
+    if len({s.name for s in scenarios}) != len(scenarios):
+        raise _fail("scenario", "scenarios with distinct names", names)
+    gains = raw.get("gains", ["relaxed", "lqr"])
+    if not isinstance(gains, list) or not gains or not all(isinstance(g, str) for g in gains) \
+            or len(set(gains)) != len(gains):
+        raise _fail("gains", "a non-empty list of distinct gain names", gains)
+    overrides = raw.get("overrides", {})
+    if not isinstance(overrides, dict):
+        raise _fail("overrides", "a table of dotted paths", overrides)
+    for key in overrides:
+        _check_path(key, f"overrides.{key}")
+    axes_raw = raw.get("axes", [])
+    if not isinstance(axes_raw, list):
+        raise _fail("axes", "an array of tables ([[axes]])", axes_raw)
+    axes = tuple(_parse_axis(a, k) for k, a in enumerate(axes_raw))
+    paths = [a.path for a in axes] + list(overrides)
+    if len(set(paths)) != len(paths):
+        raise _fail("axes", "each field swept or overridden once", paths)
+    random = raw.get("random", {})
+    if not isinstance(random, dict) or sorted(set(random) - {"samples", "seed"}):
+        raise _fail("random", "a table with samples and seed", random)
+    samples, sample_seed = random.get("samples", 0), random.get("seed", 0)
+    for name, v in (("random.samples", samples), ("random.seed", sample_seed)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            raise _fail(name, "an integer >= 0", v)
+    if any(a.is_random for a in axes) and samples < 1:
+        raise ConfigError("random.samples: random axes need samples >= 1 (in a [random] table); received "
+                          f"{samples}")
+    if samples and not any(a.is_random for a in axes):
+        raise ConfigError(f"random.samples = {samples} but no axis has a distribution")
+    duration = raw.get("duration")
+    if duration is not None and (isinstance(duration, bool) or not isinstance(duration, int | float)
+                                 or not math.isfinite(duration) or duration <= 0):
+        raise _fail("duration", "a finite number of seconds > 0", duration)
+    record = raw.get("record_rrd", False)
+    if not isinstance(record, bool):
+        raise _fail("record_rrd", "true or false", record)
+    preset_name = raw.get("preset")
+    if preset_name is not None and not isinstance(preset_name, str):
+        raise _fail("preset", "a preset name", preset_name)
+    return SweepSpec(
+        name=str(raw.get("name", default_name)), scenarios=scenarios, preset=preset_name, gains=tuple(gains),
+        ics=_int_list(raw.get("ics", [0]), "ics"),
+        seeds=_int_list(raw["seeds"], "seeds") if "seeds" in raw else None,
+        duration=None if duration is None else float(duration), record_rrd=record,
+        overrides=tuple((k, _freeze(v)) for k, v in overrides.items()), axes=axes, samples=samples,
+        sample_seed=sample_seed, description=str(raw.get("description", "")))
+
+
+def plan_points(spec: SweepSpec) -> list[dict[str, Any]]:
+    """The sweep's points: each a mapping dotted path → value (grid product × random samples, in file order)."""
+    grid = [a for a in spec.axes if not a.is_random]
+    randoms = [a for a in spec.axes if a.is_random]
+    rng = np.random.default_rng(spec.sample_seed)
+    draws = [a.draw(rng, spec.samples) for a in randoms]
+    samples = [{a.path: float(d[i]) for a, d in zip(randoms, draws, strict=True)} for i in range(spec.samples)] \
+        if randoms else [{}]
+    points = []
+    for combo in itertools.product(*(a.values for a in grid)):
+        base = {a.path: v for a, v in zip(grid, combo, strict=True)}
+        points += [{**base, **sample} for sample in samples]
+    return points
+
+
+@dataclass(frozen=True)
+class PlannedRun:
+    """A task and what the results table says of it: its point's index and values, its scenario."""
+
+    task: RunTask
+    point: int
+    values: dict[str, Any]
+    scenario: str
+
+
+def plan_runs(spec: SweepSpec, out: Path, design_cache: Path, log=lambda _m: None) -> list[PlannedRun]:
+    """Every run of the sweep, with the designs obtained (cached per design-relevant hash) before it returns."""
+    from controller.config import hash_config
+    from experiments.design import find_cached_design_dir, obtain_design
+
+    designs: dict[str, tuple[str, Any]] = {}
+    planned = []
+    fixed = dict(spec.overrides)
+    for base in spec.scenarios:
+        for p_index, point in enumerate(plan_points(spec)):
+            overrides = {**fixed, **point}
+            try:
+                scenario = apply_overrides(base, overrides) if overrides else base
+            except (ConfigError, TypeError) as exc:
+                raise ConfigError(f"point {p_index} ({_describe_point(point)}): {exc}") from exc
+            config = scenario.design_config(spec.preset)
+            digest = hash_config(config)
+            if digest not in designs:
+                directory = find_cached_design_dir(config, design_cache)
+                design, _ = obtain_design(config, directory, log)
+                designs[digest] = (str(directory / "design.npz"), design)
+            design_path, design = designs[digest]
+            bad = [g for g in spec.gains if g not in design.gains]
+            if bad:
+                raise ConfigError(f"gains: {bad} not in the design; it has {', '.join(design.gains)}")
+            n_ics = design.x0.shape[0]
+            if any(i >= n_ics for i in spec.ics):
+                raise ConfigError(f"ics: {list(spec.ics)} out of range; {scenario.name} has {n_ics} initial "
+                                  f"conditions, 0..{n_ics - 1}")
+            duration = spec.duration if spec.duration is not None else scenario.run.duration
+            point_tag = hashlib.sha256(repr(sorted(point.items())).encode()).hexdigest()[:6]
+            prefix = f"{base.name}_" if len(spec.scenarios) > 1 else ""
+            for gain, ic, seed in itertools.product(spec.gains, spec.ics, spec.seeds or (scenario.run.seed,)):
+                name = f"{prefix}p{p_index:04d}-{point_tag}_{gain}_ic{ic}_s{seed}"
+                task = RunTask(name=name, folder=str(out / "runs" / name), scenario=base, design_path=design_path,
+                               design_hash=digest, gain=gain, ic=ic, seed=seed, duration=duration,
+                               overrides=tuple(overrides.items()),
+                               rrd_path=str(out / "runs" / name / "run.rrd") if spec.record_rrd else None)
+                planned.append(PlannedRun(task, p_index, point, base.name))
+        log(f"{base.name}: {len(designs)} design(s) so far for {len(plan_points(spec))} point(s)")
+    return planned
+
+
+def _describe_point(point: dict) -> str:
+    return ", ".join(f"{k} = {v!r}" for k, v in point.items()) or "the base scenario"
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="coopsim sweep", description=__doc__.split("\n\n")[0])
+    p.add_argument("sweep", type=Path, nargs="?", help="the sweep file (.toml); see sweeps/")
+    p.add_argument("--out", type=Path, help="output directory (default results/sweeps/<file stem>)")
+    p.add_argument("--design-cache", type=Path, default=None,
+                   help="the design cache (default results/designs, shared with coopsim design/simulate)")
+    p.add_argument("--rrd", action="store_true", help="write a rerun recording per run (overrides record_rrd)")
+    p.add_argument("--fields", action="store_true", help="list the scenario fields an axis can sweep, and exit")
+    add_executor_arguments(p)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    from experiments.design import DESIGN_CACHE
+    from experiments.sweep_report import (
+        collect_rows,
+        draw_sweep_figures,
+        format_sweep_md,
+        write_results_parquet,
+    )
+    from experiments.threads import limit_blas_threads
+
+    args = _parser().parse_args(argv)
+    if args.fields:
+        print("\n".join(list_scenario_fields()))
+        return 0
+
+    def log(msg: str) -> None:
+        print(f"[{time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
+
+    t0 = time.perf_counter()
+    try:
+        if args.sweep is None:
+            raise ConfigError("expected a sweep file (SWEEP.toml); received none (see sweeps/)")
+        spec = read_sweep(args.sweep)
+        if args.rrd:
+            spec = SweepSpec(**{**spec.__dict__, "record_rrd": True})
+        choice = executor_choice_from_args(args)
+        out = args.out or Path("results") / "sweeps" / args.sweep.stem
+        if out.exists() and not out.is_dir():
+            raise ConfigError(f"--out {str(out)!r} is a file; expected a directory")
+        limit_blas_threads(1)
+        planned = plan_runs(spec, out, args.design_cache or DESIGN_CACHE, log)
+    except CoopsimError as exc:
+        print(f"coopsim sweep: {exc}", file=sys.stderr)
+        return 2
+    write_json_atomic(out / "sweep.json", {
+        "name": spec.name, "file": str(args.sweep), "scenarios": [s.name for s in spec.scenarios],
+        "gains": list(spec.gains), "ics": list(spec.ics), "axes": [a.__dict__ for a in spec.axes],
+        "samples": spec.samples, "sample_seed": spec.sample_seed, "runs": len(planned)})
+    try:
+        batch = run_batch([p.task for p in planned], choice, log)
+    except BatchInterrupted as exc:
+        log(f"interrupted: {len(exc.result.rows)} of {len(planned)} runs complete and kept in {out / 'runs'}; run "
+            "the same command again to finish the rest")
+        return 130
+    rows = collect_rows(planned, batch.rows)
+    write_results_parquet(out / "results.parquet", rows)
+    write_text_atomic(out / "summary.md", format_sweep_md(spec, rows, time.perf_counter() - t0, len(batch.skipped)))
+    figures = draw_sweep_figures(out, spec, rows)
+    bad = [r for r in rows if r["status"] != "ok"]
+    log(f"wrote {out / 'results.parquet'}, {out / 'summary.md'} and {len(figures)} figures: {len(rows)} runs "
+        f"({len(batch.skipped)} reused), {len(bad)} failed or stopped abnormally; "
+        f"{time.perf_counter() - t0:.0f} s in all")
+    return 1 if bad else 0
+
+
+def read_results(path: str | Path) -> list[dict]:
+    """``results.parquet`` back as a list of rows (dicts)."""
+    import pyarrow.parquet as pq
+
+    return pq.read_table(path).to_pylist()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+
+__all__ = ["Axis", "SweepSpec", "build_sweep", "main", "plan_points", "plan_runs", "read_results",
+           "read_sweep"]

@@ -1,0 +1,234 @@
+"""The outputs of ``coopsim sweep``: its results table (``results.parquet``), ``summary.md`` and figures.
+
+A row holds a run's parameters (scenario, gain, ic, seed, duration, the point's index and one column per swept
+axis), its status (``ok``, ``abnormal``: stopped by a safety check, ``failed``: raised), its error, and every scalar
+of its ``summary.json`` (:mod:`sim.summary`), with the lists reduced to their largest entry
+(``final_goal_error_max``, ``peak_torque_ratio_max``) and ``platform_travel`` flattened.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from coopsim.atomic import atomic_path
+
+#: the metrics summary.md and the figures show: key -> (label, unit, scale to the unit)
+HEADLINE = {
+    "peak_axial_force": ("peak internal force", "N", 1.0),
+    "rms_axial_force": ("RMS internal force", "N", 1.0),
+    "max_formation_error": ("max formation error", "mm", 1000.0),
+    "max_tracking_error": ("max tracking error", "mm", 1000.0),
+    "final_goal_error_max": ("final goal error (worst robot)", "mm", 1000.0),
+    "time_to_goal": ("time to within 1 cm of the goal", "s", 1.0),
+}
+PARAMS = ("name", "scenario", "point", "gain", "ic", "seed", "duration", "design_hash")
+
+
+def axis_column(path: str) -> str:
+    return f"axis:{path}"
+
+
+def _scalar(value):
+    if isinstance(value, list | tuple | dict):
+        return json.dumps(value)
+    return value
+
+
+def collect_rows(planned, batch_rows: dict[str, dict]) -> list[dict]:
+    """One row per planned run (see the module docstring), in plan order."""
+    rows = []
+    for p in planned:
+        t = p.task
+        result = batch_rows.get(t.name, {"error": "not run"})
+        row = {"name": t.name, "scenario": p.scenario, "point": p.point, "gain": t.gain, "ic": t.ic, "seed": t.seed,
+               "duration": t.duration, "design_hash": t.design_hash[:12]}
+        row.update({axis_column(k): _scalar(v) for k, v in p.values.items()})
+        if "error" in result:
+            row.update(status="failed", error=result["error"], stop_reason=None)
+        else:
+            row.update(status="abnormal" if result.get("failed") else "ok", error=None)
+            for key, value in result.items():
+                if key in ("name", "scene", "gain", "ic", "seed"):
+                    continue
+                if key == "platform_travel":
+                    row["platform_travel_distance"] = value["distance"]
+                    row["platform_travel_yaw_deg"] = value["yaw_deg"]
+                elif key in ("final_goal_error", "peak_torque_ratio"):
+                    row[f"{key}_max"] = None if value is None else float(np.max(value))
+                elif not isinstance(value, list | dict):
+                    row[key] = value
+        rows.append(row)
+    return rows
+
+
+def write_results_parquet(path: Path, rows: list[dict]) -> None:
+    """``rows`` as a parquet table (columns: the union of the rows' keys, first seen first), atomically."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    columns = list(dict.fromkeys(k for r in rows for k in r))
+    table = pa.table({c: [r.get(c) for r in rows] for c in columns})
+    with atomic_path(path) as tmp:
+        pq.write_table(table, tmp)
+
+
+def _escape(text) -> str:
+    return str(text).replace("|", "\\|")
+
+
+def _fmt(v: float | None) -> str:
+    return "–" if v is None or not math.isfinite(v) else f"{v:.3g}"
+
+
+def _stats_cells(rows: list[dict], key: str, scale: float) -> list[str]:
+    values = np.array([r[key] * scale for r in rows if r.get(key) is not None and r["status"] != "failed"], float)
+    if values.size == 0:
+        return ["–"] * 4
+    p5, p50, p95 = np.percentile(values, [5, 50, 95])
+    return [_fmt(values.mean()), _fmt(p5), _fmt(p50), _fmt(p95)]
+
+
+def _groups(rows: list[dict]) -> list[tuple[str, list[dict]]]:
+    keys = list(dict.fromkeys((r["scenario"], r["gain"]) for r in rows))
+    multi = len({k[0] for k in keys}) > 1
+    return [(f"{s} / {g}" if multi else g, [r for r in rows if (r["scenario"], r["gain"]) == (s, g)])
+            for s, g in keys]
+
+
+def _bins(axis, rows: list[dict]) -> list[tuple[str, list[dict]]]:
+    """Grid axes: one bin per value; random axes: quartiles of the samples, and all of them."""
+    col = axis_column(axis.path)
+    if not axis.is_random:
+        return [(_escape(_scalar(v)), [r for r in rows if r[col] == _scalar(v)]) for v in axis.values]
+    values = np.array([r[col] for r in rows], float)
+    edges = np.quantile(values, [0, 0.25, 0.5, 0.75, 1.0])
+    out = []
+    for k in range(4):
+        lo, hi = edges[k], edges[k + 1]
+        inside = [r for r in rows if lo <= r[col] < hi or (k == 3 and r[col] == hi)]
+        out.append((f"[{lo:.4g}, {hi:.4g}{']' if k == 3 else ')'}", inside))
+    return out + [("all", rows)]
+
+
+def format_sweep_md(spec, rows: list[dict], wall_time: float, skipped: int) -> str:
+    """summary.md: per axis and metric a table of (scenario /) gain × axis value: runs, success, statistics."""
+    status = {s: sum(r["status"] == s for r in rows) for s in ("ok", "abnormal", "failed")}
+    lines = [f"# coopsim sweep — `{_escape(spec.name)}`", ""]
+    if spec.description:
+        lines += [spec.description, ""]
+    lines += [f"{len(rows)} runs ({status['ok']} ok, {status['abnormal']} stopped abnormally, {status['failed']} "
+              f"failed; {skipped} reused from an earlier call); scenarios: "
+              f"{', '.join(s.name for s in spec.scenarios)}; gains: {', '.join(spec.gains)}; initial conditions: "
+              f"{', '.join(map(str, spec.ics))}; wall time {wall_time:.0f} s.", ""]
+    if spec.overrides:
+        lines += ["Fixed overrides: " + ", ".join(f"`{k}` = {_escape(v)}" for k, v in spec.overrides) + ".", ""]
+    lines += ["Columns: runs, ok (normal end) and at goal (within 1 cm at the end) in %, then mean, 5th, 50th and "
+              "95th percentile over the runs that did not fail (time to goal: over those that reached it).", ""]
+    axes = spec.axes or ()
+    if not axes:
+        lines += _metric_tables("(no axis)", rows)
+    for axis in axes:
+        what = (f"grid {len(axis.values)} values" if not axis.is_random else
+                f"{axis.distribution} {', '.join(f'{p:g}' for p in axis.params)}, {spec.samples} samples")
+        lines += [f"## `{axis.path}` ({what})", ""]
+        lines += _metric_tables(axis.path, rows, axis)
+    bad = [r for r in rows if r["status"] != "ok"]
+    if bad:
+        lines += ["## Failed or abnormal runs", ""]
+        lines += [f"- {r['name']}: {r['status']} — {_escape(r['error'] or r.get('stop_reason'))}" for r in bad]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _metric_tables(label: str, rows: list[dict], axis=None) -> list[str]:
+    lines = []
+    for key, (name, unit, scale) in HEADLINE.items():
+        if "axial" in key and not any(r.get("has_object") for r in rows):
+            continue
+        lines += [f"### {name} [{unit}]", "", f"| gain | {_escape(label)} | runs | ok % | at goal % | mean | p5 | "
+                  "p50 | p95 |", "|---|---|---|---|---|---|---|---|---|"]
+        for group, g_rows in _groups(rows):
+            for value, b_rows in ([("all", g_rows)] if axis is None else _bins(axis, g_rows)):
+                n = len(b_rows)
+                if n == 0:
+                    continue
+                ok = 100.0 * sum(r["status"] == "ok" for r in b_rows) / n
+                at_goal = 100.0 * sum(r.get("time_to_goal") is not None for r in b_rows) / n
+                cells = _stats_cells(b_rows, key, scale)
+                lines.append(f"| {_escape(group)} | {value} | {n} | {ok:.0f} | {at_goal:.0f} | " + " | ".join(cells)
+                             + " |")
+        lines.append("")
+    return lines
+
+
+def draw_sweep_figures(out: Path, spec, rows: list[dict]) -> list[Path]:
+    """``axis_<path>.png`` per axis (each headline metric against it, per (scenario /) gain: grid axes as median
+    with the 5–95 % band, random axes as points) and ``distributions.png`` (histograms) when an axis is random."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    metrics = [k for k in HEADLINE if "axial" not in k or any(r.get("has_object") for r in rows)]
+    written = []
+    for axis in spec.axes:
+        col = axis_column(axis.path)
+        if not all(isinstance(r[col], int | float) for r in rows):
+            continue  # a non-numeric axis (e.g. ic_shifts) has its table in summary.md, not a figure
+        fig, axs = plt.subplots(2, math.ceil(len(metrics) / 2), figsize=(5 * math.ceil(len(metrics) / 2), 7),
+                                squeeze=False)
+        for ax, key in zip(axs.flat, metrics, strict=False):
+            name, unit, scale = HEADLINE[key]
+            for group, g_rows in _groups(rows):
+                pts = [(r[col], r[key] * scale) for r in g_rows if r.get(key) is not None and r["status"] != "failed"]
+                if not pts:
+                    continue
+                x, y = np.array(pts).T
+                if axis.is_random:
+                    ax.plot(x, y, ".", alpha=0.6, label=group)
+                else:
+                    xs = sorted(set(x))
+                    q = np.array([np.percentile(y[x == v], [5, 50, 95]) for v in xs])
+                    ax.plot(xs, q[:, 1], "o-", label=group)
+                    ax.fill_between(xs, q[:, 0], q[:, 2], alpha=0.2)
+            ax.set_xscale("log" if axis.log_scale else "linear")
+            ax.set_xlabel(axis.path)
+            ax.set_ylabel(f"{name} [{unit}]")
+            ax.grid(True, alpha=0.3)
+        for ax in list(axs.flat)[len(metrics):]:
+            ax.axis("off")
+        axs.flat[0].legend(fontsize=8)
+        fig.suptitle(f"{spec.name}: metrics against {axis.path}")
+        path = out / f"axis_{axis.path.replace('.', '_')}.png"
+        _save(fig, path)
+        plt.close(fig)
+        written.append(path)
+    if any(a.is_random for a in spec.axes):
+        fig, axs = plt.subplots(2, math.ceil(len(metrics) / 2), figsize=(5 * math.ceil(len(metrics) / 2), 7),
+                                squeeze=False)
+        for ax, key in zip(axs.flat, metrics, strict=False):
+            name, unit, scale = HEADLINE[key]
+            for group, g_rows in _groups(rows):
+                y = [r[key] * scale for r in g_rows if r.get(key) is not None and r["status"] != "failed"]
+                if y:
+                    ax.hist(y, bins=20, alpha=0.5, label=group)
+            ax.set_xlabel(f"{name} [{unit}]")
+            ax.set_ylabel("runs")
+        for ax in list(axs.flat)[len(metrics):]:
+            ax.axis("off")
+        axs.flat[0].legend(fontsize=8)
+        fig.suptitle(f"{spec.name}: distributions over {spec.samples} samples")
+        path = out / "distributions.png"
+        _save(fig, path)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+def _save(fig, path: Path) -> None:
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, bbox_inches="tight", format="png")
