@@ -1,0 +1,171 @@
+"""``coopsim sweep`` end to end (6 runs of 2 s on the local pool and on a Dask LocalCluster: the same rows but for
+wall times), resume (complete runs skipped, a corrupted one redone), Ctrl-C to the process (finished runs kept, no
+temporary files, the next call finishes), and the sweep file's errors."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from coopsim.errors import ConfigError
+from experiments import sweep
+from experiments.sweep_report import format_sweep_md
+from sim.scenario import list_scenario_fields
+
+SIX_RUNS = """
+scenario = "paper_free"
+preset = "fast"
+gains = ["relaxed", "lqr"]
+ics = [0]
+duration = 2.0
+
+[[axes]]
+path = "design.q_bar"
+values = [100.0, 1000.0, 10000.0]
+"""
+WALL = {"wall_time", "real_time_factor"}
+
+
+def _strip(rows):
+    return [{k: v for k, v in r.items() if k not in WALL} for r in rows]
+
+
+@pytest.fixture(scope="module")
+def six_runs(tmp_path_factory):
+    base = tmp_path_factory.mktemp("sweep")
+    (base / "six.toml").write_text(SIX_RUNS)
+    cache = base / "designs"
+    pool = base / "pool"
+    assert sweep.main([str(base / "six.toml"), "--out", str(pool), "--design-cache", str(cache), "--jobs", "2"]) == 0
+    return base, cache, pool
+
+
+def test_six_runs_on_the_pool_and_on_dask_give_the_same_rows(six_runs):
+    base, cache, pool = six_runs
+    dask = base / "dask"
+    assert sweep.main([str(base / "six.toml"), "--out", str(dask), "--design-cache", str(cache), "--jobs", "2",
+                       "--dask-local"]) == 0
+    rows_pool, rows_dask = sweep.read_results(pool / "results.parquet"), sweep.read_results(dask / "results.parquet")
+    assert len(rows_pool) == 6 and {r["status"] for r in rows_pool} == {"ok"}
+    assert _strip(rows_pool) == _strip(rows_dask)
+    # a q̄ sweep designs once per value; the LQR baseline does not depend on q̄, the relaxed gain does
+    assert len(list(cache.glob("*/design.npz"))) == 3
+    by = {(r["gain"], r["axis:design.q_bar"]): r for r in rows_pool}
+    assert by[("lqr", 100.0)]["max_formation_error"] == by[("lqr", 10000.0)]["max_formation_error"]
+    assert by[("relaxed", 100.0)]["max_formation_error"] != by[("relaxed", 10000.0)]["max_formation_error"]
+    text = (pool / "summary.md").read_text()
+    assert "| gain | design.q_bar | runs | ok % |" in text and "| relaxed | 10000.0 | 1 | 100 |" in text
+    assert (pool / "axis_design_q_bar.png").read_bytes()[:4] == b"\x89PNG"
+    assert not list(pool.rglob("run.rrd")), "sweeps write no recordings by default"
+    assert not list(pool.rglob("*.tmp*"))
+
+
+def test_resume_skips_complete_runs_and_redoes_a_corrupted_one(six_runs, capsys):
+    base, cache, pool = six_runs
+    args = [str(base / "six.toml"), "--out", str(pool), "--design-cache", str(cache), "--jobs", "1"]
+    before = sweep.read_results(pool / "results.parquet")
+    capsys.readouterr()
+    assert sweep.main(args) == 0
+    assert "6 runs: 6 already complete (skipped), 0 to run" in capsys.readouterr().err
+    runs = sorted((pool / "runs").iterdir())
+    npz = runs[0] / "run.npz"
+    npz.write_bytes(npz.read_bytes()[: npz.stat().st_size // 2])  # truncated
+    (runs[1] / "summary.json").unlink()  # missing
+    assert sweep.main(args) == 0
+    assert "6 runs: 4 already complete (skipped), 2 to run" in capsys.readouterr().err
+    assert _strip(sweep.read_results(pool / "results.parquet")) == _strip(before)
+    assert np.load(npz)["t"].size > 0
+
+
+def test_sigint_keeps_finished_runs_and_the_next_call_finishes(tmp_path, six_runs):
+    _, cache, _ = six_runs
+    toml = tmp_path / "five.toml"
+    # five LQR runs of 30 s (~1–2 s of wall time each) on one process: the signal comes while runs are left
+    toml.write_text('scenario = "paper_free"\npreset = "fast"\ngains = ["lqr"]\nics = [0, 1, 2, 3, 4]\n'
+                    'duration = 30.0\n')
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "experiments.cli", "sweep", str(toml), "--out", str(out), "--design-cache",
+           str(cache), "--jobs", "1"]
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not list(out.glob("runs/*/manifest.json")):
+        assert proc.poll() is None and time.monotonic() < deadline, "no run finished"
+        time.sleep(0.02)
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    err = proc.communicate(timeout=30)[1]
+    assert proc.returncode == 130, err
+    assert time.monotonic() - t0 < 5.0
+    finished = sorted(p.name for p in (out / "runs").iterdir())
+    assert 1 <= len(finished) < 5, finished
+    assert not list(out.rglob("*.tmp*")) and not [p for p in (out / "runs").iterdir() if p.name.startswith(".")]
+    assert "interrupted" in err
+    done = subprocess.run(cmd, stderr=subprocess.PIPE, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert f"5 runs: {len(finished)} already complete (skipped), {5 - len(finished)} to run" in done.stderr
+    assert len(sweep.read_results(out / "results.parquet")) == 5
+
+
+def test_an_unknown_axis_path_lists_the_valid_fields():
+    with pytest.raises(ConfigError, match=r"unknown scenario field 'object.mas'; valid fields: .*object\.mass") as e:
+        sweep.build_sweep({"axes": [{"path": "object.mas", "values": [1.0]}]})
+    assert all(f in str(e.value) for f in list_scenario_fields())
+    with pytest.raises(ConfigError, match="overrides.imperfections.sensor_noise: unknown scenario field"):
+        sweep.build_sweep({"overrides": {"imperfections.sensor_noise": 0.1}})
+
+
+def test_an_axis_with_grid_values_and_a_distribution_is_refused():
+    with pytest.raises(ConfigError, match="either grid values or a distribution, not both"):
+        sweep.build_sweep({"axes": [{"path": "object.mass", "values": [1.0, 2.0], "distribution": "uniform",
+                                     "low": 1.0, "high": 2.0}], "random": {"samples": 3}})
+    with pytest.raises(ConfigError, match="a normal distribution takes mean and std; received high, low"):
+        sweep.build_sweep({"axes": [{"path": "object.mass", "distribution": "normal", "low": 1, "high": 2}],
+                           "random": {"samples": 3}})
+    with pytest.raises(ConfigError, match="random axes need samples >= 1"):
+        sweep.build_sweep({"axes": [{"path": "object.mass", "distribution": "uniform", "low": 1, "high": 2}]})
+
+
+def test_random_samples_are_seeded_and_inside_their_distribution():
+    raw = {"axes": [{"path": "object.mass", "distribution": "uniform", "low": 1.5, "high": 2.5},
+                    {"path": "design.q_bar", "distribution": "log-uniform", "low": 10.0, "high": 1e5},
+                    {"path": "run.platform_gain", "distribution": "normal", "mean": 8.0, "std": 0.5},
+                    {"path": "impedance.rot_stiffness", "values": [300.0, 400.0]}],
+           "random": {"samples": 400, "seed": 3}}
+    points = sweep.plan_points(sweep.build_sweep(raw))
+    assert len(points) == 800 and points == sweep.plan_points(sweep.build_sweep(raw))
+    assert points != sweep.plan_points(sweep.build_sweep({**raw, "random": {"samples": 400, "seed": 4}}))
+    mass = np.array([p["object.mass"] for p in points])
+    qbar = np.log10([p["design.q_bar"] for p in points])
+    gain = np.array([p["run.platform_gain"] for p in points])
+    assert mass.min() >= 1.5 and mass.max() < 2.5 and qbar.min() >= 1 and qbar.max() < 5
+    assert abs(np.median(qbar) - 3.0) < 0.3 and abs(gain.mean() - 8.0) < 0.1 and abs(gain.std() - 0.5) < 0.1
+    # the grid axis crosses every sample
+    assert [p["impedance.rot_stiffness"] for p in points[:2]] == [300.0, 300.0]
+
+
+def test_summary_escapes_pipes_in_labels():
+    spec = sweep.build_sweep({"name": "a|b", "axes": [{"path": "design.q_bar", "values": [1.0]}]})
+    row = {"name": "r", "scenario": "paper_bar", "gain": "relaxed", "status": "ok", "axis:design.q_bar": 1.0,
+           "has_object": True, "peak_axial_force": 1.0, "time_to_goal": None}
+    failed = {**row, "name": "r|2", "status": "failed", "error": "ValueError: x | y"}
+    text = format_sweep_md(spec, [row, failed], 1.0, 0)
+    assert "`a\\|b`" in text and "- r|2: failed — ValueError: x \\| y" in text
+    table = [line for line in text.splitlines() if line.startswith("| relaxed")]
+    assert table and all(line.count("|") - line.count("\\|") == 10 for line in table)
+
+
+def test_shipped_sweep_files_are_valid():
+    root = Path(__file__).parents[1] / "sweeps"
+    qbar = sweep.read_sweep(root / "qbar.toml")
+    values = next(a.values for a in qbar.axes if a.path == "design.q_bar")
+    assert max(values) / min(values) >= 1e4 and min(values) < 1000 < max(values)
+    assert set(qbar.gains) == {"relaxed", "lqr"}
+    robust = sweep.read_sweep(root / "robustness.toml")
+    n = len(sweep.plan_points(robust)) * len(robust.gains) * len(robust.ics) * len(robust.seeds or (0,))
+    assert n >= 200 and set(robust.gains) == {"relaxed", "lqr"}
