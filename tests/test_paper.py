@@ -116,3 +116,69 @@ def test_bad_arguments_are_refused(capsys):
     assert "unknown preset 'nope'" in capsys.readouterr().err
     assert paper.main(["--scenes", "moon"]) == 2
     assert "unknown scene/gain ['moon']; scenes: free, bar" in capsys.readouterr().err
+
+
+# --- issue 14: the paper's batch on the runner (resume, Ctrl-C, manifest, argument checks before the design) -----
+SMALL = ["--preset", "fast", "--scenes", "free", "--gains", "lqr", "--max-duration", "1", "--jobs", "1"]
+
+
+def test_bad_ics_and_durations_are_refused_before_the_design(tmp_path, monkeypatch, capsys):
+    def refuse(*_):
+        raise AssertionError("the design ran before the arguments were checked")
+
+    monkeypatch.setattr("experiments.design.run_design", refuse)
+    assert paper.main([*SMALL, "--ics", "9", "--out", str(tmp_path / "a")]) == 2
+    assert "--ics [9] out of range: the scenario has 5 initial conditions, 0..4" in capsys.readouterr().err
+    assert paper.main(["--preset", "fast", "--max-duration", "0", "--out", str(tmp_path / "b")]) == 2
+    assert "--max-duration must be a finite number of seconds > 0; received 0.0" in capsys.readouterr().err
+    assert paper.main([*SMALL, "--jobs", "0", "--out", str(tmp_path / "c")]) == 2
+    (tmp_path / "file").write_text("x")
+    assert paper.main([*SMALL, "--out", str(tmp_path / "file")]) == 2
+    assert "is a file" in capsys.readouterr().err
+
+
+def test_repeated_ics_are_merged_resumed_and_stale_outputs_marked(tmp_path, capsys):
+    out = tmp_path / "p"
+    assert paper.main([*SMALL, "--ics", "0", "0", "1", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["table"]["free"]["lqr"]["runs"] == 2 and sorted(summary["runs"]) == ["free_lqr_ic0", "free_lqr_ic1"]
+    assert "repeated values merged" in capsys.readouterr().err
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["complete"] and manifest["runs"] == ["free_lqr_ic0", "free_lqr_ic1"] and manifest["stale"] == []
+    assert {"summary.json", "summary.md", "free_lqr_ic0.rrd", "fig4_paths_free.png"} <= set(manifest["files"])
+    # a smaller call into the same folder: the finished run is reused, the other is marked stale
+    assert paper.main([*SMALL, "--ics", "0", "--out", str(out)]) == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["skipped"] == ["free_lqr_ic0"] and manifest["runs"] == ["free_lqr_ic0"]
+    assert manifest["stale"] == ["free_lqr_ic1.rrd", "runs/free_lqr_ic1"]
+    assert list(json.loads((out / "summary.json").read_text())["runs"]) == ["free_lqr_ic0"]
+
+
+def test_sigint_stops_the_paper_keeps_finished_runs_and_the_next_call_resumes(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "p"
+    # five LQR runs of 30 s (~1–2 s of wall time each) on one process
+    args = ["--preset", "fast", "--scenes", "free", "--gains", "lqr", "--max-duration", "30", "--jobs", "1",
+            "--out", str(out)]
+    proc = subprocess.Popen([sys.executable, "-m", "experiments.cli", "paper", *args], stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.monotonic() + 180
+    while not list(out.glob("runs/*/manifest.json")):
+        assert proc.poll() is None and time.monotonic() < deadline, "no run finished"
+        time.sleep(0.02)
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    err = proc.communicate(timeout=30)[1]
+    assert proc.returncode == 130, err
+    assert time.monotonic() - t0 < 5.0
+    finished = sorted(p.name for p in (out / "runs").iterdir())
+    assert 1 <= len(finished) < 5 and not list(out.rglob("*.tmp*")), finished
+    assert not (out / "summary.json").exists()
+    assert json.loads((out / "manifest.json").read_text())["complete"] is False
+    assert paper.main(args) == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["skipped"] == finished and len(manifest["runs"]) == 5

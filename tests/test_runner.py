@@ -1,0 +1,123 @@
+"""The batch runner: a run's folder is one unit (complete only with its manifest, hash and file sizes), broken or
+foreign folders are redone, temporary folders are cleaned, the executor choice is checked, and the numba kernels'
+warm-up compiles exactly what a run uses (so a worker compiles once, not per run)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from controller.config import preset
+from coopsim.errors import ConfigError
+from experiments import runner
+from experiments.design import obtain_design
+from sim.scenario import load_scenario
+
+
+@pytest.fixture(scope="module")
+def design(tmp_path_factory):
+    directory = tmp_path_factory.mktemp("design")
+    d, meta = obtain_design(preset("fast"), directory)
+    return directory / "design.npz", meta["config_hash"]
+
+
+def _task(folder: Path, design, **kw) -> runner.RunTask:
+    path, digest = design
+    values = {"name": folder.name, "folder": str(folder), "scenario": load_scenario("paper_free"),
+              "design_path": str(path), "design_hash": digest, "gain": "lqr", "ic": 0, "seed": 0, "duration": 0.5}
+    return runner.RunTask(**{**values, **kw})
+
+
+def test_a_run_writes_one_complete_folder_and_is_recognised(tmp_path, design):
+    task = _task(tmp_path / "runs" / "a", design)
+    assert runner.read_complete_run(task) is None
+    row = runner.execute_run(task)
+    assert row["name"] == "a" and row["stop_reason"] == "duration"
+    folder = Path(task.folder)
+    assert sorted(p.name for p in folder.iterdir()) == ["manifest.json", "run.npz", "summary.json"]
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert manifest["complete"] and manifest["config_hash"] == task.config_hash()
+    assert runner.read_complete_run(task) == row
+    assert not [p for p in folder.parent.iterdir() if p.name.startswith(".")], "a temporary folder was left"
+    # another seed, gain or overrides is another configuration: the folder is not reused
+    other = _task(folder, design, overrides=(("run.platform_gain", 6.0),))
+    assert other.config_hash() != task.config_hash() and runner.read_complete_run(other) is None
+    # redoing a run swaps the new folder in whole
+    runner.execute_run(other)
+    assert runner.read_complete_run(other) is not None and runner.read_complete_run(task) is None
+
+
+def test_broken_folders_are_not_complete(tmp_path, design):
+    task = _task(tmp_path / "b", design)
+    runner.execute_run(task)
+    npz = Path(task.folder) / "run.npz"
+    data = npz.read_bytes()
+    npz.write_bytes(data[:-10])
+    assert runner.read_complete_run(task) is None
+    npz.write_bytes(data)
+    assert runner.read_complete_run(task) is not None
+    (Path(task.folder) / "manifest.json").write_text("{not json")
+    assert runner.read_complete_run(task) is None
+
+
+def test_an_external_recording_is_part_of_the_run(tmp_path, design):
+    task = _task(tmp_path / "runs" / "c", design, rrd_path=str(tmp_path / "c.rrd"))
+    runner.execute_run(task)
+    assert (tmp_path / "c.rrd").stat().st_size > 1000 and not (tmp_path / "runs" / "c" / "run.rrd").exists()
+    assert runner.read_complete_run(task) is not None
+    (tmp_path / "c.rrd").unlink()
+    assert runner.read_complete_run(task) is None
+
+
+def test_temporary_folders_of_a_killed_call_are_removed(tmp_path, design):
+    task = _task(tmp_path / "runs" / "d", design)
+    stale = tmp_path / "runs" / f".d{runner.TMP_MARK}dead"
+    stale.mkdir(parents=True)
+    (stale / "run.npz").write_bytes(b"partial")
+    result = runner.run_batch([task], runner.ExecutorChoice(jobs=1))
+    assert not stale.exists() and result.rows["d"]["stop_reason"] == "duration" and not result.failed
+    again = runner.run_batch([task], runner.ExecutorChoice(jobs=1))
+    assert again.skipped == ["d"] and again.rows["d"] == result.rows["d"]
+
+
+def test_a_failing_run_is_reported_and_writes_nothing(tmp_path, design):
+    bad = _task(tmp_path / "e", design, gain="nope")
+    result = runner.run_batch([bad], runner.ExecutorChoice(jobs=1))
+    assert result.failed == ["e"] and "nope" in result.rows["e"]["error"]
+    assert not (tmp_path / "e").exists()
+
+
+def test_executor_choice_and_duplicate_names_are_checked(tmp_path, design):
+    with pytest.raises(ConfigError, match="--jobs must be an integer >= 1; received 0"):
+        runner.ExecutorChoice(jobs=0)
+    with pytest.raises(ConfigError, match="exclude each other"):
+        runner.ExecutorChoice(dask_local=True, scheduler="tcp://127.0.0.1:8786")
+    task = _task(tmp_path / "f", design)
+    with pytest.raises(ConfigError, match="write the same folder"):
+        runner.run_batch([task, task], runner.ExecutorChoice(jobs=1))
+
+
+def test_the_warm_up_compiles_what_a_run_uses(tmp_path, design):
+    """In a fresh process with an empty numba cache, warm_worker compiles both kernels once; a run afterwards adds
+    no signature (so nothing is compiled per run)."""
+    path, _ = design
+    code = textwrap.dedent(f"""
+        from experiments.runner import warm_worker
+        warm_worker()
+        from sim import kernels
+        from controller.io import load_design
+        from sim.loop import load_plant, run_simulation
+        from sim.scenario import load_scenario
+        s = load_scenario("paper_bar")
+        run_simulation(load_design({str(path)!r}), s.sim_config(gain="lqr", duration=0.05), plant=load_plant(s.team))
+        print(len(kernels.linear_middle.signatures), len(kernels.torque_tail.signatures))
+    """)
+    env = {**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["1", "1"]
