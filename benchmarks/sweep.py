@@ -5,7 +5,9 @@
 Ideal = runs × one run's time ÷ workers, one run's time being :func:`experiments.runner.execute_run` in a warm
 process (the same work: simulate and write run.npz, summary.json, manifest.json; no recording). Each batch's wall
 time counts everything a command pays: starting the workers, loading the numba kernels, submitting, collecting.
-Memory: the resident set (RSS) of each worker after a run. The runs are paper_bar, both gains, initial conditions
+On a shared machine the workers' runs are slower than the probe's (other processes take the cores), so the script
+also prints the time the runs took inside the workers: wall − that is the runner's own cost (start, warm-up,
+submit, collect). Memory: the resident set (RSS) of each worker after a run. The runs are paper_bar, both gains, initial conditions
 0..4, two seeds (the seed only names the run here), each for the whole duration (10 s: none settles before).
 """
 
@@ -17,6 +19,18 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+# benchmarks/sim.py would shadow the sim package when this file is run as a script from its folder
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+
+
+def _timed_run(task) -> dict:
+    """Worker: :func:`execute_run`, with the seconds it took inside the worker."""
+    from experiments.runner import execute_run
+
+    t0 = time.perf_counter()
+    row = execute_run(task)
+    return {**row, "_seconds": time.perf_counter() - t0}
 
 
 def _rss_after_run(task) -> tuple[int, float]:
@@ -73,15 +87,18 @@ def main(argv: list[str] | None = None) -> int:
                               ("Dask LocalCluster", ExecutorChoice(jobs=args.workers, dask_local=True))):
             folder = tmp / label.replace(" ", "_")
             t0 = time.perf_counter()
-            result = run_batch(tasks(folder, args.runs), choice)
+            result = run_batch(tasks(folder, args.runs), choice, function=_timed_run)
             wall = time.perf_counter() - t0
             assert not result.failed and not result.skipped, result.failed
+            busy = sum(r["_seconds"] for r in result.rows.values()) / args.workers
             with open_pool(choice, lambda _m: None) as pool:
                 futures = [pool.executor.submit(_rss_after_run, t) for t in tasks(tmp / "rss", args.workers)]
                 rss = [f.result()[0] for f in futures]
             shutil.rmtree(tmp / "rss", ignore_errors=True)
-            print(f"{label:>18}: {wall:.1f} s for {args.runs} runs, overhead {100 * (wall / ideal - 1):+.1f} % "
-                  f"over the ideal; worker RSS after a run {', '.join(f'{r / 2**20:.0f}' for r in rss)} MB")
+            print(f"{label:>18}: {wall:.1f} s for {args.runs} runs, {100 * (wall / ideal - 1):+.1f} % over the ideal; "
+                  f"the runs themselves took {busy:.1f} s per worker inside the workers (a busy machine slows "
+                  f"them), so the runner's own overhead is {wall - busy:.1f} s ({100 * (wall / busy - 1):+.1f} %); "
+                  f"worker RSS after a run {', '.join(f'{r / 2**20:.0f}' for r in rss)} MB")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return 0

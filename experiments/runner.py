@@ -66,6 +66,13 @@ class RunTask:
     overrides: tuple[tuple[str, Any], ...] = ()
     rrd_path: str | None = None
 
+    def __post_init__(self) -> None:
+        # absolute paths: a worker of a cluster started elsewhere (dask worker in another folder) finds the files
+        for name in ("folder", "design_path", "rrd_path"):
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, os.path.abspath(value))
+
     def config_hash(self) -> str:
         """sha256 of everything the run's result depends on (not where it is written)."""
         content = {"scenario": repr(self.scenario), "overrides": [[k, repr(v)] for k, v in self.overrides],
@@ -355,8 +362,10 @@ class Progress:
 
 
 def run_batch(tasks: Sequence[RunTask], choice: ExecutorChoice, log: Callable[[str], None] = lambda _m: None,
-              describe: Callable[[dict], str] | None = None) -> BatchResult:
-    """Run every task not already complete on the executor ``choice`` names; see the module docstring."""
+              describe: Callable[[dict], str] | None = None,
+              function: Callable[[RunTask], dict] = execute_run) -> BatchResult:
+    """Run every task not already complete on the executor ``choice`` names; see the module docstring.
+    ``function``: what a worker calls with each task (:func:`execute_run`; the benchmark wraps it in a timer)."""
     names = [t.name for t in tasks]
     if len(set(names)) != len(names):
         dup = sorted({n for n in names if names.count(n) > 1})
@@ -382,7 +391,7 @@ def run_batch(tasks: Sequence[RunTask], choice: ExecutorChoice, log: Callable[[s
         return BatchResult(rows, skipped, failed, time.perf_counter() - t0)
     try:
         with open_pool(choice, log) as pool:
-            pending = {pool.executor.submit(execute_run, task): task for task in todo}
+            pending = {pool.executor.submit(function, task): task for task in todo}
             while pending:
                 done, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
                 for future in done:

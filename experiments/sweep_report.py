@@ -183,18 +183,19 @@ def draw_sweep_figures(out: Path, spec, rows: list[dict]) -> list[Path]:
                                 squeeze=False)
         for ax, key in zip(axs.flat, metrics, strict=False):
             name, unit, scale = HEADLINE[key]
-            for group, g_rows in _groups(rows):
+            for colour, (group, g_rows) in enumerate(_groups(rows)):
+                style = {"color": f"C{colour}", "label": group}
                 pts = [(r[col], r[key] * scale) for r in g_rows if r.get(key) is not None and r["status"] != "failed"]
                 if not pts:
                     continue
                 x, y = np.array(pts).T
                 if axis.is_random:
-                    ax.plot(x, y, ".", alpha=0.6, label=group)
+                    ax.plot(x, y, ".", alpha=0.6, **style)
                 else:
                     xs = sorted(set(x))
                     q = np.array([np.percentile(y[x == v], [5, 50, 95]) for v in xs])
-                    ax.plot(xs, q[:, 1], "o-", label=group)
-                    ax.fill_between(xs, q[:, 0], q[:, 2], alpha=0.2)
+                    ax.plot(xs, q[:, 1], "o-", **style)
+                    ax.fill_between(xs, q[:, 0], q[:, 2], alpha=0.2, color=style["color"])
             ax.set_xscale("log" if axis.log_scale else "linear")
             ax.set_xlabel(axis.path)
             ax.set_ylabel(f"{name} [{unit}]")
@@ -212,10 +213,10 @@ def draw_sweep_figures(out: Path, spec, rows: list[dict]) -> list[Path]:
                                 squeeze=False)
         for ax, key in zip(axs.flat, metrics, strict=False):
             name, unit, scale = HEADLINE[key]
-            for group, g_rows in _groups(rows):
+            for colour, (group, g_rows) in enumerate(_groups(rows)):
                 y = [r[key] * scale for r in g_rows if r.get(key) is not None and r["status"] != "failed"]
                 if y:
-                    ax.hist(y, bins=20, alpha=0.5, label=group)
+                    ax.hist(y, bins=20, alpha=0.5, label=group, color=f"C{colour}")
             ax.set_xlabel(f"{name} [{unit}]")
             ax.set_ylabel("runs")
         for ax in list(axs.flat)[len(metrics):]:
