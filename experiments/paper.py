@@ -215,6 +215,9 @@ def main(argv: list[str] | None = None) -> int:
         log(f"interrupted: {len(done)} of {len(runs)} runs are complete and kept in {out / 'runs'}; "
             "run the same command again to finish the rest (no summary written)")
         return 130
+    except CoopsimError as exc:  # e.g. --scheduler unreachable
+        print(f"coopsim paper: {exc}", file=sys.stderr)
+        return 2
     results = {spec.name: batch.rows[spec.name] for spec in runs}
 
     traces = collect_traces(design, runs, out, results)

@@ -303,7 +303,12 @@ class _DaskPool:
 
         self.cluster = None
         if choice.scheduler:
-            self.client = Client(choice.scheduler, timeout="10s")
+            try:
+                self.client = Client(choice.scheduler, timeout="10s")
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise ConfigError(f"--scheduler {choice.scheduler}: cannot reach a Dask scheduler there "
+                                  f"({type(exc).__name__}: {exc}); expected e.g. tcp://127.0.0.1:8786 of a "
+                                  "running `dask scheduler`") from exc
         else:
             self.cluster = LocalCluster(n_workers=choice.jobs, threads_per_worker=1, processes=True,
                                         dashboard_address=None, host="127.0.0.1")
@@ -382,13 +387,15 @@ def run_batch(tasks: Sequence[RunTask], choice: ExecutorChoice, log: Callable[[s
         if row is None:
             todo.append(task)
         else:
-            rows[task.name], _ = row, skipped.append(task.name)
+            rows[task.name] = row
+            skipped.append(task.name)
     failed: list[str] = []
     progress = Progress(len(tasks), len(skipped))
     log(f"{len(tasks)} runs: {len(skipped)} already complete (skipped), {len(todo)} to run on {choice.describe()}")
     if not todo:
         progress.update()
         return BatchResult(rows, skipped, failed, time.perf_counter() - t0)
+    pending: dict = {}
     try:
         with open_pool(choice, log) as pool:
             pending = {pool.executor.submit(function, task): task for task in todo}
@@ -407,9 +414,12 @@ def run_batch(tasks: Sequence[RunTask], choice: ExecutorChoice, log: Callable[[s
                     progress.done += 1
                     progress.update(task.name, note)
     except KeyboardInterrupt:
-        for future in list(locals().get("pending", {})):
+        for future in pending:
             future.cancel()
         remove_temporary_folders(tasks)
+        for task in todo:  # a run may have landed between the signal and the workers' stop
+            if task.name not in rows and (row := read_complete_run(task)) is not None:
+                rows[task.name] = row
         result = BatchResult(rows, skipped, failed, time.perf_counter() - t0)
         if progress.tty:
             print(file=sys.stderr)

@@ -398,6 +398,9 @@ def main(argv: list[str] | None = None) -> int:
         log(f"interrupted: {len(exc.result.rows)} of {len(planned)} runs complete and kept in {out / 'runs'}; run "
             "the same command again to finish the rest")
         return 130
+    except CoopsimError as exc:  # e.g. --scheduler unreachable
+        print(f"coopsim sweep: {exc}", file=sys.stderr)
+        return 2
     rows = collect_rows(planned, batch.rows)
     write_results_parquet(out / "results.parquet", rows)
     write_text_atomic(out / "summary.md", format_sweep_md(spec, rows, time.perf_counter() - t0, len(batch.skipped)))

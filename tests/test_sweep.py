@@ -169,3 +169,12 @@ def test_shipped_sweep_files_are_valid():
     robust = sweep.read_sweep(root / "robustness.toml")
     n = len(sweep.plan_points(robust)) * len(robust.gains) * len(robust.ics) * len(robust.seeds or (0,))
     assert n >= 200 and set(robust.gains) == {"relaxed", "lqr"}
+
+
+def test_an_unreachable_scheduler_is_a_clear_error(six_runs, capsys):
+    base, cache, pool = six_runs
+    (base / "one.toml").write_text('scenario = "paper_free"\npreset = "fast"\ngains = ["lqr"]\nduration = 0.5\n')
+    code = sweep.main([str(base / "one.toml"), "--out", str(base / "unreachable"), "--design-cache", str(cache),
+                       "--scheduler", "tcp://127.0.0.1:9"])
+    assert code == 2
+    assert "--scheduler tcp://127.0.0.1:9: cannot reach a Dask scheduler there" in capsys.readouterr().err
