@@ -193,7 +193,6 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 2
     t_start = time.perf_counter()
-    t_start_ns = time.time_ns()
     limit_blas_threads(1)
     design, design_meta = obtain_design(config, out, log)
     ics = args.ics if args.ics is not None else list(range(design.x0.shape[0]))
@@ -211,7 +210,7 @@ def main(argv: list[str] | None = None) -> int:
         batch = run_batch(tasks, choice, log, describe=_describe_run)
     except BatchInterrupted as exc:
         done = [n for n, r in exc.result.rows.items() if "error" not in r]
-        write_paper_manifest(out, args, design_meta, runs, exc.result, t_start_ns, complete=False)
+        write_paper_manifest(out, args, design_meta, runs, exc.result, set(), complete=False)
         log(f"interrupted: {len(done)} of {len(runs)} runs are complete and kept in {out / 'runs'}; "
             "run the same command again to finish the rest (no summary written)")
         return 130
@@ -225,8 +224,10 @@ def main(argv: list[str] | None = None) -> int:
     summary["scenario"] = scenario.name
     write_json_atomic(out / "summary.json", summary)
     write_text_atomic(out / "summary.md", format_summary_md(summary))
+    before = _png_signatures(out)
     draw_figures(out, traces, ics[0], design)
-    manifest = write_paper_manifest(out, args, design_meta, runs, batch, t_start_ns, complete=True)
+    drawn = {name for name, sig in _png_signatures(out).items() if before.get(name) != sig}
+    manifest = write_paper_manifest(out, args, design_meta, runs, batch, drawn, complete=True)
     failed = [n for n, r in results.items() if "error" in r or r.get("failed")]
     log(f"wrote {out / 'summary.md'}, figures and {len(runs) - len(failed)} recordings ({len(batch.skipped)} runs "
         f"reused); {len(failed)} failed or stopped abnormally; {time.perf_counter() - t_start:.0f} s in all")
@@ -256,16 +257,21 @@ def check_selection(args, n_ics: int, log) -> tuple[list[int] | None, list[str],
     return ics, merged[1], merged[2]
 
 
-def write_paper_manifest(out: Path, args, design_meta: dict, runs, batch, t_start_ns: int,
+def _png_signatures(out: Path) -> dict[str, tuple[int, int, int]]:
+    """Figure name → (inode, size, mtime): an atomic rewrite gives a new inode, so a figure drawn now differs."""
+    return {p.name: (p.stat().st_ino, p.stat().st_size, p.stat().st_mtime_ns) for p in out.glob("*.png")}
+
+
+def write_paper_manifest(out: Path, args, design_meta: dict, runs, batch, drawn: set[str],
                          complete: bool) -> dict:
     """``out/manifest.json``: what this call's summary is made of (runs, recordings, figures, design), and what in
     ``out`` is not (``stale``: outputs of an earlier call). Stale figures are removed (they would show runs this
-    summary does not hold); stale run folders and recordings are kept (a later call may reuse them) and listed."""
+    summary does not hold); stale run folders and recordings are kept (a later call may reuse them) and listed.
+    ``drawn``: the figures this call drew."""
     names = [spec.name for spec in runs]
     produced = {"summary.json", "summary.md", "manifest.json", "design"}
     produced |= {f"{n}.rrd" for n in names}
-    if complete:
-        produced |= {p.name for p in out.glob("*.png") if p.stat().st_mtime_ns >= t_start_ns}
+    produced |= drawn
     stale = []
     for p in sorted(out.iterdir()):
         if p.name in produced or p.name == "runs" or p.name.startswith("."):

@@ -1,4 +1,4 @@
-"""``coopsim sweep``: parameter grids and Monte Carlo samples over scenarios, on the batch runner.
+"""coopsim sweep: parameter grids and Monte Carlo samples over scenarios, on the batch runner.
 
     coopsim sweep SWEEP.toml [--out DIR] [--jobs N | --dask-local | --scheduler ADDRESS] [--rrd]
 
