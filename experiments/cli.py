@@ -17,6 +17,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "simulate": ("experiments.simulate", "run one gain in one scenario's MuJoCo scene -> run.npz, run.rrd, summary.json"),
     "hypotheses": ("experiments.hypotheses", "the paper's two open hypotheses under imperfections -> tables, figures"),
     "paper": ("experiments.paper", "the paper's Section IV experiment: designs, 20 runs, figures, summary"),
+    "sweep": ("experiments.sweep", "parameter grids and Monte Carlo over scenarios -> results.parquet, summary.md"),
 }
 
 
