@@ -426,17 +426,66 @@ class _Run:
         )
 
 
-def write_run(out_dir: str | Path, result: SimResult, *, rrd_name: str = "run.rrd", pose_stride: int = 4) -> None:
+def write_run(out_dir: str | Path, result: SimResult, *, rrd_name: str = "run.rrd", pose_stride: int = 4,
+              design_hash: str | None = None, scene_file: str | Path | None = None,
+              metadata: dict | None = None) -> None:
     """Write ``run.npz``, ``rrd_name`` and ``summary.json`` into ``out_dir`` (each atomically).
 
     The .rrd's time series have every recorded row; its 3-D body poses every ``pose_stride``-th (25 Hz by default:
-    the bodies' transforms are most of a recording's size, ~6 MB per simulated minute at 100 Hz).
+    the bodies' transforms are most of a recording's size, ~6 MB per simulated minute at 100 Hz). Its recording ID
+    names the scene, gain and IC, the design's hash (``design_hash``, if given) and a digest of the run's settings
+    and commands, so that two different runs of one case (e.g. the ``fast`` and ``paper`` designs) never share one.
+    ``summary.json`` gets a ``scene_file`` key: ``scene_file``, or the MJCF of a built-in scenario (or of its
+    object-free variant) by the run's scene name, else null (``coopsim render --scene`` then names the scene).
+    ``metadata`` is stored in ``run.npz`` (see :func:`sim.record.save_run_npz`).
     """
+    import hashlib
+    import json
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    save_run_npz(out / "run.npz", result.record)
+    cfg, s = result.config, result.summary
+    save_run_npz(out / "run.npz", result.record, metadata=metadata)
+    scenario = _find_builtin_scenario(cfg.scene)
+    if scene_file is None and scenario is not None:
+        from models.build import find_scene_file
+
+        scene_file = find_scene_file(scenario.team)
+    goal = None if scenario is None else scenario.goal.compute_points(np.asarray(scenario.team.grips, float))
+    digest = hashlib.sha256(json.dumps(dataclasses.asdict(cfg), sort_keys=True, default=str).encode())
+    digest.update(np.ascontiguousarray(result.record.u).tobytes())
+    recording_id = f"coopsim-{cfg.scene}-{cfg.gain}-ic{cfg.ic}-design-{(design_hash or 'unknown')[:12]}-run-" \
+                   f"{digest.hexdigest()[:12]}"
+    settings = {"scene": cfg.scene, "scene file": scene_file, "gain": cfg.gain, "initial condition": cfg.ic,
+                "design hash": design_hash, "seed": cfg.seed, "duration bound [s]": cfg.duration,
+                "record every [steps]": cfg.record_every, "ramp [s]": cfg.ramp_time, "contacts": cfg.contacts,
+                "stop": f"{result.stop_reason} at t = {s['sim_time']:.2f} s",
+                "peak / RMS force along the edges (sensors) [N]":
+                    f"{s['peak_axial_force']:.3g} / {s['rms_axial_force']:.3g}",
+                "time to within 1 cm of the goal [s]": s.get("time_to_goal")}
+    t0 = float(result.record.t[0]) if result.record.t.size else 0.0
+    events = [(t0, "INFO", f"start: gain {cfg.gain} from initial condition {cfg.ic}")]
+    if s.get("time_to_goal") is not None:
+        events.append((float(s["time_to_goal"]), "INFO", "every robot within 1 cm of its goal from here on"))
+    if s.get("clip_count"):
+        events.append((s["sim_time"], "WARN", f"torques clipped {s['clip_count']} times (joint-steps)"))
+    events.append((s["sim_time"], "ERROR" if result.failed else "INFO",
+                   f"stop: {result.stop_reason} ({'abnormal' if result.failed else 'normal'})"))
     p = result.poses
     poses = BodyPoses(t=p.t[::pose_stride], names=p.names, xpos=p.xpos[::pose_stride], xquat=p.xquat[::pose_stride])
-    write_run_rrd(out / rrd_name, result.record, shapes=result.shapes, poses=poses,
-                  recording_id=f"coopsim-{result.config.scene}-{result.config.gain}-ic{result.config.ic}")
-    write_json_atomic(out / "summary.json", result.summary)
+    write_run_rrd(out / rrd_name, result.record, shapes=result.shapes, poses=poses, recording_id=recording_id,
+                  goal=goal, settings=settings, events=sorted(events, key=lambda e: e[0]))
+    write_json_atomic(out / "summary.json", {**s, "scene_file": None if scene_file is None else str(scene_file),
+                                             "recording_id": recording_id})
+
+
+def _find_builtin_scenario(name: str):
+    """The built-in scenario a run's scene name denotes (its name, alias, or ``<built-in>_free``), or None."""
+    from sim.scenario import ALIASES, SCENARIOS, load_scenario
+
+    name = ALIASES.get(name, name)
+    if name in SCENARIOS:
+        return load_scenario(name)
+    if name.endswith("_free") and name.removesuffix("_free") in SCENARIOS:
+        return load_scenario(name.removesuffix("_free")).without_object()
+    return None

@@ -11,13 +11,16 @@ Units: SI throughout — time [s], positions [m], velocities [m/s], forces [N], 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+import json
+import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
 import numpy as np
 import rerun as rr
+import rerun.blueprint as rrb
 
 from coopsim.atomic import atomic_path
 from coopsim.errors import ConfigError, ShapeError
@@ -80,21 +83,41 @@ class RunRecord:
         return self.distance - self.rest_length
 
 
-def save_run_npz(path: str | Path, record: RunRecord) -> None:
-    """Write ``record`` to ``path`` (``run.npz``) atomically, one array per field plus ``edges`` and ``rest_length``."""
+def save_run_npz(path: str | Path, record: RunRecord, metadata: Mapping | None = None) -> None:
+    """Write ``record`` to ``path`` (``run.npz``) atomically, one array per field plus ``edges`` and ``rest_length``.
+
+    ``metadata`` (JSON-serialisable: e.g. the design's hash and path, the scenario, the seed, package versions) is
+    stored as one JSON string under the key ``metadata``; read it with :func:`load_run_metadata`.
+    """
+    arrays = {k.name: getattr(record, k.name) for k in dataclasses.fields(record)}
+    if metadata is not None:
+        arrays[METADATA_KEY] = np.array(json.dumps(dict(metadata), sort_keys=True))
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as f:
-            np.savez(f, **{k.name: getattr(record, k.name) for k in dataclasses.fields(record)})
+            np.savez(f, **arrays)
+
+
+#: the key of the JSON metadata string in ``run.npz`` (absent in files written without metadata)
+METADATA_KEY = "metadata"
 
 
 def load_run_npz(path: str | Path) -> RunRecord:
-    """Read a ``run.npz`` written by :func:`save_run_npz`; missing fields are named in the error."""
+    """Read a ``run.npz`` written by :func:`save_run_npz`; missing fields are named in the error. Extra keys (the
+    metadata string) are ignored."""
     with np.load(path) as data:
         names = [k.name for k in dataclasses.fields(RunRecord)]
         missing = [n for n in names if n not in data.files]
         if missing:
             raise ConfigError(f"{path} is not a coopsim run file: missing {missing}; it has {sorted(data.files)}")
         return RunRecord(**{n: data[n] for n in names})
+
+
+def load_run_metadata(path: str | Path) -> dict | None:
+    """The metadata dict stored by :func:`save_run_npz`, or None for a file written without it."""
+    with np.load(path) as data:
+        if METADATA_KEY not in data.files:
+            return None
+        return json.loads(str(data[METADATA_KEY][()]))
 
 
 # --- rerun ------------------------------------------------------------------------------------------------------
@@ -157,6 +180,60 @@ class BodyPoses:
     xquat: np.ndarray
 
 
+#: arrows of the 3-D view: record field -> (entity, what it is, RGB)
+FORCE_ARROWS: dict[str, tuple[str, str, tuple[int, int, int]]] = {
+    "f_int": ("world/forces/f_int", "red: f_int from the wrist sensors (eq. 6)", (220, 40, 40)),
+    "f_int_true": ("world/forces/f_int_true", "green: f_int, the simulator's truth", (30, 160, 60)),
+}
+_SQUEEZE, _NEUTRAL, _STRETCH = np.array([30, 90, 230]), np.array([150, 150, 150]), np.array([230, 30, 30])
+
+
+def choose_arrow_scale(max_force: float, length: float = 0.15) -> float:
+    """Arrow length per newton [m/N]: a 1-2-5 step such that the run's largest force draws at most ``length`` [m]
+    (0.01 m/N when there is no force to draw)."""
+    if not math.isfinite(max_force) or max_force <= 1e-9:
+        return 0.01
+    raw = length / max_force
+    decade = 10.0 ** math.floor(math.log10(raw))
+    return next(m * decade for m in (5.0, 2.0, 1.0) if m * decade <= raw * (1 + 1e-12))
+
+
+def color_by_force(f: np.ndarray, f_ref: float) -> np.ndarray:
+    """RGBA8 (…, 4) of internal forces ``f`` [N]: grey at 0, blue towards a squeeze of ``f_ref``, red towards a stretch
+    of ``f_ref`` (saturated beyond)."""
+    s = np.clip(np.nan_to_num(np.asarray(f, float)) / max(f_ref, 1e-9), -1.0, 1.0)[..., None]
+    rgb = _NEUTRAL + np.where(s > 0, s * (_STRETCH - _NEUTRAL), -s * (_SQUEEZE - _NEUTRAL))
+    return np.concatenate([rgb, np.full(rgb.shape[:-1] + (1,), 255.0)], axis=-1).round().astype(np.uint8)
+
+
+def make_blueprint() -> rrb.Blueprint:
+    """The layout every recording opens on: the 3-D view (left) beside the force, distance and formation-error plots,
+    the run's settings and its events (right)."""
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(origin="/world", name="3-D: bodies, f_int arrows, formation edges by force"),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin="/", contents=["/plots/f_axial/**", "/plots/f_axial_true/**"],
+                                   name="internal force along each edge [N] (+ stretch)"),
+                rrb.TimeSeriesView(origin="/", contents=["/plots/distance/**"], name="distance ‖ξ_i − ξ_j‖ [m]"),
+                rrb.TimeSeriesView(origin="/", contents=["/plots/formation_error/**"],
+                                   name="formation error d − d₀ [m]"),
+                rrb.Horizontal(rrb.TextDocumentView(origin="/info/settings", name="settings"),
+                               rrb.TextLogView(origin="/info/events", name="events")),
+                row_shares=[3, 2, 2, 2],
+            ),
+            column_shares=[3, 2],
+        ),
+        collapse_panels=True,
+    )
+
+
+def format_settings_md(settings: Mapping[str, object], legend: Sequence[str]) -> str:
+    """The settings document of a recording: a two-column Markdown table and the legend of the 3-D view."""
+    rows = [f"| {k} | {str(v).replace('|', chr(92) + '|')} |" for k, v in settings.items()]
+    return "\n".join(["| setting | value |", "|---|---|", *rows, "", *[f"- {line}" for line in legend]])
+
+
 def write_run_rrd(
     path: str | Path,
     record: RunRecord,
@@ -165,20 +242,35 @@ def write_run_rrd(
     poses: BodyPoses | None = None,
     recording_id: str = "coopsim-run",
     path_stride: int = 10,
+    goal: np.ndarray | None = None,
+    settings: Mapping[str, object] | None = None,
+    events: Sequence[tuple[float, str, str]] = (),
 ) -> None:
-    """Write the rerun recording of ``record`` to ``path`` atomically (replay: ``rerun path``).
+    """Write the rerun recording of ``record`` to ``path`` atomically (replay: ``rerun path``), with its blueprint.
 
-    Entities: ``world/bodies/<body>`` (transforms over time, geometry static), ``world/paths/ee_<i>`` and
-    ``world/paths/desired_<i>`` (static line strips, every ``path_stride``-th row), ``world/ee_<i>`` (points over
-    time), and the time series ``plots/distance/edge_<k>``, ``plots/formation_error/edge_<k>``,
-    ``plots/f_axial/edge_<k>`` and ``plots/f_axial_true/edge_<k>`` on the timeline ``sim_time``.
+    Entities (every time-varying one sent in columns on the timeline ``sim_time``, one call per entity):
+
+    - ``world/bodies/<body>``: transforms over time, geometry static (from ``shapes`` and ``poses``);
+    - ``world/paths/ee_<i>``, ``world/paths/desired_<i>``: static line strips, every ``path_stride``-th row;
+    - ``world/forces/f_int`` and ``world/forces/f_int_true``: per row, one arrow per robot at its grip point ξ_i,
+      vector = force × the scale [m/N] named in each arrow's label (see :func:`choose_arrow_scale`);
+    - ``world/xi_d``: the desired positions ξ_d,i per row; ``world/goal``: the goal points (static, if given);
+    - ``world/formation``: per row, the formation edges ξ_i–ξ_j as lines coloured by their internal force along the
+      edge (:func:`color_by_force`, saturating at the run's peak);
+    - ``plots/distance/edge_<k>``, ``plots/formation_error/edge_<k>``, ``plots/f_axial/edge_<k>`` and
+      ``plots/f_axial_true/edge_<k>``: scalars;
+    - ``info/settings``: a Markdown TextDocument of ``settings`` and the legend; ``info/events``: a TextLog of
+      ``events`` given as (time [s], level, text).
     """
+    n_rows, n_robots = record.xi.shape[:2]
+    edges = record.edges
     rec = rr.RecordingStream("coopsim", recording_id=recording_id, send_properties=False)
     with atomic_path(path) as tmp:
-        rec.save(str(tmp))
+        rec.save(str(tmp), default_blueprint=make_blueprint())
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         time = [rr.TimeColumn("sim_time", duration=record.t)]
-        for k in range(record.edges.shape[0]):
+        legend_names = {"f_axial": "sensors", "f_axial_true": "truth"}
+        for k, (i, j) in enumerate(edges):
             series = {
                 "distance": record.distance[:, k],
                 "formation_error": record.formation_error[:, k],
@@ -186,13 +278,18 @@ def write_run_rrd(
                 "f_axial_true": record.f_axial_true[:, k],
             }
             for name, values in series.items():
-                rec.send_columns(f"plots/{name}/edge_{k}", indexes=time, columns=rr.Scalars.columns(scalars=values))
-        n_robots = record.xi.shape[1]
+                entity = f"plots/{name}/edge_{k}"
+                label = f"{legend_names.get(name, name)} {i + 1}–{j + 1}"
+                rec.log(entity, rr.SeriesLines(names=[label]), static=True)
+                rec.send_columns(entity, indexes=time, columns=rr.Scalars.columns(scalars=values))
         for i in range(n_robots):
             rec.log(f"world/paths/ee_{i}", rr.LineStrips3D([record.xi[::path_stride, i]], colors=[[30, 120, 220]]),
                     static=True)
             rec.log(f"world/paths/desired_{i}",
                     rr.LineStrips3D([record.xi_d[::path_stride, i]], colors=[[230, 120, 30]]), static=True)
+        legend = []
+        if n_rows:
+            legend = _send_forces_and_formation(rec, record, time, goal)
         for body in shapes:
             for j, archetype in enumerate(body.archetypes):
                 rec.log(f"world/bodies/{body.name}/geom_{j}", archetype, static=True)
@@ -205,8 +302,61 @@ def write_run_rrd(
                     indexes=pose_time,
                     columns=rr.Transform3D.columns(translation=poses.xpos[:, b], quaternion=quat_xyzw),
                 )
+        info = {"recording_id": recording_id, **(settings or {})}
+        rec.log("info/settings", rr.TextDocument(format_settings_md(info, legend), media_type=rr.MediaType.MARKDOWN),
+                static=True)
+        if events:
+            rec.send_columns("info/events", indexes=[rr.TimeColumn("sim_time", duration=[e[0] for e in events])],
+                             columns=rr.TextLog.columns(text=[e[2] for e in events], level=[e[1] for e in events]))
         rec.flush()
         rec.disconnect()
+
+
+def _send_forces_and_formation(rec: rr.RecordingStream, record: RunRecord, time: list, goal: np.ndarray | None
+                               ) -> list[str]:
+    """The 3-D view's time-varying overlays (arrows, ξ_d, formation edges) and the goal; returns the legend lines."""
+    n_rows, n_robots = record.xi.shape[:2]
+    per_row = np.full(n_rows, n_robots)
+    peak = max(float(np.nanmax(np.linalg.norm(getattr(record, f), axis=-1), initial=0.0))
+               if np.isfinite(getattr(record, f)).any() else 0.0 for f in FORCE_ARROWS)
+    scale = choose_arrow_scale(peak)
+    scale_text = f"{100 * scale:g} cm per N"
+    legend = [f"arrows at the grip points, {scale_text}: " + "; ".join(w for _, w, _ in FORCE_ARROWS.values())]
+    for field_name, (entity, _, rgb) in FORCE_ARROWS.items():
+        f = getattr(record, field_name)
+        rows = np.flatnonzero(np.isfinite(f).all(axis=(1, 2)))
+        if not rows.size:
+            continue
+        rec.log(entity, rr.Arrows3D.from_fields(
+            labels=[f"{field_name},{i + 1} ({scale_text})" for i in range(n_robots)],
+            colors=[rgb] * n_robots, radii=[0.004] * n_robots, show_labels=False), static=True)
+        rec.send_columns(entity, indexes=[rr.TimeColumn("sim_time", duration=record.t[rows])],
+                         columns=rr.Arrows3D.columns(vectors=(scale * f[rows]).reshape(-1, 3),
+                                                     origins=record.xi[rows].reshape(-1, 3)
+                                                     ).partition(np.full(rows.size, n_robots)))
+    rec.log("world/xi_d", rr.Points3D.from_fields(labels=[f"ξ_d,{i + 1}" for i in range(n_robots)],
+                                                  colors=[[230, 120, 30]] * n_robots, radii=[0.012] * n_robots),
+            static=True)
+    rec.send_columns("world/xi_d", indexes=time,
+                     columns=rr.Points3D.columns(positions=record.xi_d.reshape(-1, 3)).partition(per_row))
+    legend.append("orange points: the desired positions ξ_d,i; blue/orange lines: the grip points' and ξ_d's paths")
+    if goal is not None:
+        goal = np.asarray(goal, float).reshape(-1, 3)
+        rec.log("world/goal", rr.Points3D(goal, colors=[[20, 170, 20]], radii=0.02,
+                                          labels=[f"goal {i + 1}" for i in range(len(goal))]), static=True)
+        legend.append("green points: the goal")
+    edges = record.edges
+    if len(edges):
+        f_ref = float(np.nanmax(np.abs(record.f_axial), initial=0.0)) or 1.0
+        strips = np.stack([record.xi[:, edges[:, 0]], record.xi[:, edges[:, 1]]], axis=2)  # (T, E, 2, 3)
+        rec.log("world/formation", rr.LineStrips3D.from_fields(
+            labels=[f"edge {i + 1}–{j + 1}" for i, j in edges], radii=[0.006] * len(edges)), static=True)
+        rec.send_columns("world/formation", indexes=time, columns=rr.LineStrips3D.columns(
+            strips=strips.reshape(-1, 2, 3), colors=color_by_force(record.f_axial, f_ref).reshape(-1, 4)
+        ).partition(np.full(n_rows, len(edges))))
+        legend.append(f"formation edges coloured by their internal force (sensors): grey 0, red stretch, blue squeeze, "
+                      f"saturated at ±{f_ref:.3g} N (the run's peak)")
+    return legend
 
 
 def read_rrd_scalars(path: str | Path, entity: str) -> tuple[np.ndarray, np.ndarray]:
