@@ -145,6 +145,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="scenes: free and the object's kind (default both: free bar for the paper)")
     p.add_argument("--gains", nargs="+", default=list(GAINS), help=f"gains (default {' '.join(GAINS)})")
     p.add_argument("--max-duration", type=float, help="upper bound of every run [s] (default: from the linear model)")
+    p.add_argument("--video", action="store_true",
+                   help="also render one run per gain and scene (the first IC) to <run>.mp4 (see coopsim render)")
     return p
 
 
@@ -214,6 +216,10 @@ def main(argv: list[str] | None = None) -> int:
     write_json_atomic(out / "summary.json", summary)
     write_text_atomic(out / "summary.md", format_summary_md(summary))
     draw_figures(out, traces, ics[0], design)
+    if args.video:
+        from experiments.render import render_paper_videos
+
+        render_paper_videos(out, runs, results, ics[0], scenarios, jobs=args.jobs, log=log)
     failed = [n for n, r in results.items() if "error" in r or r.get("failed")]
     log(f"wrote {out / 'summary.md'}, figures and {len(runs) - len(failed)} recordings; "
         f"{len(failed)} failed or stopped abnormally; {time.perf_counter() - t_start:.0f} s in all")

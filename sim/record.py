@@ -183,7 +183,7 @@ class BodyPoses:
 #: arrows of the 3-D view: record field -> (entity, what it is, RGB)
 FORCE_ARROWS: dict[str, tuple[str, str, tuple[int, int, int]]] = {
     "f_int": ("world/forces/f_int", "red: f_int from the wrist sensors (eq. 6)", (220, 40, 40)),
-    "f_int_true": ("world/forces/f_int_true", "green: f_int, the simulator's truth", (30, 160, 60)),
+    "f_int_true": ("world/forces/f_int_true", "magenta: f_int, the simulator's truth", (200, 50, 200)),
 }
 _SQUEEZE, _NEUTRAL, _STRETCH = np.array([30, 90, 230]), np.array([150, 150, 150]), np.array([230, 30, 30])
 

@@ -1,0 +1,66 @@
+"""``coopsim render``: a short recorded run becomes an MP4 with the expected frame count that decodes and moves; a
+machine without a GL backend gets a message naming what to install."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from controller.config import preset
+from controller.io import save_design
+from controller.pipeline import run_design
+from experiments import render, simulate
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    root = tmp_path_factory.mktemp("render")
+    save_design(root / "design.npz", run_design(preset("fast")).to_design())
+    out = root / "run"
+    assert simulate.main(["--design", str(root / "design.npz"), "--gain", "lqr", "--scene", "bar", "--duration",
+                          "1.0", "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+def _decode(path):
+    import imageio_ffmpeg
+
+    frames = imageio_ffmpeg.read_frames(str(path))
+    meta = frames.__next__()
+    w, h = meta["size"]
+    return meta, [np.frombuffer(f, np.uint8).reshape(h, w, 3) for f in frames]
+
+
+def test_render_writes_an_mp4_that_decodes_and_moves(run_dir, tmp_path):
+    assert json.loads((run_dir / "summary.json").read_text())["scene_file"].endswith("scene_paper_bar.xml")
+    out = tmp_path / "clip.mp4"
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    proc = subprocess.run([sys.executable, "-m", "experiments.render", str(run_dir), "--out", str(out), "--fps", "20",
+                           "--size", "320x240"], env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    meta, frames = _decode(out)
+    assert meta["size"] == (320, 240)
+    assert len(frames) == len(render.frame_times(np.arange(101) * 0.01, 20.0, 1.0)) == 21  # 1 s at 20 fps, both ends
+    stack = np.stack(frames).astype(float)
+    assert stack.std(axis=0).max() > 20  # not a constant image: the cursor, the clock and the arms move
+    assert np.abs(stack[-1] - stack[0]).mean() > 0.5
+    assert stack.mean() > 40  # not a black frame
+
+
+def test_without_a_gl_backend_the_message_names_what_to_install(run_dir, tmp_path):
+    env = {**os.environ, "MUJOCO_GL": "no-such-backend"}
+    proc = subprocess.run([sys.executable, "-m", "experiments.render", str(run_dir), "--out", str(tmp_path / "x.mp4")],
+                          env=env, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 4
+    assert "MUJOCO_GL=egl" in proc.stderr and "libegl1" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "x.mp4").exists()
+
+
+def test_bad_input_is_refused(tmp_path, capsys):
+    assert render.main([str(tmp_path)]) == 2
+    assert "holds no run.npz" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        render.main([str(tmp_path), "--size", "big"])
