@@ -47,10 +47,10 @@ from sim.scenario import Scenario, load_scenario
 
 #: metrics of a run's summary.json aggregated over the initial conditions: key -> (label, unit)
 METRICS = {
-    "max_formation_error": ("max formation error |d − 0.56 m|", "mm"),
+    "max_formation_error": ("max formation error |d − d₀| along the rigid edges", "mm"),
     "max_desired_formation_error": ("max formation error of the desired positions ξ_d", "mm"),
-    "peak_axial_force": ("peak |internal force| along the bar", "N"),
-    "rms_axial_force": ("RMS internal force along the bar", "N"),
+    "peak_axial_force": ("peak |internal force| along the rigid edges", "N"),
+    "rms_axial_force": ("RMS internal force along the rigid edges", "N"),
     "peak_axial_force_after_5s": ("peak |internal force| after t = 5 s", "N"),
     "final_goal_error": ("final goal error (worst robot)", "mm"),
     "time_to_goal": ("time to within 1 cm of the goal", "s"),
@@ -299,21 +299,27 @@ def _fmt(value, unit: str) -> str:
     return f"{v:.0f}" if unit == "" else f"{v:.3g}"
 
 
+def _md_cell(text: str) -> str:
+    """A Markdown table cell: ``|`` escaped (a bare one would start a new column), no line breaks."""
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
 def format_summary_md(summary: dict) -> str:
-    """The summary table in Markdown: one row per metric, columns gain × scene (mean / worst over the ICs)."""
+    """The summary table in Markdown: one row per metric, columns gain × scene (mean / worst over the ICs); every
+    cell escaped so that each row has as many cells as the header."""
     lines = [f"# coopsim paper — preset `{summary['preset']}`", ""]
     d = summary["design"]
     lines += [f"Design: J = {d['cost_final']:.6g} (LQR baseline under the same J: {d['baseline_cost']:.6g}), "
               f"{d['iterations']} BFGS iterations, stop: {d['stop_reason']}.", ""]
     cols = [(scene, gain) for scene, gains in summary["table"].items() for gain in gains]
-    lines.append("| metric | " + " | ".join(f"{s} / {g}" for s, g in cols) + " |")
+    lines.append("| metric | " + " | ".join(_md_cell(f"{s} / {g}") for s, g in cols) + " |")
     lines.append("|---|" + "---|" * len(cols))
     for key, (label, unit) in METRICS.items():
         cells = []
         for scene, gain in cols:
             e = summary["table"][scene][gain][key]
             cells.append(f"{_fmt(e['mean'], unit)} / {_fmt(e['worst'], unit)}")
-        lines.append(f"| {label} [{unit or 'count'}] | " + " | ".join(cells) + " |")
+        lines.append(f"| {_md_cell(label)} [{unit or 'count'}] | " + " | ".join(map(_md_cell, cells)) + " |")
     lines += ["", "Cells: mean / worst over the initial conditions. A run stops once every robot is within 1 cm of "
               "its goal and at rest, so a settled run's final goal error is at most 10 mm. With the bar, the grip "
               "points' spacing is held by the bar itself; what the controller does to it shows in the desired "
@@ -333,24 +339,39 @@ def format_summary_md(summary: dict) -> str:
 
 
 def draw_figures(out: Path, traces: dict, ic: int, design: Design) -> None:
-    """Fig. 4 (paths), Fig. 5 (axial force) and the distance over time, for one initial condition."""
-    rest = float(np.linalg.norm(design.x0[ic, 3:6] - design.x0[ic, 12:15]))
-    for scene in dict.fromkeys(key.rsplit("_ic", 1)[0] for key in traces):
+    """Fig. 4 (paths, one panel per initial condition), Fig. 5 (force along the first rigid edge: sensors and the
+    simulator's truth, initial condition ``ic``) and the distance of the first rigid edge over time (``ic``)."""
+    from sim.record import load_run_npz
+
+    n = int(design.n_robots)
+    goal = np.asarray(design.x_e, float).reshape(n, 9)[:, 3:6]
+    edges = np.asarray(design.edges, int).reshape(-1, 2)
+    i, j = (int(v) for v in edges[0])
+    rest = float(np.linalg.norm(design.x0[ic, 9 * i + 3: 9 * i + 6] - design.x0[ic, 9 * j + 3: 9 * j + 6]))
+    scenes = list(dict.fromkeys(key.rsplit("_ic", 1)[0] for key in traces))
+    for scene in scenes:
+        ics = sorted(int(key.rsplit("_ic", 1)[1]) for key in traces if key.rsplit("_ic", 1)[0] == scene)
+        panels = {f"initial condition {k}": {g: tr for g, tr in traces[f"{scene}_ic{k}"].items() if g in
+                                             figures.STYLES} for k in ics}
+        figures.plot_top_view(out / f"fig4_paths_{scene}.png", panels, goal, edges,
+                              f"Top view of the grip points, scene '{scene}'")
         tr = traces.get(f"{scene}_ic{ic}")
-        if not tr:
-            continue
-        keep = {k: tr[k] for k in ("relaxed", "relaxed_linear", "lqr") if k in tr}
-        figures.plot_top_view(out / f"fig4_paths_{scene}.png", keep,
-                              f"Top view, scene '{scene}', initial condition {ic}")
-        figures.plot_distance(out / f"distance_{scene}.png", tr, rest,
-                              f"Distance between the grip points, scene '{scene}', initial condition {ic}")
-    for scene in [k.rsplit("_ic", 1)[0] for k in traces if k.endswith(f"_ic{ic}") and not k.startswith("free")]:
+        if tr:
+            held = "" if scene == "free" else f"\n(physics: the {scene} holds d at d₀; the linear model has no object)"
+            figures.plot_distance(out / f"distance_{scene}.png", tr, rest,
+                                  f"Distance of the rigid edge {i + 1}–{j + 1}, scene '{scene}', initial condition "
+                                  f"{ic}{held}", edge=(i, j))
+    for scene in [s for s in scenes if s != "free" and f"{s}_ic{ic}" in traces]:
         tr = traces[f"{scene}_ic{ic}"]
-        keep = {k: tr[k] for k in ("relaxed", "lqr") if k in tr}
+        keep = {}
+        for gain in (g for g in tr if not g.endswith("_linear")):
+            run = out / "runs" / f"{scene}_{gain}_ic{ic}" / "run.npz"
+            truth = load_run_npz(run).f_axial_true[:, 0] if run.is_file() else None
+            keep[gain] = figures.Trace(tr[gain].t, tr[gain].xi, tr[gain].f_axial, truth)
         name = "fig5_axial_force.png" if scene == "bar" else f"fig5_axial_force_{scene}.png"
-        figures.plot_axial_force(out / name, keep,
-                                 f"Internal force along the {scene}'s first edge (+ stretch), initial condition {ic}"
-                                 if scene != "bar" else f"Internal force along the bar (+ stretch), initial condition {ic}")
+        what = "the bar" if scene == "bar" else f"the {scene}'s edge {i + 1}–{j + 1}"
+        figures.plot_axial_force(out / name, keep, f"Internal force along {what}, initial condition {ic}",
+                                 edge_label=what)
 
 
 if __name__ == "__main__":

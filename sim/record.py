@@ -230,7 +230,10 @@ def make_blueprint() -> rrb.Blueprint:
 
 def format_settings_md(settings: Mapping[str, object], legend: Sequence[str]) -> str:
     """The settings document of a recording: a two-column Markdown table and the legend of the 3-D view."""
-    rows = [f"| {k} | {str(v).replace('|', chr(92) + '|')} |" for k, v in settings.items()]
+    def cell(value: object) -> str:
+        return str(value).replace("|", "\\|").replace("\n", " ")
+
+    rows = [f"| {cell(k)} | {cell(v)} |" for k, v in settings.items()]
     return "\n".join(["| setting | value |", "|---|---|", *rows, "", *[f"- {line}" for line in legend]])
 
 

@@ -11,7 +11,10 @@ from coopsim.errors import ConfigError, ShapeError
 from sim.record import (
     BodyPoses,
     RunRecord,
+    choose_arrow_scale,
+    color_by_force,
     describe_body_shapes,
+    load_run_metadata,
     load_run_npz,
     read_rrd_scalars,
     save_run_npz,
@@ -104,3 +107,93 @@ def test_failed_write_keeps_the_old_file(tmp_path):
 def test_record_validates_shapes():
     with pytest.raises(ShapeError, match=r"RunRecord.f_axial must have shape \(200, 2\)"):
         _record(n_edges=2)
+
+
+def _arrows(path, entity):
+    """(times [s], vectors (T, N, 3), origins (T, N, 3)) of an Arrows3D entity, read with rerun's own reader."""
+    from rerun.chunk import RrdReader
+
+    times, vectors, origins = [], [], []
+    for chunk in RrdReader(str(path)).stream().to_chunks():
+        batch = chunk.to_record_batch()
+        if chunk.entity_path != entity or "Arrows3D:vectors" not in batch.schema.names or "sim_time" not in \
+                batch.schema.names:
+            continue
+        times.append(batch.column("sim_time").cast("int64").to_numpy() * 1e-9)
+        vectors += [np.array(v) for v in batch.column("Arrows3D:vectors").to_pylist()]
+        origins += [np.array(o) for o in batch.column("Arrows3D:origins").to_pylist()]
+    return np.concatenate(times), np.stack(vectors), np.stack(origins)
+
+
+def _label(path, entity, column):
+    return _read_component(path, entity, column)[0]
+
+
+def test_rrd_holds_force_arrows_at_the_grip_points_and_a_blueprint(tmp_path):
+    """Arrows3D at ξ_i equal to scale × f_int (float32 in rerun: 1e-6 relative + 1e-7 N·m/N absolute), ξ_d and the
+    goal as points, the formation coloured by force, the settings and events, and one blueprint."""
+    from rerun.chunk import RrdReader
+
+    rec = _record()
+    goal = np.array([[1.0, 2.0, 1.0], [1.0, 1.4, 1.0]])
+    write_run_rrd(tmp_path / "run.rrd", rec, goal=goal, settings={"gain": "lqr", "label | with bar": 1},
+                  events=[(0.0, "INFO", "start"), (0.199, "INFO", "stop: duration")], recording_id="coopsim-test-1")
+    scale = choose_arrow_scale(max(np.linalg.norm(rec.f_int, axis=-1).max(),
+                                   np.linalg.norm(rec.f_int_true, axis=-1).max()))
+    for entity, field in (("/world/forces/f_int", "f_int"), ("/world/forces/f_int_true", "f_int_true")):
+        t, vectors, origins = _arrows(tmp_path / "run.rrd", entity)
+        np.testing.assert_allclose(t, rec.t, atol=1e-9)
+        np.testing.assert_allclose(vectors / scale, getattr(rec, field), rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(origins, rec.xi, rtol=1e-6, atol=1e-6)
+        assert f"{100 * scale:g} cm per N" in _label(tmp_path / "run.rrd", entity, "Arrows3D:labels")[0]
+    strips = _read_component(tmp_path / "run.rrd", "/world/formation", "LineStrips3D:strips")
+    np.testing.assert_allclose(np.array(strips[5][0]), rec.xi[5, [0, 1]], rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(np.reshape(_read_component(tmp_path / "run.rrd", "/world/goal", "Points3D:positions"),
+                                          (2, 3)), goal, rtol=1e-6)
+    assert "label \\| with bar" in _label(tmp_path / "run.rrd", "/info/settings", "TextDocument:text")[0]
+    assert len(RrdReader(str(tmp_path / "run.rrd")).blueprints()) == 1
+
+
+def test_force_colours_and_arrow_scale():
+    rgba = color_by_force(np.array([-2.0, 0.0, 1.0, 5.0]), 2.0)
+    assert rgba[0, 2] > 200 and rgba[0, 0] < 60  # full squeeze: blue
+    assert tuple(rgba[1, :3]) == (150, 150, 150)  # none: grey
+    assert 150 < rgba[2, 0] < 230 and tuple(rgba[3]) == (230, 30, 30, 255)  # half and saturated stretch: red
+    assert choose_arrow_scale(12.0) == 0.01 and choose_arrow_scale(1.0) == 0.1 and choose_arrow_scale(0.0) == 0.01
+    assert choose_arrow_scale(12.0) * 12.0 <= 0.15
+
+
+def test_npz_metadata_round_trip_and_old_files(tmp_path):
+    rec = _record(n_rows=5)
+    meta = {"design_hash": "abc123", "scenario": "paper_bar", "seed": 0, "versions": {"mujoco": "4.0.1"}}
+    save_run_npz(tmp_path / "new.npz", rec, metadata=meta)
+    save_run_npz(tmp_path / "old.npz", rec)
+    assert load_run_metadata(tmp_path / "new.npz") == meta
+    assert load_run_metadata(tmp_path / "old.npz") is None
+    np.testing.assert_array_equal(load_run_npz(tmp_path / "new.npz").f_int, rec.f_int)
+
+
+def test_recording_ids_differ_between_the_fast_and_paper_runs_of_one_case(tmp_path):
+    """One case (paper_bar, relaxed, IC 0, 0.1 s) run with the ``fast`` and the ``paper`` designs: two IDs, each
+    naming the case and its design's hash; written twice, the same run keeps its ID."""
+    from rerun.chunk import RrdReader
+
+    from controller.config import hash_config, preset
+    from controller.pipeline import run_design
+    from sim.loop import load_plant, run_simulation, write_run
+    from sim.scenario import load_scenario
+
+    scenario = load_scenario("paper_bar")
+    ids = {}
+    for name in ("fast", "paper"):
+        design = run_design(preset(name)).to_design()
+        config = scenario.sim_config(gain="relaxed", ic=0, duration=0.1)
+        result = run_simulation(design, config, plant=load_plant(scenario.team))
+        for copy in ("a", "b"):
+            write_run(tmp_path / name / copy, result, design_hash=hash_config(preset(name)))
+        (entry,) = RrdReader(str(tmp_path / name / "a" / "run.rrd")).recordings()
+        (again,) = RrdReader(str(tmp_path / name / "b" / "run.rrd")).recordings()
+        assert entry.recording_id == again.recording_id
+        assert entry.recording_id.startswith(f"coopsim-paper_bar-relaxed-ic0-design-{hash_config(preset(name))[:12]}")
+        ids[name] = entry.recording_id
+    assert ids["fast"] != ids["paper"]
