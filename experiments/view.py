@@ -1,0 +1,137 @@
+"""``coopsim view``: one gain of a scenario shown at real time in MuJoCo's passive viewer, the internal force drawn in.
+
+    coopsim view --scenario NAME|FILE.toml --gain G [--ic 0] [--duration S] [--design FILE.npz] [--speed 1]
+
+The run is the 1 kHz loop of :func:`sim.loop.run_simulation` (the same code as ``coopsim simulate``, ~20x faster
+than real time, so it is computed first: a few seconds for a minute of motion); its recorded rows (100 Hz) are then
+played at ``--speed`` × real time in ``mujoco.viewer.launch_passive``, with the internal forces f_int,i as arrows
+at the grip points (red: wrist sensors, magenta: the simulator's truth; lifted above the grips so that the object
+does not hide them) and the time and the force along each rigid edge in the viewer's text overlay. (The loop has no
+per-step hook to draw from while it runs; a replay of its rows shows the same motion.)
+
+MuJoCo's viewer is a GLFW window: it needs a display (a desktop, or ``xvfb-run -a coopsim view ...`` with Debian's
+``xvfb``). Without one the command says so and exits with status 4; ``coopsim render`` makes a video headless.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from coopsim.errors import ConfigError
+
+NO_DISPLAY = ("no display for MuJoCo's viewer (a GLFW window; DISPLAY is unset). Run it on a desktop, or under a "
+              "virtual X server: `xvfb-run -a coopsim view ...` (Debian: apt-get install xvfb); headless, "
+              "`coopsim render RUN_DIR` writes a video instead")
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="coopsim view", description=__doc__.split("\n\n")[0])
+    p.add_argument("--scenario", default="paper_bar", help="a built-in scenario or a scenario .toml (default paper_bar)")
+    p.add_argument("--gain", default="relaxed", help="a gain of the design by name (default relaxed)")
+    p.add_argument("--ic", type=int, default=0, help="row of the design's x0 (default 0)")
+    p.add_argument("--duration", type=float, default=None, help="maximum simulated time [s] (default: the scenario's)")
+    p.add_argument("--design", type=Path, default=None, help="design.npz (default: the scenario's cached design)")
+    p.add_argument("--speed", type=float, default=1.0, help="playback speed, × real time (default 1)")
+    return p
+
+
+def _run(args):
+    """The run (the real loop) and the MuJoCo model to show it in."""
+    from controller.io import load_design
+    from experiments.design import find_cached_design_dir, obtain_design
+    from sim.loop import load_plant, run_simulation
+    from sim.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    overrides = {"gain": args.gain, "ic": args.ic}
+    if args.duration is not None:
+        overrides["duration"] = args.duration
+    config = scenario.sim_config(**overrides)
+    plant = load_plant(scenario.team)
+    if args.design is not None:
+        design = load_design(args.design)
+    else:
+        design_config = scenario.design_config()
+        design, _ = obtain_design(design_config, find_cached_design_dir(design_config),
+                                  log=lambda msg: print(msg, file=sys.stderr), extra={"scenario": scenario.name})
+    print(f"coopsim view: computing {scenario.name}/{config.gain}/ic{config.ic} ...", file=sys.stderr, flush=True)
+    result = run_simulation(design, config, plant=plant)
+    return result, plant.model
+
+
+def play(model, record, *, speed: float = 1.0, launch=None, clock=time.perf_counter, sleep=time.sleep) -> int:
+    """Play ``record``'s rows in a passive viewer at ``speed`` × real time; returns the number of rows shown.
+    ``launch`` defaults to ``mujoco.viewer.launch_passive`` (a test passes a stand-in)."""
+    import mujoco
+
+    from experiments.render import ARROW_LIFT, _add_arrow
+    from sim.record import choose_arrow_scale
+
+    if launch is None:
+        import mujoco.viewer
+
+        launch = mujoco.viewer.launch_passive
+    data = mujoco.MjData(model)
+    peak = max(float(np.nanmax(np.linalg.norm(f, axis=-1))) if np.isfinite(f).any() else 0.0
+               for f in (record.f_int, record.f_int_true))
+    scale = choose_arrow_scale(peak, length=0.25)
+    red, magenta = np.array([0.9, 0.1, 0.1, 1.0], np.float32), np.array([0.8, 0.2, 0.8, 1.0], np.float32)
+    lift = np.array([0.0, 0.0, ARROW_LIFT])
+    shown = 0
+    with launch(model, data, show_left_ui=False, show_right_ui=False) as viewer:
+        start = clock()
+        for r in range(record.t.size):
+            if not viewer.is_running():
+                break
+            wait = (record.t[r] - record.t[0]) / speed - (clock() - start)
+            if wait > 0:
+                sleep(wait)
+            elif r + 1 < record.t.size and (record.t[r + 1] - record.t[0]) / speed < clock() - start:
+                continue  # behind real time: skip the row rather than fall further behind
+            with viewer.lock():
+                data.qpos[:] = record.q[r]
+                mujoco.mj_forward(model, data)
+                viewer.user_scn.ngeom = 0
+                for forces, rgba, up in ((record.f_int, red, lift), (record.f_int_true, magenta, 2 * lift)):
+                    if np.isfinite(forces[r]).all():
+                        for i in range(record.xi.shape[1]):
+                            _add_arrow(mujoco, viewer.user_scn, record.xi[r, i] + up, scale * forces[r, i], rgba,
+                                       0.012)
+            # set_texts takes the viewer's lock itself: called inside ``lock()`` it deadlocks
+            edges = "\n".join(f"{a + 1}-{b + 1}: {record.f_axial[r, k]:+.2f} N" for k, (a, b) in
+                              enumerate(record.edges))
+            viewer.set_texts([(None, mujoco.mjtGridPos.mjGRID_TOPLEFT, f"t = {record.t[r]:.2f} s", f"x{speed:g}"),
+                              (None, mujoco.mjtGridPos.mjGRID_BOTTOMLEFT, f"force along the edges (+ stretch)\n{edges}",
+                               f"arrows: f_int, {100 * scale:g} cm/N\nred sensors, magenta truth")])
+            viewer.sync()
+            shown += 1
+    return shown
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if not os.environ.get("DISPLAY"):
+        print(f"coopsim view: {NO_DISPLAY}", file=sys.stderr)
+        return 4
+    os.environ.setdefault("MUJOCO_GL", "glfw")  # the viewer's own GL; an offscreen backend cannot open a window
+    try:
+        result, model = _run(args)
+    except ConfigError as exc:
+        print(f"coopsim view: {exc}", file=sys.stderr)
+        return 2
+    wall = time.perf_counter()
+    shown = play(model, result.record, speed=args.speed)
+    wall = time.perf_counter() - wall
+    print(f"coopsim view: {result.stop_reason} at t = {result.record.t[-1]:.2f} s; showed {shown} of "
+          f"{result.record.t.size} rows in {wall:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
