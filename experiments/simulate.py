@@ -61,6 +61,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=None,
                    help="output directory (default results/simulate/<scenario>-<gain>-ic<ic>)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.add_argument("--spawn", action="store_true", help="also stream the recording to a rerun viewer started for it")
     return p
 
 
@@ -120,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
     if progress is not None and progress.tty:
         print(file=sys.stderr)
     out = args.out or Path("results/simulate") / f"{scenario.name}-{config.gain}-ic{config.ic}"
-    write_run(out, result)
+    write_run(out, result, design_hash=design.config_hash or None, spawn=args.spawn)
     s = result.summary
     force = (f"peak |axial force| {s['peak_axial_force']:.2f} N, RMS {s['rms_axial_force']:.2f} N"
              if s["has_object"] else "no object")

@@ -428,7 +428,7 @@ class _Run:
 
 def write_run(out_dir: str | Path, result: SimResult, *, rrd_name: str = "run.rrd", pose_stride: int = 4,
               design_hash: str | None = None, scene_file: str | Path | None = None,
-              metadata: dict | None = None) -> None:
+              metadata: dict | None = None, spawn: bool = False) -> None:
     """Write ``run.npz``, ``rrd_name`` and ``summary.json`` into ``out_dir`` (each atomically).
 
     The .rrd's time series have every recorded row; its 3-D body poses every ``pose_stride``-th (25 Hz by default:
@@ -437,7 +437,8 @@ def write_run(out_dir: str | Path, result: SimResult, *, rrd_name: str = "run.rr
     and commands, so that two different runs of one case (e.g. the ``fast`` and ``paper`` designs) never share one.
     ``summary.json`` gets a ``scene_file`` key: ``scene_file``, or the MJCF of a built-in scenario (or of its
     object-free variant) by the run's scene name, else null (``coopsim render --scene`` then names the scene).
-    ``metadata`` is stored in ``run.npz`` (see :func:`sim.record.save_run_npz`).
+    ``metadata`` is stored in ``run.npz`` (see :func:`sim.record.save_run_npz`); ``spawn`` also streams the
+    recording to a rerun viewer started for it.
     """
     import hashlib
     import json
@@ -474,7 +475,7 @@ def write_run(out_dir: str | Path, result: SimResult, *, rrd_name: str = "run.rr
     p = result.poses
     poses = BodyPoses(t=p.t[::pose_stride], names=p.names, xpos=p.xpos[::pose_stride], xquat=p.xquat[::pose_stride])
     write_run_rrd(out / rrd_name, result.record, shapes=result.shapes, poses=poses, recording_id=recording_id,
-                  goal=goal, settings=settings, events=sorted(events, key=lambda e: e[0]))
+                  goal=goal, settings=settings, events=sorted(events, key=lambda e: e[0]), spawn=spawn)
     write_json_atomic(out / "summary.json", {**s, "scene_file": None if scene_file is None else str(scene_file),
                                              "recording_id": recording_id})
 

@@ -248,8 +248,10 @@ def write_run_rrd(
     goal: np.ndarray | None = None,
     settings: Mapping[str, object] | None = None,
     events: Sequence[tuple[float, str, str]] = (),
+    spawn: bool = False,
 ) -> None:
-    """Write the rerun recording of ``record`` to ``path`` atomically (replay: ``rerun path``), with its blueprint.
+    """Write the rerun recording of ``record`` to ``path`` atomically (replay: ``rerun path``), with its blueprint;
+    with ``spawn``, also stream it to a rerun viewer started for it (see :func:`spawn_viewer`).
 
     Entities (every time-varying one sent in columns on the timeline ``sim_time``, one call per entity):
 
@@ -269,7 +271,10 @@ def write_run_rrd(
     edges = record.edges
     rec = rr.RecordingStream("coopsim", recording_id=recording_id, send_properties=False)
     with atomic_path(path) as tmp:
-        rec.save(str(tmp), default_blueprint=make_blueprint())
+        if spawn and spawn_viewer(rec):
+            rec.set_sinks(rr.FileSink(str(tmp)), rr.GrpcSink(), default_blueprint=make_blueprint())
+        else:
+            rec.save(str(tmp), default_blueprint=make_blueprint())
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         time = [rr.TimeColumn("sim_time", duration=record.t)]
         legend_names = {"f_axial": "sensors", "f_axial_true": "truth"}
@@ -360,6 +365,21 @@ def _send_forces_and_formation(rec: rr.RecordingStream, record: RunRecord, time:
         legend.append(f"formation edges coloured by their internal force (sensors): grey 0, red stretch, blue squeeze, "
                       f"saturated at ±{f_ref:.3g} N (the run's peak)")
     return legend
+
+
+def spawn_viewer(rec: rr.RecordingStream) -> bool:
+    """Start rerun's native viewer for ``rec`` (not connected yet: the caller adds a GrpcSink); False, with a message
+    on stderr saying how to see the recording instead, when there is no display to open it on."""
+    import os
+    import sys
+
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        print("coopsim: no display for rerun's viewer (DISPLAY and WAYLAND_DISPLAY unset): the recording is only "
+              "written; open it later with `rerun RUN.rrd`, or in a browser with `rerun --serve-web RUN.rrd`",
+              file=sys.stderr)
+        return False
+    rec.spawn(connect=False)
+    return True
 
 
 def read_rrd_scalars(path: str | Path, entity: str) -> tuple[np.ndarray, np.ndarray]:
