@@ -5,8 +5,8 @@
 Replays ``RUN_DIR/run.npz`` (its MuJoCo qpos rows put into the scene's MjData, ``mj_kinematics``, no physics) through
 MuJoCo's offscreen renderer and writes the MP4 with the ffmpeg that ``imageio-ffmpeg`` ships. Each frame holds the
 3-D view (a camera following the team; the internal forces f_int,i as arrows at the grip points: red from the wrist
-sensors, magenta the simulator's truth, at the scale written in the frame, drawn 6 and 12 cm above the grips so that
-the bar does not hide them) above a strip plot of the internal force
+sensors, magenta the simulator's truth, at the scale written in the frame, drawn 8 and 16 cm above the grips, the
+bodies half transparent so that they do not hide the arrows) above a strip plot of the internal force
 along each formation edge over the whole run, with a cursor at the frame's time. Video time runs ``--speed`` times
 faster than simulated time (default: 1×, or faster so that the video lasts at most 30 s).
 
@@ -36,7 +36,7 @@ from coopsim.errors import ConfigError
 #: the longest video the default speed makes [s]
 MAX_DEFAULT_SECONDS = 30.0
 #: arrows start this far above the grip points [m]: f_int lies along the bar and would be hidden inside it
-ARROW_LIFT = 0.06
+ARROW_LIFT = 0.08
 STRIP_FRACTION = 0.25  # of the frame height: the force plot under the 3-D view
 GL_HELP = ("no OpenGL backend for MuJoCo's offscreen renderer (MUJOCO_GL={gl}): {error}. Headless, use EGL: "
            "`MUJOCO_GL=egl coopsim render ...` with Debian's libegl1 libegl-mesa0 libgl1-mesa-dri (apt-get install "
@@ -82,8 +82,12 @@ def frame_times(t: np.ndarray, fps: float, speed: float) -> np.ndarray:
 
 
 def default_speed(duration: float) -> float:
-    """1×, or faster so that the video lasts at most :data:`MAX_DEFAULT_SECONDS`."""
-    return max(1.0, duration / MAX_DEFAULT_SECONDS)
+    """1×, or the smallest 1-2-5 step faster so that the video lasts at most :data:`MAX_DEFAULT_SECONDS`."""
+    raw = duration / MAX_DEFAULT_SECONDS
+    if raw <= 1.0:
+        return 1.0
+    decade = 10.0 ** np.floor(np.log10(raw))
+    return float(next(m * decade for m in (1.0, 2.0, 5.0, 10.0) if m * decade >= raw * (1 - 1e-12)))
 
 
 def _load_model(mujoco, run_dir: Path, scene: str | None):
@@ -150,8 +154,19 @@ def _add_arrow(mujoco, scene, start: np.ndarray, vector: np.ndarray, rgba: np.nd
         return
     geom = scene.geoms[scene.ngeom]
     mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), np.zeros(9), rgba)
-    mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, width, start, start + vector)
+    # MuJoCo 4.0.1 draws an arrow geom half as long as its size[2] (measured: a 0.5 m connector arrow covers the
+    # pixels of 0.23 m beside a 0.5 m connector capsule), so the connector is given twice the vector
+    mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, width, start, start + 2.0 * vector)
     scene.ngeom += 1
+
+
+def _make_bodies_translucent(mujoco, scene, alpha: float = 0.45) -> None:
+    """Every geom of the scene but the floor half transparent, so that the force arrows show through the arms."""
+    plane = int(mujoco.mjtGeom.mjGEOM_PLANE)
+    for k in range(scene.ngeom):
+        geom = scene.geoms[k]
+        if geom.type != plane:
+            geom.rgba[3] = min(geom.rgba[3], alpha)
 
 
 def render_run(run_dir: str | Path, out: str | Path | None = None, *, fps: float = 30.0,
@@ -196,7 +211,7 @@ def render_run(run_dir: str | Path, out: str | Path | None = None, *, fps: float
         camera = mujoco.MjvCamera()
         camera.type = mujoco.mjtCamera.mjCAMERA_FREE
         span = float(np.ptp(record.xi[0], axis=0).max())
-        camera.distance, camera.elevation = max(1.4, 2.8 * span), -25.0
+        camera.distance, camera.elevation = max(1.5, 3.0 * span), -40.0
         peak = max(float(np.nanmax(np.linalg.norm(f, axis=-1))) if np.isfinite(f).any() else 0.0
                    for f in (record.f_int, record.f_int_true))
         scale = choose_arrow_scale(peak, length=0.25)
@@ -220,6 +235,7 @@ def render_run(run_dir: str | Path, out: str | Path | None = None, *, fps: float
                 away = centroid[:2] - record.platform[r, :2]
                 camera.azimuth = float(np.degrees(np.arctan2(-away[1], -away[0])))
                 renderer.update_scene(data, camera)
+                _make_bodies_translucent(mujoco, renderer.scene)
                 for forces, rgba, up in ((record.f_int, red, lift), (record.f_int_true, magenta, 2 * lift)):
                     if np.isfinite(forces[r]).all():
                         for i in range(record.xi.shape[1]):
