@@ -52,25 +52,25 @@ def _save(fig: plt.Figure, path: Path) -> None:
     plt.close(fig)
 
 
-def choose_snapshot_step(duration: float, count: int = 6) -> float:
-    """A round time step [s] (1, 2, 5 × 10^k) giving about ``count`` formation snapshots over ``duration``."""
-    raw = max(duration, 1e-3) / count
-    decade = 10.0 ** np.floor(np.log10(raw))
-    return float(next(m * decade for m in (1.0, 2.0, 5.0, 10.0) if m * decade >= raw))
+def choose_snapshot_rows(trace: Trace, count: int = 7) -> np.ndarray:
+    """Rows of ``count`` instants evenly spaced along the path of the formation's centre (start and end included),
+    so that the snapshots show the formation all along the route, not bunched where the team moves slowly."""
+    centroid = trace.xi[:, :, :2].mean(axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(centroid, axis=0), axis=-1))])
+    return np.searchsorted(arc, np.linspace(0.0, arc[-1], count)).clip(0, len(arc) - 1)
 
 
 def plot_top_view(path: Path, panels: Mapping[str, Mapping[str, Trace]], goal: np.ndarray, edges: np.ndarray,
                   title: str) -> None:
     """Fig. 4: the grip points' paths seen from above, one panel per initial condition (``panels``: panel title →
     traces by key of :data:`STYLES`), physics solid and linear model dashed; the formation (the grip points joined
-    along the rigid ``edges``) drawn across the physics paths every k s, the same k in every panel; start points as
+    along the rigid ``edges``) drawn across the physics paths at 7 instants evenly spaced along the route; start points as
     black dots, the goal as green stars (``goal`` (N, 3) [m])."""
+    count = 7
     n = len(panels)
     cols = min(n, 3)
     rows = int(np.ceil(n / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 4.0 * rows + 0.6), squeeze=False)
-    t_end = max(float(tr.t[-1]) for traces in panels.values() for k, tr in traces.items() if tr.t.size)
-    step = choose_snapshot_step(t_end)
     edges = np.asarray(edges, int).reshape(-1, 2)
     for ax, (name, traces) in zip(axes.flat, panels.items(), strict=False):
         for key, trace in traces.items():
@@ -79,7 +79,7 @@ def plot_top_view(path: Path, panels: Mapping[str, Mapping[str, Trace]], goal: n
             for i in range(trace.xi.shape[1]):
                 ax.plot(trace.xi[:, i, 0], trace.xi[:, i, 1], label=label if i == 0 else None, lw=1.2, **style)
             if not key.endswith("_linear"):
-                for k in np.searchsorted(trace.t, np.arange(0.0, trace.t[-1] + 1e-9, step)).clip(0, trace.t.size - 1):
+                for k in choose_snapshot_rows(trace, count):
                     for i, j in edges:
                         ends = trace.xi[k, [i, j], :2]
                         ax.plot(ends[:, 0], ends[:, 1], color=style["color"], lw=2.5, alpha=0.35,
@@ -99,14 +99,14 @@ def plot_top_view(path: Path, panels: Mapping[str, Mapping[str, Trace]], goal: n
         ax.set_aspect("equal", adjustable="box")
     for ax in axes.flat[n:]:
         ax.axis("off")
-    for ax in axes[-1]:
+    for ax in axes.flat[:n]:
         ax.set_xlabel("x [m]")
     for ax in axes[:, 0]:
         ax.set_ylabel("y [m]")
     handles, labels = axes.flat[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 3), fontsize=8, frameon=False)
-    fig.suptitle(f"{title}\nthick pale lines across the paths: the formation (grip points joined along the rigid "
-                 f"edges) every {step:g} s of the physics run", fontsize=10)
+    fig.suptitle(f"{title}\nthick pale lines across the paths: the formation of the physics run (grip points joined "
+                 f"along the rigid edges) at {count} instants evenly spaced along its route", fontsize=10)
     fig.tight_layout(rect=(0, 0.07 if rows > 1 else 0.12, 1, 0.95))
     _save(fig, path)
 

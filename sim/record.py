@@ -206,12 +206,17 @@ def color_by_force(f: np.ndarray, f_ref: float) -> np.ndarray:
     return np.concatenate([rgb, np.full(rgb.shape[:-1] + (1,), 255.0)], axis=-1).round().astype(np.uint8)
 
 
-def make_blueprint() -> rrb.Blueprint:
-    """The layout every recording opens on: the 3-D view (left) beside the force, distance and formation-error plots,
-    the run's settings and its events (right)."""
+def make_blueprint(look_target: np.ndarray | None = None, eye: np.ndarray | None = None) -> rrb.Blueprint:
+    """The layout every recording opens on: the 3-D view (left; its camera at ``eye`` looking at ``look_target``
+    [m], if given) beside the force, distance and formation-error plots, the run's settings and its events (right)."""
+    controls = None
+    if look_target is not None and eye is not None:
+        controls = rrb.EyeControls3D(position=[float(v) for v in eye], look_target=[float(v) for v in look_target],
+                                     eye_up=[0.0, 0.0, 1.0])
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(origin="/world", name="3-D: bodies, f_int arrows, formation edges by force"),
+            rrb.Spatial3DView(origin="/world", name="3-D: bodies, f_int arrows, formation edges by force",
+                              eye_controls=controls),
             rrb.Vertical(
                 rrb.TimeSeriesView(origin="/", contents=["/plots/f_axial/**", "/plots/f_axial_true/**"],
                                    name="internal force along each edge [N] (+ stretch)"),
@@ -269,12 +274,13 @@ def write_run_rrd(
     """
     n_rows, n_robots = record.xi.shape[:2]
     edges = record.edges
+    blueprint = make_blueprint(*_choose_eye(record, goal))
     rec = rr.RecordingStream("coopsim", recording_id=recording_id, send_properties=False)
     with atomic_path(path) as tmp:
         if spawn and spawn_viewer(rec):
-            rec.set_sinks(rr.FileSink(str(tmp)), rr.GrpcSink(), default_blueprint=make_blueprint())
+            rec.set_sinks(rr.FileSink(str(tmp)), rr.GrpcSink(), default_blueprint=blueprint)
         else:
-            rec.save(str(tmp), default_blueprint=make_blueprint())
+            rec.save(str(tmp), default_blueprint=blueprint)
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         time = [rr.TimeColumn("sim_time", duration=record.t)]
         legend_names = {"f_axial": "sensors", "f_axial_true": "truth"}
@@ -320,6 +326,21 @@ def write_run_rrd(
         rec.disconnect()
 
 
+def _choose_eye(record: RunRecord, goal: np.ndarray | None) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """A 3-D camera that sees the whole route: looking at the middle of start and end (the goal if given) from the
+    side of the route and above; (None, None) for an empty record."""
+    if not record.t.size or not np.isfinite(record.xi).all():
+        return None, None
+    start = record.xi[0].mean(axis=0)
+    end = np.asarray(goal, float).reshape(-1, 3).mean(axis=0) if goal is not None else record.xi[-1].mean(axis=0)
+    target = 0.5 * (start + end)
+    route = end - start
+    side = np.array([-route[1], route[0], 0.0])
+    side = side / np.linalg.norm(side) if np.linalg.norm(side) > 1e-6 else np.array([1.0, 0.0, 0.0])
+    reach = max(1.5, float(np.linalg.norm(route)))
+    return target, target + reach * (0.9 * side + np.array([0.0, 0.0, 0.7]))
+
+
 def _send_forces_and_formation(rec: rr.RecordingStream, record: RunRecord, time: list, goal: np.ndarray | None
                                ) -> list[str]:
     """The 3-D view's time-varying overlays (arrows, ξ_d, formation edges) and the goal; returns the legend lines."""
@@ -337,7 +358,7 @@ def _send_forces_and_formation(rec: rr.RecordingStream, record: RunRecord, time:
             continue
         rec.log(entity, rr.Arrows3D.from_fields(
             labels=[f"{field_name},{i + 1} ({scale_text})" for i in range(n_robots)],
-            colors=[rgb] * n_robots, radii=[0.004] * n_robots, show_labels=False), static=True)
+            colors=[rgb] * n_robots, radii=[0.008] * n_robots, show_labels=False), static=True)
         rec.send_columns(entity, indexes=[rr.TimeColumn("sim_time", duration=record.t[rows])],
                          columns=rr.Arrows3D.columns(vectors=(scale * f[rows]).reshape(-1, 3),
                                                      origins=record.xi[rows].reshape(-1, 3)

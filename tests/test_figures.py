@@ -66,4 +66,7 @@ def test_figures_write_pngs(tmp_path):
     figures.plot_distance(tmp_path / "distance.png", {"relaxed": trace}, 0.56, "test")
     for name in ("fig4.png", "fig5.png", "distance.png"):
         assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert figures.choose_snapshot_step(275.0) == 50.0 and figures.choose_snapshot_step(20.0) == 5.0
+    slow_start = figures.Trace(t, start + s**2 * (goal - start))  # moves slowly at first, fast at the end
+    rows = figures.choose_snapshot_rows(slow_start, 5)
+    assert rows[0] == 0 and rows[-1] == t.size - 1
+    assert np.diff(rows)[0] > 2 * np.diff(rows)[-1]  # evenly spaced along the route: sparse in time where it is slow

@@ -174,26 +174,35 @@ def test_npz_metadata_round_trip_and_old_files(tmp_path):
 
 
 def test_recording_ids_differ_between_the_fast_and_paper_runs_of_one_case(tmp_path):
-    """One case (paper_bar, relaxed, IC 0, 0.1 s) run with the ``fast`` and the ``paper`` designs: two IDs, each
-    naming the case and its design's hash; written twice, the same run keeps its ID."""
+    """One case (paper_bar, relaxed, IC 0, 0.1 s) run with two designs: two IDs, each naming the case and its design's
+    hash, and different even when no hash is passed (``coopsim paper`` passes none: the digest of the run's commands
+    tells them apart); written twice, the same run keeps its ID. The second design stands in for the ``paper`` one
+    (the fast design with another relaxed gain and the paper preset's hash): designing the paper preset takes ~10 s."""
     from rerun.chunk import RrdReader
+    from threadpoolctl import threadpool_limits
 
     from controller.config import hash_config, preset
     from controller.pipeline import run_design
     from sim.loop import load_plant, run_simulation, write_run
     from sim.scenario import load_scenario
 
+    with threadpool_limits(1):  # one BLAS thread: ~10x faster on 2 shared cores than oversubscribed
+        fast = dataclasses.replace(run_design(preset("fast")).to_design(), config_hash=hash_config(preset("fast")))
+    designs = {"fast": fast, "paper": dataclasses.replace(fast, gains={**fast.gains, "relaxed": fast.gains["lqr"]},
+                                                          config_hash=hash_config(preset("paper")))}
     scenario = load_scenario("paper_bar")
-    ids = {}
-    for name in ("fast", "paper"):
-        design = run_design(preset(name)).to_design()
+    ids, unnamed = {}, {}
+    for name, design in designs.items():
         config = scenario.sim_config(gain="relaxed", ic=0, duration=0.1)
         result = run_simulation(design, config, plant=load_plant(scenario.team))
         for copy in ("a", "b"):
-            write_run(tmp_path / name / copy, result, design_hash=hash_config(preset(name)))
+            write_run(tmp_path / name / copy, result, design_hash=design.config_hash)
+        write_run(tmp_path / name / "unnamed", result)
         (entry,) = RrdReader(str(tmp_path / name / "a" / "run.rrd")).recordings()
         (again,) = RrdReader(str(tmp_path / name / "b" / "run.rrd")).recordings()
         assert entry.recording_id == again.recording_id
-        assert entry.recording_id.startswith(f"coopsim-paper_bar-relaxed-ic0-design-{hash_config(preset(name))[:12]}")
+        assert entry.recording_id.startswith(f"coopsim-paper_bar-relaxed-ic0-design-{design.config_hash[:12]}-run-")
         ids[name] = entry.recording_id
+        unnamed[name] = RrdReader(str(tmp_path / name / "unnamed" / "run.rrd")).recordings()[0].recording_id
     assert ids["fast"] != ids["paper"]
+    assert unnamed["fast"] != unnamed["paper"]

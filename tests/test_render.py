@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+from threadpoolctl import threadpool_limits
 
 from controller.config import preset
 from controller.io import save_design
@@ -18,7 +19,8 @@ from experiments import render, simulate
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     root = tmp_path_factory.mktemp("render")
-    save_design(root / "design.npz", run_design(preset("fast")).to_design())
+    with threadpool_limits(1):  # one BLAS thread: ~10x faster on 2 shared cores than oversubscribed
+        save_design(root / "design.npz", run_design(preset("fast")).to_design())
     out = root / "run"
     assert simulate.main(["--design", str(root / "design.npz"), "--gain", "lqr", "--scene", "bar", "--duration",
                           "1.0", "--out", str(out), "--quiet"]) == 0
