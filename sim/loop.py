@@ -432,7 +432,8 @@ def write_run(out_dir: str | Path, result: SimResult, *, rrd_name: str = "run.rr
     """Write ``run.npz``, ``rrd_name`` and ``summary.json`` into ``out_dir`` (each atomically).
 
     The .rrd's time series have every recorded row; its 3-D body poses every ``pose_stride``-th (25 Hz by default:
-    the bodies' transforms are most of a recording's size, ~6 MB per simulated minute at 100 Hz). Its recording ID
+    the bodies' transforms are most of a recording's size, ~6 MB per simulated minute at 100 Hz), and so are its
+    force arrows, desired positions and formation edges. Its recording ID
     names the scene, gain and IC, the design's hash (``design_hash``, if given) and a digest of the run's settings
     and commands, so that two different runs of one case (e.g. the ``fast`` and ``paper`` designs) never share one.
     ``summary.json`` gets a ``scene_file`` key: ``scene_file``, or the MJCF of a built-in scenario (or of its
@@ -475,7 +476,8 @@ def write_run(out_dir: str | Path, result: SimResult, *, rrd_name: str = "run.rr
     p = result.poses
     poses = BodyPoses(t=p.t[::pose_stride], names=p.names, xpos=p.xpos[::pose_stride], xquat=p.xquat[::pose_stride])
     write_run_rrd(out / rrd_name, result.record, shapes=result.shapes, poses=poses, recording_id=recording_id,
-                  goal=goal, settings=settings, events=sorted(events, key=lambda e: e[0]), spawn=spawn)
+                  goal=goal, settings=settings, events=sorted(events, key=lambda e: e[0]), spawn=spawn,
+                  overlay_stride=pose_stride)
     write_json_atomic(out / "summary.json", {**s, "scene_file": None if scene_file is None else str(scene_file),
                                              "recording_id": recording_id})
 

@@ -206,13 +206,15 @@ def color_by_force(f: np.ndarray, f_ref: float) -> np.ndarray:
     return np.concatenate([rgb, np.full(rgb.shape[:-1] + (1,), 255.0)], axis=-1).round().astype(np.uint8)
 
 
-def make_blueprint(look_target: np.ndarray | None = None, eye: np.ndarray | None = None) -> rrb.Blueprint:
+def make_blueprint(look_target: np.ndarray | None = None, eye: np.ndarray | None = None,
+                   tracking_entity: str | None = None) -> rrb.Blueprint:
     """The layout every recording opens on: the 3-D view (left; its camera at ``eye`` looking at ``look_target``
-    [m], if given) beside the force, distance and formation-error plots, the run's settings and its events (right)."""
+    [m], if given, and following ``tracking_entity``) beside the force, distance and formation-error plots, the
+    run's settings and its events (right)."""
     controls = None
     if look_target is not None and eye is not None:
         controls = rrb.EyeControls3D(position=[float(v) for v in eye], look_target=[float(v) for v in look_target],
-                                     eye_up=[0.0, 0.0, 1.0])
+                                     eye_up=[0.0, 0.0, 1.0], tracking_entity=tracking_entity)
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(origin="/world", name="3-D: bodies, f_int arrows, formation edges by force",
@@ -254,9 +256,11 @@ def write_run_rrd(
     settings: Mapping[str, object] | None = None,
     events: Sequence[tuple[float, str, str]] = (),
     spawn: bool = False,
+    overlay_stride: int = 1,
 ) -> None:
     """Write the rerun recording of ``record`` to ``path`` atomically (replay: ``rerun path``), with its blueprint;
-    with ``spawn``, also stream it to a rerun viewer started for it (see :func:`spawn_viewer`).
+    with ``spawn``, also stream it to a rerun viewer started for it (see :func:`spawn_viewer`). The 3-D overlays
+    (arrows, ξ_d, formation edges) are sent every ``overlay_stride``-th row (the scalar plots every row).
 
     Entities (every time-varying one sent in columns on the timeline ``sim_time``, one call per entity):
 
@@ -274,7 +278,9 @@ def write_run_rrd(
     """
     n_rows, n_robots = record.xi.shape[:2]
     edges = record.edges
-    blueprint = make_blueprint(*_choose_eye(record, goal))
+    # the camera close to the team, following its platform (the arrows are cm long; the route is metres)
+    track = next((f"/world/bodies/{n}" for n in (poses.names if poses is not None else ()) if "platform" in n), None)
+    blueprint = make_blueprint(*_choose_eye(record, goal, close=track is not None), tracking_entity=track)
     rec = rr.RecordingStream("coopsim", recording_id=recording_id, send_properties=False)
     with atomic_path(path) as tmp:
         if spawn and spawn_viewer(rec):
@@ -303,7 +309,7 @@ def write_run_rrd(
                     rr.LineStrips3D([record.xi_d[::path_stride, i]], colors=[[230, 120, 30]]), static=True)
         legend = []
         if n_rows:
-            legend = _send_forces_and_formation(rec, record, time, goal)
+            legend = _send_forces_and_formation(rec, _take_rows(record, overlay_stride), goal)
         for body in shapes:
             for j, archetype in enumerate(body.archetypes):
                 rec.log(f"world/bodies/{body.name}/geom_{j}", archetype, static=True)
@@ -326,13 +332,19 @@ def write_run_rrd(
         rec.disconnect()
 
 
-def _choose_eye(record: RunRecord, goal: np.ndarray | None) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """A 3-D camera that sees the whole route: looking at the middle of start and end (the goal if given) from the
-    side of the route and above; (None, None) for an empty record."""
+def _choose_eye(record: RunRecord, goal: np.ndarray | None, close: bool = False
+                ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """A 3-D camera (look target, eye position [m]): with ``close``, 1.6 m from the team's start, in front of it and
+    above; otherwise seeing the whole route from its side (middle of start and end, the goal if given); (None, None)
+    for an empty record."""
     if not record.t.size or not np.isfinite(record.xi).all():
         return None, None
     start = record.xi[0].mean(axis=0)
     end = np.asarray(goal, float).reshape(-1, 3).mean(axis=0) if goal is not None else record.xi[-1].mean(axis=0)
+    if close:
+        front = start[:2] - record.platform[0, :2]
+        front = front / np.linalg.norm(front) if np.linalg.norm(front) > 1e-6 else np.array([1.0, 0.0])
+        return start, start + 1.6 * np.array([0.8 * front[0], 0.8 * front[1], 0.6])
     target = 0.5 * (start + end)
     route = end - start
     side = np.array([-route[1], route[0], 0.0])
@@ -341,10 +353,18 @@ def _choose_eye(record: RunRecord, goal: np.ndarray | None) -> tuple[np.ndarray 
     return target, target + reach * (0.9 * side + np.array([0.0, 0.0, 0.7]))
 
 
-def _send_forces_and_formation(rec: rr.RecordingStream, record: RunRecord, time: list, goal: np.ndarray | None
-                               ) -> list[str]:
+def _take_rows(record: RunRecord, stride: int) -> RunRecord:
+    """Every ``stride``-th row of ``record`` (the record itself for 1)."""
+    if stride == 1:
+        return record
+    per_row = {name for name, (dims, _) in RUN_FIELDS.items() if dims[0] == "T"}
+    return dataclasses.replace(record, **{n: getattr(record, n)[::stride] for n in per_row})
+
+
+def _send_forces_and_formation(rec: rr.RecordingStream, record: RunRecord, goal: np.ndarray | None) -> list[str]:
     """The 3-D view's time-varying overlays (arrows, ξ_d, formation edges) and the goal; returns the legend lines."""
     n_rows, n_robots = record.xi.shape[:2]
+    time = [rr.TimeColumn("sim_time", duration=record.t)]
     per_row = np.full(n_rows, n_robots)
     peak = max(float(np.nanmax(np.linalg.norm(getattr(record, f), axis=-1), initial=0.0))
                if np.isfinite(getattr(record, f)).any() else 0.0 for f in FORCE_ARROWS)
@@ -358,7 +378,7 @@ def _send_forces_and_formation(rec: rr.RecordingStream, record: RunRecord, time:
             continue
         rec.log(entity, rr.Arrows3D.from_fields(
             labels=[f"{field_name},{i + 1} ({scale_text})" for i in range(n_robots)],
-            colors=[rgb] * n_robots, radii=[0.008] * n_robots, show_labels=False), static=True)
+            colors=[rgb] * n_robots, radii=[0.012] * n_robots, show_labels=False), static=True)
         rec.send_columns(entity, indexes=[rr.TimeColumn("sim_time", duration=record.t[rows])],
                          columns=rr.Arrows3D.columns(vectors=(scale * f[rows]).reshape(-1, 3),
                                                      origins=record.xi[rows].reshape(-1, 3)
