@@ -16,7 +16,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "simulate": ("experiments.simulate", "run one gain in one scenario's MuJoCo scene -> run.npz, run.rrd, summary.json"),
     "paper": ("experiments.paper", "the paper's Section IV experiment: designs, 20 runs, figures, summary"),
     "render": ("experiments.render", "a recorded run as an MP4 video (MuJoCo offscreen), the internal force drawn in"),
-    "view": ("experiments.view", "run one gain live at real time in MuJoCo's viewer, the internal force shown"),
+    "view": ("experiments.view", "one gain's run shown at real time in MuJoCo's viewer, the internal force drawn in"),
 }
 
 

@@ -278,9 +278,9 @@ def write_run_rrd(
     """
     n_rows, n_robots = record.xi.shape[:2]
     edges = record.edges
-    # the camera close to the team, following its platform (the arrows are cm long; the route is metres)
-    track = next((f"/world/bodies/{n}" for n in (poses.names if poses is not None else ()) if "platform" in n), None)
-    blueprint = make_blueprint(*_choose_eye(record, goal, close=track is not None), tracking_entity=track)
+    # the camera close to the team where the viewer opens, at the end of the timeline (the arrows are centimetres
+    # long, the route metres; following the platform with EyeControls3D.tracking_entity lost the team in rerun 0.41)
+    blueprint = make_blueprint(*_choose_eye(record, goal, close=True))
     rec = rr.RecordingStream("coopsim", recording_id=recording_id, send_properties=False)
     with atomic_path(path) as tmp:
         if spawn and spawn_viewer(rec):
@@ -334,17 +334,18 @@ def write_run_rrd(
 
 def _choose_eye(record: RunRecord, goal: np.ndarray | None, close: bool = False
                 ) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """A 3-D camera (look target, eye position [m]): with ``close``, 1.6 m from the team's start, in front of it and
-    above; otherwise seeing the whole route from its side (middle of start and end, the goal if given); (None, None)
+    """A 3-D camera (look target, eye position [m]): with ``close``, 1.6 m from the team's last position, in front
+    of it and above; otherwise seeing the whole route from its side (middle of start and end, the goal if given); (None, None)
     for an empty record."""
     if not record.t.size or not np.isfinite(record.xi).all():
         return None, None
     start = record.xi[0].mean(axis=0)
     end = np.asarray(goal, float).reshape(-1, 3).mean(axis=0) if goal is not None else record.xi[-1].mean(axis=0)
     if close:
-        front = start[:2] - record.platform[0, :2]
+        last = record.xi[-1].mean(axis=0)
+        front = last[:2] - record.platform[-1, :2]
         front = front / np.linalg.norm(front) if np.linalg.norm(front) > 1e-6 else np.array([1.0, 0.0])
-        return start, start + 1.6 * np.array([0.8 * front[0], 0.8 * front[1], 0.6])
+        return last, last + 1.6 * np.array([0.8 * front[0], 0.8 * front[1], 0.6])
     target = 0.5 * (start + end)
     route = end - start
     side = np.array([-route[1], route[0], 0.0])
