@@ -22,6 +22,9 @@ def _read_umask() -> int:
 
 
 _UMASK = _read_umask()
+TMP_MARK = ".tmp-"
+"""In the name of every temporary folder :func:`atomic_directory` makes (``.<name>.tmp-…``): what a cleanup of
+leftovers (a killed process) looks for."""
 
 
 @contextlib.contextmanager
@@ -67,13 +70,13 @@ def atomic_directory(path: str | os.PathLike[str]) -> Iterator[Path]:
 
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
+    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}{TMP_MARK}", dir=target.parent))
     try:
         yield tmp
         os.chmod(tmp, 0o777 & ~_UMASK)
         old = None
         if target.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".old", dir=target.parent))
+            old = Path(tempfile.mkdtemp(prefix=f".{target.name}{TMP_MARK}old-", dir=target.parent))
             os.replace(target, old / target.name)
         os.replace(tmp, target)
         if old is not None:

@@ -30,19 +30,19 @@ import shutil
 import signal
 import sys
 import time
-import uuid
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from coopsim.atomic import write_json_atomic
+from coopsim.atomic import TMP_MARK as ATOMIC_TMP_MARK
+from coopsim.atomic import atomic_directory, write_json_atomic
 from coopsim.errors import ConfigError, CoopsimError
 from sim.scenario import Scenario
 
 MANIFEST = "manifest.json"
-TMP_MARK = ".tmp-"
+TMP_MARK = ATOMIC_TMP_MARK
 """Temporary run folders are ``.<name>.tmp-<id>`` beside the run's folder."""
 
 
@@ -182,8 +182,7 @@ def _load_design(path: str, digest: str):
 def execute_run(task: RunTask) -> dict:
     """Worker: one run of ``task``, written as one unit into ``task.folder``; returns ``{"name", **summary}``."""
     from experiments.threads import limit_blas_threads
-    from sim.loop import load_plant, run_simulation
-    from sim.record import save_run_npz
+    from sim.loop import load_plant, run_simulation, write_run_files
     from sim.scenario import apply_overrides
 
     limit_blas_threads(1)
@@ -193,16 +192,8 @@ def execute_run(task: RunTask) -> dict:
     result = run_simulation(_load_design(task.design_path, task.design_hash), config,
                             plant=load_plant(scenario.team))
     folder = Path(task.folder)
-    tmp = folder.parent / f".{folder.name}{TMP_MARK}{uuid.uuid4().hex[:8]}"
-    try:
-        tmp.mkdir(parents=True)
-        if task.rrd_path is None:
-            save_run_npz(tmp / "run.npz", result.record)
-            write_json_atomic(tmp / "summary.json", result.summary)
-        else:
-            from sim.loop import write_run
-
-            write_run(tmp, result)
+    with atomic_directory(folder) as tmp:  # the folder appears whole, manifest included, or not at all
+        write_run_files(tmp, result, rrd=task.rrd_path is not None, design_hash=task.design_hash)
         files = {p.name: p.stat().st_size for p in tmp.iterdir()}
         external = {}
         if task.rrd_path is not None and Path(task.rrd_path) != folder / "run.rrd":
@@ -217,22 +208,8 @@ def execute_run(task: RunTask) -> dict:
                     "overrides": {k: v for k, v in task.overrides}, "gain": task.gain, "ic": int(task.ic),
                     "seed": int(task.seed), "duration": float(task.duration)}
         write_json_atomic(tmp / MANIFEST, _jsonable(manifest))
-        _swap_into_place(tmp, folder)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
-    return {"name": task.name, **result.summary}
-
-
-def _swap_into_place(tmp: Path, folder: Path) -> None:
-    """Rename ``tmp`` to ``folder``; an existing (stale or broken) ``folder`` is moved aside first and removed."""
-    if folder.exists():
-        old = folder.parent / f".{folder.name}{TMP_MARK}old-{uuid.uuid4().hex[:8]}"
-        os.replace(folder, old)
-        os.replace(tmp, folder)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        os.replace(tmp, folder)
+        written = json.loads((tmp / "summary.json").read_text())  # the row is what the folder says
+    return {"name": task.name, **written}
 
 
 def _jsonable(value):

@@ -23,13 +23,10 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import inspect
-import json
 import sys
 import time
 from pathlib import Path
 
-from coopsim.atomic import write_json_atomic
 from coopsim.errors import ConfigError
 from experiments.arguments import (
     check_output_dir,
@@ -43,7 +40,6 @@ from experiments.arguments import (
 )
 from experiments.provenance import build_provenance
 from experiments.threads import limit_blas_threads
-from sim import record as sim_record
 from sim.loop import GAINS, SimConfig, load_plant, run_simulation, write_run
 from sim.scenario import ALIASES, SCENARIOS, load_scenario
 
@@ -87,6 +83,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=None,
                    help="output directory (default results/simulate/<scenario>-<gain>-ic<ic>)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.add_argument("--spawn", action="store_true", help="also stream the recording to a rerun viewer started for it")
     return p
 
 
@@ -128,21 +125,12 @@ def _build_sim_config(args, scenario) -> SimConfig:
         raise
 
 
-def write_run_with_provenance(out: Path, result, provenance: dict) -> None:
-    """Write the run (:func:`sim.loop.write_run`), then its provenance: into ``summary.json`` (key ``provenance``),
-    into ``run.npz`` when :func:`sim.record.save_run_npz` takes ``metadata``, else into ``provenance.json`` beside it.
-
-    Each file is replaced atomically; ``run.npz`` is written twice in the ``metadata`` case until ``write_run``
-    passes the provenance itself.
-    """
-    write_run(out, result)
-    if "metadata" in inspect.signature(sim_record.save_run_npz).parameters:
-        sim_record.save_run_npz(out / "run.npz", result.record, metadata=provenance)
-        (out / "provenance.json").unlink(missing_ok=True)  # a stale one of an earlier run would contradict it
-    else:
-        write_json_atomic(out / "provenance.json", provenance)
-    summary = json.loads((out / "summary.json").read_text())
-    write_json_atomic(out / "summary.json", {**summary, "provenance": provenance})
+def write_run_with_provenance(out: Path, result, provenance: dict, *, design_hash: str | None = None,
+                              spawn: bool = False) -> None:
+    """Write the run as one unit (:func:`sim.loop.write_run`) with its provenance in ``summary.json`` (key
+    ``provenance``) and in ``run.npz`` (its ``metadata``, read back by ``sim.record.load_run_metadata``)."""
+    result = dataclasses.replace(result, summary={**result.summary, "provenance": provenance})
+    write_run(out, result, design_hash=design_hash, metadata=provenance, spawn=spawn)
 
 
 def _obtain_design(args, scenario):
@@ -207,7 +195,7 @@ def main(argv: list[str] | None = None) -> int:
                                   scenario_file=args.scenario if str(args.scenario).endswith(".toml") else None,
                                   seed=config.seed, argv=command)
     try:
-        write_run_with_provenance(out, result, provenance)
+        write_run_with_provenance(out, result, provenance, design_hash=design.config_hash or None, spawn=args.spawn)
     except OSError as exc:
         print(f"coopsim simulate: cannot write the run into {out}: {describe_os_error(exc)}", file=sys.stderr)
         return 1

@@ -39,7 +39,7 @@ def test_run_writes_files_and_summary(design_file, tmp_path, capsys):
     rc = main(["--design", str(design_file), "--gain", "lqr", "--scene", "bar", "--duration", "1.0",
                "--out", str(out)])
     assert rc == 0
-    assert sorted(p.name for p in out.iterdir()) == ["provenance.json", "run.npz", "run.rrd", "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["run.npz", "run.rrd", "summary.json"]
     summary = json.loads((out / "summary.json").read_text())
     assert SUMMARY_KEYS <= set(summary)
     assert summary["stop_reason"] == "duration" and summary["sim_time"] == pytest.approx(1.0)
@@ -197,11 +197,13 @@ def test_ctrl_c_before_the_loop_returns_exits_130_and_writes_nothing(design_file
     assert not out.exists()
 
 
-def test_provenance_is_in_the_summary_and_beside_the_record(design_file, tmp_path):
+def test_provenance_is_in_the_summary_and_in_the_record(design_file, tmp_path):
+    from sim.record import load_run_metadata
+
     out = tmp_path / "run"
     assert main(["--design", str(design_file), "--quiet", "--duration", "0.05", "--seed", "7", "--out", str(out)]) == 0
     prov = json.loads((out / "summary.json").read_text())["provenance"]
-    assert prov == json.loads((out / "provenance.json").read_text())
+    assert prov == load_run_metadata(out / "run.npz")
     assert prov["design"]["path"] == str(design_file.resolve())
     assert prov["design"]["config_hash"] == str(np.load(design_file)["config_hash"])
     assert len(prov["design"]["sha256"]) == 64
@@ -211,24 +213,14 @@ def test_provenance_is_in_the_summary_and_beside_the_record(design_file, tmp_pat
     assert prov["git"] is None or (len(prov["git"]["commit"]) == 40 and isinstance(prov["git"]["dirty"], bool))
 
 
-def test_provenance_goes_into_run_npz_once_save_run_npz_takes_metadata(design_file, tmp_path, monkeypatch):
-    """The call made once sim.record.save_run_npz has its ``metadata`` parameter (a stand-in with that signature)."""
-    from sim import record
-
-    received = {}
-    real = record.save_run_npz
-
-    def save_run_npz(path, run_record, metadata=None):
-        received["metadata"] = metadata
-        real(path, run_record)
-
-    monkeypatch.setattr(record, "save_run_npz", save_run_npz)
+def test_a_run_folder_is_replaced_whole(design_file, tmp_path):
+    """A stale file of an earlier run in the output folder does not survive: the folder is written as one unit."""
     out = tmp_path / "run"
-    (out).mkdir()
-    (out / "provenance.json").write_text("{}")  # a stale one of an earlier run
+    out.mkdir()
+    (out / "provenance.json").write_text("{}")  # e.g. from an earlier version's run
     assert main(["--design", str(design_file), "--quiet", "--duration", "0.05", "--out", str(out)]) == 0
-    assert received["metadata"] == json.loads((out / "summary.json").read_text())["provenance"]
-    assert not (out / "provenance.json").exists()
+    assert sorted(p.name for p in out.iterdir()) == ["run.npz", "run.rrd", "summary.json"]
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary folder left
 
 
 def test_without_design_the_cached_design_is_used(tmp_path, capsys, monkeypatch):
