@@ -501,6 +501,7 @@ class _Run:
             platform=r["q"][:, self.plant.platform_qpos].copy(),
             edges=self.edges,
             rest_length=rest,
+            f_wrist=wrench[:, :, :3].copy(),
             sensor_true=r["sens_raw"].reshape(count, n, 6),
             sensor_measured=r["sens_ctrl"].reshape(count, n, 6),
             disturbance=r["wrench"],

@@ -43,6 +43,8 @@ RUN_FIELDS: dict[str, tuple[tuple[str, ...], str]] = {
     "q": (("T", "Q"), "MuJoCo qpos"),
     "tau": (("T", "N", "J"), "arm joint torques after clipping [N·m]"),
     "platform": (("T", "3"), "platform pose (x [m], y [m], yaw [rad])"),
+    "f_wrist": (("T", "N", "3"), "the force each wrist sensor measures (on the tool and all beyond it), world frame "
+                                 "[N], as the controller read it"),
     "sensor_true": (("T", "N", "6"), "each wrist sensor's reading as MuJoCo computed it [N, N·m] (sensor frame)"),
     "sensor_measured": (("T", "N", "6"), "what the controller read of it (noise, bias, filter, delay applied)"),
     "disturbance": (("T", "6"), "the push applied on the object in this row's step: force [N], torque about its "
@@ -50,7 +52,7 @@ RUN_FIELDS: dict[str, tuple[tuple[str, ...], str]] = {
     "platform_command": (("T", "3"), "the velocity sent to the platform's servo (after its limits) [m/s, rad/s]"),
     "platform_velocity": (("T", "3"), "the platform's realised velocity [m/s, rad/s]"),
 }
-OPTIONAL_FIELDS = ("f_int_true", "sensor_true", "sensor_measured", "disturbance", "platform_command",
+OPTIONAL_FIELDS = ("f_int_true", "f_wrist", "sensor_true", "sensor_measured", "disturbance", "platform_command",
                    "platform_velocity")
 """Fields a record made before they existed lacks; they load as NaN."""
 
@@ -74,6 +76,7 @@ class RunRecord:
     platform: np.ndarray
     edges: np.ndarray  # (E, 2) int
     rest_length: np.ndarray  # (E,) [m], the formation's distances at t0
+    f_wrist: np.ndarray | None = None
     sensor_true: np.ndarray | None = None
     sensor_measured: np.ndarray | None = None
     disturbance: np.ndarray | None = None
@@ -201,6 +204,8 @@ class BodyPoses:
 FORCE_ARROWS: dict[str, tuple[str, str, tuple[int, int, int]]] = {
     "f_int": ("world/forces/f_int", "red: f_int from the wrist sensors (eq. 6)", (220, 40, 40)),
     "f_int_true": ("world/forces/f_int_true", "magenta: f_int, the simulator's truth", (200, 50, 200)),
+    "f_wrist": ("world/forces/f_wrist", "green: the measured wrist force (it carries the object's weight)",
+                (40, 170, 60)),
 }
 _SQUEEZE, _NEUTRAL, _STRETCH = np.array([30, 90, 230]), np.array([150, 150, 150]), np.array([230, 30, 30])
 

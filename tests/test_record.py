@@ -40,6 +40,7 @@ def _record(n_rows=200, seed=0, n_edges=1):
         f_int_true=rng.normal(size=(n_rows, 2, 3)), distance=(0.56 + 0.01 * np.sin(k / 20.0))[:, None],
         q=rng.normal(size=(n_rows, 7)), tau=rng.normal(size=(n_rows, 2, 7)), platform=rng.normal(size=(n_rows, 3)),
         edges=np.array([[0, 1]] * n_edges), rest_length=np.full(n_edges, 0.56),
+        f_wrist=10.0 + rng.normal(size=(n_rows, 2, 3)),
     )
 
 
@@ -138,9 +139,10 @@ def test_rrd_holds_force_arrows_at_the_grip_points_and_a_blueprint(tmp_path):
     goal = np.array([[1.0, 2.0, 1.0], [1.0, 1.4, 1.0]])
     write_run_rrd(tmp_path / "run.rrd", rec, goal=goal, settings={"gain": "lqr", "label | with bar": 1},
                   events=[(0.0, "INFO", "start"), (0.199, "INFO", "stop: duration")], recording_id="coopsim-test-1")
-    scale = choose_arrow_scale(max(np.linalg.norm(rec.f_int, axis=-1).max(),
-                                   np.linalg.norm(rec.f_int_true, axis=-1).max()))
-    for entity, field in (("/world/forces/f_int", "f_int"), ("/world/forces/f_int_true", "f_int_true")):
+    scale = choose_arrow_scale(max(np.linalg.norm(getattr(rec, f), axis=-1).max()
+                                   for f in ("f_int", "f_int_true", "f_wrist")))
+    for entity, field in (("/world/forces/f_int", "f_int"), ("/world/forces/f_int_true", "f_int_true"),
+                          ("/world/forces/f_wrist", "f_wrist")):
         t, vectors, origins = _arrows(tmp_path / "run.rrd", entity)
         np.testing.assert_allclose(t, rec.t, atol=1e-9)
         np.testing.assert_allclose(vectors / scale, getattr(rec, field), rtol=1e-6, atol=1e-6)
