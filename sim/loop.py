@@ -8,13 +8,21 @@ The wrist sensors are MuJoCo's, one step old (computed inside the previous ``mj_
 force along the bar is the ``bar_axial`` spring-damper force of the same instant (−qfrc_passive).
 
 Every step stores each formation edge's force difference and length, so peak and RMS internal force are taken at the
-full 1 kHz after the loop; rows (``run.npz``) are recorded every ``record_every`` steps into preallocated arrays.
+full 1 kHz after the loop; rows (``run.npz``) are recorded every ``record_every`` steps, and at the last step, into
+buffers that grow in chunks (:mod:`sim.recorder`: memory follows the run, not its bound).
+
+The step core has four seams (:class:`_Seams`) — the controller's sensor reading, the torques' way to the motors, the
+platform command's way to the servo, hooks before and after ``mj_step`` (dm_control's before_step / after_step) —
+where the imperfections of :mod:`sim.imperfections` act; each is None unless one is active, so the ideal run takes
+exactly the path it took before they existed. Every random draw of a run comes from one ``numpy.random.Generator``
+seeded with ``SimConfig.seed``.
 
 Abnormal ends never lose data: :func:`run_simulation` returns a :class:`SimResult` whose ``stop_reason`` is one of
-:data:`STOP_REASONS` and whose record holds every row up to the stop; ``SimResult.failed`` says whether it was
-abnormal (``coopsim simulate`` then writes the files and exits with status 3). The checks (no NaN/Inf in the state,
-readings and commands, MuJoCo's warning counters, arm joints inside their range, |ξ_i − ξ_d,i| within the bound,
-settling) run every ``record_every`` steps; bad input raises :class:`ConfigError` before the run.
+:data:`STOP_REASONS` and whose record holds every row up to the stop (Ctrl-C included: ``interrupted``);
+``SimResult.failed`` says whether it was abnormal (``coopsim simulate`` then writes the files and exits with status 3,
+or 130 when interrupted). The checks (no NaN/Inf in the state, readings and commands, MuJoCo's warning counters, arm
+joints inside their range, |ξ_i − ξ_d,i| within the bound, settling) run every :data:`CHECK_EVERY` steps (10 ms),
+whatever ``record_every`` is; bad input raises :class:`ConfigError` before the run.
 """
 
 from __future__ import annotations
@@ -87,12 +95,13 @@ class SimConfig:
     the design's x0 (a rigid translation of row 0: the platform starts moved by it); ``duration`` [s] at most;
     ``stop_when_settled``: stop once every robot is within ``settle_tol`` [m] of its goal and slower than
     ``settle_speed`` [m/s]; ``max_tracking_error`` [m]: the bound on |ξ_i − ξ_d,i| that stops a run. The checks
-    (and the settling test) run every ``record_every`` steps, when a row is recorded; with ``record=False`` only the
-    first row is kept (for benchmarks). ``ramp_time`` [s] > 0 blends u in smoothly (u · s(t/ramp), s a smoothstep),
+    (and the settling test) run every 10 ms; rows every ``record_every`` steps and at the end; with ``record=False``
+    only the first and the last row are kept (for benchmarks). ``ramp_time`` [s] > 0 blends u in smoothly (u · s(t/ramp), s a smoothstep),
     OFF (0) for the paper's experiment. ``platform_gain`` [1/s]: the platform law's P gain. ``contacts`` turns
     MuJoCo's collision detection on: the scenes' only possible contacts are of robot or bar geoms with the floor,
     which no normal run makes (runs are bit-identical either way), and detecting them costs ~4 µs of the ~15 µs of a
-    physics step. ``impedance``: the rotational and posture gains of the impedance layer.
+    physics step. ``impedance``: the rotational and posture gains of the impedance layer. ``imperfections``: what is
+    not ideal about the run (:mod:`sim.imperfections`; all off by default).
     """
 
     scene: str = "paper_bar"
@@ -386,9 +395,10 @@ class _Run:
                         break
                     if cfg.stop_when_settled and k and self._settled(layer, settle_sq, speed_sq):
                         stop_reason = "settled"
+                # a row every `every` steps (only the first without recording), and always the last one, so that
+                # the summary's times are those of the run
                 if k % every == 0 and (recording or not rows.count) or \
-                        (stop_reason == "settled" or k == n_steps) and (recording or not rows.count) \
-                        and rows.last_step != k:
+                        (stop_reason == "settled" or k == n_steps) and rows.last_step != k:
                     record_row()
                     new_row = True
                 if progress is not None and k % progress_every == 0:
