@@ -549,28 +549,29 @@ def _apply_friction(m: mujoco.MjModel, plant: Plant, friction: Friction) -> None
 
 
 class _Rows:
-    """The rows of a run (every ``record_every`` steps), in growing buffers."""
+    """The rows of a run (every ``record_every`` steps), in one growing buffer: each row is the concatenation of the
+    fields below (one ``np.concatenate`` per row instead of one write per field)."""
+
+    FIELDS = ("k", "z", "w", "out", "q", "tau", "ftrue", "sens_raw", "sens_ctrl", "wrench", "cmd", "vel")
 
     def __init__(self, n: int, nq: int, nbody: int, nz: int, nw: int, nout: int, ntau: int) -> None:
-        c = ROW_CHUNK
-        self.buffers = {"z": GrowingArray((nz,), c), "w": GrowingArray((nw,), c), "out": GrowingArray((nout,), c),
-                        "q": GrowingArray((nq,), c), "tau": GrowingArray((ntau,), c),
-                        "k": GrowingArray((), c, fill=-1, dtype=int), "ftrue": GrowingArray((n, 3), c),
-                        "sens_raw": GrowingArray((n, 6), c), "sens_ctrl": GrowingArray((n, 6), c),
-                        "wrench": GrowingArray((6,), c), "cmd": GrowingArray((3,), c), "vel": GrowingArray((3,), c)}
-        self.pos, self.quat = GrowingArray((nbody, 3), c), GrowingArray((nbody, 4), c)
+        sizes = {"k": 1, "z": nz, "w": nw, "out": nout, "q": nq, "tau": ntau, "ftrue": 3 * n, "sens_raw": 6 * n,
+                 "sens_ctrl": 6 * n, "wrench": 6, "cmd": 3, "vel": 3}
+        self.slices, start = {}, 0
+        for name in self.FIELDS:
+            self.slices[name] = slice(start, start + sizes[name])
+            start += sizes[name]
+        self.buffer = GrowingArray((start,), ROW_CHUNK)
+        self.pos, self.quat = GrowingArray((nbody, 3), ROW_CHUNK), GrowingArray((nbody, 4), ROW_CHUNK)
         self.count = 0
         self.last_step = -1
+        self._k = np.zeros(1)
+        self._no_true = np.full(3 * n, np.nan)
 
     def append(self, k, z, w, out, q, tau, ftrue, sens_raw, sens_ctrl, wrench, cmd, vel) -> None:
-        b = self.buffers
-        for name, value in (("z", z), ("w", w), ("out", out), ("q", q), ("tau", tau), ("k", k),
-                            ("sens_raw", sens_raw), ("sens_ctrl", sens_ctrl), ("wrench", wrench), ("cmd", cmd),
-                            ("vel", vel)):
-            b[name].append(value)
-        row = b["ftrue"].next_row()
-        if ftrue is not None:
-            row[...] = ftrue
+        self._k[0] = k
+        np.concatenate((self._k, z, w, out, q, tau, self._no_true if ftrue is None else ftrue.ravel(),
+                        sens_raw.ravel(), sens_ctrl.ravel(), wrench, cmd, vel), out=self.buffer.next_row())
         self.count += 1
         self.last_step = k
 
@@ -583,7 +584,12 @@ class _Rows:
         self.quat._cur[self.quat._i - 1] = xquat
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {name: buf.view(self.count) for name, buf in self.buffers.items()}
+        """Each field's rows (count, size), ``k`` as integers and ``ftrue`` as (count, N, 3)."""
+        rows = self.buffer.view(self.count)
+        out = {name: rows[:, sl] for name, sl in self.slices.items()}
+        out["k"] = out["k"][:, 0].astype(int)
+        out["ftrue"] = out["ftrue"].reshape(self.count, -1, 3)
+        return out
 
     def poses(self) -> tuple[np.ndarray, np.ndarray]:
         while self.pos.rows < self.count:  # rows without poses (an interrupt between a row and its step): NaN

@@ -39,7 +39,6 @@ from models.build import find_scene_file
 from models.home import find_closures
 from models.layout import OBJECT_KINDS, SceneLayout
 
-_EQUALITY = int(mujoco.mjtConstraint.mjCNSTR_EQUALITY)
 PLATFORM_JOINTS = ("platform_x", "platform_y", "platform_yaw")
 HOME_KEY = "home"
 
@@ -128,7 +127,9 @@ class Scene:
         self.n_arms = self._count_arms()
         self.n_joints = self._count_joints()
         self._closures = find_closures(self.model)
-        self._eq_order = np.arange(self.model.neq)
+        self._eq_rows = 3 * self.model.neq
+        self._connects_only = bool(np.all(self.model.eq_type == mujoco.mjtEq.mjEQ_CONNECT)) and \
+            bool(np.all(self.model.eq_active0))
         self._eq_to_arm = np.zeros((self.n_arms, self.model.neq))  # (N, neq): which arm each connect closes
         for closure in self._closures:
             self._eq_to_arm[closure.arm, closure.eq_id] = 1.0
@@ -295,13 +296,11 @@ class Scene:
         mujoco.mj_rnePostConstraint(self.model if model is None else model, data)
         out = np.zeros((self.n_arms, 3))
         out[0] = data.cfrc_int[ids.object_body_id, 3:]
-        neq = self.model.neq
-        rows = 3 * neq
-        # MuJoCo puts the equality rows first, 3 per connect in equality order, when every equality is active (they
-        # always are here): then one matrix product sums each arm's connects; otherwise look the rows up
-        if data.nefc >= rows and (data.efc_type[:rows] == _EQUALITY).all() and \
-                (data.efc_id[:rows:3] == self._eq_order).all():
-            out += self._eq_to_arm @ data.efc_force[:rows].reshape(neq, 3)
+        rows = self._eq_rows
+        # every equality of these scenes is a connect (3 rows), always active, and MuJoCo puts the equality rows
+        # first in equality order: one matrix product sums each arm's connects (checked once in __init__)
+        if self._connects_only and data.nefc >= rows:
+            out += self._eq_to_arm @ data.efc_force[:rows].reshape(-1, 3)
             return out
         eq_rows = np.flatnonzero(data.efc_type[: data.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
         forces = data.efc_force[eq_rows].reshape(-1, 3)
