@@ -78,6 +78,7 @@ def _run_one(args: tuple) -> dict:
             "final_goal_error": max(s["final_goal_error"] or [np.nan]), "peak_axial_force": s["peak_axial_force"],
             "rms_axial_force": s["rms_axial_force"], "sim_time": s["sim_time"],
             "t": r.t.tolist(), "f_axial": r.f_axial[:, 0].tolist(), "xi": r.xi.tolist(),
+            "goal_error": np.linalg.norm(r.xi - res.goal, axis=-1).max(axis=1).tolist(),
             "platform": r.platform.tolist(), "platform_velocity": r.platform_velocity.tolist()}
 
 
@@ -251,18 +252,22 @@ def plot(out: Path, rows: list[dict], result: dict) -> None:
 
     a_rows = [r for r in rows if r["label"].startswith("a:")]
     if a_rows:
-        fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+        fig, axes = plt.subplots(1, 2, figsize=(13, 4.6))
+        labels = list(dict.fromkeys(r["label"] for r in a_rows))
         for r in a_rows:
             style = "-" if r["gain"] == "relaxed" else "--"
-            t, f = np.asarray(r["t"]), np.asarray(r["f_axial"])
-            axes[0].plot(t, f, style, lw=0.8, label=f"{r['label'][2:]} ({r['gain']})")
-            xi = np.asarray(r["xi"])
-            axes[1].plot(t, 1000 * np.linalg.norm(xi - xi[-1:], axis=-1).max(axis=1), style, lw=0.8)
+            colour = f"C{labels.index(r['label']) % 10}"
+            t = np.asarray(r["t"])
+            axes[0].plot(t, np.asarray(r["f_axial"]), style, lw=0.7, color=colour,
+                         label=r["label"][2:] if r["gain"] == "relaxed" else None)
+            axes[1].plot(t, 1000 * np.asarray(r["goal_error"]), style, lw=0.8, color=colour)
+        axes[1].axhline(10.0, color="k", lw=0.8, ls=":")
+        axes[1].text(2, 11.5, "1 cm: at the goal", fontsize=8)
         axes[0].set(xlabel="time [s]", ylabel="internal force along the bar [N] (+ stretch)",
-                    title="(a) each imperfection: relaxed (solid), LQR (dashed)")
-        axes[1].set(xlabel="time [s]", ylabel="distance to the final position [mm]", yscale="log",
-                    title="(a) progress: every run's grip points to where they ended")
-        axes[0].legend(fontsize=6, ncol=2)
+                    title="(a) the bar's internal force: relaxed (solid), LQR (dashed)")
+        axes[1].set(xlabel="time [s]", ylabel="worst grip point's distance to its goal [mm]", yscale="log",
+                    title="(a) the way to the goal, same colours")
+        axes[0].legend(fontsize=7, title="imperfection (colour)", title_fontsize=7)
         fig.tight_layout()
         fig.savefig(out / "hypothesis_a.png", dpi=120)
         plt.close(fig)

@@ -172,6 +172,7 @@ def draw_sweep_figures(out: Path, spec, rows: list[dict]) -> list[Path]:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker as mticker
 
     metrics = [k for k in HEADLINE if "axial" not in k or any(r.get("has_object") for r in rows)]
     written = []
@@ -197,6 +198,9 @@ def draw_sweep_figures(out: Path, spec, rows: list[dict]) -> list[Path]:
                     ax.plot(xs, q[:, 1], "o-", **style)
                     ax.fill_between(xs, q[:, 0], q[:, 2], alpha=0.2, color=style["color"])
             ax.set_xscale("log" if axis.log_scale else "linear")
+            if axis.log_scale:  # plain numbers at the major ticks only: matplotlib's minor labels overlap
+                ax.xaxis.set_major_formatter(mticker.FuncFormatter(lambda v, _: f"{v:g}"))
+                ax.xaxis.set_minor_formatter(mticker.NullFormatter())
             ax.set_xlabel(axis.path)
             ax.set_ylabel(f"{name} [{unit}]")
             ax.grid(True, alpha=0.3)
@@ -213,10 +217,23 @@ def draw_sweep_figures(out: Path, spec, rows: list[dict]) -> list[Path]:
                                 squeeze=False)
         for ax, key in zip(axs.flat, metrics, strict=False):
             name, unit, scale = HEADLINE[key]
-            for colour, (group, g_rows) in enumerate(_groups(rows)):
-                y = [r[key] * scale for r in g_rows if r.get(key) is not None and r["status"] != "failed"]
-                if y:
-                    ax.hist(y, bins=20, alpha=0.5, label=group, color=f"C{colour}")
+            groups = [(group, np.array([r[key] * scale for r in g_rows if r.get(key) is not None
+                                        and r["status"] != "failed"], float)) for group, g_rows in _groups(rows)]
+            values = np.concatenate([y for _, y in groups]) if groups else np.zeros(0)
+            values = values[np.isfinite(values)]
+            if not values.size:
+                continue
+            # one set of bins for every gain, logarithmic when the values span more than two decades (a few
+            # aborted runs' forces would otherwise put every other run into one bin)
+            positive = values[values > 0]
+            wide = positive.size == values.size and positive.max() > 100 * positive.min()
+            bins = np.geomspace(positive.min(), positive.max(), 30) if wide else \
+                np.histogram_bin_edges(values, bins=30)
+            for colour, (group, y) in enumerate(groups):
+                if y.size:
+                    ax.hist(y, bins=bins, alpha=0.5, label=group, color=f"C{colour}")
+            if wide:
+                ax.set_xscale("log")
             ax.set_xlabel(f"{name} [{unit}]")
             ax.set_ylabel("runs")
         for ax in list(axs.flat)[len(metrics):]:
