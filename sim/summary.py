@@ -6,7 +6,7 @@ Keys (SI units; forces [N], lengths [m], times [s]):
 - ``sim_time``, ``wall_time``, ``real_time_factor`` (sim_time / wall_time of the loop), ``steps``, ``record_every``,
   ``ramp_time``, ``contacts`` (the run's options), ``compiled_kernels`` (the impedance step ran sim.kernels' numba
   kernels; False: the numpy path, equal to round-off ~1e-10)
-- ``seed``: the run's random generator's seed; ``has_object``: the scene has an object (without one, the force keys
+- ``seed``: the run's random generator's seed; ``imperfections``: the names of the active ones (sim.imperfections); ``has_object``: the scene has an object (without one, the force keys
   hold what the sensors read on empty grips, near zero, and the ``_true`` keys are null)
 - ``peak_axial_force``, ``rms_axial_force``: |internal force along the formation's edges| from the wrist sensors,
   every 1 ms step, the largest over the edges (``..._per_edge``: one value per rigid edge, in the design's order)
@@ -71,6 +71,7 @@ def summarize(record: RunRecord, goal: np.ndarray, stats: dict[str, Any], config
         "contacts": bool(config.contacts),
         "compiled_kernels": bool(stats["compiled_kernels"]),
         "seed": int(stats.get("seed", 0)),
+        "imperfections": list(stats.get("imperfections") or []),
         "has_object": bool(stats.get("has_object", True)),
         "peak_axial_force": float(stats["peak_axial"]),
         "rms_axial_force": float(stats["rms_axial"]),
