@@ -17,7 +17,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,7 +29,7 @@ from controller.design import BfgsSettings
 from controller.model import DIM, STATE_PER_ROBOT, TeamModel, build_team_model
 from controller.rigidity import list_all_pairs, validate_edges
 from coopsim import paper
-from coopsim.checks import as_weight_matrix, check_n_robots, check_positive
+from coopsim.checks import as_weight_matrix, check_n_robots, check_positive, read_toml_file
 from coopsim.errors import ConfigError, ShapeError
 
 
@@ -249,17 +248,7 @@ def build_config_from_mapping(values: dict, base: DesignConfig | None = None) ->
 def load_config(path: str | Path, base: DesignConfig | None = None) -> DesignConfig:
     """Read a TOML file into a DesignConfig (see the module docstring); ConfigError on unknown keys or bad values."""
     path = Path(path)
-    if path.is_dir():
-        raise ConfigError(f"configuration file {str(path)!r} is a directory; expected a TOML file")
-    try:
-        with path.open("rb") as fh:
-            values = tomllib.load(fh)
-    except FileNotFoundError as exc:
-        raise ConfigError(f"configuration file {str(path)!r} does not exist") from exc
-    except OSError as exc:
-        raise ConfigError(f"configuration file {str(path)!r} cannot be read: {exc.strerror or exc}") from exc
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"configuration file {str(path)!r} is not valid TOML: {exc}") from exc
+    values = read_toml_file(path, "configuration file")
     try:
         cfg = build_config_from_mapping(values, base)
     except ConfigError as exc:

@@ -116,3 +116,23 @@ def as_weight_matrix(value, n: int, name: str, definite: bool) -> np.ndarray:
     if np.ndim(value) == 0:
         value = _as_float(value, name, f"a number or an ({n}, {n}) matrix") * np.eye(n)
     return check_spd(value, (n, n), name) if definite else check_psd(value, (n, n), name)
+
+
+def read_toml_file(path, kind: str) -> dict:
+    """The tables of the TOML file ``path``; ConfigError naming the ``kind`` of file ("scenario file", ...) when it
+    is a directory, missing, unreadable or not valid TOML."""
+    import tomllib
+    from pathlib import Path
+
+    path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"{kind} {str(path)!r} is a directory; expected a TOML file")
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError as exc:
+        raise ConfigError(f"{kind} {str(path)!r} does not exist") from exc
+    except OSError as exc:
+        raise ConfigError(f"{kind} {str(path)!r} cannot be read: {exc.strerror or exc}") from exc
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{kind} {str(path)!r} is not valid TOML: {exc}") from exc

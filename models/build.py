@@ -41,7 +41,7 @@ import numpy as np
 from coopsim.atomic import write_text_atomic
 from coopsim.errors import ConfigError
 from models import home
-from models.arms import get_arm
+from models.arms import get_arm, set_body_inertia
 from models.arms import lwr as lwr
 from models.layout import BUILT_IN_LAYOUTS, SceneLayout, rotation_z
 
@@ -220,17 +220,7 @@ def _add_object(spec: mujoco.MjSpec, layout: SceneLayout, tools: list[mujoco.Mjs
         closure_body, p_closure = far, p_obj - [half, 0.0, 0.0]
     else:
         com, inertia = compute_polygon_inertia(p_obj, obj.mass)
-        root.mass = obj.mass
-        root.ipos = com
-        root.fullinertia = [
-            inertia[0, 0],
-            inertia[1, 1],
-            inertia[2, 2],
-            inertia[0, 1],
-            inertia[0, 2],
-            inertia[1, 2],
-        ]
-        root.explicitinertial = True
+        set_body_inertia(root, obj.mass, com, inertia)
         for i in range(len(p_obj)):
             a, b = p_obj[i], p_obj[(i + 1) % len(p_obj)]
             root.add_geom(

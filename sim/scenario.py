@@ -60,7 +60,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -78,6 +77,7 @@ from controller.config import (
 )
 from controller.rigidity import list_all_pairs, validate_edges
 from coopsim import paper
+from coopsim.checks import read_toml_file
 from coopsim.errors import ConfigError
 from models.layout import BAR_MASS, BUILT_IN_LAYOUTS, OBJECT_KINDS, PLATE_MASS, ObjectSpec, SceneLayout
 from sim.imperfections import Imperfections, build_imperfections, list_imperfection_fields
@@ -432,15 +432,7 @@ def build_scenario(values: Mapping[str, Any], base: Scenario | None = None) -> S
 def read_scenario_file(path: str | Path) -> Scenario:
     """A scenario from a TOML file (its name defaults to the file's stem); ConfigError naming the bad field."""
     path = Path(path)
-    if path.is_dir():
-        raise ConfigError(f"scenario file {str(path)!r} is a directory; expected a .toml file")
-    try:
-        with path.open("rb") as fh:
-            values = tomllib.load(fh)
-    except FileNotFoundError as exc:
-        raise ConfigError(f"scenario file {str(path)!r} does not exist") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"scenario file {str(path)!r} is not valid TOML: {exc}") from exc
+    values = read_toml_file(path, "scenario file")
     values.setdefault("name", path.stem)
     try:
         return build_scenario(values)

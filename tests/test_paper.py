@@ -10,6 +10,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+from helpers import interrupt_after_first_run
 
 from controller.config import hash_config, preset
 from experiments import paper
@@ -155,27 +156,16 @@ def test_repeated_ics_are_merged_resumed_and_stale_outputs_marked(tmp_path, caps
 
 
 def test_sigint_stops_the_paper_keeps_finished_runs_and_the_next_call_resumes(tmp_path):
-    import signal
-    import subprocess
     import sys
-    import time
 
     out = tmp_path / "p"
     # five LQR runs of 30 s (~1–2 s of wall time each) on one process
     args = ["--preset", "fast", "--scenes", "free", "--gains", "lqr", "--max-duration", "30", "--jobs", "1",
             "--out", str(out)]
-    proc = subprocess.Popen([sys.executable, "-m", "experiments.cli", "paper", *args], stderr=subprocess.PIPE,
-                            text=True)
-    deadline = time.monotonic() + 180
-    while not list(out.glob("runs/*/manifest.json")):
-        assert proc.poll() is None and time.monotonic() < deadline, "no run finished"
-        time.sleep(0.02)
-    t0 = time.monotonic()
-    proc.send_signal(signal.SIGINT)
-    err = proc.communicate(timeout=30)[1]
-    assert proc.returncode == 130, err
-    assert time.monotonic() - t0 < 5.0
-    finished = sorted(p.name for p in (out / "runs").iterdir())
+    code, err, elapsed, finished = interrupt_after_first_run(
+        [sys.executable, "-m", "experiments.cli", "paper", *args], out)
+    assert code == 130, err
+    assert elapsed < 5.0
     assert 1 <= len(finished) < 5 and not list(out.rglob("*.tmp*")), finished
     assert not (out / "summary.json").exists()
     assert json.loads((out / "manifest.json").read_text())["complete"] is False

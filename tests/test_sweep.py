@@ -4,14 +4,13 @@ temporary files, the next call finishes), and the sweep file's errors."""
 
 from __future__ import annotations
 
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import interrupt_after_first_run
 
 from coopsim.errors import ConfigError
 from experiments import sweep
@@ -92,17 +91,9 @@ def test_sigint_keeps_finished_runs_and_the_next_call_finishes(tmp_path, six_run
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "experiments.cli", "sweep", str(toml), "--out", str(out), "--design-cache",
            str(cache), "--jobs", "1"]
-    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120
-    while not list(out.glob("runs/*/manifest.json")):
-        assert proc.poll() is None and time.monotonic() < deadline, "no run finished"
-        time.sleep(0.02)
-    t0 = time.monotonic()
-    proc.send_signal(signal.SIGINT)
-    err = proc.communicate(timeout=30)[1]
-    assert proc.returncode == 130, err
-    assert time.monotonic() - t0 < 5.0
-    finished = sorted(p.name for p in (out / "runs").iterdir())
+    code, err, elapsed, finished = interrupt_after_first_run(cmd, out, timeout=120)
+    assert code == 130, err
+    assert elapsed < 5.0
     assert 1 <= len(finished) < 5, finished
     assert not list(out.rglob("*.tmp*")) and not [p for p in (out / "runs").iterdir() if p.name.startswith(".")]
     assert "interrupted" in err

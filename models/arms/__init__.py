@@ -53,6 +53,60 @@ def _panda() -> ArmModel:
     return panda.ARM
 
 
+def add_driven_joint(spec: mujoco.MjSpec, body: mujoco.MjsBody, name: str, axis, range_deg, armature: float,
+                     damping: float, torque_limit: float) -> None:
+    """A limited hinge ``name`` on ``body`` (range in degrees [deg], armature [kg·m²], damping [N·m·s/rad]) and its
+    torque motor ``{name}_motor`` (gear 1, ctrlrange ± ``torque_limit`` [N·m])."""
+    joint = body.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=list(axis), range=list(range_deg),
+                           armature=armature, damping=damping)
+    joint.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+    act = spec.add_actuator(name=f"{name}_motor", target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                            ctrlrange=[-torque_limit, torque_limit])
+    act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+
+
+def add_wrist_and_grip(spec: mujoco.MjSpec, tool: mujoco.MjsBody, prefix: str, tool_length: float) -> None:
+    """The convention's sites and sensors on an arm's tool body: ``{prefix}wrist`` at its origin (the F/T sensor,
+    force and torque sensors ``{prefix}wrist_force`` / ``_torque``) and the grip point ``{prefix}ee`` at
+    (0, 0, ``tool_length``) [m]."""
+    tool.add_site(
+        name=f"{prefix}wrist", pos=[0.0, 0.0, 0.0], size=[0.012, 0.0, 0.0], rgba=[0.1, 0.6, 1.0, 1.0]
+    )
+    tool.add_site(
+        name=f"{prefix}ee", pos=[0.0, 0.0, tool_length], size=[0.012, 0.0, 0.0], rgba=[1.0, 0.1, 0.1, 1.0]
+    )
+    for kind, sensor_type in (
+        ("force", mujoco.mjtSensor.mjSENS_FORCE),
+        ("torque", mujoco.mjtSensor.mjSENS_TORQUE),
+    ):
+        spec.add_sensor(
+            name=f"{prefix}wrist_{kind}",
+            type=sensor_type,
+            objtype=mujoco.mjtObj.mjOBJ_SITE,
+            objname=f"{prefix}wrist",
+        )
+
+
+def set_body_inertia(body: mujoco.MjsBody, mass: float, com, inertia) -> None:
+    """An explicit inertial: ``mass`` [kg] at ``com`` (3,) [m] with the full inertia (3, 3) about it [kg·m²]."""
+    body.mass = mass
+    body.ipos = list(com)
+    body.fullinertia = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2]]
+    body.explicitinertial = True
+
+
+def build_standalone_spec(name: str, add: Callable) -> mujoco.MjSpec:
+    """One arm alone, base fixed at the world origin (``models/<name>.xml``): for viewing and the agreement tests."""
+    spec = mujoco.MjSpec()
+    spec.modelname = name
+    spec.compiler.degree = True
+    spec.option.timestep = 0.001
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    add(spec, spec.worldbody, "", pos=[0.0, 0.0, 0.0], quat=[1.0, 0.0, 0.0, 0.0])
+    spec.worldbody.add_light(name="light", pos=[0.0, 0.0, 3.0], dir=[0.0, 0.0, -1.0])
+    return spec
+
+
 #: arm model name → loader (modules are imported on first use)
 ARMS: dict[str, Callable[[], ArmModel]] = {"lwr": _lwr, "panda": _panda}
 

@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from models.arms import add_driven_joint, add_wrist_and_grip, build_standalone_spec
+
 N_JOINTS = 7
 BASE_HEIGHT = 0.11
 """Height of joint 1's body above the mounting flange [m] (joint 2 is 0.3105 m above it)."""
@@ -130,53 +132,17 @@ def add_arm(spec: mujoco.MjSpec, parent: mujoco.MjsBody, prefix: str, pos, quat)
         z0 = 0.04 if i == N_JOINTS else 0.0
         shade = (1.0, 0.55, 0.1, 1.0) if i % 2 else (0.85, 0.85, 0.85, 1.0)
         _add_cylinder_link(body, f"{prefix}link{i}", link.mass, link.radius, link.length - z0, shade, z0)
-        joint = body.add_joint(
-            name=f"{prefix}j{i}",
-            type=mujoco.mjtJoint.mjJNT_HINGE,
-            axis=list(link.axis),
-            range=[-link.range_deg, link.range_deg],
-            armature=link.armature,
-            damping=link.damping,
-        )
-        joint.limited = mujoco.mjtLimited.mjLIMITED_TRUE
-        act = spec.add_actuator(
-            name=f"{prefix}j{i}_motor",
-            target=f"{prefix}j{i}",
-            trntype=mujoco.mjtTrn.mjTRN_JOINT,
-            ctrlrange=[-link.torque_limit, link.torque_limit],
-        )
-        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        add_driven_joint(spec, body, f"{prefix}j{i}", link.axis, [-link.range_deg, link.range_deg], link.armature,
+                         link.damping, link.torque_limit)
     tool = body.add_body(name=f"{prefix}tool", pos=[0.0, 0.0, FLANGE_OFFSET])
     _add_cylinder_link(tool, f"{prefix}tool", TOOL_MASS, TOOL_RADIUS, TOOL_LENGTH, (0.2, 0.2, 0.25, 1.0))
-    tool.add_site(
-        name=f"{prefix}wrist", pos=[0.0, 0.0, 0.0], size=[0.012, 0.0, 0.0], rgba=[0.1, 0.6, 1.0, 1.0]
-    )
-    tool.add_site(
-        name=f"{prefix}ee", pos=[0.0, 0.0, TOOL_LENGTH], size=[0.012, 0.0, 0.0], rgba=[1.0, 0.1, 0.1, 1.0]
-    )
-    for kind, sensor_type in (
-        ("force", mujoco.mjtSensor.mjSENS_FORCE),
-        ("torque", mujoco.mjtSensor.mjSENS_TORQUE),
-    ):
-        spec.add_sensor(
-            name=f"{prefix}wrist_{kind}",
-            type=sensor_type,
-            objtype=mujoco.mjtObj.mjOBJ_SITE,
-            objname=f"{prefix}wrist",
-        )
+    add_wrist_and_grip(spec, tool, prefix, TOOL_LENGTH)
     return tool
 
 
 def build_arm_spec() -> mujoco.MjSpec:
     """The arm alone, base fixed at the world origin (``models/lwr.xml``): for viewing and the agreement tests."""
-    spec = mujoco.MjSpec()
-    spec.modelname = "lwr"
-    spec.compiler.degree = True
-    spec.option.timestep = 0.001
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    add_arm(spec, spec.worldbody, "", pos=[0.0, 0.0, 0.0], quat=[1.0, 0.0, 0.0, 0.0])
-    spec.worldbody.add_light(name="light", pos=[0.0, 0.0, 3.0], dir=[0.0, 0.0, -1.0])
-    return spec
+    return build_standalone_spec("lwr", add_arm)
 
 
 def _add_lwr(spec: mujoco.MjSpec, parent: mujoco.MjsBody, prefix: str, pos, quat) -> mujoco.MjsBody:

@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from models.arms import add_driven_joint, add_wrist_and_grip, build_standalone_spec, set_body_inertia
 from models.arms.lwr import ROBOT_CONAFFINITY, ROBOT_CONTYPE
 
 N_JOINTS = 7
@@ -201,20 +202,6 @@ def compute_arm_mass() -> float:
     return BASE_MASS + sum(link.mass for link in PANDA_LINKS) + HAND_MASS
 
 
-def _set_inertial(body: mujoco.MjsBody, mass: float, com, inertia: np.ndarray) -> None:
-    body.mass = mass
-    body.ipos = list(com)
-    body.fullinertia = [
-        inertia[0, 0],
-        inertia[1, 1],
-        inertia[2, 2],
-        inertia[0, 1],
-        inertia[0, 2],
-        inertia[1, 2],
-    ]
-    body.explicitinertial = True
-
-
 def _add_capsules(body: mujoco.MjsBody, name: str, capsules, rgba) -> None:
     for n, (start, end, radius) in enumerate(capsules):
         body.add_geom(
@@ -241,70 +228,34 @@ def add_arm(spec: mujoco.MjSpec, parent: mujoco.MjsBody, prefix: str, pos, quat)
     """
     white, grey = (0.92, 0.92, 0.92, 1.0), (0.25, 0.25, 0.28, 1.0)
     base = parent.add_body(name=f"{prefix}base", pos=list(pos), quat=list(quat))
-    _set_inertial(base, BASE_MASS, BASE_COM, inertia_matrix(BASE_INERTIA))
+    set_body_inertia(base, BASE_MASS, BASE_COM, inertia_matrix(BASE_INERTIA))
     _add_capsules(base, f"{prefix}base", BASE_CAPSULES, white)
     body = base
     for i, link in enumerate(PANDA_LINKS, start=1):
         body = body.add_body(
             name=f"{prefix}link{i}", pos=list(link.xyz), quat=_mat_to_quat(compute_rotation_rpy(link.rpy))
         )
-        _set_inertial(body, link.mass, link.com, inertia_matrix(link.inertia))
+        set_body_inertia(body, link.mass, link.com, inertia_matrix(link.inertia))
         _add_capsules(body, f"{prefix}link{i}", link.capsules, grey if i == N_JOINTS else white)
-        joint = body.add_joint(
-            name=f"{prefix}j{i}",
-            type=mujoco.mjtJoint.mjJNT_HINGE,
-            axis=[0.0, 0.0, 1.0],
-            range=list(np.rad2deg([link.lower, link.upper])),
-            armature=link.armature,
-            damping=link.damping,
-        )
-        joint.limited = mujoco.mjtLimited.mjLIMITED_TRUE
-        act = spec.add_actuator(
-            name=f"{prefix}j{i}_motor",
-            target=f"{prefix}j{i}",
-            trntype=mujoco.mjtTrn.mjTRN_JOINT,
-            ctrlrange=[-link.effort, link.effort],
-        )
-        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        add_driven_joint(spec, body, f"{prefix}j{i}", (0.0, 0.0, 1.0), np.rad2deg([link.lower, link.upper]),
+                         link.armature, link.damping, link.effort)
     tool = body.add_body(
         name=f"{prefix}tool",
         pos=[0.0, 0.0, FLANGE_OFFSET],
         quat=_mat_to_quat(compute_rotation_rpy((0.0, 0.0, TOOL_YAW))),
     )
     com, inertia = compute_tool_inertial()
-    _set_inertial(tool, HAND_MASS, com, inertia)
+    set_body_inertia(tool, HAND_MASS, com, inertia)
     R_tool_hand = compute_rotation_rpy((0.0, 0.0, -TOOL_YAW)) @ compute_rotation_rpy(HAND_RPY)
     start, end, radius = HAND_CAPSULE
     _add_capsules(tool, f"{prefix}tool", [(R_tool_hand @ start, R_tool_hand @ end, radius)], grey)
-    tool.add_site(
-        name=f"{prefix}wrist", pos=[0.0, 0.0, 0.0], size=[0.012, 0.0, 0.0], rgba=[0.1, 0.6, 1.0, 1.0]
-    )
-    tool.add_site(
-        name=f"{prefix}ee", pos=[0.0, 0.0, TOOL_LENGTH], size=[0.012, 0.0, 0.0], rgba=[1.0, 0.1, 0.1, 1.0]
-    )
-    for kind, sensor_type in (
-        ("force", mujoco.mjtSensor.mjSENS_FORCE),
-        ("torque", mujoco.mjtSensor.mjSENS_TORQUE),
-    ):
-        spec.add_sensor(
-            name=f"{prefix}wrist_{kind}",
-            type=sensor_type,
-            objtype=mujoco.mjtObj.mjOBJ_SITE,
-            objname=f"{prefix}wrist",
-        )
+    add_wrist_and_grip(spec, tool, prefix, TOOL_LENGTH)
     return tool
 
 
 def build_arm_spec() -> mujoco.MjSpec:
     """The arm alone, base fixed at the world origin (``models/panda.xml``): for viewing and the agreement tests."""
-    spec = mujoco.MjSpec()
-    spec.modelname = "panda"
-    spec.compiler.degree = True
-    spec.option.timestep = 0.001
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    add_arm(spec, spec.worldbody, "", pos=[0.0, 0.0, 0.0], quat=[1.0, 0.0, 0.0, 0.0])
-    spec.worldbody.add_light(name="light", pos=[0.0, 0.0, 3.0], dir=[0.0, 0.0, -1.0])
-    return spec
+    return build_standalone_spec("panda", add_arm)
 
 
 def build_arm_xml() -> str:
