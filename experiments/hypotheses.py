@@ -32,6 +32,7 @@ import numpy as np
 
 from coopsim.atomic import write_json_atomic, write_text_atomic
 from coopsim.errors import ConfigError
+from experiments.arguments import describe
 from experiments.threads import limit_blas_threads
 
 #: candidate imperfections for (a), with the reason for each magnitude (README, "The paper's open hypotheses")
@@ -98,7 +99,7 @@ def _lowpass(x: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="coopsim hypotheses", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="coopsim hypotheses", description=describe(__doc__))
     p.add_argument("--preset", default="paper", help="design preset (default paper: the hardware's weights)")
     p.add_argument("--out", type=Path, default=None, help="output directory (default results/hypotheses/<preset>)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel processes")

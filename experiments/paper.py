@@ -9,7 +9,7 @@
    ``bar`` for the paper) × the five initial conditions in MuJoCo, in parallel processes,
    each until the team has settled at the goal or a maximum duration. The maximum is taken from the linear model:
    1.25 × its predicted time to within 1 cm of the goal (worst initial condition) + 10 s, so that both controllers
-   have time to finish (NOTES §6: ≈135 s for the LQR, ≈270 s for the ``paper`` relaxed design).
+   have time to finish (≈135 s for the LQR, ≈270 s for the ``paper`` relaxed design; docs/presets.md).
 3. Computes the linear-model prediction of each run on the run's own time grid.
 4. Writes, atomically: ``summary.json`` and ``summary.md`` (per gain and scene, mean and worst over the initial
    conditions, the LQR/relaxed ratios and the linear-vs-physics path deviation), figures as PNG
@@ -46,6 +46,7 @@ from controller.linear import simulate_linear, time_to_goal
 from coopsim.atomic import write_json_atomic, write_text_atomic
 from coopsim.errors import CoopsimError
 from experiments import figures
+from experiments.arguments import describe
 from experiments.design import obtain_design as _obtain_design
 from experiments.runner import (
     BatchInterrupted,
@@ -141,7 +142,7 @@ def predict_linear(design: Design, spec: RunSpec, t: np.ndarray) -> np.ndarray:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="coopsim paper", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="coopsim paper", description=describe(__doc__))
     p.add_argument("--scenario", default="paper_bar",
                    help="the scenario compared with and without its object (default paper_bar: the paper's)")
     p.add_argument("--preset", default="paper", help=f"design preset: {' | '.join(PRESETS)} (default paper)")
@@ -318,7 +319,7 @@ def collect_traces(design: Design, runs, out: Path, results: dict) -> dict[str, 
         rec = load_run_npz(out / "runs" / spec.name / "run.npz")
         xi_lin = predict_linear(design, spec, rec.t)
         results[spec.name]["linear_deviation"] = float(np.max(np.linalg.norm(rec.xi - xi_lin, axis=-1)))
-        # what the bar resists: the squeeze is about (K/N) × the error of the *desired* formation (NOTES §6)
+        # what the bar resists: the squeeze is about (K/N) × the error of the *desired* formation (README, claim 4)
         i, j = rec.edges[:, 0], rec.edges[:, 1]
         d_desired = np.linalg.norm(rec.xi_d[:, i] - rec.xi_d[:, j], axis=-1)
         results[spec.name]["max_desired_formation_error"] = float(np.max(np.abs(d_desired - rec.rest_length)))

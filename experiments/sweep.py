@@ -60,6 +60,7 @@ import numpy as np
 
 from coopsim.atomic import write_json_atomic, write_text_atomic
 from coopsim.errors import ConfigError, CoopsimError
+from experiments.arguments import describe
 from experiments.runner import (
     BatchInterrupted,
     RunTask,
@@ -343,7 +344,7 @@ def _describe_point(point: dict) -> str:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="coopsim sweep", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="coopsim sweep", description=describe(__doc__))
     p.add_argument("sweep", type=Path, nargs="?", help="the sweep file (.toml); see sweeps/")
     p.add_argument("--out", type=Path, help="output directory (default results/sweeps/<file stem>)")
     p.add_argument("--design-cache", type=Path, default=None,

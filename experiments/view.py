@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from coopsim.errors import ConfigError
+from experiments.arguments import describe
 
 NO_DISPLAY = ("no display for MuJoCo's viewer (a GLFW window; DISPLAY is unset). Run it on a desktop, or under a "
               "virtual X server: `xvfb-run -a coopsim view ...` (Debian: apt-get install xvfb); headless, "
@@ -31,7 +32,7 @@ NO_DISPLAY = ("no display for MuJoCo's viewer (a GLFW window; DISPLAY is unset).
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="coopsim view", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="coopsim view", description=describe(__doc__))
     p.add_argument("--scenario", default="paper_bar", help="a built-in scenario or a scenario .toml (default paper_bar)")
     p.add_argument("--gain", default="relaxed", help="a gain of the design by name (default relaxed)")
     p.add_argument("--ic", type=int, default=0, help="row of the design's x0 (default 0)")

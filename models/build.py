@@ -49,7 +49,8 @@ MODELS_DIR = Path(__file__).resolve().parent
 TIMESTEP = 0.001
 """[s]"""
 EQ_SOLREF = (0.002, 1.0)
-"""Equality time constant [s] and damping ratio: 0.002 cuts the static violation to ~1e-6 m (ENGINE_NOTES)."""
+"""Equality time constant [s] and damping ratio: 0.002 cuts the static violation from ~1e-4 m (MuJoCo's default
+0.02) to ~1e-6 m."""
 EQ_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
 """Stiffer than MuJoCo's default (0.9, 0.95, ...), and so written into the file."""
 GRIP_MASS = 0.05

@@ -1,6 +1,6 @@
 """Cartesian impedance of every arm by inverse-dynamics feedback linearisation on the Pinocchio model (paper eq. 1).
 
-Each arm's grip point ξ_i is made to behave as the impedance (NOTES §1)
+Each arm's grip point ξ_i is made to behave as the impedance (the paper's eqs. 1–3)
 
     M ξ̈_i + D (ξ̇_i − ξ̇_d,i) + K (ξ_i − ξ_d,i) = f_d,i − f_i,     f_i = f*_i − f_motion / N
 

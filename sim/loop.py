@@ -638,7 +638,8 @@ def write_run_files(out: Path, result: SimResult, *, rrd_name: str = "run.rrd", 
                     "imperfections": ", ".join(s.get("imperfections") or []) or "none",
                     "stop": f"{result.stop_reason} at t = {s['sim_time']:.2f} s",
                     "peak / RMS force along the edges (sensors) [N]":
-                        f"{s['peak_axial_force']:.3g} / {s['rms_axial_force']:.3g}",
+                        f"{s['peak_axial_force']:.3g} / {s['rms_axial_force']:.3g}" if s["has_object"] else
+                        "no object",
                     "time to within 1 cm of the goal [s]": s.get("time_to_goal")}
         t0 = float(result.record.t[0]) if result.record.t.size else 0.0
         events = [(t0, "INFO", f"start: gain {cfg.gain} from initial condition {cfg.ic}")]

@@ -55,6 +55,7 @@ def summarize(record: RunRecord, goal: np.ndarray, stats: dict[str, Any], config
     margin = np.minimum(q_arm - joint_range[:, 0], joint_range[:, 1] - q_arm)
     tau = record.tau.reshape(t.size, -1)
     plat = record.platform
+    has_object = bool(stats.get("has_object", True))
     return {
         "scene": config.scene,
         "gain": config.gain,
@@ -73,13 +74,15 @@ def summarize(record: RunRecord, goal: np.ndarray, stats: dict[str, Any], config
         "seed": int(stats.get("seed", 0)),
         "imperfections": list(stats.get("imperfections") or []),
         "has_object": bool(stats.get("has_object", True)),
-        "peak_axial_force": float(stats["peak_axial"]),
-        "rms_axial_force": float(stats["rms_axial"]),
-        "peak_axial_force_per_edge": stats.get("peak_axial_edges"),
-        "rms_axial_force_per_edge": stats.get("rms_axial_edges"),
+        # without an object there is no internal force: the sensors would only read the empty grips' noise floor
+        "peak_axial_force": float(stats["peak_axial"]) if has_object else None,
+        "rms_axial_force": float(stats["rms_axial"]) if has_object else None,
+        "peak_axial_force_per_edge": stats.get("peak_axial_edges") if has_object else None,
+        "rms_axial_force_per_edge": stats.get("rms_axial_edges") if has_object else None,
         "peak_axial_force_true": _finite_or_none(stats["peak_axial_true"]),
         "rms_axial_force_true": _finite_or_none(stats["rms_axial_true"]),
-        "peak_axial_force_after_5s": float(np.abs(record.f_axial[late]).max()) if late.any() else None,
+        "peak_axial_force_after_5s": float(np.abs(record.f_axial[late]).max()) if late.any() and has_object
+        else None,
         "max_formation_error": float(stats["max_formation_error"]),
         "max_tracking_error": float(np.linalg.norm(record.xi - record.xi_d, axis=-1).max()) if t.size else None,
         "final_goal_error": goal_err[-1].tolist() if t.size else None,

@@ -22,7 +22,7 @@ def test_no_command_prints_the_usage_and_exits_2(capsys):
     assert "usage: coopsim <command>" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("command", ["design", "simulate", "scenarios"])  # paper: its owner moves it to describe()
+@pytest.mark.parametrize("command", sorted(cli.COMMANDS))
 def test_help_is_plain_text(command, capsys):
     with pytest.raises(SystemExit) as info:
         cli.main([command, "--help"])
@@ -112,7 +112,7 @@ def test_presets_doc_holds_the_presets_and_the_initial_conditions():
 
 
 #: files that still cite the notes, left to their owners (remove an entry once its file states the fact)
-NOTES_CITATIONS_LEFT = {"sim/impedance.py", "experiments/paper.py"}
+NOTES_CITATIONS_LEFT: set[str] = set()
 
 
 def test_no_code_cites_notes_outside_the_repository():

@@ -308,9 +308,10 @@ def test_checks_run_every_10_ms_whatever_record_every_is(design):
 
 
 def test_memory_follows_the_run_not_its_bound(tmp_path):
-    """A run bounded at 1e5 s that settles after ~20 s holds 20 s of data: peak RSS of the whole process (Python,
-    MuJoCo, Pinocchio, numba, the design) below 500 MB (measured ≈ 330 MB; before chunked buffers it allocated
-    for the bound: 19 GB within 40 s)."""
+    """A run bounded at 1e5 s that settles after ~21 s holds 21 s of data: the process's peak RSS grows by less than
+    100 MB during the run (measured 16 MB; the whole process, with Python, MuJoCo, Pinocchio, numba and the
+    design, peaks at ≈ 340 MB with numba's kernels cached and ≈ 600 MB when it compiles them first). Before the
+    chunked buffers the loop allocated for the bound: 19 GB within 40 s."""
     import subprocess
     import sys
 
@@ -320,10 +321,13 @@ def test_memory_follows_the_run_not_its_bound(tmp_path):
         "from controller.pipeline import run_design\n"
         "from sim.loop import SimConfig, run_simulation\n"
         "d = run_design(preset('fast')).to_design()\n"
+        "run_simulation(d, SimConfig(scene='free', gain='relaxed', duration=0.1))  # loads the scene, compiles\n"
+        "before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
         "r = run_simulation(d, SimConfig(scene='free', gain='relaxed', duration=1e5))\n"
-        "print(r.stop_reason, r.summary['sim_time'], resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+        "after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
+        "print(r.stop_reason, r.summary['sim_time'], before, after)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300)
-    reason, sim_time, rss_kb = out.stdout.split()
+    reason, sim_time, before_kb, after_kb = out.stdout.split()
     assert reason == "settled" and float(sim_time) < 40.0
-    assert int(rss_kb) / 1024 < 500.0, out.stdout
+    assert (int(after_kb) - int(before_kb)) / 1024 < 100.0, out.stdout

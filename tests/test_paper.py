@@ -65,7 +65,7 @@ def test_the_papers_claims_hold_on_the_short_run(short_experiment):
 
 def test_headline_metrics_match_the_golden_values(short_experiment):
     """Tolerance: 3 % relative + 0.05 N / 1 mm absolute — the same code on another CPU (e.g. with or without
-    AVX-512) need not be bit-identical (ENGINE_NOTES). Regenerate: ``python tests/golden/regenerate.py``."""
+    AVX-512) need not be bit-identical (MuJoCo is bit-exact only within one version and machine type). Regenerate: ``python tests/golden/regenerate.py``."""
     _, summary = short_experiment
     stored = json.loads(golden.GOLDEN.read_text())
     measured = golden.extract_headline(summary)

@@ -24,7 +24,7 @@ PINS = {
     ("panda_bar", "relaxed"): (1.356, 0.1470),
     ("panda_bar", "lqr"): (10.37, 7.038),
 }
-PIN_RTOL = 0.05  # another CPU need not be bit-identical (ENGINE_NOTES); the ratios below are the physics claim
+PIN_RTOL = 0.05  # another CPU need not be bit-identical (measured: MuJoCo is bit-exact only within one machine type); the ratios below are the physics claim
 
 
 def test_the_five_built_ins_are_listed(capsys):
