@@ -196,25 +196,43 @@ def _load_plant_of_layout(layout: SceneLayout) -> Plant:
     return plant
 
 
+@dataclass(frozen=True)
+class RunState:
+    """What a step hook may read (and, with care, change) of a running run: the run's MuJoCo ``model`` and ``data``,
+    the impedance ``layer`` (its ``xi``, ``xi_d``, ``u``, ``f_star``, ``edge_out`` views), the ``plant``, the step
+    ``dt`` [s], the formation ``edges`` and the run's random ``rng``."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    layer: ImpedanceLayer
+    plant: Plant
+    dt: float
+    edges: np.ndarray
+    rng: np.random.Generator
+
+
 def run_simulation(design: Any, config: SimConfig, *, progress: Callable[[float], None] | None = None,
-                   plant: Plant | None = None) -> SimResult:
+                   plant: Plant | None = None, hooks: tuple = ()) -> SimResult:
     """Run ``config.gain`` of ``design`` in ``config.scene`` from ``design.x0[config.ic]``.
 
     ``design`` has the fields of ``controller.io.Design`` (gains, x_e, x0, edges, imp_M, imp_D, imp_K, n_robots).
-    ``plant`` overrides the scenario's scene (a scenario file's own team, or the tests' private scenes). ``progress`` is called with the
+    ``plant`` overrides the scenario's scene (a scenario file's own team, or the tests' private scenes). ``hooks``:
+    objects with a ``before_step(k, state)`` and/or ``after_step(k, state)`` method (``state``: a :class:`RunState`),
+    called around each physics step after the imperfections' own (dm_control's before_step / after_step; a live
+    viewer is one: ``coopsim view``); a hook that raises KeyboardInterrupt ends the run as ``interrupted``. ``progress`` is called with the
     fraction of ``duration`` done, about 100 times. Bad input raises :class:`ConfigError`; failures in the run are
     reported through ``stop_reason`` with the data so far.
     """
     if plant is None:
         plant = load_plant(config.scene)
     check_design(design, plant.n_robots, config.ic)
-    return _Run(design, config, plant).execute(progress)
+    return _Run(design, config, plant, hooks).execute(progress)
 
 
 class _Run:
     """The state of one run; :meth:`execute` is the hot loop."""
 
-    def __init__(self, design: Any, config: SimConfig, plant: Plant) -> None:
+    def __init__(self, design: Any, config: SimConfig, plant: Plant, hooks: tuple = ()) -> None:
         self.config, self.plant = config, plant
         self.model = m = copy.copy(plant.model)  # this run's options (and imperfections), not the shared plant's
         self.imperfections = imp = config.imperfections
@@ -259,9 +277,9 @@ class _Run:
                                     platform_acceleration=imp.model.platform_acceleration_known)
         self.follower = PlatformFollower(home, gain=config.platform_gain)
         self.fmap = fmap
-        self.seams = self._build_seams(imp, rng)
+        self.seams = self._build_seams(imp, rng, tuple(hooks))
 
-    def _build_seams(self, imp: Imperfections, rng: np.random.Generator) -> _Seams:
+    def _build_seams(self, imp: Imperfections, rng: np.random.Generator, hooks: tuple = ()) -> _Seams:
         """The active imperfections' pieces at the loop's seams (None where nothing is active)."""
         plant, d, dt, n = self.plant, self.data, self.dt, self.plant.n_robots
         sensors = SensorPipeline(imp.sensor, n, dt, rng) if imp.sensor.active else None
@@ -278,7 +296,12 @@ class _Run:
                 raise ConfigError(f"imperfections.pushes: scenario {self.config.scene!r} has no object to push")
             push = PushPipeline(pushes, body, d.xfrc_applied, d.xpos, d.xmat, d.xipos, dt)
         self.pushes = pushes
-        return _Seams(sensors, torques, platform, push, None, None if push is None else push.wrench)
+        state = RunState(self.model, d, self.layer, plant, dt, self.edges, rng)
+        befores = [push] if push is not None else []
+        befores += [functools.partial(h.before_step, state=state) for h in hooks if hasattr(h, "before_step")]
+        afters = [functools.partial(h.after_step, state=state) for h in hooks if hasattr(h, "after_step")]
+        return _Seams(sensors, torques, platform, _chain(befores), _chain(afters),
+                      None if push is None else push.wrench)
 
     def execute(self, progress: Callable[[float], None] | None) -> SimResult:
         """The loop: the step core with its seams (sensors → control → torques, platform → before-step → mj_step →
@@ -385,7 +408,7 @@ class _Run:
                     delay_torques(tau_cmd, tau_out)
                 if limit_platform is not None:
                     limit_platform(cmd_cmd, cmd_out)
-                if before_step is not None:  # e.g. a push's wrench for this step (recorded in this step's row)
+                if before_step is not None and k < n_steps:  # e.g. a push's wrench for this step (in its row)
                     before_step(k)
 
                 if k % CHECK_EVERY == 0:
@@ -426,8 +449,20 @@ class _Run:
             rows.set_poses(xpos, xquat)
         if progress is not None:
             progress(min(1.0, k / max(n_steps, 1)))
+        written = (len(hist._chunks) - 1) * HISTORY_CHUNK + hk if hist._chunks else 0  # per-step entries written
+        return self._finish(rows, hist, hist_true, k, stop_reason, wall, body_ids, written)
+
+    def _finish(self, rows: _Rows, hist: GrowingArray, hist_true: GrowingArray, k: int, stop_reason: str,
+                wall: float, body_ids: np.ndarray, written: int) -> SimResult:
+        """The SimResult of a loop that ended at step ``k`` for ``stop_reason``: the record, the per-step edge
+        series at the full rate, the summary's figures."""
+        cfg, plant, layer = self.config, self.plant, self.layer
+        n_edges = len(self.edges)
         # internal force along each edge, ½ (f*_j − f*_i)·e_ij (+ = stretch), and lengths, at every step taken
-        n_done = min(k + 1 if stop_reason in ("duration", "settled") else k, hist.chunk * len(hist._chunks))
+        # the steps taken: all written for a normal end; an abnormal check leaves out the step it stopped at; an
+        # interrupt (which may come anywhere in a step) keeps what was written
+        n_done = {"duration": k + 1, "settled": k + 1, "interrupted": written}.get(stop_reason, k)
+        n_done = min(n_done, written)
         h = hist.view(max(n_done, 1)).reshape(-1, n_edges, 6)
         dist = np.linalg.norm(h[:, :, 3:], axis=2)
         f_axial = compute_edge_axial_force(h[:, :, :3], h[:, :, 3:])
@@ -437,7 +472,7 @@ class _Run:
         pos, quat = rows.poses()
         poses = BodyPoses(t=record.t.copy(), names=plant.drawn_bodies, xpos=pos[:, body_ids], xquat=quat[:, body_ids])
         # the truth along the edges: the bar's spring at every step; otherwise the grips' true forces, at the rows
-        true_axial = f_true if axial_dof >= 0 else record.f_axial_true[np.isfinite(record.f_axial_true)]
+        true_axial = f_true if plant.axial_dof >= 0 else record.f_axial_true[np.isfinite(record.f_axial_true)]
         stats = {
             "steps": k, "wall_time": wall, "peak_axial": float(np.abs(f_axial).max()),
             "rms_axial": float(np.sqrt(np.mean(f_axial**2))),
@@ -445,13 +480,14 @@ class _Run:
             "rms_axial_edges": np.sqrt(np.mean(f_axial**2, axis=0)).tolist(),
             "peak_axial_true": float(np.abs(true_axial).max()) if true_axial.size else math.nan,
             "rms_axial_true": float(np.sqrt(np.mean(true_axial**2))) if true_axial.size else math.nan,
-            "has_object": has_object, "seed": int(cfg.seed), "imperfections": list(self.imperfections.active),
+            "has_object": plant.scene.ids.object_body_id is not None, "seed": int(cfg.seed),
+            "imperfections": list(self.imperfections.active),
             "max_formation_error": float(np.abs(dist - rest).max()), "clip_count": layer.clip_count,
             "clip_steps": layer.clip_steps, "compiled_kernels": layer.compiled,
         }
         summary = summarize(record, self.goal, stats, cfg, stop_reason, STOP_REASONS[stop_reason], plant.joint_range,
                             plant.arm_qpos, plant.layout.torque_limit)
-        shapes = tuple(describe_body_shapes(m, plant.drawn_bodies))
+        shapes = tuple(describe_body_shapes(self.model, plant.drawn_bodies))
         return SimResult(record=record, poses=poses, summary=summary, stop_reason=stop_reason, config=cfg,
                          shapes=shapes, goal=self.goal.copy(), scene_file=str(plant.scene.path))
 
@@ -532,6 +568,20 @@ class _Seams:
     before_step: Callable[[int], None] | None = None
     after_step: Callable[[int], None] | None = None
     wrench: np.ndarray | None = None
+
+
+def _chain(calls: list) -> Callable[[int], None] | None:
+    """One callable of the step number for the loop's seam: None for none, the callable itself for one."""
+    if not calls:
+        return None
+    if len(calls) == 1:
+        return calls[0]
+
+    def chained(k: int) -> None:
+        for call in calls:
+            call(k)
+
+    return chained
 
 
 def _apply_friction(m: mujoco.MjModel, plant: Plant, friction: Friction) -> None:
