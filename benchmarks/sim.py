@@ -49,7 +49,8 @@ def _plain_steps_per_s(scene_name: str, n_steps: int, contacts: bool) -> float:
 
 def _loop_steps_per_s(design, scene: str, duration: float, record: bool) -> tuple[float, float]:
     """(steps/s of the loop, steps/s including writing the files) for one run."""
-    from sim.loop import SimConfig, run_simulation, write_run
+    from sim.loop import SimConfig, run_simulation
+    from sim.run_files import write_run
 
     config = SimConfig(scene=scene, gain="relaxed", duration=duration, stop_when_settled=False, record=record)
     result = run_simulation(design, config)

@@ -11,7 +11,7 @@ along each formation edge over the whole run, with a cursor at the frame's time.
 faster than simulated time (default: 1×, or faster so that the video lasts at most 30 s).
 
 The scene comes from ``--scene``, else from the run's ``summary.json``: its ``scene_file`` (the MJCF path
-``sim.loop.write_run`` stores), else its ``scene`` (a built-in scenario's name). Without a display the renderer needs
+``sim.run_files.write_run`` stores), else its ``scene`` (a built-in scenario's name). Without a display the renderer needs
 an offscreen OpenGL backend: ``MUJOCO_GL=egl`` (the default chosen here when ``MUJOCO_GL`` is unset and there is no
 ``DISPLAY``) or ``osmesa``; when none works the command says what to install and exits with status 4 (2: bad input).
 """

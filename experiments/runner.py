@@ -182,7 +182,8 @@ def _load_design(path: str, digest: str):
 def execute_run(task: RunTask) -> dict:
     """Worker: one run of ``task``, written as one unit into ``task.folder``; returns ``{"name", **summary}``."""
     from experiments.threads import limit_blas_threads
-    from sim.loop import load_plant, run_simulation, write_run_files
+    from sim.loop import load_plant, run_simulation
+    from sim.run_files import write_run_files
     from sim.scenario import apply_overrides
 
     limit_blas_threads(1)

@@ -40,7 +40,8 @@ from experiments.arguments import (
 )
 from experiments.provenance import build_provenance
 from experiments.threads import limit_blas_threads
-from sim.loop import GAINS, SimConfig, load_plant, run_simulation, write_run
+from sim.loop import GAINS, SimConfig, load_plant, run_simulation
+from sim.run_files import write_run
 from sim.scenario import ALIASES, SCENARIOS, load_scenario
 
 #: SimConfig's field → the flag that sets it (its messages name the field; the user typed the flag)
@@ -127,7 +128,7 @@ def _build_sim_config(args, scenario) -> SimConfig:
 
 def write_run_with_provenance(out: Path, result, provenance: dict, *, design_hash: str | None = None,
                               spawn: bool = False) -> None:
-    """Write the run as one unit (:func:`sim.loop.write_run`) with its provenance in ``summary.json`` (key
+    """Write the run as one unit (:func:`sim.run_files.write_run`) with its provenance in ``summary.json`` (key
     ``provenance``) and in ``run.npz`` (its ``metadata``, read back by ``sim.record.load_run_metadata``)."""
     result = dataclasses.replace(result, summary={**result.summary, "provenance": provenance})
     write_run(out, result, design_hash=design_hash, metadata=provenance, spawn=spawn)

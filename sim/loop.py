@@ -34,34 +34,25 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import mujoco
 import numpy as np
 
 from controller.io import select_gain
-from coopsim.atomic import atomic_directory, write_json_atomic
 from coopsim.errors import ConfigError
 from models.layout import SceneLayout
 from sim.design_check import check_design, initial_offset
 from sim.forces import compute_edge_axial_force, compute_internal_forces
 from sim.frame_map import fit_frame_map
 from sim.impedance import ImpedanceGains, ImpedanceLayer, compute_object_force, contiguous_slice
-from sim.imperfections import (
-    Friction,
-    Imperfections,
-    PlatformPipeline,
-    PushPipeline,
-    SensorPipeline,
-    TorquePipeline,
-    perturb_link_masses,
-)
+from sim.imperfections import Imperfections, perturb_link_masses
 from sim.plant import Plant, build_plant
 from sim.platform import PlatformFollower, PlatformHome, compute_heading_weights
-from sim.record import BodyPoses, RunRecord, describe_body_shapes, save_run_npz, write_run_rrd
-from sim.recorder import GrowingArray
+from sim.record import BodyPoses, RunRecord, describe_body_shapes
+from sim.recorder import GrowingArray, RowBuffer
 from sim.scene import load_scene
+from sim.seams import apply_friction, build_seams
 from sim.summary import summarize
 
 GAINS = ("relaxed", "lqr")
@@ -81,8 +72,7 @@ CHECK_EVERY = 10
 """The safety checks and the settling test run every this many steps (10 ms), whatever ``record_every`` is."""
 HISTORY_CHUNK = 16384
 """Per-step values grow by this many steps (~16 s) at a time: memory follows the run, not its bound."""
-ROW_CHUNK = 1024
-"""Rows grow by this many at a time."""
+
 
 
 @dataclass(frozen=True)
@@ -237,7 +227,7 @@ class _Run:
         self.model = m = copy.copy(plant.model)  # this run's options (and imperfections), not the shared plant's
         self.imperfections = imp = config.imperfections
         self.rng = rng = np.random.default_rng(config.seed)  # every random draw of the run comes from it
-        _apply_friction(m, plant, imp.friction)
+        apply_friction(m, plant, imp.friction)
         flag = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
         m.opt.disableflags = (m.opt.disableflags & ~flag) | (0 if config.contacts else flag)
         self.dt = float(m.opt.timestep)
@@ -277,31 +267,8 @@ class _Run:
                                     platform_acceleration=imp.model.platform_acceleration_known)
         self.follower = PlatformFollower(home, gain=config.platform_gain)
         self.fmap = fmap
-        self.seams = self._build_seams(imp, rng, tuple(hooks))
-
-    def _build_seams(self, imp: Imperfections, rng: np.random.Generator, hooks: tuple = ()) -> _Seams:
-        """The active imperfections' pieces at the loop's seams (None where nothing is active)."""
-        plant, d, dt, n = self.plant, self.data, self.dt, self.plant.n_robots
-        sensors = SensorPipeline(imp.sensor, n, dt, rng) if imp.sensor.active else None
-        torques = None
-        if imp.actuation.active:
-            home_ctrl = plant.model.key_ctrl[plant.scene.ids.home_key_id][plant.arm_actuators]
-            torques = TorquePipeline(imp.actuation, home_ctrl)
-        platform = PlatformPipeline(imp.platform, dt) if imp.platform.active else None
-        pushes = (*imp.pushes, *imp.random_pushes.draw(rng))
-        push = None
-        if pushes:
-            body = plant.scene.ids.object_body_id
-            if body is None:
-                raise ConfigError(f"imperfections.pushes: scenario {self.config.scene!r} has no object to push")
-            push = PushPipeline(pushes, body, d.xfrc_applied, d.xpos, d.xmat, d.xipos, dt)
-        self.pushes = pushes
-        state = RunState(self.model, d, self.layer, plant, dt, self.edges, rng)
-        befores = [push] if push is not None else []
-        befores += [functools.partial(h.before_step, state=state) for h in hooks if hasattr(h, "before_step")]
-        afters = [functools.partial(h.after_step, state=state) for h in hooks if hasattr(h, "after_step")]
-        return _Seams(sensors, torques, platform, _chain(befores), _chain(afters),
-                      None if push is None else push.wrench)
+        state = RunState(m, d, self.layer, plant, self.dt, self.edges, rng)
+        self.seams, self.pushes = build_seams(imp, rng, plant, d, config.scene, state, tuple(hooks))
 
     def execute(self, progress: Callable[[float], None] | None) -> SimResult:
         """The loop: the step core with its seams (sensors → control → torques, platform → before-step → mj_step →
@@ -315,7 +282,7 @@ class _Run:
         # raw rows, turned into a RunRecord after the loop: z's [ξ_d, acc, H, twist] and wrench, u, qpos, τ, the step
         zb, ob = layer.zb, layer.ob
         z_rec, w_rec, out_rec = layer.z[: zb.twist.stop], layer.z[zb.wrench], layer.out[ob.u]
-        rows = _Rows(n, m.nq, m.nbody, z_rec.size, w_rec.size, out_rec.size, plant.arm_actuators.size)
+        rows = RowBuffer(n, m.nq, m.nbody, z_rec.size, w_rec.size, out_rec.size, plant.arm_actuators.size)
         has_object = plant.scene.ids.object_body_id is not None
         read_true = plant.scene.read_grip_forces_true
         # per step, in chunks: the edges' force difference and length (f*_j − f*_i, ξ_j − ξ_i), the bar's spring
@@ -452,7 +419,7 @@ class _Run:
         written = (len(hist._chunks) - 1) * HISTORY_CHUNK + hk if hist._chunks else 0  # per-step entries written
         return self._finish(rows, hist, hist_true, k, stop_reason, wall, body_ids, written)
 
-    def _finish(self, rows: _Rows, hist: GrowingArray, hist_true: GrowingArray, k: int, stop_reason: str,
+    def _finish(self, rows: RowBuffer, hist: GrowingArray, hist_true: GrowingArray, k: int, stop_reason: str,
                 wall: float, body_ids: np.ndarray, written: int) -> SimResult:
         """The SimResult of a loop that ended at step ``k`` for ``stop_reason``: the record, the per-step edge
         series at the full rate, the summary's figures."""
@@ -514,7 +481,7 @@ class _Run:
         return float(np.einsum("ik,ik->i", g, g).max()) <= settle_sq and \
             float(np.einsum("ik,ik->i", v, v).max()) <= speed_sq
 
-    def _make_record(self, rows: _Rows, f_axial: np.ndarray, f_true: np.ndarray, dist: np.ndarray,
+    def _make_record(self, rows: RowBuffer, f_axial: np.ndarray, f_true: np.ndarray, dist: np.ndarray,
                      rest: np.ndarray) -> RunRecord:
         """The RunRecord of the raw rows and the per-step edge series (see :meth:`execute`)."""
         n, zb, e = self.plant.n_robots, self.layer.zb, len(self.edges)
@@ -554,156 +521,3 @@ class _Run:
             platform_command=r["cmd"],
             platform_velocity=r["vel"],
         )
-
-
-@dataclass(frozen=True)
-class _Seams:
-    """The loop's seams: the controller's sensor reading, the torques' way to the motors, the platform command's way
-    to the servo, and hooks before and after each physics step (dm_control's before_step / after_step). None: off,
-    the ideal path. ``wrench``: a live view of the disturbance applied in the current step, for the record."""
-
-    sensors: Callable[[np.ndarray, np.ndarray], None] | None = None
-    torques: Callable[[np.ndarray, np.ndarray], None] | None = None
-    platform: Callable[[np.ndarray, np.ndarray], None] | None = None
-    before_step: Callable[[int], None] | None = None
-    after_step: Callable[[int], None] | None = None
-    wrench: np.ndarray | None = None
-
-
-def _chain(calls: list) -> Callable[[int], None] | None:
-    """One callable of the step number for the loop's seam: None for none, the callable itself for one."""
-    if not calls:
-        return None
-    if len(calls) == 1:
-        return calls[0]
-
-    def chained(k: int) -> None:
-        for call in calls:
-            call(k)
-
-    return chained
-
-
-def _apply_friction(m: mujoco.MjModel, plant: Plant, friction: Friction) -> None:
-    """Coulomb friction (frictionloss) and extra viscous damping on the run's model copy: arm joints and the object's
-    passive yaw hinges (not the bar's axial slide, which is the force gauge)."""
-    if not friction.active:
-        return
-    ids = plant.scene.ids
-    arm = ids.arm_dof_adr.ravel()
-    m.dof_frictionloss[arm] += friction.arm_coulomb
-    m.dof_damping[arm] += friction.arm_viscous
-    hinges = [int(m.jnt_dofadr[j]) for j in ids.object_joint_ids if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
-    m.dof_frictionloss[hinges] += friction.grip_coulomb
-    m.dof_damping[hinges] += friction.grip_viscous
-
-
-class _Rows:
-    """The rows of a run (every ``record_every`` steps), in one growing buffer: each row is the concatenation of the
-    fields below (one ``np.concatenate`` per row instead of one write per field)."""
-
-    FIELDS = ("k", "z", "w", "out", "q", "tau", "ftrue", "sens_raw", "sens_ctrl", "wrench", "cmd", "vel")
-
-    def __init__(self, n: int, nq: int, nbody: int, nz: int, nw: int, nout: int, ntau: int) -> None:
-        sizes = {"k": 1, "z": nz, "w": nw, "out": nout, "q": nq, "tau": ntau, "ftrue": 3 * n, "sens_raw": 6 * n,
-                 "sens_ctrl": 6 * n, "wrench": 6, "cmd": 3, "vel": 3}
-        self.slices, start = {}, 0
-        for name in self.FIELDS:
-            self.slices[name] = slice(start, start + sizes[name])
-            start += sizes[name]
-        self.buffer = GrowingArray((start,), ROW_CHUNK)
-        self.pos, self.quat = GrowingArray((nbody, 3), ROW_CHUNK), GrowingArray((nbody, 4), ROW_CHUNK)
-        self.count = 0
-        self.last_step = -1
-        self._k = np.zeros(1)
-        self._no_true = np.full(3 * n, np.nan)
-
-    def append(self, k, z, w, out, q, tau, ftrue, sens_raw, sens_ctrl, wrench, cmd, vel) -> None:
-        self._k[0] = k
-        np.concatenate((self._k, z, w, out, q, tau, self._no_true if ftrue is None else ftrue.ravel(),
-                        sens_raw.ravel(), sens_ctrl.ravel(), wrench, cmd, vel), out=self.buffer.next_row())
-        self.count += 1
-        self.last_step = k
-
-    def set_poses(self, xpos: np.ndarray, xquat: np.ndarray) -> None:
-        """The body poses of the last row (written once per row, after its physics step)."""
-        while self.pos.rows < self.count:
-            self.pos.next_row()
-            self.quat.next_row()
-        self.pos._cur[self.pos._i - 1] = xpos
-        self.quat._cur[self.quat._i - 1] = xquat
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        """Each field's rows (count, size), ``k`` as integers and ``ftrue`` as (count, N, 3)."""
-        rows = self.buffer.view(self.count)
-        out = {name: rows[:, sl] for name, sl in self.slices.items()}
-        out["k"] = out["k"][:, 0].astype(int)
-        out["ftrue"] = out["ftrue"].reshape(self.count, -1, 3)
-        return out
-
-    def poses(self) -> tuple[np.ndarray, np.ndarray]:
-        while self.pos.rows < self.count:  # rows without poses (an interrupt between a row and its step): NaN
-            self.pos.next_row()
-            self.quat.next_row()
-        return self.pos.view(self.count), self.quat.view(self.count)
-
-
-def write_run(out_dir: str | Path, result: SimResult, *, rrd_name: str = "run.rrd", pose_stride: int = 4,
-              design_hash: str | None = None, scene_file: str | Path | None = None,
-              metadata: dict | None = None, spawn: bool = False, rrd: bool = True) -> None:
-    """Write ``run.npz``, ``rrd_name`` and ``summary.json`` into ``out_dir`` as one unit: into a temporary folder
-    that then replaces ``out_dir`` whole (:func:`coopsim.atomic.atomic_directory`), so that a folder never mixes the
-    files of two runs, and an interrupted write leaves the earlier folder as it was. See :func:`write_run_files`
-    for what goes in; ``rrd=False`` leaves the recording out (sweeps)."""
-    with atomic_directory(out_dir) as out:
-        write_run_files(out, result, rrd_name=rrd_name, pose_stride=pose_stride, design_hash=design_hash,
-                        scene_file=scene_file, metadata=metadata, spawn=spawn, rrd=rrd)
-
-
-def write_run_files(out: Path, result: SimResult, *, rrd_name: str = "run.rrd", pose_stride: int = 4,
-                    design_hash: str | None = None, scene_file: str | Path | None = None,
-                    metadata: dict | None = None, spawn: bool = False, rrd: bool = True) -> None:
-    """Write a run's files into the existing folder ``out`` (each file atomically; :func:`write_run` makes the
-    folder one unit): ``run.npz`` (with ``metadata``, e.g. provenance, as JSON), the rerun recording (bodies and
-    plots; force arrows, desired positions, goal, formation edges coloured by their force, settings and events as
-    text, a blueprint; ``spawn``: also streamed to a live viewer) and ``summary.json`` (with ``scene_file`` and the
-    ``recording_id``, unique per run: scene, gain, IC, the design's hash and a digest of the run's settings and
-    commands). The .rrd's time series have every recorded row; its 3-D view every ``pose_stride``-th (25 Hz by
-    default: the bodies' transforms are most of a recording's size, ~6 MB per simulated minute at 100 Hz)."""
-    import hashlib
-    import json
-
-    out = Path(out)
-    cfg, s = result.config, result.summary
-    save_run_npz(out / "run.npz", result.record, metadata=metadata)
-    scene_file = scene_file if scene_file is not None else result.scene_file
-    digest = hashlib.sha256(json.dumps(dataclasses.asdict(cfg), sort_keys=True, default=str).encode())
-    digest.update(np.ascontiguousarray(result.record.u).tobytes())
-    recording_id = f"coopsim-{cfg.scene}-{cfg.gain}-ic{cfg.ic}-design-{(design_hash or 'unknown')[:12]}-run-" \
-                   f"{digest.hexdigest()[:12]}"
-    if rrd:
-        settings = {"scene": cfg.scene, "scene file": scene_file, "gain": cfg.gain, "initial condition": cfg.ic,
-                    "design hash": design_hash, "seed": cfg.seed, "duration bound [s]": cfg.duration,
-                    "record every [steps]": cfg.record_every, "ramp [s]": cfg.ramp_time, "contacts": cfg.contacts,
-                    "imperfections": ", ".join(s.get("imperfections") or []) or "none",
-                    "stop": f"{result.stop_reason} at t = {s['sim_time']:.2f} s",
-                    "peak / RMS force along the edges (sensors) [N]":
-                        f"{s['peak_axial_force']:.3g} / {s['rms_axial_force']:.3g}" if s["has_object"] else
-                        "no object",
-                    "time to within 1 cm of the goal [s]": s.get("time_to_goal")}
-        t0 = float(result.record.t[0]) if result.record.t.size else 0.0
-        events = [(t0, "INFO", f"start: gain {cfg.gain} from initial condition {cfg.ic}")]
-        if s.get("time_to_goal") is not None:
-            events.append((float(s["time_to_goal"]), "INFO", "every robot within 1 cm of its goal from here on"))
-        if s.get("clip_count"):
-            events.append((s["sim_time"], "WARN", f"torques clipped {s['clip_count']} times (joint-steps)"))
-        events.append((s["sim_time"], "ERROR" if result.failed else "INFO",
-                       f"stop: {result.stop_reason} ({'abnormal' if result.failed else 'normal'})"))
-        p = result.poses
-        poses = BodyPoses(t=p.t[::pose_stride], names=p.names, xpos=p.xpos[::pose_stride],
-                          xquat=p.xquat[::pose_stride])
-        write_run_rrd(out / rrd_name, result.record, shapes=result.shapes, poses=poses, recording_id=recording_id,
-                      goal=result.goal, settings=settings, events=sorted(events, key=lambda e: e[0]), spawn=spawn,
-                      overlay_stride=pose_stride)
-    write_json_atomic(out / "summary.json", {**s, "scene_file": None if scene_file is None else str(scene_file),
-                                             "recording_id": recording_id})

@@ -64,3 +64,57 @@ class GrowingArray:
     def nbytes(self) -> int:
         """Memory held now [bytes]."""
         return sum(c.nbytes for c in self._chunks)
+
+
+ROW_CHUNK = 1024
+"""Rows grow by this many at a time."""
+
+
+class RowBuffer:
+    """The rows of a run (every ``record_every`` steps), in one growing buffer: each row is the concatenation of the
+    fields below (one ``np.concatenate`` per row instead of one write per field)."""
+
+    FIELDS = ("k", "z", "w", "out", "q", "tau", "ftrue", "sens_raw", "sens_ctrl", "wrench", "cmd", "vel")
+
+    def __init__(self, n: int, nq: int, nbody: int, nz: int, nw: int, nout: int, ntau: int) -> None:
+        sizes = {"k": 1, "z": nz, "w": nw, "out": nout, "q": nq, "tau": ntau, "ftrue": 3 * n, "sens_raw": 6 * n,
+                 "sens_ctrl": 6 * n, "wrench": 6, "cmd": 3, "vel": 3}
+        self.slices, start = {}, 0
+        for name in self.FIELDS:
+            self.slices[name] = slice(start, start + sizes[name])
+            start += sizes[name]
+        self.buffer = GrowingArray((start,), ROW_CHUNK)
+        self.pos, self.quat = GrowingArray((nbody, 3), ROW_CHUNK), GrowingArray((nbody, 4), ROW_CHUNK)
+        self.count = 0
+        self.last_step = -1
+        self._k = np.zeros(1)
+        self._no_true = np.full(3 * n, np.nan)
+
+    def append(self, k, z, w, out, q, tau, ftrue, sens_raw, sens_ctrl, wrench, cmd, vel) -> None:
+        self._k[0] = k
+        np.concatenate((self._k, z, w, out, q, tau, self._no_true if ftrue is None else ftrue.ravel(),
+                        sens_raw.ravel(), sens_ctrl.ravel(), wrench, cmd, vel), out=self.buffer.next_row())
+        self.count += 1
+        self.last_step = k
+
+    def set_poses(self, xpos: np.ndarray, xquat: np.ndarray) -> None:
+        """The body poses of the last row (written once per row, after its physics step)."""
+        while self.pos.rows < self.count:
+            self.pos.next_row()
+            self.quat.next_row()
+        self.pos._cur[self.pos._i - 1] = xpos
+        self.quat._cur[self.quat._i - 1] = xquat
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Each field's rows (count, size), ``k`` as integers and ``ftrue`` as (count, N, 3)."""
+        rows = self.buffer.view(self.count)
+        out = {name: rows[:, sl] for name, sl in self.slices.items()}
+        out["k"] = out["k"][:, 0].astype(int)
+        out["ftrue"] = out["ftrue"].reshape(self.count, -1, 3)
+        return out
+
+    def poses(self) -> tuple[np.ndarray, np.ndarray]:
+        while self.pos.rows < self.count:  # rows without poses (an interrupt between a row and its step): NaN
+            self.pos.next_row()
+            self.quat.next_row()
+        return self.pos.view(self.count), self.quat.view(self.count)

@@ -185,7 +185,8 @@ def test_recording_ids_differ_between_the_fast_and_paper_runs_of_one_case(tmp_pa
 
     from controller.config import hash_config, preset
     from controller.pipeline import run_design
-    from sim.loop import load_plant, run_simulation, write_run
+    from sim.loop import load_plant, run_simulation
+    from sim.run_files import write_run
     from sim.scenario import load_scenario
 
     with threadpool_limits(1):  # one BLAS thread: ~10x faster on 2 shared cores than oversubscribed
