@@ -274,7 +274,7 @@ def plot(out: Path, rows: list[dict], result: dict) -> None:
         plt.close(fig)
     b = result["b"]
     if b:
-        fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+        fig, axes = plt.subplots(1, 2, figsize=(13, 4.6))
         labels = [k for k in b if k != "ideal (lqr)"]
         dev = [1000 * (b[k]["max_path_deviation_from_ideal_base"] or 0.0) for k in labels]
         chat = [1000 * b[k]["chattering_rms_above_1hz"] for k in labels]
@@ -284,11 +284,17 @@ def plot(out: Path, rows: list[dict], result: dict) -> None:
         axes[0].set_xticks(x, labels, rotation=30, ha="right", fontsize=7)
         axes[0].set(title="(b) relaxed gain, a base that cannot follow", ylabel="[mm]")
         axes[0].legend(fontsize=7)
-        for r in rows:
-            if r["label"].startswith("b:") and r["gain"] == "relaxed":
-                xi = np.asarray(r["xi"])
-                axes[1].plot(xi[:, 0, 0], xi[:, 0, 1], lw=0.8, label=r["label"][2:])
-        axes[1].set(xlabel="x [m]", ylabel="y [m]", title="(b) grip point 1's path (top view)", aspect="equal")
+        ideal = next((r for r in rows if r["label"] == "b:ideal"), None)
+        if ideal is not None:
+            xi0 = np.asarray(ideal["xi"])
+            for r in rows:
+                if r["label"].startswith("b:") and r["gain"] == "relaxed" and r is not ideal:
+                    xi = np.asarray(r["xi"])
+                    n = min(len(xi), len(xi0))
+                    dev = 1000 * np.linalg.norm(xi[:n] - xi0[:n], axis=-1).max(axis=1)
+                    axes[1].plot(np.asarray(r["t"])[:n], np.maximum(dev, 1e-6), lw=0.8, label=r["label"][2:])
+        axes[1].set(xlabel="time [s]", ylabel="distance from the ideal-base run [mm]", yscale="log",
+                    title="(b) the grip points against the ideal base's run")
         axes[1].legend(fontsize=6)
         fig.tight_layout()
         fig.savefig(out / "hypothesis_b.png", dpi=120)
