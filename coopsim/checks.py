@@ -83,6 +83,19 @@ def _as_float(value, name: str, expected: str) -> float:
     return v
 
 
+def check_number(value, name: str, minimum: float | None = None, strict: bool = False) -> float:
+    """Return ``value`` as a float: a real number (not a bool or a string), finite, and ≥ ``minimum`` (> it when
+    ``strict``); otherwise ConfigError "<name> must be a finite number[ >= m | > m]; received <value>"."""
+    ok = not isinstance(value, bool) and isinstance(value, int | float | np.integer | np.floating) \
+        and bool(np.isfinite(value))
+    if ok and minimum is not None:
+        ok = value > minimum if strict else value >= minimum
+    if not ok:
+        bound = "" if minimum is None else f" {'>' if strict else '>='} {minimum:g}"
+        raise ConfigError(f"{name} must be a finite number{bound}; received {value!r}")
+    return float(value)
+
+
 def check_positive(value, name: str) -> float:
     """Return ``value`` as a finite float > 0."""
     v = _as_float(value, name, "a positive number")

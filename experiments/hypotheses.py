@@ -87,15 +87,14 @@ _design_cache: dict = {}
 
 
 def _lowpass(x: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
-    """Zero-phase first-order low-pass (forward then backward) of the rows of ``x`` (T, ...)."""
+    """Zero-phase first-order low-pass of the rows of ``x`` (T, ...): y_i = y_{i−1} + a (x_i − y_{i−1}) forward,
+    then the same backward, each started at its first sample (scipy's lfilter along time)."""
+    from scipy.signal import lfilter
+
     a = 1.0 - np.exp(-2.0 * np.pi * cutoff * dt)
-    y = x.copy()
-    for sweep in (range(1, len(y)), range(len(y) - 2, -1, -1)):
-        prev = sweep.start - 1 if sweep.step == 1 else sweep.start + 1
-        for i in sweep:
-            y[i] = y[prev] + a * (y[i] - y[prev])
-            prev = i
-    return y
+    b_coef, a_coef = [a], [1.0, -(1.0 - a)]
+    y = lfilter(b_coef, a_coef, x, axis=0, zi=(1.0 - a) * x[:1])[0]
+    return lfilter(b_coef, a_coef, y[::-1], axis=0, zi=(1.0 - a) * y[-1:])[0][::-1]
 
 
 def main(argv: list[str] | None = None) -> int:

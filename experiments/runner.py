@@ -147,25 +147,8 @@ def warm_worker(ignore_sigint: bool = False) -> float:
     from sim import kernels
 
     limit_blas_threads(1)
-    if kernels.AVAILABLE:
-        _call_kernels_once(kernels)
+    kernels.warm_up(2)  # the common case; a layer for another team size warms its own
     return time.perf_counter() - t0
-
-
-def _call_kernels_once(kernels, n_robots: int = 2) -> None:
-    """Call both kernels once on dummy arguments with the layouts a run of ``n_robots`` passes (rotations are
-    Pinocchio's Fortran-ordered 3 × 3 views, Jᵀ W a strided view), so that the compile or the cache load happens here
-    and not in the first run. All sizes are 0, so every loop of the kernels runs zero times."""
-    import numpy as np
-
-    f1, f2, f3 = np.zeros(1), np.zeros((1, 1)), np.zeros((1, 1, 1))
-    offsets = np.zeros(len(kernels.OFFSETS), np.int64)
-    rotations = tuple(np.asfortranarray(np.eye(3)) for _ in range(n_robots))
-    translations = tuple(np.zeros(3) for _ in range(n_robots))
-    strided = np.zeros(4)[::2]  # typed 'A' (not contiguous), as the layer's Jᵀ W buffer
-    kernels.linear_middle(f2, f2, f3, f1, np.zeros(2, np.int64), f1, np.zeros(0), f2, f1, f1, strided,
-                          offsets, rotations, translations)
-    kernels.torque_tail(strided, f1, 0, f1, f1, f1)
 
 
 @functools.lru_cache(maxsize=4)
@@ -173,7 +156,7 @@ def _load_design(path: str, digest: str):
     from controller.io import load_design
 
     design = load_design(path)
-    if design.config_hash is not None and design.config_hash != digest:
+    if design.config_hash and design.config_hash != digest:  # "": a design file from before hashes were stored
         raise ConfigError(f"{path}: the design's configuration hash {design.config_hash[:12]} is not the one the "
                           f"run was planned with ({digest[:12]}); the design changed under the batch")
     return design

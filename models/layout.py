@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from coopsim import paper
+from coopsim.checks import check_number
 from coopsim.errors import ConfigError
 from models.arms import get_arm
 
@@ -35,9 +36,7 @@ class ObjectSpec:
         if self.kind not in OBJECT_KINDS:
             raise ConfigError(f"object.kind: unknown object kind {self.kind!r}; options: {', '.join(OBJECT_KINDS)}")
         for name in ("mass", "radius"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value) or value <= 0:
-                raise ConfigError(f"object.{name} must be a finite number > 0; received {value!r}")
+            check_number(getattr(self, name), f"object.{name}", 0.0, strict=True)
 
 
 @dataclass(frozen=True)

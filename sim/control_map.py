@@ -38,6 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.platform import compute_edge_heading_weights
+
 # ½ vee(E − Eᵀ) in terms of F = R R_0ᵀ: per component a list of (F row, F column, coefficient, factor) where the
 # factor is 1, cos θ or sin θ (see the module docstring)
 _PHI_TERMS = (
@@ -161,8 +163,7 @@ def build_feature_map(p: LawParameters, n: int, nj: int, nq: int, nv: int) -> tu
         Gu[op + 2 + np.arange(2)] += U[6 * i + np.arange(2)] / n
     w = p.heading_weights
     if w is None and len(p.edges):  # the first edge's direction
-        w = np.zeros((n, 2))
-        w[p.edges[0][0], 0], w[p.edges[0][1], 0] = -1.0, 1.0
+        w = compute_edge_heading_weights(n, tuple(p.edges[0]))
     if w is not None:
         # h = Σ w_i ξ_d,i in complex form: h_x = Σ a x − b y, h_y = Σ b x + a y; ḣ the same of ξ̇_d = u's first part.
         # Only nonzero weights are written, so that for two robots (w = −1, +1) G is exactly the edge difference

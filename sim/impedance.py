@@ -291,6 +291,7 @@ class ImpedanceLayer:
             raise ConfigError("compiled=True needs numba installed and the arms' dofs contiguous in Pinocchio's v")
         self.compiled = bool(kernels.AVAILABLE and contiguous if compiled is None else compiled)
         if self.compiled:
+            kernels.warm_up(n)  # compile (once per process and team size) here, not in the run's timed first step
             g_int, self._g_rc = kernels.csr_pattern(self.G0, self.Gu)
             self._g_val = self.G[self._g_rc]
             offsets = {"c0": self._arm_slice.start, "c1": self._arm_slice.stop, "z_h": zb.H.start,

@@ -31,15 +31,12 @@ from typing import Any
 
 import numpy as np
 
+from coopsim.checks import check_number
 from coopsim.errors import ConfigError
 
 
 def _number(value: Any, name: str, minimum: float = 0.0, strict: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating) \
-            or not math.isfinite(value) or value < minimum or (strict and value <= minimum):
-        bound = f"> {minimum:g}" if strict else f">= {minimum:g}"
-        raise ConfigError(f"imperfections.{name} must be a finite number {bound}; received {value!r}")
-    return float(value)
+    return check_number(value, f"imperfections.{name}", minimum, strict)
 
 
 def _steps(value: Any, name: str) -> int:
@@ -210,12 +207,8 @@ class ModelError:
     platform_acceleration_known: bool = True
 
     def __post_init__(self) -> None:
-        value = self.payload_mass_error
-        if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating) \
-                or not math.isfinite(value):
-            raise ConfigError(f"imperfections.model.payload_mass_error must be a finite number [kg]; received "
-                              f"{value!r}")
-        object.__setattr__(self, "payload_mass_error", float(value))
+        object.__setattr__(self, "payload_mass_error",
+                           check_number(self.payload_mass_error, "imperfections.model.payload_mass_error [kg]"))
         object.__setattr__(self, "link_mass_error", _number(self.link_mass_error, "model.link_mass_error"))
         if not isinstance(self.platform_acceleration_known, bool):
             raise ConfigError(f"imperfections.model.platform_acceleration_known must be true or false; received "

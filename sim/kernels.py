@@ -142,6 +142,27 @@ if AVAILABLE:
 else:
     linear_middle = torque_tail = None
 
+_WARMED: set[int] = set()
+
+
+def warm_up(n_robots: int) -> None:
+    """Compile (or load from numba's on-disk cache) both kernels for a team of ``n_robots``, once per process, by
+    calling them on arguments of the types a run passes (rotations are Pinocchio's Fortran-ordered 3 × 3 views, one
+    per robot in a tuple, whose length is part of the signature; Jᵀ W is a strided view). All sizes are 0, so every
+    loop of the kernels runs zero times. The impedance layer calls it when it is built, so that compiling is never
+    part of a run's timed loop."""
+    if not AVAILABLE or n_robots in _WARMED:
+        return
+    f1, f2, f3 = np.zeros(1), np.zeros((1, 1)), np.zeros((1, 1, 1))
+    offsets = np.zeros(len(OFFSETS), np.int64)
+    rotations = tuple(np.asfortranarray(np.eye(3)) for _ in range(n_robots))
+    translations = tuple(np.zeros(3) for _ in range(n_robots))
+    strided = np.zeros(4)[::2]  # typed 'A' (not contiguous), as the layer's Jᵀ W buffer
+    linear_middle(f2, f2, f3, f1, np.zeros(2, np.int64), f1, np.zeros(0), f2, f1, f1, strided, offsets, rotations,
+                  translations)
+    torque_tail(strided, f1, 0, f1, f1, f1)
+    _WARMED.add(n_robots)
+
 
 def csr_pattern(*matrices: np.ndarray) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
     """[row pointers ; column indices] (int64) of the union of the matrices' nonzeros, and the (rows, cols) of it."""

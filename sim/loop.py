@@ -40,6 +40,7 @@ import mujoco
 import numpy as np
 
 from controller.io import select_gain
+from coopsim.checks import check_number
 from coopsim.errors import ConfigError
 from models.layout import SceneLayout
 from sim.design_check import check_design, initial_offset
@@ -123,12 +124,8 @@ class SimConfig:
                 or self.record_every < 1:
             raise ConfigError(f"record_every must be an integer >= 1 [steps]; received {self.record_every!r}")
         for name in ("duration", "settle_tol", "settle_speed", "max_tracking_error", "platform_gain", "ramp_time"):
-            value = getattr(self, name)
-            minimum = 0.0 if name == "ramp_time" else None  # ramp_time may be 0 (off); the others must be > 0
-            if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer) \
-                    or not math.isfinite(value) or (value < minimum if minimum is not None else value <= 0):
-                raise ConfigError(f"SimConfig.{name} must be a finite number {'>= 0' if minimum is not None else '> 0'}"
-                                  f"; received {value!r}")
+            # ramp_time may be 0 (off); the others must be > 0
+            check_number(getattr(self, name), f"SimConfig.{name}", 0.0, strict=name != "ramp_time")
         for name in ("record", "stop_when_settled", "contacts"):
             if not isinstance(getattr(self, name), bool | np.bool_):
                 raise ConfigError(f"SimConfig.{name} must be True or False; received {getattr(self, name)!r}")
@@ -416,7 +413,7 @@ class _Run:
             rows.set_poses(xpos, xquat)
         if progress is not None:
             progress(min(1.0, k / max(n_steps, 1)))
-        written = (len(hist._chunks) - 1) * HISTORY_CHUNK + hk if hist._chunks else 0  # per-step entries written
+        written = (hist.n_chunks - 1) * HISTORY_CHUNK + hk if hist.n_chunks else 0  # per-step entries written
         return self._finish(rows, hist, hist_true, k, stop_reason, wall, body_ids, written)
 
     def _finish(self, rows: RowBuffer, hist: GrowingArray, hist_true: GrowingArray, k: int, stop_reason: str,

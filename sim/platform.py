@@ -54,16 +54,22 @@ def compute_heading_weights(xi_home: np.ndarray, edge: tuple[int, int] = (0, 1))
     """
     xi = np.asarray(xi_home, float)
     n = len(xi)
-    w = np.zeros((n, 2))
     if n == 2:
-        i, j = edge
-        w[i, 0], w[j, 0] = -1.0, 1.0
-        return w
+        return compute_edge_heading_weights(n, edge)
+    w = np.zeros((n, 2))
     r = xi[:, :2] - xi[:, :2].mean(axis=0)
     norm = float(np.sum(r * r))
     if norm <= 0:
         raise ConfigError("the home grip points coincide in the horizontal plane: the formation has no heading")
     w[:, 0], w[:, 1] = r[:, 0] / norm, -r[:, 1] / norm  # conj(r_i) / Σ |r_j|²
+    return w
+
+
+def compute_edge_heading_weights(n: int, edge: tuple[int, int]) -> np.ndarray:
+    """(N, 2) weights whose heading is the direction of ``edge`` (i, j): −1 on i, +1 on j (h = ξ_j − ξ_i)."""
+    w = np.zeros((n, 2))
+    i, j = edge
+    w[i, 0], w[j, 0] = -1.0, 1.0
     return w
 
 

@@ -61,6 +61,11 @@ class GrowingArray:
         return out[:rows].copy()
 
     @property
+    def n_chunks(self) -> int:
+        """Chunks allocated so far."""
+        return len(self._chunks)
+
+    @property
     def nbytes(self) -> int:
         """Memory held now [bytes]."""
         return sum(c.nbytes for c in self._chunks)
@@ -99,11 +104,15 @@ class RowBuffer:
 
     def set_poses(self, xpos: np.ndarray, xquat: np.ndarray) -> None:
         """The body poses of the last row (written once per row, after its physics step)."""
-        while self.pos.rows < self.count:
+        self._pad_poses(self.count - 1)
+        self.pos.append(xpos)
+        self.quat.append(xquat)
+
+    def _pad_poses(self, rows: int) -> None:
+        """NaN poses up to ``rows`` (rows whose step never came: an interrupt between a row and its step)."""
+        while self.pos.rows < rows:
             self.pos.next_row()
             self.quat.next_row()
-        self.pos._cur[self.pos._i - 1] = xpos
-        self.quat._cur[self.quat._i - 1] = xquat
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Each field's rows (count, size), ``k`` as integers and ``ftrue`` as (count, N, 3)."""
@@ -114,7 +123,5 @@ class RowBuffer:
         return out
 
     def poses(self) -> tuple[np.ndarray, np.ndarray]:
-        while self.pos.rows < self.count:  # rows without poses (an interrupt between a row and its step): NaN
-            self.pos.next_row()
-            self.quat.next_row()
+        self._pad_poses(self.count)
         return self.pos.view(self.count), self.quat.view(self.count)

@@ -77,7 +77,7 @@ from controller.config import (
 )
 from controller.rigidity import list_all_pairs, validate_edges
 from coopsim import paper
-from coopsim.checks import read_toml_file
+from coopsim.checks import check_number, read_toml_file
 from coopsim.errors import ConfigError
 from models.layout import BAR_MASS, BUILT_IN_LAYOUTS, OBJECT_KINDS, PLATE_MASS, ObjectSpec, SceneLayout
 from sim.imperfections import Imperfections, build_imperfections, list_imperfection_fields
@@ -107,7 +107,7 @@ class GoalSpec:
         if t.shape != (2,) or not np.all(np.isfinite(t)):
             raise ConfigError(f"goal.translation: expected (x, y) [m]; received {self.translation!r}")
         object.__setattr__(self, "translation", (float(t[0]), float(t[1])))
-        _check_number(self.yaw_deg, "goal.yaw_deg")
+        check_number(self.yaw_deg, "goal.yaw_deg")
 
     def compute_points(self, home: np.ndarray) -> np.ndarray:
         """The goal grip points (N, 3) [m] for the home grip points ``home`` (N, 3)."""
@@ -133,7 +133,7 @@ class RunSettings:
 
     def __post_init__(self) -> None:
         for name in ("duration", "platform_gain"):
-            if _check_number(getattr(self, name), f"run.{name}") <= 0:
+            if check_number(getattr(self, name), f"run.{name}") <= 0:
                 raise ConfigError(f"run.{name} must be > 0; received {getattr(self, name)!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer) or self.seed < 0:
             raise ConfigError(f"run.seed must be an integer >= 0; received {self.seed!r}")
@@ -257,13 +257,6 @@ class Scenario:
 def _freeze(value):
     """Lists (from TOML) → tuples, so that a scenario stays hashable."""
     return tuple(_freeze(v) for v in value) if isinstance(value, list | tuple) else value
-
-
-def _check_number(value, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating) \
-            or not math.isfinite(value):
-        raise ConfigError(f"{name} must be a finite number; received {value!r}")
-    return float(value)
 
 
 # --- built-ins -------------------------------------------------------------------------------------------------
