@@ -36,6 +36,7 @@ Frames: world; Jacobians, twists and accelerations LOCAL_WORLD_ALIGNED (linear p
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -373,7 +374,12 @@ class ImpedanceData:
             plat_v2=plat[2], z_xi_d=zb.xi_d.start, z_h=zb.H.start, z_twist=zb.twist.start, z_ch=zb.cH.start,
             z_sh=zb.sH.start, z_drift=zb.drift.start, z_q=zb.q.start, z_v=zb.v.start, z_wrench=zb.wrench.start,
             z_rhs=zb.rhs.start, z_jt_w=zb.jt_w.start, z_v_prev=zb.v_prev.start, o_b=ob.b.start,
-            o_qdd0=ob.qdd0.start, o_friction=ob.friction.start)
+            o_qdd0=ob.qdd0.start, o_friction=ob.friction.start, o_edges=ob.edges.start,
+            n_edge_values=ob.edges.stop - ob.edges.start, axial_dof=-1, o_next=ob.xi_d_next.start,
+            next_len=ob.acc.stop - ob.xi_d_next.start)
+        if zb.acc.stop - zb.xi_d.start != ob.acc.stop - ob.xi_d_next.start:
+            raise RuntimeError("z's (ξ_d, acc) and out's (ξ_d⁺, a) blocks differ in size: the advance cannot copy")
+        self.dims = dims
         self.arrays = kernels.new_step_arrays(
             pin_oMi=_joint_array_view(pd.oMi, lambda x: x.rotation, 12, pm.njoints),
             pin_v=_joint_array_view(pd.v, lambda x: x.vector, 6, pm.njoints),
@@ -383,7 +389,11 @@ class ImpedanceData:
             frame=np.concatenate([m.frame_rot, m.frame_pos[:, None, :]], axis=1), support=m.support, g_ptr=m.g_ptr,
             g_col=m.g_col, g_val=self.g_val, wrench_map=m.wrench_map, z=z, out=out, j_rows=self.j_rows,
             jjt=np.zeros((n, 6, 6)), acc=self.accelerations, sens=np.zeros((n, 6)), tau_out=np.zeros(m.nj),
-            limits=self.limits, state=self.state, dims=dims, inv_dt=1.0 / m.dt)
+            limits=self.limits, state=self.state, dims=dims, inv_dt=1.0 / m.dt, hist=np.zeros((0, 0)),
+            hist_true=np.zeros(0), qfrc=np.zeros(0), plat_pose=np.zeros(0),
+            plat_features=np.ascontiguousarray(self.platform_features), plat_law=np.zeros(0), plat_cmd=np.zeros(0))
+        if not np.shares_memory(self.platform_features, out):
+            raise RuntimeError("the platform features are not a view of out: the bound platform law cannot read them")
 
     def set_ramp(self, scale: float) -> None:
         """G = G0 + ``scale`` Gu from now on (u scaled by ``scale`` ∈ [0, 1]: a smooth start; 1 = off)."""
@@ -474,6 +484,7 @@ class ImpedanceLayer:
         self._pin_args = (m.pin_model, d.pin, d.q, d.v)
         self._a_fk, self._a_id = d.a_fk, d.a_id
         self._next, self._next_dst = d._next, d._next_dst
+        self._bound: Callable[[int], int] | None = None
 
     @property
     def clip_count(self) -> int:
@@ -547,31 +558,100 @@ class ImpedanceLayer:
         (~1 mrad at 1 rad/s) against the frame it was measured in.
         """
         d = self.impedance_data
-        if sensor is not d.sensor or out is not d.torque_out:  # the loop passes the same arrays every step
-            d.sensor, d.torque_out = sensor, out
-            kernels.bind_io(d.arrays, sensor, out)
-        s = d.arrays
-        model, data, q, v = self._pin_args
-        if self._kinematics_done:  # compute_kinematics ran for this step
-            self._kinematics_done = False
-        else:
-            self._sense(s)
-            pin.forwardKinematics(model, data, q, v, self._a_fk)
-            pin.computeJointJacobians(model, data)
-        found = self._middle(s)
-        if found != kernels.MIDDLE_OK:
-            if found == kernels.MIDDLE_RANK_LOST:
-                raise np.linalg.LinAlgError("the grip-point Jacobians are singular (Cholesky of J Jᵀ lost rank)")
-            raise SingularArmError.of_arm(d, int(d.state[kernels.STATE_SINGULAR_ARM]))
-        # τ = M_aa q̈* + [M_ap q̈_p + h]_a (one rnea with the arm accelerations; no mass matrix is formed): into
-        # Pinocchio's data.tau, which the torque kernel reads
-        pin.rnea(model, data, q, v, self._a_id)
-        return self._tail(s)
+        if self._bound is None or sensor is not d.sensor or out is not d.torque_out:
+            self._bound = self.bind_step(sensor, out)
+        return self._bound(0)
 
     def advance(self) -> None:
         """After the physics step: ξ_d ← ξ_d + Δt ξ̇_d (explicit Euler), and keep the commanded acceleration, which is
-        what the grip points did during the step the next sensor readings come from."""
+        what the grip points did during the step the next sensor readings come from. (With :meth:`defer_advance`
+        the next step does it first, and this applies it now.)"""
         self._next_dst[:] = self._next
+        self.impedance_data.state[kernels.STATE_ADVANCE_PENDING] = 0
+
+    # --- what a loop binds once, so that its step is fewer calls from Python ----------------------------------
+
+    def bind_step(self, sensor: np.ndarray, out: np.ndarray) -> Callable[[int], int]:
+        """:meth:`step` on these arrays as a function of the step number (what the loop calls every step: the
+        arrays, the kernels and Pinocchio's functions bound once). Returns how many torques were clipped."""
+        d = self.impedance_data
+        d.sensor, d.torque_out = sensor, out
+        kernels.bind_io(d.arrays, sensor, out)
+        s, sense, middle, tail = d.arrays, self._sense, self._middle, self._tail
+        model, data, q, v = self._pin_args
+        a_fk, a_id = self._a_fk, self._a_id
+        fk, jacobians, rnea = pin.forwardKinematics, pin.computeJointJacobians, pin.rnea
+        ok, layer = kernels.MIDDLE_OK, self
+
+        def step(k: int) -> int:
+            if layer._kinematics_done:  # compute_kinematics ran for this step
+                layer._kinematics_done = False
+            else:
+                sense(s)
+                fk(model, data, q, v, a_fk)
+                jacobians(model, data)
+            found = middle(s)
+            if found != ok:
+                layer._raise_middle(found)
+            # τ = M_aa q̈* + [M_ap q̈_p + h]_a (one rnea with the arm accelerations; no mass matrix is formed): into
+            # Pinocchio's data.tau, which the torque kernel reads
+            rnea(model, data, q, v, a_id)
+            return tail(s)
+        return step
+
+    def _raise_middle(self, found: int) -> None:
+        if found == kernels.MIDDLE_RANK_LOST:
+            raise np.linalg.LinAlgError("the grip-point Jacobians are singular (Cholesky of J Jᵀ lost rank)")
+        raise SingularArmError.of_arm(self.impedance_data, int(self.impedance_data.state[kernels.STATE_SINGULAR_ARM]))
+
+    def bind_history(self, edges: np.ndarray, spring: np.ndarray, qfrc_passive: np.ndarray, axial_dof: int) -> None:
+        """From now on every step writes its :attr:`edge_out` into the next row of ``edges`` (rows, 6E) and, for
+        ``axial_dof`` ≥ 0, MuJoCo's ``qfrc_passive[axial_dof]`` (the bar's axial spring, read before the physics
+        step) into ``spring`` (rows,); a new chunk (this call again) starts at its row 0. :attr:`history_rows` is
+        the next row, :attr:`history_written` the rows written in all (the loop's per-step record, compiled)."""
+        d = self.impedance_data
+        e = d.dims[kernels.D_N_EDGE_VALUES]
+        if edges.ndim != 2 or edges.shape[1] != e or spring.shape != edges.shape[:1] or \
+                not (edges.flags.c_contiguous and spring.flags.c_contiguous and qfrc_passive.flags.c_contiguous):
+            raise ShapeError(f"bind_history: edges must be a contiguous (rows, {e}) array and spring (rows,); "
+                             f"received {edges.shape} and {spring.shape}")
+        if not -1 <= axial_dof < qfrc_passive.shape[0]:
+            raise ConfigError(f"bind_history: axial_dof must be -1 or an index into qfrc_passive "
+                              f"(< {qfrc_passive.shape[0]}); received {axial_dof}")
+        d.dims[kernels.D_AXIAL_DOF] = int(axial_dof)
+        kernels.bind_history(d.arrays, edges, spring, qfrc_passive)
+
+    @property
+    def history_rows(self) -> int:
+        """The next row of the bound history chunk (:meth:`bind_history`)."""
+        return int(self.impedance_data.state[kernels.STATE_HIST_ROW])
+
+    @property
+    def history_written(self) -> int:
+        """Steps written into the bound history so far (every chunk)."""
+        return int(self.impedance_data.state[kernels.STATE_HIST_WRITTEN])
+
+    def bind_platform(self, pose: np.ndarray, law: np.ndarray, command: np.ndarray) -> None:
+        """From now on every step ends with the platform law (:func:`sim.platform.follow`) from the live ``pose``
+        (x, y, yaw), :attr:`platform_features` and ``law`` (a :class:`~sim.platform.PlatformFollower`'s) into
+        ``command`` (3,): the loop's platform stage, in the step's compiled tail."""
+        for name, a, size in (("pose", pose, 3), ("command", command, 3), ("law", law, None)):
+            if not (isinstance(a, np.ndarray) and a.dtype == np.float64 and a.ndim == 1 and a.flags.c_contiguous
+                    and (size is None or a.shape[0] == size)):
+                raise ShapeError(f"bind_platform: {name} must be a contiguous float64 vector"
+                                 f"{'' if size is None else f' of {size}'}; received "
+                                 f"{type(a).__name__} {getattr(a, 'dtype', '')} {np.shape(a)}")
+        kernels.bind_platform(self.impedance_data.arrays, pose, law, command)
+
+    def complete_advance(self) -> None:
+        """:meth:`advance` if a deferred one is pending (a loop that ends after a physics step)."""
+        if self.impedance_data.state[kernels.STATE_ADVANCE_PENDING]:
+            self.advance()
+
+    def defer_advance(self) -> None:
+        """From now on :meth:`advance` is done by the next step first (a loop that does not call it: one call less
+        per step); call :meth:`advance` before reading ξ_d between a step and the next one."""
+        self.impedance_data.state[kernels.STATE_DEFER_ADVANCE] = 1
 
 
 def compute_object_force(wrench_force: np.ndarray, acc: np.ndarray, carried_mass: np.ndarray) -> np.ndarray:

@@ -13,7 +13,10 @@
   b − J q̈_0, the Cholesky factor of J Jᵀ and the solve, Jᵀ W and q̈* = q̈_0 + Jᵀ y. J is block-diagonal on the
   arm joints (each grip point moves with its own arm), so J Jᵀ is factored block by block (N 6 × 6 blocks instead
   of one 6N × 6N): the terms left out are exact zeros, so the numbers are those of the full product;
-- :func:`torque_tail`: τ = (Jᵀ W + τ_rnea,arm) + d_j q̇, the clip test and the clipping with its counts.
+- :func:`torque_tail`: τ = (Jᵀ W + τ_rnea,arm) + d_j q̇, the clip test and the clipping with its counts; then
+  :func:`finish_step`, what a loop bound of the rest of its step (:meth:`sim.impedance.ImpedanceLayer.bind_history`,
+  ``bind_platform``, ``defer_advance``): the per-step history row, the platform law's command, and ξ_d⁺ marked for
+  the next :func:`sense` to apply (the controller's Euler step) — three calls from Python fewer per step.
 
 :func:`check_run` is the loop's checks (every 10 steps) on the same workspace; :func:`sum_grip_forces` the last
 step of the record's true grip forces (:meth:`sim.scene.Scene.read_grip_forces_true`).
@@ -35,6 +38,9 @@ import numba
 import numpy as np
 from numba.core import types
 from numba.experimental import structref
+
+from sim.entry import entry_point  # noqa: F401 (kernels.entry_point: where the loop's modules take it from)
+from sim.platform import follow
 
 MINDIAG = 1e-12  # a pivot of J Jᵀ below it: rank lost (MuJoCo's mju_cholFactor's test)
 MIN_SINGULAR_VALUE = 0.01
@@ -78,21 +84,33 @@ FIELDS = {
     "z": _F1, "out": _F1, "j_rows": _F2, "jjt": _F3, "acc": _F2, "sens": _FA2, "tau_out": _FA1,
     # the torque limits (2, N·J) [τ_max ; 1/τ_max]; flags and counts (STATE_*); sizes and block starts (D_*); 1/Δt
     "limits": _F2, "state": _I1, "dims": _I1, "inv_dt": types.float64,
+    # the loop's per-step history, written by torque_tail when bound (:func:`bind_history`): the current chunk of
+    # the edge values (rows, 6E) and of the bar's axial spring force (rows,), and MuJoCo's qfrc_passive it reads
+    "hist": _F2, "hist_true": _F1, "qfrc": _F1,
+    # the platform law run by torque_tail when bound (:func:`bind_platform`): the platform's pose (x, y, yaw), the
+    # desired formation's features (out's block), the law's parameters and state, the velocity command
+    "plat_pose": _F1, "plat_features": _F1, "plat_law": _F1, "plat_cmd": _F1,
 }
-# the entries of the ``state`` array
+# the entries of the ``state`` array; the last six: the history is bound (1/0), the next row in its chunk, the
+# rows written in all; the platform law is bound (1/0); ξ_d⁺ is applied by the next sense instead of by advance
+# (1/0), and is pending now (1/0)
 (STATE_FIRST, STATE_HAS_PREV, STATE_KNOWS_PLATFORM, STATE_BOUND, STATE_CLIP_COUNT, STATE_CLIP_STEPS, STATE_KINEMATICS,
- STATE_SINGULAR_ARM) = range(8)
-STATE_SIZE = 8
+ STATE_SINGULAR_ARM, STATE_HISTORY, STATE_HIST_ROW, STATE_HIST_WRITTEN, STATE_PLATFORM, STATE_DEFER_ADVANCE,
+ STATE_ADVANCE_PENDING) = range(14)
+STATE_SIZE = 14
 # what linear_middle returns: solved; J Jᵀ lost rank (a Cholesky pivot < MINDIAG); an arm's σ_min(J) <
 # MIN_SINGULAR_VALUE (which arm: state[STATE_SINGULAR_ARM])
 MIDDLE_OK, MIDDLE_RANK_LOST, MIDDLE_NEAR_SINGULAR = range(3)
 # the columns of ``grips``
 GRIP_JOINT, GRIP_ARM_LO, GRIP_ARM_HI = range(3)
 # the entries of ``dims``: N, nv, the arms' first column in v, the yaw's index in z, the platform's (x, y, yaw) in v,
-# the starts of z's blocks (sim.control_map.feature_blocks) and of out's (output_blocks)
+# the starts of z's blocks (sim.control_map.feature_blocks) and of out's (output_blocks); then the edge values in
+# out (start, 6E), the bar's axial dof in qfrc_passive (−1: none), ξ_d⁺ and a in out (start, length: they go to z's
+# ξ_d and acc, adjacent likewise)
 (D_N, D_NV, D_C0, D_YAW_Q, D_PLAT_V0, D_PLAT_V1, D_PLAT_V2, D_Z_XI_D, D_Z_H, D_Z_TWIST, D_Z_CH, D_Z_SH, D_Z_DRIFT,
- D_Z_Q, D_Z_V, D_Z_WRENCH, D_Z_RHS, D_Z_JT_W, D_Z_V_PREV, D_O_B, D_O_QDD0, D_O_FRICTION) = range(22)
-DIMS_SIZE = 22
+ D_Z_Q, D_Z_V, D_Z_WRENCH, D_Z_RHS, D_Z_JT_W, D_Z_V_PREV, D_O_B, D_O_QDD0, D_O_FRICTION, D_O_EDGES, D_N_EDGE_VALUES,
+ D_AXIAL_DOF, D_O_NEXT, D_NEXT_LEN) = range(27)
+DIMS_SIZE = 27
 # what check_run returns (index into CHECKS)
 CHECK_OK, CHECK_NON_FINITE, CHECK_WARNING, CHECK_JOINT_LIMIT, CHECK_TRACKING, CHECK_SETTLED = range(6)
 CHECKS = (None, "non_finite", "mujoco_warning", "joint_limit", "tracking_error", "settled")
@@ -116,7 +134,8 @@ STEP_ARRAYS = StepArraysType(list(FIELDS.items()))
 
 @numba.njit(cache=True)
 def _new_step_arrays(pin_oMi, pin_v, pin_a, pin_J, pin_tau, qpos, qvel, q_map, v_map, grips, frame, support, g_ptr,
-                     g_col, g_val, wrench_map, z, out, j_rows, jjt, acc, sens, tau_out, limits, state, dims, inv_dt):
+                     g_col, g_val, wrench_map, z, out, j_rows, jjt, acc, sens, tau_out, limits, state, dims, inv_dt,
+                     hist, hist_true, qfrc, plat_pose, plat_features, plat_law, plat_cmd):
     s = structref.new(STEP_ARRAYS)
     s.pin_oMi, s.pin_v, s.pin_a, s.pin_J, s.pin_tau = pin_oMi, pin_v, pin_a, pin_J, pin_tau
     s.qpos, s.qvel, s.q_map, s.v_map = qpos, qvel, q_map, v_map
@@ -124,6 +143,8 @@ def _new_step_arrays(pin_oMi, pin_v, pin_a, pin_J, pin_tau, qpos, qvel, q_map, v
     s.g_ptr, s.g_col, s.g_val, s.wrench_map = g_ptr, g_col, g_val, wrench_map
     s.z, s.out, s.j_rows, s.jjt, s.acc, s.sens, s.tau_out = z, out, j_rows, jjt, acc, sens, tau_out
     s.limits, s.state, s.dims, s.inv_dt = limits, state, dims, inv_dt
+    s.hist, s.hist_true, s.qfrc = hist, hist_true, qfrc
+    s.plat_pose, s.plat_features, s.plat_law, s.plat_cmd = plat_pose, plat_features, plat_law, plat_cmd
     return s
 
 
@@ -169,6 +190,28 @@ def bind_state(s, qpos, qvel, q_map, v_map):
     s.state[STATE_BOUND] = 1
 
 
+@numba.njit(cache=True)
+def bind_history(s, hist, hist_true, qfrc):
+    """From now on :func:`torque_tail` writes each step's edge values (out's block) into row ``state[STATE_HIST_ROW]``
+    of ``hist`` (rows, 6E) and, with a bar, −(its axial spring force) ``qfrc[dims[D_AXIAL_DOF]]`` into ``hist_true``;
+    a new chunk starts at row 0 (the rows written so far are counted on)."""
+    s.hist = hist
+    s.hist_true = hist_true
+    s.qfrc = qfrc
+    s.state[STATE_HIST_ROW] = 0
+    s.state[STATE_HISTORY] = 1
+
+
+@numba.njit(cache=True)
+def bind_platform(s, pose, law, cmd):
+    """From now on :func:`torque_tail` ends with the platform law (:func:`sim.platform.follow`) from ``pose``
+    (x, y, yaw), the features in out and ``law`` into ``cmd`` (3,)."""
+    s.plat_pose = pose
+    s.plat_law = law
+    s.plat_cmd = cmd
+    s.state[STATE_PLATFORM] = 1
+
+
 # --- Eigen's order of operations for fixed 3 × 3 products, as Pinocchio 4.1 runs them (checked bit for bit) ------
 
 
@@ -184,8 +227,14 @@ def _rot(m, x0, x1, x2):
 @numba.njit(cache=True)
 def sense(s):
     """Gather q, v (when bound) and put the platform acceleration q̈_p = (v_p − v_p,prev)/Δt into both acceleration
-    vectors (zero at the first call, and always when the platform's motion is taken as unknown)."""
+    vectors (zero at the first call, and always when the platform's motion is taken as unknown). First, when the
+    last step's advance was deferred (``STATE_DEFER_ADVANCE``), it: ξ_d ← ξ_d⁺, acc ← a (out → z)."""
     z, st, dims, acc = s.z, s.state, s.dims, s.acc
+    if st[STATE_ADVANCE_PENDING]:  # the last step's ξ_d⁺ and a (ImpedanceLayer.advance, deferred to here)
+        out, z_xi_d, o_next = s.out, dims[D_Z_XI_D], dims[D_O_NEXT]
+        for c in range(dims[D_NEXT_LEN]):
+            z[z_xi_d + c] = out[o_next + c]
+        st[STATE_ADVANCE_PENDING] = 0
     z_v = dims[D_Z_V]
     if st[STATE_BOUND]:
         qpos, qvel, q_map, v_map, z_q = s.qpos, s.qvel, s.q_map, s.v_map, dims[D_Z_Q]
@@ -439,7 +488,8 @@ def linear_middle(s):
 
 @numba.njit(cache=True)
 def torque_tail(s):
-    """τ = (Jᵀ W + τ_rnea,arm) + d_j q̇ into the torque output, clipped to ±τ_max; returns how many were clipped."""
+    """τ = (Jᵀ W + τ_rnea,arm) + d_j q̇ into the torque output, clipped to ±τ_max; returns how many were clipped.
+    Then what is bound of the rest of the step (:func:`finish_step`)."""
     tau, lim, inv_lim, z, out, pin_tau, dims = s.tau_out, s.limits[0], s.limits[1], s.z, s.out, s.pin_tau, s.dims
     c0, z_jt_w, o_friction = dims[D_C0], dims[D_Z_JT_W], dims[D_O_FRICTION]
     total = 0.0
@@ -448,23 +498,45 @@ def torque_tail(s):
         tau[i] = t
         r = t * inv_lim[i]
         total += r * r
-    if total < 1.0:  # Σ (τ_i/τ_max,i)² < 1: every |τ_i| < τ_max,i (the common case)
-        return 0
     clipped = 0
-    for i in range(tau.shape[0]):
-        t = tau[i]
-        if t > lim[i]:
-            tau[i] = lim[i]
-            clipped += 1
-        elif t < -lim[i]:
-            tau[i] = -lim[i]
-            clipped += 1
-        elif t != t:  # NaN: left as it is (the checks stop the run), counted as np.clip's comparison would
-            clipped += 1
-    if clipped:
-        s.state[STATE_CLIP_COUNT] += clipped
-        s.state[STATE_CLIP_STEPS] += 1
+    if total >= 1.0:  # else Σ (τ_i/τ_max,i)² < 1: every |τ_i| < τ_max,i (the common case)
+        for i in range(tau.shape[0]):
+            t = tau[i]
+            if t > lim[i]:
+                tau[i] = lim[i]
+                clipped += 1
+            elif t < -lim[i]:
+                tau[i] = -lim[i]
+                clipped += 1
+            elif t != t:  # NaN: left as it is (the checks stop the run), counted as np.clip's comparison would
+                clipped += 1
+        if clipped:
+            s.state[STATE_CLIP_COUNT] += clipped
+            s.state[STATE_CLIP_STEPS] += 1
+    finish_step(s)
     return clipped
+
+
+@numba.njit
+def finish_step(s):
+    """The rest of the loop's step that reads only this step's results, where bound (one compiled call instead of
+    three from Python): the history row (the edge values, the bar's spring force: what the loop's per-step record
+    kept), the platform law's command, and ξ_d⁺ marked for the next :func:`sense` (a deferred advance)."""
+    st, dims = s.state, s.dims
+    if st[STATE_HISTORY]:
+        row, hist = st[STATE_HIST_ROW], s.hist
+        if row < hist.shape[0]:  # (the caller keeps room: Record's make_room; a full chunk writes nothing)
+            out, o = s.out, dims[D_O_EDGES]
+            for c in range(dims[D_N_EDGE_VALUES]):
+                hist[row, c] = out[o + c]
+            if dims[D_AXIAL_DOF] >= 0:
+                s.hist_true[row] = s.qfrc[dims[D_AXIAL_DOF]]
+            st[STATE_HIST_ROW] = row + 1
+            st[STATE_HIST_WRITTEN] += 1
+    if st[STATE_PLATFORM]:
+        follow(s.plat_pose, s.plat_features, s.plat_law, s.plat_cmd)
+    if st[STATE_DEFER_ADVANCE]:
+        st[STATE_ADVANCE_PENDING] = 1
 
 
 @numba.njit
@@ -528,15 +600,6 @@ def sum_grip_forces(eq_to_arm, efc_force, cfrc_int, body, out):
             out[i, j] = (cfrc_int[body, 3 + j] if i == 0 else 0.0) + acc
 
 
-def entry_point(kernel, *args):
-    """The compiled function of ``kernel`` for ``args``' types, called without numba's type dispatch (~2 µs less
-    per call than the dispatcher, which types every argument at every call); compiles or loads it if needed."""
-    sig = tuple(numba.typeof(a) for a in args)
-    if sig not in kernel.overloads:
-        kernel.compile(sig)
-    return kernel.overloads[sig].entry_point
-
-
 _WARMED: list[bool] = []
 
 
@@ -555,15 +618,19 @@ def warm_up(n_robots: int = 2) -> None:
     joints.flags.writeable = False
     dims = np.zeros(DIMS_SIZE, np.int64)
     dims[[D_PLAT_V0, D_PLAT_V1, D_PLAT_V2]] = 0, 1, 2
+    state = np.zeros(STATE_SIZE, np.int64)
     s = new_step_arrays(
         pin_oMi=joints, pin_v=joints, pin_a=joints, pin_J=np.zeros((6, 2), order="F"), pin_tau=f0, qpos=f0,
         qvel=f0, q_map=i0, v_map=i0, grips=i2, frame=np.zeros((0, 4, 3)), support=np.zeros((0, 1), np.int64),
         g_ptr=np.zeros(1, np.int64), g_col=i0, g_val=f0, wrench_map=f3, z=np.zeros(3), out=f0, j_rows=f2, jjt=f3,
-        acc=np.zeros((2, 3)), sens=f2[:, :], tau_out=f0[:], limits=np.zeros((2, 0)), state=np.zeros(STATE_SIZE,
-                                                                                                   np.int64),
-        dims=dims, inv_dt=1.0)
+        acc=np.zeros((2, 3)), sens=f2[:, :], tau_out=f0[:], limits=np.zeros((2, 0)), state=state, dims=dims,
+        inv_dt=1.0, hist=f2, hist_true=f0, qfrc=f0, plat_pose=f0, plat_features=f0, plat_law=f0,
+        plat_cmd=f0)
     bind_io(s, f2[:, :], f0[:])
     bind_state(s, f0, f0, i0, i0)
+    bind_history(s, f2, f0, f0)
+    bind_platform(s, f0, f0, f0)
+    state[STATE_HISTORY] = state[STATE_PLATFORM] = 0  # (the law would read features beyond these empty arrays)
     sense(s)
     grip_kinematics(s)
     linear_middle(s)

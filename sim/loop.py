@@ -356,7 +356,7 @@ class _Run:
         body_ids = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in plant.drawn_bodies])
         self.record = Record(d, plant, layer, len(self.edges), sources,
                              {"N": plant.n_robots, "Q": m.nq, "J": plant.layout.max_joints}, body_ids)
-        self.per_step, self.record_row, after_row = self.record.bind()
+        self.record_row, after_row, self.make_room = self.record.bind()
         self.physics = Physics(m, d, plant, layer, self.actuate, self.platform, after, after_row)
 
     def execute(self, progress: Callable[[float], None] | None) -> SimResult:
@@ -367,7 +367,7 @@ class _Run:
         control = None if self.control is None else self.control.bind()
         before_record = tuple(f for f in (self.sense.bind(), self.ramp.bind(), control, self.impedance.bind(),
                                           self.platform.bind(), self.actuate.bind()) if f is not None)
-        per_step, record_row, monitor, physics = self.per_step, self.record_row, self.monitor.bind(), \
+        record_row, make_room, monitor, physics = self.record_row, self.make_room, self.monitor.bind(), \
             self.physics.bind()
         every, recording = settings.record_every, settings.record
         progress_every = max(every, (n_steps // 100) // every * every)
@@ -379,8 +379,8 @@ class _Run:
             for k in range(n_steps + 1):
                 for stage in before_record:
                     stage(k)
-                per_step(k)
                 if k % CHECK_EVERY == 0:
+                    make_room()
                     found = monitor(k)
                     if found is not None:
                         stop_reason, message = found, self.monitor.message
@@ -408,6 +408,8 @@ class _Run:
         except KeyboardInterrupt:
             stop_reason, message = "interrupted", "interrupted (Ctrl-C)"
         wall = time.perf_counter() - wall0
+        if stop_reason == "settled":  # it ended after a physics step: its deferred advance, as the step would have
+            self.layer.complete_advance()
         if rows.count and rows.pos.rows < rows.count:  # the last row's poses (the loop ended before stepping)
             mujoco.mj_kinematics(self.model, self.data)
             rows.set_poses(self.data.xpos, self.data.xquat)

@@ -29,6 +29,7 @@ import numba
 import numpy as np
 
 from coopsim.errors import ConfigError
+from sim.entry import entry_point
 
 
 @dataclass(frozen=True)
@@ -150,8 +151,6 @@ class PlatformFollower:
     def bind(self, pose: np.ndarray, features: np.ndarray, out: np.ndarray):
         """A call ``law()`` writing the command into ``out`` (3,) from the live arrays ``pose`` (3,) and
         ``features`` (8,) (contiguous float64), through the compiled entry point (no per-call type dispatch)."""
-        from sim.kernels import entry_point
-
         args = (pose, features, self.law, out)
         for name, a in zip(("pose", "features", "out"), (pose, features, out), strict=True):
             if not (isinstance(a, np.ndarray) and a.dtype == np.float64 and a.ndim == 1 and a.flags.c_contiguous):

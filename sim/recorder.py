@@ -56,6 +56,14 @@ class GrowingArray:
         self._i = self.chunk
         return self._cur
 
+    def trim_last(self, rows: int) -> None:
+        """Keep only the first ``rows`` rows of the last chunk (a caller that filled it itself and goes on in a new
+        one before it is full): :meth:`view` then joins the chunks without the rows never written."""
+        if not self._chunks or not 0 <= rows <= len(self._chunks[-1]):
+            raise ValueError(f"trim_last: rows must be within the last chunk's {len(self._chunks[-1]) if self._chunks else 0}; "
+                             f"received {rows}")
+        self._chunks[-1] = self._chunks[-1][:rows]
+
     def append(self, values) -> None:
         """Write one row."""
         if self._i == self.chunk:
@@ -67,7 +75,7 @@ class GrowingArray:
 
     def view(self, rows: int | None = None) -> np.ndarray:
         """The first ``rows`` rows written (default all) as one array (a copy)."""
-        rows = self.rows if rows is None else min(int(rows), self.chunk * len(self._chunks))
+        rows = self.rows if rows is None else min(int(rows), sum(len(c) for c in self._chunks))
         if not self._chunks:
             return np.full((0, *self.shape), self.fill, dtype=self.dtype)
         out = np.concatenate(self._chunks) if len(self._chunks) > 1 else self._chunks[0]

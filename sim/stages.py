@@ -17,7 +17,10 @@
 Each stage is a small object with one job, configured when the run is built; :meth:`bind` returns its hot
 function with its buffers bound as locals (a closure: what a loop body of locals cost, without the loop body), or
 None when the stage has nothing to do — an imperfection that is off costs nothing, and the ideal run takes exactly
-the path it took when the loop was one function. Several imperfections may act at one stage (chained in the
+the path it took when the loop was one function. Where nothing stands between them, a stage's work is bound into
+the impedance step's compiled tail instead (:func:`sim.kernels.finish_step`: the per-step history, the platform law
+without platform pieces, the Euler step of ξ_d without step hooks): the same operations on the same arrays, fewer
+calls from Python (tests/test_loop.py checks both paths give the same bits). Several imperfections may act at one stage (chained in the
 registry's order, :data:`sim.imperfections.PIECES`).
 """
 
@@ -207,11 +210,7 @@ class Impedance:
         self.layer, self.measured, self.computed = layer, measured, computed
 
     def bind(self) -> StepFunction:
-        step, measured, computed = self.layer.step, self.measured, self.computed
-
-        def impedance(k: int) -> None:
-            step(measured, computed)
-        return impedance
+        return self.layer.bind_step(self.measured, self.computed)
 
 
 class Platform:
@@ -229,12 +228,18 @@ class Platform:
         self.believed = any(hasattr(p, "sense_state") for p in pieces)
         """The law reads the pose the controller believes (the layer's q) instead of MuJoCo's."""
 
-    def bind(self) -> StepFunction:
+    def bind(self) -> StepFunction | None:
+        """The stage's call; None where the impedance step's compiled tail runs the law itself (no platform piece,
+        the pose a view of MuJoCo's qpos: :meth:`~sim.impedance.ImpedanceLayer.bind_platform`), the same
+        operations on the same arrays one call earlier in the step (nothing between reads or writes them)."""
         qpos, p_qpos = self.data.qpos, self.plant.platform_qpos
         if self.believed:
             qpos, p_qpos = self.layer.q, np.asarray(self.plant.layout.platform_v_index)
         pq_slice = contiguous_slice(p_qpos)
         pose = qpos[pq_slice] if pq_slice else np.zeros(3)  # a view of the platform's (x, y, yaw), or gathered
+        if pq_slice and not self.calls and not self.believed:
+            self.layer.bind_platform(pose, self.follower.law, self.computed)
+            return None
         law = self.follower.bind(pose, self.layer.platform_features, self.computed)  # the compiled law
         pieces = _chain(self.calls, self.computed, self.applied)
         gather = None if pq_slice else p_qpos
@@ -331,37 +336,44 @@ class Monitor:
 class Record:
     """What a run keeps: every step, each formation edge's force difference and length (f*_j − f*_i, ξ_j − ξ_i:
     the internal force along each edge at the full rate, eqs. 6 and 8, evaluated after the loop) and the bar's
-    axial spring force (the truth); rows of :data:`sim.schema.SAMPLED_FIELDS` from ``sources`` (name → live array
-    or callable) in a :class:`~sim.recorder.RowBuffer`, with the body poses of each row's state."""
+    axial spring force (the truth), written by the impedance step's compiled tail into chunks given here
+    (:meth:`~sim.impedance.ImpedanceLayer.bind_history`); rows of :data:`sim.schema.SAMPLED_FIELDS` from
+    ``sources`` (name → live array or callable) in a :class:`~sim.recorder.RowBuffer`, with the body poses of each
+    row's state."""
 
     def __init__(self, data: mujoco.MjData, plant: Plant, layer: ImpedanceLayer, n_edges: int,
                  sources: dict, sizes: dict, body_ids: np.ndarray) -> None:
+        if HISTORY_CHUNK <= CHECK_EVERY:
+            raise ConfigError(f"HISTORY_CHUNK must exceed CHECK_EVERY ({CHECK_EVERY}: the chunk is renewed at the "
+                              f"checks); received {HISTORY_CHUNK}")
         self.data, self.plant, self.layer = data, plant, layer
         self.rows = RowBuffer(sources, sizes, data.xpos.shape[0])
         self.hist = GrowingArray((6 * n_edges,), chunk=HISTORY_CHUNK)
         self.hist_true = GrowingArray((), chunk=HISTORY_CHUNK)
         self.body_ids = body_ids
-        self.written = 0
+
+    @property
+    def written(self) -> int:
         """Per-step entries written so far."""
+        return self.layer.history_written
 
-    def bind(self) -> tuple[StepFunction, StepFunction, Callable[[], None]]:
-        """(per step, a row at step k, after the physics step: the poses of a row just written)."""
-        hist, hist_true, rows = self.hist, self.hist_true, self.rows
-        edge_out, qfrc_passive, axial_dof = self.layer.edge_out, self.data.qfrc_passive, self.plant.axial_dof
+    def bind(self) -> tuple[StepFunction, Callable[[], None], Callable[[], None]]:
+        """(a row at step k, after the physics step: the poses of a row just written, before the checks every
+        :data:`CHECK_EVERY` steps: room in the history for the next :data:`CHECK_EVERY` steps)."""
+        hist, hist_true, rows, layer = self.hist, self.hist_true, self.rows, self.layer
+        qfrc_passive, axial_dof = self.data.qfrc_passive, self.plant.axial_dof
         xpos, xquat = self.data.xpos, self.data.xquat
-        chunk, true_chunk, hk = None, None, HISTORY_CHUNK
         pending = False
-        record = self
 
-        def per_step(k: int) -> None:
-            nonlocal chunk, true_chunk, hk
-            if hk == HISTORY_CHUNK:
-                chunk, true_chunk, hk = hist.new_chunk(), hist_true.new_chunk(), 0
-            chunk[hk] = edge_out
-            if axial_dof >= 0:
-                true_chunk[hk] = qfrc_passive[axial_dof]
-            hk += 1
-            record.written += 1
+        def new_chunk() -> None:
+            layer.bind_history(hist.new_chunk(), hist_true.new_chunk(), qfrc_passive, axial_dof)
+
+        def make_room() -> None:  # rows k+1 … k+CHECK_EVERY are written before the next call
+            used = layer.history_rows
+            if used + CHECK_EVERY >= HISTORY_CHUNK:  # go on in a new chunk, this one kept to its rows written
+                hist.trim_last(used)
+                hist_true.trim_last(used)
+                new_chunk()
 
         def row(k: int) -> None:
             nonlocal pending
@@ -374,7 +386,8 @@ class Record:
                 rows.set_poses(xpos, xquat)
                 pending = False
 
-        return per_step, row, after_physics
+        new_chunk()
+        return row, after_physics, make_room
 
 
 class Physics:
@@ -389,12 +402,23 @@ class Physics:
         self.actuate, self.platform, self.after_hooks, self.after_row = actuate, platform, after_hooks, after_row
 
     def bind(self) -> StepFunction:
+        """The stage's call. Without step hooks and with the torques and the command views of MuJoCo's ctrl, it is
+        ``mj_step`` and the row's poses only: the controller's Euler step is deferred to the next step's first
+        compiled call (:meth:`~sim.impedance.ImpedanceLayer.defer_advance`; a hook reads ξ_d after it, so with
+        hooks it is done here)."""
         m, d, ctrl = self.model, self.data, self.data.ctrl
         mj_step, advance, after_row = mujoco.mj_step, self.layer.advance, self.after_row
         arm_idx = None if self.actuate.ctrl_slice else self.plant.arm_actuators
         plat_idx = None if self.platform.ctrl_slice else self.plant.platform_actuators
         tau, cmd = self.actuate.applied, self.platform.applied
         after = tuple(self.after_hooks)
+        if arm_idx is None and plat_idx is None and not after:
+            self.layer.defer_advance()
+
+            def physics_only(k: int) -> None:
+                mj_step(m, d)
+                after_row()
+            return physics_only
 
         def physics(k: int) -> None:
             if arm_idx is not None:

@@ -371,3 +371,59 @@ def test_memory_follows_the_run_not_its_bound(tmp_path):
     reason, sim_time, before_kb, after_kb = out.stdout.split()
     assert reason == "settled" and float(sim_time) < 40.0
     assert (int(after_kb) - int(before_kb)) / 1024 < 100.0, out.stdout
+
+
+def _assert_same_records(a, b):
+    for field in dataclasses.fields(a.record):
+        assert np.array_equal(getattr(a.record, field.name), getattr(b.record, field.name), equal_nan=True), field.name
+    assert a.summary["peak_axial_force"] == b.summary["peak_axial_force"]
+    assert a.summary["steps"] == b.summary["steps"]
+
+
+def test_the_per_step_history_does_not_depend_on_its_chunk_size(design, monkeypatch):
+    """The impedance step's compiled tail writes the per-step edge values and the bar's spring force into chunks
+    that the record stage renews at its checks (every 10 steps, kept to the rows written): with chunks of 37 or
+    11 steps (54 and 182 chunks in 2 s) the record and the full-rate summary are those of the default 16384, bit for
+    bit; a chunk too small to hold 10 steps is refused."""
+    import sim.stages as stages
+
+    cfg = {"gain": "relaxed", "duration": 2.0, "stop_when_settled": False}
+    default = run_simulation(design, BAR, **cfg)
+    for chunk in (37, 11):
+        monkeypatch.setattr(stages, "HISTORY_CHUNK", chunk)
+        _assert_same_records(default, run_simulation(design, BAR, **cfg))
+    assert np.isfinite(default.record.f_axial).all() and default.summary["steps"] == 2000
+    monkeypatch.setattr(stages, "HISTORY_CHUNK", 10)
+    with pytest.raises(ConfigError, match="HISTORY_CHUNK"):
+        run_simulation(design, BAR, **cfg)
+
+
+def test_the_fused_step_equals_the_stage_by_stage_one(design, monkeypatch):
+    """The loop's fast path — the platform law in the impedance step's compiled tail, the controller's Euler step
+    of ξ_d deferred to the next step — gives the record of the stage-by-stage path (a platform piece that passes
+    the command through, a step hook), bit for bit; a hook sees ξ_d already advanced after each physics step."""
+    import sim.stages as stages
+
+    cfg = {"gain": "relaxed", "duration": 1.0, "stop_when_settled": False}
+    fast = run_simulation(design, BAR, **cfg)
+    seen = []
+
+    class Hook:
+        def after_step(self, k, state):
+            seen.append(state.layer.xi_d.copy())
+
+    hooked = run_simulation(design, BAR, **cfg, hooks=(Hook(),))
+    _assert_same_records(fast, hooked)
+    # the hook after step k sees ξ_d of step k + 1, which the row at step k + 1 records (rows every 10 steps)
+    seen = np.array(seen)
+    np.testing.assert_array_equal(seen[9::10][: len(fast.record.t) - 1], fast.record.xi_d[1:])
+
+    real_init = stages.Platform.__init__
+
+    def with_a_pass_through_piece(self, *args, **kwargs):
+        real_init(self, *args, **kwargs)
+        self.calls = [lambda src, dst: dst.__setitem__(slice(None), src)]
+        self.computed = np.zeros(3)
+
+    monkeypatch.setattr(stages.Platform, "__init__", with_a_pass_through_piece)
+    _assert_same_records(fast, run_simulation(design, BAR, **cfg))
