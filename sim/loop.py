@@ -335,7 +335,8 @@ class _Run:
         self.platform = Platform(d, plant, layer, self.follower, pieces)
         self.monitor = Monitor(d, plant, layer, self.settings, pieces)
         has_object = plant.scene.ids.object_body_id is not None
-        read_true, no_true = plant.scene.read_grip_forces_true, np.full((plant.n_robots, 3), np.nan)
+        no_true = np.full((plant.n_robots, 3), np.nan)
+        true_forces = np.zeros((plant.n_robots, 3)) if has_object else no_true
         zb = layer.zb
         sources = {
             "xi": layer.xi, "xi_d": layer.xi_d, "xi_dot": layer.xi_dot, "u": layer.u, "q": d.qpos,
@@ -343,7 +344,7 @@ class _Run:
                 self.actuate.applied, plant.layout.padded_columns, (plant.n_robots, plant.layout.max_joints)),
             "f_wrist": layer.z[zb.wrench].reshape(plant.n_robots, 6)[:, :3],
             "acc_command": layer.z[zb.acc].reshape(plant.n_robots, 3),
-            "f_object_true": (lambda: read_true(d, m)) if has_object else no_true,
+            "f_object_true": true_forces,
             "sensor_true": self.sense.raw, "sensor_measured": self.sense.measured,
             "disturbance": self.actuate.wrench, "platform_command": self.platform.applied,
             "platform_velocity": d.qvel[vel] if (vel := contiguous_slice(plant.platform_qvel)) else
@@ -354,8 +355,13 @@ class _Run:
                               np.zeros(plant.n_robots) if has_object else np.full(plant.n_robots, np.nan)),
         }
         body_ids = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in plant.drawn_bodies])
+        # the true grip forces read right after the physics step before a row where nothing can change what they
+        # read (mj_rnePostConstraint's inputs) until the row: no pieces, no step hooks
+        reads = (plant.scene.bind_grip_forces_true(d, m, true_forces),) if has_object else ()
+        early = self.settings.record_every if self.settings.record and not pieces and not hooks else 0
         self.record = Record(d, plant, layer, len(self.edges), sources,
-                             {"N": plant.n_robots, "Q": m.nq, "J": plant.layout.max_joints}, body_ids)
+                             {"N": plant.n_robots, "Q": m.nq, "J": plant.layout.max_joints}, body_ids,
+                             reads=reads, early_every=early)
         self.record_row, after_row, self.make_room = self.record.bind()
         self.physics = Physics(m, d, plant, layer, self.actuate, self.platform, after, after_row)
 

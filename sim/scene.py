@@ -25,7 +25,9 @@ object's joints, so the mapping is explicit: ``twin.qpos_adr[i]`` is the MuJoCo 
 
 from __future__ import annotations
 
+import functools
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -383,15 +385,44 @@ class Scene:
         ``cacc``, ``cfrc_int``, ``cfrc_ext`` of the last step's forward pass; mj_step recomputes them, so the run is
         unchanged). ``model``: the run's copy of the scene's model (default the scene's); ``out``: an (N, 3) array
         to write into (default a new one). Raises ConfigError without an object."""
-        ids = self.ids
-        if ids.object_body_id is None:
-            raise ConfigError(f"scene {self.name!r} has no object: no grip forces to read")
+        out = self._check_grip_read(out)
         mujoco.mj_rnePostConstraint(self.model if model is None else model, data)
+        return self._sum_grip_forces_of(data, out)
+
+    def _check_grip_read(self, out: np.ndarray | None) -> np.ndarray:
+        """``out`` (a new (N, 3) array for None), checked; ConfigError without an object."""
+        if self.ids.object_body_id is None:
+            raise ConfigError(f"scene {self.name!r} has no object: no grip forces to read")
         if out is None:
-            out = np.empty((self.n_arms, 3))
-        elif not (out.shape == (self.n_arms, 3) and out.dtype == np.float64 and out.flags.c_contiguous):
+            return np.empty((self.n_arms, 3))
+        if not (out.shape == (self.n_arms, 3) and out.dtype == np.float64 and out.flags.c_contiguous):
             raise ShapeError(f"read_grip_forces_true: out must be a contiguous float64 array of shape "
                              f"{(self.n_arms, 3)}; received {out.dtype} {out.shape}")
+        return out
+
+    def bind_grip_forces_true(self, data: mujoco.MjData, model: mujoco.MjModel, out: np.ndarray
+                              ) -> Callable[[], np.ndarray]:
+        """``read_grip_forces_true(data, model, out)`` as a call without arguments, its checks made and what does not
+        move bound once (a run's row reads it: ~1.5 µs less per row); the same numbers."""
+        self._check_grip_read(out)
+        rne, ids = mujoco.mj_rnePostConstraint, self.ids
+        if not (self._connects_only and self._sum_grip_forces is not None):
+            return functools.partial(self.read_grip_forces_true, data, model, out)
+        kernel, eq_to_arm, cfrc_int, body, rows = self._sum_grip_forces, self._eq_to_arm, data.cfrc_int, \
+            ids.object_body_id, self._eq_rows
+        generic = self._sum_grip_forces_of
+
+        def read() -> np.ndarray:
+            rne(model, data)
+            if data.nefc >= rows:
+                kernel(eq_to_arm, data.efc_force, cfrc_int, body, out)  # (efc_force moves with nefc: read each time)
+                return out
+            return generic(data, out)
+        return read
+
+    def _sum_grip_forces_of(self, data: mujoco.MjData, out: np.ndarray) -> np.ndarray:
+        """The last part of :meth:`read_grip_forces_true`, after ``mj_rnePostConstraint``: the forces into ``out``."""
+        ids = self.ids
         rows = self._eq_rows
         # every equality of these scenes is a connect (3 rows), always active, and MuJoCo puts the equality rows
         # first in equality order: one compiled sum over each arm's connects (the checks are made once in __init__)

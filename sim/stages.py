@@ -342,7 +342,13 @@ class Record:
     row's state."""
 
     def __init__(self, data: mujoco.MjData, plant: Plant, layer: ImpedanceLayer, n_edges: int,
-                 sources: dict, sizes: dict, body_ids: np.ndarray) -> None:
+                 sources: dict, sizes: dict, body_ids: np.ndarray, reads: Sequence[Callable[[], None]] = (),
+                 early_every: int = 0) -> None:
+        """``reads``: calls that fill source arrays a row reads (e.g. the true grip forces), made before each row;
+        with ``early_every`` > 0 they are made instead right after the physics step before a step k with
+        k % ``early_every`` == 0 (MuJoCo's data is then in the cache: ~6 µs less per row for the true grip forces),
+        which gives the same numbers only if nothing changes what they read between the physics step and the row:
+        the caller asks for it only without pieces and step hooks."""
         if HISTORY_CHUNK <= CHECK_EVERY:
             raise ConfigError(f"HISTORY_CHUNK must exceed CHECK_EVERY ({CHECK_EVERY}: the chunk is renewed at the "
                               f"checks); received {HISTORY_CHUNK}")
@@ -351,19 +357,22 @@ class Record:
         self.hist = GrowingArray((6 * n_edges,), chunk=HISTORY_CHUNK)
         self.hist_true = GrowingArray((), chunk=HISTORY_CHUNK)
         self.body_ids = body_ids
+        self.reads, self.early_every = tuple(reads), int(early_every)
 
     @property
     def written(self) -> int:
         """Per-step entries written so far."""
         return self.layer.history_written
 
-    def bind(self) -> tuple[StepFunction, Callable[[], None], Callable[[], None]]:
-        """(a row at step k, after the physics step: the poses of a row just written, before the checks every
-        :data:`CHECK_EVERY` steps: room in the history for the next :data:`CHECK_EVERY` steps)."""
+    def bind(self) -> tuple[StepFunction, StepFunction, Callable[[], None]]:
+        """(a row at step k, after physics step k: the poses of a row just written and the early reads, before the
+        checks every :data:`CHECK_EVERY` steps: room in the history for the next :data:`CHECK_EVERY` steps)."""
         hist, hist_true, rows, layer = self.hist, self.hist_true, self.rows, self.layer
         qfrc_passive, axial_dof = self.data.qfrc_passive, self.plant.axial_dof
         xpos, xquat = self.data.xpos, self.data.xquat
+        reads, early = self.reads, self.early_every
         pending = False
+        read_for = -1  # the step whose state the reads hold (made early)
 
         def new_chunk() -> None:
             layer.bind_history(hist.new_chunk(), hist_true.new_chunk(), qfrc_passive, axial_dof)
@@ -377,14 +386,21 @@ class Record:
 
         def row(k: int) -> None:
             nonlocal pending
+            if read_for != k:
+                for read in reads:
+                    read()
             rows.append(k)
             pending = True
 
-        def after_physics() -> None:  # the poses of the row just written (state t_k): mj_step's forward pass made them
-            nonlocal pending
+        def after_physics(k: int) -> None:  # the poses of the row just written (state t_k): mj_step's forward pass
+            nonlocal pending, read_for  # made them; and the next row's reads, if made early
             if pending:
                 rows.set_poses(xpos, xquat)
                 pending = False
+            if early and (k + 1) % early == 0:
+                for read in reads:
+                    read()
+                read_for = k + 1
 
         new_chunk()
         return row, after_physics, make_room
@@ -397,7 +413,7 @@ class Physics:
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, plant: Plant, layer: ImpedanceLayer,
                  actuate: Actuate, platform: Platform, after_hooks: Sequence[StepFunction],
-                 after_row: Callable[[], None]) -> None:
+                 after_row: StepFunction) -> None:
         self.model, self.data, self.plant, self.layer = model, data, plant, layer
         self.actuate, self.platform, self.after_hooks, self.after_row = actuate, platform, after_hooks, after_row
 
@@ -417,7 +433,7 @@ class Physics:
 
             def physics_only(k: int) -> None:
                 mj_step(m, d)
-                after_row()
+                after_row(k)
             return physics_only
 
         def physics(k: int) -> None:
@@ -429,5 +445,5 @@ class Physics:
             advance()
             for call in after:
                 call(k)
-            after_row()
+            after_row(k)
         return physics
