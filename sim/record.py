@@ -21,11 +21,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import rerun as rr
-import rerun.blueprint as rrb
 from rerun.chunk import Chunk
 
 from coopsim.atomic import atomic_path
 from coopsim.errors import ConfigError
+from sim.rrd_blueprint import make_run_blueprint
 from sim.rrd_chunks import RecordingChunks
 from sim.schema import RECORD_FIELDS, RunRecord
 
@@ -196,35 +196,6 @@ def color_by_force(f: np.ndarray, f_ref: float) -> np.ndarray:
     return np.concatenate([rgb, np.full(rgb.shape[:-1] + (1,), 255.0)], axis=-1).round().astype(np.uint8)
 
 
-def make_blueprint(look_target: np.ndarray | None = None, eye: np.ndarray | None = None,
-                   tracking_entity: str | None = None) -> rrb.Blueprint:
-    """The layout every recording opens on: the 3-D view (left; its camera at ``eye`` looking at ``look_target``
-    [m], if given, and following ``tracking_entity``) beside the force, distance and formation-error plots, the
-    run's settings and its events (right)."""
-    controls = None
-    if look_target is not None and eye is not None:
-        controls = rrb.EyeControls3D(position=[float(v) for v in eye], look_target=[float(v) for v in look_target],
-                                     eye_up=[0.0, 0.0, 1.0], tracking_entity=tracking_entity)
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Spatial3DView(origin="/world", name="3-D: bodies, f_int arrows, formation edges by force",
-                              eye_controls=controls),
-            rrb.Vertical(
-                rrb.TimeSeriesView(origin="/", contents=["/plots/f_axial/**", "/plots/f_axial_true/**"],
-                                   name="internal force along each edge [N] (+ stretch)"),
-                rrb.TimeSeriesView(origin="/", contents=["/plots/distance/**"], name="distance ‖ξ_i − ξ_j‖ [m]"),
-                rrb.TimeSeriesView(origin="/", contents=["/plots/formation_error/**"],
-                                   name="formation error d − d₀ [m]"),
-                rrb.Horizontal(rrb.TextDocumentView(origin="/info/settings", name="settings"),
-                               rrb.TextLogView(origin="/info/events", name="events")),
-                row_shares=[3, 2, 2, 2],
-            ),
-            column_shares=[3, 2],
-        ),
-        collapse_panels=True,
-    )
-
-
 def format_settings_md(settings: Mapping[str, object], legend: Sequence[str]) -> str:
     """The settings document of a recording: a two-column Markdown table and the legend of the 3-D view."""
     def cell(value: object) -> str:
@@ -271,7 +242,7 @@ def write_run_rrd(
     edges = record.edges
     # the camera close to the team where the viewer opens, at the end of the timeline (the arrows are centimetres
     # long, the route metres; following the platform with EyeControls3D.tracking_entity lost the team in rerun 0.41)
-    blueprint = make_blueprint(*_choose_eye(record, goal, close=True))
+    blueprint = make_run_blueprint(*_choose_eye(record, goal, close=True))  # = make_blueprint's content
     rec = rr.RecordingStream("coopsim", recording_id=recording_id, send_properties=False)
     chunks = RecordingChunks()
     chunks.add_static("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP)
