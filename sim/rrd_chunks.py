@@ -22,13 +22,17 @@ import rerun as rr
 from rerun.chunk import Chunk
 
 
-class _Values:
-    """An Arrow array as a component batch (rerun's ``ComponentBatchLike``: ``as_arrow_array``)."""
+class _Column:
+    """A component column whose Arrow list array (one list of instances per row) is made: what
+    ``Chunk.from_columns`` asks of a column (``component_descriptor``, ``as_arrow_array``)."""
 
-    __slots__ = ("array",)
+    __slots__ = ("array", "descriptor")
 
-    def __init__(self, array: pa.Array) -> None:
-        self.array = array
+    def __init__(self, descriptor: rr.ComponentDescriptor, array: pa.Array) -> None:
+        self.descriptor, self.array = descriptor, array
+
+    def component_descriptor(self) -> rr.ComponentDescriptor:
+        return self.descriptor
 
     def as_arrow_array(self) -> pa.Array:
         return self.array
@@ -53,20 +57,37 @@ class RecordingChunks:
         """Columns (one row per time of ``index``) at ``entity``, as ``send_columns`` would send them."""
         self.chunks.append(Chunk.from_columns(entity, [index], list(columns)))
 
-    def add_stacked(self, entities: Sequence[str], index: rr.TimeColumn, columns: rr.ComponentColumnList) -> None:
-        """One chunk per entity from ``columns`` made for all of them at once: ``len(entities)`` blocks of one
-        instance per time of ``index``, stacked entity after entity (entity e's rows are e·T … (e+1)·T − 1)."""
-        n_times = len(index.as_arrow_array())
+    def add_stacked(self, entities: Sequence[str], index: rr.TimeColumn | Sequence[rr.TimeColumn] | None,
+                    columns: rr.ComponentColumnList, per_row: int = 1) -> None:
+        """One chunk per entity from ``columns`` made for all of them at once (one conversion to Arrow): entity after
+        entity, each its block of rows of ``per_row`` instances. ``index``: one time column that every entity shares,
+        one per entity (entities of different lengths), or None for one static row per entity.
+
+        ``columns`` are unpartitioned (rerun's ``Archetype.columns``: one instance per element); entity e's rows are
+        the rows of its block, its row r the instances ``(start_e + r)·per_row … (start_e + r + 1)·per_row − 1``.
+        The rows of all entities form one Arrow list array, which each chunk takes a slice of (no copy)."""
+        if index is None:
+            indexes: list[rr.TimeColumn | None] = [None] * len(entities)
+            counts = [1] * len(entities)
+        elif isinstance(index, rr.TimeColumn):
+            indexes, counts = [index] * len(entities), [len(index.as_arrow_array())] * len(entities)
+        else:
+            indexes, counts = list(index), [len(i.as_arrow_array()) for i in index]
+            if len(indexes) != len(entities):
+                raise ValueError(f"add_stacked: {len(indexes)} time columns for {len(entities)} entities")
+        n_rows = sum(counts)
         flat = [(c.component_descriptor(), c.component_batch.as_arrow_array()) for c in columns]
         for descriptor, values in flat:
-            if len(values) != n_times * len(entities):
+            if len(values) != n_rows * per_row:
                 raise ValueError(f"add_stacked: {len(values)} instances of {descriptor} for {len(entities)} "
-                                 f"entities of {n_times} rows")
-        offsets = np.arange(n_times + 1, dtype=np.int32)  # one instance per row
-        for e, entity in enumerate(entities):
-            sliced = [rr.ComponentColumn(d, _Values(v.slice(e * n_times, n_times)), offsets=offsets)
-                      for d, v in flat]
-            self.chunks.append(Chunk.from_columns(entity, [index], sliced))
+                                 f"entities of {n_rows} rows in all (per_row={per_row})")
+        offsets = np.arange(0, n_rows * per_row + 1, per_row, dtype=np.int32)
+        lists = [(descriptor, pa.ListArray.from_arrays(offsets, values)) for descriptor, values in flat]
+        start = 0
+        for entity, entity_index, count in zip(entities, indexes, counts, strict=True):
+            sliced = [_Column(descriptor, rows.slice(start, count)) for descriptor, rows in lists]
+            self.chunks.append(Chunk.from_columns(entity, [] if entity_index is None else [entity_index], sliced))
+            start += count
 
     def add_chunks(self, chunks: Iterable[Chunk]) -> None:
         """Chunks made before (e.g. once per process for what every recording of a scene holds)."""

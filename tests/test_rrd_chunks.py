@@ -86,7 +86,7 @@ def test_chunks_store_what_the_per_entity_calls_store(tmp_path):
 
 def test_stacked_columns_must_hold_one_block_per_entity():
     columns = rr.Scalars.columns(scalars=np.zeros(10))
-    with pytest.raises(ValueError, match="10 instances .* for 3 entities of 3 rows"):
+    with pytest.raises(ValueError, match=r"10 instances .* for 3 entities of 9 rows in all \(per_row=1\)"):
         RecordingChunks().add_stacked(["a", "b", "c"], rr.TimeColumn("sim_time", duration=[0.0, 1.0, 2.0]),
                                       columns)
 
