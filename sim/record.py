@@ -258,11 +258,12 @@ def write_run_rrd(
     if entities:  # (edge, series) after (edge, series), each its rows in time order
         stacked = np.stack([series[name][:, k] for k in range(len(edges)) for name in series])
         chunks.add_stacked(entities, time, rr.Scalars.columns(scalars=stacked.reshape(-1)))
-    for i in range(n_robots):
-        chunks.add_static(f"world/paths/ee_{i}", rr.LineStrips3D([record.xi[::path_stride, i]],
-                                                                 colors=[[30, 120, 220]]))
-        chunks.add_static(f"world/paths/desired_{i}",
-                          rr.LineStrips3D([record.xi_d[::path_stride, i]], colors=[[230, 120, 30]]))
+    if n_robots:  # static, one strip each: converted at once, each entity its strip
+        chunks.add_stacked([f"world/paths/{kind}_{i}" for i in range(n_robots) for kind in ("ee", "desired")], None,
+                           rr.LineStrips3D.columns(
+                               strips=[path[::path_stride, i] for i in range(n_robots) for path in (record.xi,
+                                                                                                    record.xi_d)],
+                               colors=[[30, 120, 220], [230, 120, 30]] * n_robots))
     legend = []
     if n_rows:
         legend = _add_forces_and_formation(chunks, _take_rows(record, overlay_stride), goal)
@@ -329,7 +330,11 @@ def _take_rows(record: RunRecord, stride: int) -> RunRecord:
 
 
 def _add_forces_and_formation(chunks: RecordingChunks, record: RunRecord, goal: np.ndarray | None) -> list[str]:
-    """The 3-D view's time-varying overlays (arrows, ξ_d, formation edges) and the goal; returns the legend lines."""
+    """The 3-D view's time-varying overlays (arrows, ξ_d, formation edges) and the goal; returns the legend lines.
+
+    The arrows of the three forces are converted to Arrow at once (each entity its block); the static chunks that
+    style them (labels, colours, radii), ξ_d's and the formation's, and the goal's, repeat between the runs of a team
+    and are made once per process (:func:`_static_chunk`)."""
     n_rows, n_robots = record.xi.shape[:2]
     time = rr.TimeColumn("sim_time", duration=record.t)
     per_row = np.full(n_rows, n_robots)
@@ -338,41 +343,61 @@ def _add_forces_and_formation(chunks: RecordingChunks, record: RunRecord, goal: 
     scale = choose_arrow_scale(peak)
     scale_text = f"{100 * scale:g} cm per N"
     legend = [f"arrows at the grip points, {scale_text}: " + "; ".join(w for _, w, _ in FORCE_ARROWS.values())]
+    arrows = []  # (entity, rows with every arrow finite, force)
     for field_name, (entity, _, rgb) in FORCE_ARROWS.items():
         f = getattr(record, field_name)
         rows = np.flatnonzero(np.isfinite(f).all(axis=(1, 2)))
         if not rows.size:
             continue
-        chunks.add_static(entity, rr.Arrows3D.from_fields(
-            labels=[f"{field_name},{i + 1} ({scale_text})" for i in range(n_robots)],
-            colors=[rgb] * n_robots, radii=[0.012] * n_robots, show_labels=False))
-        chunks.add_columns(entity, rr.TimeColumn("sim_time", duration=record.t[rows]),
-                           rr.Arrows3D.columns(vectors=(scale * f[rows]).reshape(-1, 3),
-                                               origins=record.xi[rows].reshape(-1, 3)
-                                               ).partition(np.full(rows.size, n_robots)))
-    chunks.add_static("world/xi_d", rr.Points3D.from_fields(labels=[f"ξ_d,{i + 1}" for i in range(n_robots)],
-                                                            colors=[[230, 120, 30]] * n_robots,
-                                                            radii=[0.012] * n_robots))
+        chunks.add_chunks([_static_chunk(entity, "Arrows3D", (
+            ("labels", tuple(f"{field_name},{i + 1} ({scale_text})" for i in range(n_robots))),
+            ("colors", (rgb,) * n_robots), ("radii", (0.012,) * n_robots), ("show_labels", False)))])
+        arrows.append((entity, rows, f))
+    if arrows:
+        chunks.add_stacked(
+            [entity for entity, _, _ in arrows],
+            [time if rows.size == n_rows else rr.TimeColumn("sim_time", duration=record.t[rows])
+             for _, rows, _ in arrows],
+            rr.Arrows3D.columns(vectors=np.concatenate([scale * f[rows] for _, rows, f in arrows]).reshape(-1, 3),
+                                origins=np.concatenate([record.xi[rows] for _, rows, _ in arrows]).reshape(-1, 3)),
+            per_row=n_robots)
+    chunks.add_chunks([_static_chunk("world/xi_d", "Points3D", (
+        ("labels", tuple(f"ξ_d,{i + 1}" for i in range(n_robots))), ("colors", ((230, 120, 30),) * n_robots),
+        ("radii", (0.012,) * n_robots)))])
     chunks.add_columns("world/xi_d", time,
                        rr.Points3D.columns(positions=record.xi_d.reshape(-1, 3)).partition(per_row))
     legend.append("orange points: the desired positions ξ_d,i; blue/orange lines: the grip points' and ξ_d's paths")
     if goal is not None:
         goal = np.asarray(goal, float).reshape(-1, 3)
-        chunks.add_static("world/goal", rr.Points3D(goal, colors=[[20, 170, 20]], radii=0.02,
-                                                    labels=[f"goal {i + 1}" for i in range(len(goal))]))
+        chunks.add_chunks([_static_chunk("world/goal", "Points3D", (
+            ("positions", tuple(map(tuple, goal.tolist()))), ("colors", ((20, 170, 20),)), ("radii", (0.02,)),
+            ("labels", tuple(f"goal {i + 1}" for i in range(len(goal))))))])
         legend.append("green points: the goal")
     edges = record.edges
     if len(edges):
         f_ref = float(np.nanmax(np.abs(record.f_axial), initial=0.0)) or 1.0
         strips = np.stack([record.xi[:, edges[:, 0]], record.xi[:, edges[:, 1]]], axis=2)  # (T, E, 2, 3)
-        chunks.add_static("world/formation", rr.LineStrips3D.from_fields(
-            labels=[f"edge {i + 1}–{j + 1}" for i, j in edges], radii=[0.006] * len(edges)))
+        chunks.add_chunks([_static_chunk("world/formation", "LineStrips3D", (
+            ("labels", tuple(f"edge {i + 1}–{j + 1}" for i, j in edges)), ("radii", (0.006,) * len(edges))))])
         chunks.add_columns("world/formation", time, rr.LineStrips3D.columns(
             strips=strips.reshape(-1, 2, 3), colors=color_by_force(record.f_axial, f_ref).reshape(-1, 4)
         ).partition(np.full(n_rows, len(edges))))
         legend.append(f"formation edges coloured by their internal force (sensors): grey 0, red stretch, blue squeeze, "
                       f"saturated at ±{f_ref:.3g} N (the run's peak)")
     return legend
+
+
+#: the archetypes :func:`_static_chunk` makes, by name
+_STATIC_ARCHETYPES = {"Arrows3D": rr.Arrows3D, "Points3D": rr.Points3D, "LineStrips3D": rr.LineStrips3D}
+
+
+@functools.lru_cache(maxsize=256)
+def _static_chunk(entity: str, archetype: str, fields: tuple[tuple[str, object], ...]) -> Chunk:
+    """The static chunk of the archetype named ``archetype`` made from ``fields`` ((name, value) pairs, hashable:
+    tuples) at ``entity``: made once per process for the same arguments (what repeats between runs of a team)."""
+    chunks = RecordingChunks()
+    chunks.add_static(entity, _STATIC_ARCHETYPES[archetype].from_fields(**dict(fields)))
+    return chunks.chunks[0]
 
 
 def spawn_viewer(rec: rr.RecordingStream) -> bool:
