@@ -4,10 +4,10 @@ instead of one ``log`` or ``send_columns`` call per entity.
 Each ``log``/``send_columns`` call costs ~0.1–0.5 ms of Python (argument checks, the archetype's conversion to
 Arrow, the error wrapper) whatever its size, and a run's recording has ~100 entities (22 bodies' transforms alone
 for the paper's bar): that fixed cost, not the data, was most of writing a 10 s run's ``.rrd``. Here the entities
-that share a layout (the bodies' transforms, the scalar series) are converted to Arrow once, stacked entity after
-entity, and each entity's chunk takes its slice; static archetypes become one-row static chunks
-(``rerun.chunk.Chunk.from_columns`` with no index, which is what ``log(..., static=True)`` stores); all chunks go
-to the stream in one :meth:`rerun.RecordingStream.send_chunks`. The components, their descriptors and their
+that share a layout (the bodies' transforms, the scalar series, the force arrows, the paths) are converted to Arrow
+once, stacked entity after entity, and each entity's chunk takes its slice; static archetypes become one-row
+static chunks (``rerun.chunk.Chunk.from_columns`` with no index, which is what ``log(..., static=True)`` stores);
+all chunks go to the stream in one :meth:`rerun.RecordingStream.send_chunks`. The components, their descriptors and their
 values are those the per-entity calls store (rerun's own archetype ``columns``/``as_component_batches`` make
 them): a reader (``rerun.chunk.RrdReader``) sees the same entities with the same values.
 """
@@ -72,9 +72,10 @@ class RecordingChunks:
         elif isinstance(index, rr.TimeColumn):
             indexes, counts = [index] * len(entities), [len(index.as_arrow_array())] * len(entities)
         else:
-            indexes, counts = list(index), [len(i.as_arrow_array()) for i in index]
+            indexes = list(index)
             if len(indexes) != len(entities):
                 raise ValueError(f"add_stacked: {len(indexes)} time columns for {len(entities)} entities")
+            counts = [len(i.as_arrow_array()) for i in indexes]
         n_rows = sum(counts)
         flat = [(c.component_descriptor(), c.component_batch.as_arrow_array()) for c in columns]
         for descriptor, values in flat:

@@ -89,6 +89,9 @@ def test_stacked_columns_must_hold_one_block_per_entity():
     with pytest.raises(ValueError, match=r"10 instances .* for 3 entities of 9 rows in all \(per_row=1\)"):
         RecordingChunks().add_stacked(["a", "b", "c"], rr.TimeColumn("sim_time", duration=[0.0, 1.0, 2.0]),
                                       columns)
+    time = rr.TimeColumn("sim_time", duration=[0.0, 1.0])
+    with pytest.raises(ValueError, match="2 time columns for 3 entities"):
+        RecordingChunks().add_stacked(["a", "b", "c"], [time, time], rr.Scalars.columns(scalars=np.zeros(6)))
 
 
 def test_the_run_recording_puts_each_edge_and_body_in_its_own_entity(tmp_path):
