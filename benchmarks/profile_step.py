@@ -8,7 +8,9 @@ times every bound stage of one step (best of 5 blocks of ``--reps`` calls, ``per
 move between calls, so the figures are the calls' own cost, not the run's) and every call inside
 :meth:`ImpedanceLayer.step`. Then runs the whole loop for ``--duration`` s with recording off and on, and plain
 ``mj_step`` on the same scene, and prints the per-step budget: physics, the stages (the checks and rows every 10
-steps: a tenth of a call per step) and the loop's own bookkeeping (what is left). One BLAS thread, like the
+steps: a tenth of a call per step) and the loop's own bookkeeping (what is left). The per-step history, the platform
+law and the controller's Euler step of ξ_d run inside the impedance stage (its compiled tail,
+:func:`sim.kernels.finish_step`) in an ideal run, so their stages read 0. One BLAS thread, like the
 command-line tools.
 """
 
@@ -99,14 +101,14 @@ def main(argv: list[str] | None = None) -> int:
                         ("impedance", run.impedance), ("platform", run.platform), ("actuate", run.actuate)):
         fn = None if stage is None else stage.bind()
         stage_rows.append((name, 0.0 if fn is None else per_call(lambda fn=fn: fn(k), reps), 1.0))
-    per_step, record_row, after_row = run.record.bind()
+    record_row, after_row, make_room = run.record.bind()
     monitor = run.monitor.bind()
-    stage_rows.append(("record: per-step edge values", per_call(lambda: per_step(k), reps), 1.0))
-    stage_rows.append(("monitor (every 10)", per_call(lambda: monitor(k), reps), 0.1))
+    stage_rows.append(("monitor + the history's room (every 10)", per_call(lambda: (make_room(), monitor(k)), reps),
+                       0.1))
 
     def row_and_poses() -> None:
         record_row(k)
-        after_row()
+        after_row(k)
     every = run.settings.record_every
     stage_rows.append((f"record: a row + its poses (every {every})", per_call(row_and_poses, max(reps // 10, 100)),
                        1.0 / every))
