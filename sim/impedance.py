@@ -439,7 +439,9 @@ class ImpedanceLayer:
     (False raises: the plain reference is :mod:`sim.impedance_reference`).
 
     Per step: write Pinocchio's :attr:`q`, :attr:`v` (or :meth:`bind_state` once), :meth:`step` (the torques into
-    the given array), and after the physics step :meth:`advance`. Views the loop may read: ``xi_d``, ``xi``,
+    the given array), and after the physics step :meth:`advance`. A loop binds once instead what it calls every
+    step: :meth:`bind_step`, and into the step's compiled tail :meth:`bind_history`, :meth:`bind_platform` and
+    :meth:`defer_advance` (the loop's per-step record, its platform law, its Euler step of ξ_d). Views the loop may read: ``xi_d``, ``xi``,
     ``xi_dot`` (N, 3), ``u`` (N, 6), ``edge_out`` (6E,), ``platform_features`` (8,), ``z``, ``out``;
     :attr:`f_star` (N, 3), :attr:`q_arm`, :attr:`tracking_error` and :attr:`goal_error` are computed on demand.
     """
