@@ -10,6 +10,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from controller.config import DesignConfig
 from controller.cost import CostProblem, compute_closed_loop, compute_cost, compute_spectral_abscissa
@@ -116,7 +117,17 @@ class TeamDesign:
 
 
 def run_design(config: DesignConfig, progress=None) -> TeamDesign:
-    """Design the relaxed gain (Algorithm 1 from the margin-σ LQR) and the LQR baseline for ``config``."""
+    """Design the relaxed gain (Algorithm 1 from the margin-σ LQR) and the LQR baseline for ``config``.
+
+    Runs with one BLAS thread (restored after): its matrices are small (18 × 18 for two robots), and a threaded
+    OpenBLAS spends more time waking its threads than multiplying. Measured on 2 cores, quiet, a fresh process:
+    paper_bar's ``fast`` design 7.2 s with the default threads against 1.8 s with one (ur5_bar 7.1 against 1.7 s);
+    the command-line tools limited it already, a user's own script did not."""
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _run_design(config, progress)
+
+
+def _run_design(config: DesignConfig, progress) -> TeamDesign:
     t0 = time.perf_counter()
     problem = config.build_cost_problem()
     model = problem.model

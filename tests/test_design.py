@@ -219,3 +219,21 @@ def test_inverse_hessian_update_is_the_papers_formula_and_meets_the_secant_condi
     np.testing.assert_allclose(D, expected, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(D @ q, p, rtol=1e-10)
     np.testing.assert_allclose(D, D.T, atol=1e-12)
+
+
+def test_run_design_uses_one_blas_thread_and_gives_the_threads_back():
+    """run_design limits BLAS to one thread while it runs (a user's own script is not limited by the commands'
+    start-up; a threaded OpenBLAS made the fast design ~4× slower on 2 cores) and restores the caller's setting."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    def blas_threads() -> set[int]:
+        return {lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"}
+
+    seen: list[set[int]] = []
+    cfg = dataclasses.replace(preset("fast"), max_iterations=3)
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = blas_threads()
+        run_design(cfg, progress=lambda record: seen.append(blas_threads()))
+        after = blas_threads()
+    assert seen and all(s == {1} for s in seen)
+    assert after == before and before  # (2 where the machine has 2 cores or more)
