@@ -4,7 +4,8 @@
 scenario it is given (its team: arms, mounts, grips, object), never from a name — and runs one controller from one
 initial condition. Each 1 ms step (``mj_step``, implicitfast) is the named stages of :mod:`sim.stages`, in the order
 the data flows: sense → control → impedance → platform → actuate → record (and monitor) → physics. ξ_d starts at ξ
-(Assumption 2) and is integrated by the controller with explicit Euler at the physics step, ξ_d ← ξ_d + Δt ξ̇_d.
+(Assumption 2) and is integrated by the controller with explicit Euler at the physics step, ξ_d ← ξ_d + Δt ξ̇_d
+(applied by the next step's first compiled call where no step hook reads ξ_d between: the same numbers).
 The wrist sensors are MuJoCo's, one step old (computed inside the previous ``mj_step``); the ground truth of the
 force along the bar is the ``bar_axial`` spring-damper force of the same instant (−qfrc_passive).
 
