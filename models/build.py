@@ -32,7 +32,9 @@ What the object itself is comes from its kind (:mod:`models.objects`: the bar wi
 from __future__ import annotations
 
 import argparse
+import functools
 import hashlib
+import importlib.metadata
 import sys
 import tempfile
 from pathlib import Path
@@ -298,8 +300,32 @@ def build_all() -> dict[str, str]:
 
 
 def hash_layout(layout: SceneLayout) -> str:
-    """A short digest of a layout (every field, floats by repr): the cache key of a built-on-demand scene."""
-    return hashlib.sha256(repr(layout).encode()).hexdigest()[:16]
+    """A short digest of a layout (every field, floats by repr) and of the builder (:func:`fingerprint_builder`):
+    the cache key of a built-on-demand scene, so that a scene built by another version of coopsim, MuJoCo or
+    example-robot-data is built again instead of read from the cache."""
+    return hashlib.sha256(repr(layout).encode() + fingerprint_builder().encode()).hexdigest()[:16]
+
+
+#: the files of models/ that the builder reads or is (its code, the arms' and objects' definitions and assets)
+_BUILDER_SUFFIXES = frozenset({".py", ".toml", ".xml", ".urdf", ".stl", ".obj"})
+
+
+@functools.lru_cache(maxsize=1)
+def fingerprint_builder() -> str:
+    """A digest of what makes a scene file besides its layout: every file of ``models/`` the builder reads or is
+    (the scene files it writes, ``scene_*.xml``, aside), and the versions of MuJoCo and example-robot-data. Read
+    once per process (~5 ms)."""
+    digest = hashlib.sha256()
+    for path in sorted(MODELS_DIR.rglob("*")):
+        if path.suffix in _BUILDER_SUFFIXES and path.is_file() and not path.name.startswith("scene_") and \
+                "__pycache__" not in path.parts:
+            digest.update(path.relative_to(MODELS_DIR).as_posix().encode() + b"\0" + path.read_bytes())
+    for package in ("mujoco", "example-robot-data"):
+        try:
+            digest.update(f"{package} {importlib.metadata.version(package)}".encode())
+        except importlib.metadata.PackageNotFoundError:
+            digest.update(f"{package} absent".encode())
+    return digest.hexdigest()[:16]
 
 
 def find_scene_file(layout: SceneLayout, cache_dir: Path | None = None) -> Path:

@@ -263,3 +263,23 @@ def test_bar_axial_joint_reads_a_stretch_as_positive_tension(bar: Scene) -> None
         mujoco.mj_step(m, data)
     assert bar.read_bar_tension(data) == pytest.approx(10.0, abs=0.05)
     assert data.qpos[bar.ids.bar_axial_qpos_adr] == pytest.approx(10.0 / bar.bar_axial_stiffness, rel=0.01)
+
+
+def test_a_scene_built_on_demand_is_cached_per_layout_and_builder(tmp_path, monkeypatch):
+    """A layout that is no built-in's is built into the cache under a key of the layout and the builder: the same
+    file while both are the same, a new one (built again) once the builder's files or packages differ, so that a
+    cache left by another version of coopsim is not read as this one's scene."""
+    import dataclasses
+
+    from models.layout import BUILT_IN_LAYOUTS
+
+    layout = dataclasses.replace(BUILT_IN_LAYOUTS["paper_bar"], name="my_bar")
+    first = build.find_scene_file(layout, tmp_path)
+    assert first.parent == tmp_path and first.name.startswith("my_bar-")
+    assert build.find_scene_file(layout, tmp_path) == first
+    assert build.find_scene_file(BUILT_IN_LAYOUTS["paper_bar"], tmp_path) == build.MODELS_DIR / "scene_paper_bar.xml"
+    monkeypatch.setattr(build, "fingerprint_builder", lambda: "another builder")
+    second = build.find_scene_file(layout, tmp_path)
+    assert second != first and second.is_file() and first.is_file()
+    assert second.read_text() == first.read_text()  # (the same builder in fact: the same scene)
+    assert build.hash_layout(dataclasses.replace(layout, name="my_bar_2")) != build.hash_layout(layout)
