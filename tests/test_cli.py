@@ -92,9 +92,11 @@ def test_regenerate_help_prints_help_and_writes_nothing(capsys):
 
 
 def test_license_matches_pyproject():
-    declared = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["license"]["text"]
+    """The SPDX expression and the file (PEP 639: setuptools refuses the old ``{ text = ... }`` table from 2027-02-18)."""
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    declared, files = project["license"], project["license-files"]
     text = (ROOT / "LICENSE").read_text()
-    assert declared == "MIT" and text.startswith("MIT License")
+    assert declared == "MIT" and files == ["LICENSE"] and text.startswith("MIT License")
     assert "Permission is hereby granted, free of charge" in text
 
 
