@@ -54,6 +54,7 @@ from sim.control_map import (
     feature_blocks,
     output_blocks,
 )
+from sim.platform import find_vector_problem
 from sim.scene import slice_by_counts
 
 GRAVITY = np.array([0.0, 0.0, -9.81])  # [m/s²], MuJoCo's and Pinocchio's default
@@ -638,11 +639,8 @@ class ImpedanceLayer:
         (x, y, yaw), :attr:`platform_features` and ``law`` (a :class:`~sim.platform.PlatformFollower`'s) into
         ``command`` (3,): the loop's platform stage, in the step's compiled tail."""
         for name, a, size in (("pose", pose, 3), ("command", command, 3), ("law", law, None)):
-            if not (isinstance(a, np.ndarray) and a.dtype == np.float64 and a.ndim == 1 and a.flags.c_contiguous
-                    and (size is None or a.shape[0] == size)):
-                raise ShapeError(f"bind_platform: {name} must be a contiguous float64 vector"
-                                 f"{'' if size is None else f' of {size}'}; received "
-                                 f"{type(a).__name__} {getattr(a, 'dtype', '')} {np.shape(a)}")
+            if problem := find_vector_problem(a, size):
+                raise ShapeError(f"bind_platform: {name} {problem}")
         kernels.bind_platform(self.impedance_data.arrays, pose, law, command)
 
     def complete_advance(self) -> None:

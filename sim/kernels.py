@@ -333,19 +333,20 @@ def grip_kinematics(s):
 @numba.njit
 def _trace_of_inverse(blk):
     """tr((L Lᵀ)⁻¹) = ‖L⁻¹‖_F² for the 6 × 6 lower-triangular Cholesky factor L in ``blk`` (column by column of L⁻¹,
-    forward substitution)."""
+    forward substitution). Column c's entries x_r (r > c) are kept in ``blk``'s strict upper triangle, row c (which
+    nothing else reads: the factor and the solves use the lower one; every step refills it), x_c in a local: no
+    allocation per step."""
     total = 0.0
-    x = np.empty(6)
     for c in range(6):
-        for r in range(6):
-            if r < c:
-                x[r] = 0.0
-                continue
-            acc = 1.0 if r == c else 0.0
-            for k in range(c, r):
-                acc -= blk[r, k] * x[k]
-            x[r] = acc / blk[r, r]
-            total += x[r] * x[r]
+        xc = 1.0 / blk[c, c]
+        total += xc * xc
+        for r in range(c + 1, 6):
+            acc = 0.0 - blk[r, c] * xc
+            for k in range(c + 1, r):
+                acc -= blk[r, k] * blk[c, k]
+            x = acc / blk[r, r]
+            blk[c, r] = x
+            total += x * x
     return total
 
 

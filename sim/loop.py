@@ -356,13 +356,9 @@ class _Run:
                               np.zeros(plant.n_robots) if has_object else np.full(plant.n_robots, np.nan)),
         }
         body_ids = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in plant.drawn_bodies])
-        # the true grip forces read right after the physics step before a row where nothing can change what they
-        # read (mj_rnePostConstraint's inputs) until the row: no pieces, no step hooks
-        reads = (plant.scene.bind_grip_forces_true(d, m, true_forces),) if has_object else ()
-        early = self.settings.record_every if self.settings.record and not pieces and not hooks else 0
+        reads = (plant.scene.bind_grip_forces_true(d, m, true_forces),) if has_object else ()  # before each row
         self.record = Record(d, plant, layer, len(self.edges), sources,
-                             {"N": plant.n_robots, "Q": m.nq, "J": plant.layout.max_joints}, body_ids,
-                             reads=reads, early_every=early)
+                             {"N": plant.n_robots, "Q": m.nq, "J": plant.layout.max_joints}, body_ids, reads=reads)
         self.record_row, after_row, self.make_room = self.record.bind()
         self.physics = Physics(m, d, plant, layer, self.actuate, self.platform, after, after_row)
 
@@ -467,6 +463,8 @@ class _Run:
                             settings=self.settings, stop_reason=stop_reason, failed=STOP_REASONS[stop_reason],
                             joint_range=plant.joint_range, arm_qpos=plant.arm_qpos,
                             torque_limit=plant.layout.torque_limit, stop_message=message,
+                            # (a team of one joint count: the rows as they are; a gather would change the sums'
+                            # order, and the effort's last bits)
                             tau_columns=None if _one_joint_count(plant) else plant.layout.padded_columns)
         shapes = tuple(describe_body_shapes(self.model, plant.drawn_bodies))
         return SimResult(record=record, poses=poses, summary=summary, stop_reason=stop_reason,

@@ -153,10 +153,19 @@ class PlatformFollower:
         ``features`` (8,) (contiguous float64), through the compiled entry point (no per-call type dispatch)."""
         args = (pose, features, self.law, out)
         for name, a in zip(("pose", "features", "out"), (pose, features, out), strict=True):
-            if not (isinstance(a, np.ndarray) and a.dtype == np.float64 and a.ndim == 1 and a.flags.c_contiguous):
-                raise TypeError(f"PlatformFollower.bind: {name} must be a contiguous float64 vector; received "
-                                f"{type(a).__name__} {getattr(a, 'dtype', '')} {np.shape(a)}")
+            if problem := find_vector_problem(a):
+                raise TypeError(f"PlatformFollower.bind: {name} {problem}")
         return functools.partial(entry_point(follow, *args), *args)
+
+
+def find_vector_problem(a, size: int | None = None) -> str | None:
+    """Why ``a`` is not what the compiled law reads and writes — a contiguous float64 vector (of ``size`` entries)
+    — or None."""
+    if isinstance(a, np.ndarray) and a.dtype == np.float64 and a.ndim == 1 and a.flags.c_contiguous and \
+            (size is None or a.shape[0] == size):
+        return None
+    return (f"must be a contiguous float64 vector{'' if size is None else f' of {size}'}; received "
+            f"{type(a).__name__} {getattr(a, 'dtype', '')} {np.shape(a)}")
 
 
 _WARMED: list[bool] = []

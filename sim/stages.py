@@ -342,13 +342,8 @@ class Record:
     row's state."""
 
     def __init__(self, data: mujoco.MjData, plant: Plant, layer: ImpedanceLayer, n_edges: int,
-                 sources: dict, sizes: dict, body_ids: np.ndarray, reads: Sequence[Callable[[], None]] = (),
-                 early_every: int = 0) -> None:
-        """``reads``: calls that fill source arrays a row reads (e.g. the true grip forces), made before each row;
-        with ``early_every`` > 0 they are made instead right after the physics step before a step k with
-        k % ``early_every`` == 0 (MuJoCo's data is then in the cache: ~6 µs less per row for the true grip forces),
-        which gives the same numbers only if nothing changes what they read between the physics step and the row:
-        the caller asks for it only without pieces and step hooks."""
+                 sources: dict, sizes: dict, body_ids: np.ndarray, reads: Sequence[Callable[[], None]] = ()) -> None:
+        """``reads``: calls that fill source arrays a row reads (e.g. the true grip forces), made before each row."""
         if HISTORY_CHUNK <= CHECK_EVERY:
             raise ConfigError(f"HISTORY_CHUNK must exceed CHECK_EVERY ({CHECK_EVERY}: the chunk is renewed at the "
                               f"checks); received {HISTORY_CHUNK}")
@@ -357,7 +352,7 @@ class Record:
         self.hist = GrowingArray((6 * n_edges,), chunk=HISTORY_CHUNK)
         self.hist_true = GrowingArray((), chunk=HISTORY_CHUNK)
         self.body_ids = body_ids
-        self.reads, self.early_every = tuple(reads), int(early_every)
+        self.reads = tuple(reads)
 
     @property
     def written(self) -> int:
@@ -365,14 +360,13 @@ class Record:
         return self.layer.history_written
 
     def bind(self) -> tuple[StepFunction, StepFunction, Callable[[], None]]:
-        """(a row at step k, after physics step k: the poses of a row just written and the early reads, before the
-        checks every :data:`CHECK_EVERY` steps: room in the history for the next :data:`CHECK_EVERY` steps)."""
+        """(a row at step k, after physics step k: the poses of a row just written, before the checks every
+        :data:`CHECK_EVERY` steps: room in the history for the next :data:`CHECK_EVERY` steps)."""
         hist, hist_true, rows, layer = self.hist, self.hist_true, self.rows, self.layer
         qfrc_passive, axial_dof = self.data.qfrc_passive, self.plant.axial_dof
         xpos, xquat = self.data.xpos, self.data.xquat
-        reads, early = self.reads, self.early_every
+        reads = self.reads
         pending = False
-        read_for = -1  # the step whose state the reads hold (made early)
 
         def new_chunk() -> None:
             layer.bind_history(hist.new_chunk(), hist_true.new_chunk(), qfrc_passive, axial_dof)
@@ -386,21 +380,16 @@ class Record:
 
         def row(k: int) -> None:
             nonlocal pending
-            if read_for != k:
-                for read in reads:
-                    read()
+            for read in reads:
+                read()
             rows.append(k)
             pending = True
 
         def after_physics(k: int) -> None:  # the poses of the row just written (state t_k): mj_step's forward pass
-            nonlocal pending, read_for  # made them; and the next row's reads, if made early
+            nonlocal pending  # made them
             if pending:
                 rows.set_poses(xpos, xquat)
                 pending = False
-            if early and (k + 1) % early == 0:
-                for read in reads:
-                    read()
-                read_for = k + 1
 
         new_chunk()
         return row, after_physics, make_room
@@ -418,23 +407,23 @@ class Physics:
         self.actuate, self.platform, self.after_hooks, self.after_row = actuate, platform, after_hooks, after_row
 
     def bind(self) -> StepFunction:
-        """The stage's call. Without step hooks and with the torques and the command views of MuJoCo's ctrl, it is
-        ``mj_step`` and the row's poses only: the controller's Euler step is deferred to the next step's first
+        """The stage's call. Without step hooks the controller's Euler step is deferred to the next step's first
         compiled call (:meth:`~sim.impedance.ImpedanceLayer.defer_advance`; a hook reads ξ_d after it, so with
-        hooks it is done here)."""
+        hooks it is done here); with the torques and the command views of MuJoCo's ctrl as well, the call is
+        ``mj_step`` and the row's poses only."""
         m, d, ctrl = self.model, self.data, self.data.ctrl
         mj_step, advance, after_row = mujoco.mj_step, self.layer.advance, self.after_row
         arm_idx = None if self.actuate.ctrl_slice else self.plant.arm_actuators
         plat_idx = None if self.platform.ctrl_slice else self.plant.platform_actuators
         tau, cmd = self.actuate.applied, self.platform.applied
         after = tuple(self.after_hooks)
-        if arm_idx is None and plat_idx is None and not after:
+        if not after:
             self.layer.defer_advance()
-
-            def physics_only(k: int) -> None:
-                mj_step(m, d)
-                after_row(k)
-            return physics_only
+            if arm_idx is None and plat_idx is None:
+                def physics_only(k: int) -> None:
+                    mj_step(m, d)
+                    after_row(k)
+                return physics_only
 
         def physics(k: int) -> None:
             if arm_idx is not None:
@@ -442,8 +431,9 @@ class Physics:
             if plat_idx is not None:
                 ctrl[plat_idx] = cmd
             mj_step(m, d)
-            advance()
-            for call in after:
-                call(k)
+            if after:  # the hooks read ξ_d: its Euler step now, not deferred
+                advance()
+                for call in after:
+                    call(k)
             after_row(k)
         return physics
