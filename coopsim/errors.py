@@ -25,3 +25,35 @@ class DesignError(CoopsimError):
 
 class SimulationError(CoopsimError, RuntimeError):
     """A simulation stopped abnormally (NaN, MuJoCo warning, joint limit, tracking bound)."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the signal arrives (:func:`raise_on_sigterm`): it stops a run as Ctrl-C does — the loop
+    ends as ``interrupted`` and keeps its record — and the command exits with 128 + 15 = 143."""
+
+    EXIT_STATUS = 143
+
+
+def describe_interrupt(exc: BaseException) -> str:
+    """``interrupted (SIGTERM)`` for :class:`Terminated`, else ``interrupted (Ctrl-C)``."""
+    return "interrupted (SIGTERM)" if isinstance(exc, Terminated) else "interrupted (Ctrl-C)"
+
+
+def interrupt_exit_status(exc: BaseException) -> int:
+    """The exit status of a command stopped by ``exc``: 143 for SIGTERM, 130 for Ctrl-C."""
+    return Terminated.EXIT_STATUS if isinstance(exc, Terminated) else 130
+
+
+def raise_on_sigterm() -> None:
+    """From now on SIGTERM raises :class:`Terminated` in the main thread (a command's entry point calls it, so that
+    ``kill`` keeps a run's data as Ctrl-C does). Nothing happens outside the main thread."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+
+    def handle(signum, frame) -> None:
+        raise Terminated()
+
+    signal.signal(signal.SIGTERM, handle)

@@ -2,13 +2,16 @@
 
 Each sub-command is a module of :mod:`experiments` with a ``main(argv=None) -> int``; this dispatcher only picks the
 module, so ``coopsim design --help`` shows that script's own options. Exit status: the command's; 2 without a command
-or with an unknown one (the usage goes to stderr); 130 when a command is interrupted (Ctrl-C) without handling it.
+or with an unknown one (the usage goes to stderr); 130 when a command is interrupted (Ctrl-C) without handling it,
+143 for SIGTERM (which the console command turns into the same interrupt: a run keeps its record).
 """
 
 from __future__ import annotations
 
 import importlib
 import sys
+
+from coopsim.errors import describe_interrupt, interrupt_exit_status, raise_on_sigterm
 
 #: sub-command -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -45,12 +48,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"coopsim: unknown command {name!r}; expected one of {', '.join(COMMANDS)}\n", file=sys.stderr)
         print(_usage(), file=sys.stderr)
         return 2
+    if argv is None:  # the console command: SIGTERM stops it as Ctrl-C does, keeping what was recorded
+        raise_on_sigterm()
     module = importlib.import_module(COMMANDS[name][0])
     try:
         return int(module.main(rest) or 0)
-    except KeyboardInterrupt:  # a command that handles Ctrl-C itself returns 130 with its own message
-        print(f"\ncoopsim {name}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # a command that handles Ctrl-C itself returns 130 (143) with its own message
+        print(f"\ncoopsim {name}: {describe_interrupt(exc)}", file=sys.stderr)
+        return interrupt_exit_status(exc)
 
 
 if __name__ == "__main__":

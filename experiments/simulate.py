@@ -18,11 +18,17 @@ Exit status: 0 when the run ended normally (its duration, or settled at the goal
 scenario, a design file with missing keys or wrong shapes or for another number of robots, ``--ic`` out of range, an
 output folder that cannot be written), checked before the run starts; 3 when the run stopped abnormally (NaN/Inf, a
 MuJoCo warning, a joint limit, the tracking bound): the files are still written, with what was recorded up to the
-stop, and ``summary.json`` says why (``stop_reason``); 130 when interrupted (Ctrl-C): the run stops and its files
-are written with what was recorded, ``stop_reason`` ``interrupted``; 1 when the files could not be written. The keys
-of ``summary.json`` are documented in :mod:`sim.summary`; its ``provenance`` (the design's path and hashes, the
-scenario, the seed, the command, package versions, the git commit) in :mod:`experiments.provenance`;
-``provenance.json`` beside ``run.npz`` holds the same until ``run.npz`` carries it.
+stop, and ``summary.json`` says why (``stop_reason``, ``stop_message``, also printed); 130 when interrupted (Ctrl-C),
+143 on SIGTERM: the run stops and its files are written with what was recorded, ``stop_reason`` ``interrupted``; 1
+when the files could not be written. The keys of ``summary.json`` are documented in :mod:`sim.summary`; its
+``provenance`` (the design's path and hashes, the scenario, the seed, the command, package versions, the git commit)
+in :mod:`experiments.provenance`.
+
+The output folder: the run's record streams into ``DIR/run.partial/`` as it runs (:mod:`sim.record_stream`; memory
+stays bounded whatever ``--duration`` is); at the end ``run.npz``, ``run.rrd`` and ``summary.json`` are written, each
+atomically, ``summary.json`` last, and the stream removed. Other files in ``DIR`` are never touched; a previous run's
+own files are removed when the new run starts. A run killed outright (SIGKILL, out of memory) leaves
+``run.partial/``: ``sim.run_files.load_run_folder(DIR)`` and ``coopsim render DIR`` read it (marked partial).
 """
 
 from __future__ import annotations
@@ -34,7 +40,13 @@ import time
 from pathlib import Path
 
 from controller.registry import BUILT_IN
-from coopsim.errors import ConfigError
+from coopsim.errors import (
+    ConfigError,
+    Terminated,
+    describe_interrupt,
+    interrupt_exit_status,
+    raise_on_sigterm,
+)
 from coopsim.scenario import ALIASES, SCENARIOS, RunSettings, load_scenario
 from experiments.arguments import (
     check_output_dir,
@@ -48,8 +60,9 @@ from experiments.arguments import (
 )
 from experiments.provenance import build_provenance
 from experiments.threads import limit_blas_threads
-from sim.loop import GAINS, bound_run_memory, choose_controller, load_plant, run_simulation
-from sim.run_files import write_run
+from sim.loop import GAINS, choose_controller, estimate_record_bytes, load_plant, run_simulation
+from sim.record_stream import STREAM_DIR
+from sim.run_files import clear_run_files, write_run_in_place
 
 #: a run setting (RunSettings' field) → the flag that sets it (its messages name the field; the user typed the flag)
 _FLAGS = {"seed": "--seed", "duration": "--duration", "ramp_time": "--ramp", "record_every": "--record-every",
@@ -96,9 +109,6 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=None,
                    help="output directory (default results/simulate/<scenario>-<gain>-ic<ic>)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
-    p.add_argument("--allow-large-record", action="store_true",
-                   help="run even when the record may need more memory than the machine has available now (see "
-                        "the bound printed before the run)")
     p.add_argument("--spawn", action="store_true", help="also stream the recording to a rerun viewer started for it")
     return p
 
@@ -107,10 +117,12 @@ class _Progress:
     """A one-line progress display on stderr (rewritten in place on a terminal, a few lines otherwise)."""
 
     def __init__(self, label: str, duration: float) -> None:
-        self.label, self.duration, self.t0, self.last = label, duration, time.perf_counter(), -1.0
+        self.label, self.duration, self.t0, self.last = label, duration, None, -1.0
         self.tty = sys.stderr.isatty()
 
     def __call__(self, fraction: float) -> None:
+        if self.t0 is None:  # the loop's first call: its real-time factor is the summary's (the loop's own time)
+            self.t0 = time.perf_counter()
         if not self.tty and fraction - self.last < 0.25 and fraction < 1.0:
             return
         self.last = fraction
@@ -143,44 +155,32 @@ def _label_of(choice) -> str:
     return name.rpartition(":")[2] if ":" in name else name
 
 
-LARGE_RECORD = 1 << 30
-"""A run whose record may exceed this [bytes] says so before it starts."""
+def warn_if_disk_short(out: Path, need: int) -> None:
+    """Say up front when a run that lasts its whole duration would need more disk than ``out``'s file system has
+    free now (its record streams into ``out`` as it goes; a run that settles early takes only what it did)."""
+    import shutil
 
-
-def _available_memory() -> int | None:
-    """MemAvailable of /proc/meminfo [bytes] (None where there is none)."""
+    probe = out
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
     try:
-        with open("/proc/meminfo") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
+        free = shutil.disk_usage(probe).free
     except OSError:
-        return None
-    return None
-
-
-def _check_memory(bound: int, args) -> None:
-    """Say the record's memory bound up front when it is large; refuse one beyond the memory available now unless
-    ``--allow-large-record`` (the record grows as the run goes: a run that settles early holds only what it did)."""
-    if bound < LARGE_RECORD:
         return
-    available = _available_memory()
-    gib = bound / (1 << 30)
-    hint = "a coarser --record-every or a shorter --duration makes it smaller"
-    if available is not None and bound > available and not args.allow_large_record:
-        raise ConfigError(f"--duration {args.duration}: the record of a run that does not settle may need up to "
-                          f"{gib:.1f} GiB (twice that while it is written), more than the {available / (1 << 30):.1f} "
-                          f"GiB available; {hint}, or --allow-large-record runs it anyway")
-    print(f"coopsim simulate: the record may need up to {gib:.1f} GiB if the run does not settle ({hint})",
-          file=sys.stderr)
+    if need > free:
+        print(f"coopsim simulate: a run that lasts its whole --duration would write about {need / (1 << 30):.1f} GiB "
+              f"into {out}, more than the {free / (1 << 30):.1f} GiB free there; it stops with stop_reason "
+              "write_error when the disk is full, keeping what was written (a coarser --record-every or a shorter "
+              "--duration needs less)", file=sys.stderr)
 
 
 def write_run_with_provenance(out: Path, result, provenance: dict, *, design_hash: str | None = None,
                               spawn: bool = False) -> None:
-    """Write the run as one unit (:func:`sim.run_files.write_run`) with its provenance in ``summary.json`` (key
-    ``provenance``) and in ``run.npz`` (its ``metadata``, read back by ``sim.record.load_run_metadata``)."""
+    """Write the run's files into ``out`` (:func:`sim.run_files.write_run_in_place`: only its own files, other files
+    in the folder untouched) with its provenance in ``summary.json`` (key ``provenance``) and in ``run.npz`` (its
+    ``metadata``, read back by ``sim.record.load_run_metadata``)."""
     result = dataclasses.replace(result, summary={**result.summary, "provenance": provenance})
-    write_run(out, result, design_hash=design_hash, metadata=provenance, spawn=spawn)
+    write_run_in_place(out, result, design_hash=design_hash, metadata=provenance, spawn=spawn)
 
 
 def _obtain_design(args, scenario):
@@ -226,7 +226,6 @@ def main(argv: list[str] | None = None) -> int:
         out = args.out or Path("results/simulate") / f"{scenario.name}-{gain}-ic{ic}"
         check_output_dir(out, "--out" if args.out is not None else "the output directory")
         plant = load_plant(scenario.team)  # the scene first: a grip point out of reach fails before any design
-        _check_memory(bound_run_memory(plant, len(scenario.rigid_edges), settings), args)
         design, design_path = _obtain_design(args, scenario)
         if isinstance(choice, str):
             with naming_flag(f"--gain {gain}"):
@@ -236,16 +235,19 @@ def main(argv: list[str] | None = None) -> int:
                               f"{design.x0.shape[0]} (0..{design.x0.shape[0] - 1})")
         label = f"{scenario.name}/{gain}/ic{ic}"
         progress = None if args.quiet else _Progress(label, settings.duration)
+        with naming_flag(f"--out {out}" if args.out is not None else f"the output directory {out}"):
+            clear_run_files(out)  # a previous run's own files: the folder never mixes two runs
+        warn_if_disk_short(out, estimate_record_bytes(plant, len(scenario.rigid_edges), settings))
         with naming_flag(f"--controller {args.controller}" if args.controller is not None else "the controller"):
             result = run_simulation(design, dataclasses.replace(scenario, run=settings), controller=choice, ic=ic,
-                                    progress=progress, plant=plant)
+                                    progress=progress, plant=plant, stream=out / STREAM_DIR)
     except ConfigError as exc:
         print(f"\ncoopsim simulate: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:  # before the run, or a loop that does not return its record on Ctrl-C
-        print(f"\ncoopsim simulate: interrupted before a record was returned; nothing written"
+    except KeyboardInterrupt as exc:  # before the run, or a loop that does not return its record on Ctrl-C
+        print(f"\ncoopsim simulate: {describe_interrupt(exc)} before a record was returned; nothing written"
               f"{'' if out is None else f' to {out}'}", file=sys.stderr)
-        return 130
+        return interrupt_exit_status(exc)
     if progress is not None and progress.tty:
         print(file=sys.stderr)
     provenance = build_provenance(design_path=design_path, design_hash=design.config_hash, scenario=scenario.name,
@@ -254,28 +256,35 @@ def main(argv: list[str] | None = None) -> int:
     try:
         write_run_with_provenance(out, result, provenance, design_hash=design.config_hash or None, spawn=args.spawn)
     except OSError as exc:
-        print(f"coopsim simulate: cannot write the run into {out}: {describe_os_error(exc)}", file=sys.stderr)
+        print(f"coopsim simulate: cannot write the run into {out}: {describe_os_error(exc)}; its record so far "
+              f"stays readable in {out / STREAM_DIR}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print(f"\ncoopsim simulate: interrupted while writing {out}", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        print(f"\ncoopsim simulate: {describe_interrupt(exc)} while writing {out}; its record stays readable in "
+              f"{out / STREAM_DIR}", file=sys.stderr)
+        return interrupt_exit_status(exc)
     s = result.summary
-    force = (f"peak |axial force| {s['peak_axial_force']:.2f} N, RMS {s['rms_axial_force']:.2f} N"
+    def fmt(value, scale: float = 1.0, digits: int = 2) -> str:  # a figure, or "n/a" for a run without one
+        return "n/a" if value is None else f"{scale * value:.{digits}f}"
+
+    force = (f"peak |axial force| {fmt(s['peak_axial_force'])} N, RMS {fmt(s['rms_axial_force'])} N"
              if s["has_object"] else "no object")
+    goal_error = max(s["final_goal_error"]) if s["final_goal_error"] else None
     print(f"{label}: {result.stop_reason} after {s['sim_time']:.2f} s simulated in {s['wall_time']:.1f} s "
-          f"({s['real_time_factor']:.1f}x real time); {force}; max formation error "
-          f"{1000 * s['max_formation_error']:.1f} mm; final goal error "
-          f"{max(s['final_goal_error'] or [float('nan')]) * 100:.1f} cm -> {out}")
+          f"({fmt(s['real_time_factor'], digits=1)}x real time); {force}; max formation error "
+          f"{fmt(s['max_formation_error'], 1000, 1)} mm; final goal error {fmt(goal_error, 100, 1)} cm -> {out}")
     if result.stop_reason == INTERRUPTED:
-        print(f"coopsim simulate: interrupted; the files hold what was recorded up to t = {s['sim_time']:.3f} s",
-              file=sys.stderr)
-        return 130
+        print(f"coopsim simulate: {result.stop_message or 'interrupted'}; the files hold what was recorded up to t = "
+              f"{s['sim_time']:.3f} s", file=sys.stderr)
+        return Terminated.EXIT_STATUS if "SIGTERM" in result.stop_message else 130
     if result.failed:
-        print(f"coopsim simulate: the run stopped abnormally ({result.stop_reason}); the files hold what was recorded "
-              f"up to t = {s['sim_time']:.3f} s", file=sys.stderr)
+        why = f": {result.stop_message}" if result.stop_message else ""
+        print(f"coopsim simulate: the run stopped abnormally ({result.stop_reason}){why}; the files hold what was "
+              f"recorded up to t = {s['sim_time']:.3f} s", file=sys.stderr)
         return 3
     return 0
 
 
 if __name__ == "__main__":
+    raise_on_sigterm()
     sys.exit(main())

@@ -29,9 +29,11 @@ import copy
 import dataclasses
 import functools
 import math
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -40,19 +42,19 @@ import numpy as np
 from controller.io import select_gain
 from controller.registry import LINEAR_GAINS, ControllerSpec, check_controller
 from controller.team import LinearGainController, TeamController, TeamDescription, compute_update_period
-from coopsim.errors import ConfigError
+from coopsim.errors import ConfigError, describe_interrupt
 from coopsim.scenario import RunSettings, Scenario, load_scenario
 from models.layout import SceneLayout
 from sim.design_check import check_design, initial_offset
-from sim.forces import compute_edge_axial_force
 from sim.frame_map import fit_frame_map
 from sim.impedance import ImpedanceLayer, SingularArmError, contiguous_slice
 from sim.imperfections import ControlKnowledge, RunContext, build_pieces
 from sim.plant import Plant, build_plant
 from sim.platform import PlatformFollower, PlatformHome, compute_heading_weights
 from sim.record import BodyPoses, describe_body_shapes
+from sim.record_stream import StreamWriter, read_stream
 from sim.scene import load_scene
-from sim.schema import RECORD_FIELDS, SAMPLED_FIELDS, RecordInputs, RunRecord, field_shape
+from sim.schema import SAMPLED_FIELDS, RunRecord, assemble_record, field_shape
 from sim.stages import (
     CHECK_EVERY,
     HISTORY_CHUNK,
@@ -83,7 +85,8 @@ STOP_REASONS = {
     "singular_arm": True,  # a non-redundant arm's grip-point Jacobian came near a singularity: σ_min(J) < MIN_SINGULAR_VALUE
     "controller_error": True,  # the team controller raised, or returned a wrong shape or non-finite numbers
     "safety_stop": True,  # a safety monitor (imperfections.safety) stopped the team: STOP 0, then the run ended
-    "interrupted": True,  # Ctrl-C (KeyboardInterrupt): the data up to the interrupt is kept
+    "interrupted": True,  # Ctrl-C or SIGTERM (KeyboardInterrupt): the data up to the interrupt is kept
+    "write_error": True,  # the streamed record could not be written (a full disk): what is on disk is kept
 }
 
 
@@ -113,11 +116,11 @@ class SimResult:
         return STOP_REASONS[self.stop_reason]
 
 
-def bound_run_memory(plant: Plant, n_edges: int, settings: RunSettings) -> int:
-    """The most memory a run's record may take if it runs its whole ``duration`` [bytes]: the per-step edge series
-    (6 E + 1 floats per step) and a row every ``record_every`` steps (the sampled fields of :mod:`sim.schema` and
-    the bodies' poses), growing in chunks as the run goes (a run that settles early holds only what it did); the
-    record made from them after the loop needs about as much again."""
+def estimate_record_bytes(plant: Plant, n_edges: int, settings: RunSettings) -> int:
+    """The size of a run's record if it runs its whole ``duration`` [bytes]: the per-step edge series (6 E + 1
+    floats per step) and a row every ``record_every`` steps (the sampled fields of :mod:`sim.schema` and the bodies'
+    poses). A streamed run (``run_simulation(stream=...)``) puts about this much on disk and holds one chunk of each
+    table in memory; a run that settles early takes only what it did."""
     sizes = {"T": 1, "N": plant.n_robots, "E": n_edges, "Q": plant.model.nq, "J": plant.layout.max_joints}
     row = 1 + sum(int(np.prod(field_shape(f, sizes))) for f in SAMPLED_FIELDS) + 7 * plant.model.nbody
     steps = int(round(settings.duration / float(plant.model.opt.timestep))) + 1
@@ -187,7 +190,7 @@ class RunState:
 
 def run_simulation(design: Any, scenario: Scenario, *, controller: Any = None, gain: str | None = None, ic: int = 0,
                    hooks: tuple = (), progress: Callable[[float], None] | None = None, plant: Plant | None = None,
-                   **settings: Any) -> SimResult:
+                   stream: str | Path | None = None, **settings: Any) -> SimResult:
     """Run a team controller in ``scenario``'s scene from ``design.x0[ic]``.
 
     The controller: ``gain`` — a gain of the design by name (``relaxed``, ``lqr``, ``decentralised``: u = −K (x −
@@ -202,8 +205,13 @@ def run_simulation(design: Any, scenario: Scenario, *, controller: Any = None, g
     with a ``before_step(k, state)`` and/or ``after_step(k, state)`` method (``state``: a :class:`RunState`), called
     around each physics step after the imperfections' own (dm_control's before_step / after_step; a live viewer is
     one: ``coopsim view``); a hook that raises KeyboardInterrupt ends the run as ``interrupted``. ``progress`` is
-    called with the fraction of ``duration`` done, about 100 times. Bad input raises :class:`ConfigError`; failures
-    in the run are reported through ``stop_reason`` with the data so far.
+    called with the fraction of ``duration`` done, about 100 times. ``stream``: a folder (made if missing; by
+    convention ``<run folder>/run.partial``, :data:`sim.record_stream.STREAM_DIR`) that receives the record while
+    the run goes (:mod:`sim.record_stream`: memory stays bounded whatever the duration, and a killed run leaves its
+    rows up to the last second on disk); the SimResult is read back from it, bit-identical to an in-memory run's;
+    the folder stays until the caller removes it (:func:`sim.run_files.write_run_in_place` does, once the run's
+    files are written). Bad input raises :class:`ConfigError`; failures in the run are reported through
+    ``stop_reason`` with the data so far.
     """
     if not isinstance(scenario, Scenario):
         raise ConfigError(f"run_simulation: expected a coopsim.scenario.Scenario (load_scenario(name) gives one); "
@@ -221,7 +229,7 @@ def run_simulation(design: Any, scenario: Scenario, *, controller: Any = None, g
     elif plant.n_robots != scenario.n_robots:
         raise ConfigError(f"plant: {plant.n_robots} robots, but scenario {scenario.name!r} has {scenario.n_robots}")
     check_design(design, plant.n_robots, int(ic))
-    return _Run(design, scenario, run, choice, int(ic), plant, tuple(hooks)).execute(progress)
+    return _Run(design, scenario, run, choice, int(ic), plant, tuple(hooks), stream).execute(progress)
 
 
 def choose_controller(scenario: Scenario, controller: Any = None, gain: str | None = None) -> str | ControllerSpec \
@@ -253,7 +261,7 @@ class _Run:
     """One run: :meth:`__init__` builds the run's model, data, controller and stages; :meth:`execute` is the loop."""
 
     def __init__(self, design: Any, scenario: Scenario, settings: RunSettings, choice: Any, ic: int, plant: Plant,
-                 hooks: tuple) -> None:
+                 hooks: tuple, stream: str | Path | None = None) -> None:
         self.scenario, self.settings, self.ic, self.plant = scenario, settings, ic, plant
         self.model = m = copy.copy(plant.model)  # this run's options (and imperfections), not the shared plant's
         imp = scenario.imperfections
@@ -295,7 +303,7 @@ class _Run:
         self.gain = ctrl.name
         try:
             ctrl.reset(team)
-        except Exception as exc:  # the user's code: refused before the run, with its name
+        except (Exception, SystemExit) as exc:  # the user's code: refused before the run, with its name
             raise ConfigError(f"controller {ctrl.name!r}: reset(team) raised {type(exc).__name__}: {exc}") from exc
         # a linear gain run every step is compiled into the impedance map (the designed gains' path); any other
         # controller writes the layer's external input at its rate (sim.stages.Control)
@@ -308,7 +316,7 @@ class _Run:
             input="gain" if self.compiled else "external")
         self.follower = PlatformFollower(home, gain=settings.platform_gain)
         self.n_steps = int(round(settings.duration / self.dt))
-        self._build_stages(hooks)
+        self._build_stages(hooks, stream)
 
     @staticmethod
     def _build_controller(design: Any, choice: Any, fmap) -> TeamController:
@@ -321,7 +329,7 @@ class _Run:
             return choice.build(gains)
         return choice
 
-    def _build_stages(self, hooks: tuple) -> None:
+    def _build_stages(self, hooks: tuple, stream: str | Path | None) -> None:
         """The step's stages (:mod:`sim.stages`) with their pieces, and the record's sources."""
         m, d, plant, layer, pieces = self.model, self.data, self.plant, self.layer, self.pieces
         state = RunState(m, d, layer, plant, self.dt, self.edges, self.rng)
@@ -357,10 +365,29 @@ class _Run:
         }
         body_ids = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in plant.drawn_bodies])
         reads = (plant.scene.bind_grip_forces_true(d, m, true_forces),) if has_object else ()  # before each row
-        self.record = Record(d, plant, layer, len(self.edges), sources,
-                             {"N": plant.n_robots, "Q": m.nq, "J": plant.layout.max_joints}, body_ids, reads=reads)
+        sizes = {"N": plant.n_robots, "Q": m.nq, "J": plant.layout.max_joints}
+        writer = None if stream is None else StreamWriter(stream, self._describe_stream(sizes, body_ids))
+        self.record = Record(d, plant, layer, len(self.edges), sources, sizes, body_ids, reads=reads, stream=writer)
         self.record_row, after_row, self.make_room = self.record.bind()
         self.physics = Physics(m, d, plant, layer, self.actuate, self.platform, after, after_row)
+
+    def _describe_stream(self, sizes: dict, body_ids: np.ndarray) -> dict:
+        """What ``stream.json`` holds (:mod:`sim.record_stream`): how to read the tables back into a record, and what
+        the run is."""
+        plant = self.plant
+        shapes = {f.name: list(field_shape(f, {**sizes, "T": 0})[1:]) for f in SAMPLED_FIELDS}
+        return {
+            "status": "running", "pid": os.getpid(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            "scene": self.scenario.name, "gain": self.gain, "ic": self.ic, "seed": int(self.settings.seed),
+            "settings": dataclasses.asdict(self.settings), "scene_file": str(plant.scene.path),
+            "sizes": {**sizes, "E": len(self.edges)}, "nbody": int(self.model.nbody), "shapes": shapes,
+            "dt": self.dt, "edges": self.edges.tolist(), "bar": plant.axial_dof >= 0,
+            "has_object": plant.scene.ids.object_body_id is not None,
+            "platform_qpos": np.asarray(plant.platform_qpos).tolist(),
+            "carried_mass": np.asarray(self.layer.carried_mass, float).tolist(),
+            "body_ids": np.asarray(body_ids).tolist(), "drawn_bodies": list(plant.drawn_bodies),
+            "goal": self.goal.tolist(),
+        }
 
     def execute(self, progress: Callable[[float], None] | None) -> SimResult:
         """The loop over the stages (see the module docstring); Ctrl-C ends it as ``interrupted`` with the data so
@@ -383,7 +410,7 @@ class _Run:
                 for stage in before_record:
                     stage(k)
                 if k % CHECK_EVERY == 0:
-                    make_room()
+                    make_room(k)
                     found = monitor(k)
                     if found is not None:
                         stop_reason, message = found, self.monitor.message
@@ -408,8 +435,12 @@ class _Run:
             near = "singular_arm" if isinstance(exc, SingularArmError) else "singular"
             stop_reason = "mujoco_warning" if warnings.any() else near
             message = str(exc)
-        except KeyboardInterrupt:
-            stop_reason, message = "interrupted", "interrupted (Ctrl-C)"
+        except KeyboardInterrupt as exc:
+            stop_reason, message = "interrupted", describe_interrupt(exc)
+        except OSError as exc:  # the stream's write failed (a full disk): what is on disk stays readable
+            if self.record.stream is None:
+                raise
+            stop_reason, message = "write_error", f"writing the record to {self.record.stream.folder} failed: {exc}"
         wall = time.perf_counter() - wall0
         if stop_reason == "settled":  # it ended after a physics step: its deferred advance, as the step would have
             self.layer.complete_advance()
@@ -430,18 +461,19 @@ class _Run:
         # interrupt (which may come anywhere in a step) keeps what was written
         n_done = {"duration": k + 1, "settled": k + 1, "interrupted": written}.get(stop_reason, k)
         n_done = min(n_done, written)
-        h = rec.hist.view(max(n_done, 1)).reshape(-1, n_edges, 6)
-        dist = np.linalg.norm(h[:, :, 3:], axis=2)
-        f_axial = compute_edge_axial_force(h[:, :, :3], h[:, :, 3:])
-        f_true = -rec.hist_true.view(max(n_done, 1))
-        rest = dist[0].copy()
-        rows = rec.rows.arrays()
-        inputs = RecordInputs(rows=rows, ks=rows["k"], dt=self.dt, f_axial=f_axial, distance=dist,
-                              bar_spring=f_true if plant.axial_dof >= 0 else None, edges=self.edges,
-                              platform_qpos=plant.platform_qpos, carried_mass=layer.carried_mass)
-        values = {f.name: rows[f.name] if f.sampled else f.derive(inputs) for f in RECORD_FIELDS}
-        record = RunRecord(**values, edges=self.edges, rest_length=rest)
-        pos, quat = rec.rows.poses()
+        try:
+            rows, hist, spring, pos, quat = rec.collect(n_done)
+        except OSError as exc:  # the last flush failed: the record as far as it is on disk
+            stop_reason, message = "write_error", f"writing the record to {rec.stream.folder} failed: {exc}"
+            back = read_stream(rec.stream.folder)
+            rows, hist, spring, pos, quat = back.rows, back.edges[:n_done], back.bar_spring[:n_done], back.xpos, \
+                back.xquat
+            if not len(hist):
+                hist, spring = np.full((1, 6 * n_edges), np.nan), np.full(1, np.nan)
+        record, f_axial, dist, f_true = assemble_record(
+            rows, hist, spring, dt=self.dt, edges=self.edges, bar=plant.axial_dof >= 0,
+            platform_qpos=plant.platform_qpos, carried_mass=layer.carried_mass)
+        rest = record.rest_length
         body_ids = rec.body_ids
         poses = BodyPoses(t=record.t.copy(), names=plant.drawn_bodies, xpos=pos[:, body_ids], xquat=quat[:, body_ids])
         # the truth along the edges: the bar's spring at every step; otherwise the grips' true forces, at the rows
@@ -473,6 +505,5 @@ class _Run:
                          stop_message=message)
 
 
-__all__ = ["CHECK_EVERY", "GAINS", "HISTORY_CHUNK", "STOP_REASONS", "RunState", "SimResult", "bound_run_memory",
-           "load_plant",
-           "run_simulation"]
+__all__ = ["CHECK_EVERY", "GAINS", "HISTORY_CHUNK", "STOP_REASONS", "RunState", "SimResult", "estimate_record_bytes",
+           "load_plant", "run_simulation"]

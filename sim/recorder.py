@@ -30,6 +30,9 @@ class GrowingArray:
         self._cur: np.ndarray | None = None
         self._i = self.chunk  # index into the current chunk (full: a new one is needed)
         self.rows = 0
+        self.taken = 0
+        """Rows handed over by :meth:`take` (to a stream on disk) so far."""
+        self._base = 0  # rows in the chunks dropped after :meth:`take` (they are on disk)
 
     def next_row(self) -> np.ndarray:
         """The next row (a view into the current chunk) to write into; counts it as written."""
@@ -73,18 +76,36 @@ class GrowingArray:
         self._i += 1
         self.rows += 1
 
+    def take(self, upto: int) -> np.ndarray:
+        """Rows [:attr:`taken`, ``upto``) as one array (a copy) for a stream on disk, counted as taken; the chunks
+        wholly taken before the current one are dropped (memory holds at most the current chunk and what is not
+        taken yet). After a take, :meth:`view` is no longer whole: read the record back from the stream."""
+        start, stop, pos, parts = self.taken - self._base, int(upto) - self._base, 0, []
+        if stop < start:
+            raise ValueError(f"take: upto must be >= the rows taken ({self.taken}); received {upto}")
+        for c in self._chunks:
+            lo, hi = max(start - pos, 0), min(stop - pos, len(c))
+            if lo < hi:
+                parts.append(c[lo:hi])
+            pos += len(c)
+        if pos < stop:
+            raise ValueError(f"take: upto {upto} is beyond the {self._base + pos} rows held")
+        out = np.concatenate(parts) if len(parts) > 1 else parts[0].copy() if parts else \
+            np.zeros((0, *self.shape), self.dtype)
+        self.taken = int(upto)
+        while len(self._chunks) > 1 and self._base + len(self._chunks[0]) <= self.taken:
+            self._base += len(self._chunks.pop(0))
+        return out
+
     def view(self, rows: int | None = None) -> np.ndarray:
         """The first ``rows`` rows written (default all) as one array (a copy)."""
+        if self._base:
+            raise ValueError("view: rows were handed to a stream and dropped (GrowingArray.take); read the stream")
         rows = self.rows if rows is None else min(int(rows), sum(len(c) for c in self._chunks))
         if not self._chunks:
             return np.full((0, *self.shape), self.fill, dtype=self.dtype)
         out = np.concatenate(self._chunks) if len(self._chunks) > 1 else self._chunks[0]
         return out[:rows].copy()
-
-    @property
-    def n_chunks(self) -> int:
-        """Chunks allocated so far."""
-        return len(self._chunks)
 
     @property
     def nbytes(self) -> int:
@@ -243,6 +264,17 @@ class RowBuffer:
                if name != "k"}
         out["k"] = rows[:, 0].astype(int)
         return out
+
+    def flush(self, stream) -> None:
+        """Hand the rows written since the last flush, and the poses set since, to ``stream`` (a
+        :class:`sim.record_stream.StreamWriter`); the chunks wholly on disk are dropped."""
+        if self.buffer.taken < self.count:
+            rows = self.buffer.take(self.count)
+            stream.append("rows", {name: rows[:, 0] if name == "k" else rows[:, sl]
+                                   for name, sl in self.slices.items()})
+        n = self.pos.rows
+        if self.pos.taken < n:
+            stream.append("poses", {"xpos": self.pos.take(n), "xquat": self.quat.take(n)})
 
     def poses(self) -> tuple[np.ndarray, np.ndarray]:
         self._pad_poses(self.count)

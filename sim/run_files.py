@@ -1,14 +1,32 @@
-"""A run's folder: ``run.npz``, the rerun recording and ``summary.json``, written as one unit."""
+"""A run's folder: ``run.npz``, the rerun recording and ``summary.json`` — and, while the run goes (or after it was
+killed), its streamed record ``run.partial/`` (:mod:`sim.record_stream`).
+
+Two ways to write it: :func:`write_run` replaces a folder that is the run's own (a sweep's ``runs/<name>/``) whole;
+:func:`write_run_in_place` writes into a folder that may hold other files (``coopsim simulate --out DIR``): only the
+run's own files (:data:`RUN_FILES`) are replaced, each atomically, ``summary.json`` last (it marks the run complete),
+then the stream is removed. :func:`clear_run_files` removes a previous run's own files before a new run streams into
+the folder, so the folder never mixes two runs. :func:`load_run_folder` reads either a complete folder or the stream
+of a run that never finished (a kill), marked partial.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from coopsim.atomic import atomic_directory, write_json_atomic
-from sim.record import BodyPoses, save_run_npz, write_run_rrd
+from coopsim.errors import ConfigError
+from sim.record import BodyPoses, load_run_npz, save_run_npz, write_run_rrd
+from sim.record_stream import STREAM_DIR, read_stream, remove_stream
+from sim.schema import RunRecord, assemble_record
+
+RUN_FILES = ("summary.json", "run.npz", "run.rrd", "provenance.json")
+"""A run folder's own files (``summary.json`` first: removed first, written last; ``provenance.json``: an earlier
+version's, removed with the rest)."""
 
 
 def write_run(out_dir: str | Path, result, *, rrd_name: str = "run.rrd", pose_stride: int = 4,
@@ -55,8 +73,9 @@ def write_run_files(out: Path, result, *, rrd_name: str = "run.rrd", pose_stride
                     "imperfections": ", ".join(s.get("imperfections") or []) or "none",
                     "stop": f"{result.stop_reason} at t = {s['sim_time']:.2f} s",
                     "peak / RMS force along the edges (sensors) [N]":
-                        f"{s['peak_axial_force']:.3g} / {s['rms_axial_force']:.3g}" if s["has_object"] else
-                        "no object",
+                        f"{s['peak_axial_force']:.3g} / {s['rms_axial_force']:.3g}"
+                        if s["has_object"] and s["peak_axial_force"] is not None else
+                        "no object" if not s["has_object"] else "no step taken",
                     "time to within 1 cm of the goal [s]": s.get("time_to_goal")}
         t0 = float(result.record.t[0]) if result.record.t.size else 0.0
         events = [(t0, "INFO", f"start: gain {gain} from initial condition {ic}")]
@@ -75,3 +94,75 @@ def write_run_files(out: Path, result, *, rrd_name: str = "run.rrd", pose_stride
                       overlay_stride=pose_stride)
     write_json_atomic(out / "summary.json", {**s, "scene_file": None if scene_file is None else str(scene_file),
                                              "recording_id": recording_id})
+
+
+def clear_run_files(out: str | Path) -> None:
+    """Remove a previous run's own files from ``out`` (:data:`RUN_FILES` and a stream ``run.partial/``), nothing
+    else; ``summary.json`` first, so that an interrupted clear never leaves a folder that looks complete."""
+    out = Path(out)
+    for name in RUN_FILES:
+        (out / name).unlink(missing_ok=True)
+    remove_stream(out / STREAM_DIR)
+
+
+def write_run_in_place(out_dir: str | Path, result, **options) -> None:
+    """Write a run's files (:func:`write_run_files`, the same ``options``) into ``out_dir`` — made if missing — next
+    to whatever else it holds: each of the run's files replaced atomically, ``summary.json`` last, then the streamed
+    record ``run.partial/`` removed (the run is complete on disk). Files the run does not write are never touched."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    write_run_files(out, result, **options)
+    remove_stream(out / STREAM_DIR)
+
+
+@dataclass(frozen=True)
+class LoadedRun:
+    """A run folder read back: its ``record`` and body ``poses``; ``summary`` (``summary.json``; for a partial run
+    what the stream says of it); ``partial``: True when the run never finished writing its files (killed: the rows
+    up to its last flush, read from ``run.partial/``)."""
+
+    record: RunRecord
+    poses: BodyPoses | None
+    summary: dict
+    partial: bool
+
+
+def load_run_folder(run_dir: str | Path) -> LoadedRun:
+    """Read a run folder: ``run.npz`` and ``summary.json`` when the run completed; else its streamed record
+    ``run.partial/`` (a run killed before its files were written: SIGKILL, an OOM kill, a second Ctrl-C), marked
+    ``partial`` with ``summary["stop_reason"] == "killed"``. :class:`ConfigError` when the folder holds neither."""
+    run_dir = Path(run_dir)
+    summary_path, npz = run_dir / "summary.json", run_dir / "run.npz"
+    if summary_path.is_file() and npz.is_file():
+        summary = json.loads(summary_path.read_text())
+        return LoadedRun(record=load_run_npz(npz), poses=None, summary=summary, partial=False)
+    if not (run_dir / STREAM_DIR).is_dir():
+        raise ConfigError(f"{run_dir} holds no run: neither run.npz with summary.json (a finished run) nor "
+                          f"{STREAM_DIR}/ (a run that was stopped before its files were written)")
+    return load_streamed_run(run_dir / STREAM_DIR)
+
+
+def load_streamed_run(folder: str | Path) -> LoadedRun:
+    """The record of a streamed run (``run.partial/``, :mod:`sim.record_stream`) with its poses, marked partial:
+    every row whose step is on disk (a killed run loses at most the last :data:`~sim.record_stream.FLUSH_STEPS`
+    steps)."""
+    back = read_stream(folder)
+    meta = back.meta
+    n_edges = int(meta["sizes"]["E"])
+    hist, spring = back.edges, back.bar_spring
+    if not len(hist):
+        hist, spring = np.full((1, 6 * n_edges), np.nan), np.full(1, np.nan)
+    record, *_ = assemble_record(back.rows, hist, spring, dt=float(meta["dt"]),
+                                 edges=np.asarray(meta["edges"], int).reshape(-1, 2), bar=bool(meta["bar"]),
+                                 platform_qpos=np.asarray(meta["platform_qpos"], int),
+                                 carried_mass=np.asarray(meta["carried_mass"], float))
+    ids = np.asarray(meta["body_ids"], int)
+    poses = BodyPoses(t=record.t.copy(), names=tuple(meta["drawn_bodies"]), xpos=back.xpos[:, ids],
+                      xquat=back.xquat[:, ids])
+    sim_time = float(record.t[-1]) if record.t.size else 0.0
+    summary = {"scene": meta["scene"], "gain": meta["gain"], "ic": meta["ic"], "seed": meta["seed"],
+               "stop_reason": "killed", "failed": True, "partial": True, "sim_time": sim_time,
+               "stop_message": f"the run stopped before its files were written; its rows up to t = {sim_time:.3f} s "
+                               f"were read from {folder}", "scene_file": meta.get("scene_file"),
+               "has_object": meta.get("has_object"), "goal": meta.get("goal")}
+    return LoadedRun(record=record, poses=poses, summary=summary, partial=True)

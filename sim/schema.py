@@ -180,6 +180,26 @@ RunRecord = dataclasses.make_dataclass(
 )
 
 
+def assemble_record(rows: Mapping[str, np.ndarray], hist: np.ndarray, spring: np.ndarray, *, dt: float,
+                    edges: np.ndarray, bar: bool, platform_qpos: np.ndarray, carried_mass: np.ndarray,
+                    ) -> tuple[RunRecord, np.ndarray, np.ndarray, np.ndarray]:
+    """A run's :class:`RunRecord` from what the loop kept: the sampled ``rows`` (field → (T, ...), ``k`` the steps),
+    the per-step ``hist`` (S, 6 E: each edge's force difference f*_j − f*_i [N] and vector ξ_j − ξ_i [m]) and the
+    bar's axial spring ``spring`` (S,) [N] as −qfrc_passive (used when ``bar``). Returns (record, the axial force
+    along each edge at every step (S, E) [N], each edge's length at every step (S, E) [m], the true axial force at
+    every step (S,) [N]); the rest length is each edge's length at the first step."""
+    edges = np.asarray(edges)
+    h = hist.reshape(-1, len(edges), 6)
+    dist = np.linalg.norm(h[:, :, 3:], axis=2)
+    f_axial = compute_edge_axial_force(h[:, :, :3], h[:, :, 3:])
+    f_true = -spring
+    inputs = RecordInputs(rows=rows, ks=rows["k"], dt=dt, f_axial=f_axial, distance=dist,
+                          bar_spring=f_true if bar else None, edges=edges, platform_qpos=np.asarray(platform_qpos),
+                          carried_mass=np.asarray(carried_mass))
+    values = {f.name: rows[f.name] if f.sampled else f.derive(inputs) for f in RECORD_FIELDS}
+    return RunRecord(**values, edges=edges, rest_length=dist[0].copy()), f_axial, dist, f_true
+
+
 def format_fields_table() -> str:
     """The docs' table of the recorded fields (Markdown), made from :data:`RECORD_FIELDS`."""
     lines = ["| field | shape | what |", "|---|---|---|"]

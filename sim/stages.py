@@ -39,6 +39,7 @@ from sim.impedance import ImpedanceLayer, contiguous_slice
 from sim.observation import accept_input, fill_observation
 from sim.plant import Plant
 from sim.platform import PlatformFollower
+from sim.record_stream import FLUSH_STEPS, StreamWriter, read_stream
 from sim.recorder import GrowingArray, RowBuffer
 
 CHECK_EVERY = 10
@@ -179,7 +180,7 @@ class Control:
             t0 = clock()
             try:
                 u = controller.compute_input(obs)
-            except Exception as exc:  # the user's code: any failure is the controller's, reported with the run
+            except (Exception, SystemExit) as exc:  # the user's code: any failure is the controller's, reported
                 raise ControllerFailure(f"controller {name!r} raised {type(exc).__name__} at t = {k * dt:.3f} s: "
                                         f"{exc}") from exc
             if not (type(u) is ndarray and u.shape == shape and u.dtype == f64 and accept(u, u_in)):
@@ -342,17 +343,49 @@ class Record:
     row's state."""
 
     def __init__(self, data: mujoco.MjData, plant: Plant, layer: ImpedanceLayer, n_edges: int,
-                 sources: dict, sizes: dict, body_ids: np.ndarray, reads: Sequence[Callable[[], None]] = ()) -> None:
-        """``reads``: calls that fill source arrays a row reads (e.g. the true grip forces), made before each row."""
-        if HISTORY_CHUNK <= CHECK_EVERY:
+                 sources: dict, sizes: dict, body_ids: np.ndarray, reads: Sequence[Callable[[], None]] = (),
+                 stream: StreamWriter | None = None) -> None:
+        """``reads``: calls that fill source arrays a row reads (e.g. the true grip forces), made before each row;
+        ``stream``: where the record goes as the run goes (every :data:`~sim.record_stream.FLUSH_STEPS` steps and
+        when a history chunk is full; memory then holds one chunk of each table), None: it stays in memory."""
+        if HISTORY_CHUNK <= CHECK_EVERY or FLUSH_STEPS % CHECK_EVERY:
             raise ConfigError(f"HISTORY_CHUNK must exceed CHECK_EVERY ({CHECK_EVERY}: the chunk is renewed at the "
-                              f"checks); received {HISTORY_CHUNK}")
+                              f"checks) and FLUSH_STEPS be a multiple of it; received {HISTORY_CHUNK}, {FLUSH_STEPS}")
         self.data, self.plant, self.layer = data, plant, layer
         self.rows = RowBuffer(sources, sizes, data.xpos.shape[0])
         self.hist = GrowingArray((6 * n_edges,), chunk=HISTORY_CHUNK)
         self.hist_true = GrowingArray((), chunk=HISTORY_CHUNK)
         self.body_ids = body_ids
         self.reads = tuple(reads)
+        self.stream = stream
+
+    def flush(self) -> None:
+        """Write what is new (the steps, the rows, their poses) to the stream, if there is one."""
+        if self.stream is None:
+            return
+        written = self.layer.history_written
+        if self.hist.taken < written:
+            self.stream.append("steps", {"edges": self.hist.take(written), "bar_spring": self.hist_true.take(written)})
+        self.rows.flush(self.stream)
+
+    def collect(self, n_steps: int) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The record after the loop: the rows (field → (T, ...), ``k`` as integers), the first ``n_steps`` steps'
+        history (at least one row: NaN for a run that took no step) and spring force, the rows' body poses
+        (T, nbody, 3|4). With a stream, everything is flushed, the stream closed and read back (the same bits)."""
+        rows = self.rows
+        if rows.count and rows.pos.rows < rows.count:
+            rows._pad_poses(rows.count)
+        if self.stream is None:
+            pos, quat = rows.poses()
+            return (rows.arrays(), self.hist.view(max(n_steps, 1)), self.hist_true.view(max(n_steps, 1)), pos,
+                    quat)
+        self.flush()
+        self.stream.close()
+        back = read_stream(self.stream.folder, rows=rows.count)
+        hist, spring = back.edges[:n_steps], back.bar_spring[:n_steps]
+        if not len(hist):  # as the in-memory chunk's first row: never written
+            hist, spring = np.full((1, hist.shape[1]), np.nan), np.full(1, np.nan)
+        return back.rows, hist, spring, back.xpos, back.xquat
 
     @property
     def written(self) -> int:
@@ -361,7 +394,8 @@ class Record:
 
     def bind(self) -> tuple[StepFunction, StepFunction, Callable[[], None]]:
         """(a row at step k, after physics step k: the poses of a row just written, before the checks every
-        :data:`CHECK_EVERY` steps: room in the history for the next :data:`CHECK_EVERY` steps)."""
+        :data:`CHECK_EVERY` steps at step k: room in the history for the next :data:`CHECK_EVERY` steps, and with
+        a stream every :data:`~sim.record_stream.FLUSH_STEPS` steps the flush)."""
         hist, hist_true, rows, layer = self.hist, self.hist_true, self.rows, self.layer
         qfrc_passive, axial_dof = self.data.qfrc_passive, self.plant.axial_dof
         xpos, xquat = self.data.xpos, self.data.xquat
@@ -371,12 +405,16 @@ class Record:
         def new_chunk() -> None:
             layer.bind_history(hist.new_chunk(), hist_true.new_chunk(), qfrc_passive, axial_dof)
 
-        def make_room() -> None:  # rows k+1 … k+CHECK_EVERY are written before the next call
+        flush, streaming = self.flush, self.stream is not None
+
+        def make_room(k: int) -> None:  # rows k+1 … k+CHECK_EVERY are written before the next call
             used = layer.history_rows
             if used + CHECK_EVERY >= HISTORY_CHUNK:  # go on in a new chunk, this one kept to its rows written
                 hist.trim_last(used)
                 hist_true.trim_last(used)
                 new_chunk()
+            if streaming and k % FLUSH_STEPS == 0:
+                flush()
 
         def row(k: int) -> None:
             nonlocal pending

@@ -10,7 +10,7 @@ Keys (SI units; forces [N], lengths [m], times [s]):
 - ``seed``: the run's random generator's seed; ``imperfections``: the names of the active ones (sim.imperfections); ``has_object``: the scene has an object (without one, the force keys
   hold what the sensors read on empty grips, near zero, and the ``_true`` keys are null)
 - ``peak_axial_force``, ``rms_axial_force``: |internal force along the formation's edges| from the wrist sensors,
-  every 1 ms step, the largest over the edges (``..._per_edge``: one value per rigid edge, in the design's order)
+  every 1 ms step, the largest over the edges (null for a run that took no step) (``..._per_edge``: one value per rigid edge, in the design's order)
 - ``peak_axial_force_true``, ``rms_axial_force_true``: the same from the simulator's truth: the bar's axial spring
   (every step), or for a plate the grips' transmitted forces (recorded rows); null without an object
 - ``peak_axial_force_after_5s``: from the recorded rows with t ≥ 5 s (null if the run is shorter)
@@ -89,7 +89,7 @@ def summarize(record: RunRecord, goal: np.ndarray, figures: RunFigures, *, scene
     late = t >= 5.0
     q_arm = record.q[:, arm_qpos] if t.size else np.zeros((0, arm_qpos.size))
     margin = np.minimum(q_arm - joint_range[:, 0], joint_range[:, 1] - q_arm)
-    tau = record.tau.reshape(t.size, -1)
+    tau = record.tau.reshape(t.size, int(np.prod(record.tau.shape[1:])))  # (0 rows: a controller failing at once)
     if tau_columns is not None:
         tau = tau[:, tau_columns]
     plat = record.platform
@@ -114,15 +114,15 @@ def summarize(record: RunRecord, goal: np.ndarray, figures: RunFigures, *, scene
         "imperfections": list(figures.imperfections),
         "has_object": has_object,
         # without an object there is no internal force: the sensors would only read the empty grips' noise floor
-        "peak_axial_force": float(figures.peak_axial) if has_object else None,
-        "rms_axial_force": float(figures.rms_axial) if has_object else None,
+        "peak_axial_force": _finite_or_none(figures.peak_axial) if has_object else None,
+        "rms_axial_force": _finite_or_none(figures.rms_axial) if has_object else None,
         "peak_axial_force_per_edge": figures.peak_axial_edges if has_object else None,
         "rms_axial_force_per_edge": figures.rms_axial_edges if has_object else None,
         "peak_axial_force_true": _finite_or_none(figures.peak_axial_true),
         "rms_axial_force_true": _finite_or_none(figures.rms_axial_true),
         "peak_axial_force_after_5s": float(np.abs(record.f_axial[late]).max()) if late.any() and has_object
         else None,
-        "max_formation_error": float(figures.max_formation_error),
+        "max_formation_error": _finite_or_none(figures.max_formation_error),  # (null: no step taken)
         "max_tracking_error": float(np.linalg.norm(record.xi - record.xi_d, axis=-1).max()) if t.size else None,
         "final_goal_error": goal_err[-1].tolist() if t.size else None,
         "goal": np.asarray(goal, float).tolist(),

@@ -119,25 +119,28 @@ def test_bad_values_name_the_flag(args, message, capsys, monkeypatch):
     assert message in err and "SimConfig" not in err and not re.search(r"\brun\.[a-z_]+", err)
 
 
-def test_a_bound_as_large_as_1e9_is_accepted(design_file, tmp_path, capsys, monkeypatch):
-    """--duration need only be finite and > 0: the loop's memory follows the run, not the bound (the loop's chunked
-    growth), so a huge bound is no input error once --allow-large-record says so; without it a record that could
-    outgrow the memory available is refused up front (exit 2), naming --duration and the way out."""
+def test_a_bound_as_large_as_1e9_is_accepted_and_a_short_disk_is_said_up_front(design_file, tmp_path, capsys,
+                                                                                  monkeypatch):
+    """--duration need only be finite and > 0: the record streams to disk as the run goes (memory bounded), so a
+    huge bound is no input error and nothing refuses it; when a run of the whole duration would need more disk than
+    the output's file system has free, one line says so before the run, with the figures."""
+    import shutil
+
     seen = {}
 
     def capture(design, scenario, **kwargs):
-        seen["duration"] = scenario.run.duration
+        seen["duration"], seen["stream"] = scenario.run.duration, kwargs["stream"]
         raise KeyboardInterrupt
 
     monkeypatch.setattr(command, "run_simulation", capture)
-    monkeypatch.setattr(command, "_available_memory", lambda: 16 << 30)  # 16 GiB free, whatever this machine has
+    monkeypatch.setattr(shutil, "disk_usage", lambda path: shutil._ntuple_diskusage(1 << 40, 1 << 39, 1 << 30))
     args = ["--design", str(design_file), "--duration", "1e9", "--quiet", "--out", str(tmp_path / "o")]
-    assert main(args) == 2 and "duration" not in seen
+    assert main(args) == 130
+    assert seen["duration"] == 1e9 and seen["stream"] == tmp_path / "o" / "run.partial"
     err = capsys.readouterr().err
-    assert "--duration 1000000000.0: the record of a run that does not settle may need up to" in err
-    assert "more than the 16.0 GiB available" in err and "--allow-large-record runs it anyway" in err
-    assert main([*args, "--allow-large-record"]) == 130
-    assert seen["duration"] == 1e9
+    assert "would write about" in err and "more than the 1.0 GiB free there" in err
+    assert main([*args[:3], "1.0", *args[4:]]) == 130  # a 1 s run fits: nothing said
+    assert "GiB" not in capsys.readouterr().err
 
 
 def test_output_problems_are_found_before_the_run(design_file, tmp_path, capsys, monkeypatch):
@@ -168,10 +171,16 @@ def test_a_write_failure_after_the_run_is_a_clear_error(design_file, tmp_path, c
     def disk_full(out, result, **kwargs):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(out / "run.npz"))
 
-    monkeypatch.setattr(command, "write_run", disk_full)
+    monkeypatch.setattr(command, "write_run_in_place", disk_full)
     out = tmp_path / "full"
     assert main(["--design", str(design_file), "--quiet", "--duration", "0.05", "--out", str(out)]) == 1
-    assert f"cannot write the run into {out}: No space left on device ({out / 'run.npz'})" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert f"cannot write the run into {out}: No space left on device ({out / 'run.npz'})" in err
+    assert f"its record so far stays readable in {out / 'run.partial'}" in err
+    from sim.run_files import load_run_folder
+
+    kept = load_run_folder(out)  # the streamed record: every step of the 0.05 s run
+    assert kept.partial and len(kept.record.t) == 6 and kept.record.t[-1] == pytest.approx(0.05)
 
 
 def _short_real_run(stop_reason):
@@ -204,7 +213,7 @@ def test_ctrl_c_before_the_loop_returns_exits_130_and_writes_nothing(design_file
     monkeypatch.setattr(command, "run_simulation", interrupted)
     out = tmp_path / "nothing"
     assert main(["--design", str(design_file), "--quiet", "--out", str(out)]) == 130
-    assert f"interrupted before a record was returned; nothing written to {out}" in capsys.readouterr().err
+    assert f"interrupted (Ctrl-C) before a record was returned; nothing written to {out}" in capsys.readouterr().err
     assert not out.exists()
 
 
@@ -224,14 +233,71 @@ def test_provenance_is_in_the_summary_and_in_the_record(design_file, tmp_path):
     assert prov["git"] is None or (len(prov["git"]["commit"]) == 40 and isinstance(prov["git"]["dirty"], bool))
 
 
-def test_a_run_folder_is_replaced_whole(design_file, tmp_path):
-    """A stale file of an earlier run in the output folder does not survive: the folder is written as one unit."""
+def test_a_previous_runs_files_are_replaced_and_the_users_files_kept(design_file, tmp_path):
+    """--out DIR holding the user's files and an earlier run: the earlier run's own files go (an earlier version's
+    provenance.json too), the user's files stay untouched, no temporary folder or stream is left."""
     out = tmp_path / "run"
-    out.mkdir()
+    (out / "sub").mkdir(parents=True)
+    (out / "thesis.txt").write_text("chapter 1")
+    (out / "sub" / "data.csv").write_text("a,b\n1,2\n")
     (out / "provenance.json").write_text("{}")  # e.g. from an earlier version's run
+    (out / "summary.json").write_text('{"stop_reason": "settled"}')
     assert main(["--design", str(design_file), "--quiet", "--duration", "0.05", "--out", str(out)]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["run.npz", "run.rrd", "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["run.npz", "run.rrd", "sub", "summary.json", "thesis.txt"]
+    assert (out / "thesis.txt").read_text() == "chapter 1" and (out / "sub" / "data.csv").read_text() == "a,b\n1,2\n"
+    assert json.loads((out / "summary.json").read_text())["stop_reason"] == "duration"
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary folder left
+
+
+def test_out_dot_writes_into_the_current_folder(design_file, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "notes.md").write_text("mine")
+    assert main(["--design", str(design_file), "--quiet", "--duration", "0.05", "--out", "."]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.md", "run.npz", "run.rrd", "summary.json"]
+
+
+_FAILING = """
+import numpy as np
+
+class Failing:
+    def __init__(self, params=None):
+        self.name, self.rate_hz, self.calls = "failing", None, 0
+
+    def reset(self, team):
+        self.n = team.n_robots
+
+    def compute_input(self, obs):
+        self.calls += 1
+        if self.calls >= {at}:
+            {what}
+        return np.zeros((self.n, 6))
+"""
+
+
+@pytest.mark.parametrize(("at", "what", "says"), [
+    (1, "raise RuntimeError(f'boom on call {self.calls}')", "RuntimeError at t = 0.000 s: boom on call 1"),
+    (1, "return None", "u"),
+    (1, "return np.full((self.n, 6), np.nan)", "u"),
+    (1, "return np.zeros((self.n, 5))", "(2, 6)"),
+    (1, "raise SystemExit(7)", "SystemExit at t = 0.000 s: 7"),
+    (30, "raise RuntimeError(f'boom on call {self.calls}')", "boom on call 30"),
+])
+def test_a_failing_controller_stops_the_run_with_its_message(design_file, tmp_path, capsys, at, what, says):
+    """A controller that raises (SystemExit included), returns None, NaN or a wrong shape — on its first call or a
+    later one — ends the run as controller_error: exit 3, the controller's own message on the console, the record
+    (empty when it failed at once) and the summary written."""
+    module = tmp_path / "failing.py"
+    module.write_text(_FAILING.format(at=at, what=what))
+    out = tmp_path / "out"
+    rc = main(["--design", str(design_file), "--quiet", "--duration", "0.1", "--controller", f"{module}:Failing",
+               "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 3, err
+    assert "stopped abnormally (controller_error): " in err and says in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["stop_reason"] == "controller_error" and says in summary["stop_message"]
+    rows = len(load_run_npz(out / "run.npz").t)
+    assert rows == (0 if at == 1 else 3)  # rows at steps 0, 10, 20 before call 30 (step 29) failed
 
 
 def test_without_design_the_cached_design_is_used(tmp_path, capsys, monkeypatch):

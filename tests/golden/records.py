@@ -4,6 +4,8 @@ again, compare every array and summary value.
     python tests/golden/records.py make DIR      # 21 runs: 8 built-ins x relaxed/lqr, robustness x 2, a ramp,
                                                  # model errors + friction + random pushes (3 s, IC 1; ~30 s)
     python tests/golden/records.py compare A B   # prints each difference; "differences: 0" is the pass
+    python tests/golden/records.py make DIR --stream S   # the same runs with their records streamed into S/<case>
+                                                         # and read back (sim.record_stream): must equal in memory
 
 Designs are made once into DIR/designs (the fast preset, one BLAS thread) and reused, so that both sides of a
 comparison run the same gains: make the second set with ``--designs A/designs``.
@@ -33,7 +35,7 @@ CASES += [("ramp", "paper_bar", "relaxed", {"run.ramp_time": 0.5}),
               "imperfections.model.platform_acceleration_known": False})]
 
 
-def make(out: Path, designs: Path) -> None:
+def make(out: Path, designs: Path, stream_dir: Path | None = None) -> None:
     from threadpoolctl import threadpool_limits
 
     from controller.io import load_design, save_design
@@ -51,7 +53,8 @@ def make(out: Path, designs: Path) -> None:
         if not path.exists():
             with threadpool_limits(1):
                 save_design(path, run_design(scenario.design_config("fast")).to_design())
-        res = run_simulation(load_design(path), scenario, gain=gain, ic=1, duration=3.0)
+        stream = {} if stream_dir is None else {"stream": stream_dir / f"{label}_{gain}"}
+        res = run_simulation(load_design(path), scenario, gain=gain, ic=1, duration=3.0, **stream)
         arrays = {f.name: getattr(res.record, f.name) for f in dataclasses.fields(res.record)}
         arrays.update(poses_xpos=res.poses.xpos, poses_xquat=res.poses.xquat)
         np.savez(out / f"{label}_{gain}.npz", **arrays)
@@ -87,13 +90,14 @@ def main(argv: list[str] | None = None) -> int:
     m = sub.add_parser("make")
     m.add_argument("out", type=Path)
     m.add_argument("--designs", type=Path, default=None, help="design folder (default OUT/designs)")
+    m.add_argument("--stream", type=Path, default=None, help="stream each run's record into this folder")
     c = sub.add_parser("compare")
     c.add_argument("a", type=Path)
     c.add_argument("b", type=Path)
     args = p.parse_args(argv)
     sys.path.insert(0, str(ROOT))
     if args.command == "make":
-        make(args.out, args.designs or args.out / "designs")
+        make(args.out, args.designs or args.out / "designs", args.stream)
         return 0
     return compare(args.a, args.b)
 
