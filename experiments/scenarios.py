@@ -1,7 +1,9 @@
-"""``coopsim scenarios``: the built-in scenarios, one line each (``--show NAME|FILE`` prints one in full).
+"""``coopsim scenarios``: the built-in scenarios, one line each, and where the scenario and sweep files that ship
+with coopsim are (``--show NAME|FILE`` prints one in full).
 
     coopsim scenarios
     coopsim scenarios --show three_arm_plate
+    coopsim scenarios --show heavy_bar          # a shipped scenario file, by name
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import sys
 import numpy as np
 
 from coopsim.errors import ConfigError
+from coopsim.resources import describe_builtins
 from coopsim.scenario import ALIASES, SCENARIOS, list_scenario_fields, load_scenario
 from experiments.arguments import describe
 
@@ -28,7 +31,9 @@ def main(argv: list[str] | None = None) -> int:
         for name in SCENARIOS:
             print(load_scenario(name).describe())
         print(f"(aliases: {', '.join(f'{a} = {b}' for a, b in ALIASES.items())}; a scenario file: see "
-              "`coopsim scenarios --fields` and scenarios/*.toml)")
+              "`coopsim scenarios --fields`)")
+        print(f"scenario files shipped with coopsim, by name (--scenario NAME) or path: {describe_builtins('scenario')}")
+        print(f"sweep files shipped with coopsim: {describe_builtins('sweep')}")
         return 0
     try:
         s = load_scenario(args.show)

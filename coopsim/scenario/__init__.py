@@ -19,9 +19,11 @@ from coopsim.scenario.scenario import (
     build_scenario,
     list_scenario_fields,
     load_scenario,
+    locate_scenario_file,
     read_scenario_file,
 )
 
 __all__ = ["ALIASES", "DESIGN_FIELDS", "IMPEDANCE_FIELDS", "RUN_KEYS", "SCENARIOS", "GoalSpec", "ImpedanceGains",
            "Imperfections", "RunSettings", "Scenario", "apply_overrides", "build_imperfections", "build_scenario",
-           "list_imperfection_fields", "list_scenario_fields", "load_scenario", "read_scenario_file"]
+           "list_imperfection_fields", "list_scenario_fields", "load_scenario", "locate_scenario_file",
+           "read_scenario_file"]

@@ -102,6 +102,7 @@ from controller.rigidity import list_all_pairs, validate_edges
 from coopsim import paper
 from coopsim.checks import check_number, freeze, read_toml_file
 from coopsim.errors import ConfigError
+from coopsim.resources import ResourceNotFoundError, describe_builtins, find_scenario_file
 from coopsim.scenario.impedance import IMPEDANCE_FIELDS, ImpedanceGains
 from coopsim.scenario.imperfections import Imperfections, build_imperfections, list_imperfection_fields
 from coopsim.scenario.run import RUN_KEYS, RunSettings
@@ -340,16 +341,34 @@ ALIASES: Mapping[str, str] = MappingProxyType({"bar": "paper_bar", "free": "pape
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
-    """A built-in scenario by name (or alias), or a TOML scenario file; ConfigError listing the built-ins."""
+    """A built-in scenario by name (or alias), or a TOML scenario file: an existing path, or the name of one that
+    ships with coopsim (``heavy_bar``, ``heavy_bar.toml``: :func:`coopsim.resources.find_scenario_file`). ConfigError
+    listing the built-ins and the shipped files."""
     text = str(name_or_path)
     name = ALIASES.get(text, text)
     if name in SCENARIOS:
         return SCENARIOS[name]()
+    return read_scenario_file(locate_scenario_file(text))
+
+
+def locate_scenario_file(name_or_path: str | Path) -> Path | None:
+    """The TOML file :func:`load_scenario` reads for ``name_or_path`` (an existing path wins, else a shipped file's
+    name), None for a built-in (made in code, no file); ConfigError naming the built-ins and the shipped files."""
+    text = str(name_or_path)
+    if ALIASES.get(text, text) in SCENARIOS:
+        return None
+    try:
+        return find_scenario_file(text)
+    except ResourceNotFoundError:
+        pass
+    names = (f"built-in scenarios: {', '.join(SCENARIOS)} (aliases: "
+             f"{', '.join(f'{a} = {b}' for a, b in ALIASES.items())}); scenario files shipped with coopsim: "
+             f"{describe_builtins('scenario')}")
     path = Path(text)
-    if path.suffix == ".toml":
-        return read_scenario_file(path)
-    raise ConfigError(f"unknown scenario {text!r}; built-in scenarios: {', '.join(SCENARIOS)} (aliases: "
-                      f"{', '.join(f'{a} = {b}' for a, b in ALIASES.items())}), or the path of a .toml file")
+    if path.suffix or len(path.parts) > 1:  # meant as a path
+        problem = "is a directory" if path.is_dir() else "does not exist"
+        raise ConfigError(f"scenario file {text!r} {problem}; expected the path of a .toml file, or a name: {names}")
+    raise ConfigError(f"unknown scenario {text!r}; {names}; or the path of a .toml file")
 
 
 # --- TOML -------------------------------------------------------------------------------------------------------
@@ -517,4 +536,4 @@ def list_scenario_fields() -> tuple[str, ...]:
 
 
 __all__ = ["ALIASES", "SCENARIOS", "GoalSpec", "RunSettings", "Scenario", "apply_overrides", "build_scenario",
-           "list_scenario_fields", "load_scenario", "read_scenario_file"]
+           "list_scenario_fields", "load_scenario", "locate_scenario_file", "read_scenario_file"]
