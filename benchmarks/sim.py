@@ -11,6 +11,8 @@ on the machine disturbs all of them alike:
 - the full loop (Pinocchio impedance + platform law + ``mj_step``), recording off (``RunSettings.record=False``: the
   checks still run every 10 steps) and on (rows every 10 steps, then ``run.npz``, ``run.rrd`` and ``summary.json``
   written to a temporary directory; the writing is timed and included);
+- the full loop with the record streamed to disk as it goes (``run_simulation(stream=...)``, as ``coopsim simulate``
+  runs it: a flush every 1000 steps);
 - their ratios to plain ``mj_step``, the control layer's cost per step, (1/loop_off − 1/plain) [µs], and
   recording's, (1/loop_on_with_files − 1/loop_off) [µs], split into the rows in the loop, ``run.npz`` with
   ``summary.json`` (timed apart, ``write_run(..., rrd=False)``) and ``run.rrd``, with each file's cost per run
@@ -53,15 +55,21 @@ def _plain_steps_per_s(scene_name: str, n_steps: int, contacts: bool) -> float:
     return n_steps / (time.perf_counter() - t0)
 
 
-def _loop_run(design, scene: str, duration: float, record: bool) -> dict[str, float]:
+def _loop_run(design, scene: str, duration: float, record: bool, stream: bool = False) -> dict[str, float]:
     """One run's wall times [s]: ``loop`` (the loop itself), ``outside`` (the rest of ``run_simulation``), and
     with ``record``, ``files`` (``write_run``: run.npz, run.rrd, summary.json) and ``npz`` (``write_run`` without
-    the .rrd, into another folder); and its ``steps``."""
+    the .rrd, into another folder); and its ``steps``. ``stream``: the record streamed to a temporary folder as the
+    run goes (as ``coopsim simulate`` does), no files written after it."""
     from coopsim.scenario import load_scenario
     from sim.loop import run_simulation
     from sim.run_files import write_run
 
     scenario = load_scenario(scene)
+    if stream:
+        with tempfile.TemporaryDirectory(prefix="coopsim_bench_") as tmp:
+            result = run_simulation(design, scenario, gain="relaxed", duration=duration, stop_when_settled=False,
+                                    stream=Path(tmp) / "run.partial")
+        return {"loop": result.summary["wall_time"], "steps": result.summary["steps"]}
     t0 = time.perf_counter()
     result = run_simulation(design, scenario, gain="relaxed", duration=duration, stop_when_settled=False,
                             record=record)
@@ -104,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     n_steps = int(round(args.duration * 1000))
     load_before = os.getloadavg()[0]
     plain, plain_contacts, off, on, on_total = [], [], [], [], []
-    runs_off, runs_on = [], []
+    runs_off, runs_on, streamed = [], [], []
     for _ in range(args.repeats):
         plain.append(_plain_steps_per_s(args.scene, n_steps, contacts=False))
         plain_contacts.append(_plain_steps_per_s(args.scene, n_steps, contacts=True))
@@ -113,6 +121,8 @@ def main(argv: list[str] | None = None) -> int:
         off.append(runs_off[-1]["steps"] / runs_off[-1]["loop"])
         on.append(runs_on[-1]["steps"] / runs_on[-1]["loop"])
         on_total.append(runs_on[-1]["steps"] / (runs_on[-1]["loop"] + runs_on[-1]["files"]))
+        run = _loop_run(design, args.scene, args.duration, record=True, stream=True)
+        streamed.append(run["steps"] / run["loop"])
 
     dt = 1e-3
 
@@ -128,6 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     print(line("full loop, recording off", off))
     print(line("full loop, recording on (loop only)", on))
     print(line("full loop, recording on (+ run.npz, run.rrd)", on_total))
+    print(line("full loop, recording streamed to disk (loop only)", streamed))
     b_plain, b_off, b_on, b_tot = max(plain), max(off), max(on), max(on_total)
     print(f"ratio loop/plain: recording off {b_off / b_plain:.2f}, on {b_on / b_plain:.2f}, "
           f"on with files {b_tot / b_plain:.2f}")
@@ -138,6 +149,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"recording per step, split: rows in the loop (1/on - 1/off) {1e6 * (1 / b_on - 1 / b_off):.1f} us; "
           f"run.npz + summary.json {1e6 * npz / n_steps:.1f} us ({1e3 * npz:.1f} ms a run); run.rrd "
           f"{1e6 * rrd / n_steps:.1f} us ({1e3 * rrd:.1f} ms a run; best of each)")
+    print(f"streaming the record to disk as the run goes (1/streamed - 1/on, loop only): "
+          f"{1e6 * (1 / max(streamed) - 1 / b_on):.2f} us per step; rows in the loop when streamed "
+          f"(1/streamed - 1/off): {1e6 * (1 / max(streamed) - 1 / b_off):.2f} us per step")
     npz_cpu = min(r["npz_cpu"] for r in runs_on)
     print(f"writing, CPU time of the process (best): run.npz + summary.json {1e3 * npz_cpu:.1f} ms, run.rrd "
           f"{1e3 * max(min(r['files_cpu'] for r in runs_on) - npz_cpu, 0.0):.1f} ms a run")

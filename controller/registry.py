@@ -38,6 +38,7 @@ from controller.baselines.rigidity_force import RigidityForceController, Rigidit
 from controller.team import LinearGainController, TeamController
 from coopsim.checks import freeze
 from coopsim.errors import ConfigError
+from coopsim.resources import ResourceNotFoundError, describe_builtins, find_example, list_builtin_names
 
 Gains = Mapping[str, np.ndarray]
 
@@ -171,11 +172,12 @@ def load_controller(target: str) -> ControllerEntry:
 
 
 def _import_file(where: str, target: str):
-    path = Path(where)
-    if not path.is_file():
+    try:  # an existing file wins, else a shipped example (examples/my_controller.py from outside the clone too)
+        path = find_example(where).resolve()
+    except ResourceNotFoundError as exc:
         raise ConfigError(f"controller {target!r}: the file {where!r} does not exist"
-                          + (" (it is a directory)" if path.is_dir() else ""))
-    path = path.resolve()
+                          + (" (it is a directory)" if Path(where).is_dir() else "")
+                          + f"; examples shipped with coopsim: {describe_builtins('example')}") from exc
     # one module per file, under a name of its own, registered so that dataclasses and pickling can find it
     name = f"_coopsim_controller_{path.stem}_{hashlib.sha256(str(path).encode()).hexdigest()[:10]}"
     if name in sys.modules:
@@ -197,6 +199,8 @@ def _import_module(where: str, target: str):
     try:
         return importlib.import_module(where)
     except ModuleNotFoundError as exc:
+        if exc.name == where and where in list_builtin_names("example"):  # my_controller:CentroidPD
+            return _import_file(f"{where}.py", target)
         raise ConfigError(f"controller {target!r}: no module named {exc.name!r} (for a file, give its path, "
                           "ending in .py)") from exc
     except Exception as exc:

@@ -47,7 +47,7 @@ from coopsim.errors import (
     interrupt_exit_status,
     raise_on_sigterm,
 )
-from coopsim.scenario import ALIASES, SCENARIOS, RunSettings, load_scenario
+from coopsim.scenario import ALIASES, SCENARIOS, RunSettings, load_scenario, locate_scenario_file
 from experiments.arguments import (
     check_output_dir,
     describe,
@@ -75,7 +75,8 @@ def _parser() -> argparse.ArgumentParser:
     defaults = RunSettings()
     p = argparse.ArgumentParser(prog="coopsim simulate", description=describe(__doc__))
     p.add_argument("--scenario", default=None,
-                   help=f"a built-in scenario ({' | '.join(SCENARIOS)}) or a scenario .toml file (default paper_bar)")
+                   help=f"a built-in scenario ({' | '.join(SCENARIOS)}) or a scenario file: a path, or a shipped "
+                        "one's name (heavy_bar, ...; `coopsim scenarios` lists them; default paper_bar)")
     p.add_argument("--scene", default=None, choices=list(ALIASES),
                    help="the paper scenarios' old names: bar = paper_bar, free = paper_free")
     p.add_argument("--design", type=Path, default=None,
@@ -251,7 +252,7 @@ def main(argv: list[str] | None = None) -> int:
     if progress is not None and progress.tty:
         print(file=sys.stderr)
     provenance = build_provenance(design_path=design_path, design_hash=design.config_hash, scenario=scenario.name,
-                                  scenario_file=args.scenario if str(args.scenario).endswith(".toml") else None,
+                                  scenario_file=locate_scenario_file(args.scenario or args.scene or "paper_bar"),
                                   seed=settings.seed, argv=command)
     try:
         write_run_with_provenance(out, result, provenance, design_hash=design.config_hash or None, spawn=args.spawn)
