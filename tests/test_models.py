@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -52,11 +53,47 @@ def plate_model() -> mujoco.MjModel:
     return build.build_scene_spec(make_triangle_layout()).compile()
 
 
+NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+
+def find_model_text_difference(committed: str, built: str) -> str | None:
+    """Where the MJCF text ``built`` differs from ``committed`` beyond the writer's last digit, or None.
+
+    The text between numbers must be the same; each number agrees to rtol 1e-5, one unit of the 6 significant
+    digits MuJoCo's writer keeps (a unit of the 6th digit is at most 1e-5 of the value), and atol 1e-12 (a value
+    that is 0 in exact arithmetic, written as a rounding residue). The committed files were written on one CPU;
+    another's OpenBLAS kernels sum in another order (the home pose's IK, the holding torques' Jᵀf), which moves the
+    last bits and can tip a 6th digit: four_arm_box's ctrl -2.27101 is -2.27102 with OPENBLAS_CORETYPE=Sandybridge.
+    """
+    lines_a, lines_b = committed.splitlines(), built.splitlines()
+    if len(lines_a) != len(lines_b):
+        return f"{len(lines_b)} lines against {len(lines_a)}"
+    for row, (a, b) in enumerate(zip(lines_a, lines_b, strict=True)):
+        if NUMBER.split(a) != NUMBER.split(b):
+            return f"line {row + 1}: {b!r} against {a!r}"
+        x, y = (np.array([float(n) for n in NUMBER.findall(line)]) for line in (a, b))
+        if not np.allclose(y, x, rtol=1e-5, atol=1e-12):
+            k = int(np.flatnonzero(~np.isclose(y, x, rtol=1e-5, atol=1e-12))[0])
+            return f"line {row + 1}, number {k + 1}: {float(y[k])!r} against {float(x[k])!r}"
+    return None
+
+
 def test_committed_files_equal_the_builder_output(built: dict[str, str]) -> None:
-    stale = [
-        name for name, text in built.items() if (build.MODELS_DIR / name).read_text(encoding="utf-8") != text
-    ]
+    stale = {name: find_model_text_difference((build.MODELS_DIR / name).read_text(encoding="utf-8"), text)
+             for name, text in built.items()}
+    stale = {name: where for name, where in stale.items() if where is not None}
     assert not stale, f"run python -m models.build: {stale} differ"
+
+
+def test_the_text_comparison_sees_a_changed_digit_and_a_changed_word(built: dict[str, str]) -> None:
+    text = built["scene_paper_bar.xml"]
+    assert find_model_text_difference(text, text) is None
+    assert 'mass="2.5"' in text  # the edits below change the file: the comparison can fail
+    assert find_model_text_difference(text, text.replace('mass="2.5"', 'mass="2.50002"', 1)) is None  # last digit
+    assert re.fullmatch(r"line \d+, number \d+: 2.5001 against 2.5",
+                        find_model_text_difference(text, text.replace('mass="2.5"', 'mass="2.5001"', 1)))
+    assert re.match(r"line \d+: ", find_model_text_difference(text, text.replace('mass="2.5"', 'mass="2.5" ', 1)))
+    assert re.fullmatch(r"\d+ lines against \d+", find_model_text_difference(text, text + "\n<!-- -->"))
 
 
 def test_check_mode_reports_a_stale_file(tmp_path: Path, built: dict[str, str]) -> None:

@@ -9,8 +9,10 @@ import mujoco
 import numpy as np
 import pytest
 
+from coopsim.errors import ConfigError
 from models import build
 from models import inertia as inertia_lib
+from models.arms import set_body_inertia
 from models.layout import BUILT_IN_LAYOUTS, ObjectSpec
 
 MASSES = np.round(np.arange(0.2, 12.01, 0.2), 1)
@@ -48,15 +50,71 @@ def test_every_plate_mass_builds_a_scene_mujoco_loads(scenario: str) -> None:
     assert not refused, f"{len(refused)} of {len(MASSES)} masses refused: {refused[:4]}"
 
 
+def _rotated(moments) -> np.ndarray:
+    """The tensor with principal ``moments`` (3,) [kg·m²] about axes turned off the body's: its six entries are all
+    set, so MuJoCo's eigen-decomposition (and its rounding) is part of every check."""
+    rotation = build.rotation_z(0.3) @ np.array([[1.0, 0.0, 0.0], [0.0, np.cos(0.5), -np.sin(0.5)],
+                                                   [0.0, np.sin(0.5), np.cos(0.5)]])
+    return rotation @ np.diag(moments) @ rotation.T
+
+
+def _builds_in_mujoco(mass: float, com: np.ndarray, inertia: np.ndarray) -> bool:
+    """Whether a body with this inertial compiles, and loads again from the MJCF text MuJoCo writes for it."""
+    spec = mujoco.MjSpec()
+    body = spec.worldbody.add_body(name="probe")
+    body.add_joint(name="probe_yaw", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0.0, 0.0, 1.0])
+    set_body_inertia(body, mass, com, inertia)
+    try:
+        spec.compile()
+        mujoco.MjModel.from_xml_string(spec.to_xml())
+    except ValueError:
+        return False
+    return True
+
+
 def test_an_accepted_inertia_is_returned_unchanged() -> None:
-    p_obj = _corners_in_object_frame(BUILT_IN_LAYOUTS["three_arm_plate"])
-    com, inertia = inertia_lib.compute_polygon_inertia(p_obj, 3.0)  # 3 kg: accepted as it is (its committed file too)
-    np.testing.assert_array_equal(inertia_lib.make_inertia_acceptable(3.0, com, inertia), inertia)
-    # 5 kg is refused as it is; the added δ is below 1e-9 of the moments
-    com, inertia = inertia_lib.compute_polygon_inertia(p_obj, 5.0)
-    balanced = inertia_lib.make_inertia_acceptable(5.0, com, inertia)
-    assert not np.array_equal(balanced, inertia)
-    np.testing.assert_allclose(balanced, inertia, rtol=0, atol=1e-9 * np.trace(inertia))
+    # A + B - C = 0.2 of moments near 0.4: no rounding of the rotation, MuJoCo's eigen-decomposition or its 6-digit
+    # writer comes near the edge, on any CPU
+    inertia = _rotated([0.3, 0.4, 0.5])
+    assert _builds_in_mujoco(2.0, np.zeros(3), inertia)
+    # the library promises bit-identity for a tensor that builds (the committed scenes stay byte-identical)
+    np.testing.assert_array_equal(inertia_lib.make_inertia_acceptable(2.0, np.zeros(3), inertia), inertia)
+
+
+def test_a_refused_inertia_gets_the_smallest_delta_of_the_series_that_builds() -> None:
+    # C - A - B = 6e-5 = 1.8e-4 of the mean moment tr/3, between the series' tr/3 · 2⁻¹³ (too small by 2e-5) and
+    # tr/3 · 2⁻¹² (a margin of 2e-5): both far from the rounding of the rotation (1e-16) and of the 6-digit MJCF
+    # writer (5e-7 per moment), so the expected step does not depend on the CPU
+    moments = np.array([0.25, 0.25, 0.50006])
+    inertia = _rotated(moments)
+    assert not _builds_in_mujoco(2.0, np.zeros(3), inertia)
+    balanced = inertia_lib.make_inertia_acceptable(2.0, np.zeros(3), inertia)
+    assert _builds_in_mujoco(2.0, np.zeros(3), balanced)
+    delta = moments.sum() / 3.0 * 2.0**-12
+    # δ·I added to a tensor of entries <= 0.5: a few roundings of 0.5 (1e-16 each), far below δ (8e-5)
+    np.testing.assert_allclose(balanced, inertia + delta * np.eye(3), rtol=0, atol=1e-15)
+    assert not _builds_in_mujoco(2.0, np.zeros(3), inertia + 0.5 * delta * np.eye(3))  # the step before is refused
+
+
+def test_an_unphysical_inertia_is_refused_with_the_check_it_fails() -> None:
+    # C - A - B = 1 of a mean moment 5/3: the series' largest δ (tr/3 · 2⁻¹⁰) cannot close it
+    with pytest.raises(ConfigError, match=r"A \+ B >= C"):
+        inertia_lib.make_inertia_acceptable(2.0, np.zeros(3), _rotated([1.0, 1.0, 3.0]))
+
+
+@pytest.mark.parametrize("mass", [3.0, 5.0])
+def test_a_thin_plate_inertia_builds_within_1e_9_of_its_moments(mass: float) -> None:
+    """Issue 22's case: C = A + B exactly in theory, so whether MuJoCo takes the computed tensor as it is depends on
+    rounding (5 kg was refused on one CPU and accepted on another); either way the result builds and differs from it
+    by δ·I at most 1e-9 of the trace."""
+    com, inertia = inertia_lib.compute_polygon_inertia(_corners_in_object_frame(BUILT_IN_LAYOUTS["three_arm_plate"]),
+                                                       mass)
+    balanced = inertia_lib.make_inertia_acceptable(mass, com, inertia)
+    assert _builds_in_mujoco(mass, com, balanced)
+    delta = np.trace(balanced - inertia) / 3.0
+    assert 0.0 <= delta <= 1e-9 * np.trace(inertia)
+    # only δ·I is added: the rest is the input to its last bit but for the rounding of adding δ (entries <= 0.5)
+    np.testing.assert_allclose(balanced - delta * np.eye(3), inertia, rtol=0, atol=1e-15)
 
 
 def test_simulate_runs_a_scenario_file_with_a_5_kg_plate(tmp_path, capsys, monkeypatch) -> None:

@@ -412,4 +412,6 @@ def test_the_run_tables_stops_and_recording_are_obeyed(tmp_path, fast_design, va
         err = np.linalg.norm(res.record.xi - res.record.xi_d, axis=-1).max()
         assert res.failed and 0 < len(res.record.t) < 31 and err <= 0.001
     if values.get("record") is False:
-        assert res.record.t.tolist() == [0.0, 0.3]
+        # the last row's time is computed (steps × dt), not the literal: 1e-12 is far below a step and far above
+        # its rounding (1e-16)
+        np.testing.assert_allclose(res.record.t, [0.0, 0.3], rtol=0, atol=1e-12)
