@@ -111,6 +111,7 @@ def main(argv: list[str] | None = None) -> int:
           f"load {os.getloadavg()[0]:.2f}")
     print(f"RSS of the loop's process: {at5:.0f} MB after 5 s, {end:.0f} MB after {samples[-1][0] if samples else 0:.0f} "
           f"s, growth {end - at5:+.1f} MB (peak {max(r for _, r in samples) if samples else 0:.0f} MB)")
+    print("RSS every 10 s [MB]: " + ", ".join(f"{rss:.0f}" for t, rss in samples[9::10]))
     print(f"simulated when stopped: {reached:.0f} s; streamed to disk: {disk / 1e6:.1f} MB "
           f"({disk / max(reached, 1e-9) / 1e3:.1f} kB per simulated second)")
     print(f"SIGTERM: exit {process.returncode} after {stopped:.1f} s; last lines: "

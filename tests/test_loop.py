@@ -336,7 +336,9 @@ def test_checks_run_every_10_ms_whatever_record_every_is(design):
     every 10 ms) and ends on a row at 5 s, so that its summary's times are right."""
     cfg = {"gain": "relaxed", "duration": 5.0, "stop_when_settled": False}
     sparse = run_simulation(design, BAR, **cfg, record_every=100_000)
-    assert sparse.record.t.tolist() == [0.0, 5.0] and sparse.summary["sim_time"] == 5.0
+    # (t = k·dt: one product, within a rounding of the literal on any CPU)
+    np.testing.assert_allclose(sparse.record.t, [0.0, 5.0], rtol=0, atol=1e-12)
+    assert sparse.summary["sim_time"] == pytest.approx(5.0, abs=1e-12)
     assert sparse.summary["real_time_factor"] > 1.0
     tight = {**cfg, "max_tracking_error": 0.004}
     a = run_simulation(design, BAR, **tight)

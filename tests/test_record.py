@@ -161,7 +161,9 @@ def test_force_colours_and_arrow_scale():
     assert rgba[0, 2] > 200 and rgba[0, 0] < 60  # full squeeze: blue
     assert tuple(rgba[1, :3]) == (150, 150, 150)  # none: grey
     assert 150 < rgba[2, 0] < 230 and tuple(rgba[3]) == (230, 30, 30, 255)  # half and saturated stretch: red
-    assert choose_arrow_scale(12.0) == 0.01 and choose_arrow_scale(1.0) == 0.1 and choose_arrow_scale(0.0) == 0.01
+    # (through libm's log10 and pow: within a rounding of the literals on any CPU)
+    assert choose_arrow_scale(12.0) == pytest.approx(0.01, rel=1e-12) and \
+        choose_arrow_scale(1.0) == pytest.approx(0.1, rel=1e-12) and choose_arrow_scale(0.0) == pytest.approx(0.01, rel=1e-12)
     assert choose_arrow_scale(12.0) * 12.0 <= 0.15
 
 
