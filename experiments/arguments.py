@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import hashlib
 import math
 import os
 import re
@@ -88,28 +89,76 @@ def naming_flag(flag: str) -> Iterator[None]:
         raise ConfigError(f"{flag}: {exc}") from exc
 
 
-def check_output_dir(path: str | os.PathLike[str], flag: str = "--out") -> Path:
-    """Check that ``path`` is, or can be made, a folder this process can write into; ConfigError naming ``flag``.
+def find_write_problem(path: str | os.PathLike[str]) -> str | None:
+    """Why this process cannot make ``path`` a folder and write into it (one phrase), or None if it can.
 
-    Nothing is created: the check writes and removes one empty file in ``path``, or in its nearest existing parent
-    when ``path`` does not exist yet.
+    Nothing is left behind: the check writes and removes one empty file in ``path``, or in its nearest existing
+    parent when ``path`` does not exist yet (what permission bits, a read-only mount and root all agree on).
     """
     out = Path(path)
     if out.exists() and not out.is_dir():
-        raise ConfigError(f"{flag} {out}: exists and is not a directory; expected a directory (created if missing)")
+        return "exists and is not a directory; expected a directory (created if missing)"
     probe_dir = out
     while not probe_dir.exists():
         probe_dir = probe_dir.parent
     if not probe_dir.is_dir():
-        raise ConfigError(f"{flag} {out}: {probe_dir} is a file, so the directory cannot be created")
+        return f"{probe_dir} is a file, so the directory cannot be created"
     try:
         fd, name = tempfile.mkstemp(prefix=".coopsim-write-check.", dir=probe_dir)
     except OSError as exc:
-        raise ConfigError(f"{flag} {out}: cannot write into {probe_dir} ({exc.strerror or exc}); "
-                          "choose a writable directory") from exc
+        return f"cannot write into {probe_dir} ({exc.strerror or exc})"
     os.close(fd)
     os.unlink(name)
-    return out
+    return None
+
+
+def check_output_dir(path: str | os.PathLike[str], flag: str = "--out") -> Path:
+    """Check that ``path`` is, or can be made, a folder this process can write into (:func:`find_write_problem`);
+    ConfigError naming ``flag``. Nothing is created."""
+    problem = find_write_problem(path)
+    if problem is not None:
+        advice = "; choose a writable directory" if problem.startswith("cannot write into") else ""
+        raise ConfigError(f"{flag} {Path(path)}: {problem}{advice}")
+    return Path(path)
+
+
+def check_output_file(path: str | os.PathLike[str], flag: str = "--out") -> Path:
+    """Check that the file ``path`` can be written (atomically, :mod:`coopsim.atomic`: a temporary file beside it
+    renamed onto it): it is not a folder and its folder is, or can be made, writable; ConfigError naming ``flag``
+    and the file. Nothing is created."""
+    target = Path(path)
+    if target.is_dir():
+        raise ConfigError(f"{flag} {target}: is a directory; expected a file name")
+    problem = find_write_problem(target.parent)
+    if problem is not None:
+        if problem.startswith("cannot write into"):
+            raise ConfigError(f"{flag} {target}: {problem}; choose a writable folder for the file")
+        raise ConfigError(f"{flag} {target}: its folder {target.parent} {problem}")
+    return target
+
+
+_FOLDER_UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
+
+
+def name_controller_folders(controllers: list[str]) -> dict[str, str]:
+    """Each controller's name → a name for its run folders: the name itself when it is one word (the built-ins,
+    ``relaxed``), else a slug of it (``examples/my_controller.py:CentroidPD`` → ``my_controller-CentroidPD``,
+    ``pkg.mod:Class`` → ``pkg.mod-Class``), never holding a ``/``. Stable: it depends on the name alone, except that
+    two controllers of one list whose slugs coincide (two files ``a/x.py:C``, ``b/x.py:C``) each get 8 hex digits of
+    the SHA-256 of their full name appended. Reports keep the full name; only folders use these."""
+    def slug(name: str) -> str:
+        target, _, cls = name.rpartition(":")
+        if target:
+            stem = Path(target).stem if target.endswith(".py") or "/" in target or os.sep in target else target
+            name = f"{stem}-{cls}"
+        return _FOLDER_UNSAFE.sub("-", name).strip("-.") or "controller"
+
+    slugs = {c: slug(c) for c in controllers}
+    counts: dict[str, int] = {}
+    for s in slugs.values():
+        counts[s] = counts.get(s, 0) + 1
+    return {c: s if counts[s] == 1 and (s == c or s not in controllers)
+            else f"{s}-{hashlib.sha256(c.encode()).hexdigest()[:8]}" for c, s in slugs.items()}
 
 
 def describe_os_error(exc: OSError) -> str:

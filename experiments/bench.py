@@ -29,10 +29,13 @@ Writes into DIR (default ``results/bench``): ``results.parquet`` (one row per ru
 ``experiments.sweep_report``, plus ``block`` ideal | mc, ``bench_scenario`` and ``scene`` free | the object's
 kind), ``leaderboard.md`` (per scenario × controller, see docs/bench.md), ``leaderboard.png`` (RMS internal
 force with the object against the formation error without it, per controller, log axes), ``bench.json`` (the plan)
-and ``runs/<run>/``. As ``coopsim sweep``: designs are cached per hash (``results/designs``), one command at a time
-writes into DIR (``DIR/.coopsim.lock``), a second call skips the complete runs, Ctrl-C keeps the finished runs and
-exits 130. Exit status: 0 done (runs that stopped abnormally are results, counted in the table), 1 a run raised,
-2 bad arguments (an unknown scenario or controller is named), 130 interrupted.
+and ``runs/<run>/`` (``<block>_<scenario>_<scene>_<controller>[_p<point>]_ic<i>_s<seed>``, the controller's
+name made a folder name by ``experiments.arguments.name_controller_folders``: ``examples/my_controller.py:CentroidPD``
+→ ``my_controller-CentroidPD``; the table keeps the full name). As ``coopsim sweep``: designs are cached per hash
+(``--design-cache``, default the design cache of ``experiments.design``), one command at a time writes into DIR
+(``DIR/.coopsim.lock``; a DIR that cannot be written is refused, exit 2), a second call skips the complete runs,
+Ctrl-C keeps the finished runs and exits 130. Exit status: 0 done (runs that stopped abnormally are results, counted
+in the table), 1 a run raised, 2 bad arguments (an unknown scenario or controller is named), 130 interrupted.
 """
 
 from __future__ import annotations
@@ -51,7 +54,13 @@ from controller.registry import BUILT_IN, LINEAR_GAINS, load_controller
 from coopsim.atomic import write_json_atomic, write_text_atomic
 from coopsim.errors import ConfigError, CoopsimError
 from coopsim.scenario import SCENARIOS, Scenario, apply_overrides, load_scenario
-from experiments.arguments import describe, non_negative_int, positive_float, positive_int
+from experiments.arguments import (
+    describe,
+    name_controller_folders,
+    non_negative_int,
+    positive_float,
+    positive_int,
+)
 from experiments.output_lock import hold_output_lock
 from experiments.runner import (
     BatchInterrupted,
@@ -147,6 +156,7 @@ def plan_bench(scenarios: list[Scenario], controllers: list[str], ics: list[int]
     runs: list[PlannedRun] = []
     labels: list[tuple[str, str, str]] = []
     skipped: list[str] = []
+    folders = name_controller_folders(controllers)  # a file target's name holds a path: not a folder name
 
     def add(block: str, base: str, scene: str, scenario: Scenario, design_path: str, digest: str, edges, gain: str,
             ic: int, seed: int, duration: float, point: int = 0, values: dict | None = None,
@@ -154,7 +164,7 @@ def plan_bench(scenarios: list[Scenario], controllers: list[str], ics: list[int]
         """One run; ``values``: the Monte Carlo point's draws (the table's axis columns), ``fixed`` its file's
         fixed overrides (both applied to the scenario)."""
         tag = f"_p{point:04d}" if block == "mc" else ""
-        name = f"{block}_{base}_{scene}_{gain}{tag}_ic{ic}_s{seed}"
+        name = f"{block}_{base}_{scene}_{folders[gain]}{tag}_ic{ic}_s{seed}"
         overrides = tuple({**(fixed or {}), **(values or {})}.items())
         task = RunTask(name=name, folder=str(out / "runs" / name), scenario=scenario, design_path=design_path,
                        design_hash=digest, gain=gain, ic=ic, seed=seed, duration=duration, overrides=overrides)
@@ -221,8 +231,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="bound every run by S seconds (default: the paper's rule, see above)")
     p.add_argument("--preset", default=None, help="design preset (default each scenario's own)")
     p.add_argument("--design-cache", type=Path, default=None,
-                   help="the design cache (default $COOPSIM_DESIGN_CACHE or results/designs, shared with coopsim "
-                        "design/simulate/sweep)")
+                   help="the design cache (default $COOPSIM_DESIGN_CACHE, else results/designs, else the user's "
+                        "cache folder where that is not writable; shared with coopsim design/simulate/sweep)")
     p.add_argument("--dry-run", action="store_true",
                    help="plan (designs included), say the runs and their total bound, and exit")
     p.add_argument("--max-runs", type=positive_int, default=10_000,

@@ -6,12 +6,21 @@
 the scenario's; ``coopsim scenarios`` lists the built-ins); without it, the paper's two robots. ``--config`` reads a
 TOML file whose keys override the preset (see :mod:`controller.config`). Progress (iteration, cost, gradient norm)
 goes to stderr. The two files are written as one unit into DIR (default ``results/design/<preset>``, or the cache
-with ``--scenario``) and into the design cache ``results/designs/<hash>/`` that ``coopsim simulate`` and
-``coopsim paper`` look in (``COOPSIM_DESIGN_CACHE`` moves it). A design stopped by a cap (``max_iterations``,
-``max_time``) or a failed line search has not converged: it is written only with ``--accept-unconverged``, and its
-``design.json`` says ``"converged": false``.
+with ``--scenario``) and into the design cache that ``coopsim simulate``, ``sweep``, ``bench`` and ``paper`` look in.
+A design stopped by a cap (``max_iterations``, ``max_time``) or a failed line search has not converged: it is written
+only with ``--accept-unconverged``, and its ``design.json`` says ``"converged": false``.
 Exit status: 0 done, 1 the design failed or did not converge (nothing written) or the files could not be written,
 2 bad arguments or configuration, 130 interrupted (nothing written).
+
+The design cache (``<cache>/<hash[:12]>/design.npz`` and ``design.json``, by configuration hash) is, first found:
+``$COOPSIM_DESIGN_CACHE`` when set; else ``results/designs`` in the current folder when it is (or can be made)
+writable — this is the ``results/`` folder that appears in the current folder even when a command writes its
+results elsewhere (``--out``); else ``$XDG_CACHE_HOME/coopsim/designs`` (``~/.cache/coopsim/designs`` without
+``XDG_CACHE_HOME``), said in one line on stderr. When none is writable the command stops before any work (exit 2),
+naming them. ``coopsim sweep`` and ``coopsim bench`` take ``--design-cache DIR`` instead.
+
+:func:`check_design_matches` refuses a design (``--design``) made for another problem than the scenario it is run
+in: another number of robots, other rigid edges, another start formation or another goal.
 """
 
 from __future__ import annotations
@@ -25,30 +34,70 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
+
 from controller.config import PRESETS, DesignConfig, hash_config, load_config, preset
 from controller.io import Design, load_design, save_design
 from controller.pipeline import TeamDesign, run_design
 from coopsim.atomic import atomic_path
 from coopsim.errors import ConfigError, DesignError
-from experiments.arguments import check_output_dir, describe, describe_os_error, naming_flag, positive_int
+from experiments.arguments import (
+    check_output_dir,
+    describe,
+    describe_os_error,
+    find_write_problem,
+    naming_flag,
+    positive_int,
+)
 from experiments.provenance import build_provenance, hash_file
 from experiments.threads import limit_blas_threads
 
 DESIGN_CACHE = Path("results") / "designs"
-"""Designs by configuration hash: ``DESIGN_CACHE/<hash[:12]>/design.npz`` (relative to the working directory; the
-environment variable ``COOPSIM_DESIGN_CACHE`` names another folder)."""
+"""The default design cache, relative to the working directory (:func:`design_cache_dir` says which folder is used:
+the environment variable ``COOPSIM_DESIGN_CACHE`` names another; a fallback is used where this one is not writable).
+Passed as the ``cache`` of :func:`find_cached_design_dir`, this very object means "the default": it is resolved by
+:func:`design_cache_dir`."""
 NPZ_SHA256_KEY = "design_npz_sha256"
 """The key of ``design.json`` holding the SHA-256 of the ``design.npz`` written with it: what makes them a pair."""
+_ANNOUNCED: set[Path] = set()  # the fallback caches already said on stderr (once per process)
+
+
+def _user_cache_dir() -> Path:
+    """``$XDG_CACHE_HOME/coopsim/designs``, or ``~/.cache/coopsim/designs`` without ``XDG_CACHE_HOME``."""
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path("~/.cache").expanduser())
+    return Path(base) / "coopsim" / "designs"
 
 
 def design_cache_dir() -> Path:
-    """The design cache folder: ``$COOPSIM_DESIGN_CACHE`` if set, else :data:`DESIGN_CACHE`."""
-    return Path(os.environ.get("COOPSIM_DESIGN_CACHE") or DESIGN_CACHE)
+    """The design cache folder: ``$COOPSIM_DESIGN_CACHE`` if set; else :data:`DESIGN_CACHE` if it is, or can be
+    made, writable; else :func:`_user_cache_dir` (said once on stderr). ConfigError naming both when neither can be
+    written (the design would be lost after it is made)."""
+    explicit = os.environ.get("COOPSIM_DESIGN_CACHE")
+    if explicit:
+        return Path(explicit)
+    default = Path.cwd() / DESIGN_CACHE
+    problem = find_write_problem(default)
+    if problem is None:
+        return DESIGN_CACHE
+    fallback = _user_cache_dir()
+    fallback_problem = find_write_problem(fallback)
+    if fallback_problem is not None:
+        raise ConfigError(f"no writable design cache: {default}: {problem}; {fallback}: {fallback_problem}; set "
+                          "COOPSIM_DESIGN_CACHE to a writable folder (or give --design-cache DIR where the command "
+                          "has it)")
+    if fallback not in _ANNOUNCED:
+        _ANNOUNCED.add(fallback)
+        print(f"coopsim: the design cache is {fallback} ({default}: {problem}; COOPSIM_DESIGN_CACHE names "
+              "another)", file=sys.stderr, flush=True)
+    return fallback
 
 
 def find_cached_design_dir(config: DesignConfig, cache: Path | None = None) -> Path:
-    """The cache folder of ``config``'s design (in ``cache``, default :func:`design_cache_dir`)."""
-    return Path(cache if cache is not None else design_cache_dir()) / hash_config(config)[:12]
+    """The cache folder of ``config``'s design (in ``cache``; None or :data:`DESIGN_CACHE` itself: the folder of
+    :func:`design_cache_dir`)."""
+    if cache is None or cache is DESIGN_CACHE:
+        cache = design_cache_dir()
+    return Path(cache) / hash_config(config)[:12]
 
 
 def write_design_pair(out_dir: Path, write_npz: Callable[[Path], object], meta: dict) -> dict:
@@ -108,7 +157,11 @@ def _copy_pair(source: Path, target: Path, meta: dict) -> None:
 
 def _store_in_cache(config: DesignConfig, directory: Path, meta: dict, log) -> None:
     """Put the pair of ``directory`` into the design cache too (a failure there only costs a later re-design)."""
-    cache_dir = find_cached_design_dir(config)
+    try:
+        cache_dir = find_cached_design_dir(config)
+    except ConfigError as exc:  # no writable cache: the design stays where it was written
+        log(f"note: the design is not cached: {exc}")
+        return
     if Path(cache_dir).resolve() == Path(directory).resolve() or read_design_pair(cache_dir, meta["config_hash"]):
         return
     try:
@@ -122,15 +175,20 @@ def obtain_design(config: DesignConfig, directory: Path, log=lambda _msg: None,
     """The design of ``config`` in ``directory``: reused when the pair there carries ``config``'s hash
     (:func:`read_design_pair`), else copied from the design cache when the cache holds it, else designed; a design
     made here is written into ``directory`` and into the cache. A design that did not converge is used, with a
-    warning in the log."""
+    warning in the log. ConfigError, before any work, when ``directory`` cannot be written."""
     directory = Path(directory)
     digest = hash_config(config)
     found = read_design_pair(directory, digest)
     if found is not None:
         log(f"reusing the design {directory / 'design.npz'} (configuration hash {digest[:12]})")
         return found
-    cache_dir = find_cached_design_dir(config)
-    cached = read_design_pair(cache_dir, digest)
+    # before anything is designed or copied: a folder that cannot be written would lose the design made for it
+    check_output_dir(directory, "the design folder")
+    try:
+        cache_dir = find_cached_design_dir(config)
+    except ConfigError:  # no writable cache (said when the design is stored): design into ``directory`` alone
+        cache_dir = None
+    cached = None if cache_dir is None else read_design_pair(cache_dir, digest)
     if cached is not None:
         _copy_pair(cache_dir, directory, cached[1])
         log(f"reusing the cached design {cache_dir / 'design.npz'} (configuration hash {digest[:12]}) "
@@ -144,6 +202,70 @@ def obtain_design(config: DesignConfig, directory: Path, log=lambda _msg: None,
         f"{'' if team.converged else ': NOT CONVERGED'}), {team.wall_time:.1f} s -> {directory / 'design.npz'}")
     _store_in_cache(config, directory, meta, log)
     return load_design(directory / "design.npz"), meta
+
+
+MATCH_TOLERANCE = 1e-3
+"""[m] how far a design's start formation and goal may lie from a scenario's (after the yaw and translation that
+carry one start onto the other, as ``sim.frame_map`` does) for the design to be the scenario's: the frame map's own
+tolerance."""
+
+
+def _describe_points(points) -> str:
+    return str(np.round(np.asarray(points, float), 3).tolist())
+
+
+def check_design_matches(design, scenario, path, *, preset: str | None = None, scenario_arg: str | None = None,
+                         warn: Callable[[str], None] | None = None) -> None:
+    """Refuse (ConfigError naming the design file ``path`` and the scenario) a design made for another problem than
+    ``scenario``'s: another number of robots, other rigid edges, a start formation not congruent to the scenario's,
+    or a goal elsewhere than the scenario's once the design's start is carried onto the scenario's by a yaw and a
+    translation (the map ``sim.frame_map`` applies when it runs a design in a scene; a design made in another frame
+    is accepted). The scenario's problem is ``scenario.design_config(preset)``'s (its start, goal and edges do not
+    depend on the preset). ``scenario_arg``: how the user named the scenario (its TOML file), for the hint. A design
+    object without ``x_e``, ``x0`` or ``edges`` cannot be checked: ``warn`` (default: stderr) says so loudly."""
+    from sim.frame_map import fit_frame_map, positions
+
+    where = f"--design {path}"
+    if any(getattr(design, key, None) is None for key in ("x_e", "x0", "edges", "n_robots")):
+        message = (f"WARNING: {where}: the design carries no goal, start or edges to compare with scenario "
+                   f"{scenario.name}'s; it is run as it is, and drives the team to its own goal")
+        (warn or (lambda m: print(m, file=sys.stderr, flush=True)))(message)
+        return
+    config = scenario.design_config(preset)
+    reasons = []
+    if int(design.n_robots) != config.n_robots:
+        reasons.append(f"the design is for {int(design.n_robots)} robots; the scene has {config.n_robots} arms")
+    else:
+        mine = sorted(tuple(sorted(map(int, e))) for e in np.asarray(design.edges).reshape(-1, 2))
+        theirs = sorted(tuple(sorted(map(int, e))) for e in config.edges)
+        if mine != theirs:
+            reasons.append(f"its rigid edges are {mine}, the scenario's {theirs}")
+        start = positions(config.initial_conditions()[0])
+        try:
+            fmap = fit_frame_map(np.asarray(design.x0)[0], start, tol=MATCH_TOLERANCE)
+        except ConfigError:
+            reasons.append(f"its start formation {_describe_points(positions(np.asarray(design.x0)[0]))} m is not "
+                           f"the scenario's {_describe_points(start)} m under any yaw and translation")
+        else:
+            goal, expected = positions(fmap.state_to_sim(design.x_e)), positions(config.goal)
+            gap = float(np.abs(goal - expected).max())
+            if gap > MATCH_TOLERANCE:
+                reasons.append(f"it drives the grip points to {_describe_points(goal)} m (in the scenario's frame), "
+                               f"the scenario's goal is {_describe_points(expected)} m ({gap:.3f} m apart)")
+    if not reasons:
+        return
+    origin = ""
+    try:  # the design.json written with it, when there is one: it names the scenario it was made for
+        meta = json.loads((Path(path).parent / "design.json").read_text())
+        made_for = meta.get("scenario") if meta.get("config_hash") == design.config_hash else None
+    except (OSError, ValueError, AttributeError):
+        made_for = None
+    if made_for and made_for != scenario.name:
+        origin = f" (its design.json says it was made for scenario {made_for})"
+    named = scenario_arg or scenario.name
+    raise ConfigError(f"{where}: a design for another problem than scenario {scenario.name}'s{origin}: "
+                      f"{'; '.join(reasons)}. Run without --design (the scenario's design is made and cached), or "
+                      f"make one with `coopsim design --scenario {named} --out DIR` and give --design DIR/design.npz")
 
 
 def _parser() -> argparse.ArgumentParser:

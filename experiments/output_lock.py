@@ -4,10 +4,12 @@ writes into ``DIR``.
 The lock file is created with ``O_CREAT | O_EXCL`` and holds the owner's pid, host, command and start time (JSON);
 the owner also holds an exclusive ``flock`` on it for as long as it runs. A second command on the same folder finds
 the file, cannot take the ``flock`` and refuses, naming the process that holds the folder (:class:`OutputLocked`,
-exit 2). A lock file whose ``flock`` is free was left by a process that is gone (killed, SIGKILL included: the
-kernel drops its ``flock`` with it): the next command takes it over and says whose it was. The ``flock``, not the
-pid, decides whether the owner is alive, so a recycled pid is never mistaken for the owner; where the file system
-has no ``flock`` (some network mounts), the pid decides, on the same host only.
+exit 2); a folder this process cannot write into (read-only, no permission) is refused the same way, before the
+lock is tried, naming the folder (:class:`OutputNotWritable`, exit 2). A lock file whose ``flock`` is free was left
+by a process that is gone (killed, SIGKILL included: the kernel drops its ``flock`` with it): the next command takes
+it over and says whose it was. The ``flock``, not the pid, decides whether the owner is alive, so a recycled pid is
+never mistaken for the owner; where the file system has no ``flock`` (some network mounts), the pid decides, on the
+same host only.
 The lock file appears whole: it is written and ``flock``-ed under a private name, then hard-linked to its place
 (atomic, refused if the name exists), so a second command never reads an empty holder. Ctrl-C while the lock is
 taken or released is deferred to the end of that step (and then raised as usual), so it never leaves a lock behind.
@@ -28,12 +30,19 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from coopsim.errors import ConfigError
+from experiments.arguments import describe_os_error, find_write_problem
 
 LOCK_NAME = ".coopsim.lock"
 
 
 class OutputLocked(ConfigError):
     """Another live process writes into the output folder."""
+
+
+class OutputNotWritable(OutputLocked):
+    """The output folder cannot be made or written into (read-only, no permission, a file in the way). A kind of
+    :class:`OutputLocked`: the folder cannot be taken, and every command that refuses a held folder with exit 2
+    refuses this one the same way."""
 
 
 def _describe(holder: dict) -> str:
@@ -175,17 +184,28 @@ def _acquire(path: Path, out: Path, me: dict, flag: str) -> tuple[int, dict | No
 def hold_output_lock(out: Path, command: str, log: Callable[[str], None] = lambda _m: None,
                      flag: str = "--out") -> Iterator[Path]:
     """Hold ``out``'s lock (creating ``out``) for the block; :class:`OutputLocked` naming the holder if another live
-    process has it; a stale lock is taken over with a message in ``log``. The lock file is removed on exit, Ctrl-C
-    included (one that comes while the lock is taken or removed is raised once that step is done)."""
+    process has it, :class:`OutputNotWritable` naming ``out`` if this process cannot write into it; a stale lock is
+    taken over with a message in ``log``. The lock file is removed on exit, Ctrl-C included (one that comes while the
+    lock is taken or removed is raised once that step is done)."""
     out = Path(out)
     path = out / LOCK_NAME
     me = {"pid": os.getpid(), "host": socket.gethostname(), "command": command, "started": time.time()}
     restore = _defer_sigint()
     try:
+        problem = find_write_problem(out)
+        if problem is not None:
+            advice = "; choose a writable directory" if problem.startswith("cannot write into") else ""
+            raise OutputNotWritable(f"{flag} {out}: {problem}{advice}")
         created = not out.exists()
-        out.mkdir(parents=True, exist_ok=True)
         try:
+            out.mkdir(parents=True, exist_ok=True)
             fd, stale = _acquire(path, out, me, flag)
+        except OSError as exc:  # the folder turned read-only, or refuses links and O_EXCL files
+            if created:
+                with contextlib.suppress(OSError):
+                    out.rmdir()
+            raise OutputNotWritable(f"{flag} {out}: cannot create the lock file {path} "
+                                    f"({describe_os_error(exc)}); choose a writable directory") from exc
         except BaseException:
             if created:
                 with contextlib.suppress(OSError):

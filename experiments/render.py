@@ -13,7 +13,11 @@ faster than simulated time (default: 1×, or faster so that the video lasts at m
 The scene comes from ``--scene``, else from the run's ``summary.json``: its ``scene_file`` (the MJCF path
 ``sim.run_files.write_run`` stores), else its ``scene`` (a built-in scenario's name). Without a display the renderer needs
 an offscreen OpenGL backend: ``MUJOCO_GL=egl`` (the default chosen here when ``MUJOCO_GL`` is unset and there is no
-``DISPLAY``) or ``osmesa``; when none works the command says what to install and exits with status 4 (2: bad input).
+``DISPLAY``) or ``osmesa``; when none works the command says what to install and exits with status 4. A ``--size``
+whose offscreen buffer (the width × the 3-D view's height) is beyond what the OpenGL backend can allocate
+(``GL_MAX_RENDERBUFFER_SIZE`` and ``GL_MAX_VIEWPORT_DIMS``, read from a small context first: 16384 on Mesa's
+llvmpipe) is bad input, as is an ``--out`` (or ``RUN_DIR``, the default's folder) that cannot be written: status 2,
+before anything is rendered. 1: the video could not be written once rendering had started.
 """
 
 from __future__ import annotations
@@ -34,7 +38,7 @@ import numpy as np
 
 from coopsim.atomic import atomic_path
 from coopsim.errors import ConfigError
-from experiments.arguments import describe
+from experiments.arguments import check_output_file, describe, describe_os_error
 
 #: the longest video the default speed makes [s]
 MAX_DEFAULT_SECONDS = 30.0
@@ -91,6 +95,47 @@ def default_speed(duration: float) -> float:
         return 1.0
     decade = 10.0 ** np.floor(np.log10(raw))
     return float(next(m * decade for m in (1.0, 2.0, 5.0, 10.0) if m * decade >= raw * (1 - 1e-12)))
+
+
+def read_gl_buffer_limit(mujoco) -> tuple[int | None, str]:
+    """The largest offscreen buffer side [pixels] the OpenGL backend allows (the least of
+    ``GL_MAX_RENDERBUFFER_SIZE`` and ``GL_MAX_VIEWPORT_DIMS``) and the renderer's name, read from a small context
+    made for it; (None, reason) when the backend makes no context (``MUJOCO_GL=disable``) or PyOpenGL cannot read
+    them. :class:`NoGLError` when the backend fails to make even that small context: then no size works."""
+    from mujoco import gl_context
+
+    if getattr(gl_context, "GLContext", None) is None:
+        return None, "no GL context class"
+    try:
+        context = gl_context.GLContext(64, 64)
+        context.make_current()
+    except Exception as exc:  # noqa: BLE001  EGL/OSMesa/GLFW each raise their own errors
+        raise NoGLError(GL_HELP.format(gl=os.environ.get("MUJOCO_GL"), error=exc)) from exc
+    try:
+        from OpenGL import GL
+
+        renderbuffer = int(GL.glGetIntegerv(GL.GL_MAX_RENDERBUFFER_SIZE))
+        viewport = [int(v) for v in np.ravel(GL.glGetIntegerv(GL.GL_MAX_VIEWPORT_DIMS))]
+        name = GL.glGetString(GL.GL_RENDERER)
+        name = name.decode(errors="replace") if isinstance(name, bytes) else str(name)
+        return min([renderbuffer, *viewport]), name
+    except Exception as exc:  # noqa: BLE001  PyOpenGL missing or unable to query this backend
+        return None, f"the GL limits could not be read ({type(exc).__name__}: {exc})"
+    finally:
+        context.free()
+
+
+def check_buffer_size(size: tuple[int, int], buffer: tuple[int, int], limit: int | None, renderer: str) -> None:
+    """RenderError when the offscreen ``buffer`` (width, height) [pixels] that ``--size`` needs is beyond the GL
+    ``limit`` (None: not known, nothing checked)."""
+    if limit is None or max(buffer) <= limit:
+        return
+    width, height = size
+    raise RenderError(f"--size {width}x{height}: size beyond the GL limit ({limit}): the 3-D view needs an offscreen "
+                      f"buffer of {buffer[0]}x{buffer[1]} pixels and this OpenGL ({renderer}, "
+                      f"MUJOCO_GL={os.environ.get('MUJOCO_GL')}) allows at most {limit} per side; expected a width "
+                      f"and a 3-D view height ({1 - STRIP_FRACTION:g} of the height) of at most {limit}, such as "
+                      "1920x1080")
 
 
 def _load_model(mujoco, run_dir: Path, scene: str | None):
@@ -201,6 +246,8 @@ def render_run(run_dir: str | Path, out: str | Path | None = None, *, fps: float
         raise RenderError(f"--fps must be > 0; received {fps}")
     if not (run_dir / "run.npz").is_file():
         raise RenderError(f"{run_dir} holds no run.npz (a folder written by `coopsim simulate` or `coopsim paper`)")
+    out = Path(out) if out is not None else run_dir / "run.mp4"
+    check_output_file(out, "--out")  # before any rendering: a read-only folder is said now, naming the file
     record = _read_record(load_run_npz, run_dir / "run.npz")
     if record.t.size < 2:
         raise RenderError(f"{run_dir}/run.npz has {record.t.size} rows; nothing to replay")
@@ -213,10 +260,18 @@ def render_run(run_dir: str | Path, out: str | Path | None = None, *, fps: float
     view_h = height - strip_h
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
     model.vis.global_.offheight = max(model.vis.global_.offheight, view_h)
+    buffer = (int(model.vis.global_.offwidth), int(model.vis.global_.offheight))
+    limit, gl_name = read_gl_buffer_limit(mujoco)  # a failed backend (NoGLError) is told apart from a too-large size
+    check_buffer_size(size, buffer, limit, gl_name)
     try:
         renderer = mujoco.Renderer(model, view_h, width)
     except Exception as exc:  # noqa: BLE001  MuJoCo raises its FatalError or a GL library's own error here
-        raise NoGLError(GL_HELP.format(gl=os.environ.get("MUJOCO_GL"), error=exc)) from exc
+        if limit is None:
+            raise NoGLError(GL_HELP.format(gl=os.environ.get("MUJOCO_GL"), error=exc)) from exc
+        # the backend made a context just now: this buffer, within the GL limit, could not be allocated
+        raise RenderError(f"--size {width}x{height}: the OpenGL backend works ({gl_name}) but could not make the "
+                          f"{buffer[0]}x{buffer[1]} offscreen buffer ({type(exc).__name__}: {exc}); a smaller "
+                          "--size needs less memory") from exc
     t0_wall = time.perf_counter()
     try:
         renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0  # ~4x faster (measured: 48 against 11 frames/s)
@@ -236,7 +291,7 @@ def render_run(run_dir: str | Path, out: str | Path | None = None, *, fps: float
         times = frame_times(record.t, fps, speed)
         rows = (np.searchsorted(record.t, times + 1e-9, side="right") - 1).clip(0, record.t.size - 1)
         frame = np.empty((height, width, 3), np.uint8)
-        with atomic_path(out or run_dir / "run.mp4") as tmp:
+        with atomic_path(out) as tmp:
             writer = imageio_ffmpeg.write_frames(str(tmp), (width, height), fps=fps, codec="libx264", quality=7,
                                                  macro_block_size=2, output_params=["-f", "mp4", "-preset", "veryfast"])
             writer.send(None)
@@ -269,7 +324,7 @@ def render_run(run_dir: str | Path, out: str | Path | None = None, *, fps: float
             writer.close()
     finally:
         renderer.close()
-    path = Path(out or run_dir / "run.mp4")
+    path = out
     return RenderStats(path=path, frames=len(times), fps=fps, speed=speed, wall_time=time.perf_counter() - t0_wall,
                        size_bytes=path.stat().st_size)
 
@@ -340,6 +395,10 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"coopsim render: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # after the checks: the disk filled, or the folder changed while rendering
+        print(f"coopsim render: cannot write {args.out or args.run_dir / 'run.mp4'}: {describe_os_error(exc)}",
+              file=sys.stderr)
+        return 1
     print(f"{stats.path}: {stats.frames} frames at {stats.fps:g} fps ({stats.speed:g}x real time), "
           f"{stats.size_bytes / 1e6:.2f} MB, rendered in {stats.wall_time:.1f} s "
           f"({stats.frames / max(stats.wall_time, 1e-9):.0f} frames/s)")

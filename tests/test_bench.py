@@ -1,13 +1,16 @@
-"""coopsim bench: a two-run plan end to end, the leaderboard's columns, resuming, the plan's rules, bad input."""
+"""coopsim bench: a two-run plan end to end, the leaderboard's columns, resuming, the plan's rules, bad input, run
+folder names of file controllers."""
 
 import dataclasses
 import json
+import os
 
 import numpy as np
 import pytest
 
 from coopsim.scenario import load_scenario
 from experiments import bench
+from experiments.arguments import name_controller_folders
 from experiments.design import design_cache_dir
 from experiments.sweep import read_results, read_sweep
 
@@ -118,3 +121,31 @@ def test_an_unknown_controller_or_scenario_exits_2_naming_it(tmp_path, capsys, f
     err = capsys.readouterr().err
     assert name in err and ("built-in controllers" in err or "built-in scenarios" in err)
     assert not (tmp_path / "out" / "results.parquet").exists()
+
+
+def test_a_file_controller_gets_a_folder_name_without_its_path(tmp_path):
+    """Issue 26: ``--controllers examples/my_controller.py:CentroidPD`` put the path into the run folder's name
+    (``runs/ideal_paper_bar_bar_examples/my_controller.py:CentroidPD_ic0_s0/``); the table keeps the full name."""
+    target = "examples/my_controller.py:CentroidPD"
+    designs = bench._Designs(None, design_cache_dir(), lambda _m: None)
+    plan = bench.plan_bench([load_scenario("paper_bar")], ["relaxed", target], [0], None, tmp_path, designs, 1.0,
+                            lambda _m: None)
+    folders = {p.task.gain: p.task.folder for p in plan.runs if p.task.scenario.name == "paper_bar"}
+    assert folders[target] == str(tmp_path / "runs" / "ideal_paper_bar_bar_my_controller-CentroidPD_ic0_s0")
+    assert folders["relaxed"] == str(tmp_path / "runs" / "ideal_paper_bar_bar_relaxed_ic0_s0")  # as before
+    assert all(os.path.dirname(p.task.folder) == str(tmp_path / "runs") for p in plan.runs)
+    assert len({p.task.name for p in plan.runs}) == len(plan.runs) == 4
+    assert {p.task.gain for p in plan.runs} == {"relaxed", target}  # what the leaderboard shows
+
+
+def test_controller_folder_names_are_slugs_unique_and_stable():
+    names = name_controller_folders(["relaxed", "lqr_force", "examples/my_controller.py:CentroidPD",
+                                     "my_pkg.controllers:Mine", "a/x.py:C", "b/x.py:C"])
+    assert names["relaxed"] == "relaxed" and names["lqr_force"] == "lqr_force"
+    assert names["examples/my_controller.py:CentroidPD"] == "my_controller-CentroidPD"
+    assert names["my_pkg.controllers:Mine"] == "my_pkg.controllers-Mine"
+    assert names["a/x.py:C"].startswith("x-C-") and names["b/x.py:C"].startswith("x-C-")  # same slug: a hash each
+    assert len(set(names.values())) == len(names) and not any("/" in n or ":" in n for n in names.values())
+    assert name_controller_folders(["a/x.py:C", "b/x.py:C"]) == {k: names[k] for k in ("a/x.py:C", "b/x.py:C")}
+    assert name_controller_folders(["/abs/examples/my_controller.py:CentroidPD"]) == {
+        "/abs/examples/my_controller.py:CentroidPD": "my_controller-CentroidPD"}

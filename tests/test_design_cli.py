@@ -1,18 +1,20 @@
 """``coopsim design``: runs small through main(argv), writes design.npz/json with the documented keys, as one unit;
-an unconverged design, bad inputs and unwritable outputs; the design cache that connects design, simulate and paper."""
+an unconverged design, bad inputs and unwritable outputs; the design cache that connects design, simulate and paper;
+a design refused for a scenario of another problem."""
 
 import dataclasses
 import errno
 import json
 import os
 import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
 from threadpoolctl import threadpool_limits
 
 from controller.config import hash_config, load_config, preset
-from controller.io import DESIGN_KEYS, load_design, save_design
+from controller.io import DESIGN_KEYS, Design, load_design, save_design
 from experiments import design as command
 from experiments.design import find_cached_design_dir, main, obtain_design, read_design_pair
 
@@ -229,3 +231,91 @@ def test_the_cache_connects_the_commands(tmp_path, capsys, monkeypatch):
     assert main(["--config", str(cfg), "--out", str(tmp_path / "d"), "--accept-unconverged"]) == 0
     short = load_config(cfg, base=preset("fast"))
     assert read_design_pair(find_cached_design_dir(short), hash_config(short)) is not None
+
+
+# --- issue 26: a design given to a scenario of another problem --------------------------------------------------
+def _design_of(config, fmap=None):
+    """A design (zero gains: nothing designed) of ``config``'s problem, its start and goal carried by ``fmap``."""
+    from sim.frame_map import FrameMap
+
+    fmap = fmap or FrameMap(R=np.eye(3), t=np.zeros(3))
+    N = config.n_robots
+    return Design(gains={"relaxed": np.zeros((6 * N, 9 * N))}, A=np.zeros((9 * N, 9 * N)), B=np.zeros((9 * N, 6 * N)),
+                  x_e=fmap.state_to_sim(config.goal), x0=fmap.state_to_sim(config.initial_conditions()),
+                  edges=np.asarray(config.edges), cost_history=np.zeros(1), imp_M=np.eye(3), imp_D=np.eye(3),
+                  imp_K=np.eye(3), T=1.0, n_robots=N)
+
+
+HEAVY_BAR = str(Path(__file__).resolve().parents[1] / "scenarios" / "heavy_bar.toml")
+
+
+def test_a_design_of_another_goal_is_refused_naming_both(tmp_path):
+    """Issue 26: paper_bar's design given to scenarios/heavy_bar.toml drove the team to paper_bar's goal (exit 0)."""
+    from coopsim.scenario import load_scenario
+
+    path = tmp_path / "paper" / "design.npz"
+    path.parent.mkdir()
+    paper_design = _design_of(load_scenario("paper_bar").design_config())
+    (path.parent / "design.json").write_text(json.dumps({"scenario": "paper_bar", "config_hash": ""}))
+    with pytest.raises(ValueError) as refused:
+        command.check_design_matches(paper_design, load_scenario(HEAVY_BAR), path, scenario_arg=HEAVY_BAR)
+    message = str(refused.value)
+    assert message.startswith(f"--design {path}: a design for another problem than scenario heavy_bar's (its "
+                              "design.json says it was made for scenario paper_bar): it drives the grip points to "
+                              "[[-1.08, -0.95, 1.0], [-0.52, -0.95, 1.0]] m")
+    assert "the scenario's goal is [[0.571, 1.498, 1.0], [0.967, 1.102, 1.0]] m" in message
+    assert f"`coopsim design --scenario {HEAVY_BAR} --out DIR`" in message and "Run without --design" in message
+    # the same problem is accepted: its own scenario, its free scene, and a design stated in another frame
+    command.check_design_matches(paper_design, load_scenario("paper_bar"), path)
+    command.check_design_matches(paper_design, load_scenario("paper_free"), path)
+    from sim.frame_map import FrameMap
+
+    c, s = np.cos(0.7), np.sin(0.7)
+    moved = FrameMap(R=np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]), t=np.array([3.0, -2.0, 0.5]))
+    heavy = load_scenario(HEAVY_BAR)
+    command.check_design_matches(_design_of(heavy.design_config(), moved), heavy, path)
+
+
+def test_a_design_of_another_team_or_edges_is_refused(tmp_path):
+    from coopsim.scenario import load_scenario
+
+    paper = _design_of(load_scenario("paper_bar").design_config())
+    with pytest.raises(ValueError, match="three_arm_plate's: the design is for 2 robots; the scene has 3 arms"):
+        command.check_design_matches(paper, load_scenario("three_arm_plate"), tmp_path / "d.npz")
+    plate = load_scenario("three_arm_plate").design_config()
+    chain = _design_of(dataclasses.replace(plate, edges=((0, 1), (1, 2))))
+    with pytest.raises(ValueError, match=r"its rigid edges are \[\(0, 1\), \(1, 2\)\], the scenario's \[\(0, 1\), "
+                                         r"\(0, 2\), \(1, 2\)\]"):
+        command.check_design_matches(chain, load_scenario("three_arm_plate"), tmp_path / "d.npz")
+    wide = dataclasses.replace(plate, start=tuple(2.0 * np.asarray(plate.start)))  # another start formation
+    with pytest.raises(ValueError, match="its start formation .* is not the scenario's .* under any yaw and"):
+        command.check_design_matches(_design_of(wide), load_scenario("three_arm_plate"), tmp_path / "d.npz")
+
+
+def test_a_design_without_goal_or_start_is_run_with_a_loud_warning(tmp_path):
+    from types import SimpleNamespace
+
+    from coopsim.scenario import load_scenario
+
+    said = []
+    bare = SimpleNamespace(gains={}, x_e=None, x0=None, edges=None, n_robots=2)
+    command.check_design_matches(bare, load_scenario("paper_bar"), tmp_path / "old.npz", warn=said.append)
+    assert said == [f"WARNING: --design {tmp_path / 'old.npz'}: the design carries no goal, start or edges to "
+                    "compare with scenario paper_bar's; it is run as it is, and drives the team to its own goal"]
+
+
+@pytest.mark.xfail(strict=True, reason="needs the call of check_design_matches in experiments/simulate.py "
+                                       "_obtain_design (issue 26, row 6; not this test file's module): remove this "
+                                       "marker once it is there")
+def test_simulate_refuses_a_design_of_another_goal(tmp_path, capsys):
+    from experiments import simulate
+
+    config = preset("fast")
+    with threadpool_limits(1, user_api="blas"):
+        obtain_design(config, find_cached_design_dir(config))
+    path = find_cached_design_dir(config) / "design.npz"
+    code = simulate.main(["--scenario", HEAVY_BAR, "--design", str(path), "--gain", "relaxed", "--duration", "0.05",
+                          "--quiet", "--out", str(tmp_path / "out")])
+    assert code == 2
+    assert f"--design {path}: a design for another problem than scenario heavy_bar's" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

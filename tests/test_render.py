@@ -1,5 +1,6 @@
 """``coopsim render``: a short recorded run becomes an MP4 with the expected frame count that decodes and moves; a
-machine without a GL backend gets a message naming what to install."""
+machine without a GL backend gets a message naming what to install; a size beyond the GL limit and an output that
+cannot be written are bad input (exit 2)."""
 
 import json
 import os
@@ -87,3 +88,43 @@ def test_an_unreadable_run_npz_exits_2_saying_so(run_dir, tmp_path, capsys, dama
     err = capsys.readouterr().err
     assert "is not a readable run.npz" in err and "Traceback" not in err
     assert not (tmp_path / "x.mp4").exists()
+
+
+def test_a_read_only_output_exits_2_naming_the_file(run_dir, tmp_path):
+    """Issue 26: a read-only --out (or run folder, where the default run.mp4 goes) ended in an OSError traceback from
+    atomic_path (exit 1), after the renderer was made."""
+    from read_only import run_read_only
+
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    proc = run_read_only(ro, "experiments.render", [str(run_dir), "--out", str(ro / "clip.mp4")],
+                         env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert f"--out {ro / 'clip.mp4'}: cannot write into {ro} (" in proc.stderr and "Traceback" not in proc.stderr
+    assert list(ro.iterdir()) == []
+    for name in ("run.npz", "summary.json"):  # a read-only run folder: the default output is refused the same way
+        (ro / name).write_bytes((run_dir / name).read_bytes())
+    proc = run_read_only(ro, "experiments.render", [str(ro)], timeout=120,
+                         env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})
+    assert proc.returncode == 2 and f"--out {ro / 'run.mp4'}: cannot write into {ro} (" in proc.stderr, proc.stderr
+    assert sorted(p.name for p in ro.iterdir()) == ["run.npz", "summary.json"]
+
+
+def test_a_size_beyond_the_gl_limit_exits_2_and_is_not_called_a_missing_backend(run_dir, tmp_path):
+    """Issue 26: --size 100000x100000 exited 4 with "no OpenGL backend ... apt-get install libegl1" on a machine whose
+    EGL works. The limit is read from the backend (16384 on Mesa's llvmpipe) before the buffer is made."""
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    proc = subprocess.run([sys.executable, "-m", "experiments.render", str(run_dir), "--out", str(tmp_path / "x.mp4"),
+                           "--size", "100000x100000"], env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert "--size 100000x100000: size beyond the GL limit (" in proc.stderr
+    assert "100000x75000" in proc.stderr  # the buffer: the width × the 3-D view's height
+    assert "libegl1" not in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "x.mp4").exists()
+
+
+def test_the_buffer_check_names_the_limit_and_passes_what_fits():
+    render.check_buffer_size((640, 480), (640, 360), 16384, "llvmpipe")
+    render.check_buffer_size((100000, 100000), (100000, 75000), None, "unknown")  # no limit known: left to GL
+    with pytest.raises(render.RenderError, match=r"--size 20000x480: size beyond the GL limit \(16384\)"):
+        render.check_buffer_size((20000, 480), (20000, 360), 16384, "llvmpipe")
