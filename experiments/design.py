@@ -365,8 +365,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"coopsim design: not converged: {' and '.join(stops)}; {verdict}", file=sys.stderr)
         if not args.accept_unconverged:
             return 1
+    from coopsim.scenario import locate_scenario_file
+
     provenance = build_provenance(scenario=scenario.name if scenario else None,
-                                  scenario_file=args.scenario if scenario and args.scenario.endswith(".toml") else None,
+                                  scenario_file=locate_scenario_file(args.scenario) if scenario else None,
                                   argv=command)
     extra = {"preset": preset_name, "scenario": scenario.name if scenario else None,
              "config_file": str(args.config) if args.config is not None else None}

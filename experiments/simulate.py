@@ -187,7 +187,7 @@ def write_run_with_provenance(out: Path, result, provenance: dict, *, design_has
 def _obtain_design(args, scenario):
     """The design (``--design``, or the scenario's from the cache, designed there if missing) and its file."""
     from controller.io import load_design
-    from experiments.design import find_cached_design_dir, obtain_design
+    from experiments.design import check_design_matches, find_cached_design_dir, obtain_design
 
     if args.design is not None:
         with naming_flag(f"--design {args.design}"):
@@ -195,6 +195,7 @@ def _obtain_design(args, scenario):
                 raise ConfigError("does not exist (make one with `coopsim design`)")
             design = load_design(args.design)
         path = args.design / "design.npz" if args.design.is_dir() else args.design
+        check_design_matches(design, scenario, path, scenario_arg=args.scenario or args.scene)
         return design, path
     with naming_flag(f"--preset {args.preset}"):
         design_config = scenario.design_config(args.preset)

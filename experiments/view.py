@@ -48,13 +48,14 @@ def _run(args, hooks: tuple = ()):
     """The run (the real loop, with ``hooks``) and the MuJoCo model to show it in."""
     from controller.io import load_design
     from coopsim.scenario import load_scenario
-    from experiments.design import find_cached_design_dir, obtain_design
+    from experiments.design import check_design_matches, find_cached_design_dir, obtain_design
     from sim.loop import load_plant, run_simulation
 
     scenario = load_scenario(args.scenario)
     plant = load_plant(scenario)
     if args.design is not None:
         design = load_design(args.design)
+        check_design_matches(design, scenario, args.design, scenario_arg=args.scenario)
     else:
         design_config = scenario.design_config()
         design, _ = obtain_design(design_config, find_cached_design_dir(design_config),

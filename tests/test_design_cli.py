@@ -304,9 +304,6 @@ def test_a_design_without_goal_or_start_is_run_with_a_loud_warning(tmp_path):
                     "compare with scenario paper_bar's; it is run as it is, and drives the team to its own goal"]
 
 
-@pytest.mark.xfail(strict=True, reason="needs the call of check_design_matches in experiments/simulate.py "
-                                       "_obtain_design (issue 26, row 6; not this test file's module): remove this "
-                                       "marker once it is there")
 def test_simulate_refuses_a_design_of_another_goal(tmp_path, capsys):
     from experiments import simulate
 
