@@ -212,9 +212,12 @@ def draw_leaderboard_figure(path: Path, rows: list[dict]) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from experiments.figures import distinct_colours
+
     ideal = [r for r in rows if r["block"] == "ideal"]
     controllers, scenarios = _order(ideal, "gain"), _order(ideal, "bench_scenario")
     markers = "osD^vP*Xh<>"
+    colours = distinct_colours(len(controllers))  # tab10 wraps at 10 controllers: two would share a colour
     fig, ax = plt.subplots(figsize=(7.5, 5.5))
     for ci, controller in enumerate(controllers):
         for si, base in enumerate(scenarios):
@@ -222,9 +225,9 @@ def draw_leaderboard_figure(path: Path, rows: list[dict]) -> Path:
             if c["rms"] is None or c["formation_free_mm"] is None:
                 continue
             ax.plot(max(c["formation_free_mm"], FLOOR["formation_free_mm"]), max(c["rms"], FLOOR["rms"]),
-                    markers[si % len(markers)], color=f"C{ci}", ms=8, alpha=0.85)
+                    markers[si % len(markers)], color=colours[ci], ms=8, alpha=0.85)
     for ci, controller in enumerate(controllers):
-        ax.plot([], [], "-", lw=5, color=f"C{ci}", label=controller)  # colour swatches: markers mean scenarios
+        ax.plot([], [], "-", lw=5, color=colours[ci], label=controller)  # colour swatches: markers mean scenarios
     for si, base in enumerate(scenarios):
         ax.plot([], [], markers[si % len(markers)], color="0.4", label=base)
     ax.set_xscale("log")

@@ -1,7 +1,8 @@
 """Figures of the paper's experiment (headless matplotlib, PNG): top-view paths (Fig. 4), the internal force along a
 rigid edge over time (Fig. 5) and the inter-robot distance over time.
 
-Each function takes already-computed trajectories and writes one PNG atomically; none runs a simulation.
+Each ``plot_*`` function takes already-computed trajectories and writes one PNG atomically; its ``build_*`` twin
+returns the figure instead (the tests read its lines and legend); none runs a simulation.
 """
 
 from __future__ import annotations
@@ -42,14 +43,31 @@ class Trace:
     f_axial_true: np.ndarray | None = None
 
 
+def distinct_colours(count: int) -> list[tuple[float, float, float, float]]:
+    """``count`` pairwise distinct colours (RGBA) for as many series: tab10's up to 10, then tab20's (its ten dark
+    shades first, so that the first ten are tab10's), beyond 20 evenly spaced along the turbo colour map."""
+    if count <= 10:
+        return [plt.cm.tab10(k) for k in range(count)]
+    if count <= 20:
+        order = [*range(0, 20, 2), *range(1, 20, 2)]
+        return [plt.cm.tab20(k) for k in order[:count]]
+    return [plt.cm.turbo(x) for x in np.linspace(0.0, 1.0, count)]
+
+
 def _style(key: str) -> dict:
     return dict(STYLES.get(key, {"color": "tab:gray", "label": key}))
 
 
+DPI = 130
+"""The figures' resolution [dots per inch]."""
+
+
 def _save(fig: plt.Figure, path: Path) -> None:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=130, bbox_inches="tight", format="png")
-    plt.close(fig)
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=DPI, bbox_inches="tight", format="png")
+    finally:
+        plt.close(fig)
 
 
 def choose_snapshot_rows(trace: Trace, count: int = 7) -> np.ndarray:
@@ -62,6 +80,12 @@ def choose_snapshot_rows(trace: Trace, count: int = 7) -> np.ndarray:
 
 def plot_top_view(path: Path, panels: Mapping[str, Mapping[str, Trace]], goal: np.ndarray, edges: np.ndarray,
                   title: str) -> None:
+    """Fig. 4 (:func:`build_top_view`) written to ``path``."""
+    _save(build_top_view(panels, goal, edges, title), path)
+
+
+def build_top_view(panels: Mapping[str, Mapping[str, Trace]], goal: np.ndarray, edges: np.ndarray,
+                   title: str) -> plt.Figure:
     """Fig. 4: the grip points' paths seen from above, one panel per initial condition (``panels``: panel title →
     traces by key of :data:`STYLES`), physics solid and linear model dashed; the formation (the grip points joined
     along the rigid ``edges``) drawn across the physics paths at 7 instants evenly spaced along the route; start points as
@@ -108,10 +132,15 @@ def plot_top_view(path: Path, panels: Mapping[str, Mapping[str, Trace]], goal: n
     fig.suptitle(f"{title}\nthick pale lines across the paths: the formation of the physics run (grip points joined "
                  f"along the rigid edges) at {count} instants evenly spaced along its route", fontsize=10)
     fig.tight_layout(rect=(0, 0.07 if rows > 1 else 0.12, 1, 0.95))
-    _save(fig, path)
+    return fig
 
 
 def plot_axial_force(path: Path, traces: Mapping[str, Trace], title: str, edge_label: str = "the bar") -> None:
+    """Fig. 5 (:func:`build_axial_force`) written to ``path``."""
+    _save(build_axial_force(traces, title, edge_label), path)
+
+
+def build_axial_force(traces: Mapping[str, Trace], title: str, edge_label: str = "the bar") -> plt.Figure:
     """Fig. 5: the internal force along one rigid edge over time [N] (+ = stretch, − = squeeze), from the wrist
     sensors (solid) and the simulator's ground truth (black dotted), and below the sensors' error (estimate − truth)."""
     fig, (ax, ax_err) = plt.subplots(2, 1, figsize=(7.5, 5.2), sharex=True, height_ratios=(3, 1.3))
@@ -135,11 +164,17 @@ def plot_axial_force(path: Path, traces: Mapping[str, Trace], title: str, edge_l
     ax_err.set_xlabel("time [s]")
     ax_err.grid(alpha=0.3)
     fig.tight_layout()
-    _save(fig, path)
+    return fig
 
 
 def plot_distance(path: Path, traces: Mapping[str, Trace], rest_length: float, title: str,
                   edge: tuple[int, int] = (0, 1)) -> None:
+    """The distance figure (:func:`build_distance`) written to ``path``."""
+    _save(build_distance(traces, rest_length, title, edge), path)
+
+
+def build_distance(traces: Mapping[str, Trace], rest_length: float, title: str,
+                   edge: tuple[int, int] = (0, 1)) -> plt.Figure:
     """The distance d = ‖ξ_i − ξ_j‖ of one rigid edge over time [m] against its rest length d₀ (top), and the error
     |d − d₀| on a log axis (bottom), which separates the lines that lie on d₀ at the top's scale."""
     fig, (ax, ax_err) = plt.subplots(2, 1, figsize=(7.5, 5.6), sharex=True, height_ratios=(1.4, 2))
@@ -160,4 +195,4 @@ def plot_distance(path: Path, traces: Mapping[str, Trace], rest_length: float, t
     ax_err.set_xlabel("time [s]")
     ax_err.grid(alpha=0.3, which="both")
     fig.tight_layout()
-    _save(fig, path)
+    return fig

@@ -22,7 +22,9 @@
 
 Writes ``DIR/hypotheses.json``, ``DIR/hypotheses.md`` (tables), ``DIR/hypothesis_a.png`` (internal force and goal
 error over time per candidate), ``DIR/hypothesis_b.png`` (deviation and chattering against the lag; the paths).
-Default ``DIR``: ``results/hypotheses/<preset>``.
+Default ``DIR``: ``results/hypotheses/<preset>``. Exit status: 0 done (a run stopped by a safety check is a result);
+1 a run raised, or the disk is full; 2 bad arguments, or a finished run's file that cannot be read back (named; the
+next call runs it again); 130 interrupted, 143 stopped by SIGTERM (the finished runs kept).
 """
 
 from __future__ import annotations
@@ -42,11 +44,14 @@ from experiments.design import find_cached_design_dir, obtain_design
 from experiments.output_lock import OutputLocked, hold_output_lock
 from experiments.paper import bound_duration
 from experiments.runner import (
+    BatchDiskFull,
     BatchInterrupted,
+    DamagedRunFile,
     RunTask,
     add_executor_arguments,
     check_scheduler_reachable,
     executor_choice_from_args,
+    read_run_record,
     run_batch,
 )
 from experiments.threads import limit_blas_threads
@@ -97,9 +102,7 @@ about 1 m/s; at the arms' payload the usable acceleration is below 1 m/s² so as
 def read_row(task, row: dict) -> dict:
     """One finished run's result row for the tables and figures: its summary ``row`` (the runner's) and series read
     back from its ``run.npz`` (the true grip points, forces, platform)."""
-    from sim.record import load_run_npz
-
-    r = load_run_npz(Path(task.folder) / "run.npz")
+    r = read_run_record(task.folder)  # a damaged file: DamagedRunFile naming it
     label, gain, scene = task.label, task.gain, task.scenario.name
     xi = r.xi_true  # the true grip points (the record's xi is where the controller believes them)
     goal_error = np.linalg.norm(xi - np.asarray(row["goal"], float), axis=-1).max(axis=1)
@@ -221,9 +224,12 @@ def _run_parts(args, choice, out: Path) -> int:
     try:
         batch = run_batch(tasks, choice, log)
     except BatchInterrupted as exc:
-        log(f"interrupted: {len(exc.result.rows)} runs finished and kept in {out / 'runs'}; run the same command "
+        log(f"{exc.what}: {len(exc.result.rows)} runs finished and kept in {out / 'runs'}; run the same command "
             "again to finish the rest (no tables written)")
-        return 130
+        return exc.exit_status
+    except BatchDiskFull as exc:
+        print(f"coopsim hypotheses: {exc}", file=sys.stderr)
+        return 1
     except CoopsimError as exc:
         print(f"coopsim hypotheses: {exc}", file=sys.stderr)
         return 2
@@ -231,7 +237,11 @@ def _run_parts(args, choice, out: Path) -> int:
     if failed:
         print(f"coopsim hypotheses: {len(failed)} runs raised: {failed[:5]}", file=sys.stderr)
         return 1
-    rows = [read_row(t, batch.rows[t.name]) for t in tasks]
+    try:
+        rows = [read_row(t, batch.rows[t.name]) for t in tasks]
+    except DamagedRunFile as exc:
+        print(f"coopsim hypotheses: {exc}", file=sys.stderr)
+        return 2
     result = summarise(rows)
     result["preset"], result["bounds_s"], result["wall_time_s"] = args.preset, bounds, time.perf_counter() - t0
     out.mkdir(parents=True, exist_ok=True)
@@ -411,33 +421,62 @@ def format_markdown(result: dict) -> str:
     return "\n".join(lines)
 
 
+def build_hypothesis_a_figure(a_rows: list[dict]):
+    """``hypothesis_a.png``: the bar's internal force (left) and the worst grip point's distance to its goal (right)
+    over time for each candidate of part (a); one colour per candidate (all pairwise distinct), relaxed solid, LQR
+    dashed; the legend names every candidate once."""
+    import matplotlib.pyplot as plt
+
+    from experiments.figures import distinct_colours
+
+    fig, axes = plt.subplots(1, 2, figsize=(13, 4.6))
+    labels = list(dict.fromkeys(r["label"] for r in a_rows))
+    colours = dict(zip(labels, distinct_colours(len(labels)), strict=True))
+    named = {}  # the run whose line names its candidate in the legend: the relaxed one, else the first
+    for r in a_rows:
+        if r["label"] not in named or (r["gain"] == "relaxed" and named[r["label"]]["gain"] != "relaxed"):
+            named[r["label"]] = r
+    for r in a_rows:
+        style = "-" if r["gain"] == "relaxed" else "--"
+        t = np.asarray(r["t"])
+        axes[0].plot(t, np.asarray(r["f_axial"]), style, lw=0.7, color=colours[r["label"]],
+                     label=r["label"][2:] if named[r["label"]] is r else None)
+        axes[1].plot(t, 1000 * np.asarray(r["goal_error"]), style, lw=0.8, color=colours[r["label"]])
+    axes[1].axhline(10.0, color="k", lw=0.8, ls=":")
+    axes[1].text(2, 11.5, "1 cm: at the goal", fontsize=8)
+    axes[0].set(xlabel="time [s]", ylabel="internal force along the bar [N] (+ stretch)",
+                title="(a) the bar's internal force: relaxed (solid), LQR (dashed)")
+    axes[1].set(xlabel="time [s]", ylabel="worst grip point's distance to its goal [mm]", yscale="log",
+                title="(a) the way to the goal, same colours")
+    axes[0].legend(fontsize=7, title="imperfection (colour)", title_fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def _save_figure(fig, path: Path) -> None:
+    """``fig`` as a PNG at ``path``, atomically, then closed."""
+    import matplotlib.pyplot as plt
+
+    from coopsim.atomic import atomic_path
+
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=120, format="png")
+    finally:
+        plt.close(fig)
+
+
 def plot(out: Path, rows: list[dict], result: dict) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from experiments.figures import distinct_colours
+
     a_rows = [r for r in rows if r["label"].startswith("a:")]
     if a_rows:
-        fig, axes = plt.subplots(1, 2, figsize=(13, 4.6))
-        labels = list(dict.fromkeys(r["label"] for r in a_rows))
-        for r in a_rows:
-            style = "-" if r["gain"] == "relaxed" else "--"
-            colour = f"C{labels.index(r['label']) % 10}"
-            t = np.asarray(r["t"])
-            axes[0].plot(t, np.asarray(r["f_axial"]), style, lw=0.7, color=colour,
-                         label=r["label"][2:] if r["gain"] == "relaxed" else None)
-            axes[1].plot(t, 1000 * np.asarray(r["goal_error"]), style, lw=0.8, color=colour)
-        axes[1].axhline(10.0, color="k", lw=0.8, ls=":")
-        axes[1].text(2, 11.5, "1 cm: at the goal", fontsize=8)
-        axes[0].set(xlabel="time [s]", ylabel="internal force along the bar [N] (+ stretch)",
-                    title="(a) the bar's internal force: relaxed (solid), LQR (dashed)")
-        axes[1].set(xlabel="time [s]", ylabel="worst grip point's distance to its goal [mm]", yscale="log",
-                    title="(a) the way to the goal, same colours")
-        axes[0].legend(fontsize=7, title="imperfection (colour)", title_fontsize=7)
-        fig.tight_layout()
-        fig.savefig(out / "hypothesis_a.png", dpi=120)
-        plt.close(fig)
+        _save_figure(build_hypothesis_a_figure(a_rows), out / "hypothesis_a.png")
     hw_rows = [r for r in rows if r["label"].startswith(("hw:", "free:"))
                or r["label"][2:] in (*HARDWARE, "all together", "ideal") and r["label"].startswith("a:")]
     if result.get("hw") and hw_rows:
@@ -457,18 +496,19 @@ def plot(out: Path, rows: list[dict], result: dict) -> None:
         ideal = next((r for r in rows if r["label"] == "b:ideal"), None)
         if ideal is not None:
             xi0 = np.asarray(ideal["xi"])
-            for r in rows:
-                if r["label"].startswith("b:") and r["gain"] == "relaxed" and r is not ideal:
-                    xi = np.asarray(r["xi"])
-                    n = min(len(xi), len(xi0))
-                    dev = 1000 * np.linalg.norm(xi[:n] - xi0[:n], axis=-1).max(axis=1)
-                    axes[1].plot(np.asarray(r["t"])[:n], np.maximum(dev, 1e-6), lw=0.8, label=r["label"][2:])
+            others = [r for r in rows if r["label"].startswith("b:") and r["gain"] == "relaxed" and r is not ideal]
+            for r, colour in zip(others, distinct_colours(len(others)), strict=True):
+                xi = np.asarray(r["xi"])
+                n = min(len(xi), len(xi0))
+                dev = 1000 * np.linalg.norm(xi[:n] - xi0[:n], axis=-1).max(axis=1)
+                axes[1].plot(np.asarray(r["t"])[:n], np.maximum(dev, 1e-6), lw=0.8, color=colour,
+                             label=r["label"][2:])
         axes[1].set(xlabel="time [s]", ylabel="distance from the ideal-base run [mm]", yscale="log",
                     title="(b) the grip points against the ideal base's run")
-        axes[1].legend(fontsize=6)
+        if axes[1].get_legend_handles_labels()[0]:
+            axes[1].legend(fontsize=6)
         fig.tight_layout()
-        fig.savefig(out / "hypothesis_b.png", dpi=120)
-        plt.close(fig)
+        _save_figure(fig, out / "hypothesis_b.png")
 
 
 def plot_hardware(path: Path, rows: list[dict]) -> None:
@@ -477,12 +517,15 @@ def plot_hardware(path: Path, rows: list[dict]) -> None:
     team."""
     import matplotlib.pyplot as plt
 
+    from experiments.figures import distinct_colours
+
     fig, axes = plt.subplots(1, 2, figsize=(13, 4.8), sharey=True)
     labels = list(dict.fromkeys(r["label"].partition(":")[2] for r in rows))
+    colours = dict(zip(labels, distinct_colours(len(labels)), strict=True))
     for r in rows:
         ax = axes[1 if r.get("scene") == "paper_free" else 0]
         label = r["label"].partition(":")[2]
-        colour = plt.cm.tab20(labels.index(label) % 20)
+        colour = colours[label]
         t, err = np.asarray(r["t"]), 1000 * np.maximum(np.asarray(r["goal_error"]), 1e-4)
         ax.plot(t, err, "-" if r["gain"] == "relaxed" else "--", lw=0.9, color=colour,
                 label=label if r["gain"] == "relaxed" else None)
@@ -491,11 +534,11 @@ def plot_hardware(path: Path, rows: list[dict]) -> None:
     for ax, title in zip(axes, ("with the bar", "without the bar (Fig. 4's experiment)"), strict=True):
         ax.axhline(10.0, color="k", lw=0.8, ls=":")
         ax.set(xlabel="time [s]", yscale="log", title=f"{title}: relaxed (solid), LQR (dashed)")
-        ax.legend(fontsize=6)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=6)
     axes[0].set_ylabel("worst grip point's true distance to its goal [mm]")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save_figure(fig, path)
 
 
 if __name__ == "__main__":

@@ -26,6 +26,10 @@ there as ``stale`` (stale figures are removed). Repeated ``--ics``/``--scenes``/
 ``--ics`` or ``--max-duration`` is refused before the design runs.
 
 A run that fails is reported in the summary (its error and what it recorded) and does not stop the others.
+Exit status: 0 done — a run stopped abnormally by a safety check is a result (listed in the summary); 1 a run could
+not run (it raised, or its worker died), or the disk is full (the batch stops at the first run it cannot write);
+2 bad arguments, or a finished run's file that cannot be read back (named; its run is then redone by the next
+call); 130 interrupted (Ctrl-C), 143 stopped by SIGTERM (the finished runs kept, as on Ctrl-C).
 The options ``--ics``, ``--scenes``, ``--gains`` and ``--max-duration`` shorten the experiment (the tests use them);
 the defaults are the paper's experiment (scenario ``paper_bar``; output ``results/paper/<preset>``, or
 ``results/paper/<scenario>/<preset>`` for another scenario).
@@ -53,11 +57,14 @@ from experiments.arguments import describe
 from experiments.design import obtain_design as _obtain_design
 from experiments.output_lock import OutputLocked, hold_output_lock
 from experiments.runner import (
+    BatchDiskFull,
     BatchInterrupted,
+    DamagedRunFile,
     RunTask,
     add_executor_arguments,
     check_scheduler_reachable,
     executor_choice_from_args,
+    read_run_record,
     run_batch,
 )
 from experiments.threads import limit_blas_threads
@@ -235,30 +242,43 @@ def _run_experiment(args, scenario: Scenario, config: DesignConfig, scenarios: d
     except BatchInterrupted as exc:
         done = [n for n, r in exc.result.rows.items() if "error" not in r]
         write_paper_manifest(out, args, design_meta, runs, exc.result, set(), complete=False)
-        log(f"interrupted: {len(done)} of {len(runs)} runs are complete and kept in {out / 'runs'}; "
+        log(f"{exc.what}: {len(done)} of {len(runs)} runs are complete and kept in {out / 'runs'}; "
             "run the same command again to finish the rest (no summary written)")
-        return 130
+        return exc.exit_status
+    except BatchDiskFull as exc:
+        print(f"coopsim paper: {exc}", file=sys.stderr)
+        return 1
     except CoopsimError as exc:  # e.g. --scheduler unreachable
         print(f"coopsim paper: {exc}", file=sys.stderr)
         return 2
     results = {spec.name: batch.rows[spec.name] for spec in runs}
 
-    traces = collect_traces(design, runs, out, results)
+    try:
+        traces = collect_traces(design, runs, out, results)
+    except DamagedRunFile as exc:
+        print(f"coopsim paper: {exc}", file=sys.stderr)
+        return 2
     summary = summarise(runs, results, design_meta, args.preset, time.perf_counter() - t_start)
     summary["scenario"] = scenario.name
     write_json_atomic(out / "summary.json", summary)
     write_text_atomic(out / "summary.md", format_summary_md(summary))
     before = _png_signatures(out)
-    draw_figures(out, traces, ics[0], design)
+    try:
+        draw_figures(out, traces, ics[0], design)
+    except DamagedRunFile as exc:
+        print(f"coopsim paper: {exc}", file=sys.stderr)
+        return 2
     if args.video:
         from experiments.render import render_paper_videos
 
         render_paper_videos(out, runs, results, ics[0], scenarios, jobs=args.jobs or 1, log=log)
     drawn = {name for name, sig in _png_signatures(out).items() if before.get(name) != sig}
     manifest = write_paper_manifest(out, args, design_meta, runs, batch, drawn, complete=True)
-    failed = [n for n, r in results.items() if "error" in r or r.get("failed")]
+    failed = [n for n, r in results.items() if "error" in r]
+    abnormal = [n for n, r in results.items() if "error" not in r and r.get("failed")]
     log(f"wrote {out / 'summary.md'}, figures and {len(runs) - len(failed)} recordings ({len(batch.skipped)} runs "
-        f"reused); {len(failed)} failed or stopped abnormally; {time.perf_counter() - t_start:.0f} s in all")
+        f"reused); {len(abnormal)} stopped abnormally, {len(failed)} failed; {time.perf_counter() - t_start:.0f} s "
+        "in all")
     if manifest["stale"]:
         log(f"{len(manifest['stale'])} outputs of an earlier call are not part of this summary (listed as stale "
             f"in {out / 'manifest.json'})")
@@ -330,14 +350,13 @@ def write_paper_manifest(out: Path, args, design_meta: dict, runs, batch, drawn:
 
 
 def collect_traces(design: Design, runs, out: Path, results: dict) -> dict[tuple[str, int], dict[str, figures.Trace]]:
-    """Read each finished run back, add its linear-model prediction, and note the path deviation in its result."""
-    from sim.record import load_run_npz
-
+    """Read each finished run back, add its linear-model prediction, and note the path deviation in its result.
+    A run file that cannot be read raises :class:`experiments.runner.DamagedRunFile` naming it."""
     traces: dict[tuple[str, int], dict[str, figures.Trace]] = {}  # (scene, ic) → gain → trace
     for spec in runs:
         if "error" in results.get(spec.name, {"error": "missing"}):
             continue
-        rec = load_run_npz(out / "runs" / spec.name / "run.npz")
+        rec = read_run_record(out / "runs" / spec.name)
         xi_lin = predict_linear(design, spec, rec.t)
         results[spec.name]["linear_deviation"] = float(np.max(np.linalg.norm(rec.xi - xi_lin, axis=-1)))
         # what the bar resists: the squeeze is about (K/N) × the error of the *desired* formation (README, claim 4)
@@ -444,8 +463,6 @@ def format_summary_md(summary: dict) -> str:
 def draw_figures(out: Path, traces: dict, ic: int, design: Design) -> None:
     """Fig. 4 (paths, one panel per initial condition), Fig. 5 (force along the first rigid edge: sensors and the
     simulator's truth, initial condition ``ic``) and the distance of the first rigid edge over time (``ic``)."""
-    from sim.record import load_run_npz
-
     n = int(design.n_robots)
     goal = np.asarray(design.x_e, float).reshape(n, 9)[:, 3:6]
     edges = np.asarray(design.edges, int).reshape(-1, 2)
@@ -468,8 +485,8 @@ def draw_figures(out: Path, traces: dict, ic: int, design: Design) -> None:
         tr = traces[(scene, ic)]
         keep = {}
         for gain in (g for g in tr if not g.endswith("_linear")):
-            run = out / "runs" / RunSpec(scene, gain, ic, 0.0).name / "run.npz"
-            truth = load_run_npz(run).f_axial_true[:, 0] if run.is_file() else None
+            run = out / "runs" / RunSpec(scene, gain, ic, 0.0).name
+            truth = read_run_record(run).f_axial_true[:, 0] if (run / "run.npz").is_file() else None
             keep[gain] = figures.Trace(tr[gain].t, tr[gain].xi, tr[gain].f_axial, truth)
         name = "fig5_axial_force.png" if scene == "bar" else f"fig5_axial_force_{scene}.png"
         what = "the bar" if scene == "bar" else f"the {scene}'s edge {i + 1}–{j + 1}"

@@ -6,13 +6,24 @@ A run is :func:`execute_run` of one :class:`RunTask`: a pure module-level functi
 overrides, the design file, the gain, the initial condition, the seed and the duration. It writes its folder as one
 unit — into a temporary sibling ``.<name>.tmp-<id>``, ``manifest.json`` last, then renamed into place — and returns
 one small row (``{"name", **summary}``). A folder is *complete* when its manifest says so, its configuration hash
-(:meth:`RunTask.config_hash`) matches and every file it lists has the listed size; complete folders are skipped
-(counted as skipped), anything else (a truncated ``run.npz``, a missing summary, another configuration) is redone.
+(:meth:`RunTask.config_hash`) matches and every file it lists has the listed size and sha256 checksum; complete
+folders are skipped (counted as skipped), anything else (a truncated or bit-flipped ``run.npz``, a missing summary,
+another configuration) is redone, and a folder that claims to be complete but is not is named once on the log
+("runs/<name>: run.npz does not match its checksum; running it again"). Manifests written before the checksums
+(no ``sha256`` table) are still read, and checked by size only, as then. A damaged ``run.npz`` read anyway (such an
+old manifest, or damage after the check) raises :class:`DamagedRunFile` naming the file (:func:`read_run_record`),
+and its folder is marked incomplete so that the next call runs it again.
+
+A run is a result whether it ended normally or was stopped by a safety check (``"failed": true`` in its summary:
+"stopped abnormally", counted apart on the progress line); a run that *failed* could not run (it raised, or its
+worker died). A full disk (``ENOSPC``, ``EDQUOT``) while a run writes its folder stops the batch at once
+(:class:`BatchDiskFull`): every later run would compute for nothing and then fail the same way.
 
 Ctrl-C (SIGINT) in the parent: queued runs are cancelled, the local workers are stopped (the process pool's are
 terminated, a LocalCluster is closed), the temporary folders are removed and :class:`BatchInterrupted` is raised
-(the commands exit 130); the finished runs stay, and the next call finishes the rest. A remote cluster's running
-runs cannot be stopped from here: they finish on their workers and either land complete or not at all.
+(the commands exit 130; 143 for a SIGTERM the console command turned into an interrupt); the finished runs stay,
+and the next call finishes the rest. A remote cluster's running runs cannot be stopped from here: they finish on
+their workers and either land complete or not at all.
 
 Workers: a local pool or LocalCluster gets at most as many workers as there are runs to do and usable cores
 (:func:`count_usable_cores`), whatever ``--jobs`` asks (the log says when it capped): the runs are CPU-bound, so
@@ -28,6 +39,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import errno
 import functools
 import hashlib
 import itertools
@@ -127,11 +139,57 @@ class BatchResult:
 
 
 class BatchInterrupted(CoopsimError):
-    """Ctrl-C stopped a batch; ``result`` holds what finished."""
+    """Ctrl-C (or SIGTERM, where the command turned it into :class:`coopsim.errors.Terminated`) stopped a batch;
+    ``result`` holds what finished, ``exit_status`` is the command's: 130 for Ctrl-C, 143 for SIGTERM."""
 
-    def __init__(self, result: BatchResult) -> None:
-        super().__init__(f"interrupted: {len(result.rows)} runs finished and kept")
+    def __init__(self, result: BatchResult, cause: BaseException | None = None) -> None:
+        from coopsim.errors import describe_interrupt, interrupt_exit_status
+
+        cause = cause if cause is not None else KeyboardInterrupt()
+        super().__init__(f"{describe_interrupt(cause)}: {len(result.rows)} runs finished and kept")
         self.result = result
+        self.exit_status = interrupt_exit_status(cause)
+        self.what = describe_interrupt(cause)
+
+
+DISK_FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT})
+"""The errors of a full disk or an exhausted quota: a batch stops at the first (:class:`BatchDiskFull`)."""
+
+
+def find_disk_full(exc: BaseException | None) -> OSError | None:
+    """The OSError of a full disk (:data:`DISK_FULL_ERRNOS`) that ``exc`` is or was caused by, else None."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        if isinstance(exc, OSError) and exc.errno in DISK_FULL_ERRNOS:
+            return exc
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
+def count_kept_runs(rows: dict[str, dict]) -> int:
+    """The runs of ``rows`` whose folders are complete (every row but those of runs that raised)."""
+    return sum("error" not in row for row in rows.values())
+
+
+def describe_disk_full(path, kept: int, total: int, cause: OSError | None = None) -> str:
+    """The one message of a batch command stopped by a full disk while writing ``path``."""
+    why = f" ({cause.strerror or cause})" if cause is not None else ""
+    return (f"disk full while writing {path}{why}: stopped after {kept} of {total} runs; the {kept} runs kept are "
+            "complete; free some space and run the same command again to finish the rest")
+
+
+class BatchDiskFull(CoopsimError):
+    """A run could not write its folder: the disk (or the quota) is full. ``result`` holds the runs kept (complete),
+    ``path`` the folder that could not be written, ``total`` the runs of the batch."""
+
+    def __init__(self, result: BatchResult, path: str, total: int, cause: OSError) -> None:
+        super().__init__(describe_disk_full(path, count_kept_runs(result.rows), total, cause))
+        self.result, self.path, self.total, self.cause = result, path, total, cause
+
+
+class DamagedRunFile(CoopsimError):
+    """A finished run's file cannot be read back (damaged on disk); the message names it."""
 
 
 def count_usable_cores() -> int:
@@ -204,7 +262,11 @@ def end_with_parent(parent_pid: int) -> str:
 
 
 def _init_pool_worker(parent_pid: int) -> None:
-    """The local pool's initializer: end with the parent, leave Ctrl-C to it, load the kernels."""
+    """The local pool's initializer: end with the parent, leave Ctrl-C to it, load the kernels. SIGTERM gets its
+    default action back (the parent's command may have made it an interrupt, which a forked worker inherits): a run
+    interrupted inside a worker would otherwise end as ``interrupted`` and be written as a complete folder; the
+    parent, which stops the batch, keeps what finished."""
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     end_with_parent(parent_pid)
     warm_worker(ignore_sigint=True)
 
@@ -252,17 +314,21 @@ def execute_run(task: RunTask) -> dict:
     folder = Path(task.folder)
     with atomic_directory(folder) as tmp:  # the folder appears whole, manifest included, or not at all
         write_run_files(tmp, result, rrd=task.rrd_path is not None, design_hash=task.design_hash)
-        files = {p.name: p.stat().st_size for p in tmp.iterdir()}
-        external = {}
+        files = {p.name: p.stat().st_size for p in tmp.iterdir() if p.is_file()}
+        digests = {name: compute_file_digest(tmp / name) for name in files}
+        external, external_digests = {}, {}
         if task.rrd_path is not None and Path(task.rrd_path) != folder / "run.rrd":
             # the recording lives outside the folder: move it first; until the folder is in place, the run is
             # not complete and the next call redoes it (overwriting the recording)
             rrd = Path(task.rrd_path)
             rrd.parent.mkdir(parents=True, exist_ok=True)
             external[str(rrd)] = files.pop("run.rrd")
+            external_digests[str(rrd)] = digests.pop("run.rrd")
             os.replace(tmp / "run.rrd", rrd)
+        # "files" keeps its form (name -> size) so that older readers still read it; the checksums sit beside it
         manifest = {"complete": True, "name": task.name, "config_hash": task.config_hash(),
-                    "design_hash": task.design_hash, "files": files, "external_files": external,
+                    "design_hash": task.design_hash, "files": files, "sha256": digests,
+                    "external_files": external, "external_sha256": external_digests,
                     "overrides": {k: v for k, v in task.overrides}, "gain": task.gain, "ic": int(task.ic),
                     "seed": int(task.seed), "duration": float(task.duration)}
         write_json_atomic(tmp / MANIFEST, _jsonable(manifest))
@@ -280,21 +346,83 @@ def _jsonable(value):
     return value
 
 
-def read_complete_run(task: RunTask) -> dict | None:
-    """The row of ``task``'s folder if it is complete for this task (manifest, hash, files and sizes), else None."""
+def compute_file_digest(path: Path) -> str:
+    """The sha256 of the file at ``path`` (hex), read in blocks of 1 MiB."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _describe_folder(folder: Path) -> str:
+    """``runs/<name>``: a run folder as the log names it (its parent's name and its own)."""
+    return f"{folder.parent.name}/{folder.name}"
+
+
+def check_run_folder(task: RunTask) -> tuple[dict | None, str | None]:
+    """``(row, None)`` if ``task``'s folder is complete for this task (manifest, hash, every file with its size and
+    checksum), else ``(None, problem)``: ``problem`` says what is wrong with a folder that claims to be complete
+    ("run.npz does not match its checksum"), or is None when there is nothing to say (no folder yet, not finished,
+    another configuration). A manifest without checksums (written before them) is checked by size only."""
     folder = Path(task.folder)
     try:
-        manifest = json.loads((folder / MANIFEST).read_text())
+        text = (folder / MANIFEST).read_text()
+    except OSError:
+        return None, None
+    try:
+        manifest = json.loads(text)
         if manifest.get("complete") is not True or manifest.get("config_hash") != task.config_hash():
-            return None
+            return None, None
         listed = {folder / name: size for name, size in manifest["files"].items()}
         listed.update({Path(p): size for p, size in manifest.get("external_files", {}).items()})
-        if any(not p.is_file() or p.stat().st_size != size for p, size in listed.items()):
-            return None
-        summary = json.loads((folder / "summary.json").read_text())
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
-        return None
-    return {"name": task.name, **summary}
+        digests = {folder / name: d for name, d in manifest.get("sha256", {}).items()}
+        digests.update({Path(p): d for p, d in manifest.get("external_sha256", {}).items()})
+    except (ValueError, KeyError, TypeError, AttributeError) as exc:
+        return None, f"{MANIFEST} cannot be read ({type(exc).__name__}: {exc})"
+
+    def name(p: Path) -> str:
+        return p.name if p.parent == folder else str(p)
+
+    checking = folder
+    try:
+        for checking, size in listed.items():  # the cheap checks first, then the checksums
+            if not checking.is_file():
+                return None, f"{name(checking)} is missing"
+            if checking.stat().st_size != size:
+                return None, f"{name(checking)} has {checking.stat().st_size} bytes, its manifest says {size}"
+        for checking, digest in digests.items():
+            if compute_file_digest(checking) != digest:
+                return None, f"{name(checking)} does not match its checksum"
+        checking = folder / "summary.json"
+        summary = json.loads(checking.read_text())
+    except (OSError, ValueError) as exc:
+        return None, f"{name(checking)} cannot be read ({type(exc).__name__}: {exc})"
+    return {"name": task.name, **summary}, None
+
+
+def read_complete_run(task: RunTask) -> dict | None:
+    """The row of ``task``'s folder if it is complete for this task (:func:`check_run_folder`), else None."""
+    return check_run_folder(task)[0]
+
+
+def read_run_record(folder: str | Path):
+    """The :class:`sim.record.RunRecord` of the run folder ``folder`` (its ``run.npz``). A file that cannot be read
+    (a damaged zip, e.g. "Bad CRC-32", a truncated array, missing fields) raises :class:`DamagedRunFile` naming it,
+    after removing the folder's manifest: the folder is then not complete, and the next call runs it again."""
+    import zipfile
+    import zlib
+
+    from sim.record import load_run_npz
+
+    path = Path(folder) / "run.npz"
+    try:
+        return load_run_npz(path)
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, KeyError) as exc:
+        with contextlib.suppress(OSError):
+            (Path(folder) / MANIFEST).unlink(missing_ok=True)
+        raise DamagedRunFile(f"{path} cannot be read ({type(exc).__name__}: {exc}): the file is damaged; its run "
+                             "is marked incomplete, so the next call runs it again") from exc
 
 
 def remove_temporary_folders(tasks: Sequence[RunTask]) -> int:
@@ -406,11 +534,12 @@ def open_pool(choice: ExecutorChoice, log: Callable[[str], None]) -> Iterator[_L
 
 
 class Progress:
-    """One line on stderr: done/total, skipped, failed, elapsed, ETA (rewritten in place on a terminal, one line per
-    finished run otherwise)."""
+    """One line on stderr: done/total, skipped, stopped abnormally (a safety check ended the run: a result), failed
+    (the run could not run), elapsed, ETA (rewritten in place on a terminal, one line per finished run otherwise)."""
 
-    def __init__(self, total: int, skipped: int, stream=None) -> None:
+    def __init__(self, total: int, skipped: int, stream=None, abnormal: int = 0) -> None:
         self.total, self.skipped, self.done, self.failed = total, skipped, skipped, 0
+        self.abnormal = abnormal
         self.stream = stream or sys.stderr
         self.t0 = time.perf_counter()
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
@@ -420,8 +549,8 @@ class Progress:
         new = self.done - self.skipped
         left = self.total - self.done
         eta = f"{elapsed / new * left:.0f} s" if new and left else ("0 s" if not left else "–")
-        line = (f"[runs] {self.done}/{self.total} done, {self.skipped} skipped, {self.failed} failed, "
-                f"{elapsed:.0f} s elapsed, ETA {eta}" + (f" — {name}: {note}" if name else ""))
+        line = (f"[runs] {self.done}/{self.total} done, {self.skipped} skipped, {self.abnormal} stopped abnormally, "
+                f"{self.failed} failed, {elapsed:.0f} s elapsed, ETA {eta}" + (f" — {name}: {note}" if name else ""))
         if self.tty:
             print("\r\033[K" + line, end="" if left else "\n", file=self.stream, flush=True)
         else:
@@ -476,14 +605,16 @@ def run_batch(tasks: Sequence[RunTask], choice: ExecutorChoice, log: Callable[[s
     skipped = []
     todo = []
     for task in tasks:
-        row = read_complete_run(task)
+        row, problem = check_run_folder(task)
         if row is None:
+            if problem is not None:
+                log(f"{_describe_folder(Path(task.folder))}: {problem}; running it again")
             todo.append(task)
         else:
             rows[task.name] = row
             skipped.append(task.name)
     failed: list[str] = []
-    progress = Progress(len(tasks), len(skipped))
+    progress = Progress(len(tasks), len(skipped), abnormal=sum(bool(rows[n].get("failed")) for n in skipped))
     if todo:
         choice = cap_workers(choice, len(todo), log)
     log(f"{len(tasks)} runs: {len(skipped)} already complete (skipped), {len(todo)} to run on {choice.describe()}")
@@ -492,6 +623,20 @@ def run_batch(tasks: Sequence[RunTask], choice: ExecutorChoice, log: Callable[[s
         return BatchResult(rows, skipped, failed, time.perf_counter() - t0)
     pending: dict = {}
     sticky = _StickyInterrupt()
+
+    def gather_stopped() -> BatchResult:
+        """After a stop (Ctrl-C, a full disk): the queued runs cancelled, no temporary folder left, and the runs
+        that landed between the stop and the workers' end counted."""
+        for future in pending:
+            future.cancel()
+        remove_temporary_folders(tasks)
+        for task in todo:
+            if task.name not in rows and (row := read_complete_run(task)) is not None:
+                rows[task.name] = row
+        if progress.tty:
+            print(file=sys.stderr)
+        return BatchResult(rows, skipped, failed, time.perf_counter() - t0)
+
     try:
         with sticky, open_pool(choice, log) as pool:
             queue = iter(todo)
@@ -509,27 +654,34 @@ def run_batch(tasks: Sequence[RunTask], choice: ExecutorChoice, log: Callable[[s
                     task = pending.pop(future)
                     try:
                         rows[task.name] = future.result()
+                        if rows[task.name].get("failed"):
+                            progress.abnormal += 1
                         note = describe(rows[task.name]) if describe else rows[task.name].get("stop_reason", "")
                     except Exception as exc:  # noqa: BLE001  a failed run is reported, the others go on
                         rows[task.name] = {"name": task.name, "error": f"{type(exc).__name__}: {exc}"}
                         failed.append(task.name)
                         progress.failed += 1
                         note = f"FAILED — {rows[task.name]['error']}"
+                        if (full := find_disk_full(exc)) is not None:
+                            progress.done += 1
+                            progress.update(task.name, note)
+                            raise _DiskFullStop(task, full) from exc  # open_pool aborts the workers
                     progress.done += 1
                     progress.update(task.name, note)
                 top_up()
-    except KeyboardInterrupt:
-        for future in pending:
-            future.cancel()
-        remove_temporary_folders(tasks)
-        for task in todo:  # a run may have landed between the signal and the workers' stop
-            if task.name not in rows and (row := read_complete_run(task)) is not None:
-                rows[task.name] = row
-        result = BatchResult(rows, skipped, failed, time.perf_counter() - t0)
-        if progress.tty:
-            print(file=sys.stderr)
-        raise BatchInterrupted(result) from None
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM as coopsim.errors.Terminated
+        raise BatchInterrupted(gather_stopped(), exc) from None
+    except _DiskFullStop as stop:
+        raise BatchDiskFull(gather_stopped(), stop.task.folder, len(tasks), stop.cause) from stop.cause
     return BatchResult(rows, skipped, failed, time.perf_counter() - t0)
+
+
+class _DiskFullStop(Exception):
+    """Inside :func:`run_batch`: a run met a full disk; ends the pool (its ``with``), then becomes BatchDiskFull."""
+
+    def __init__(self, task: RunTask, cause: OSError) -> None:
+        super().__init__(task.name)
+        self.task, self.cause = task, cause
 
 
 def task_fields(task: RunTask) -> dict:

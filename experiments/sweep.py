@@ -45,8 +45,12 @@ Writes into DIR (default ``results/sweeps/<file stem>``): ``results.parquet`` (o
 every scalar summary metric, status, wall time), ``summary.md`` (per scenario, gain and axis value: mean, 5/50/95th
 percentiles, success rate; failed runs listed), figures (``axis_<path>.png``: each metric against each axis;
 ``distributions.png`` for random samples), ``sweep.json`` (the plan) and ``runs/<run>/`` (run.npz, summary.json,
-manifest.json). A second call skips the complete runs. Exit status: 0 done, 1 a run failed or stopped abnormally,
-2 bad sweep file or arguments, 130 interrupted (finished runs kept).
+manifest.json). A second call skips the complete runs (a run whose files do not match their manifest's checksums
+is run again). Exit status: 0 done — runs stopped abnormally by a safety check are results (``status = "abnormal"``,
+counted apart on the progress line), as in ``coopsim bench``; 1 a run could not run (it raised, or its worker
+died), or the disk is full (the sweep stops at the first run or report it cannot write: "disk full while writing
+<path>: stopped after N of M runs; the N runs kept are complete"); 2 bad sweep file or arguments; 130 interrupted
+(finished runs kept), 143 stopped by SIGTERM (the same).
 """
 
 from __future__ import annotations
@@ -72,11 +76,15 @@ from coopsim.scenario import Scenario, apply_overrides, list_scenario_fields, lo
 from experiments.arguments import describe, positive_int
 from experiments.output_lock import hold_output_lock
 from experiments.runner import (
+    BatchDiskFull,
     BatchInterrupted,
     RunTask,
     add_executor_arguments,
     check_scheduler_reachable,
+    count_kept_runs,
+    describe_disk_full,
     executor_choice_from_args,
+    find_disk_full,
     run_batch,
 )
 
@@ -481,25 +489,48 @@ def _plan_and_run(args, spec: SweepSpec, choice, out: Path, log, t0: float) -> i
 
     limit_blas_threads(1)
     planned = plan_runs(spec, out, args.design_cache or DESIGN_CACHE, log)  # a ConfigError: main exits 2
-    write_json_atomic(out / "sweep.json", {
-        "name": spec.name, "file": str(args.sweep), "scenarios": [s.name for s in spec.scenarios],
-        "gains": list(spec.gains), "ics": list(spec.ics), "axes": [a.__dict__ for a in spec.axes],
-        "samples": spec.samples, "sample_seed": spec.sample_seed, "runs": len(planned)})
+    writing: Path | None = out / "sweep.json"
+    kept = 0
     try:
-        batch = run_batch([p.task for p in planned], choice, log)
-    except BatchInterrupted as exc:
-        log(f"interrupted: {len(exc.result.rows)} of {len(planned)} runs complete and kept in {out / 'runs'}; run "
-            "the same command again to finish the rest")
-        return 130
-    rows = collect_rows(planned, batch.rows)
-    write_results_parquet(out / "results.parquet", rows)
-    write_text_atomic(out / "summary.md", format_sweep_md(spec, rows, time.perf_counter() - t0, len(batch.skipped)))
-    figures = draw_sweep_figures(out, spec, rows)
-    bad = [r for r in rows if r["status"] != "ok"]
+        write_json_atomic(writing, {
+            "name": spec.name, "file": str(args.sweep), "scenarios": [s.name for s in spec.scenarios],
+            "gains": list(spec.gains), "ics": list(spec.ics), "axes": [a.__dict__ for a in spec.axes],
+            "samples": spec.samples, "sample_seed": spec.sample_seed, "runs": len(planned)})
+        writing = None  # the runs: each writes its own folder (a full disk there is BatchDiskFull)
+        try:
+            batch = run_batch([p.task for p in planned], choice, log)
+        except BatchInterrupted as exc:
+            log(f"{exc.what}: {len(exc.result.rows)} of {len(planned)} runs complete and kept in {out / 'runs'}; "
+                "run the same command again to finish the rest")
+            return exc.exit_status
+        except BatchDiskFull as exc:
+            print(f"coopsim sweep: {exc}", file=sys.stderr)
+            return 1
+        kept = count_kept_runs(batch.rows)
+        rows = collect_rows(planned, batch.rows)
+        writing = out / "results.parquet"
+        write_results_parquet(writing, rows)
+        writing = out / "summary.md"
+        write_text_atomic(writing, format_sweep_md(spec, rows, time.perf_counter() - t0, len(batch.skipped)))
+        writing = None  # the figures: the error names the file (sweep_report._save)
+        figures = draw_sweep_figures(out, spec, rows)
+    except OSError as exc:
+        full = find_disk_full(exc)
+        where = writing or exc.filename or out
+        if full is not None:
+            print(f"coopsim sweep: {describe_disk_full(where, kept, len(planned), full)}", file=sys.stderr)
+        else:
+            print(f"coopsim sweep: cannot write {where}: {type(exc).__name__}: {exc}; {kept} of {len(planned)} "
+                  "runs are complete and kept", file=sys.stderr)
+        return 1
+    failed = [r for r in rows if r["status"] == "failed"]
+    abnormal = [r for r in rows if r["status"] == "abnormal"]
     log(f"wrote {out / 'results.parquet'}, {out / 'summary.md'} and {len(figures)} figures: {len(rows)} runs "
-        f"({len(batch.skipped)} reused), {len(bad)} failed or stopped abnormally; "
+        f"({len(batch.skipped)} reused), {len(abnormal)} stopped abnormally, {len(failed)} failed; "
         f"{time.perf_counter() - t0:.0f} s in all")
-    return 1 if bad else 0
+    if failed:
+        log(f"{len(failed)} run(s) could not run (listed in summary.md): exit status 1")
+    return 1 if failed else 0
 
 
 def read_results(path: str | Path) -> list[dict]:

@@ -181,88 +181,141 @@ def _metric_tables(label: str, rows: list[dict], axis=None) -> list[str]:
     return lines
 
 
-def draw_sweep_figures(out: Path, spec, rows: list[dict]) -> list[Path]:
-    """``axis_<path>.png`` per axis (each headline metric against it, per (scenario /) gain: grid axes as median
-    with the 5–95 % band, random axes as points) and ``distributions.png`` (histograms) when an axis is random."""
+def _pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _panels(metrics: list[str]):
+    plt = _pyplot()
+    cols = math.ceil(len(metrics) / 2)
+    return plt.subplots(2, cols, figsize=(5 * cols, 7), squeeze=False)
+
+
+def _add_series_legend(fig, axs) -> None:
+    """One legend for the whole figure, below it, with every series that has data in any panel (a series may be
+    absent from some panels: a scene without an object has no internal force), each once, in plotting order."""
+    entries: dict[str, object] = {}
+    for ax in axs.flat:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            entries.setdefault(label, handle)
+    if entries:  # no series at all (every run failed): no legend, rather than matplotlib's "no artists" warning
+        fig.legend(list(entries.values()), list(entries), loc="upper center", bbox_to_anchor=(0.5, 0.0),
+                   ncol=min(len(entries), 4), fontsize=8, frameon=False)
+
+
+def build_axis_figure(spec, axis, rows: list[dict], metrics: list[str]):
+    """The figure of ``axis_<path>.png``: each of ``metrics`` against the axis, one series per (scenario /) gain
+    (grid axes: median and the 5–95 % band; random axes: points), each its own colour, one legend below."""
     import matplotlib.ticker as mticker
 
-    metrics = [k for k in HEADLINE if "axial" not in k or any(r.get("has_object") for r in rows)]
+    from experiments.figures import distinct_colours
+
+    col = axis_column(axis.path)
+    groups = _groups(rows)
+    colours = distinct_colours(len(groups))
+    fig, axs = _panels(metrics)
+    for ax, key in zip(axs.flat, metrics, strict=False):
+        name, unit, scale = HEADLINE[key]
+        for colour, (group, g_rows) in zip(colours, groups, strict=True):
+            style = {"color": colour, "label": group}
+            pts = [(r[col], r[key] * scale) for r in g_rows if r.get(key) is not None and r["status"] != "failed"]
+            if not pts:
+                continue
+            x, y = np.array(pts).T
+            if axis.is_random:
+                ax.plot(x, y, ".", alpha=0.6, **style)
+            else:
+                xs = sorted(set(x))
+                q = np.array([np.percentile(y[x == v], [5, 50, 95]) for v in xs])
+                ax.plot(xs, q[:, 1], "o-", **style)
+                ax.fill_between(xs, q[:, 0], q[:, 2], alpha=0.2, color=colour)
+        ax.set_xscale("log" if axis.log_scale else "linear")
+        if axis.log_scale:  # plain numbers at the major ticks only: matplotlib's minor labels overlap
+            ax.xaxis.set_major_formatter(mticker.FuncFormatter(lambda v, _: f"{v:g}"))
+            ax.xaxis.set_minor_formatter(mticker.NullFormatter())
+        ax.set_xlabel(axis.path)
+        ax.set_ylabel(f"{name} [{unit}]")
+        ax.grid(True, alpha=0.3)
+    for ax in list(axs.flat)[len(metrics):]:
+        ax.axis("off")
+    _add_series_legend(fig, axs)
+    fig.suptitle(f"{spec.name}: metrics against {axis.path}")
+    return fig
+
+
+def build_distributions_figure(spec, rows: list[dict], metrics: list[str]):
+    """The figure of ``distributions.png``: a histogram of each of ``metrics`` per (scenario /) gain, one set of
+    bins for all (logarithmic when the values span more than two decades), one legend below."""
+    from experiments.figures import distinct_colours
+
+    groups_rows = _groups(rows)
+    colours = distinct_colours(len(groups_rows))
+    fig, axs = _panels(metrics)
+    for ax, key in zip(axs.flat, metrics, strict=False):
+        name, unit, scale = HEADLINE[key]
+        groups = [(group, np.array([r[key] * scale for r in g_rows if r.get(key) is not None
+                                    and r["status"] != "failed"], float)) for group, g_rows in groups_rows]
+        values = np.concatenate([y for _, y in groups]) if groups else np.zeros(0)
+        values = values[np.isfinite(values)]
+        if not values.size:
+            continue
+        # one set of bins for every gain, logarithmic when the values span more than two decades (a few
+        # aborted runs' forces would otherwise put every other run into one bin)
+        positive = values[values > 0]
+        wide = positive.size == values.size and positive.max() > 100 * positive.min()
+        bins = np.geomspace(positive.min(), positive.max(), 30) if wide else \
+            np.histogram_bin_edges(values, bins=30)
+        for colour, (group, y) in zip(colours, groups, strict=True):
+            if y.size:
+                ax.hist(y, bins=bins, alpha=0.5, label=group, color=colour)
+        if wide:
+            ax.set_xscale("log")
+        ax.set_xlabel(f"{name} [{unit}]")
+        ax.set_ylabel("runs")
+    for ax in list(axs.flat)[len(metrics):]:
+        ax.axis("off")
+    _add_series_legend(fig, axs)
+    fig.suptitle(f"{spec.name}: distributions over {spec.samples} samples")
+    return fig
+
+
+def list_figure_metrics(rows: list[dict]) -> list[str]:
+    """The headline metrics the figures show: the internal forces only when a run has an object."""
+    return [k for k in HEADLINE if "axial" not in k or any(r.get("has_object") for r in rows)]
+
+
+def draw_sweep_figures(out: Path, spec, rows: list[dict]) -> list[Path]:
+    """``axis_<path>.png`` per numeric axis (:func:`build_axis_figure`) and ``distributions.png``
+    (:func:`build_distributions_figure`) when an axis is random; the paths written."""
+    metrics = list_figure_metrics(rows)
     written = []
     for axis in spec.axes:
         col = axis_column(axis.path)
         if not all(isinstance(r[col], int | float) for r in rows):
             continue  # a non-numeric axis (e.g. ic_shifts) has its table in summary.md, not a figure
-        fig, axs = plt.subplots(2, math.ceil(len(metrics) / 2), figsize=(5 * math.ceil(len(metrics) / 2), 7),
-                                squeeze=False)
-        for ax, key in zip(axs.flat, metrics, strict=False):
-            name, unit, scale = HEADLINE[key]
-            for colour, (group, g_rows) in enumerate(_groups(rows)):
-                style = {"color": f"C{colour}", "label": group}
-                pts = [(r[col], r[key] * scale) for r in g_rows if r.get(key) is not None and r["status"] != "failed"]
-                if not pts:
-                    continue
-                x, y = np.array(pts).T
-                if axis.is_random:
-                    ax.plot(x, y, ".", alpha=0.6, **style)
-                else:
-                    xs = sorted(set(x))
-                    q = np.array([np.percentile(y[x == v], [5, 50, 95]) for v in xs])
-                    ax.plot(xs, q[:, 1], "o-", **style)
-                    ax.fill_between(xs, q[:, 0], q[:, 2], alpha=0.2, color=style["color"])
-            ax.set_xscale("log" if axis.log_scale else "linear")
-            if axis.log_scale:  # plain numbers at the major ticks only: matplotlib's minor labels overlap
-                ax.xaxis.set_major_formatter(mticker.FuncFormatter(lambda v, _: f"{v:g}"))
-                ax.xaxis.set_minor_formatter(mticker.NullFormatter())
-            ax.set_xlabel(axis.path)
-            ax.set_ylabel(f"{name} [{unit}]")
-            ax.grid(True, alpha=0.3)
-        for ax in list(axs.flat)[len(metrics):]:
-            ax.axis("off")
-        axs.flat[0].legend(fontsize=8)
-        fig.suptitle(f"{spec.name}: metrics against {axis.path}")
         path = out / f"axis_{axis.path.replace('.', '_')}.png"
-        _save(fig, path)
-        plt.close(fig)
+        _save(build_axis_figure(spec, axis, rows, metrics), path)
         written.append(path)
     if any(a.is_random for a in spec.axes):
-        fig, axs = plt.subplots(2, math.ceil(len(metrics) / 2), figsize=(5 * math.ceil(len(metrics) / 2), 7),
-                                squeeze=False)
-        for ax, key in zip(axs.flat, metrics, strict=False):
-            name, unit, scale = HEADLINE[key]
-            groups = [(group, np.array([r[key] * scale for r in g_rows if r.get(key) is not None
-                                        and r["status"] != "failed"], float)) for group, g_rows in _groups(rows)]
-            values = np.concatenate([y for _, y in groups]) if groups else np.zeros(0)
-            values = values[np.isfinite(values)]
-            if not values.size:
-                continue
-            # one set of bins for every gain, logarithmic when the values span more than two decades (a few
-            # aborted runs' forces would otherwise put every other run into one bin)
-            positive = values[values > 0]
-            wide = positive.size == values.size and positive.max() > 100 * positive.min()
-            bins = np.geomspace(positive.min(), positive.max(), 30) if wide else \
-                np.histogram_bin_edges(values, bins=30)
-            for colour, (group, y) in enumerate(groups):
-                if y.size:
-                    ax.hist(y, bins=bins, alpha=0.5, label=group, color=f"C{colour}")
-            if wide:
-                ax.set_xscale("log")
-            ax.set_xlabel(f"{name} [{unit}]")
-            ax.set_ylabel("runs")
-        for ax in list(axs.flat)[len(metrics):]:
-            ax.axis("off")
-        axs.flat[0].legend(fontsize=8)
-        fig.suptitle(f"{spec.name}: distributions over {spec.samples} samples")
         path = out / "distributions.png"
-        _save(fig, path)
-        plt.close(fig)
+        _save(build_distributions_figure(spec, rows, metrics), path)
         written.append(path)
     return written
 
 
 def _save(fig, path: Path) -> None:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight", format="png")
+    """``fig`` as a PNG at ``path``, atomically, then closed (also when the write fails: an OSError then names
+    ``path``, not the temporary file)."""
+    try:
+        with atomic_path(path) as tmp:
+            try:
+                fig.savefig(tmp, dpi=110, bbox_inches="tight", format="png")
+            except OSError as exc:
+                raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
+    finally:
+        _pyplot().close(fig)

@@ -347,3 +347,130 @@ def test_a_ctrl_c_that_python_swallows_is_raised_again_by_the_batch_loop():
         with pytest.raises(KeyboardInterrupt):
             sticky.check()
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+# --- issue 26: a full disk, abnormal stops ------------------------------------------------------------------------
+FOUR_RUNS = ('scenario = "paper_free"\npreset = "fast"\ngains = ["relaxed", "lqr"]\nics = [0, 1]\n'
+             'duration = 0.2\n')
+
+
+def test_a_full_disk_stops_the_sweep_at_the_first_run_it_cannot_write(tmp_path, cache, capsys, monkeypatch):
+    """Before: every run was computed, then failed to write, one after the other; a matplotlib warning leaked; the
+    message said nothing of the disk."""
+    import errno
+    import re
+    import warnings
+
+    from sim import run_files
+
+    real = run_files.write_run_files
+    calls = tmp_path / "calls"
+
+    def write_or_disk_full(out, result, **kw):  # the disk is full from the 2nd run on (a pool worker forks this)
+        with calls.open("a") as f:
+            f.write("x")
+        if calls.stat().st_size >= 2:
+            raise OSError(errno.ENOSPC, "No space left on device", str(Path(out) / "run.npz"))
+        real(out, result, **kw)
+
+    monkeypatch.setattr(run_files, "write_run_files", write_or_disk_full)
+    toml = tmp_path / "four.toml"
+    toml.write_text(FOUR_RUNS)
+    out = tmp_path / "out"
+    args = [str(toml), "--out", str(out), "--design-cache", str(cache), "--jobs", "1"]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert sweep.main(args) == 1
+    err = capsys.readouterr().err
+    second = sorted(p.task.name for p in sweep.plan_runs(sweep.read_sweep(toml), out, cache))
+    second = [n for n in second if "_relaxed_ic1_" in n][0]  # the plan's 2nd run: relaxed, IC 1
+    assert re.search(rf"disk full while writing {re.escape(str(out / 'runs' / second))} \(No space left on device\): "
+                     r"stopped after 1 of 4 runs; the 1 runs kept are complete", err), err[-3000:]
+    assert err.count("FAILED") == 1, "runs went on after the disk was full"
+    assert len(list(out.glob("runs/*/manifest.json"))) == 1
+    assert not list(out.rglob("*.tmp*")) and not [p for p in (out / "runs").iterdir() if p.name.startswith(".")]
+    assert not (out / "results.parquet").exists()
+    # matplotlib's warnings name the caller's file (e.g. "No artists with labels found to put in legend")
+    leaked = [w for w in caught if "matplotlib" in str(w.filename) or "experiments" in str(w.filename)
+              or "legend" in str(w.message)]
+    assert not leaked, [str(w.message) for w in leaked]
+    # the report, when the disk fills up after the runs: named, the runs kept
+    monkeypatch.setattr(run_files, "write_run_files", real)
+    from experiments import sweep_report
+
+    def disk_full(path, rows):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(sweep_report, "write_results_parquet", disk_full)
+    assert sweep.main(args) == 1
+    err = capsys.readouterr().err
+    assert "4 runs: 1 already complete (skipped), 3 to run" in err
+    assert (f"disk full while writing {out / 'results.parquet'} (No space left on device): stopped after 4 of 4 "
+            "runs; the 4 runs kept are complete") in err
+    monkeypatch.undo()
+    assert sweep.main(args) == 0
+    assert "4 runs: 4 already complete (skipped), 0 to run" in capsys.readouterr().err
+
+
+def test_abnormal_stops_are_results_exit_0_and_are_counted_apart_from_failures(tmp_path, cache, capsys):
+    """Before: ``coopsim sweep sweeps/robustness.toml`` exited 1 on its documented outcome (runs stopped by a safety
+    check) while its progress said "0 failed" throughout; ``coopsim bench`` exits 0 on the same."""
+    toml = tmp_path / "abnormal.toml"
+    # a tracking bound of 1 µm stops the run at once (abnormal); 1 m never does
+    toml.write_text('scenario = "paper_free"\npreset = "fast"\ngains = ["lqr"]\nduration = 0.3\n'
+                    '[[axes]]\npath = "run.max_tracking_error"\nvalues = [1e-6, 1.0]\n')
+    out = tmp_path / "out"
+    args = [str(toml), "--out", str(out), "--design-cache", str(cache), "--jobs", "1"]
+    assert sweep.main(args) == 0
+    err = capsys.readouterr().err
+    assert "[runs] 2/2 done, 0 skipped, 1 stopped abnormally, 0 failed" in err, err[-2000:]
+    assert "1 stopped abnormally, 0 failed;" in err  # the closing line too
+    rows = sweep.read_results(out / "results.parquet")
+    assert sorted(r["status"] for r in rows) == ["abnormal", "ok"]
+    assert sweep.main(args) == 0  # resumed: the abnormal run is a complete result, skipped and counted
+    assert "[runs] 2/2 done, 2 skipped, 1 stopped abnormally, 0 failed" in capsys.readouterr().err
+
+
+def test_the_progress_line_counts_abnormal_stops_apart_from_failures():
+    import io
+
+    stream = io.StringIO()
+    progress = runner.Progress(5, 1, stream=stream, abnormal=1)
+    progress.done, progress.abnormal, progress.failed = 4, 3, 0
+    progress.update("r", "joint_limit")
+    assert stream.getvalue().startswith("[runs] 4/5 done, 1 skipped, 3 stopped abnormally, 0 failed, ")
+
+
+def test_sigterm_to_the_whole_process_group_stops_a_sweep_as_ctrl_c_does_with_exit_143(tmp_path, cache):
+    """``kill -TERM -<pgid>`` (SLURM's scancel, a supervisor): before, the sweep exited 130 as if Ctrl-C, and a pool
+    worker, which inherits the command's SIGTERM-as-interrupt, could end its run as ``interrupted`` and write it as
+    a complete folder that the next call would skip."""
+    toml = tmp_path / "five.toml"
+    toml.write_text('scenario = "paper_free"\npreset = "fast"\ngains = ["lqr"]\nics = [0, 1, 2, 3, 4]\n'
+                    'duration = 30.0\n')
+    out = tmp_path / "out"
+    command = _sweep_command(toml, out, cache, "--jobs", "1")
+    proc = subprocess.Popen(command, stderr=subprocess.PIPE, text=True, cwd=ROOT, start_new_session=True)
+    seen: dict[int, str] = {}
+    try:
+        deadline = time.monotonic() + 180
+        while not list(out.glob("runs/*/manifest.json")):
+            assert proc.poll() is None and time.monotonic() < deadline, "no run finished"
+            seen.update(_forked_workers(proc.pid))
+            time.sleep(0.02)
+        os.killpg(proc.pid, signal.SIGTERM)
+        err = proc.communicate(timeout=30)[1]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        _kill_all(p for p in seen if _alive(p))
+    assert proc.returncode == 143, err[-3000:]
+    assert "interrupted (SIGTERM)" in err
+    assert not list(out.rglob("*.tmp*")) and not [p for p in (out / "runs").iterdir() if p.name.startswith(".")]
+    finished = [p.parent for p in out.glob("runs/*/manifest.json")]
+    assert 1 <= len(finished) < 5
+    stops = [json.loads((p / "summary.json").read_text())["stop_reason"] for p in finished]
+    assert "interrupted" not in stops, stops
+    done = subprocess.run(command, stderr=subprocess.PIPE, text=True, timeout=300, cwd=ROOT)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert f"5 runs: {len(finished)} already complete (skipped), {5 - len(finished)} to run" in done.stderr

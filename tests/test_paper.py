@@ -172,3 +172,34 @@ def test_sigint_stops_the_paper_keeps_finished_runs_and_the_next_call_resumes(tm
     assert paper.main(args) == 0
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["skipped"] == finished and len(manifest["runs"]) == 5
+
+
+def _flip_a_bit(path: Path) -> None:
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0x04
+    path.write_bytes(bytes(data))
+
+
+def test_a_bit_flipped_run_file_is_redone_and_one_read_anyway_is_named(tmp_path, capsys):
+    """Issue 26: a same-size bit-flipped ``runs/*/run.npz``, then ``coopsim paper`` again — before: exit 1 with a
+    ``zipfile.BadZipFile: Bad CRC-32`` traceback naming no file, on every rerun."""
+    out = tmp_path / "p"
+    args = [*SMALL, "--ics", "0", "--out", str(out)]
+    assert paper.main(args) == 0
+    npz = out / "runs" / "free_lqr_ic0" / "run.npz"
+    _flip_a_bit(npz)
+    capsys.readouterr()
+    assert paper.main(args) == 0  # its checksum does not match: the run is redone, once said
+    err = capsys.readouterr().err
+    assert err.count("runs/free_lqr_ic0: run.npz does not match its checksum; running it again") == 1, err
+    assert json.loads((out / "manifest.json").read_text())["skipped"] == []
+    # a folder of an older coopsim (a manifest without checksums) lets the damage through: the reader names it
+    _flip_a_bit(npz)
+    manifest_path = npz.parent / "manifest.json"
+    manifest = json.loads(manifest_path.read_text())
+    manifest_path.write_text(json.dumps({k: v for k, v in manifest.items() if k != "sha256"}))
+    assert paper.main(args) == 2
+    err = capsys.readouterr().err
+    assert f"coopsim paper: {npz} cannot be read (BadZipFile: " in err and "the next call runs it again" in err
+    assert paper.main(args) == 0  # and the next call does
+    assert json.loads((out / "manifest.json").read_text())["skipped"] == []

@@ -1,10 +1,11 @@
-"""The batch runner: a run's folder is one unit (complete only with its manifest, hash and file sizes), broken or
-foreign folders are redone, temporary folders are cleaned, the executor choice is checked, and the numba kernels'
+"""The batch runner: a run's folder is one unit (complete only with its manifest, hash, file sizes and checksums),
+broken, bit-flipped or foreign folders are redone (and a damaged file read anyway is named), temporary folders are cleaned, the executor choice is checked, and the numba kernels'
 warm-up compiles exactly what a run uses (so a worker compiles once, not per run)."""
 
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 import textwrap
@@ -65,11 +66,60 @@ def test_broken_folders_are_not_complete(tmp_path, design):
     assert runner.read_complete_run(task) is None
 
 
+def _flip_a_bit(path: Path) -> None:
+    """One bit flipped in the middle of ``path``: the same size, another content (a bad disk, a bad copy)."""
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0x04
+    path.write_bytes(bytes(data))
+
+
+def test_a_bit_flipped_file_is_not_complete_and_its_run_is_redone_saying_so(tmp_path, design):
+    """Issue 26: before, the manifest checked sizes only, so a same-size damaged run.npz counted as complete."""
+    task = _task(tmp_path / "runs" / "g", design)
+    runner.execute_run(task)
+    folder = Path(task.folder)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert set(manifest["sha256"]) == set(manifest["files"]) == {"run.npz", "summary.json"}
+    npz = folder / "run.npz"
+    size = npz.stat().st_size
+    _flip_a_bit(npz)
+    assert npz.stat().st_size == size and runner.read_complete_run(task) is None
+    said: list[str] = []
+    result = runner.run_batch([task], runner.ExecutorChoice(jobs=1), said.append)
+    assert result.skipped == [] and not result.failed
+    assert said.count("runs/g: run.npz does not match its checksum; running it again") == 1, said
+    assert runner.read_run_record(folder).t.size > 0  # the run was written again, whole
+    assert runner.run_batch([task], runner.ExecutorChoice(jobs=1)).skipped == ["g"]
+
+
+def test_a_manifest_without_checksums_is_checked_by_size_and_a_damaged_file_read_anyway_is_named(tmp_path, design):
+    """A manifest written before the checksums is read as then (sizes only); a damaged run.npz it lets through is
+    named when read (before: ``zipfile.BadZipFile: Bad CRC-32`` naming no file, on every call), and its folder is
+    marked incomplete so that the next batch redoes it."""
+    task = _task(tmp_path / "runs" / "h", design)
+    row = runner.execute_run(task)
+    folder = Path(task.folder)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    old = {k: v for k, v in manifest.items() if k not in ("sha256", "external_sha256")}
+    (folder / "manifest.json").write_text(json.dumps(old))
+    assert runner.read_complete_run(task) == row  # an old folder stays complete
+    npz = folder / "run.npz"
+    _flip_a_bit(npz)
+    assert runner.read_complete_run(task) == row  # sizes only: the damage is not seen here ...
+    with pytest.raises(runner.DamagedRunFile, match=rf"{re.escape(str(npz))} cannot be read \(BadZipFile: "):
+        runner.read_run_record(folder)  # ... but it is named when the file is read
+    assert runner.read_complete_run(task) is None  # and the folder is no longer complete
+    result = runner.run_batch([task], runner.ExecutorChoice(jobs=1))
+    assert result.skipped == [] and runner.read_run_record(folder).t.size > 0
+
+
 def test_an_external_recording_is_part_of_the_run(tmp_path, design):
     task = _task(tmp_path / "runs" / "c", design, rrd_path=str(tmp_path / "c.rrd"))
     runner.execute_run(task)
     assert (tmp_path / "c.rrd").stat().st_size > 1000 and not (tmp_path / "runs" / "c" / "run.rrd").exists()
     assert runner.read_complete_run(task) is not None
+    _flip_a_bit(tmp_path / "c.rrd")
+    assert runner.check_run_folder(task) == (None, f"{tmp_path / 'c.rrd'} does not match its checksum")
     (tmp_path / "c.rrd").unlink()
     assert runner.read_complete_run(task) is None
 
