@@ -2,7 +2,8 @@
 
     coopsim render RUN_DIR [--out FILE.mp4] [--fps 30] [--size 640x480] [--speed X] [--scene NAME|FILE.xml]
 
-Replays ``RUN_DIR/run.npz`` (its MuJoCo qpos rows put into the scene's MjData, ``mj_kinematics``, no physics) through
+Replays ``RUN_DIR/run.npz`` (its MuJoCo qpos rows put into the scene's MjData, ``mj_kinematics``, no physics) — or,
+for a run killed before its files were written, its streamed record ``RUN_DIR/run.partial/`` — through
 MuJoCo's offscreen renderer and writes the MP4 with the ffmpeg that ``imageio-ffmpeg`` ships. Each frame holds the
 3-D view (a camera following the team; the internal forces f_int,i as arrows at the grip points: red from the wrist
 sensors, magenta the simulator's truth, at the scale written in the frame, drawn 8 and 16 cm above the grips, the
@@ -237,6 +238,8 @@ def render_run(run_dir: str | Path, out: str | Path | None = None, *, fps: float
     from PIL import Image, ImageDraw, ImageFont
 
     from sim.record import choose_arrow_scale, load_run_npz
+    from sim.record_stream import STREAM_DIR
+    from sim.run_files import load_streamed_run
 
     run_dir = Path(run_dir)
     width, height = size
@@ -244,13 +247,24 @@ def render_run(run_dir: str | Path, out: str | Path | None = None, *, fps: float
         raise RenderError(f"--size must be even and at least 64x64 (H.264 with yuv420p); received {width}x{height}")
     if not fps > 0:
         raise RenderError(f"--fps must be > 0; received {fps}")
-    if not (run_dir / "run.npz").is_file():
-        raise RenderError(f"{run_dir} holds no run.npz (a folder written by `coopsim simulate` or `coopsim paper`)")
+    # a run that never finished (killed) has no run.npz, but its streamed record: replayed as far as it got
+    partial = not (run_dir / "run.npz").is_file() and (run_dir / STREAM_DIR).is_dir()
+    if not (run_dir / "run.npz").is_file() and not partial:
+        raise RenderError(f"{run_dir} holds no run.npz (a folder written by `coopsim simulate` or `coopsim paper`) "
+                          f"and no {STREAM_DIR}/ (the record of a run that was stopped before its files were written)")
     out = Path(out) if out is not None else run_dir / "run.mp4"
     check_output_file(out, "--out")  # before any rendering: a read-only folder is said now, naming the file
-    record = _read_record(load_run_npz, run_dir / "run.npz")
+    if partial:
+        loaded = load_streamed_run(run_dir / STREAM_DIR)
+        record = loaded.record
+        scene = scene or loaded.summary.get("scene_file") or loaded.summary.get("scene")
+        print(f"coopsim render: {run_dir} holds the partial record of a run that did not finish "
+              f"({record.t.size} rows, up to t = {record.t[-1] if record.t.size else 0.0:.2f} s)", file=sys.stderr)
+    else:
+        record = _read_record(load_run_npz, run_dir / "run.npz")
     if record.t.size < 2:
-        raise RenderError(f"{run_dir}/run.npz has {record.t.size} rows; nothing to replay")
+        raise RenderError(f"{run_dir}/{STREAM_DIR if partial else 'run.npz'} has {record.t.size} rows; nothing to "
+                          "replay")
     speed = default_speed(float(record.t[-1] - record.t[0])) if speed is None else float(speed)
     model = _load_model(mujoco, run_dir, scene)
     if model.nq != record.q.shape[1]:

@@ -128,3 +128,24 @@ def test_the_buffer_check_names_the_limit_and_passes_what_fits():
     render.check_buffer_size((100000, 100000), (100000, 75000), None, "unknown")  # no limit known: left to GL
     with pytest.raises(render.RenderError, match=r"--size 20000x480: size beyond the GL limit \(16384\)"):
         render.check_buffer_size((20000, 480), (20000, 360), 16384, "llvmpipe")
+
+
+def test_the_partial_record_of_a_killed_run_is_rendered(run_dir, tmp_path):
+    """A folder that holds only run.partial/ (a run killed before its files were written) is replayed from its
+    streamed record, the scene taken from the stream's own description, and says it is partial."""
+    from controller.io import load_design
+    from coopsim.scenario import load_scenario
+    from sim.loop import run_simulation
+
+    killed = tmp_path / "killed"
+    run_simulation(load_design(run_dir.parent / "design.npz"), load_scenario("paper_bar"), gain="lqr", duration=0.5,
+                   stream=killed / "run.partial")  # the stream as a killed run leaves it: no run.npz, no summary
+    assert sorted(p.name for p in killed.iterdir()) == ["run.partial"]
+    out = tmp_path / "partial.mp4"
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    proc = subprocess.run([sys.executable, "-m", "experiments.render", str(killed), "--out", str(out), "--fps", "20",
+                           "--size", "320x240"], env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "holds the partial record of a run that did not finish (51 rows, up to t = 0.50 s)" in proc.stderr
+    _, frames = _decode(out)
+    assert len(frames) == 11 and np.stack(frames).astype(float).std(axis=0).max() > 20
