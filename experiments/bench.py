@@ -53,6 +53,7 @@ from controller.config import hash_config
 from controller.registry import BUILT_IN, LINEAR_GAINS, load_controller
 from coopsim.atomic import write_json_atomic, write_text_atomic
 from coopsim.errors import ConfigError, CoopsimError
+from coopsim.resources import find_sweep_file
 from coopsim.scenario import SCENARIOS, Scenario, apply_overrides, load_scenario
 from experiments.arguments import (
     describe,
@@ -63,6 +64,7 @@ from experiments.arguments import (
 )
 from experiments.output_lock import hold_output_lock
 from experiments.runner import (
+    BatchDiskFull,
     BatchInterrupted,
     RunTask,
     add_executor_arguments,
@@ -72,7 +74,7 @@ from experiments.runner import (
 )
 from experiments.sweep import PlannedRun, SweepSpec, iterate_points, read_sweep
 
-MC_FILE = Path(__file__).resolve().parents[1] / "sweeps" / "robustness.toml"
+MC_FILE = "robustness"  # a sweep shipped with coopsim (coopsim.resources.find_sweep_file): no source tree needed
 """The Monte Carlo's imperfections (overrides, random axes, seed, scenario, initial conditions)."""
 QUICK = {"scenarios": ["paper_bar", "three_arm_plate"], "ics": [0], "samples": 8, "max_duration": 30.0}
 """What ``--quick`` runs (each entry replaced by its flag when given)."""
@@ -225,8 +227,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="initial conditions of the ideal runs (default all five)")
     p.add_argument("--samples", type=non_negative_int,
                    help="Monte Carlo samples per controller (default the --mc file's; 0: no Monte Carlo)")
-    p.add_argument("--mc", type=Path, default=MC_FILE,
-                   help="the sweep file whose imperfections the Monte Carlo draws (default sweeps/robustness.toml)")
+    p.add_argument("--mc", default=MC_FILE,
+                   help="the sweep file whose imperfections the Monte Carlo draws, a path or a shipped sweep's name "
+                        "(default robustness: sweeps/robustness.toml)")
     p.add_argument("--max-duration", type=positive_float, metavar="S",
                    help="bound every run by S seconds (default: the paper's rule, see above)")
     p.add_argument("--preset", default=None, help="design preset (default each scenario's own)")
@@ -317,14 +320,17 @@ def _plan_and_run(args, scenarios, mc, choice, t0: float) -> int:
         return 0
     write_json_atomic(out / "bench.json", {
         "scenarios": list(plan.scenarios), "controllers": list(plan.controllers), "ics": args.ics or "all",
-        "mc_file": str(args.mc), "mc_scenario": plan.mc_scenario, "samples": plan.samples,
+        "mc_file": str(find_sweep_file(args.mc)), "mc_scenario": plan.mc_scenario, "samples": plan.samples,
         "max_duration": args.max_duration, "skipped": list(plan.skipped), "runs": len(plan.runs)})
     try:
         batch = run_batch([p.task for p in plan.runs], choice, _log)
     except BatchInterrupted as exc:
-        _log(f"interrupted: {len(exc.result.rows)} of {len(plan.runs)} runs complete and kept in {out / 'runs'}; "
+        _log(f"{exc.what}: {len(exc.result.rows)} of {len(plan.runs)} runs complete and kept in {out / 'runs'}; "
              "run the same command again to finish the rest")
-        return 130
+        return exc.exit_status
+    except BatchDiskFull as exc:
+        print(f"coopsim bench: {exc}", file=sys.stderr)
+        return 1
     rows = collect_rows(plan.runs, batch.rows)
     for row, (block, base, scene) in zip(rows, plan.labels, strict=True):
         row.update(block=block, bench_scenario=base, scene=scene)

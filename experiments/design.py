@@ -40,7 +40,7 @@ from controller.config import PRESETS, DesignConfig, hash_config, load_config, p
 from controller.io import Design, load_design, save_design
 from controller.pipeline import TeamDesign, run_design
 from coopsim.atomic import atomic_path
-from coopsim.errors import ConfigError, DesignError
+from coopsim.errors import ConfigError, DesignError, describe_interrupt, interrupt_exit_status
 from experiments.arguments import (
     check_output_dir,
     describe,
@@ -343,9 +343,9 @@ def main(argv: list[str] | None = None) -> int:
     except DesignError as exc:
         print(f"coopsim design: design failed: {exc}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print("\ncoopsim design: interrupted; nothing written", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        print(f"\ncoopsim design: {describe_interrupt(exc)}; nothing written", file=sys.stderr)
+        return interrupt_exit_status(exc)
     r = team.result
     print(f"iter {r.iterations:4d}  J {r.cost:.8g}  |grad| {r.grad_norm:.3e}  stop: {r.stop_reason}"
           f"{'' if r.converged else ' (NOT CONVERGED)'}  (baseline J {team.baseline_cost:.6g}, "
@@ -377,10 +377,10 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:
         print(f"coopsim design: cannot write the design into {out}: {describe_os_error(exc)}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print(f"\ncoopsim design: interrupted while writing {out}; it holds the earlier design or none",
+    except KeyboardInterrupt as exc:
+        print(f"\ncoopsim design: {describe_interrupt(exc)} while writing {out}; it holds the earlier design or none",
               file=sys.stderr)
-        return 130
+        return interrupt_exit_status(exc)
     _store_in_cache(config, out, meta, log=lambda msg: print(msg, file=sys.stderr))
     print(f"wrote {out / 'design.npz'} and {out / 'design.json'}{'' if team.converged else ' (NOT CONVERGED)'}")
     return 0

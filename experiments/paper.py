@@ -50,12 +50,12 @@ from controller.config import PRESETS, DesignConfig
 from controller.io import Design, select_gain
 from controller.linear import simulate_linear, time_to_goal
 from coopsim.atomic import write_json_atomic, write_text_atomic
-from coopsim.errors import CoopsimError
+from coopsim.errors import ConfigError, CoopsimError
 from coopsim.scenario import Scenario, load_scenario
 from experiments import figures
 from experiments.arguments import describe
 from experiments.design import obtain_design as _obtain_design
-from experiments.output_lock import OutputLocked, hold_output_lock
+from experiments.output_lock import hold_output_lock
 from experiments.runner import (
     BatchDiskFull,
     BatchInterrupted,
@@ -215,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with hold_output_lock(out, "coopsim paper " + " ".join(sys.argv[2:] if argv is None else argv), log):
             return _run_experiment(args, scenario, config, scenarios, choice, out, log)
-    except OutputLocked as exc:
+    except ConfigError as exc:  # the lock held elsewhere, an unwritable folder (the lock's or the designs')
         print(f"coopsim paper: {exc}", file=sys.stderr)
         return 2
 

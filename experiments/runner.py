@@ -304,14 +304,20 @@ def execute_run(task: RunTask) -> dict:
     from coopsim.scenario import apply_overrides
     from experiments.threads import limit_blas_threads
     from sim.loop import run_simulation
+    from sim.record_stream import STREAM_DIR
     from sim.run_files import write_run_files
 
     limit_blas_threads(1)
     scenario = apply_overrides(task.scenario, dict(task.overrides)) if task.overrides else task.scenario
+    folder = Path(task.folder)
+    # the record streams into the run's folder as it goes (bounded memory; a stopped or killed run keeps its rows in
+    # run.partial/); an earlier, incomplete or damaged run there first loses its manifest, so that the folder never
+    # looks complete while it holds the new run's stream. The finished folder replaces it whole (stream included).
+    (folder / MANIFEST).unlink(missing_ok=True)
     # the task's gain names a design gain or any controller (a built-in's name, file.py:Class): the runner runs both
     result = run_simulation(_load_design(task.design_path, task.design_hash), scenario, controller=task.gain,
-                            ic=int(task.ic), duration=float(task.duration), seed=int(task.seed))
-    folder = Path(task.folder)
+                            ic=int(task.ic), duration=float(task.duration), seed=int(task.seed),
+                            stream=folder / STREAM_DIR)
     with atomic_directory(folder) as tmp:  # the folder appears whole, manifest included, or not at all
         write_run_files(tmp, result, rrd=task.rrd_path is not None, design_hash=task.design_hash)
         files = {p.name: p.stat().st_size for p in tmp.iterdir() if p.is_file()}

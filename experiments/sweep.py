@@ -72,8 +72,9 @@ from controller.registry import LINEAR_GAINS, load_controller
 from coopsim.atomic import write_json_atomic, write_text_atomic
 from coopsim.checks import freeze, read_toml_file
 from coopsim.errors import ConfigError, CoopsimError
+from coopsim.resources import describe_builtins, find_sweep_file
 from coopsim.scenario import Scenario, apply_overrides, list_scenario_fields, load_scenario
-from experiments.arguments import describe, positive_int
+from experiments.arguments import describe, name_controller_folders, positive_int
 from experiments.output_lock import hold_output_lock
 from experiments.runner import (
     BatchDiskFull,
@@ -220,8 +221,9 @@ def _int_list(values, where: str) -> tuple[int, ...]:
 
 
 def read_sweep(path: str | Path) -> SweepSpec:
-    """A sweep file, validated; ConfigError naming the key that is wrong."""
-    path = Path(path)
+    """A sweep file (an existing path, or a shipped sweep's name: ``qbar``, ``robustness.toml``), validated;
+    ConfigError naming the key that is wrong, or listing the shipped sweeps."""
+    path = find_sweep_file(path)
     raw = read_toml_file(path, "sweep file")  # the one TOML reader (scenarios and configs use it too)
     try:
         return build_sweep(raw, path.stem, base_dir=path.parent)
@@ -382,6 +384,7 @@ def plan_runs(spec: SweepSpec, out: Path, design_cache: Path, log=lambda _m: Non
     planned = []
     fixed = dict(spec.overrides)
     size = count_runs(spec)
+    folders = name_controller_folders(list(spec.gains))  # a file controller's path is no part of a folder name
     t0 = last = time.perf_counter()
     for s_index, base in enumerate(spec.scenarios):
         for p_index, point in enumerate(iterate_points(spec)):
@@ -416,7 +419,7 @@ def plan_runs(spec: SweepSpec, out: Path, design_cache: Path, log=lambda _m: Non
             point_tag = hashlib.sha256(repr(sorted(point.items())).encode()).hexdigest()[:6]
             prefix = f"{base.name}_" if len(spec.scenarios) > 1 else ""
             for gain, ic, seed in itertools.product(spec.gains, spec.ics, spec.seeds or (scenario.run.seed,)):
-                name = f"{prefix}p{p_index:04d}-{point_tag}_{gain}_ic{ic}_s{seed}"
+                name = f"{prefix}p{p_index:04d}-{point_tag}_{folders[gain]}_ic{ic}_s{seed}"
                 task = RunTask(name=name, folder=str(out / "runs" / name), scenario=base, design_path=design_path,
                                design_hash=digest, gain=gain, ic=ic, seed=seed, duration=duration,
                                overrides=tuple(overrides.items()),
@@ -433,7 +436,9 @@ def _describe_point(point: dict) -> str:
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="coopsim sweep", description=describe(__doc__))
-    p.add_argument("sweep", type=Path, nargs="?", help="the sweep file (.toml); see sweeps/")
+    p.add_argument("sweep", type=Path, nargs="?",
+                   help="the sweep file (.toml), or a shipped sweep's name (qbar, robustness; `coopsim scenarios` "
+                        "shows where they are)")
     p.add_argument("--out", type=Path, help="output directory (default results/sweeps/<file stem>)")
     p.add_argument("--design-cache", type=Path, default=None,
                    help="the design cache (default results/designs, shared with coopsim design/simulate)")
@@ -457,7 +462,8 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     try:
         if args.sweep is None:
-            raise ConfigError("expected a sweep file (SWEEP.toml); received none (see sweeps/)")
+            raise ConfigError("expected a sweep file (SWEEP.toml) or a shipped sweep's name; received none; "
+                              f"shipped sweeps: {describe_builtins('sweep')}")
         spec = read_sweep(args.sweep)
         if args.rrd:
             spec = SweepSpec(**{**spec.__dict__, "record_rrd": True})
@@ -493,7 +499,7 @@ def _plan_and_run(args, spec: SweepSpec, choice, out: Path, log, t0: float) -> i
     kept = 0
     try:
         write_json_atomic(writing, {
-            "name": spec.name, "file": str(args.sweep), "scenarios": [s.name for s in spec.scenarios],
+            "name": spec.name, "file": str(find_sweep_file(args.sweep)), "scenarios": [s.name for s in spec.scenarios],
             "gains": list(spec.gains), "ics": list(spec.ics), "axes": [a.__dict__ for a in spec.axes],
             "samples": spec.samples, "sample_seed": spec.sample_seed, "runs": len(planned)})
         writing = None  # the runs: each writes its own folder (a full disk there is BatchDiskFull)
