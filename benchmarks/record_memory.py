@@ -85,8 +85,8 @@ def main(argv: list[str] | None = None) -> int:
                "--out", str(out)]
     else:
         sweep = tmp / "long.toml"
-        sweep.write_text(f'name = "long"\nscenario = "{args.scenario}"\n\n[fixed]\n"run.duration" = 1e5\n'
-                         f'"run.stop_when_settled" = false\n\n[grid]\n"run.seed" = [0, 1]\n')
+        sweep.write_text(f'name = "long"\nscenario = "{args.scenario}"\npreset = "fast"\ngains = ["relaxed"]\n'
+                         'ics = [0, 1]\nduration = 1e5\n\n[overrides]\n"run.stop_when_settled" = false\n')
         cmd = ["sweep", str(sweep), "--out", str(out), "--jobs", "2"]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     t0 = time.monotonic()

@@ -69,6 +69,7 @@ from experiments.runner import (
     RunTask,
     add_executor_arguments,
     check_scheduler_reachable,
+    describe_interrupted_batch,
     executor_choice_from_args,
     run_batch,
 )
@@ -325,8 +326,7 @@ def _plan_and_run(args, scenarios, mc, choice, t0: float) -> int:
     try:
         batch = run_batch([p.task for p in plan.runs], choice, _log)
     except BatchInterrupted as exc:
-        _log(f"{exc.what}: {len(exc.result.rows)} of {len(plan.runs)} runs complete and kept in {out / 'runs'}; "
-             "run the same command again to finish the rest")
+        _log(describe_interrupted_batch(exc, len(plan.runs), out / "runs"))
         return exc.exit_status
     except BatchDiskFull as exc:
         print(f"coopsim bench: {exc}", file=sys.stderr)

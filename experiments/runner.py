@@ -179,6 +179,19 @@ def describe_disk_full(path, kept: int, total: int, cause: OSError | None = None
             "complete; free some space and run the same command again to finish the rest")
 
 
+def describe_interrupted_batch(exc: BatchInterrupted, total: int, runs_dir: Path) -> str:
+    """The log line of a stopped batch: how many runs are complete and kept, and how many stopped mid-way keep
+    their rows so far in ``runs/<name>/run.partial/`` (readable with :func:`sim.run_files.load_run_folder`; the next
+    call runs them again)."""
+    from sim.record_stream import STREAM_DIR
+
+    partial = sum(1 for d in runs_dir.glob(f"*/{STREAM_DIR}") if not (d.parent / MANIFEST).exists()) \
+        if runs_dir.is_dir() else 0
+    kept = f"; {partial} stopped mid-way keep their rows so far in runs/<name>/{STREAM_DIR}/" if partial else ""
+    return (f"{exc.what}: {len(exc.result.rows)} of {total} runs complete and kept in {runs_dir}{kept}; run the same "
+            "command again to finish the rest")
+
+
 class BatchDiskFull(CoopsimError):
     """A run could not write its folder: the disk (or the quota) is full. ``result`` holds the runs kept (complete),
     ``path`` the folder that could not be written, ``total`` the runs of the batch."""

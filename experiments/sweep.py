@@ -84,6 +84,7 @@ from experiments.runner import (
     check_scheduler_reachable,
     count_kept_runs,
     describe_disk_full,
+    describe_interrupted_batch,
     executor_choice_from_args,
     find_disk_full,
     run_batch,
@@ -506,8 +507,7 @@ def _plan_and_run(args, spec: SweepSpec, choice, out: Path, log, t0: float) -> i
         try:
             batch = run_batch([p.task for p in planned], choice, log)
         except BatchInterrupted as exc:
-            log(f"{exc.what}: {len(exc.result.rows)} of {len(planned)} runs complete and kept in {out / 'runs'}; "
-                "run the same command again to finish the rest")
+            log(describe_interrupted_batch(exc, len(planned), out / "runs"))
             return exc.exit_status
         except BatchDiskFull as exc:
             print(f"coopsim sweep: {exc}", file=sys.stderr)

@@ -10,7 +10,8 @@ from pathlib import Path
 
 def interrupt_after_first_run(cmd: list[str], out: Path, timeout: float = 180.0) -> tuple[int, str, float, list[str]]:
     """Start ``cmd``, send SIGINT once a first run folder under ``out/runs`` is complete (its manifest written),
-    and return (exit status, stderr, seconds from the signal to the exit, the run folders then present)."""
+    and return (exit status, stderr, seconds from the signal to the exit, the complete run folders then present:
+    those with a manifest; a run stopped mid-way leaves a folder with its streamed rows only)."""
     proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + timeout
     while not list(out.glob("runs/*/manifest.json")):
@@ -19,4 +20,4 @@ def interrupt_after_first_run(cmd: list[str], out: Path, timeout: float = 180.0)
     t0 = time.monotonic()
     proc.send_signal(signal.SIGINT)
     err = proc.communicate(timeout=30)[1]
-    return proc.returncode, err, time.monotonic() - t0, sorted(p.name for p in (out / "runs").iterdir())
+    return proc.returncode, err, time.monotonic() - t0, sorted(p.parent.name for p in out.glob("runs/*/manifest.json"))

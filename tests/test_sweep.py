@@ -170,3 +170,42 @@ def test_an_unreachable_scheduler_is_a_clear_error(six_runs, capsys):
                        "--scheduler", "tcp://127.0.0.1:9"])
     assert code == 2
     assert "--scheduler tcp://127.0.0.1:9: cannot reach a Dask scheduler there" in capsys.readouterr().err
+
+
+def test_a_run_stopped_mid_way_keeps_its_rows_and_is_run_again(tmp_path, six_runs):
+    """SIGINT while a long run is going: the batch stops (130), the run's folder keeps its rows so far in
+    run.partial/ (read back by the loader, marked partial), the log says so, and the next call runs it again."""
+    import signal
+    import time
+
+    from sim.record_stream import read_stream
+    from sim.run_files import load_run_folder
+
+    _, cache, _ = six_runs
+    toml = tmp_path / "long.toml"
+    toml.write_text('scenario = "paper_free"\npreset = "fast"\ngains = ["lqr"]\nics = [0]\nduration = 200.0\n')
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "experiments.cli", "sweep", str(toml), "--out", str(out), "--design-cache",
+           str(cache), "--jobs", "1"]
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while True:
+        assert proc.poll() is None and time.monotonic() < deadline, "no rows streamed"
+        partial = list(out.glob("runs/*/run.partial"))
+        try:
+            if partial and len(read_stream(partial[0]).rows["k"]) >= 200:  # 2 s simulated on disk
+                break
+        except ConfigError:  # its stream.json not there yet
+            pass
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    err = proc.communicate(timeout=60)[1]
+    assert proc.returncode == 130, err
+    assert "0 of 1 runs complete and kept" in err and "1 stopped mid-way keep their rows so far in " \
+        "runs/<name>/run.partial/" in err
+    kept = load_run_folder(partial[0].parent)
+    assert kept.partial and kept.summary["stop_reason"] == "killed" and kept.record.t[-1] >= 2.0
+    toml.write_text(toml.read_text().replace("duration = 200.0", "duration = 0.5"))  # the next call: run again
+    done = subprocess.run(cmd, stderr=subprocess.PIPE, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert not (partial[0]).exists() and len(sweep.read_results(out / "results.parquet")) == 1
