@@ -76,31 +76,34 @@ class GrowingArray:
         self._i += 1
         self.rows += 1
 
-    def take(self, upto: int) -> np.ndarray:
-        """Rows [:attr:`taken`, ``upto``) as one array (a copy) for a stream on disk, counted as taken; the chunks
-        wholly taken before the current one are dropped (memory holds at most the current chunk and what is not
-        taken yet). After a take, :meth:`view` is no longer whole: read the record back from the stream."""
+    def peek(self, upto: int) -> np.ndarray:
+        """Rows [:attr:`taken`, ``upto``) as one array (a copy), for a stream on disk; :meth:`release` them once
+        they are written (a failed write loses nothing: they are still held)."""
         start, stop, pos, parts = self.taken - self._base, int(upto) - self._base, 0, []
         if stop < start:
-            raise ValueError(f"take: upto must be >= the rows taken ({self.taken}); received {upto}")
+            raise ValueError(f"peek: upto must be >= the rows taken ({self.taken}); received {upto}")
         for c in self._chunks:
             lo, hi = max(start - pos, 0), min(stop - pos, len(c))
             if lo < hi:
                 parts.append(c[lo:hi])
             pos += len(c)
         if pos < stop:
-            raise ValueError(f"take: upto {upto} is beyond the {self._base + pos} rows held")
-        out = np.concatenate(parts) if len(parts) > 1 else parts[0].copy() if parts else \
+            raise ValueError(f"peek: upto {upto} is beyond the {self._base + pos} rows held")
+        return np.concatenate(parts) if len(parts) > 1 else parts[0].copy() if parts else \
             np.zeros((0, *self.shape), self.dtype)
-        self.taken = int(upto)
+
+    def release(self, upto: int) -> None:
+        """Count the rows before ``upto`` as taken (on disk) and drop the chunks wholly taken before the current one
+        (memory then holds at most the current chunk and what is not taken yet). After a release, :meth:`view` is
+        no longer whole: read the record back from the stream."""
+        self.taken = max(self.taken, int(upto))
         while len(self._chunks) > 1 and self._base + len(self._chunks[0]) <= self.taken:
             self._base += len(self._chunks.pop(0))
-        return out
 
     def view(self, rows: int | None = None) -> np.ndarray:
         """The first ``rows`` rows written (default all) as one array (a copy)."""
         if self._base:
-            raise ValueError("view: rows were handed to a stream and dropped (GrowingArray.take); read the stream")
+            raise ValueError("view: rows were handed to a stream and dropped (GrowingArray.release); read the stream")
         rows = self.rows if rows is None else min(int(rows), sum(len(c) for c in self._chunks))
         if not self._chunks:
             return np.full((0, *self.shape), self.fill, dtype=self.dtype)
@@ -267,14 +270,19 @@ class RowBuffer:
 
     def flush(self, stream) -> None:
         """Hand the rows written since the last flush, and the poses set since, to ``stream`` (a
-        :class:`sim.record_stream.StreamWriter`); the chunks wholly on disk are dropped."""
-        if self.buffer.taken < self.count:
-            rows = self.buffer.take(self.count)
+        :class:`sim.record_stream.StreamWriter`); the chunks wholly on disk are dropped, and rows whose write
+        failed (OSError: a full disk) are kept for the next flush."""
+        count = self.count
+        if self.buffer.taken < count:
+            rows = self.buffer.peek(count)
             stream.append("rows", {name: rows[:, 0] if name == "k" else rows[:, sl]
                                    for name, sl in self.slices.items()})
+            self.buffer.release(count)
         n = self.pos.rows
         if self.pos.taken < n:
-            stream.append("poses", {"xpos": self.pos.take(n), "xquat": self.quat.take(n)})
+            stream.append("poses", {"xpos": self.pos.peek(n), "xquat": self.quat.peek(n)})
+            self.pos.release(n)
+            self.quat.release(n)
 
     def poses(self) -> tuple[np.ndarray, np.ndarray]:
         self._pad_poses(self.count)

@@ -20,8 +20,9 @@ None when the stage has nothing to do — an imperfection that is off costs noth
 the path it took when the loop was one function. Where nothing stands between them, a stage's work is bound into
 the impedance step's compiled tail instead (:func:`sim.kernels.finish_step`: the per-step history, the platform law
 without platform pieces, the Euler step of ξ_d without step hooks): the same operations on the same arrays, fewer
-calls from Python (tests/test_loop.py checks both paths give the same bits). Several imperfections may act at one stage (chained in the
-registry's order, :data:`sim.imperfections.PIECES`).
+calls from Python (tests/test_loop.py checks both paths give the same bits). The imperfection pieces
+(:class:`sim.pieces.Piece`) act at a stage through the hooks they declare (``piece.hooks``), never probed; several
+at one stage are chained in the registry's order (:data:`sim.pieces.PIECES`).
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from coopsim.errors import ConfigError
 from sim import kernels
 from sim.impedance import ImpedanceLayer, contiguous_slice
 from sim.observation import accept_input, fill_observation
+from sim.pieces import Piece, PieceDeclarationError
 from sim.plant import Plant
 from sim.platform import PlatformFollower
 from sim.record_stream import FLUSH_STEPS, StreamWriter, read_stream
@@ -74,15 +76,15 @@ class Sense:
     sensordata where its addresses are contiguous); the sensor pieces → :attr:`measured` (what the controller
     reads: :attr:`raw` itself when there is none)."""
 
-    def __init__(self, data: mujoco.MjData, plant: Plant, layer: ImpedanceLayer, pieces: Sequence) -> None:
+    def __init__(self, data: mujoco.MjData, plant: Plant, layer: ImpedanceLayer, pieces: Sequence[Piece]) -> None:
         self.data, self.plant, self.layer = data, plant, layer
         n = plant.n_robots
         self.sens_idx = np.concatenate([plant.force_adr, plant.torque_adr], axis=1)  # (N, 6)
         self.sens_slice = contiguous_slice(self.sens_idx)
         self.raw = data.sensordata[self.sens_slice].reshape(n, 6) if self.sens_slice else np.zeros((n, 6))
-        self.calls = [p.sense for p in pieces if hasattr(p, "sense")]
+        self.calls = [p.sense for p in pieces if "sense" in p.hooks]
         self.measured = np.zeros((n, 6)) if self.calls else self.raw
-        self.state_calls = [p.sense_state for p in pieces if hasattr(p, "sense_state")]  # q, v → the believed
+        self.state_calls = [p.sense_state for p in pieces if "sense_state" in p.hooks]  # q, v → the believed
 
     def bind(self) -> StepFunction | None:
         qpos, qvel, sensordata = self.data.qpos, self.data.qvel, self.data.sensordata
@@ -220,13 +222,13 @@ class Platform:
     actuators are contiguous)."""
 
     def __init__(self, data: mujoco.MjData, plant: Plant, layer: ImpedanceLayer, follower: PlatformFollower,
-                 pieces: Sequence) -> None:
+                 pieces: Sequence[Piece]) -> None:
         self.data, self.plant, self.layer, self.follower = data, plant, layer, follower
         self.ctrl_slice = contiguous_slice(plant.platform_actuators)
         self.applied = data.ctrl[self.ctrl_slice] if self.ctrl_slice else np.zeros(3)
-        self.calls = [p.command for p in pieces if hasattr(p, "command")]
+        self.calls = [p.command for p in pieces if "command" in p.hooks]
         self.computed = np.zeros(3) if self.calls else self.applied
-        self.believed = any(hasattr(p, "sense_state") for p in pieces)
+        self.believed = any("sense_state" in p.hooks for p in pieces)
         """The law reads the pose the controller believes (the layer's q) instead of MuJoCo's."""
 
     def bind(self) -> StepFunction | None:
@@ -257,19 +259,16 @@ class Platform:
 class Actuate:
     """Computed → applied arm torques through the torque pieces (:attr:`computed` is :attr:`applied`, a view of
     MuJoCo's ctrl where the actuators are contiguous, when there is none); then, before physics step k < the last,
-    the disturbances (pieces with ``disturb``) and the step hooks' ``before_step``."""
+    the disturbances (pieces declaring ``disturb``) and the step hooks' ``before_step``."""
 
-    def __init__(self, data: mujoco.MjData, plant: Plant, pieces: Sequence, before_hooks: Sequence[StepFunction],
-                 n_steps: int) -> None:
+    def __init__(self, data: mujoco.MjData, plant: Plant, pieces: Sequence[Piece],
+                 before_hooks: Sequence[StepFunction], n_steps: int) -> None:
         self.ctrl_slice = contiguous_slice(plant.arm_actuators)
         self.applied = data.ctrl[self.ctrl_slice] if self.ctrl_slice else np.zeros(plant.arm_actuators.size)
-        self.calls = [p.actuate for p in pieces if hasattr(p, "actuate")]
+        self.calls = [p.actuate for p in pieces if "actuate" in p.hooks]
         self.computed = np.zeros(self.applied.size) if self.calls else self.applied
-        self.disturbances = [p for p in pieces if hasattr(p, "disturb")]
-        self.before = [p.disturb for p in self.disturbances] + list(before_hooks)
+        self.before = [p.disturb for p in pieces if "disturb" in p.hooks] + list(before_hooks)
         self.n_steps = n_steps
-        self.wrench = next((p.wrench for p in self.disturbances if hasattr(p, "wrench")), np.zeros(6))
-        """The disturbance of the current step (6,) [N, N·m] for the record (zeros without one)."""
 
     def bind(self) -> StepFunction | None:
         torques = _chain(self.calls, self.computed, self.applied)
@@ -291,15 +290,16 @@ class Monitor:
     (the layer's output carries any of the state or the readings), MuJoCo's warnings, arm joints inside their
     range, |ξ_i − ξ_d,i| within ``max_tracking_error`` [m] (one compiled call, :func:`sim.kernels.check_run`);
     settled when every robot is within ``settle_tol`` [m] of its goal and slower than ``settle_speed`` [m/s] (if
-    ``stop_when_settled``). The pieces' checks (``monitor(k)``, e.g. a safety monitor) come after the non-finite
-    and warning checks and before the others: a piece's stop reason ends the run, its ``stop_message`` in
-    :attr:`message`; while a piece is ``holding`` the team (braked after a safety stop) the controller's checks —
-    joint range, tracking, settling — are off (the arms do not follow ξ_d then, by design)."""
+    ``stop_when_settled``). The checks of the pieces declaring ``monitor`` (e.g. a safety monitor) come after the
+    non-finite and warning checks and before the others: a piece's stop reason (one it declares in
+    ``stop_reasons``) ends the run, its ``stop_message`` in :attr:`message`; while a piece is ``holding`` the team
+    (braked after a safety stop) the controller's checks — joint range, tracking, settling — are off (the arms do
+    not follow ξ_d then, by design)."""
 
     def __init__(self, data: mujoco.MjData, plant: Plant, layer: ImpedanceLayer, settings,
-                 pieces: Sequence = ()) -> None:
+                 pieces: Sequence[Piece] = ()) -> None:
         self.data, self.plant, self.layer, self.settings = data, plant, layer, settings
-        self.checks = tuple(p for p in pieces if hasattr(p, "monitor"))
+        self.checks = tuple(p for p in pieces if "monitor" in p.hooks)
         self.message = ""
         """Why a piece's check stopped the run ("" otherwise)."""
 
@@ -326,9 +326,12 @@ class Monitor:
             for piece in extra:  # the pieces' checks: after NaN and MuJoCo's warnings, before the controller's
                 stop = piece.monitor(k)
                 if stop is not None:
-                    stage.message = getattr(piece, "stop_message", "")
+                    if stop not in piece.stop_reasons:
+                        raise PieceDeclarationError(f"{type(piece).__name__}.monitor returned {stop!r}, not one of "
+                                                    f"its stop_reasons {list(piece.stop_reasons)}")
+                    stage.message = piece.stop_message
                     return stop
-                if getattr(piece, "holding", False):  # braked: the arms do not follow ξ_d, by design
+                if piece.holding:  # braked: the arms do not follow ξ_d, by design
                     return None
             return reasons[found]
         return monitor
@@ -365,7 +368,9 @@ class Record:
             return
         written = self.layer.history_written
         if self.hist.taken < written:
-            self.stream.append("steps", {"edges": self.hist.take(written), "bar_spring": self.hist_true.take(written)})
+            self.stream.append("steps", {"edges": self.hist.peek(written), "bar_spring": self.hist_true.peek(written)})
+            self.hist.release(written)
+            self.hist_true.release(written)
         self.rows.flush(self.stream)
 
     def collect(self, n_steps: int) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -64,16 +64,19 @@ def test_a_streamed_record_is_the_in_memory_record_bit_for_bit(design, name, tmp
     assert _same(back.rows["xi"], memory.record.xi) and len(back.bar_spring) == 601
 
 
-def test_take_hands_over_rows_and_drops_the_chunks_on_disk():
+def test_peek_and_release_hand_over_rows_and_drop_the_chunks_on_disk():
     a = GrowingArray((2,), chunk=4)
     for i in range(10):
         a.append([i, -i])
-    first = a.take(6)
-    assert first[:, 0].tolist() == [0, 1, 2, 3, 4, 5]
+    first = a.peek(6)
+    assert first[:, 0].tolist() == [0, 1, 2, 3, 4, 5] and len(a._chunks) == 3  # not released: all still held
+    a.release(6)
     assert len(a._chunks) == 2  # the chunk of rows 0-3 is on disk: dropped; 4-7 and the current one kept
-    assert a.take(10)[:, 0].tolist() == [6, 7, 8, 9] and len(a._chunks) == 1
+    assert a.peek(10)[:, 0].tolist() == [6, 7, 8, 9]
+    a.release(10)
+    assert len(a._chunks) == 1
     with pytest.raises(ValueError, match="beyond the 12 rows held"):
-        a.take(13)
+        a.peek(13)
     with pytest.raises(ValueError, match="read the stream"):
         a.view()
 
@@ -156,3 +159,29 @@ def test_sigterm_stops_the_run_as_ctrl_c_does_and_exits_143(design_path, tmp_pat
     summary = json.loads((out / "summary.json").read_text())
     assert summary["stop_reason"] == "interrupted" and summary["stop_message"] == "interrupted (SIGTERM)"
     assert summary["sim_time"] >= 1.0 and not (out / "run.partial").exists()
+
+
+def test_a_full_disk_mid_run_stops_it_as_write_error_keeping_what_is_on_disk(design, tmp_path, monkeypatch):
+    """The stream's write fails (ENOSPC) after its first second: the run stops as write_error, naming the folder
+    and the OS error, and its record is what reached the disk (the first flush's rows)."""
+    import errno
+
+    import sim.record_stream as record_stream
+
+    real, calls = record_stream._Table.append, {"n": 0}
+
+    def append(self, columns):
+        if self.path.name == "rows.arrows":
+            calls["n"] += 1
+            if calls["n"] > 1:
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self.path))
+        return real(self, columns)
+
+    monkeypatch.setattr(record_stream._Table, "append", append)
+    result = run_simulation(design, load_scenario("paper_bar"), gain="lqr", duration=5.0,
+                            stream=tmp_path / "run.partial")
+    assert result.stop_reason == "write_error" and result.failed
+    assert "No space left on device" in result.stop_message and str(tmp_path / "run.partial") in result.stop_message
+    # flushes at steps 1000 (rows of steps 0-990: written) and 2000 (failed): the first second is on disk
+    np.testing.assert_allclose(result.record.t, np.arange(100) * 0.01, rtol=0, atol=1e-12)
+    assert result.summary["stop_reason"] == "write_error"
