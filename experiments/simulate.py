@@ -156,9 +156,27 @@ def _label_of(choice) -> str:
     return name.rpartition(":")[2] if ":" in name else name
 
 
-def warn_if_disk_short(out: Path, need: int) -> None:
-    """Say up front when a run that lasts its whole duration would need more disk than ``out``'s file system has
-    free now (its record streams into ``out`` as it goes; a run that settles early takes only what it did)."""
+ASSEMBLY_FACTOR = 2.5
+"""Memory to assemble a run's files at its end ÷ its streamed record's size (measured: docs/record.md)."""
+
+
+def _available_memory() -> int | None:
+    """MemAvailable of /proc/meminfo [bytes] (None where there is none)."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        return None
+    return None
+
+
+def warn_if_short(out: Path, need: int) -> None:
+    """Say up front what a run that lasts its whole duration would need beyond what the machine has now: ``need``
+    bytes of disk for its streamed record in ``out`` (a run that settles early takes only what it did), and about
+    :data:`ASSEMBLY_FACTOR` times that in memory to write its files at the end. Nothing is refused: a full disk stops
+    the run as ``write_error`` keeping what was written, and a record too large to assemble stays in the stream."""
     import shutil
 
     probe = out
@@ -167,12 +185,19 @@ def warn_if_disk_short(out: Path, need: int) -> None:
     try:
         free = shutil.disk_usage(probe).free
     except OSError:
-        return
-    if need > free:
-        print(f"coopsim simulate: a run that lasts its whole --duration would write about {need / (1 << 30):.1f} GiB "
-              f"into {out}, more than the {free / (1 << 30):.1f} GiB free there; it stops with stop_reason "
-              "write_error when the disk is full, keeping what was written (a coarser --record-every or a shorter "
-              "--duration needs less)", file=sys.stderr)
+        free = None
+    gib = need / (1 << 30)
+    if free is not None and need > free:
+        print(f"coopsim simulate: a run that lasts its whole --duration would write about {gib:.1f} GiB into "
+              f"{out}, more than the {free / (1 << 30):.1f} GiB free there; it stops with stop_reason write_error "
+              "when the disk is full, keeping what was written (a coarser --record-every or a shorter --duration "
+              "needs less)", file=sys.stderr)
+    available = _available_memory()
+    if available is not None and ASSEMBLY_FACTOR * need > available:
+        print(f"coopsim simulate: a run that lasts its whole --duration would need about "
+              f"{ASSEMBLY_FACTOR * gib:.1f} GiB of memory to write its files at the end, more than the "
+              f"{available / (1 << 30):.1f} GiB available now; its record streams to {out / STREAM_DIR} as it goes "
+              "and stays readable there if the end cannot be written", file=sys.stderr)
 
 
 def write_run_with_provenance(out: Path, result, provenance: dict, *, design_hash: str | None = None,
@@ -239,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
         progress = None if args.quiet else _Progress(label, settings.duration)
         with naming_flag(f"--out {out}" if args.out is not None else f"the output directory {out}"):
             clear_run_files(out)  # a previous run's own files: the folder never mixes two runs
-        warn_if_disk_short(out, estimate_record_bytes(plant, len(scenario.rigid_edges), settings))
+        warn_if_short(out, estimate_record_bytes(plant, len(scenario.rigid_edges), settings))
         with naming_flag(f"--controller {args.controller}" if args.controller is not None else "the controller"):
             result = run_simulation(design, dataclasses.replace(scenario, run=settings), controller=choice, ic=ic,
                                     progress=progress, plant=plant, stream=out / STREAM_DIR)

@@ -134,11 +134,13 @@ def test_a_bound_as_large_as_1e9_is_accepted_and_a_short_disk_is_said_up_front(d
 
     monkeypatch.setattr(command, "run_simulation", capture)
     monkeypatch.setattr(shutil, "disk_usage", lambda path: shutil._ntuple_diskusage(1 << 40, 1 << 39, 1 << 30))
+    monkeypatch.setattr(command, "_available_memory", lambda: 16 << 30)  # 16 GiB, whatever this machine has
     args = ["--design", str(design_file), "--duration", "1e9", "--quiet", "--out", str(tmp_path / "o")]
     assert main(args) == 130
     assert seen["duration"] == 1e9 and seen["stream"] == tmp_path / "o" / "run.partial"
     err = capsys.readouterr().err
     assert "would write about" in err and "more than the 1.0 GiB free there" in err
+    assert "of memory to write its files at the end, more than the 16.0 GiB available now" in err
     assert main([*args[:3], "1.0", *args[4:]]) == 130  # a 1 s run fits: nothing said
     assert "GiB" not in capsys.readouterr().err
 
