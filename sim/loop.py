@@ -9,7 +9,7 @@ the data flows: sense → control → impedance → platform → actuate → rec
 The wrist sensors are MuJoCo's, one step old (computed inside the previous ``mj_step``); the ground truth of the
 force along the bar is the ``bar_axial`` spring-damper force of the same instant (−qfrc_passive).
 
-The imperfections of the scenario are pieces (:mod:`sim.imperfections`) at those stages; one that is off costs
+The imperfections of the scenario are pieces (:mod:`sim.pieces`) at those stages; one that is off costs
 nothing, so the ideal run takes exactly the ideal path. Every random draw of a run comes from one
 ``numpy.random.Generator`` seeded with ``RunSettings.seed``. Every step stores each formation edge's force difference
 and length, so peak and RMS internal force are taken at the full 1 kHz after the loop; rows (``run.npz``, the fields
@@ -31,7 +31,7 @@ import functools
 import math
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -48,7 +48,7 @@ from models.layout import SceneLayout
 from sim.design_check import check_design, initial_offset
 from sim.frame_map import fit_frame_map
 from sim.impedance import ImpedanceLayer, SingularArmError, contiguous_slice
-from sim.imperfections import ControlKnowledge, RunContext, build_pieces
+from sim.pieces import ControlKnowledge, RunContext, StopReasons, build_pieces, collect_record_sources
 from sim.plant import Plant, build_plant
 from sim.platform import PlatformFollower, PlatformHome, compute_heading_weights
 from sim.record import BodyPoses, describe_body_shapes
@@ -73,8 +73,8 @@ from sim.summary import RunFigures, summarize
 
 GAINS = ("relaxed", "lqr")
 """The gains every design holds (``controller.io.Design.gains``; a design may hold more, e.g. ``decentralised``)."""
-#: stop reason → abnormal?
-STOP_REASONS = {
+#: the loop's own stop reason → abnormal?
+LOOP_STOP_REASONS = {
     "duration": False,  # ran the whole duration
     "settled": False,  # every robot within settle_tol of its goal and at rest
     "non_finite": True,  # NaN/Inf in the commanded torques or the state
@@ -84,10 +84,11 @@ STOP_REASONS = {
     "singular": True,  # the grip-point Jacobians lost rank
     "singular_arm": True,  # a non-redundant arm's grip-point Jacobian came near a singularity: σ_min(J) < MIN_SINGULAR_VALUE
     "controller_error": True,  # the team controller raised, or returned a wrong shape or non-finite numbers
-    "safety_stop": True,  # a safety monitor (imperfections.safety) stopped the team: STOP 0, then the run ended
     "interrupted": True,  # Ctrl-C or SIGTERM (KeyboardInterrupt): the data up to the interrupt is kept
     "write_error": True,  # the streamed record could not be written (a full disk): what is on disk is kept
 }
+#: every stop reason → abnormal?: the loop's own and the imperfection pieces' declared ones (sim.pieces.PIECES)
+STOP_REASONS: Mapping[str, bool] = StopReasons(LOOP_STOP_REASONS)
 
 
 @dataclass(frozen=True)
@@ -270,7 +271,7 @@ class _Run:
         self.data = d = mujoco.MjData(m)
         self.pieces = pieces = build_pieces(imp, RunContext(plant, m, d, rng, self.dt, scenario.name))
         for piece in pieces:
-            if hasattr(piece, "prepare_model"):
+            if "prepare_model" in piece.hooks:
                 piece.prepare_model(m)
         flag = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
         m.opt.disableflags = (m.opt.disableflags & ~flag) | (0 if settings.contacts else flag)
@@ -292,7 +293,7 @@ class _Run:
         self.goal = x_e.reshape(-1, 3, 3)[:, 1, :].copy()
         knowledge = ControlKnowledge(plant.pin_model, plant.payload_mass)
         for piece in pieces:
-            if hasattr(piece, "prepare_control"):
+            if "prepare_control" in piece.hooks:
                 piece.prepare_control(knowledge)
         imp = (np.asarray(design.imp_M, float), np.asarray(design.imp_D, float), np.asarray(design.imp_K, float))
         R = fmap.R  # the controller is told the impedance in the scene's (world) frame: R M Rᵀ
@@ -355,13 +356,13 @@ class _Run:
             "acc_command": layer.z[zb.acc].reshape(plant.n_robots, 3),
             "f_object_true": true_forces,
             "sensor_true": self.sense.raw, "sensor_measured": self.sense.measured,
-            "disturbance": self.actuate.wrench, "platform_command": self.platform.applied,
+            "disturbance": np.zeros(6), "platform_command": self.platform.applied,
             "platform_velocity": d.qvel[vel] if (vel := contiguous_slice(plant.platform_qvel)) else
             (lambda: d.qvel[plant.platform_qvel]),
             "platform_believed": layer.q[pv] if (pv := contiguous_slice(plant.layout.platform_v_index)) else
             (lambda: layer.q[plant.layout.platform_v_index]),
-            "grip_slip": next((p.slip for p in pieces if hasattr(p, "slip")),
-                              np.zeros(plant.n_robots) if has_object else np.full(plant.n_robots, np.nan)),
+            "grip_slip": np.zeros(plant.n_robots) if has_object else np.full(plant.n_robots, np.nan),
+            **collect_record_sources(pieces),  # what the pieces declare they fill replaces the defaults above
         }
         body_ids = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in plant.drawn_bodies])
         reads = (plant.scene.bind_grip_forces_true(d, m, true_forces),) if has_object else ()  # before each row
@@ -505,5 +506,5 @@ class _Run:
                          stop_message=message)
 
 
-__all__ = ["CHECK_EVERY", "GAINS", "HISTORY_CHUNK", "STOP_REASONS", "RunState", "SimResult", "estimate_record_bytes",
-           "load_plant", "run_simulation"]
+__all__ = ["CHECK_EVERY", "GAINS", "HISTORY_CHUNK", "LOOP_STOP_REASONS", "STOP_REASONS", "RunState", "SimResult",
+           "estimate_record_bytes", "load_plant", "run_simulation"]

@@ -1,6 +1,6 @@
-"""The hardware's suspects (sim.hardware): each does what its description says, in physics with stated tolerances
-(tiny inline models where a law can be isolated, the paper's bar scene with the ``fast`` design or a zero gain
-otherwise); every new field is settable from a scenario and refused when wrong.
+"""The hardware's suspects (sim.pieces: load friction, safety, grasp, odometry): each does what its description
+says, in physics with stated tolerances (tiny inline models where a law can be isolated, the paper's bar scene with
+the ``fast`` design or a zero gain otherwise); every new field is settable from a scenario and refused when wrong.
 """
 
 from __future__ import annotations
@@ -24,8 +24,9 @@ from coopsim.scenario import (
     load_scenario,
 )
 from coopsim.scenario.imperfections import LoadFriction, Odometry
-from sim.hardware import LoadFrictionPiece, OdometryPiece, fills_interaction_forces
 from sim.loop import STOP_REASONS, _Run, load_plant, run_simulation
+from sim.pieces.friction import LoadFrictionPiece, fills_interaction_forces
+from sim.pieces.odometry import OdometryPiece
 
 DT = 1e-3
 G = 9.81

@@ -1,6 +1,7 @@
 """Imperfections: each one's physics or statistics with a stated tolerance, each able to fail; the seed; bad values.
 
-Unit tests drive the pipelines directly; loop tests run the paper's bar scene for a few seconds with the fast design.
+Unit tests drive the pieces (sim.pieces) directly; loop tests run the paper's bar scene for a few seconds with the
+fast design.
 """
 
 from __future__ import annotations
@@ -27,17 +28,17 @@ from coopsim.scenario.imperfections import (
     TorqueDelay,
     build_imperfections,
 )
-from sim.imperfections import (
+from sim.loop import load_plant, run_simulation
+from sim.pieces import (
     PIECES,
     FrictionPiece,
     ModelErrorPiece,
-    PlatformPipeline,
+    PlatformServoPiece,
     RunContext,
-    SensorPipeline,
-    TorquePipeline,
+    SensorPiece,
+    TorqueDelayPiece,
     build_pieces,
 )
-from sim.loop import load_plant, run_simulation
 
 DT = 1e-3
 
@@ -56,7 +57,7 @@ def _run(design, imperfections: dict, duration=2.0, seed=0, gain="relaxed", scen
 def test_noise_has_the_stated_statistics():
     """20 000 readings of a zero signal: mean within 4 σ/√n of the bias, σ within 3 % (per axis)."""
     spec = SensorModel(noise_force=0.3, noise_torque=0.02, bias_force=(0.5, 0.0, -0.2))
-    pipe = SensorPipeline(spec, 2, DT, np.random.default_rng(3))
+    pipe = SensorPiece(spec, 2, DT, np.random.default_rng(3))
     raw, out = np.zeros((2, 6)), np.zeros((2, 6))
     samples = np.empty((20_000, 2, 6))
     for i in range(len(samples)):
@@ -72,7 +73,7 @@ def test_noise_has_the_stated_statistics():
 def test_the_filter_has_its_time_constant():
     """A unit step through the low-pass reaches 1 − 1/e at t = τ (backward Euler: within one step)."""
     tau = 0.02
-    pipe = SensorPipeline(SensorModel(filter_time_constant=tau), 1, DT, np.random.default_rng(0))
+    pipe = SensorPiece(SensorModel(filter_time_constant=tau), 1, DT, np.random.default_rng(0))
     out = np.zeros((1, 6))
     pipe.sense(np.zeros((1, 6)), out)  # starts at the first reading
     ys = []
@@ -81,7 +82,7 @@ def test_the_filter_has_its_time_constant():
         ys.append(out[0, 0])
     k = int(np.argmax(np.asarray(ys) >= 1 - np.exp(-1))) + 1  # steps to 63.2 %
     assert abs(k * DT - tau) <= 1.01 * DT  # measured: 21 steps for τ = 20 ms
-    pipe_off = SensorPipeline(SensorModel(), 1, DT, np.random.default_rng(0))
+    pipe_off = SensorPiece(SensorModel(), 1, DT, np.random.default_rng(0))
     pipe_off.sense(np.ones((1, 6)), out)
     assert out[0, 0] == 1.0  # no filter: no lag
 
@@ -103,7 +104,7 @@ def test_bias_and_sensor_delay_in_the_loop(design):
 # --- torques ----------------------------------------------------------------------------------------------------
 def test_torque_delay_shifts_the_series_by_exactly_k_steps():
     initial = np.array([7.0, 8.0])
-    pipe = TorquePipeline(TorqueDelay(3), initial)
+    pipe = TorqueDelayPiece(TorqueDelay(3), initial)
     applied = np.zeros(2)
     out = []
     for j in range(10):
@@ -198,8 +199,8 @@ def test_the_record_never_exceeds_the_platform_limits(design):
     assert np.abs(ideal.platform_velocity[:, :2]).max() > 0.15  # without limits the base goes faster
 
 
-def test_platform_pipeline_lags_and_limits():
-    p = PlatformPipeline(PlatformModel(lag=0.1), DT)
+def test_platform_servo_lags_and_limits():
+    p = PlatformServoPiece(PlatformModel(lag=0.1), DT)
     out = np.zeros(3)
     for _ in range(100):  # 0.1 s = one time constant
         p.command(np.array([1.0, 0.0, 0.0]), out)
