@@ -1,18 +1,22 @@
-"""coopsim.testing, the pytest plugin: a user's test file guarding a controller's internal forces, run by pytest in
-pytest (pytester): the first run writes the baseline, the second passes, a perturbed baseline fails, --force-regen
-rewrites it."""
+"""experiments.force_regression, the pytest plugin: a user's test file guarding a controller's internal forces, run
+by pytest in pytest (pytester): the first run writes the baseline, the second passes, a perturbed baseline fails,
+--force-regen rewrites it."""
 
 from __future__ import annotations
 
+import importlib
+import tomllib
 from importlib import metadata
+from pathlib import Path
 
 import numpy as np
 
 import experiments.design  # noqa: F401  (imported here, before pytester's in-process runs: they drop the modules
 import sim.loop  # noqa: F401              a run imports, and numpy's C extensions cannot be loaded twice)
-from coopsim.testing import resample_trace
+from experiments.force_regression import resample_trace
 
 pytest_plugins = ["pytester"]
+PLUGIN = "experiments.force_regression"
 
 USER_TEST = """
 def test_relaxed_forces(internal_force_regression):
@@ -22,9 +26,18 @@ def test_relaxed_forces(internal_force_regression):
 
 
 def _plugin_args() -> list[str]:
-    """``-p coopsim.testing`` unless the installed package already registers it (entry point ``pytest11``)."""
-    installed = any(ep.value == "coopsim.testing" for ep in metadata.entry_points(group="pytest11"))
-    return [] if installed else ["-p", "coopsim.testing"]
+    """``-p experiments.force_regression`` unless the installed package already registers it (entry point
+    ``pytest11``)."""
+    installed = any(ep.value == PLUGIN for ep in metadata.entry_points(group="pytest11"))
+    return [] if installed else ["-p", PLUGIN]
+
+
+def test_the_entry_point_names_the_plugin():
+    """pyproject's ``pytest11`` entry point is this module, and it holds the fixture (a stale entry point would
+    break every pytest session where coopsim is installed)."""
+    pyproject = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
+    assert pyproject["project"]["entry-points"]["pytest11"] == {"coopsim": PLUGIN}
+    assert callable(getattr(importlib.import_module(PLUGIN), "internal_force_regression", None))
 
 
 def test_a_users_baseline_is_written_checked_and_regenerated(pytester):

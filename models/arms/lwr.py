@@ -19,17 +19,21 @@ the floor has both bits), so that self- and arm-arm contacts never disturb the p
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
 
-from models.arms import (
+from models.arms.interface import (
     ROBOT_CONAFFINITY,
     ROBOT_CONTYPE,
+    ArmModel,
     add_driven_joint,
     add_wrist_and_grip,
     build_standalone_spec,
 )
+
+if TYPE_CHECKING:
+    import mujoco
 
 N_JOINTS = 7
 BASE_HEIGHT = 0.11
@@ -102,6 +106,8 @@ def _add_cylinder_link(
     rgba: tuple[float, float, float, float],
     z0: float = 0.0,
 ) -> None:
+    import mujoco  # only when the arm is built: the registry's entry (ARM) is read without the engine
+
     body.mass = mass
     body.ipos = [0.0, 0.0, z0 + 0.5 * length]
     body.inertia = compute_cylinder_inertia(mass, radius, length)
@@ -152,9 +158,7 @@ def _add_lwr(spec: mujoco.MjSpec, parent: mujoco.MjsBody, prefix: str, pos, quat
     return add_arm(spec, parent, prefix, pos, quat)
 
 
-def _make_arm_model():
-    from models.arms import ArmModel
-
+def _make_arm_model() -> ArmModel:
     return ArmModel(
         name="lwr",
         description="LWR-like 7-DoF arm (KUKA LWR 4+ kinematics and limits, 16 kg, cylinder inertias)",

@@ -35,13 +35,15 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
 
 from coopsim.checks import check_number
 from coopsim.errors import ConfigError
-from models.arms import (
+from models.arms.catalog import find_example_robot_urdf
+from models.arms.frames import Inertial, Transform, compute_rotation_rpy, merge_inertials
+from models.arms.interface import (
     ROBOT_CONAFFINITY,
     ROBOT_CONTYPE,
     ArmModel,
@@ -49,10 +51,11 @@ from models.arms import (
     add_wrist_and_grip,
     set_body_inertia,
 )
-from models.arms.catalog import find_example_robot_urdf
-from models.arms.frames import Inertial, Transform, compute_rotation_rpy, merge_inertials
 from models.arms.urdf import UrdfArm, read_urdf_arm
 from models.arms.urdf_geoms import Geom
+
+if TYPE_CHECKING:
+    import mujoco
 
 LINK_RGBA = (0.92, 0.92, 0.92, 1.0)
 LAST_RGBA = (0.25, 0.25, 0.28, 1.0)
@@ -192,8 +195,10 @@ def build_urdf_arm_spec(name: str, table: Mapping, base_dir: str | Path | None =
                        tool_rpy=tuple(math.radians(v) for v in tool_rpy), **values)
 
 
-# --- the MJCF arm -------------------------------------------------------------------------------------------------
+# --- the MJCF arm (MuJoCo only here, when the arm is built: models.arms.interface) --------------------------
 def _mat_to_quat(rot: np.ndarray) -> list[float]:
+    import mujoco
+
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rot, dtype=float).reshape(-1))
     return list(quat)
@@ -204,6 +209,8 @@ def _pose(T: Transform) -> dict:
 
 
 def _add_geoms(body: mujoco.MjsBody, name: str, geoms, rgba) -> None:
+    import mujoco
+
     for n, g in enumerate(geoms):
         kind = {"capsule": mujoco.mjtGeom.mjGEOM_CAPSULE, "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
                 "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER, "box": mujoco.mjtGeom.mjGEOM_BOX}[g.kind]

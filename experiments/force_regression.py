@@ -1,10 +1,12 @@
 """A pytest plugin: guard a controller's internal forces against a stored baseline.
 
-Installed with coopsim (entry point ``pytest11``: ``coopsim = coopsim.testing``), it gives every test the fixture
-``internal_force_regression``. Built on pytest-regressions (``pip install 'coopsim[test]'``): the baseline is one
-``.npz`` file in the test module's data folder (``test_<module>/<test name>.npz``, pytest-regressions'
-``ndarrays_regression`` convention), written on the first run (which fails, saying so) and rewritten by
-``pytest --force-regen``. A user's test file that guards their controller::
+Installed with coopsim (entry point ``pytest11``: ``coopsim = experiments.force_regression``), it gives every test
+the fixture ``internal_force_regression``. It sits in the top layer, beside the commands, because a check runs a
+scenario with a design from the design cache (:mod:`experiments.design`, :mod:`sim.loop`); pytest loading it imports
+only pytest and numpy. Built on pytest-regressions (``pip install 'coopsim[test]'``): the baseline is one ``.npz``
+file in the test module's data folder (``test_<module>/<test name>.npz``, pytest-regressions' ``ndarrays_regression``
+convention), written on the first run (which fails, saying so) and rewritten by ``pytest --force-regen``. A user's
+test file that guards their controller::
 
     # tests/test_my_controller_forces.py
     def test_relaxed_squeezes_as_before(internal_force_regression):
@@ -129,7 +131,7 @@ class InternalForceRegression:
 @pytest.fixture
 def internal_force_regression(request) -> InternalForceRegression:
     """Run a scenario with a controller and check its internal forces against a stored baseline (see
-    :mod:`coopsim.testing`)."""
+    :mod:`experiments.force_regression`)."""
     try:
         regression = request.getfixturevalue("ndarrays_regression")
     except pytest.FixtureLookupError as exc:
