@@ -4,7 +4,8 @@
 A field is either *sampled* — at every row the loop copies a live source of the same name (an array view, or a
 callable for what must be computed or gathered) — or *derived* after the loop from the sampled rows and the
 per-step series (:class:`RecordInputs`). Adding a recorded signal is one :class:`RecordField` entry here (plus, for
-a sampled one, its source in the ``sources`` of :meth:`sim.loop._Run._build_stages`).
+a sampled one, its source in the ``sources`` of :meth:`sim.loop._Run._build_stages`, or, for a field an imperfection
+piece fills, the piece's declaration: ``record_sources`` of :class:`sim.pieces.Piece`).
 
 Dimensions: T rows, N robots, E formation edges, Q = MuJoCo's nq, J arm joints per robot (the most of any arm in
 a team of different joint counts: a shorter arm's row ends in NaN); "3"/"6" literal sizes.
