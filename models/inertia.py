@@ -6,7 +6,6 @@ check A + B >= C; :func:`make_inertia_acceptable` gives such a tensor the smalle
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 
 from coopsim.errors import ConfigError
@@ -37,6 +36,8 @@ def compute_polygon_inertia(points: np.ndarray, mass: float) -> tuple[np.ndarray
 def _is_accepted_by_mujoco(mass: float, com: np.ndarray, inertia: np.ndarray) -> bool:
     """Whether MuJoCo builds a body of ``mass`` [kg] with ``inertia`` (3, 3) [kg·m²] about ``com``, both from the
     spec and from the MJCF text it writes (its principal moments, at the writer's precision)."""
+    import mujoco  # only when a plate is built: reading a scenario loads no engine
+
     spec = mujoco.MjSpec()
     body = spec.worldbody.add_body(name="probe")
     body.add_joint(name="probe_yaw", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0.0, 0.0, 1.0])

@@ -38,11 +38,6 @@ ALLOWED = {
     "sim": {"coopsim", "coopsim.scenario", "controller", "models", "sim", *ENGINES},
     "experiments": {*PACKAGES, *SUBLAYERS, *ENGINES},
 }
-#: the one known breach, until the objects write MJCF the way the arms do (import mujoco in the functions that build)
-OBJECTS_LOAD_MUJOCO = pytest.mark.xfail(
-    strict=True, raises=AssertionError,
-    reason="models.objects (and bar, box, plate) and models.inertia import mujoco at import: coopsim.scenario "
-           "loads the engine through them")
 #: Graph: module → {imported module or engine: imported at top level (rather than only inside a function)?}
 Graph = dict[str, dict[str, bool]]
 
@@ -248,7 +243,7 @@ def test_each_layer_imports_only_the_layers_below_it(graph, layer):
 
 
 def _layers(layers: Iterable[str]) -> list:
-    return [pytest.param(x, marks=OBJECTS_LOAD_MUJOCO) if x == "coopsim.scenario" else x for x in sorted(layers)]
+    return sorted(layers)
 
 
 @pytest.mark.parametrize("layer", _layers(ALLOWED))
@@ -270,7 +265,6 @@ def test_a_fresh_interpreter_confirms_each_layer(graph, layer):
         "; ".join(bad)
 
 
-@OBJECTS_LOAD_MUJOCO
 def test_reading_every_scenario_loads_no_engine():
     """A scenario is a description: reading every built-in and shipped scenario and its design problem runs no
     engine (the paths a scenario's functions take, which the import checks do not follow)."""

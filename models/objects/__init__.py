@@ -22,13 +22,16 @@ import importlib
 import itertools
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
 
 from coopsim.checks import check_number
 from coopsim.errors import ConfigError
 from models.arms import ROBOT_CONAFFINITY, ROBOT_CONTYPE
+
+if TYPE_CHECKING:
+    import mujoco
 
 OBJECT_RGBA = (0.2, 0.7, 0.3, 1.0)
 OBJECT_CONTYPE, OBJECT_CONAFFINITY = ROBOT_CONTYPE, ROBOT_CONAFFINITY

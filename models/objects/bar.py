@@ -8,11 +8,15 @@ k q + c q̇ is the ground truth of the internal force along the bar (+ = stretch
 
 from __future__ import annotations
 
-import mujoco
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from coopsim.errors import ConfigError
 from models.objects import OBJECT_CONAFFINITY, OBJECT_CONTYPE, OBJECT_RGBA, GripFrame, ObjectKind, ObjectSpec
+
+if TYPE_CHECKING:
+    import mujoco
 
 AXIAL_STIFFNESS = 2.0e5
 """Stiffness of ``bar_axial`` [N/m]."""
@@ -27,6 +31,8 @@ DEFAULT_RADIUS = 0.02
 def add_bar(spec: mujoco.MjSpec, root: mujoco.MjsBody, frame: GripFrame,
             obj: ObjectSpec) -> tuple[mujoco.MjsBody, np.ndarray]:
     """The two halves and ``bar_axial``; the far half carries arm 2's closure."""
+    import mujoco
+
     p_obj = frame.points
     if abs(p_obj[1, 2]) > 1e-9:
         raise ConfigError(f"bar: its two grip points must be at one height (the bar is horizontal); grip 2 is "

@@ -15,12 +15,16 @@ forces, ``sim.scene``).
 
 from __future__ import annotations
 
-import mujoco
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from coopsim.errors import ConfigError
 from models.arms import set_body_inertia
 from models.objects import OBJECT_CONAFFINITY, OBJECT_CONTYPE, OBJECT_RGBA, GripFrame, ObjectKind, ObjectSpec
+
+if TYPE_CHECKING:
+    import mujoco
 
 DEFAULT_MASS = 3.0
 """[kg]"""
@@ -89,6 +93,8 @@ def fit_box(frame: GripFrame, obj: ObjectSpec) -> tuple[np.ndarray, np.ndarray, 
 def add_box(spec: mujoco.MjSpec, root: mujoco.MjsBody, frame: GripFrame,
             obj: ObjectSpec) -> tuple[mujoco.MjsBody, np.ndarray]:
     """The solid box on the root body, which carries every closure."""
+    import mujoco
+
     centre, axes, size = fit_box(frame, obj)
     set_body_inertia(root, obj.mass, centre, axes @ np.diag(compute_box_inertia(obj.mass, size)) @ axes.T)
     quat = np.zeros(4)

@@ -6,12 +6,16 @@ capsule of the plate's edge radius along each edge. Every closure is on the root
 
 from __future__ import annotations
 
-import mujoco
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from models.arms import set_body_inertia
 from models.inertia import compute_polygon_inertia, make_inertia_acceptable
 from models.objects import OBJECT_CONAFFINITY, OBJECT_CONTYPE, OBJECT_RGBA, GripFrame, ObjectKind, ObjectSpec
+
+if TYPE_CHECKING:
+    import mujoco
 
 DEFAULT_MASS = 3.0
 """[kg]"""
@@ -22,6 +26,8 @@ DEFAULT_RADIUS = 0.02
 def add_plate(spec: mujoco.MjSpec, root: mujoco.MjsBody, frame: GripFrame,
               obj: ObjectSpec) -> tuple[mujoco.MjsBody, np.ndarray]:
     """The polygon's inertia and edge tubes on the root body, which carries every closure."""
+    import mujoco
+
     p_obj = frame.points
     com, inertia = compute_polygon_inertia(p_obj, obj.mass)
     set_body_inertia(root, obj.mass, com, make_inertia_acceptable(obj.mass, com, inertia))
