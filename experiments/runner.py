@@ -480,9 +480,6 @@ class _LocalPool:
     def close(self) -> None:
         self.executor.shutdown(wait=True)
 
-    def worker_pids(self) -> list[int]:
-        return list(getattr(self.executor, "_processes", None) or {})
-
 
 SCHEDULER_TIMEOUT = "10s"
 """How long to try to reach a ``--scheduler`` before giving up."""
@@ -702,10 +699,3 @@ class _DiskFullStop(Exception):
         super().__init__(task.name)
         self.task, self.cause = task, cause
 
-
-def task_fields(task: RunTask) -> dict:
-    """The task's parameters as plain values (for result tables)."""
-    out = dataclasses.asdict(task)
-    out.pop("scenario")
-    out["scenario"] = task.scenario.name
-    return out

@@ -276,7 +276,7 @@ def test_a_scenario_file_brings_its_own_urdf_arm(tmp_path: Path) -> None:
     """One [arms.*] table (a UR5 URDF copied next to the file, a relative path) and the team naming it: the scene
     builds, its arms are that URDF's, the scenario pickles (for a process pool), and the table name may not shadow a
     built-in."""
-    from sim.scenario import load_scenario
+    from coopsim.scenario import load_scenario
     from sim.scene import load_scene
 
     robots = find_example_robot_urdf("ur5").parents[2]
@@ -309,7 +309,7 @@ arms = ["lab_ur5", "ur5"]
 
 def test_the_example_scenario_file_builds() -> None:
     """scenarios/urdf_arm.toml (docs/your_arm.md): a UR3 that is no built-in, from one table."""
-    from sim.scenario import load_scenario
+    from coopsim.scenario import load_scenario
     from sim.scene import load_scene
 
     scenario = load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "urdf_arm.toml")

@@ -18,9 +18,9 @@ import psutil
 import pytest
 
 from controller.config import hash_config
+from coopsim.scenario import apply_overrides, load_scenario
 from experiments import paper, runner, sweep
 from experiments.sweep_report import collect_rows, write_results_parquet
-from sim.scenario import apply_overrides, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 TWO_RUNS = ('scenario = "paper_free"\npreset = "fast"\ngains = ["relaxed", "lqr"]\nduration = {duration}\n')

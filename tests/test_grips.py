@@ -6,9 +6,9 @@ from __future__ import annotations
 import pytest
 
 from coopsim.errors import ConfigError
+from coopsim.scenario import apply_overrides, load_scenario
 from experiments.simulate import main as simulate
 from models.layout import SCENE_BAR, SceneLayout, make_triangle_layout
-from sim.scenario import apply_overrides, load_scenario
 
 
 def test_coinciding_grips_are_refused_naming_both() -> None:

@@ -29,7 +29,6 @@ from models.arms.interface import (
     ArmModel,
     add_driven_joint,
     add_wrist_and_grip,
-    build_standalone_spec,
 )
 
 if TYPE_CHECKING:
@@ -147,11 +146,6 @@ def add_arm(spec: mujoco.MjSpec, parent: mujoco.MjsBody, prefix: str, pos, quat)
     _add_cylinder_link(tool, f"{prefix}tool", TOOL_MASS, TOOL_RADIUS, TOOL_LENGTH, (0.2, 0.2, 0.25, 1.0))
     add_wrist_and_grip(spec, tool, prefix, TOOL_LENGTH)
     return tool
-
-
-def build_arm_spec() -> mujoco.MjSpec:
-    """The arm alone, base fixed at the world origin (``models/lwr.xml``): for viewing and the agreement tests."""
-    return build_standalone_spec("lwr", add_arm)
 
 
 def _add_lwr(spec: mujoco.MjSpec, parent: mujoco.MjsBody, prefix: str, pos, quat) -> mujoco.MjsBody:
