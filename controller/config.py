@@ -1,7 +1,7 @@
 """The design configuration: one frozen dataclass, every default in one place, two presets, TOML files.
 
 Defaults are the paper's values (Section IV). Where the paper is silent (horizon T, margin σ, the five initial
-conditions "around x0") the defaults are the ``paper`` preset's choices. Presets (why two, and what each measured:
+conditions "around x0") the defaults are the ``paper`` preset's choices. Presets (why two, and their results:
 ``docs/presets.md``):
 
 - ``paper``: Q = 0.01 I, T = 45 s, σ = 0.001 1/s  (the paper's weights as printed; the defaults below)

@@ -9,9 +9,8 @@ averaged over the S initial conditions, with g_k(x) = xᵀ Q_k x (:mod:`controll
 
 Discretisation. The closed loop is LTI, so it is propagated exactly on the uniform grid t_k = k h, h = T/n (n a
 multiple of 4): x̃_{k+1} = Φ x̃_k, Φ = expm(A_cl h). The integral is composite Boole (5-point Newton–Cotes), error
-O(h⁶). Measured against :func:`compute_cost_reference` (solve_ivp, rtol 1e-12) for both presets at the start gain, the
-optimum and the LQR baseline: ≤ 2.3e-7 relative at the default h = 0.02 s, ≤ 5e-9 at h = 0.01 s (composite Simpson,
-O(h⁴), gave 4e-7 at h = 0.01 s). Only the quadrature is approximate; the propagation is exact to round-off.
+O(h⁶); tested against :func:`compute_cost_reference` (solve_ivp, rtol 1e-12; the figures: docs/presets.md). Only
+the quadrature is approximate; the propagation is exact to round-off.
 
 Gradient. The code differentiates exactly this discretised J = Σ_k w_k ℓ(x̃_k) + x̃_nᵀ S x̃_n (per IC, then averaged):
 λ_n = w_n ∇ℓ(x̃_n) + 2 S x̃_n, λ_k = w_k ∇ℓ(x̃_k) + Φᵀ λ_{k+1}; G = dJ/dΦ = Σ_k λ_{k+1} x̃_kᵀ;
@@ -208,8 +207,7 @@ def compute_spectral_abscissa(A_cl: np.ndarray) -> float:
 def _integrand(problem: CostProblem, Kg: np.ndarray, Xr: np.ndarray, need_grad: bool):
     """ℓ for every row of Xr (x̃ rows, grouped order) and, if asked, ∇ℓ (rows, grouped order).
 
-    Rows are processed in chunks of :data:`_ROW_CHUNK` so that the temporaries stay in cache (about 2× faster for
-    N = 8 than one pass over all rows).
+    Rows are processed in chunks of :data:`_ROW_CHUNK` so that the temporaries stay in cache (docs/speed.md).
     """
     gp = problem.grouped
     m, nx = Xr.shape

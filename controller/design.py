@@ -181,8 +181,8 @@ class _Objective:
 def update_inverse_hessian(D: np.ndarray, p: np.ndarray, q: np.ndarray) -> None:
     """In place: D ← D + ((p − Dq)pᵀ + p(p − Dq)ᵀ)/(pᵀq) − ((p − Dq)ᵀq)/(pᵀq)² ppᵀ (Algorithm 1; needs pᵀq > 0).
 
-    Written as v pᵀ + p vᵀ with v = r/(pᵀq) − (rᵀq / 2(pᵀq)²) p, r = p − Dq: two rank-1 updates, 9× faster than
-    forming the three outer products for N = 8. Afterwards D q = p (the secant condition).
+    Written as v pᵀ + p vᵀ with v = r/(pᵀq) − (rᵀq / 2(pᵀq)²) p, r = p − Dq: two rank-1 updates instead of the three
+    outer products (docs/speed.md). Afterwards D q = p (the secant condition).
     """
     pq = float(p @ q)
     r = p - D @ q

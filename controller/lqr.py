@@ -61,8 +61,8 @@ def design_lqr(A, B, Q, R, margin: float = 0.0) -> LqrResult:
         raise DesignError(
             f"the CARE has no stabilising solution for this (A + {sigma}·I, B, Q, R): {exc}"
         ) from exc
-    # one Newton–Kleinman step: P solves (A − BK)ᵀP + P(A − BK) + Q + KᵀRK = 0 for the CARE's K. The CARE solver's
-    # residual grows to ~3e-9 for 6–12 robots with R = 1000 I (a near-integrator mode); after this step it is ~1e-11.
+    # one Newton–Kleinman step: P solves (A − BK)ᵀP + P(A − BK) + Q + KᵀRK = 0 for the CARE's K. Without it the CARE
+    # solver's residual exceeds RICCATI_RTOL for larger teams with R = 1000 I (a near-integrator mode; docs/presets.md).
     K = np.linalg.solve(Rm, B.T @ (0.5 * (P + P.T)))
     P = scipy.linalg.solve_continuous_lyapunov((As - B @ K).T, -(Qm + K.T @ Rm @ K))
     P = 0.5 * (P + P.T)

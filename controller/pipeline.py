@@ -119,10 +119,9 @@ class TeamDesign:
 def run_design(config: DesignConfig, progress=None) -> TeamDesign:
     """Design the relaxed gain (Algorithm 1 from the margin-σ LQR) and the LQR baseline for ``config``.
 
-    Runs with one BLAS thread (restored after): its matrices are small (18 × 18 for two robots), and a threaded
-    OpenBLAS spends more time waking its threads than multiplying. Measured on 2 cores, quiet, a fresh process:
-    paper_bar's ``fast`` design 7.2 s with the default threads against 1.8 s with one (ur5_bar 7.1 against 1.7 s);
-    the command-line tools limited it already, a user's own script did not."""
+    Runs with one BLAS thread (restored after), whoever calls it (a command-line tool or a user's own script): its
+    matrices are small (18 × 18 for two robots), and a threaded OpenBLAS spends more time waking its threads than
+    multiplying (timings: docs/speed.md)."""
     with threadpool_limits(limits=1, user_api="blas"):
         return _run_design(config, progress)
 

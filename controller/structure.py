@@ -24,17 +24,15 @@ coupled team has every eigenvalue left of −σ. The candidates, each checked on
   Why that model: with identical robot gains the team's closed loop splits into N − 1 relative modes, which do not
   feel the object's spring (Σ_j (ξ_d,j − ξ_j) = 0), and one common mode, which feels the full K. The robot's own
   block of A (spring K/N) is neither, and an LQR on it leans on a spring that the relative modes do not have: on the
-  ``fast`` preset it leaves a relative mode at −1e-7 1/s. Designed without the spring, the relative modes keep the
-  margin by construction and only the common mode has to be checked.
+  ``fast`` preset it leaves a relative mode just left of 0 (tests/test_structure.py). Designed without the spring,
+  the relative modes keep the margin by construction and only the common mode has to be checked.
 
 Of the candidates that meet the margin, the one with the lowest J is returned (the design is local: a lower start
-is closer to a good optimum); DesignError if none does. Measured (benchmarks/decentralised.py, N = 2…8, path, ring
-and complete rigid graphs, ``fast`` weights): the truncated LQR met the margin and had the lowest J in every case;
-the own-loop LQR is the fallback (team abscissa −0.0202 1/s for σ' = σ on the ``fast`` preset).
+is closer to a good optimum); DesignError if none does. The truncated LQR is the usual winner, the own-loop LQR the
+fallback (which won where: docs/decentralised.md).
 
-A ``local`` design ends close to the margin (slowest eigenvalue −0.0101 to −0.0136 1/s measured for N = 2–4 with
-σ = 0.01, where ``full`` ends at −0.0202): Algorithm 1 then crawls near the stability boundary and for N ≥ 3 often
-ends on ``max_iterations`` (1000) rather than on the gradient test.
+A ``local`` design ends close to the margin: Algorithm 1 then crawls near the stability boundary and may end on
+``max_iterations`` rather than on the gradient test (figures: docs/decentralised.md).
 """
 
 from __future__ import annotations

@@ -128,8 +128,9 @@ def make_observation_factory(x: np.ndarray, wrench: np.ndarray, f_int: np.ndarra
                              platform_pose: np.ndarray,
                              platform_velocity: np.ndarray) -> Callable[[float], TeamObservation]:
     """``new(t)`` → ``TeamObservation(t, x, wrench, f_int, f_edge, platform_pose, platform_velocity)``, the same
-    (frozen) object, built ~1 µs faster: its slots are written through their descriptors instead of the frozen
-    class's per-field ``object.__setattr__`` — for a loop that builds one per update over the same buffers."""
+    (frozen) object, built faster: its slots are written through their descriptors instead of the frozen class's
+    per-field ``object.__setattr__`` — for a loop that builds one per update over the same buffers (timing:
+    docs/speed.md)."""
     cls, new = TeamObservation, object.__new__
     set_t, set_x, set_w, set_f, set_e, set_p, set_v = (
         getattr(TeamObservation, f.name).__set__ for f in fields(TeamObservation))
@@ -170,7 +171,7 @@ def check_observation(obs: TeamObservation, team: TeamDescription) -> None:
 
 def check_input(u, n_robots: int, name: str) -> np.ndarray:
     """``u`` as a float array (N, 6), or ShapeError/ConfigError naming the controller ``name`` (wrong shape, not
-    numeric, NaN/Inf). Cheap enough for every update (~2 µs)."""
+    numeric, NaN/Inf). Cheap enough for every update (docs/speed.md)."""
     try:
         arr = np.asarray(u, dtype=float)
     except (TypeError, ValueError) as exc:

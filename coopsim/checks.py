@@ -1,7 +1,8 @@
 """One place for input checks, so that every message has the same form.
 
 "<name>: expected shape (n, m) but received (p, q)", "<name> must be symmetric positive definite; smallest eigenvalue
-−0.3", and so on. Every check returns the validated value as a float array (a fresh copy) so callers can use it directly.
+−0.3", and so on. Every check returns the validated value so callers can use it directly: an array check a fresh
+float array, :func:`check_number` a float, :func:`check_integer` an int, :func:`check_flag` a bool.
 """
 
 from __future__ import annotations

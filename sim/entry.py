@@ -10,8 +10,9 @@ import numba
 
 
 def entry_point(kernel, *args):
-    """The compiled function of ``kernel`` for ``args``' types, called without numba's type dispatch (~2 µs less
-    per call than the dispatcher, which types every argument at every call); compiles or loads it if needed."""
+    """The compiled function of ``kernel`` for ``args``' types, called without numba's type dispatch (the
+    dispatcher types every argument at every call; its cost: docs/speed.md); compiles or loads it if needed. The
+    caller must keep passing arguments of the same types."""
     sig = tuple(numba.typeof(a) for a in args)
     if sig not in kernel.overloads:
         kernel.compile(sig)

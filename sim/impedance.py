@@ -20,16 +20,18 @@ The commanded grip-point accelerations ẍ* = (a_lin, α) (6N) are realised exac
     q̈* = J⁺ (ẍ* − c − J q̈_0) + q̈_0,    τ = M_aa q̈* + [M_ap q̈_p + h]_a + d_j q̇_a + Jᵀ W
 
 with J the block-diagonal Jacobian of all grip points on all arm joints (6N × ΣJ_k; J_k = 6 or 7 joints of arm k), c = J̇v + J_p q̈_p the drift
-acceleration (Pinocchio's classical acceleration for q̈_a = 0) and J⁺ = Jᵀ(JJᵀ)⁻¹: all arms in one LAPACK call.
+acceleration (Pinocchio's classical acceleration for q̈_a = 0) and J⁺ = Jᵀ(JJᵀ)⁻¹. J Jᵀ is block-diagonal too (each
+grip point moves with its own arm's joints), so it is factored arm by arm: one 6 × 6 Cholesky per arm.
 
 Speed (the loop runs this 1000 times per simulated second): everything above is linear in one feature vector z — the
 desired and actual positions, the twists, the wrenches, the grip frames' rotations, the drift accelerations, the arm
 joints — except for the Jacobian solve. So the team's feedback u = −K (x − x_e), the impedance law, the posture term
-and the controller's Euler step of ξ_d are one precomputed matrix G (:mod:`sim.control_map`, one matmul per step);
-Pinocchio's outputs are written straight into z's slices; M_aa q̈* + h comes from one ``rnea`` with the arm
-accelerations q̈* (no mass matrix is formed). Where numba is installed, :mod:`sim.kernels` does the numpy part in
-two compiled calls instead of ~15 (~10 µs less per step). :mod:`sim.impedance_reference` is the same law written
-plainly, arm by arm, for the tests.
+and the controller's Euler step of ξ_d are one precomputed matrix G (:mod:`sim.control_map`; one sparse product
+over G's nonzeros per step); Pinocchio's q, v are z's own slices and its joint data are read through live views;
+M_aa q̈* + h comes from one ``rnea`` with the arm accelerations q̈* (no mass matrix is formed). The rest is
+:mod:`sim.kernels`: three compiled (numba) calls around Pinocchio's ``forwardKinematics`` +
+``computeJointJacobians`` and ``rnea``, the step's one implementation. :mod:`sim.impedance_reference` is the same
+law written plainly, arm by arm, for the tests. Timings: docs/speed.md.
 
 Frames: world; Jacobians, twists and accelerations LOCAL_WORLD_ALIGNED (linear part first). Units: SI.
 """

@@ -24,10 +24,10 @@ step of the record's true grip forces (:meth:`sim.scene.Scene.read_grip_forces_t
 The workspace holds arrays by name (:data:`FIELDS`); the sizes and the block starts of z and out are one int64
 array, ``dims``, whose entries are named by the ``D_*`` constants (``dims[D_N]`` is N), and the flags and counts
 another, ``state`` (``STATE_*``). Few fields keep numba's compile time short (a structref's constructor and every
-kernel that takes it are compiled per field). Each call costs ~1 µs of dispatch (the compiled entry point is called
-directly: :func:`entry_point`); all arrays are bound once, by name, in :func:`new_step_arrays`. Every kernel is
-cached on disk (``cache=True``) and has one signature for every team size, so a process compiles or loads them
-once (:func:`warm_up`).
+kernel that takes it are compiled per field). The loop calls each kernel's compiled entry point directly
+(:func:`entry_point`: numba's dispatcher would type every argument at every call); all arrays are bound once, by
+name, in :func:`new_step_arrays`. Every kernel is cached on disk (``cache=True``) and has one signature for every
+team size, so a process compiles or loads them once (:func:`warm_up`). Timings: docs/speed.md.
 """
 
 from __future__ import annotations
@@ -51,9 +51,8 @@ like 1/σ_min: at 0.01 a 1 m/s² task acceleration asks ~100 rad/s² of the join
 σ_min ≥ 0.12 while the formation moves ±0.15 m / ±22.5° on the platform (tests/test_models.py).
 
 It applies to arms of at most 6 joints (J square: no null space, no posture term to lead them away). A
-redundant arm's runs end as before, at a joint limit, the tracking bound or a lost rank: applied to the
-7-joint LWR-like arms it ended 5 of the 200 runs of sweeps/robustness.toml (relaxed, failing anyway) as
-singular_arm 0.2–0.3 s before their joint-limit or tracking stop, changing results already published."""
+redundant arm's run ends at a joint limit, the tracking bound or a lost rank instead (why not this stop too:
+docs/scenarios.md, on sweeps/robustness.toml's published results)."""
 
 _F1 = types.float64[::1]
 _I1 = types.int64[::1]
@@ -417,7 +416,7 @@ def linear_middle(s):
             for c in range(6):
                 fr += wmap[i, r, c] * sens[i, c]
                 mr += wmap[i, 3 + r, c] * sens[i, c]
-            for a in range(3):  # f += R[a, r] loc[r], in the order r = 0, 1, 2 as before
+            for a in range(3):  # f += R[a, r] loc[r], r = 0, 1, 2 in this order (the records' bits depend on it)
                 rab = z[h + 4 * a + r]
                 z[w + a] += rab * fr
                 z[w + 3 + a] += rab * mr
@@ -543,7 +542,7 @@ def finish_step(s):
 @numba.njit
 def _norm_sq(x0, x1, x2):
     """x0² + x1² + x2² in numpy's order for ``einsum("ik,ik->i", e, e)`` over 3 (two accumulators: (x0² + x2²) +
-    x1²; checked), so that the checks decide as the numpy ones did, to the bit."""
+    x1²; checked), so that a check decides, to the bit, as that einsum of the same errors does."""
     return (x0 * x0 + x2 * x2) + x1 * x1
 
 

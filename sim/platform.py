@@ -97,8 +97,8 @@ def follow(pose, features, law, out):
     """The platform law (module docstring): the velocity command (v_x [m/s], v_y [m/s], ω [rad/s]) into ``out``
     (3,) from the platform's ``pose`` (x, y, yaw) and the desired formation's ``features`` (8,) (see
     :meth:`PlatformFollower.compute_command`); ``law``: parameters and state (``LAW_*``), updated. The same
-    operations in the same order as the plain-float law it replaces (the same bits); a NaN heading is left
-    unwrapped (the loop's checks stop the run)."""
+    operations in the same order as its plain-float twin in tests/test_platform.py (the same bits); a NaN heading
+    is left unwrapped (the loop's checks stop the run)."""
     cx, cy, vx, vy, dx, dy, ddx, ddy = features[0], features[1], features[2], features[3], features[4], \
         features[5], features[6], features[7]
     psi = math.atan2(dy, dx)
@@ -142,9 +142,10 @@ class PlatformFollower:
         """Write the velocity command (v_x [m/s], v_y [m/s], ω [rad/s]) into ``out`` (3,).
 
         ``pose``: the platform's (x, y, yaw); ``features``: the desired formation's centroid (x, y), centroid velocity
-        (x, y), heading vector h (x, y) and its rate ḣ (x, y) — linear in ξ_d and u, so the impedance layer's one
-        matmul provides them (``ImpedanceLayer.platform_features``). Any sequences of floats; the loop calls the
-        compiled law directly on its arrays (:meth:`bind`).
+        (x, y), heading vector h (x, y) and its rate ḣ (x, y) — linear in ξ_d and u, so they are rows of the
+        impedance layer's G (``ImpedanceLayer.platform_features``). Any sequences of floats; the loop calls the
+        compiled law directly on its arrays (:meth:`bind`, or ``ImpedanceLayer.bind_platform``: in the step's
+        compiled tail).
         """
         follow(np.asarray(pose, float), np.asarray(features, float), self.law, out)
 

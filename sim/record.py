@@ -1,9 +1,10 @@
 """Recording of one run: ``run.npz`` and a rerun ``run.rrd``, both atomic.
 
 The loop fills its rows and hands a frozen :class:`~sim.schema.RunRecord` over at the end. ``run.npz`` holds the
-record's arrays under the names of :data:`sim.schema.RECORD_FIELDS`; ``run.rrd`` holds a 3-D view (the bodies' simple geometry moving, end-effector and desired paths)
-and time series of the distance, the formation error and the internal force, all sent in columns
-(``send_columns``: one call per entity, not one per step).
+record's arrays under the names of :data:`sim.schema.RECORD_FIELDS`; ``run.rrd`` holds a 3-D view (the bodies' simple
+geometry moving, end-effector and desired paths, force arrows, the formation's edges) and time series of the
+distance, the formation error and the internal force (sensors and truth), every entity's data gathered as chunks and
+sent in one call (:class:`sim.rrd_chunks.RecordingChunks`), with its blueprint (:mod:`sim.rrd_blueprint`).
 
 Units: SI throughout — time [s], positions [m], velocities [m/s], forces [N], torques [N·m], angles [rad].
 """
@@ -76,7 +77,8 @@ _WARMED: list[bool] = []
 
 def warm_up() -> None:
     """Make one rerun archetype from a numpy array, once per process: pyarrow imports pandas at its first conversion
-    of a numpy array (~0.5 s), which would otherwise fall in a process's first run (its body shapes, at the end)."""
+    of a numpy array, which would otherwise fall in a process's first run (its body shapes, at the end; the cost:
+    docs/speed.md, "A fresh process")."""
     if not _WARMED:
         _WARMED.append(True)
         rr.Boxes3D(half_sizes=np.ones((1, 3)))
@@ -112,7 +114,7 @@ def describe_body_shapes(model: mujoco.MjModel, body_names: Sequence[str]) -> li
 
     Made once per process for the same bodies and geoms (keyed by the names and the geoms' type, size, pose and
     colour, so a changed model makes new ones): every run of a scene draws the same shapes, and making them
-    (~6 ms: rerun converts each archetype to Arrow) was a cost of every run's end."""
+    (rerun converts each archetype to Arrow) would otherwise be a cost of every run's end (docs/speed.md)."""
     ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name) for name in body_names]
     unknown = [name for name, body_id in zip(body_names, ids, strict=True) if body_id < 0]
     if unknown:

@@ -3,8 +3,11 @@ in chunks — memory follows the work done, not the duration bound asked for (a 
 after 21 s holds 21 s of data).
 
 :class:`GrowingArray` is the one buffer type: ``append`` writes a row into the current chunk (a new chunk of
-``chunk`` rows is allocated when it is full), ``view`` concatenates what was written. The loop writes the per-step
-edge values through :meth:`GrowingArray.next_row`, which returns the row to fill (a view: no copy per step).
+``chunk`` rows is allocated when it is full), ``view`` concatenates what was written. The per-step edge values are
+written by the impedance step's compiled tail into a chunk the record stage hands it
+(:meth:`GrowingArray.new_chunk`, ``ImpedanceLayer.bind_history``; the last chunk cut to the rows written by
+:meth:`GrowingArray.trim_last`); a row of :class:`RowBuffer` is a compiled gather into the slot
+:meth:`GrowingArray.claim_row` gives.
 """
 
 from __future__ import annotations
@@ -174,7 +177,7 @@ class RowBuffer:
     ``nbody``: MuJoCo's body count (the poses). A row is one compiled gather (:func:`gather_row`) from the live
     arrays' memory (each array source is a view of a flat float64 array: the table holds, per entry of the row,
     which array and which index); a callable's result is first copied into a buffer of its own, which the gather
-    reads like any other source. The numbers are copies, so a row holds the same bits as before.
+    reads like any other source. The numbers are copies, so a row holds its sources' values bit for bit.
     """
 
     def __init__(self, sources: Mapping[str, np.ndarray | Callable[[], np.ndarray]], sizes: Mapping[str, int],

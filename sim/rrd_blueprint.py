@@ -1,12 +1,12 @@
 """The layout a run's recording opens on (its rerun blueprint), and the same layout made cheaply for every run.
 
 rerun turns a :class:`rerun.blueprint.Blueprint` into its stored form by logging one archetype per view, container
-and panel (~20 ``log`` calls, ~2.3 ms of Python a recording). Only the 3-D camera (``EyeControls3D``: where the
+and panel (one ``log`` call each, in Python, for every recording). Only the 3-D camera (``EyeControls3D``: where the
 viewer opens, near the team's last position) differs between runs; :func:`make_run_blueprint` therefore converts the
 rest to chunks once per process and adds one chunk for the camera: what rerun's sinks store is what they store for
 :func:`make_blueprint` with the same camera (the same entities, components and values, on the same ``blueprint``
 timeline at sequence 0), except for the views' and containers' ids (random in rerun, made once per process here) and
-the ``log_time`` of the layout's chunks (when they were made).
+the ``log_time`` of the layout's chunks (when they were made). Timings: docs/speed.md.
 """
 
 from __future__ import annotations
@@ -114,7 +114,7 @@ def _layout_chunks() -> tuple[tuple[Chunk, ...], tuple[Chunk, ...], str]:
 
 def make_run_blueprint(look_target: np.ndarray | None = None, eye: np.ndarray | None = None) -> ChunkedBlueprint:
     """:func:`make_blueprint` (camera at ``eye`` [m] looking at ``look_target`` [m], if both are given) as chunks:
-    the layout's made once per process, the camera's now (~0.3 ms instead of ~2.5 ms)."""
+    the layout's made once per process, the camera's now."""
     before, after, camera_entity = _layout_chunks()
     controls = _make_eye_controls(look_target, eye)
     if controls is None:

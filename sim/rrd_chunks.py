@@ -1,9 +1,9 @@
 """A rerun recording's data gathered as chunks and sent in one call: what :func:`sim.record.write_run_rrd` uses
 instead of one ``log`` or ``send_columns`` call per entity.
 
-Each ``log``/``send_columns`` call costs ~0.1–0.5 ms of Python (argument checks, the archetype's conversion to
-Arrow, the error wrapper) whatever its size, and a run's recording has ~100 entities (22 bodies' transforms alone
-for the paper's bar): that fixed cost, not the data, was most of writing a 10 s run's ``.rrd``. Here the entities
+Each ``log``/``send_columns`` call has a fixed cost in Python (argument checks, the archetype's conversion to
+Arrow, the error wrapper) whatever its size, and a run's recording has many entities (every body's transforms, every
+edge's series): per entity, that fixed cost rather than the data dominates (figures: docs/speed.md). Here the entities
 that share a layout (the bodies' transforms, the scalar series, the force arrows, the paths) are converted to Arrow
 once, stacked entity after entity, and each entity's chunk takes its slice; static archetypes become one-row
 static chunks (``rerun.chunk.Chunk.from_columns`` with no index, which is what ``log(..., static=True)`` stores);

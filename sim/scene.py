@@ -1,7 +1,7 @@
 """A scene: the MuJoCo model, every id the simulation needs (resolved once, by name), and its Pinocchio twins.
 
-    scene = load_scene(layout)                # a models.layout.SceneLayout, or the path of an MJCF file made by
-                                              # models.build (sim.scenario.load_scenario(name).scene() does this)
+    scene = load_scene(layout)                # a models.layout.SceneLayout (a scenario's ``team``), a built-in
+                                              # scenario's name, or the path of an MJCF file made by models.build
     data = scene.make_data()                  # MjData at the `home` keyframe, mj_forward done
     ids = scene.ids                           # SceneIds: the arms' joints (flat, and (N, J) when J is common),
                                               # platform, object
@@ -13,7 +13,7 @@ Two Pinocchio models are offered, both read from MJCF by ``pin.buildModelFromMJC
 - ``pin_control``: the platform and the arms with their tools, the object and the grip bodies removed (their subtrees
   under each ``armK_tool`` are deleted with MjSpec before Pinocchio reads the text). This is what the impedance layer
   wants: per arm, ``M[np.ix_(v_arm, v_arm)]``, the bias and the ee Jacobian, with the platform's dofs in the same
-  model so that its motion enters the arms' dynamics. For ``bar`` it is the same model as ``free``'s.
+  model so that its motion enters the arms' dynamics. For ``paper_bar`` it is the same model as ``paper_free``'s.
 - ``pin_full``: everything in the tree, object included (the loop-closing equalities are dropped by the reader); the
   agreement tests compare it with MuJoCo.
 
@@ -403,7 +403,7 @@ class Scene:
     def bind_grip_forces_true(self, data: mujoco.MjData, model: mujoco.MjModel, out: np.ndarray
                               ) -> Callable[[], np.ndarray]:
         """``read_grip_forces_true(data, model, out)`` as a call without arguments, its checks made and what does not
-        move bound once (a run's row reads it: ~1.5 µs less per row); the same numbers."""
+        move bound once (a run's row reads it; timing: docs/speed.md); the same numbers."""
         self._check_grip_read(out)
         rne, ids = mujoco.mj_rnePostConstraint, self.ids
         if not (self._connects_only and self._sum_grip_forces is not None):

@@ -5,10 +5,11 @@ Keys (SI units; forces [N], lengths [m], times [s]):
 - ``scene``, ``gain`` (the controller's name), ``ic``, ``stop_reason``, ``stop_message`` (why, for an abnormal stop),
   ``failed`` (abnormal stop), ``settled`` (stopped at the goal)
 - ``sim_time``, ``wall_time``, ``real_time_factor`` (sim_time / wall_time of the loop), ``steps``, ``record_every``,
-  ``ramp_time``, ``contacts`` (the run's options), ``compiled_kernels`` (the impedance step ran sim.kernels' numba
-  kernels; False: the numpy path, equal to round-off ~1e-10)
-- ``seed``: the run's random generator's seed; ``imperfections``: the names of the active ones (sim.imperfections); ``has_object``: the scene has an object (without one, the force keys
-  hold what the sensors read on empty grips, near zero, and the ``_true`` keys are null)
+  ``ramp_time``, ``contacts`` (the run's options), ``compiled_kernels`` (always true: the impedance step has one
+  implementation, sim.kernels' numba kernels)
+- ``seed``: the run's random generator's seed; ``imperfections``: the names of the active ones (the
+  ``[imperfections.*]`` tables', :attr:`coopsim.scenario.imperfections.Imperfections.active`); ``has_object``: the
+  scene has an object (without one the force keys are null, the sensors reading only empty grips)
 - ``peak_axial_force``, ``rms_axial_force``: |internal force along the formation's edges| from the wrist sensors,
   every 1 ms step, the largest over the edges (null for a run that took no step) (``..._per_edge``: one value per rigid edge, in the design's order)
 - ``peak_axial_force_true``, ``rms_axial_force_true``: the same from the simulator's truth: the bar's axial spring
@@ -19,7 +20,7 @@ Keys (SI units; forces [N], lengths [m], times [s]):
 - ``max_tracking_error``: max over recorded rows of |ξ_i − ξ_d,i|
 - ``goal``: the grip points' goal (N, 3) [m] in the scene; ``final_goal_error``: per robot |ξ_i − goal_i| at the last
   recorded row; ``time_to_goal``: the first recorded time
-  after which every robot stays within ``settle_tol`` of its goal (null if never)
+  after which every robot stays within ``settle_tol`` of its goal (null if never); ``settle_tol`` [m] (the run's)
 - ``clip_count`` (torque entries clipped), ``clip_steps`` (steps with a clipped torque)
 - ``min_joint_margin_deg``: the arm joints' smallest distance to their range over the recorded rows; ``peak_torque_ratio``:
   max |τ| / limit per arm joint (list, robot-major)
@@ -45,7 +46,8 @@ class RunFigures:
     """The figures of a run the loop measures at the full 1 kHz (the rest of the summary comes from the record):
     ``steps`` taken, ``wall_time`` of the loop [s], peak and RMS of the internal force along the edges from the
     sensors [N] (overall and ``_edges`` per edge) and from the truth (``_true``; NaN without one), the largest
-    formation error [m], the torque clipping counts, whether the compiled kernels ran, and what the run was."""
+    formation error [m], the torque clipping counts, ``compiled_kernels`` (the layer's flag, always True), and what
+    the run was."""
 
     steps: int
     wall_time: float

@@ -76,7 +76,7 @@ class ForceRegulator:
         if self.t_last is not None and self.ki > 0.0:
             z = self.integral
             z += (t - self.t_last) * f
-            np.minimum(z, self.z_max, out=z)  # two ufuncs: np.clip's wrapper costs ~10 µs here
+            np.minimum(z, self.z_max, out=z)  # two ufuncs, not np.clip (its Python wrapper: docs/speed.md)
             np.maximum(z, -self.z_max, out=z)
         self.t_last = t
         return -(self.kp * f + self.ki * self.integral)

@@ -20,11 +20,9 @@ rigid motion of the home formation (to 1 mm); otherwise reset raises ConfigError
 Gains: ``q_position`` [1/m²], ``q_velocity`` [s²/m²], ``r_velocity`` [s²/m²], ``r_force`` [1/N²] (the leader's LQR),
 ``k_follow`` [1/s], ``turn_time`` [s], ``rate_hz`` [1/s] (0: every physics step). Defaults r_velocity = 25, k_follow =
 5 1/s, turn_time = 1 s, 100 Hz, tuned in MuJoCo on the ideal paper_bar/paper_free runs (``python -m
-experiments.tune_baselines``): r_velocity sets the leader's start-up velocity step and so the start-up spike (peak
-65 / 41 / 33 / 27 / 21 N at r = 10 / 25 / 40 / 60 / 100) against the pace (at the goal after 19 / 22 / 27 s, not in
-30 s); 25 is the smallest spike that reaches the goal within the relaxed design's ≈ 20 s pace (+ 25 %). k_follow
-changes < 1 %; a 1 s turn lowers the RMS force 5 % and the free formation error 6 % against 3 s (8 s: not at the goal
-in 30 s); 100 Hz changes the figures ≤ 2 %. What was tried: ``docs/baselines.md``.
+experiments.tune_baselines``): r_velocity sets the leader's start-up velocity step and so the start-up spike against
+the pace; 25 gives the smallest spike that still reaches the goal within the relaxed design's pace (+ 25 %). What
+was tried, with the figures: ``docs/baselines.md``.
 """
 
 from __future__ import annotations

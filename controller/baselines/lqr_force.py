@@ -22,10 +22,10 @@ force couple that turns the object counts as internal too, and this controller c
 not).
 
 Gains: ``kp`` [N/N]; ``ki`` [1/s]; ``max_integral`` [N]; ``rate_hz`` [1/s] (0: every physics step). Defaults k_p = 2,
-k_i = 80 1/s, 20 N, every step: tuned in MuJoCo on the ideal paper_bar run (``python -m experiments.tune_baselines``;
-the LQR's 12 N squeeze → 0.41 N start-up peak, 0.012 N RMS over 30 s) and kept a factor 4 in k_p below where the
-robustness scenario's 2 ms sensing-to-torque delay makes the loop diverge (k_p = 8); at 100 Hz these gains diverge
-even without it. What was tried and why this: ``docs/baselines.md``.
+k_i = 80 1/s, 20 N, every step: tuned in MuJoCo on the ideal paper_bar run (``python -m experiments.tune_baselines``)
+and kept a factor 4 in k_p below where the robustness scenario's 2 ms sensing-to-torque delay makes the loop diverge
+(k_p = 8); at 100 Hz these gains diverge even without it. What was tried and why this, with the figures:
+``docs/baselines.md``.
 """
 
 from __future__ import annotations

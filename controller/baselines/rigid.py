@@ -22,10 +22,9 @@ The goal must be a planar rigid motion of the home formation (to 1 mm); otherwis
 Gains: ``q_position`` [1/m²], ``q_yaw`` [1/rad²], ``q_rate`` [s²/m², s²/rad²], ``r_accel`` [s⁴/m², s⁴/rad²],
 ``k_anchor`` [1/s], ``rate_hz`` [1/s] (0: every physics step). Per axis the LQR gives p̈ = −k₁ (p − p_g) − k₂ ṗ with
 k₁ = √(q/r), k₂ = √(q_rate/r + 2 k₁); the defaults make k₁ = 0.16 1/s², k₂ = 0.80 1/s (ω ≈ 0.4 rad/s, damping 1):
-the paper's 3.8 m and 90° in ≈ 20 s, like the relaxed gain's ``fast`` preset (20.6 s in MuJoCo from every IC;
-q = 0.0625 gets there in 11.7 s at twice the RMS force, q = 0.01 not in 30 s); k_anchor = 2 1/s (0 and 10 give
-the same figures at 1 kHz). ``rate_hz`` = 100: the reference is exact in time, so the hold changes the MuJoCo
-figures by ≤ 2 % (RMS force) and ≤ 7 % (peak) and halves the loop's cost. Tuning: ``docs/baselines.md``.
+the paper's 3.8 m and 90° in ≈ 20 s, the pace of the relaxed gain's ``fast`` preset; k_anchor = 2 1/s.
+``rate_hz`` = 100: the reference is exact in time, so holding it between updates changes little and costs the loop
+less. Tuning, with the figures: ``docs/baselines.md``.
 """
 
 from __future__ import annotations

@@ -21,7 +21,8 @@ vector; it fits the seam as is: the edges and the measured grip points are all i
 Gains: ``kp`` [N/N], ``ki`` [1/s], ``max_integral`` [N], ``motion_gain``, ``rate_hz`` [1/s] (0: every step); the
 defaults are ``lqr_force``'s (k_p = 2, k_i = 80 1/s, 20 N, every step; the same MuJoCo sweep gives the same figures
 for two robots: ``docs/baselines.md``). The tensions are scalars: their integral needs no
-frame. On the engine-free three-robot plate it reaches the goal where ``lqr_force`` stays 5.4 cm off (the couples).
+frame. Leaving force couples alone, it reaches the goal on the engine-free three-robot plate where ``lqr_force``,
+which cancels them, stays off (``python -m controller.baselines.compare``; docs/baselines.md).
 """
 
 from __future__ import annotations

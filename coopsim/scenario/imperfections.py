@@ -1,11 +1,12 @@
 """What is not ideal about a run — the descriptions (the scenario's ``[imperfections.*]`` tables): each one small
 frozen piece, off by default, validated here, found through one table (:class:`Imperfections`); the engine side of
-each (what acts on the run at one of the step's stages) is in :mod:`sim.imperfections`.
+each (what acts on the run at one of the step's stages) is its piece in :mod:`sim.pieces`, found through
+:data:`sim.pieces.PIECES`.
 
-Each description is read by its piece in :mod:`sim.imperfections`, which acts at one of the step's stages
-(:mod:`sim.stages`): the sense stage — what the controller reads of the wrist F/T sensors (:class:`SensorModel`:
-white noise σ per axis, a constant bias, a first-order low-pass as real F/T pipelines run, a delay of k steps;
-noise from the run's generator); the actuate stage — when the computed torques reach the motors
+Each description is read by its piece, which acts at one of the step's stages (:mod:`sim.stages`): the sense
+stage — what the controller reads of the wrist F/T sensors (:class:`SensorModel`: white noise σ per axis, a
+constant bias, a first-order low-pass as real F/T pipelines run, a delay of k steps; noise from the run's generator);
+the actuate stage — when the computed torques reach the motors
 (:class:`TorqueDelay`) and pushes on the object before the physics step (:class:`Push`, :class:`RandomPushes`:
 wrench pulses at a point of the object, fixed or drawn from the run's generator); the platform stage — what the base
 does with its velocity command (:class:`PlatformModel`: a following lag, acceleration and velocity limits). Two
@@ -282,7 +283,7 @@ class GraspSlip:
     """A grasp that can slip along the bar: each grip's connection transmits a force along the bar's axis F_t [N]
     (the stiff connection itself: arm 1's hinge, the others' connects), and where |F_t| exceeds μ f_grip the grip
     slides along the bar at ṡ = sign(F_t) (|F_t| − μ f_grip) / c (a regularised Coulomb law: the force stays within
-    c ṡ of its limit while sliding). ``friction_coefficient`` μ (dimensionless; None: no slip, today's perfect
+    c ṡ of its limit while sliding). ``friction_coefficient`` μ (dimensionless; None: no slip, the stiff
     connection, the limit μ → ∞), ``grip_force`` f_grip [N] (the gripper's normal force; μ f_grip is the total
     tangential capacity of its jaws), ``slip_damping`` c [N·s/m]. Each grip's slip distance s_k [m] (+ along the
     bar's axis, from grip 1 towards grip 2) is recorded (``grip_slip``). Bars only; in MuJoCo only."""
@@ -347,7 +348,7 @@ class Odometry:
 
 
 #: an imperfection's table name → its description, in the order they are listed as active (the registry: adding
-#: one is its dataclass above and its line here; its engine piece is sim.imperfections' PIECES entry). The
+#: one is its dataclass above and its line here; its engine piece is its sim.pieces.PIECES entry). The
 #: ``pushes`` list of :class:`Push` is the one table that is not a single description (it is listed as active with
 #: ``random_pushes``).
 TABLES: Mapping[str, type] = MappingProxyType({

@@ -23,8 +23,9 @@ class RunSettings:
     ``settle_speed`` [m/s]. ``max_tracking_error`` [m]: the bound on |ξ_i − ξ_d,i| that stops a run.
     ``ramp_time`` [s] > 0 blends u in smoothly (u · s(t/ramp), s a smoothstep); 0 (off) for the paper's experiment.
     ``contacts`` turns MuJoCo's collision detection on: the scenes' only possible contacts are of robot or bar geoms
-    with the floor, which no normal run makes (runs are bit-identical either way), and detecting them costs ~4 µs of
-    the ~15 µs of a physics step. The checks (and the settling test) run every 10 ms whatever ``record_every`` is.
+    with the floor, which no normal run makes (runs are bit-identical either way), so it is off by default: detecting
+    them is a large part of a physics step (docs/speed.md). The checks (and the settling test) run every 10 ms
+    whatever ``record_every`` is.
     """
 
     duration: float = 60.0

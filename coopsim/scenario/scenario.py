@@ -1,8 +1,9 @@
 """A scenario: one frozen, validated description of a team, its object, its goal, its design and its run.
 
 Every layer reads it: :meth:`Scenario.design_config` gives the design problem (its start is the scene's home grip
-points, its goal the scenario's goal: one source), :meth:`Scenario.layout` the scene (``models.build`` writes or
-finds its MJCF file), :attr:`Scenario.run` the run's settings
+points, its goal the scenario's goal: one source), :attr:`Scenario.team` the scene's layout (a
+:class:`models.layout.SceneLayout`: ``models.build`` writes or finds its MJCF file, ``sim.scene.load_scene`` loads
+it), :attr:`Scenario.run` the run's settings
 (:class:`~coopsim.scenario.run.RunSettings`). Built-ins are in :data:`SCENARIOS`
 (``coopsim scenarios`` lists them); a TOML file describes another one, optionally starting from a built-in::
 
@@ -43,7 +44,7 @@ finds its MJCF file), :attr:`Scenario.run` the run's settings
     preset = "fast"
     q_bar = 1000.0
 
-    [impedance]                        # sim.impedance.ImpedanceGains
+    [impedance]                        # coopsim.scenario.impedance.ImpedanceGains
     rot_stiffness = 400.0
 
     [run]                              # coopsim.scenario.run.RunSettings: every knob of a run
@@ -57,7 +58,7 @@ finds its MJCF file), :attr:`Scenario.run` the run's settings
     name = "lqr_force"                 # name, or target = "path/file.py:Class" / "module:Class", and its
     kp = 1.0                           # parameters (validated by the controller's Params)
 
-    [imperfections.sensor]             # sim.imperfections: every table optional, everything off by default
+    [imperfections.sensor]             # coopsim.scenario.imperfections: every table optional, all off by default
     noise_force = 0.5                  # σ [N] per axis; also noise_torque, bias_force, bias_torque,
                                        # filter_time_constant [s], delay_steps
     [imperfections.actuation]
@@ -66,8 +67,9 @@ finds its MJCF file), :attr:`Scenario.run` the run's settings
     [imperfections.platform]           # max_velocity, max_acceleration (x, y, yaw), lag [s]
     [[imperfections.pushes]]           # start [s], duration [s], force [N], point [m], torque [N·m]
     [imperfections.random_pushes]      # count, window [s], force_max [N], duration [s]
-    [imperfections.model]              # payload_mass_error [kg], link_mass_error (relative σ)
-    [imperfections.load_friction]      # coefficient μ, radius [m]: hinge friction μ r |F| (sim.hardware)
+    [imperfections.model]              # payload_mass_error [kg], link_mass_error (relative σ),
+                                       # platform_acceleration_known (true/false)
+    [imperfections.load_friction]      # coefficient μ, radius [m]: hinge friction μ r |F|
     [imperfections.safety]             # max_wrist_force [N], max_torque_ratio, over_time [s], brake_time [s], ...
     [imperfections.grasp]              # friction_coefficient μ, grip_force [N], slip_damping [N·s/m]
     [imperfections.odometry]           # drift_per_metre, drift_per_radian, yaw_drift_per_metre [rad/m], random

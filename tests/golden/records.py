@@ -1,14 +1,17 @@
 """Full-record comparison, the guard of every refactor: make the reference records, change the code, make them
 again, compare every array and summary value.
 
-    python tests/golden/records.py make DIR      # 21 runs: 8 built-ins x relaxed/lqr, robustness x 2, a ramp,
-                                                 # model errors + friction + random pushes (3 s, IC 1; ~30 s)
+    python tests/golden/records.py make DIR      # 20 runs (CASES): 8 of the 9 built-ins (not ur5_panda_bar)
+                                                 # x relaxed/lqr, robustness x 2, a ramp, model errors + friction
+                                                 # + random pushes; each 3 s from IC 1
     python tests/golden/records.py compare A B   # prints each difference; "differences: 0" is the pass
     python tests/golden/records.py make DIR --stream S   # the same runs with their records streamed into S/<case>
                                                          # and read back (sim.record_stream): must equal in memory
 
 Designs are made once into DIR/designs (the fast preset, one BLAS thread) and reused, so that both sides of a
-comparison run the same gains: make the second set with ``--designs A/designs``.
+comparison run the same gains: make the second set with ``--designs A/designs``. Every record array and body pose
+must be equal (NaN equal to NaN); the summaries are compared without their timings (``wall_time``,
+``real_time_factor``, ``controller_us_per_step``) and ``compiled_kernels``.
 """
 
 from __future__ import annotations
