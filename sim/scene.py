@@ -511,5 +511,5 @@ def load_scene(layout_or_path: SceneLayout | str | Path) -> Scene:
         return Scene(path)
     raise ConfigError(
         f"scene {str(layout_or_path)!r}: expected a SceneLayout or the path of an existing .xml file made by "
-        "models.build (scenarios by name: sim.scenario.load_scenario; `coopsim scenarios` lists them)"
+        "models.build (scenarios by name: coopsim.scenario.load_scenario; `coopsim scenarios` lists them)"
     )

@@ -214,7 +214,7 @@ class Scenario:
         if not isinstance(self.run, RunSettings):
             raise ConfigError(f"run: expected a coopsim.scenario.RunSettings; received {type(self.run).__name__}")
         if not isinstance(self.imperfections, Imperfections):
-            raise ConfigError(f"imperfections: expected a sim.imperfections.Imperfections; received "
+            raise ConfigError(f"imperfections: expected a coopsim.scenario.imperfections.Imperfections; received "
                               f"{type(self.imperfections).__name__}")
         self.goal.compute_points(np.asarray(self.team.grips))  # checks the goal's size against the team
         self.design_config()  # every design field is checked here, once, with its name
