@@ -29,7 +29,7 @@ import numpy as np
 import scipy.linalg
 
 from controller.baselines.leader_follower import build_single_robot_model
-from controller.formation import compute_edge_lengths, compute_formation_error
+from controller.formation import compute_formation_error
 from controller.model import DIM, INPUT_PER_ROBOT, STATE_PER_ROBOT, build_team_model
 from controller.team import (
     TeamController,
@@ -80,10 +80,6 @@ class TeamTrajectory:
             return None
         outside = np.flatnonzero(~inside)
         return float(self.t[outside[-1] + 1]) if outside.size else float(self.t[0])
-
-    def edge_lengths(self) -> np.ndarray:
-        """‖ξ_j − ξ_i‖ (T, E) [m]."""
-        return compute_edge_lengths(self.xi, self.edges)
 
 
 def discretise(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:

@@ -295,7 +295,7 @@ def warm_worker(ignore_sigint: bool = False) -> float:
     from sim import kernels, platform, recorder
 
     limit_blas_threads(1)
-    kernels.warm_up(2)  # one signature for every team size
+    kernels.warm_up()  # one signature for every team size
     platform.warm_up()  # the compiled platform law and row gather, so that a worker's first run compiles nothing
     recorder.warm_up()
     return time.perf_counter() - t0

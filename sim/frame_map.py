@@ -39,10 +39,6 @@ class FrameMap:
         r_u = np.kron(np.eye(2 * n), self.R)
         return r_u @ K @ r_x.T
 
-    def vector_to_design(self, v: np.ndarray) -> np.ndarray:
-        """A displacement (..., 3) [m] from scene to design coordinates (rotation only)."""
-        return np.asarray(v, float) @ self.R
-
 
 def positions(x: np.ndarray) -> np.ndarray:
     """ξ_i (N, 3) of a state (9N,)."""

@@ -438,8 +438,8 @@ class ImpedanceLayer:
     inverse dynamics use the platform's acceleration, estimated from its velocity over the last step (False: taken
     as zero, as an arm controller that does not know its base's motion). ``heading_weights`` (N, 2): the formation
     heading's weights for the platform features (:func:`sim.platform.compute_heading_weights`; None: the first
-    edge's direction). ``compiled``: kept for the callers' sake; the step always runs :mod:`sim.kernels`
-    (False raises: the plain reference is :mod:`sim.impedance_reference`).
+    edge's direction). The step runs :mod:`sim.kernels` (its plain reference twin is
+    :mod:`sim.impedance_reference`).
 
     Per step: write Pinocchio's :attr:`q`, :attr:`v` (or :meth:`bind_state` once), :meth:`step` (the torques into
     the given array), and after the physics step :meth:`advance`. A loop binds once instead what it calls every
@@ -452,23 +452,12 @@ class ImpedanceLayer:
     def __init__(self, model: pin.Model, layout: ArmLayout, K: np.ndarray | None, x_e: np.ndarray | None,
                  M: np.ndarray, D: np.ndarray, Kimp: np.ndarray, *, payload_mass: float = 0.0, dt: float = 1e-3,
                  gains: ImpedanceGains | None = None, edges: np.ndarray | None = None,
-                 compiled: bool | None = None, heading_weights: np.ndarray | None = None,
-                 platform_acceleration: bool = True, input: str = "gain") -> None:
-        if compiled is False:
-            raise ConfigError("the impedance step has one implementation, sim.kernels (compiled=False was the numpy "
-                              "path, removed; the plain reference is sim.impedance_reference)")
+                 heading_weights: np.ndarray | None = None, platform_acceleration: bool = True,
+                 input: str = "gain") -> None:
         self.impedance_model = ImpedanceModel.build(
             model, layout, M, D, Kimp, gain=K, x_e=x_e, input=input, payload_mass=payload_mass, dt=dt, gains=gains,
             edges=edges, heading_weights=heading_weights, platform_acceleration=platform_acceleration)
         self._bind(self.impedance_model.create_data())
-
-    @classmethod
-    def from_model(cls, model: ImpedanceModel) -> ImpedanceLayer:
-        """A layer on an existing model (a fresh workspace)."""
-        layer = cls.__new__(cls)
-        layer.impedance_model = model
-        layer._bind(model.create_data())
-        return layer
 
     def _bind(self, data: ImpedanceData) -> None:
         m = self.impedance_model
@@ -478,7 +467,6 @@ class ImpedanceLayer:
         self.z, self.out, self.q, self.v = d.z, d.out, d.q, d.v
         self.xi_d, self.xi, self.xi_dot, self.u, self.u_in = d.xi_d, d.xi, d.xi_dot, d.u, d.u_in
         self.edge_out, self.platform_features = d.edge_out, d.platform_features
-        self.compiled = True
         # the compiled entry points, called without numba's per-call type dispatch (see kernels.entry_point)
         s = d.arrays
         self._sense = kernels.entry_point(kernels.sense, s)

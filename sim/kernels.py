@@ -603,13 +603,11 @@ def sum_grip_forces(eq_to_arm, efc_force, cfrc_int, body, out):
 _WARMED: list[bool] = []
 
 
-def warm_up(n_robots: int = 2) -> None:
+def warm_up() -> None:
     """Compile (or load from numba's on-disk cache) every kernel, once per process, on a workspace of the right types
     and zero sizes (every loop runs zero times): the types a run passes (contiguous or not, read-only or not: each
-    other combination would be another signature, compiled again). The kernels have one signature for every team size, so
-    ``n_robots`` is accepted for the callers' sake and not needed. The impedance layer calls it when it is built,
-    so that compiling is never part of a run's timed loop."""
-    del n_robots
+    other combination would be another signature, compiled again). The kernels have one signature for every team
+    size. The impedance layer calls it when it is built, so that compiling is never part of a run's timed loop."""
     if _WARMED:
         return
     f0, i0 = np.zeros(0), np.zeros(0, np.int64)

@@ -308,13 +308,13 @@ class _Run:
             raise ConfigError(f"controller {ctrl.name!r}: reset(team) raised {type(exc).__name__}: {exc}") from exc
         # a linear gain run every step is compiled into the impedance map (the designed gains' path); any other
         # controller writes the layer's external input at its rate (sim.stages.Control)
-        self.compiled = isinstance(ctrl, LinearGainController) and ctrl.rate_hz is None
+        self.in_map = isinstance(ctrl, LinearGainController) and ctrl.rate_hz is None
         self.period = compute_update_period(ctrl.rate_hz, self.dt, ctrl.name)
         self.layer = ImpedanceLayer(
-            knowledge.pin_model, plant.layout, ctrl.K if self.compiled else None, x_e, *imp,
+            knowledge.pin_model, plant.layout, ctrl.K if self.in_map else None, x_e, *imp,
             payload_mass=knowledge.payload_mass, dt=self.dt, gains=scenario.impedance, edges=self.edges,
             heading_weights=heading, platform_acceleration=knowledge.platform_acceleration_known,
-            input="gain" if self.compiled else "external")
+            input="gain" if self.in_map else "external")
         self.follower = PlatformFollower(home, gain=settings.platform_gain)
         self.n_steps = int(round(settings.duration / self.dt))
         self._build_stages(hooks, stream)
@@ -338,7 +338,7 @@ class _Run:
         after = [functools.partial(h.after_step, state=state) for h in hooks if hasattr(h, "after_step")]
         self.sense = Sense(d, plant, layer, pieces)
         self.ramp = RampIn(layer, self.settings.ramp_time, self.dt)
-        self.control = None if self.compiled else Control(self.controller, d, plant, layer, self.sense.measured,
+        self.control = None if self.in_map else Control(self.controller, d, plant, layer, self.sense.measured,
                                                           self.edges, self.period, self.dt)
         self.actuate = Actuate(d, plant, pieces, before, self.n_steps)
         self.impedance = Impedance(layer, self.sense.measured, self.actuate.computed)
@@ -490,7 +490,7 @@ class _Run:
             has_object=has_object, seed=int(self.settings.seed),
             imperfections=tuple(self.scenario.imperfections.active),
             max_formation_error=float(np.abs(dist - rest).max()), clip_count=layer.clip_count,
-            clip_steps=layer.clip_steps, compiled_kernels=bool(layer.compiled),
+            clip_steps=layer.clip_steps,
             controller_seconds=None if self.control is None else self.control.seconds)
         summary = summarize(record, self.goal, figures, scene=self.scenario.name, controller=self.gain, ic=self.ic,
                             settings=self.settings, stop_reason=stop_reason, failed=STOP_REASONS[stop_reason],

@@ -5,8 +5,8 @@ Keys (SI units; forces [N], lengths [m], times [s]):
 - ``scene``, ``gain`` (the controller's name), ``ic``, ``stop_reason``, ``stop_message`` (why, for an abnormal stop),
   ``failed`` (abnormal stop), ``settled`` (stopped at the goal)
 - ``sim_time``, ``wall_time``, ``real_time_factor`` (sim_time / wall_time of the loop), ``steps``, ``record_every``,
-  ``ramp_time``, ``contacts`` (the run's options), ``compiled_kernels`` (always true: the impedance step has one
-  implementation, sim.kernels' numba kernels)
+  ``ramp_time``, ``contacts`` (the run's options); summaries written before 2026-12 also hold ``compiled_kernels``
+  (always true then: the key said nothing and is gone; readers ignore it)
 - ``seed``: the run's random generator's seed; ``imperfections``: the names of the active ones (the
   ``[imperfections.*]`` tables', :attr:`coopsim.scenario.imperfections.Imperfections.active`); ``has_object``: the
   scene has an object (without one the force keys are null, the sensors reading only empty grips)
@@ -46,8 +46,7 @@ class RunFigures:
     """The figures of a run the loop measures at the full 1 kHz (the rest of the summary comes from the record):
     ``steps`` taken, ``wall_time`` of the loop [s], peak and RMS of the internal force along the edges from the
     sensors [N] (overall and ``_edges`` per edge) and from the truth (``_true``; NaN without one), the largest
-    formation error [m], the torque clipping counts, ``compiled_kernels`` (the layer's flag, always True), and what
-    the run was."""
+    formation error [m], the torque clipping counts, and what the run was."""
 
     steps: int
     wall_time: float
@@ -63,7 +62,6 @@ class RunFigures:
     max_formation_error: float
     clip_count: int
     clip_steps: int
-    compiled_kernels: bool
     controller_seconds: float | None = None
     """Wall time in the team controller's own compute_input [s] (None: a gain compiled into the impedance map)."""
 
@@ -111,7 +109,6 @@ def summarize(record: RunRecord, goal: np.ndarray, figures: RunFigures, *, scene
         "record_every": int(settings.record_every),
         "ramp_time": float(settings.ramp_time),
         "contacts": bool(settings.contacts),
-        "compiled_kernels": bool(figures.compiled_kernels),
         "seed": int(figures.seed),
         "imperfections": list(figures.imperfections),
         "has_object": has_object,

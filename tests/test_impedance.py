@@ -38,36 +38,24 @@ def plant_bar():
     return build_plant("bar")
 
 
-def _layer(plant, gain=None, x_e=None, payload=None, compiled=None):
+def _layer(plant, gain=None, x_e=None, payload=None):
     n = plant.n_robots
     gain = np.zeros((6 * n, 9 * n)) if gain is None else gain
     x_e = np.zeros(9 * n) if x_e is None else x_e
     return ImpedanceLayer(plant.pin_model, plant.layout, gain, x_e, M, D, K,
                           payload_mass=plant.payload_mass if payload is None else payload, dt=1e-3,
-                          edges=np.array([[0, 1]]), compiled=compiled)
+                          edges=np.array([[0, 1]]))
 
 
-def test_compiled_kernels_are_the_only_path(plant_bar):
-    """numba is a dependency: the layer always runs sim.kernels; the removed numpy path is refused by name."""
-    assert _layer(plant_bar).compiled
-    with pytest.raises(ConfigError, match="compiled=False"):
-        _layer(plant_bar, compiled=False)
-
-
-#: the compiled kernels (the one fast path; the plain twin is sim.impedance_reference)
-PATHS = [True]
-
-
-@pytest.mark.parametrize("compiled", PATHS)
 @pytest.mark.parametrize("scene", ["free", "bar", "ur5_panda_bar"])
-def test_fused_step_matches_reference(scene, compiled, plant_free, plant_bar, plant_mixed):
+def test_fused_step_matches_reference(scene, plant_free, plant_bar, plant_mixed):
+    """The compiled step (sim.kernels, the one implementation) against its plain reference twin."""
     plant = {"free": plant_free, "bar": plant_bar, "ur5_panda_bar": plant_mixed}[scene]
     rng = np.random.default_rng(3)
     n = plant.n_robots
     gain = rng.normal(scale=0.3, size=(6 * n, 9 * n))
     x_e = rng.normal(size=9 * n)
-    layer = _layer(plant, gain, x_e, compiled=compiled)
-    assert layer.compiled == compiled
+    layer = _layer(plant, gain, x_e)
     layer.q[:] = plant.home_qpos[plant.pin_from_mj_q] + rng.normal(scale=0.2, size=layer.q.size)
     layer.v[:] = rng.normal(scale=0.5, size=layer.v.size)
     sensor = rng.normal(scale=5.0, size=(n, 6))
@@ -183,9 +171,8 @@ def test_bad_input(plant_free):
         ImpedanceLayer(plant_free.pin_model, lay, np.zeros((12, 18)), np.zeros(18), M, D, K, edges=np.array([[0, 2]]))
 
 
-@pytest.mark.parametrize("compiled", PATHS)
-def test_torques_are_clipped_and_counted(plant_free, compiled):
-    layer = _layer(plant_free, compiled=compiled)
+def test_torques_are_clipped_and_counted(plant_free):
+    layer = _layer(plant_free)
     layer.q[:] = plant_free.home_qpos[plant_free.pin_from_mj_q]
     out = np.zeros(14)
     layer.impedance_data.lim[:] = 1.0  # [N·m]: the holding torques of joints 2 and 4 exceed it
@@ -234,16 +221,14 @@ def test_wrench_map_turns_and_moves_the_reading():
     np.testing.assert_allclose(T[0] @ reading, [0.0, 1.0, 0.0, 0.1, 0.0, 0.5], atol=1e-15)
 
 
-@pytest.mark.parametrize("compiled", PATHS)
-def test_turned_sensor_matches_reference(plant_free, compiled):
+def test_turned_sensor_matches_reference(plant_free):
     """The layer's world wrench W_i = R_i R_es (f, m + s × f) against the reference, with the sensors turned by
     random rotations in their grip frames (the committed scenes have R_es = I, which would hide a transposed R_es)."""
     rng = np.random.default_rng(7)
     rot = np.array([np.linalg.qr(rng.normal(size=(3, 3)))[0] for _ in range(2)])
     rot *= np.linalg.det(rot)[:, None, None]  # proper rotations
     layout = dataclasses.replace(plant_free.layout, sensor_rotation=rot)
-    layer = ImpedanceLayer(plant_free.pin_model, layout, np.zeros((12, 18)), np.zeros(18), M, D, K, dt=1e-3,
-                           compiled=compiled)
+    layer = ImpedanceLayer(plant_free.pin_model, layout, np.zeros((12, 18)), np.zeros(18), M, D, K, dt=1e-3)
     layer.q[:] = plant_free.home_qpos[plant_free.pin_from_mj_q] + rng.normal(scale=0.2, size=layer.q.size)
     sensor = rng.normal(scale=5.0, size=(2, 6))
     layer.step(sensor, np.zeros(14))
@@ -251,29 +236,26 @@ def test_turned_sensor_matches_reference(plant_free, compiled):
                                rtol=0, atol=1e-12)
 
 
-def _unclipped_torques(plant, compiled):
+def _unclipped_torques(plant):
     """Holding torques at a perturbed home pose with limits so high that nothing clips (N·J,) [N·m]."""
     layout = dataclasses.replace(plant.layout, torque_limit=np.full_like(plant.layout.torque_limit, 1e9))
-    layer = ImpedanceLayer(plant.pin_model, layout, np.zeros((12, 18)), np.zeros(18), M, D, K, dt=1e-3,
-                           compiled=compiled)
+    layer = ImpedanceLayer(plant.pin_model, layout, np.zeros((12, 18)), np.zeros(18), M, D, K, dt=1e-3)
     layer.q[:] = plant.home_qpos[plant.pin_from_mj_q] + np.random.default_rng(8).normal(scale=0.2, size=layer.q.size)
     tau = np.zeros(14)
     assert layer.step(np.zeros((2, 6)), tau) == 0
     return layer.q.copy(), tau
 
 
-@pytest.mark.parametrize("compiled", PATHS)
-def test_one_torque_just_over_its_limit_is_clipped_alone(plant_free, compiled):
+def test_one_torque_just_over_its_limit_is_clipped_alone(plant_free):
     """Limits 1000× the torques except joint 3 of arm 1 at |τ|/1.05: exactly that entry is clipped, to ±its limit,
     the others are untouched (Σ (τ/τ_max)² ≈ 1.1: the fast 'nothing to clip' test must not skip it). With every
     |τ| at 0.9 of its limit (Σ (τ/τ_max)² = 14 · 0.81 > 1) nothing is clipped and nothing counted."""
-    q, tau0 = _unclipped_torques(plant_free, compiled)
+    q, tau0 = _unclipped_torques(plant_free)
     for scale, expected in ((1.05, 1), (0.9, 0)):
         lim = np.abs(tau0) / 0.9 if expected == 0 else 1e3 * np.abs(tau0)
         lim[2] = np.abs(tau0[2]) / scale if expected else lim[2]
         layout = dataclasses.replace(plant_free.layout, torque_limit=lim)
-        layer = ImpedanceLayer(plant_free.pin_model, layout, np.zeros((12, 18)), np.zeros(18), M, D, K, dt=1e-3,
-                               compiled=compiled)
+        layer = ImpedanceLayer(plant_free.pin_model, layout, np.zeros((12, 18)), np.zeros(18), M, D, K, dt=1e-3)
         layer.q[:] = q
         out = np.zeros(14)
         assert layer.step(np.zeros((2, 6)), out) == expected
@@ -293,12 +275,11 @@ def test_layer_does_not_write_into_the_layout(plant_free):
     np.testing.assert_array_equal(plant_free.layout.torque_limit, limits)
 
 
-@pytest.mark.parametrize("compiled", PATHS)
-def test_platform_acceleration_is_estimated_and_fed_to_the_dynamics(plant_free, compiled):
+def test_platform_acceleration_is_estimated_and_fed_to_the_dynamics(plant_free):
     """Two steps at the same q whose platform velocities differ by Δv: the second step's torques are the
     reference's with the platform acceleration q̈_p = Δv / Δt (and not those with q̈_p = 0, by far)."""
     rng = np.random.default_rng(9)
-    layer = _layer(plant_free, compiled=compiled)
+    layer = _layer(plant_free)
     layer.impedance_data.lim[:] = 1e9
     layer.impedance_data.inv_lim[:] = 1e-9
     layer.q[:] = plant_free.home_qpos[plant_free.pin_from_mj_q] + rng.normal(scale=0.2, size=layer.q.size)
