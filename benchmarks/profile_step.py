@@ -99,12 +99,15 @@ def main(argv: list[str] | None = None) -> int:
     stage_rows = []
     for name, stage in (("sense", run.sense), ("ramp", run.ramp), ("control", run.control),
                         ("impedance", run.impedance), ("platform", run.platform), ("actuate", run.actuate)):
-        fn = None if stage is None else stage.bind()
+        takes_step = name in ("sense", "platform")  # the stages with a part the fast path may fuse
+        fn = None if stage is None else stage.bind(run.step) if takes_step else stage.bind()
         stage_rows.append((name, 0.0 if fn is None else per_call(lambda fn=fn: fn(k), reps), 1.0))
-    record_row, after_row, make_room = run.record.bind()
+    history, record_row, after_row, make_room = run.record.bind(run.step)
+    if history is not None:
+        stage_rows.append(("record: the per-step history", per_call(lambda: history(k), reps), 1.0))
     monitor = run.monitor.bind()
-    stage_rows.append(("monitor + the history's room (every 10)", per_call(lambda: (make_room(), monitor(k)), reps),
-                       0.1))
+    stage_rows.append(("monitor + the history's room (every 10)", per_call(lambda: (make_room(k), monitor(k)),
+                                                                           reps), 0.1))
 
     def row_and_poses() -> None:
         record_row(k)

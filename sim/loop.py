@@ -5,7 +5,8 @@ scenario it is given (its team: arms, mounts, grips, object), never from a name 
 initial condition. Each 1 ms step (``mj_step``, implicitfast) is the named stages of :mod:`sim.stages`, in the order
 the data flows: sense → control → impedance → platform → actuate → record (and monitor) → physics. ξ_d starts at ξ
 (Assumption 2) and is integrated by the controller with explicit Euler at the physics step, ξ_d ← ξ_d + Δt ξ̇_d
-(applied by the next step's first compiled call where no step hook reads ξ_d between: the same numbers).
+(on the fast path, :class:`sim.fused_step.FusedStep`, by the next step's first compiled call where no step hook
+reads ξ_d between: the same numbers).
 The wrist sensors are MuJoCo's, one step old (computed inside the previous ``mj_step``); the ground truth of the
 force along the bar is the ``bar_axial`` spring-damper force of the same instant (−qfrc_passive).
 
@@ -47,6 +48,7 @@ from coopsim.scenario import RunSettings, Scenario, load_scenario
 from models.layout import SceneLayout
 from sim.design_check import check_design, initial_offset
 from sim.frame_map import fit_frame_map
+from sim.fused_step import STAGE_BY_STAGE, FusedStep
 from sim.impedance import ImpedanceLayer, SingularArmError, contiguous_slice
 from sim.pieces import ControlKnowledge, RunContext, StopReasons, build_pieces, collect_record_sources
 from sim.plant import Plant, build_plant
@@ -191,7 +193,7 @@ class RunState:
 
 def run_simulation(design: Any, scenario: Scenario, *, controller: Any = None, gain: str | None = None, ic: int = 0,
                    hooks: tuple = (), progress: Callable[[float], None] | None = None, plant: Plant | None = None,
-                   stream: str | Path | None = None, **settings: Any) -> SimResult:
+                   stream: str | Path | None = None, fused_step: bool = True, **settings: Any) -> SimResult:
     """Run a team controller in ``scenario``'s scene from ``design.x0[ic]``.
 
     The controller: ``gain`` — a gain of the design by name (``relaxed``, ``lqr``, ``decentralised``: u = −K (x −
@@ -211,8 +213,10 @@ def run_simulation(design: Any, scenario: Scenario, *, controller: Any = None, g
     the run goes (:mod:`sim.record_stream`: memory stays bounded whatever the duration, and a killed run leaves its
     rows up to the last second on disk); the SimResult is read back from it, bit-identical to an in-memory run's;
     the folder stays until the caller removes it (:func:`sim.run_files.write_run_in_place` does, once the run's
-    files are written). Bad input raises :class:`ConfigError`; failures in the run are reported through
-    ``stop_reason`` with the data so far.
+    files are written). ``fused_step``: the step's fast path where it applies (:class:`sim.fused_step.FusedStep`:
+    the same record, bit for bit); False runs every stage as its own call, in the documented order (the reference).
+    Bad input raises :class:`ConfigError`; failures in the run are reported through ``stop_reason`` with the data
+    so far.
     """
     if not isinstance(scenario, Scenario):
         raise ConfigError(f"run_simulation: expected a coopsim.scenario.Scenario (load_scenario(name) gives one); "
@@ -230,7 +234,8 @@ def run_simulation(design: Any, scenario: Scenario, *, controller: Any = None, g
     elif plant.n_robots != scenario.n_robots:
         raise ConfigError(f"plant: {plant.n_robots} robots, but scenario {scenario.name!r} has {scenario.n_robots}")
     check_design(design, plant.n_robots, int(ic))
-    return _Run(design, scenario, run, choice, int(ic), plant, tuple(hooks), stream).execute(progress)
+    return _Run(design, scenario, run, choice, int(ic), plant, tuple(hooks), stream, bool(fused_step)
+                ).execute(progress)
 
 
 def choose_controller(scenario: Scenario, controller: Any = None, gain: str | None = None) -> str | ControllerSpec \
@@ -262,7 +267,7 @@ class _Run:
     """One run: :meth:`__init__` builds the run's model, data, controller and stages; :meth:`execute` is the loop."""
 
     def __init__(self, design: Any, scenario: Scenario, settings: RunSettings, choice: Any, ic: int, plant: Plant,
-                 hooks: tuple, stream: str | Path | None = None) -> None:
+                 hooks: tuple, stream: str | Path | None = None, fused_step: bool = True) -> None:
         self.scenario, self.settings, self.ic, self.plant = scenario, settings, ic, plant
         self.model = m = copy.copy(plant.model)  # this run's options (and imperfections), not the shared plant's
         imp = scenario.imperfections
@@ -317,7 +322,7 @@ class _Run:
             input="gain" if self.in_map else "external")
         self.follower = PlatformFollower(home, gain=settings.platform_gain)
         self.n_steps = int(round(settings.duration / self.dt))
-        self._build_stages(hooks, stream)
+        self._build_stages(hooks, stream, fused_step)
 
     @staticmethod
     def _build_controller(design: Any, choice: Any, fmap) -> TeamController:
@@ -330,7 +335,7 @@ class _Run:
             return choice.build(gains)
         return choice
 
-    def _build_stages(self, hooks: tuple, stream: str | Path | None) -> None:
+    def _build_stages(self, hooks: tuple, stream: str | Path | None, fused_step: bool) -> None:
         """The step's stages (:mod:`sim.stages`) with their pieces, and the record's sources."""
         m, d, plant, layer, pieces = self.model, self.data, self.plant, self.layer, self.pieces
         state = RunState(m, d, layer, plant, self.dt, self.edges, self.rng)
@@ -343,6 +348,9 @@ class _Run:
         self.actuate = Actuate(d, plant, pieces, before, self.n_steps)
         self.impedance = Impedance(layer, self.sense.measured, self.actuate.computed)
         self.platform = Platform(d, plant, layer, self.follower, pieces)
+        # the step's fast path, chosen here once (the stages' own calls otherwise; the same bits either way)
+        self.step = FusedStep.choose(state=self.sense.fusable, platform=self.platform.fusable, after_hooks=after) \
+            if fused_step else STAGE_BY_STAGE
         self.monitor = Monitor(d, plant, layer, self.settings, pieces)
         has_object = plant.scene.ids.object_body_id is not None
         no_true = np.full((plant.n_robots, 3), np.nan)
@@ -369,7 +377,7 @@ class _Run:
         sizes = {"N": plant.n_robots, "Q": m.nq, "J": plant.layout.max_joints}
         writer = None if stream is None else StreamWriter(stream, self._describe_stream(sizes, body_ids))
         self.record = Record(d, plant, layer, len(self.edges), sources, sizes, body_ids, reads=reads, stream=writer)
-        self.record_row, after_row, self.make_room = self.record.bind()
+        self.history, self.record_row, after_row, self.make_room = self.record.bind(self.step)
         self.physics = Physics(m, d, plant, layer, self.actuate, self.platform, after, after_row)
 
     def _describe_stream(self, sizes: dict, body_ids: np.ndarray) -> dict:
@@ -395,11 +403,14 @@ class _Run:
         far, a controller's failure as ``controller_error``, a singular Jacobian as ``singular`` (an arm's near
         a singularity as ``singular_arm``, naming the arm, σ_min(J) and the threshold)."""
         settings, n_steps, rows = self.settings, self.n_steps, self.record.rows
+        step = self.step
         control = None if self.control is None else self.control.bind()
-        before_record = tuple(f for f in (self.sense.bind(), self.ramp.bind(), control, self.impedance.bind(),
-                                          self.platform.bind(), self.actuate.bind()) if f is not None)
+        # the stages up to the row, in the documented order (a part the fast path fused binds to None)
+        before_record = tuple(f for f in (self.sense.bind(step), self.ramp.bind(), control, self.impedance.bind(),
+                                          self.platform.bind(step), self.actuate.bind(), self.history)
+                              if f is not None)
         record_row, make_room, monitor, physics = self.record_row, self.make_room, self.monitor.bind(), \
-            self.physics.bind()
+            self.physics.bind(step)
         every, recording = settings.record_every, settings.record
         progress_every = max(every, (n_steps // 100) // every * every)
         warnings = self.data.warning.number

@@ -17,10 +17,12 @@
 Each stage is a small object with one job, configured when the run is built; :meth:`bind` returns its hot
 function with its buffers bound as locals (a closure: what a loop body of locals cost, without the loop body), or
 None when the stage has nothing to do — an imperfection that is off costs nothing, and the ideal run takes exactly
-the path it took when the loop was one function. Where nothing stands between them, a stage's work is bound into
-the impedance step's compiled tail instead (:func:`sim.kernels.finish_step`: the per-step history, the platform law
-without platform pieces, the Euler step of ξ_d without step hooks): the same operations on the same arrays, fewer
-calls from Python (tests/test_loop.py checks both paths give the same bits). The imperfection pieces
+the path it took when the loop was one function. The loop runs the stages in the order above. The step's fast path
+is one named choice, :class:`sim.fused_step.FusedStep`, made once per run: the stages whose part it fuses (Sense's
+state gather, Record's per-step history, Platform's law, Physics' Euler step of ξ_d) bind that part into the
+impedance step's compiled calls in their ``bind(step)`` and return None for it; with
+:data:`~sim.fused_step.STAGE_BY_STAGE` every stage is its own call (``run_simulation(..., fused_step=False)``; the
+same bits: tests/test_loop.py, every built-in). The imperfection pieces
 (:class:`sim.pieces.Piece`) act at a stage through the hooks they declare (``piece.hooks``), never probed; several
 at one stage are chained in the registry's order (:data:`sim.pieces.PIECES`).
 """
@@ -36,6 +38,7 @@ import numpy as np
 from controller.team import check_input, make_observation_factory
 from coopsim.errors import ConfigError
 from sim import kernels
+from sim.fused_step import FusedStep
 from sim.impedance import ImpedanceLayer, contiguous_slice
 from sim.observation import accept_input, fill_observation
 from sim.pieces import Piece, PieceDeclarationError
@@ -85,8 +88,12 @@ class Sense:
         self.calls = [p.sense for p in pieces if "sense" in p.hooks]
         self.measured = np.zeros((n, 6)) if self.calls else self.raw
         self.state_calls = [p.sense_state for p in pieces if "sense_state" in p.hooks]  # q, v → the believed
+        self.fusable = bool(self.sens_slice) and not self.calls and not self.state_calls
+        """Nothing stands between MuJoCo's q, v and Pinocchio's: the impedance kernel may gather them itself."""
 
-    def bind(self) -> StepFunction | None:
+    def bind(self, step: FusedStep) -> StepFunction | None:
+        """The stage's call; None when ``step`` fuses the state gather (the impedance kernel gathers q, v:
+        :meth:`~sim.impedance.ImpedanceLayer.bind_state`)."""
         qpos, qvel, sensordata = self.data.qpos, self.data.qvel, self.data.sensordata
         q_pin, v_pin = self.layer.q, self.layer.v
         q_map, v_map = self.plant.pin_from_mj_q, self.plant.pin_from_mj_v
@@ -94,7 +101,10 @@ class Sense:
         gather = not self.sens_slice
         pieces = _chain(self.calls, self.raw, self.measured)
         state_calls = tuple(self.state_calls)
-        if not gather and pieces is None and not state_calls:  # the ideal path: the kernel gathers q, v itself
+        if step.state:
+            if not self.fusable:
+                raise ConfigError("FusedStep.state: a sense piece or gathered sensors stand between MuJoCo's state "
+                                  "and the kernel; this step cannot be fused")
             self.layer.bind_state(qpos, qvel, q_map, v_map)
             return None
 
@@ -230,17 +240,22 @@ class Platform:
         self.computed = np.zeros(3) if self.calls else self.applied
         self.believed = any("sense_state" in p.hooks for p in pieces)
         """The law reads the pose the controller believes (the layer's q) instead of MuJoCo's."""
+        self.fusable = bool(contiguous_slice(plant.platform_qpos)) and not self.calls and not self.believed
+        """No platform piece, MuJoCo's pose a view of qpos: the impedance step's compiled tail may run the law."""
 
-    def bind(self) -> StepFunction | None:
-        """The stage's call; None where the impedance step's compiled tail runs the law itself (no platform piece,
-        the pose a view of MuJoCo's qpos: :meth:`~sim.impedance.ImpedanceLayer.bind_platform`), the same
-        operations on the same arrays one call earlier in the step (nothing between reads or writes them)."""
+    def bind(self, step: FusedStep) -> StepFunction | None:
+        """The stage's call; None when ``step`` fuses the platform law (the impedance step's compiled tail runs it:
+        :meth:`~sim.impedance.ImpedanceLayer.bind_platform`, the same operations on the same arrays one call
+        earlier in the step: nothing between reads or writes them)."""
         qpos, p_qpos = self.data.qpos, self.plant.platform_qpos
         if self.believed:
             qpos, p_qpos = self.layer.q, np.asarray(self.plant.layout.platform_v_index)
         pq_slice = contiguous_slice(p_qpos)
         pose = qpos[pq_slice] if pq_slice else np.zeros(3)  # a view of the platform's (x, y, yaw), or gathered
-        if pq_slice and not self.calls and not self.believed:
+        if step.platform:
+            if not self.fusable:
+                raise ConfigError("FusedStep.platform: a platform piece or a believed pose stands between the law "
+                                  "and the kernel; this step cannot be fused")
             self.layer.bind_platform(pose, self.follower.law, self.computed)
             return None
         law = self.follower.bind(pose, self.layer.platform_features, self.computed)  # the compiled law
@@ -361,6 +376,7 @@ class Record:
         self.body_ids = body_ids
         self.reads = tuple(reads)
         self.stream = stream
+        self._fused, self._count = True, [0, 0]
 
     def flush(self) -> None:
         """Write what is new (the steps, the rows, their poses) to the stream, if there is one."""
@@ -395,25 +411,42 @@ class Record:
     @property
     def written(self) -> int:
         """Per-step entries written so far."""
-        return self.layer.history_written
+        return self.layer.history_written if self._fused else self._count[1]
 
-    def bind(self) -> tuple[StepFunction, StepFunction, Callable[[], None]]:
-        """(a row at step k, after physics step k: the poses of a row just written, before the checks every
-        :data:`CHECK_EVERY` steps at step k: room in the history for the next :data:`CHECK_EVERY` steps, and with
-        a stream every :data:`~sim.record_stream.FLUSH_STEPS` steps the flush)."""
+    def bind(self, step: FusedStep) -> tuple[StepFunction | None, StepFunction, StepFunction, StepFunction]:
+        """(the per-step history at step k — None when ``step`` fuses it into the impedance step's compiled tail,
+        :meth:`~sim.impedance.ImpedanceLayer.bind_history` —, a row at step k, after physics step k: the poses of a
+        row just written, before the checks every :data:`CHECK_EVERY` steps at step k: room in the history for the
+        next :data:`CHECK_EVERY` steps, and with a stream every :data:`~sim.record_stream.FLUSH_STEPS` steps the
+        flush)."""
         hist, hist_true, rows, layer = self.hist, self.hist_true, self.rows, self.layer
         qfrc_passive, axial_dof = self.data.qfrc_passive, self.plant.axial_dof
         xpos, xquat = self.data.xpos, self.data.xquat
         reads = self.reads
         pending = False
+        self._fused = fused = step.history
+        count = self._count  # (the next row of the current chunk, rows written in all): the stage's own history
+        chunk: list[np.ndarray] = [np.zeros(0), np.zeros(0)]
+        edge_out = layer.edge_out
 
         def new_chunk() -> None:
-            layer.bind_history(hist.new_chunk(), hist_true.new_chunk(), qfrc_passive, axial_dof)
+            if fused:
+                layer.bind_history(hist.new_chunk(), hist_true.new_chunk(), qfrc_passive, axial_dof)
+            else:
+                chunk[:] = hist.new_chunk(), hist_true.new_chunk()
+                count[0] = 0
+
+        def history(k: int) -> None:  # what finish_step writes when fused: this step's edge values, the spring
+            i = count[0]
+            chunk[0][i] = edge_out
+            if axial_dof >= 0:
+                chunk[1][i] = qfrc_passive[axial_dof]
+            count[0], count[1] = i + 1, count[1] + 1
 
         flush, streaming = self.flush, self.stream is not None
 
         def make_room(k: int) -> None:  # rows k+1 … k+CHECK_EVERY are written before the next call
-            used = layer.history_rows
+            used = layer.history_rows if fused else count[0]
             if used + CHECK_EVERY >= HISTORY_CHUNK:  # go on in a new chunk, this one kept to its rows written
                 hist.trim_last(used)
                 hist_true.trim_last(used)
@@ -435,7 +468,7 @@ class Record:
                 pending = False
 
         new_chunk()
-        return row, after_physics, make_room
+        return None if fused else history, row, after_physics, make_room
 
 
 class Physics:
@@ -449,10 +482,10 @@ class Physics:
         self.model, self.data, self.plant, self.layer = model, data, plant, layer
         self.actuate, self.platform, self.after_hooks, self.after_row = actuate, platform, after_hooks, after_row
 
-    def bind(self) -> StepFunction:
-        """The stage's call. Without step hooks the controller's Euler step is deferred to the next step's first
-        compiled call (:meth:`~sim.impedance.ImpedanceLayer.defer_advance`; a hook reads ξ_d after it, so with
-        hooks it is done here); with the torques and the command views of MuJoCo's ctrl as well, the call is
+    def bind(self, step: FusedStep) -> StepFunction:
+        """The stage's call. When ``step`` fuses the advance, the controller's Euler step is deferred to the next
+        step's first compiled call (:meth:`~sim.impedance.ImpedanceLayer.defer_advance`; only without step hooks,
+        which read ξ_d after it); with the torques and the command views of MuJoCo's ctrl as well, the call is then
         ``mj_step`` and the row's poses only."""
         m, d, ctrl = self.model, self.data, self.data.ctrl
         mj_step, advance, after_row = mujoco.mj_step, self.layer.advance, self.after_row
@@ -460,7 +493,11 @@ class Physics:
         plat_idx = None if self.platform.ctrl_slice else self.plant.platform_actuators
         tau, cmd = self.actuate.applied, self.platform.applied
         after = tuple(self.after_hooks)
-        if not after:
+        deferred = step.advance
+        if deferred:
+            if after:
+                raise ConfigError("FusedStep.advance: step hooks read ξ_d after the physics step; its Euler step "
+                                  "cannot be deferred")
             self.layer.defer_advance()
             if arm_idx is None and plat_idx is None:
                 def physics_only(k: int) -> None:
@@ -474,9 +511,9 @@ class Physics:
             if plat_idx is not None:
                 ctrl[plat_idx] = cmd
             mj_step(m, d)
-            if after:  # the hooks read ξ_d: its Euler step now, not deferred
+            if not deferred:  # its Euler step now (the hooks read ξ_d)
                 advance()
-                for call in after:
-                    call(k)
+            for call in after:
+                call(k)
             after_row(k)
         return physics

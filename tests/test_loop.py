@@ -11,6 +11,7 @@ import types
 import mujoco
 import numpy as np
 import pytest
+from threadpoolctl import threadpool_limits
 
 from controller.config import preset
 from controller.linear import simulate_linear
@@ -426,6 +427,31 @@ def test_the_fused_step_equals_the_stage_by_stage_one(design, monkeypatch):
         real_init(self, *args, **kwargs)
         self.calls = [lambda src, dst: dst.__setitem__(slice(None), src)]
         self.computed = np.zeros(3)
+        self.fusable = False  # a platform piece acts: the law is the stage's own call
 
     monkeypatch.setattr(stages.Platform, "__init__", with_a_pass_through_piece)
     _assert_same_records(fast, run_simulation(design, BAR, **cfg))
+
+
+@pytest.mark.parametrize("name", ["paper_bar", "paper_free", "panda_bar", "three_arm_plate", "four_arm_plate",
+                                  "ur5_bar", "mixed_bar", "four_arm_box", "ur5_panda_bar"])
+def test_every_built_in_runs_the_same_bits_stage_by_stage(name):
+    """The fast path (sim.fused_step.FusedStep: the state gather, the per-step history, the platform law and the
+    deferred Euler step of ξ_d inside the impedance step's compiled calls) against every stage as its own call in
+    the documented order: the same record and summary, bit for bit, for every built-in team (the LQR gain of its
+    design from the cache; 0.3 s)."""
+    from experiments.design import find_cached_design_dir, obtain_design
+    from sim.fused_step import FusedStep
+
+    scenario = load_scenario(name)
+    config = scenario.design_config("fast")
+    with threadpool_limits(1, user_api="blas"):
+        design, _ = obtain_design(config, find_cached_design_dir(config))
+    cfg = {"gain": "lqr", "ic": 1, "duration": 0.3, "stop_when_settled": False}
+    fast = run_simulation(design, scenario, **cfg)
+    stages = run_simulation(design, scenario, **cfg, fused_step=False)
+    _assert_same_records(fast, stages)
+    drop = ("wall_time", "real_time_factor", "controller_us_per_step")
+    assert {k: v for k, v in fast.summary.items() if k not in drop} == \
+        {k: v for k, v in stages.summary.items() if k not in drop}
+    assert FusedStep().parts == () and "history" in FusedStep.choose(state=True, platform=True, after_hooks=()).parts

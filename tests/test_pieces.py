@@ -95,11 +95,13 @@ def test_the_registry_holds_pieces_whose_reasons_are_in_the_loops_table():
 
 
 def test_every_hook_is_documented():
-    """docs/imperfections.md lists every hook a piece may declare (with its stage and signature), README names it."""
+    """docs/imperfections.md lists every hook a piece may declare (with its stage and signature); README's
+    "Extending it" points there."""
     docs, readme = (ROOT / "docs" / "imperfections.md").read_text(), (ROOT / "README.md").read_text()
     for hook in HOOKS:
         assert re.search(rf"^\| `{hook}\(", docs, re.M), hook
-        assert f"`{hook}`" in readme, hook
+    extending = readme[readme.index("## Extending it"):]
+    assert "`hooks`" in extending and "(docs/imperfections.md)" in extending
 
 
 # --- a toy piece the loop knows only through the registry ----------------------------------------------------------
