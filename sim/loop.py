@@ -56,7 +56,7 @@ from sim.platform import PlatformFollower, PlatformHome, compute_heading_weights
 from sim.record import BodyPoses, describe_body_shapes
 from sim.record_stream import StreamWriter, read_stream
 from sim.scene import load_scene
-from sim.schema import SAMPLED_FIELDS, RunRecord, assemble_record, field_shape
+from sim.schema import SAMPLED_FIELDS, RecordSources, RunRecord, assemble_record, field_shape
 from sim.stages import (
     CHECK_EVERY,
     HISTORY_CHUNK,
@@ -356,22 +356,23 @@ class _Run:
         no_true = np.full((plant.n_robots, 3), np.nan)
         true_forces = np.zeros((plant.n_robots, 3)) if has_object else no_true
         zb = layer.zb
-        sources = {
-            "xi": layer.xi, "xi_d": layer.xi_d, "xi_dot": layer.xi_dot, "u": layer.u, "q": d.qpos,
-            "tau": self.actuate.applied if _one_joint_count(plant) else _pad_per_arm(
+        sources = RecordSources(
+            xi=layer.xi, xi_d=layer.xi_d, xi_dot=layer.xi_dot, u=layer.u, q=d.qpos,
+            tau=self.actuate.applied if _one_joint_count(plant) else _pad_per_arm(
                 self.actuate.applied, plant.layout.padded_columns, (plant.n_robots, plant.layout.max_joints)),
-            "f_wrist": layer.z[zb.wrench].reshape(plant.n_robots, 6)[:, :3],
-            "acc_command": layer.z[zb.acc].reshape(plant.n_robots, 3),
-            "f_object_true": true_forces,
-            "sensor_true": self.sense.raw, "sensor_measured": self.sense.measured,
-            "disturbance": np.zeros(6), "platform_command": self.platform.applied,
-            "platform_velocity": d.qvel[vel] if (vel := contiguous_slice(plant.platform_qvel)) else
+            f_wrist=layer.z[zb.wrench].reshape(plant.n_robots, 6)[:, :3],
+            acc_command=layer.z[zb.acc].reshape(plant.n_robots, 3),
+            f_object_true=true_forces,
+            sensor_true=self.sense.raw, sensor_measured=self.sense.measured,
+            disturbance=np.zeros(6), platform_command=self.platform.applied,
+            platform_velocity=d.qvel[vel] if (vel := contiguous_slice(plant.platform_qvel)) else
             (lambda: d.qvel[plant.platform_qvel]),
-            "platform_believed": layer.q[pv] if (pv := contiguous_slice(plant.layout.platform_v_index)) else
+            platform_believed=layer.q[pv] if (pv := contiguous_slice(plant.layout.platform_v_index)) else
             (lambda: layer.q[plant.layout.platform_v_index]),
-            "grip_slip": np.zeros(plant.n_robots) if has_object else np.full(plant.n_robots, np.nan),
-            **collect_record_sources(pieces),  # what the pieces declare they fill replaces the defaults above
-        }
+            grip_slip=np.zeros(plant.n_robots) if has_object else np.full(plant.n_robots, np.nan),
+        )
+        # what the pieces declare they fill replaces the defaults above
+        sources = dataclasses.replace(sources, **collect_record_sources(pieces))
         body_ids = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in plant.drawn_bodies])
         reads = (plant.scene.bind_grip_forces_true(d, m, true_forces),) if has_object else ()  # before each row
         sizes = {"N": plant.n_robots, "Q": m.nq, "J": plant.layout.max_joints}

@@ -19,7 +19,7 @@ import numpy as np
 
 from coopsim.errors import ConfigError
 from sim.kernels import entry_point
-from sim.schema import SAMPLED_FIELDS, field_shape
+from sim.schema import SAMPLED_FIELDS, RecordSources, field_shape
 
 
 class GrowingArray:
@@ -172,20 +172,19 @@ class RowBuffer:
     """The rows of a run (every ``record_every`` steps), in one growing buffer: each row is the step number and
     then every sampled field of :data:`sim.schema.SAMPLED_FIELDS`, concatenated.
 
-    ``sources``: field name → its live array (read at each row) or a callable returning the array (for what is
-    computed or gathered at a row); ``sizes``: the record's dimensions N, Q, J (:func:`sim.schema.field_shape`);
+    ``sources``: a :class:`sim.schema.RecordSources`, each sampled field's live array (read at each row) or a
+    callable returning the array (for what is computed or gathered at a row); ``sizes``: the record's dimensions N, Q, J (:func:`sim.schema.field_shape`);
     ``nbody``: MuJoCo's body count (the poses). A row is one compiled gather (:func:`gather_row`) from the live
     arrays' memory (each array source is a view of a flat float64 array: the table holds, per entry of the row,
     which array and which index); a callable's result is first copied into a buffer of its own, which the gather
     reads like any other source. The numbers are copies, so a row holds its sources' values bit for bit.
     """
 
-    def __init__(self, sources: Mapping[str, np.ndarray | Callable[[], np.ndarray]], sizes: Mapping[str, int],
-                 nbody: int) -> None:
+    def __init__(self, sources: RecordSources, sizes: Mapping[str, int], nbody: int) -> None:
         warm_up()
-        missing = [f.name for f in SAMPLED_FIELDS if f.name not in sources]
-        if missing:
-            raise ConfigError(f"RowBuffer: no source for the sampled field(s) {missing}; received {sorted(sources)}")
+        if not isinstance(sources, RecordSources):
+            raise ConfigError(f"RowBuffer: sources must be a sim.schema.RecordSources (one per sampled field); "
+                              f"received {type(sources).__name__}")
         self.slices, start = {"k": slice(0, 1)}, 1
         self.shapes = {}
         self._k = np.zeros(1)
@@ -214,7 +213,7 @@ class RowBuffer:
             shape = field_shape(f, {**sizes, "T": 0})[1:]
             size = int(np.prod(shape))
             self.slices[f.name], self.shapes[f.name] = slice(start, start + size), shape
-            src = sources[f.name]
+            src = getattr(sources, f.name)
             if not isinstance(src, np.ndarray) or not add(src, start):  # computed at each row, or not a view
                 buffer = np.zeros(size)
                 if isinstance(src, np.ndarray):

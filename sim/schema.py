@@ -4,8 +4,9 @@
 A field is either *sampled* — at every row the loop copies a live source of the same name (an array view, or a
 callable for what must be computed or gathered) — or *derived* after the loop from the sampled rows and the
 per-step series (:class:`RecordInputs`). Adding a recorded signal is one :class:`RecordField` entry here (plus, for
-a sampled one, its source in the ``sources`` of :meth:`sim.loop._Run._build_stages`, or, for a field an imperfection
-piece fills, the piece's declaration: ``record_sources`` of :class:`sim.pieces.Piece`).
+a sampled one, its source: a keyword of the loop's :class:`RecordSources` in :meth:`sim.loop._Run._build_stages` —
+made from this list, so a sampled field without one is refused by name —, or, for a field an imperfection piece
+fills, the piece's declaration: ``record_sources`` of :class:`sim.pieces.Piece`).
 
 Dimensions: T rows, N robots, E formation edges, Q = MuJoCo's nq, J arm joints per robot (the most of any arm in
 a team of different joint counts: a shorter arm's row ends in NaN); "3"/"6" literal sizes.
@@ -144,6 +145,18 @@ RECORD_FIELDS: tuple[RecordField, ...] = (
 FIELDS_BY_NAME: Mapping[str, RecordField] = {f.name: f for f in RECORD_FIELDS}
 SAMPLED_FIELDS = tuple(f for f in RECORD_FIELDS if f.sampled)
 """The fields the loop copies at every row, in the row buffer's order."""
+
+
+RecordSources = dataclasses.make_dataclass(
+    "RecordSources",
+    [(f.name, "np.ndarray | Callable[[], np.ndarray]") for f in SAMPLED_FIELDS],
+    frozen=True, kw_only=True,
+    namespace={"__doc__": "What the loop's row buffer reads at every row: one live source per sampled field of "
+                          ":data:`RECORD_FIELDS` (made from that list, so a field without a source is a TypeError "
+                          "naming it): an array view of the value, or a callable returning it for what must be "
+                          "computed or gathered at the row.",
+               "__module__": __name__},
+)
 
 
 def field_shape(f: RecordField, sizes: Mapping[str, int]) -> tuple[int, ...]:

@@ -46,6 +46,7 @@ from sim.plant import Plant
 from sim.platform import PlatformFollower
 from sim.record_stream import FLUSH_STEPS, StreamWriter, read_stream
 from sim.recorder import GrowingArray, RowBuffer
+from sim.schema import RecordSources
 
 CHECK_EVERY = 10
 """The checks and the settling test run every this many steps (10 ms), whatever ``record_every`` is."""
@@ -357,11 +358,12 @@ class Record:
     the internal force along each edge at the full rate, eqs. 6 and 8, evaluated after the loop) and the bar's
     axial spring force (the truth), written by the impedance step's compiled tail into chunks given here
     (:meth:`~sim.impedance.ImpedanceLayer.bind_history`); rows of :data:`sim.schema.SAMPLED_FIELDS` from
-    ``sources`` (name → live array or callable) in a :class:`~sim.recorder.RowBuffer`, with the body poses of each
+    ``sources`` (a :class:`~sim.schema.RecordSources`: a live array or callable per field) in a
+    :class:`~sim.recorder.RowBuffer`, with the body poses of each
     row's state."""
 
     def __init__(self, data: mujoco.MjData, plant: Plant, layer: ImpedanceLayer, n_edges: int,
-                 sources: dict, sizes: dict, body_ids: np.ndarray, reads: Sequence[Callable[[], None]] = (),
+                 sources: RecordSources, sizes: dict, body_ids: np.ndarray, reads: Sequence[Callable[[], None]] = (),
                  stream: StreamWriter | None = None) -> None:
         """``reads``: calls that fill source arrays a row reads (e.g. the true grip forces), made before each row;
         ``stream``: where the record goes as the run goes (every :data:`~sim.record_stream.FLUSH_STEPS` steps and

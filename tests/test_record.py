@@ -217,7 +217,7 @@ def test_row_buffer_gathers_every_kind_of_source_as_a_copy_of_its_values():
     view, a read-only array, an array that is not float64, a callable and a scalar-backed array; later changes of
     the sources reach later rows only (a row is a copy)."""
     from sim.recorder import RowBuffer
-    from sim.schema import SAMPLED_FIELDS, field_shape
+    from sim.schema import SAMPLED_FIELDS, RecordSources, field_shape
 
     rng = np.random.default_rng(3)
     sizes = {"N": 2, "Q": 5, "J": 3, "T": 0}
@@ -241,7 +241,7 @@ def test_row_buffer_gathers_every_kind_of_source_as_a_copy_of_its_values():
         else:
             sources[f.name] = np.arange(size, dtype=np.float32).reshape(shape)
         start += 2 * size
-    rows = RowBuffer(sources, sizes, nbody=3)
+    rows = RowBuffer(RecordSources(**sources), sizes, nbody=3)
 
     def expected(k):
         parts = [np.array([float(k)])]
@@ -259,3 +259,17 @@ def test_row_buffer_gathers_every_kind_of_source_as_a_copy_of_its_values():
     assert got.shape == (3, want[0].size)
     assert np.array_equal(got, np.array(want))
     assert rows.arrays()["k"].tolist() == [0, 10, 20]
+
+
+def test_record_sources_are_typed_by_the_schema():
+    """One source per sampled field, by name: a missing or unknown one is refused when the sources are made."""
+    from sim.schema import SAMPLED_FIELDS, RecordSources
+
+    full = {f.name: np.zeros(1) for f in SAMPLED_FIELDS}
+    assert RecordSources(**full).xi is full["xi"]
+    missing = dict(full)
+    del missing["grip_slip"]
+    with pytest.raises(TypeError, match="grip_slip"):
+        RecordSources(**missing)
+    with pytest.raises(TypeError, match="xi_typo"):
+        RecordSources(**full, xi_typo=np.zeros(1))
