@@ -28,7 +28,8 @@ from controller.rigidity import validate_edges
 from coopsim.checks import check_n_robots, check_number, check_shape, check_spd
 from coopsim.errors import ConfigError, ShapeError
 
-#: standard gravity in the world frame [m/s²] (the simulator's)
+#: standard gravity in the world frame [m/s²]: the default of an engine-free team (controller.linear_team); a run in MuJoCo
+#: passes its scene's (sim.plant.Plant.gravity, from the MJCF)
 GRAVITY = (0.0, 0.0, -9.81)
 
 

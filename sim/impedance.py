@@ -59,9 +59,6 @@ from sim.control_map import (
 from sim.platform import find_vector_problem
 from sim.scene import slice_by_counts
 
-GRAVITY = np.array([0.0, 0.0, -9.81])  # [m/s²], MuJoCo's and Pinocchio's default
-
-
 
 @dataclass(frozen=True)
 class ArmLayout:
@@ -223,6 +220,7 @@ class ImpedanceModel:
     arm_hi: np.ndarray
     torque_limit: np.ndarray  # (ΣJ_k,) [N·m]
     carried_mass: np.ndarray  # (N,) [kg]
+    gravity: np.ndarray  # (3,) [m/s²] Pinocchio's model's (the plant sets it from the scene's MJCF)
     goal: np.ndarray  # (N, 3) [m] ξ of x_e (NaN without one)
     dt: float
     platform_acceleration: bool
@@ -238,6 +236,7 @@ class ImpedanceModel:
         ``input="gain"``; with ``input="external"`` no gain (``x_e``, if given, is only the goal of
         :attr:`ImpedanceLayer.goal_error`). Other arguments: see :class:`ImpedanceLayer`."""
         gains = gains or ImpedanceGains()
+        gravity = np.array(pin_model.gravity.linear, float)  # [m/s²]: the model's, never a constant of ours
         n, nj, nv = layout.n_robots, layout.n_joints, pin_model.nv
         if input not in INPUTS:
             raise ConfigError(f"impedance input must be one of {INPUTS}; received {input!r}")
@@ -271,7 +270,7 @@ class ImpedanceModel:
             home_rotation=np.asarray(layout.home_rotation, float), arm_q=np.asarray(layout.q_index, int).ravel(),
             arm_v=arm_v, joint_damping=np.asarray(pin_model.damping)[arm_v].copy(),
             yaw_v=int(layout.platform_v_index[2]), tool_mass=np.asarray(layout.tool_mass, float),
-            grip_mass=np.asarray(layout.grip_mass, float), payload_mass=float(payload_mass), gravity=GRAVITY,
+            grip_mass=np.asarray(layout.grip_mass, float), payload_mass=float(payload_mass), gravity=gravity,
             dt=float(dt), edges=edges,
             heading_weights=None if heading_weights is None else np.asarray(heading_weights, float))
         G0, Gu = build_feature_map(params, n, nj, pin_model.nq, nv)
@@ -291,7 +290,7 @@ class ImpedanceModel:
             frame_pos=np.array([f.placement.translation for f in frames], float).reshape(n, 3),
             support=support, arm_cols=arm_cols, arm_lo=arm_lo, arm_hi=arm_hi,
             torque_limit=np.array(layout.torque_limit, float).ravel(),  # a copy: the layout may be a shared Plant's
-            carried_mass=np.asarray(layout.tool_mass, float) + np.asarray(layout.grip_mass, float),
+            carried_mass=np.asarray(layout.tool_mass, float) + np.asarray(layout.grip_mass, float), gravity=gravity,
             goal=goal, dt=float(dt), platform_acceleration=bool(platform_acceleration), edges=edges)
 
     def create_data(self) -> ImpedanceData:
@@ -493,7 +492,7 @@ class ImpedanceLayer:
     def f_star(self) -> np.ndarray:
         """Force of each arm on the object f*_i (N, 3) [N], world frame: W_f + (m_t + m_grip)(g − a)."""
         d = self.impedance_data
-        return compute_object_force(d.wrench[:, :3], d.acc, self.carried_mass)
+        return compute_object_force(d.wrench[:, :3], d.acc, self.carried_mass, self.impedance_model.gravity)
 
     @property
     def tracking_error(self) -> np.ndarray:
@@ -644,6 +643,8 @@ class ImpedanceLayer:
         self.impedance_data.state[kernels.STATE_DEFER_ADVANCE] = 1
 
 
-def compute_object_force(wrench_force: np.ndarray, acc: np.ndarray, carried_mass: np.ndarray) -> np.ndarray:
-    """f* = W_f + m_c (g − a) [N] (..., N, 3): the sensor force less what the carried bodies (tool, grip) take."""
-    return wrench_force + np.asarray(carried_mass)[:, None] * (GRAVITY - acc)
+def compute_object_force(wrench_force: np.ndarray, acc: np.ndarray, carried_mass: np.ndarray,
+                         gravity: np.ndarray) -> np.ndarray:
+    """f* = W_f + m_c (g − a) [N] (..., N, 3): the sensor force less what the carried bodies (tool, grip) of mass
+    m_c (N,) [kg] take, with the scene's gravity g (3,) [m/s²] and the grips' accelerations a [m/s²]."""
+    return wrench_force + np.asarray(carried_mass)[:, None] * (np.asarray(gravity, float) - acc)

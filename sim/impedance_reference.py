@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from sim.impedance import GRAVITY, ArmLayout, ImpedanceGains
+from sim.impedance import ArmLayout, ImpedanceGains
 
 
 def reference_wrench(layout: ArmLayout, sensor: np.ndarray, grip_rotation: np.ndarray) -> np.ndarray:
@@ -34,6 +34,7 @@ def reference_torques(model: pin.Model, layout: ArmLayout, q: np.ndarray, v: np.
     ``acc`` (N, 3): the grip points' acceleration during the step of the readings [m/s²].
     """
     data = model.createData()
+    g = np.array(model.gravity.linear)  # [m/s²] the model's gravity
     a0 = np.zeros(model.nv)
     a0[layout.platform_v_index] = platform_acc
     tau_id = pin.rnea(model, data, q, v, a0).copy()
@@ -53,8 +54,8 @@ def reference_torques(model: pin.Model, layout: ArmLayout, q: np.ndarray, v: np.
         drift = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).vector
         pose = data.oMf[fid]
         carried = float(layout.tool_mass[i] + layout.grip_mass[i])
-        f_obj = wrench[i, :3] + carried * (GRAVITY - acc[i])  # the force on the object
-        f = f_obj + payload_mass / len(layout.ee_frames) * GRAVITY
+        f_obj = wrench[i, :3] + carried * (g - acc[i])  # the force on the object
+        f = f_obj + payload_mass / len(layout.ee_frames) * g
         a_lin = np.linalg.solve(M, f_d[i] - f - D @ (twist[:3] - xi_dot_d[i]) - Kimp @ (pose.translation - xi_d[i]))
         E = pose.rotation @ (rz @ layout.home_rotation[i]).T
         phi = 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])

@@ -304,7 +304,7 @@ class _Run:
         R = fmap.R  # the controller is told the impedance in the scene's (world) frame: R M Rᵀ
         team = TeamDescription(n_robots=plant.n_robots, edges=self.edges, home=xi_home, goal=self.goal, x_e=x_e,
                                dt=self.dt, imp_M=R @ imp[0] @ R.T, imp_D=R @ imp[1] @ R.T, imp_K=R @ imp[2] @ R.T,
-                               object_mass=knowledge.payload_mass)
+                               object_mass=knowledge.payload_mass, gravity=plant.gravity)
         self.controller = ctrl = self._build_controller(design, choice, fmap)
         self.gain = ctrl.name
         try:
@@ -394,7 +394,7 @@ class _Run:
             "dt": self.dt, "edges": self.edges.tolist(), "bar": plant.axial_dof >= 0,
             "has_object": plant.scene.ids.object_body_id is not None,
             "platform_qpos": np.asarray(plant.platform_qpos).tolist(),
-            "carried_mass": np.asarray(self.layer.carried_mass, float).tolist(),
+            "carried_mass": np.asarray(self.layer.carried_mass, float).tolist(), "gravity": plant.gravity.tolist(),
             "body_ids": np.asarray(body_ids).tolist(), "drawn_bodies": list(plant.drawn_bodies),
             "goal": self.goal.tolist(),
         }
@@ -485,7 +485,7 @@ class _Run:
                 hist, spring = np.full((1, 6 * n_edges), np.nan), np.full(1, np.nan)
         record, f_axial, dist, f_true = assemble_record(
             rows, hist, spring, dt=self.dt, edges=self.edges, bar=plant.axial_dof >= 0,
-            platform_qpos=plant.platform_qpos, carried_mass=layer.carried_mass)
+            platform_qpos=plant.platform_qpos, carried_mass=layer.carried_mass, gravity=plant.gravity)
         rest = record.rest_length
         body_ids = rec.body_ids
         poses = BodyPoses(t=record.t.copy(), names=plant.drawn_bodies, xpos=pos[:, body_ids], xquat=quat[:, body_ids])

@@ -20,15 +20,12 @@ import math
 import numba
 import numpy as np
 
-GRAVITY_Z = -9.81
-"""[m/s²]: g = (0, 0, −9.81), MuJoCo's and Pinocchio's default."""
-
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")  # a zero-length edge gives inf/nan, not an exception
-def fill_observation(xi_d, xi, xi_dot, R, acc, wrench_map, sens, carried, edges, qpos, qvel, pose_idx, vel_idx,
-                     x, wrench, f_int, f_edge, pose, vel):
+def fill_observation(xi_d, xi, xi_dot, R, acc, wrench_map, sens, carried, gravity, edges, qpos, qvel, pose_idx,
+                     vel_idx, x, wrench, f_int, f_edge, pose, vel):
     """Write x (N, 9), wrench (N, 6), f_int (N, 3), f_edge (E,) (see the module docstring) and the platform's pose
-    and velocity (3,) (``qpos[pose_idx]``, ``qvel[vel_idx]``)."""
+    and velocity (3,) (``qpos[pose_idx]``, ``qvel[vel_idx]``); ``gravity`` (3,) [m/s²] is the scene's."""
     n = xi.shape[0]
     for a in range(3):
         pose[a] = qpos[pose_idx[a]]
@@ -54,8 +51,7 @@ def fill_observation(xi_d, xi, xi_dot, R, acc, wrench_map, sens, carried, edges,
             wrench[i, a] = f
             wrench[i, 3 + a] = m
         for a in range(3):
-            g = GRAVITY_Z if a == 2 else 0.0
-            f_int[i, a] = wrench[i, a] + carried[i] * (g - acc[i, a])
+            f_int[i, a] = wrench[i, a] + carried[i] * (gravity[a] - acc[i, a])
             mean[a] += f_int[i, a]
     for a in range(3):
         mean[a] /= n

@@ -45,6 +45,7 @@ class Plant:
     axial_dof: int  # qvel index of ``bar_axial``, −1 without a bar
     home_qpos: np.ndarray  # (nq,) MuJoCo qpos at home
     drawn_bodies: tuple[str, ...]  # bodies with geometry, for the 3-D view
+    gravity: np.ndarray  # (3,) [m/s²] the scene's gravity (MuJoCo's option, from the MJCF); Pinocchio's is set to it
 
     @property
     def n_robots(self) -> int:
@@ -116,8 +117,11 @@ def build_plant(scene: Scene | str) -> Plant:
     payload = float(m.body_subtreemass[ids.object_body_id]) if ids.object_body_id is not None else 0.0
     drawn = tuple(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in range(1, m.nbody)
                   if np.any(m.geom_bodyid == b))
+    gravity = np.array(m.opt.gravity, float)  # the one source of g: the scene file
+    pin_model = remove_tool_inertia(scene)
+    pin_model.gravity = pin.Motion(gravity.copy(), np.zeros(3))
     return Plant(
-        scene=scene, model=m, pin_model=remove_tool_inertia(scene), layout=layout,
+        scene=scene, model=m, pin_model=pin_model, layout=layout,
         pin_from_mj_q=twin.qpos_adr.copy(), pin_from_mj_v=twin.dof_adr.copy(),
         arm_actuators=ids.actuator_ids.copy(), platform_actuators=ids.platform_actuator_ids.copy(),
         platform_qpos=ids.platform_qpos_adr.copy(), platform_qvel=ids.platform_dof_adr.copy(),
@@ -126,5 +130,5 @@ def build_plant(scene: Scene | str) -> Plant:
         sensor_site_ids=ids.wrist_site_ids.copy(), ee_site_ids=ids.ee_site_ids.copy(),
         payload_mass=payload,
         axial_dof=-1 if ids.bar_axial_dof_adr is None else int(ids.bar_axial_dof_adr),
-        home_qpos=data.qpos.copy(), drawn_bodies=drawn,
+        home_qpos=data.qpos.copy(), drawn_bodies=drawn, gravity=gravity,
     )

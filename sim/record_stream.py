@@ -7,7 +7,7 @@ its rows up to the last flush (every :data:`FLUSH_STEPS` steps: 1 s of simulated
 Layout of ``run.partial/``:
 
 - ``stream.json`` — what the tables need to be read back into a :class:`~sim.schema.RunRecord` (the dimensions, the
-  step, the edges, the platform's qpos indices, the carried masses, the bodies drawn) and what the run was (scenario,
+  step, the edges, the platform's qpos indices, the carried masses, the scene's gravity, the bodies drawn) and what the run was (scenario,
   controller, initial condition, settings, goal, scene file), written once, atomically, before the first step;
 - ``rows.arrows`` — the rows every ``record_every`` steps: ``k`` (the step) and one column per sampled field of
   :data:`sim.schema.SAMPLED_FIELDS` (a fixed-size list of the field's values, C order);

@@ -31,8 +31,8 @@ class RecordInputs:
     """What derived fields are computed from: the sampled rows (name → (T, ...) array), the row steps ``ks``, the
     step ``dt`` [s], the per-step series at every step taken (``f_axial`` (S, E) [N] and ``distance`` (S, E) [m] of
     the sensors, ``bar_spring`` (S,) the bar's axial spring force [N] or None without a bar), the ``edges`` (E, 2),
-    the MuJoCo qpos index of the platform's (x, y, yaw) and the mass each arm carries beyond its sensor that is not
-    the object (tool, grip) (N,) [kg]."""
+    the MuJoCo qpos index of the platform's (x, y, yaw), the mass each arm carries beyond its sensor that is not
+    the object (tool, grip) (N,) [kg] and the scene's gravity (3,) [m/s²]."""
 
     rows: Mapping[str, np.ndarray]
     ks: np.ndarray
@@ -43,6 +43,7 @@ class RecordInputs:
     edges: np.ndarray
     platform_qpos: np.ndarray
     carried_mass: np.ndarray
+    gravity: np.ndarray
 
 
 def _axial_true(x: RecordInputs) -> np.ndarray:
@@ -55,7 +56,7 @@ def _axial_true(x: RecordInputs) -> np.ndarray:
 
 
 def _object_force(x: RecordInputs) -> np.ndarray:
-    return compute_object_force(x.rows["f_wrist"], x.rows["acc_command"], x.carried_mass)
+    return compute_object_force(x.rows["f_wrist"], x.rows["acc_command"], x.carried_mass, x.gravity)
 
 
 def _true_positions(x: RecordInputs) -> np.ndarray:
@@ -196,10 +197,11 @@ RunRecord = dataclasses.make_dataclass(
 
 def assemble_record(rows: Mapping[str, np.ndarray], hist: np.ndarray, spring: np.ndarray, *, dt: float,
                     edges: np.ndarray, bar: bool, platform_qpos: np.ndarray, carried_mass: np.ndarray,
-                    ) -> tuple[RunRecord, np.ndarray, np.ndarray, np.ndarray]:
+                    gravity: np.ndarray) -> tuple[RunRecord, np.ndarray, np.ndarray, np.ndarray]:
     """A run's :class:`RunRecord` from what the loop kept: the sampled ``rows`` (field → (T, ...), ``k`` the steps),
     the per-step ``hist`` (S, 6 E: each edge's force difference f*_j − f*_i [N] and vector ξ_j − ξ_i [m]) and the
-    bar's axial spring ``spring`` (S,) [N] as −qfrc_passive (used when ``bar``). Returns (record, the axial force
+    bar's axial spring ``spring`` (S,) [N] as −qfrc_passive (used when ``bar``), the scene's ``gravity`` (3,)
+    [m/s²]. Returns (record, the axial force
     along each edge at every step (S, E) [N], each edge's length at every step (S, E) [m], the true axial force at
     every step (S,) [N]); the rest length is each edge's length at the first step."""
     edges = np.asarray(edges)
@@ -209,7 +211,7 @@ def assemble_record(rows: Mapping[str, np.ndarray], hist: np.ndarray, spring: np
     f_true = -spring
     inputs = RecordInputs(rows=rows, ks=rows["k"], dt=dt, f_axial=f_axial, distance=dist,
                           bar_spring=f_true if bar else None, edges=edges, platform_qpos=np.asarray(platform_qpos),
-                          carried_mass=np.asarray(carried_mass))
+                          carried_mass=np.asarray(carried_mass), gravity=np.asarray(gravity, float))
     values = {f.name: rows[f.name] if f.sampled else f.derive(inputs) for f in RECORD_FIELDS}
     return RunRecord(**values, edges=edges, rest_length=dist[0].copy()), f_axial, dist, f_true
 

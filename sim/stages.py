@@ -170,6 +170,7 @@ class Control:
         compute_kinematics, u_in, name = layer.compute_kinematics, layer.u_in, controller.name
         args = (layer.xi_d, layer.xi, layer.xi_dot, layer.impedance_data.R, layer.impedance_data.acc,
                 layer.impedance_model.wrench_map, self.measured, np.asarray(layer.carried_mass, float),
+                np.ascontiguousarray(layer.impedance_model.gravity, float),
                 np.ascontiguousarray(self.edges, np.int64))
         qpos_args = (d.qpos, d.qvel, np.ascontiguousarray(plant.platform_qpos, np.int64),
                      np.ascontiguousarray(plant.platform_qvel, np.int64))

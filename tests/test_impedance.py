@@ -147,10 +147,13 @@ def test_step_response_is_the_impedance_model(plant_free):
     assert angle.max() < 1e-3  # the orientation is held [rad]
 
 
+G = np.array([0.0, 0.0, -9.81])  # [m/s²]
+
+
 def test_object_force_takes_off_what_the_sensor_carries():
-    f = compute_object_force(np.array([[0.0, 0.0, 3.0]]), np.array([[0.0, 0.0, 0.0]]), np.array([0.3]))
+    f = compute_object_force(np.array([[0.0, 0.0, 3.0]]), np.array([[0.0, 0.0, 0.0]]), np.array([0.3]), G)
     np.testing.assert_allclose(f, [[0.0, 0.0, 3.0 - 0.3 * 9.81]])
-    f = compute_object_force(np.array([[1.0, 0.0, 0.0]]), np.array([[2.0, 0.0, 0.0]]), np.array([0.5]))
+    f = compute_object_force(np.array([[1.0, 0.0, 0.0]]), np.array([[2.0, 0.0, 0.0]]), np.array([0.5]), G)
     np.testing.assert_allclose(f, [[0.0, 0.0, -0.5 * 9.81]])
 
 
@@ -447,3 +450,14 @@ def test_the_six_joint_arm_has_no_posture_term_and_the_seven_joint_arm_keeps_it(
     ur5, panda = plant.layout.arm_slices
     assert np.abs(b[ur5] - a[ur5]).max() < 1e-9 * max(1.0, np.abs(a[ur5]).max())
     assert np.abs(b[panda] - a[panda]).max() > 0.5
+
+
+def test_gravity_is_the_scenes(plant_bar):
+    """g comes from the scene's MJCF (MuJoCo's option), set into Pinocchio's model and read by the layer from it:
+    no constant of ours (a scene with another g would be obeyed by both engines and the law)."""
+    np.testing.assert_array_equal(plant_bar.gravity, plant_bar.model.opt.gravity)
+    np.testing.assert_array_equal(np.array(plant_bar.pin_model.gravity.linear), plant_bar.gravity)
+    moon = plant_bar.pin_model.copy()
+    moon.gravity = pin.Motion(np.array([0.0, 0.0, -1.62]), np.zeros(3))
+    layer = ImpedanceLayer(moon, plant_bar.layout, np.zeros((12, 18)), np.zeros(18), M, D, K, dt=1e-3)
+    np.testing.assert_array_equal(layer.impedance_model.gravity, [0.0, 0.0, -1.62])

@@ -12,7 +12,6 @@ import mujoco
 import numpy as np
 
 from coopsim.scenario.imperfections import Imperfections, SafetyMonitor
-from sim.impedance import GRAVITY
 from sim.pieces.base import Piece, RunContext
 from sim.plant import Plant
 
@@ -32,7 +31,7 @@ class SafetyPiece(Piece):
         self.force_adr = np.asarray(plant.force_adr, dtype=int)  # (N, 3) wrist force, sensor frame
         self.site_ids = np.asarray(plant.sensor_site_ids, dtype=int)
         layout = plant.layout
-        self.carried_weight = (np.asarray(layout.tool_mass) + np.asarray(layout.grip_mass))[:, None] * GRAVITY
+        self.carried_weight = (np.asarray(layout.tool_mass) + np.asarray(layout.grip_mass))[:, None] * plant.gravity
         self.torque_limit = np.asarray(layout.torque_limit, dtype=float).ravel()
         # (arm, joint) of each flat robot-major entry (arms of different joint counts too), for the messages
         self.joint_names = [(k, i) for k, c in enumerate(layout.joint_counts) for i in range(c)]
