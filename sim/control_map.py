@@ -113,98 +113,149 @@ class LawParameters:
 
 def build_feature_map(p: LawParameters, n: int, nj: int, nq: int, nv: int) -> tuple[np.ndarray, np.ndarray]:
     """G0, Gu (rows: :func:`output_blocks`, columns: :func:`feature_blocks`; ``p.K`` None: an external input);
-    ``nj`` = ΣJ_k, the team's arm joints.
+    ``nj`` = ΣJ_k, the team's arm joints. One writer per term of the law, in this order (each writes its own rows):
+    the input u (:func:`_input_map`), per robot the translational impedance, the orientation hold and the drift, the
+    posture and the joints' friction, ξ_d's Euler step, the platform features, the edge values.
 
     The posture rows q̈_0 are written for every arm joint; for an arm of 6 joints (J square) they do not act: q̈* =
     J⁻¹ (ẍ* − c − J q̈_0) + q̈_0 = J⁻¹ (ẍ* − c), so its torques are those without a posture term (to round-off;
     tests/test_impedance.py)."""
-    external = p.K is None
-    zb, ob = feature_blocks(n, nq, nv, external), output_blocks(n, nj, len(p.edges))
+    zb, ob = feature_blocks(n, nq, nv, p.K is None), output_blocks(n, nj, len(p.edges))
     G0 = np.zeros((ob.size, zb.wrench.stop))
     Gu = np.zeros_like(G0)
-    one = zb.one.start
-    xyz = np.arange(3)
+    U = _input_map(p, zb, n)
+    Gu[ob.u] = U
+    for i in range(n):
+        _write_translational_impedance(G0, Gu, p, U, zb, ob, i, n)
+        _write_orientation_hold(G0, p, zb, ob, i)
+        _write_drift(G0, zb, ob, i)
+    _write_posture_and_friction(G0, p, zb, ob, nj)
+    _write_next_xi_d(G0, Gu, p, U, zb, ob, n)
+    _write_platform_features(G0, Gu, p, U, zb, ob, n)
+    _write_edge_values(G0, p, zb, ob)
+    return G0, Gu
 
-    def pos(i: int) -> np.ndarray:  # ξ_i inside H_i (column 3 of [R | p])
-        return zb.H.start + 12 * i + 4 * xyz + 3
 
-    if external:  # u = z's u_in
+_XYZ = np.arange(3)
+
+
+def _grip_position(zb: Blocks, i: int) -> np.ndarray:
+    """The columns of ξ_i inside H_i (column 3 of [R | p])."""
+    return zb.H.start + 12 * i + 4 * _XYZ + 3
+
+
+def _input_map(p: LawParameters, zb: Blocks, n: int) -> np.ndarray:
+    """U (6N, features): u = U z — u = z's u_in for an external input, else u = −K (P z − x_e) with x_i =
+    [ξ_d,i ; ξ_i ; ξ̇_i] gathered by P from z (the constant feature carries K x_e)."""
+    if p.K is None:
         U = np.zeros((6 * n, zb.wrench.stop))
         U[np.arange(6 * n), zb.u_in.start + np.arange(6 * n)] = 1.0
-    else:  # u = −K (P z − x_e), x_i = [ξ_d,i ; ξ_i ; ξ̇_i]
-        P = np.zeros((9 * n, zb.wrench.stop))
-        for i in range(n):
-            P[9 * i + xyz, zb.xi_d.start + 3 * i + xyz] = 1.0
-            P[9 * i + 3 + xyz, pos(i)] = 1.0
-            P[9 * i + 6 + xyz, zb.twist.start + 6 * i + xyz] = 1.0
-        U = -p.K @ P
-        U[:, one] += p.K @ p.x_e
-    Gu[ob.u] = U
-    m_inv = np.linalg.inv(p.M)
-    g = p.gravity
+        return U
+    P = np.zeros((9 * n, zb.wrench.stop))
     for i in range(n):
-        lin = ob.b.start + 6 * i + xyz
-        ang = lin + 3
-        w_f = zb.wrench.start + 6 * i + xyz  # measured force (without the tool's weight)
-        # a_lin = M⁻¹ (f_d − f) + M⁻¹D (ξ̇_d − ξ̇) + M⁻¹K (ξ_d − ξ),
-        # f = f* − f_motion/N,  f* = W_f + (m_t + m_grip)(g − a) (what the sensor carries besides the object)
-        carried = p.tool_mass[i] + p.grip_mass[i]
-        acc = zb.acc.start + 3 * i + xyz
-        for rows, gu, g0 in ((lin, Gu, G0), (ob.acc.start + 3 * i + xyz, Gu, G0)):
-            gu[rows] += m_inv @ U[6 * i + 3 + xyz] + (m_inv @ p.D) @ U[6 * i + xyz]
-            g0[np.ix_(rows, w_f)] -= m_inv
-            g0[rows, one] -= m_inv @ ((carried + p.payload_mass / n) * g)
-            g0[np.ix_(rows, acc)] += m_inv * carried
-            g0[np.ix_(rows, zb.twist.start + 6 * i + xyz)] -= m_inv @ p.D
-            g0[np.ix_(rows, zb.xi_d.start + 3 * i + xyz)] += m_inv @ p.Kimp
-            g0[np.ix_(rows, pos(i))] -= m_inv @ p.Kimp
-        # α = −k_r ½ vee(E − Eᵀ) − d_r ω + d_r θ̇ e_z, F[a, b] = Σ_j R[a, j] R_0[b, j]
-        for k in range(3):
-            for a, b_, coef, factor in _PHI_TERMS[k]:
-                base = {"1": zb.H, "c": zb.cH, "s": zb.sH}[factor].start + 12 * i + 4 * a
-                G0[ang[k], base + xyz] -= 0.5 * p.rot_stiffness * coef * p.home_rotation[i][b_]
-            G0[ang[k], zb.twist.start + 6 * i + 3 + k] -= p.rot_damping
-        G0[ang[2], zb.v.start + p.yaw_v] += p.rot_damping
-        # − c (drift stored [lin ; ang])
-        G0[lin, zb.drift.start + 6 * i + xyz] -= 1.0
-        G0[ang, zb.drift.start + 6 * i + 3 + xyz] -= 1.0
+        P[9 * i + _XYZ, zb.xi_d.start + 3 * i + _XYZ] = 1.0
+        P[9 * i + 3 + _XYZ, _grip_position(zb, i)] = 1.0
+        P[9 * i + 6 + _XYZ, zb.twist.start + 6 * i + _XYZ] = 1.0
+    U = -p.K @ P
+    U[:, zb.one.start] += p.K @ p.x_e
+    return U
+
+
+def _write_translational_impedance(G0: np.ndarray, Gu: np.ndarray, p: LawParameters, U: np.ndarray, zb: Blocks,
+                                   ob: Blocks, i: int, n: int) -> None:
+    """Robot i's commanded linear acceleration (eq. 1), into its ``b`` rows and its ``acc`` rows (the acceleration
+    the next readings belong to): a_lin = M⁻¹ (f_d − f) + M⁻¹D (ξ̇_d − ξ̇) + M⁻¹K (ξ_d − ξ) [m/s²], with f = f* −
+    f_motion/N and f* = W_f + (m_t + m_grip)(g − a) (what the sensor carries besides the object)."""
+    m_inv, one, g = np.linalg.inv(p.M), zb.one.start, p.gravity
+    w_f = zb.wrench.start + 6 * i + _XYZ  # measured force (without the tool's weight)
+    carried = p.tool_mass[i] + p.grip_mass[i]
+    acc = zb.acc.start + 3 * i + _XYZ
+    for rows in (ob.b.start + 6 * i + _XYZ, ob.acc.start + 3 * i + _XYZ):
+        Gu[rows] += m_inv @ U[6 * i + 3 + _XYZ] + (m_inv @ p.D) @ U[6 * i + _XYZ]
+        G0[np.ix_(rows, w_f)] -= m_inv
+        G0[rows, one] -= m_inv @ ((carried + p.payload_mass / n) * g)
+        G0[np.ix_(rows, acc)] += m_inv * carried
+        G0[np.ix_(rows, zb.twist.start + 6 * i + _XYZ)] -= m_inv @ p.D
+        G0[np.ix_(rows, zb.xi_d.start + 3 * i + _XYZ)] += m_inv @ p.Kimp
+        G0[np.ix_(rows, _grip_position(zb, i))] -= m_inv @ p.Kimp
+
+
+def _write_orientation_hold(G0: np.ndarray, p: LawParameters, zb: Blocks, ob: Blocks, i: int) -> None:
+    """Robot i's angular acceleration holding its home orientation relative to the platform's yaw: α = −k_r ½
+    vee(E − Eᵀ) − d_r ω + d_r θ̇ e_z [rad/s²], E = R (R_z(θ) R_0)ᵀ, F[a, b] = Σ_j R[a, j] R_0[b, j]."""
+    ang = ob.b.start + 6 * i + 3 + _XYZ
+    for k in range(3):
+        for a, b_, coef, factor in _PHI_TERMS[k]:
+            base = {"1": zb.H, "c": zb.cH, "s": zb.sH}[factor].start + 12 * i + 4 * a
+            G0[ang[k], base + _XYZ] -= 0.5 * p.rot_stiffness * coef * p.home_rotation[i][b_]
+        G0[ang[k], zb.twist.start + 6 * i + 3 + k] -= p.rot_damping
+    G0[ang[2], zb.v.start + p.yaw_v] += p.rot_damping
+
+
+def _write_drift(G0: np.ndarray, zb: Blocks, ob: Blocks, i: int) -> None:
+    """− c: robot i's grip drift (J̇ v, stored [lin ; ang]) off its commanded acceleration."""
+    lin = ob.b.start + 6 * i + _XYZ
+    G0[lin, zb.drift.start + 6 * i + _XYZ] -= 1.0
+    G0[lin + 3, zb.drift.start + 6 * i + 3 + _XYZ] -= 1.0
+
+
+def _write_posture_and_friction(G0: np.ndarray, p: LawParameters, zb: Blocks, ob: Blocks, nj: int) -> None:
+    """Per arm joint: the null-space posture q̈_0 = −k_n (q − q_home) − d_n q̇ [rad/s²] and the viscous friction
+    torque it compensates, d_j q̇ [N·m]."""
+    one = zb.one.start
     for k in range(nj):
         G0[ob.qdd0.start + k, zb.q.start + p.arm_q[k]] = -p.null_stiffness
         G0[ob.qdd0.start + k, zb.v.start + p.arm_v[k]] = -p.null_damping
         G0[ob.qdd0.start + k, one] = p.null_stiffness * p.q_home[k]
         G0[ob.friction.start + k, zb.v.start + p.arm_v[k]] = p.joint_damping[k]
+
+
+def _write_next_xi_d(G0: np.ndarray, Gu: np.ndarray, p: LawParameters, U: np.ndarray, zb: Blocks, ob: Blocks,
+                     n: int) -> None:
+    """ξ_d⁺ = ξ_d + Δt ξ̇_d [m]: the controller's explicit Euler step, applied after the physics step."""
     for i in range(n):
-        G0[ob.xi_d_next.start + 3 * i + xyz, zb.xi_d.start + 3 * i + xyz] = 1.0
-        Gu[ob.xi_d_next.start + 3 * i + xyz] += p.dt * U[6 * i + xyz]
+        G0[ob.xi_d_next.start + 3 * i + _XYZ, zb.xi_d.start + 3 * i + _XYZ] = 1.0
+        Gu[ob.xi_d_next.start + 3 * i + _XYZ] += p.dt * U[6 * i + _XYZ]
+
+
+def _write_platform_features(G0: np.ndarray, Gu: np.ndarray, p: LawParameters, U: np.ndarray, zb: Blocks,
+                             ob: Blocks, n: int) -> None:
+    """The platform law's features: the centroids of ξ_d and ξ̇_d (x, y) [m, m/s] and the heading vector h = Σ w_i
+    ξ_d,i in complex form (h_x = Σ a x − b y, h_y = Σ b x + a y) with its rate ḣ from ξ̇_d (u's first part)."""
     op = ob.platform.start
-    for i in range(n):  # centroids of ξ_d and ξ̇_d
+    for i in range(n):
         G0[op + np.arange(2), zb.xi_d.start + 3 * i + np.arange(2)] += 1.0 / n
         Gu[op + 2 + np.arange(2)] += U[6 * i + np.arange(2)] / n
     w = p.heading_weights
     if w is None and len(p.edges):  # the first edge's direction
         w = compute_edge_heading_weights(n, tuple(p.edges[0]))
-    if w is not None:
-        # h = Σ w_i ξ_d,i in complex form: h_x = Σ a x − b y, h_y = Σ b x + a y; ḣ the same of ξ̇_d = u's first part.
-        # Only nonzero weights are written, so that for two robots (w = −1, +1) G is exactly the edge difference
-        xd = zb.xi_d.start
-        for i in range(n):
-            a, b = float(w[i, 0]), float(w[i, 1])
-            for row, col, coef in ((0, 0, a), (0, 1, -b), (1, 0, b), (1, 1, a)):
-                if coef != 0.0:
-                    G0[op + 4 + row, xd + 3 * i + col] += coef
-                    Gu[op + 6 + row] += coef * U[6 * i + col]
+    if w is None:
+        return
+    # only nonzero weights are written, so that for two robots (w = −1, +1) G is exactly the edge difference
+    xd = zb.xi_d.start
+    for i in range(n):
+        a, b = float(w[i, 0]), float(w[i, 1])
+        for row, col, coef in ((0, 0, a), (0, 1, -b), (1, 0, b), (1, 1, a)):
+            if coef != 0.0:
+                G0[op + 4 + row, xd + 3 * i + col] += coef
+                Gu[op + 6 + row] += coef * U[6 * i + col]
+
+
+def _write_edge_values(G0: np.ndarray, p: LawParameters, zb: Blocks, ob: Blocks) -> None:
+    """Per formation edge (i, j): f*_j − f*_i [N] (f* = W_f + (m_t + m_grip)(g − a)) and ξ_j − ξ_i [m], the per-step
+    history the internal force along each edge is taken from (eqs. 6 and 8)."""
+    one, g = zb.one.start, p.gravity
     for e, (i, j) in enumerate(p.edges):
         r = ob.edges.start + 6 * e
         mi, mj = p.tool_mass[i] + p.grip_mass[i], p.tool_mass[j] + p.grip_mass[j]
-        for k in range(3):  # f*_j − f*_i, f* = W_f + (m_t + m_grip)(g − a)
+        for k in range(3):
             G0[r + k, zb.wrench.start + 6 * j + k] += 1.0
             G0[r + k, zb.wrench.start + 6 * i + k] -= 1.0
             G0[r + k, one] = (mj - mi) * g[k]
             G0[r + k, zb.acc.start + 3 * j + k] -= mj
             G0[r + k, zb.acc.start + 3 * i + k] += mi
-            G0[r + 3 + k, pos(j)[k]] += 1.0
-            G0[r + 3 + k, pos(i)[k]] -= 1.0
-    return G0, Gu
+            G0[r + 3 + k, _grip_position(zb, j)[k]] += 1.0
+            G0[r + 3 + k, _grip_position(zb, i)[k]] -= 1.0
 
 
 def build_wrench_map(sensor_offset: np.ndarray, sensor_rotation: np.ndarray) -> np.ndarray:
