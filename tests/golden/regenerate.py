@@ -5,7 +5,7 @@
 It runs exactly what ``tests/test_paper.py`` runs (``coopsim paper`` with :data:`SHORT_ARGS`, through
 ``experiments.paper.main``) and stores the metrics the test compares, with the versions they were made with. Golden
 values move when the physics, the impedance layer or the design changes on purpose: regenerate, look at the diff,
-and say why in the commit message.
+and say why in the commit message. The test allows each value :data:`TOLERANCE` of itself (by gain).
 """
 
 from __future__ import annotations
@@ -24,19 +24,30 @@ GOLDEN = Path(__file__).with_name("paper_short.json")
 SHORT_ARGS = ["--preset", "fast", "--ics", "0", "--max-duration", "20", "--jobs", "2"]
 
 
+#: the golden values: (scene, gain, metric), each the worst over the runs; stored as ``<scene>_<gain>_<metric>``
+HEADLINE = [(scene, gain, metric) for scene, metrics in (("bar", ("peak_axial_force", "rms_axial_force")),
+                                                         ("free", ("max_formation_error", "linear_deviation")))
+            for metric in metrics for gain in ("relaxed", "lqr")]
+#: the tolerance of a golden value as a fraction [1] of its stored value, by gain. Measured against the stored
+#: values: this machine (AMD EPYC: numpy's AVX-512 loops, OpenBLAS's Haswell kernels) and the same experiment under
+#: NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL" OPENBLAS_CORETYPE=Sandybridge and under
+#: NPY_DISABLE_CPU_FEATURES="X86_V3 X86_V4 AVX512_ICL" OPENBLAS_CORETYPE=Prescott. The relaxed gain's values moved by
+#: up to 2.3e-4 (its BFGS design follows the BLAS kernels' rounding), the LQR's by 9e-11 (a Riccati solution).
+#: 3e-3 is 13x the first; 1e-6 leaves 10 000x the second.
+TOLERANCE = {"relaxed": 3e-3, "lqr": 1e-6}
+
+
 def extract_headline(summary: dict) -> dict:
-    """The golden metrics from a ``summary.json``: per scene and gain."""
+    """The golden metrics from a ``summary.json``: per scene and gain (:data:`HEADLINE`)."""
     table = summary["table"]
-    return {
-        "bar_relaxed_peak_axial_force": table["bar"]["relaxed"]["peak_axial_force"]["worst"],
-        "bar_lqr_peak_axial_force": table["bar"]["lqr"]["peak_axial_force"]["worst"],
-        "bar_relaxed_rms_axial_force": table["bar"]["relaxed"]["rms_axial_force"]["worst"],
-        "bar_lqr_rms_axial_force": table["bar"]["lqr"]["rms_axial_force"]["worst"],
-        "free_relaxed_max_formation_error": table["free"]["relaxed"]["max_formation_error"]["worst"],
-        "free_lqr_max_formation_error": table["free"]["lqr"]["max_formation_error"]["worst"],
-        "free_relaxed_linear_deviation": table["free"]["relaxed"]["linear_deviation"]["worst"],
-        "free_lqr_linear_deviation": table["free"]["lqr"]["linear_deviation"]["worst"],
-    }
+    return {f"{scene}_{gain}_{metric}": table[scene][gain][metric]["worst"] for scene, gain, metric in HEADLINE}
+
+
+def headline_tolerances(values: dict[str, float]) -> dict[str, float]:
+    """The absolute tolerance of each stored golden value in ``values`` [N or m]: :data:`TOLERANCE` of its gain
+    times its size."""
+    return {f"{scene}_{gain}_{metric}": TOLERANCE[gain] * abs(values[f"{scene}_{gain}_{metric}"])
+            for scene, gain, metric in HEADLINE}
 
 
 def _parser() -> argparse.ArgumentParser:
