@@ -7,8 +7,14 @@ import importlib.util
 import tempfile
 from pathlib import Path
 
+import matplotlib.colors as mcolors
+import matplotlib.image as mimage
 import numpy as np
 import pytest
+from test_figures import _count_colour
+from test_paper import figure_of, saving_figures, whole_figure_axes_pixels
+
+from coopsim.scenario import load_scenario
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -21,11 +27,21 @@ def _load(name: str):
 
 
 def test_design_and_simulate_writes_its_figure(tmp_path):
+    """force.png draws every gain's force along every rigid edge, one colour per gain named once in the legend,
+    each visible inside the axes (before: the PNG's magic bytes only, which an empty plot has too)."""
     out = tmp_path / "figures"
-    summaries = _load("design_and_simulate").main(["--scenario", "three_arm_plate", "--duration", "4",
-                                                   "--out", str(out)])
-    assert (out / "force.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert set(summaries) == {"relaxed", "lqr"}
+    with saving_figures() as saved:
+        summaries = _load("design_and_simulate").main(["--scenario", "three_arm_plate", "--duration", "4",
+                                                       "--out", str(out)])
+    fig, dpi, _ = figure_of(out / "force.png", saved)
+    (ax,) = fig.axes
+    assert [text.get_text() for text in ax.get_legend().get_texts()] == list(summaries)
+    lines = [line for line in ax.get_lines() if len(line.get_xdata()) > 2]
+    by_colour = {mcolors.to_hex(line.get_color()) for line in lines}
+    assert len(by_colour) == len(summaries)
+    assert len(lines) == len(summaries) * len(load_scenario("three_arm_plate").rigid_edges)
+    pixels = whole_figure_axes_pixels(mimage.imread(out / "force.png"), fig, ax, dpi)
+    assert all(_count_colour(pixels, colour) > 20 for colour in by_colour)
     assert summaries["lqr"]["rms_axial_force"] > 5 * summaries["relaxed"]["rms_axial_force"]
 
 
@@ -36,7 +52,7 @@ def test_design_and_simulate_writes_into_its_own_folder_not_the_working_director
     module.main(["--scenario", "paper_bar", "--duration", "0.5"])
     assert [p.name for p in tmp_path.iterdir()] == ["results"]
     figure = tmp_path / module.DEFAULT_OUT / "force.png"
-    assert module.DEFAULT_OUT.parts[0] == "results" and figure.read_bytes()[:4] == b"\x89PNG"
+    assert module.DEFAULT_OUT.parts[0] == "results" and figure.is_file()  # its content: the test above
 
 
 def test_custom_scenario_compares_the_gains():

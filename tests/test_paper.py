@@ -5,42 +5,134 @@ from __future__ import annotations
 
 import importlib.util
 import json
+from contextlib import contextmanager
 from pathlib import Path
+from typing import NamedTuple
 
+import matplotlib.colors as mcolors
+import matplotlib.image as mimage
 import mujoco
 import numpy as np
 import pytest
 from helpers import interrupt_after_first_run
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from test_figures import _axes_pixels, _count_colour
 
 from controller.config import hash_config, preset
-from experiments import paper
+from experiments import figures, paper
 from sim.record import load_run_npz, read_rrd_scalars
 
 _spec = importlib.util.spec_from_file_location("golden_regenerate", Path(__file__).parent / "golden" / "regenerate.py")
 golden = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(golden)
 
-RUNS = [f"{scene}_{gain}_ic0" for scene in ("free", "bar") for gain in ("relaxed", "lqr")]
+SCENES, GAINS = ("free", "bar"), ("relaxed", "lqr")
+RUNS = [f"{scene}_{gain}_ic0" for scene in SCENES for gain in GAINS]
+
+
+class SavedFigure(NamedTuple):
+    figure: Figure
+    dpi: float
+    png: bytes
+
+
+@contextmanager
+def saving_figures():
+    """Every figure saved inside the block, with its dpi and the PNG it wrote (the figure functions close their
+    figures and write to a temporary name first: a test finds a written file's figure by its bytes)."""
+    found: list[SavedFigure] = []
+    real = Figure.savefig
+
+    def savefig(fig, fname, *args, **kwargs):
+        real(fig, fname, *args, **kwargs)
+        found.append(SavedFigure(fig, kwargs.get("dpi") or fig.dpi, Path(fname).read_bytes()))
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(Figure, "savefig", savefig)
+        yield found
+
+
+def figure_of(path: Path, saved: list[SavedFigure]) -> SavedFigure:
+    """The figure whose PNG ``path`` is."""
+    (entry,) = [s for s in saved if s.png == path.read_bytes()]
+    return entry
+
+
+def whole_figure_axes_pixels(image: np.ndarray, fig: Figure, ax, dpi: float) -> np.ndarray:
+    """The pixels of ``image`` inside ``ax`` (an inner margin of 3 % left out: spines, ticks), for a figure saved
+    whole at ``dpi`` (without ``bbox_inches="tight"``: for those, ``test_figures._axes_pixels``)."""
+    fig.set_dpi(dpi)  # the renderer of the saved image (a closed figure has lost its own canvas)
+    box = ax.get_window_extent(FigureCanvasAgg(fig).get_renderer())  # [pixels] from the bottom left
+    height = image.shape[0]
+    assert abs(height - fig.get_figheight() * dpi) < 2 and abs(image.shape[1] - fig.get_figwidth() * dpi) < 2
+    mx, my = 0.03 * box.width, 0.03 * box.height
+    return image[int(height - box.y1 + my):int(height - box.y0 - my), int(box.x0 + mx):int(box.x1 - mx), :3]
 
 
 @pytest.fixture(scope="module")
-def short_experiment(tmp_path_factory):
+def _short_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("paper")
-    assert paper.main([*golden.SHORT_ARGS, "--out", str(out)]) == 0
-    return out, json.loads((out / "summary.json").read_text())
+    with saving_figures() as saved:
+        assert paper.main([*golden.SHORT_ARGS, "--out", str(out)]) == 0
+    return out, json.loads((out / "summary.json").read_text()), saved
+
+
+@pytest.fixture(scope="module")
+def short_experiment(_short_run):
+    return _short_run[:2]
 
 
 def test_outputs_are_complete(short_experiment):
     out, summary = short_experiment
     for name in ("fig4_paths_free.png", "fig4_paths_bar.png", "fig5_axial_force.png", "distance_free.png",
                  "distance_bar.png"):
-        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+        assert (out / name).is_file(), name
     for run in RUNS:
         assert (out / f"{run}.rrd").stat().st_size > 10_000
         assert (out / "runs" / run / "run.npz").is_file()
         assert summary["runs"][run]["stop_reason"] in ("duration", "settled")
     assert "| metric |" in (out / "summary.md").read_text()
     assert not list(out.rglob("*.tmp*")), "a temporary file was left behind"
+
+
+def test_every_figure_draws_its_runs_into_its_axes(_short_run):
+    """Each PNG is a figure the experiment drew, each drawn axes holds series with a run's samples, each coloured
+    series shows in the PNG's pixels inside its axes, and the paths and forces drawn are the runs' records (before:
+    the PNG's magic bytes only, which an empty plot has too)."""
+    out, _, saved = _short_run
+    records = {run: load_run_npz(out / "runs" / run / "run.npz") for run in RUNS}
+    lengths = {rec.t.size for rec in records.values()}
+    pngs = sorted(out.glob("*.png"))
+    assert len(pngs) == len(saved)
+    for path in pngs:
+        fig, dpi, _ = figure_of(path, saved)
+        image = mimage.imread(path)
+        drawn = [ax for ax in fig.axes if ax.axison]
+        assert drawn, path.name
+        for ax in drawn:
+            series = [line for line in ax.get_lines() if len(line.get_xdata()) in lengths]
+            assert series, (path.name, ax.get_ylabel())
+            pixels = _axes_pixels(image, fig, ax, dpi)
+            for line in series:
+                if mcolors.to_hex(line.get_color()) != "#000000":  # black: the truth, and the zero line and text
+                    assert _count_colour(pixels, line.get_color()) > 20, (path.name, line.get_label())
+    colour = {gain: mcolors.to_hex(figures.STYLES[gain]["color"]) for gain in GAINS}
+    for scene in SCENES:  # Fig. 4: the grip points' recorded paths, every gain and its linear model in the legend
+        fig = figure_of(out / f"fig4_paths_{scene}.png", saved).figure
+        legend = [text.get_text() for text in fig.legends[0].get_texts()]
+        assert [figures.STYLES[k]["label"] for g in GAINS for k in (g, f"{g}_linear")] == legend[:2 * len(GAINS)]
+        for gain in GAINS:
+            xi = records[f"{scene}_{gain}_ic0"].xi
+            paths = [np.column_stack(line.get_data()) for line in fig.axes[0].get_lines()
+                     if mcolors.to_hex(line.get_color()) == colour[gain] and len(line.get_xdata()) == len(xi)]
+            assert len(paths) == xi.shape[1]
+            for i, path in enumerate(paths):
+                np.testing.assert_array_equal(path, xi[:, i, :2])
+    top = figure_of(out / "fig5_axial_force.png", saved).figure.axes[0]  # Fig. 5: the sensors' recorded force
+    for gain in GAINS:
+        (line,) = [line for line in top.get_lines() if mcolors.to_hex(line.get_color()) == colour[gain]]
+        np.testing.assert_array_equal(line.get_ydata(), records[f"bar_{gain}_ic0"].f_axial[:, 0])
 
 
 def test_recording_replays_the_same_internal_force(short_experiment):
@@ -64,15 +156,17 @@ def test_the_papers_claims_hold_on_the_short_run(short_experiment):
 
 
 def test_headline_metrics_match_the_golden_values(short_experiment):
-    """Tolerance: 3 % relative + 0.05 N / 1 mm absolute — the same code on another CPU (e.g. with or without
-    AVX-512) need not be bit-identical (MuJoCo is bit-exact only within one version and machine type). Regenerate: ``python tests/golden/regenerate.py``."""
+    """Each value within its tolerance (``golden.TOLERANCE``: a fraction of the value by gain, from the changes
+    measured between CPUs), and the check can fail: the value moved by 3x its tolerance is refused. Regenerate:
+    ``python tests/golden/regenerate.py``."""
     _, summary = short_experiment
     stored = json.loads(golden.GOLDEN.read_text())
     measured = golden.extract_headline(summary)
     assert set(measured) == set(stored["values"])
+    tolerance = golden.headline_tolerances(stored["values"])
     for key, want in stored["values"].items():
-        atol = 0.05 if "force" in key else 1e-3
-        assert measured[key] == pytest.approx(want, rel=0.03, abs=atol), (key, stored["versions"])
+        assert measured[key] == pytest.approx(want, rel=0.0, abs=tolerance[key]), (key, stored["versions"])
+        assert measured[key] != pytest.approx(want + 3.0 * tolerance[key], rel=0.0, abs=tolerance[key]), key
     assert stored["versions"]["mujoco"].split(".")[:2] == mujoco.__version__.split(".")[:2]
 
 

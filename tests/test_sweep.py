@@ -8,13 +8,17 @@ import subprocess
 import sys
 from pathlib import Path
 
+import matplotlib.image as mimage
 import numpy as np
 import pytest
 from helpers import interrupt_after_first_run
+from test_figures import _axes_pixels, _count_colour, _legend_entries
+from test_paper import figure_of, saving_figures
 
+from controller.registry import BUILT_IN
 from coopsim.errors import ConfigError
 from coopsim.scenario import list_scenario_fields
-from experiments import sweep
+from experiments import sweep, sweep_report
 from experiments.sweep_report import format_sweep_md
 
 SIX_RUNS = """
@@ -36,17 +40,24 @@ def _strip(rows):
 
 
 @pytest.fixture(scope="module")
-def six_runs(tmp_path_factory):
+def _six_runs(tmp_path_factory):
     base = tmp_path_factory.mktemp("sweep")
     (base / "six.toml").write_text(SIX_RUNS)
     cache = base / "designs"
     pool = base / "pool"
-    assert sweep.main([str(base / "six.toml"), "--out", str(pool), "--design-cache", str(cache), "--jobs", "2"]) == 0
-    return base, cache, pool
+    with saving_figures() as saved:
+        assert sweep.main([str(base / "six.toml"), "--out", str(pool), "--design-cache", str(cache),
+                           "--jobs", "2"]) == 0
+    return base, cache, pool, saved
 
 
-def test_six_runs_on_the_pool_and_on_dask_give_the_same_rows(six_runs):
-    base, cache, pool = six_runs
+@pytest.fixture(scope="module")
+def six_runs(_six_runs):
+    return _six_runs[:3]
+
+
+def test_six_runs_on_the_pool_and_on_dask_give_the_same_rows(_six_runs):
+    base, cache, pool, saved = _six_runs
     dask = base / "dask"
     assert sweep.main([str(base / "six.toml"), "--out", str(dask), "--design-cache", str(cache), "--jobs", "2",
                        "--dask-local"]) == 0
@@ -61,9 +72,31 @@ def test_six_runs_on_the_pool_and_on_dask_give_the_same_rows(six_runs):
     assert by[("relaxed", 100.0)]["max_formation_error"] != by[("relaxed", 10000.0)]["max_formation_error"]
     text = (pool / "summary.md").read_text()
     assert "| gain | design.q_bar | runs | ok % |" in text and "| relaxed | 10000.0 | 1 | 100 |" in text
-    assert (pool / "axis_design_q_bar.png").read_bytes()[:4] == b"\x89PNG"
+    _check_axis_figure(pool / "axis_design_q_bar.png", saved, rows_pool)
     assert not list(pool.rglob("run.rrd")), "sweeps write no recordings by default"
     assert not list(pool.rglob("*.tmp*"))
+
+
+def _check_axis_figure(path: Path, saved, rows: list[dict]) -> None:
+    """The q̄ figure draws the results: in each metric's panel one line per gain through that gain's rows (x: q̄,
+    y: the metric in the panel's unit), visible in the panel's pixels; the legend names each gain once (before: the
+    PNG's magic bytes only, which an empty plot has too)."""
+    fig, dpi, _ = figure_of(path, saved)
+    image = mimage.imread(path)
+    gains = list(dict.fromkeys(r["gain"] for r in rows))
+    assert sorted(_legend_entries(fig)) == sorted(gains)
+    metrics = sweep_report.list_figure_metrics(rows)
+    for ax, key in zip(fig.axes, metrics, strict=False):
+        scale = sweep_report.HEADLINE[key][2]
+        series = {gain: sorted((r["axis:design.q_bar"], r[key] * scale) for r in rows
+                               if r["gain"] == gain and r.get(key) is not None) for gain in gains}
+        lines = {line.get_label(): line for line in ax.get_lines()}
+        assert sorted(lines) == sorted(g for g, points in series.items() if points), key
+        pixels = _axes_pixels(image, fig, ax, dpi)
+        for gain, line in lines.items():
+            np.testing.assert_allclose(np.column_stack(line.get_data()), series[gain], err_msg=f"{key}: {gain}")
+            assert _count_colour(pixels, line.get_color()) > 20, (key, gain)
+    assert any(ax.get_lines() for ax in fig.axes), "no panel drew a line"
 
 
 def test_resume_skips_complete_runs_and_redoes_a_corrupted_one(six_runs, capsys):
@@ -157,10 +190,11 @@ def test_shipped_sweep_files_are_valid():
     qbar = sweep.read_sweep(root / "qbar.toml")
     values = next(a.values for a in qbar.axes if a.path == "design.q_bar")
     assert max(values) / min(values) >= 1e4 and min(values) < 1000 < max(values)
-    assert set(qbar.gains) == {"relaxed", "lqr"}
+    # q̄ weighs the relaxed design: the sweep sets it against at least one other built-in controller
+    assert "relaxed" in qbar.gains and len(qbar.gains) > 1 and set(qbar.gains) <= set(BUILT_IN)
     robust = sweep.read_sweep(root / "robustness.toml")
     n = len(sweep.plan_points(robust)) * len(robust.gains) * len(robust.ics) * len(robust.seeds or (0,))
-    assert n >= 200 and set(robust.gains) == {"relaxed", "lqr"}
+    assert n >= 200 and len(robust.gains) > 1 and set(robust.gains) <= set(BUILT_IN)
 
 
 def test_an_unreachable_scheduler_is_a_clear_error(six_runs, capsys):
