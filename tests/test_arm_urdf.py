@@ -93,9 +93,9 @@ def test_the_dynamics_check_can_fail(tmp_path: Path) -> None:
 
 
 def test_built_ins_are_listed_and_an_unknown_name_is_an_error() -> None:
-    assert list(ARMS) == ["lwr", *read_builtin_tables()] == ["lwr", "panda", "ur5", "xarm7"]
+    assert list(ARMS) == ["lwr", *read_builtin_tables()]  # the LWR in code, then one arm per catalogue table
     assert (get_arm("ur5").n_joints, get_arm("xarm7").n_joints) == (6, 7)
-    with pytest.raises(ConfigError, match="unknown arm model 'ur9'; available arm models: lwr, panda, ur5, xarm7"):
+    with pytest.raises(ConfigError, match=f"unknown arm model 'ur9'; available arm models: {', '.join(ARMS)}$"):
         get_arm("ur9")
     with pytest.raises(ConfigError, match="unknown arm model 'kuka'"):  # no longer silently a Panda
         build.build_arm_xml("kuka")

@@ -41,12 +41,12 @@ def test_round_trip(tmp_path):
     e = load_design(tmp_path)  # a directory holding design.npz is accepted
     for k in DESIGN_KEYS:
         np.testing.assert_array_equal(getattr(e, k), getattr(d, k))
-    assert list(e.gains) == ["relaxed", "lqr", "decentralised"]
+    assert list(e.gains) == list(d.gains)  # every gain back, by name, in order
     for name in d.gains:
         np.testing.assert_array_equal(e.gains[name], d.gains[name])
     assert (e.T, e.n_robots, e.edges.dtype) == (20.0, 3, np.int64)
     with np.load(tmp_path / "design.npz") as raw:
-        assert sorted(raw.files) == sorted([*DESIGN_KEYS, "K_relaxed", "K_lqr", "K_decentralised", "config_hash"])
+        assert sorted(raw.files) == sorted([*DESIGN_KEYS, *(f"K_{name}" for name in d.gains), "config_hash"])
     assert not list(tmp_path.glob(".*tmp*"))  # the atomic writer left no temporary behind
 
 

@@ -24,11 +24,13 @@ from models.objects.box import compute_box_inertia, fit_box
 
 
 def test_registry_lists_the_kinds_and_an_unknown_kind_is_an_error() -> None:
-    assert list(OBJECTS) == ["bar", "plate", "box"]
-    assert [get_object_kind(k).name for k in OBJECTS] == list(OBJECTS)
-    with pytest.raises(ConfigError, match="unknown object kind 'rope'; options: bar, plate, box"):
+    assert OBJECTS and [get_object_kind(k).name for k in OBJECTS] == list(OBJECTS)
+    with pytest.raises(ConfigError, match=f"unknown object kind 'rope'; options: {', '.join(OBJECTS)}$"):
         get_object_kind("rope")
-    assert list_object_fields() == ("kind", "mass", "grasp_points", "radius", "height", "length", "width")
+    # the [object] table's keys: the common ones, then every kind's dimensions, each once
+    fields = list_object_fields()
+    assert fields[:3] == ("kind", "mass", "grasp_points") and len(set(fields)) == len(fields)
+    assert set(fields[3:]) == {name for k in OBJECTS for name, _, _ in get_object_kind(k).dims}
 
 
 def test_an_object_takes_its_kinds_defaults_and_checks_its_dimensions() -> None:

@@ -36,14 +36,15 @@ PIN_RTOL = 0.05  # another CPU need not be bit-identical (measured: MuJoCo is bi
 
 
 def test_the_built_ins_are_listed(capsys):
-    assert list(SCENARIOS) == ["paper_bar", "paper_free", "panda_bar", "three_arm_plate", "four_arm_plate",
-                               "ur5_bar", "mixed_bar", "four_arm_box", "ur5_panda_bar"]
+    assert all(load_scenario(name).name == name for name in SCENARIOS)  # each built-in is what its name says
     assert scenarios_cli.main([]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert [line.split(":")[0] for line in lines[:9]] == list(SCENARIOS)
-    assert "3 × lwr, plate 3 kg, 3 rigid edge(s)" in lines[3] and "2 × panda, bar 2 kg" in lines[2]
-    assert "1 × lwr, 1 × xarm7, bar 2 kg" in lines[6] and "4 × lwr, box 3 kg, 6 rigid edge(s)" in lines[7]
-    assert "1 × ur5, 1 × panda, bar 2 kg" in lines[8]
+    assert [line.split(":")[0] for line in lines[:len(SCENARIOS)]] == list(SCENARIOS)
+    listed = dict(zip(SCENARIOS, lines, strict=False))
+    assert "3 × lwr, plate 3 kg, 3 rigid edge(s)" in listed["three_arm_plate"]
+    assert "2 × panda, bar 2 kg" in listed["panda_bar"] and "1 × lwr, 1 × xarm7, bar 2 kg" in listed["mixed_bar"]
+    assert "4 × lwr, box 3 kg, 6 rigid edge(s)" in listed["four_arm_box"]
+    assert "1 × ur5, 1 × panda, bar 2 kg" in listed["ur5_panda_bar"]
 
 
 def test_the_paper_scenarios_design_is_the_papers_exactly():

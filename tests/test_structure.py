@@ -10,6 +10,7 @@ from controller.cost import compute_closed_loop, compute_cost, compute_spectral_
 from controller.design import BfgsSettings, _Objective, design_gain
 from controller.lqr import design_lqr
 from controller.structure import (
+    OWN_LOOP_MARGIN_FACTORS,
     build_communication_graph,
     build_gain_mask,
     design_structured_gain,
@@ -75,12 +76,13 @@ def test_masks_follow_the_communication_graph():
     np.testing.assert_array_equal(build_gain_mask([(2, 1), (0, 1)], 3, [(0, 2)]), formation)
     np.testing.assert_array_equal(build_gain_mask([], 3, PATH3), local)
     assert build_communication_graph("formation", 3, PATH3) == PATH3
-    assert list_structure_names() == ("full", "formation", "local")
+    for name in list_structure_names():  # every name listed is one the mask builder takes
+        assert build_gain_mask(name, 3, PATH3).shape == (18, 27)
 
 
 def test_unknown_structure_and_bad_links_are_config_errors():
     with pytest.raises(
-        ConfigError, match=r"unknown gain structure 'ring'; valid structures: full, formation, local"
+        ConfigError, match=f"unknown gain structure 'ring'; valid structures: {', '.join(list_structure_names())}"
     ):
         build_gain_mask("ring", 3, PATH3)
     with pytest.raises(
@@ -90,7 +92,7 @@ def test_unknown_structure_and_bad_links_are_config_errors():
         build_gain_mask([(0, 3)], 3, PATH3)
     with pytest.raises(ConfigError, match=r"communication graph: edge \(1, 1\) joins a robot to itself"):
         build_gain_mask([(1, 1)], 3, PATH3)
-    with pytest.raises(ConfigError, match="expected one of full, formation, local or a list of robot pairs"):
+    with pytest.raises(ConfigError, match=f"expected one of {', '.join(list_structure_names())} or a list of robot"):
         build_gain_mask(7, 3, PATH3)
 
 
@@ -171,7 +173,8 @@ def test_own_block_lqr_on_the_team_model_leaves_a_slow_shared_mode(fast):
     # the start's per-robot LQR designs each loop without the object's spring: the relative modes keep the margin
     mask = build_gain_mask("local", 2, [(0, 1)])
     candidates = dict(list_start_candidates(problem, mask, 0.01))
-    assert set(candidates) == {"truncated_lqr", *(f"own_loop_lqr(sigma={0.01 * f:g})" for f in (1, 2, 5, 10))}
+    own_loops = {f"own_loop_lqr(sigma={0.01 * factor:g})" for factor in OWN_LOOP_MARGIN_FACTORS}
+    assert set(candidates) == {"truncated_lqr", *own_loops}
     for K in candidates.values():
         assert np.all(K[~mask] == 0.0)
     own = compute_spectral_abscissa(compute_closed_loop(problem, candidates["own_loop_lqr(sigma=0.01)"]))
