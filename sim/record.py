@@ -28,7 +28,7 @@ from coopsim.atomic import atomic_path
 from coopsim.errors import ConfigError
 from sim.rrd_blueprint import make_run_blueprint
 from sim.rrd_chunks import RecordingChunks
-from sim.schema import RECORD_FIELDS, RunRecord
+from sim.schema import RECORD_FIELDS, RECORD_PLOTS, RunRecord
 
 
 def save_run_npz(path: str | Path, record: RunRecord, metadata: Mapping | None = None) -> None:
@@ -235,8 +235,8 @@ def write_run_rrd(
     - ``world/xi_d``: the desired positions ξ_d,i per row; ``world/goal``: the goal points (static, if given);
     - ``world/formation``: per row, the formation edges ξ_i–ξ_j as lines coloured by their internal force along the
       edge (:func:`color_by_force`, saturating at the run's peak);
-    - ``plots/distance/edge_<k>``, ``plots/formation_error/edge_<k>``, ``plots/f_axial/edge_<k>`` and
-      ``plots/f_axial_true/edge_<k>``: scalars;
+    - ``plots/<name>/edge_<k>``: scalars, one per :data:`sim.schema.RECORD_PLOTS` entry (distance, formation
+      error, f_axial, f_axial_true) and edge;
     - ``info/settings``: a Markdown TextDocument of ``settings`` and the legend; ``info/events``: a TextLog of
       ``events`` given as (time [s], level, text).
     """
@@ -249,14 +249,12 @@ def write_run_rrd(
     chunks = RecordingChunks()
     chunks.add_static("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP)
     time = rr.TimeColumn("sim_time", duration=record.t)
-    legend_names = {"f_axial": "sensors", "f_axial_true": "truth"}
-    series = {"distance": record.distance, "formation_error": record.formation_error, "f_axial": record.f_axial,
-              "f_axial_true": record.f_axial_true}
+    series = {plot.name: getattr(record, plot.name) for plot in RECORD_PLOTS}  # the schema's plots, (T, E) each
+    labels = {plot.name: plot.label for plot in RECORD_PLOTS}
     entities = [f"plots/{name}/edge_{k}" for k in range(len(edges)) for name in series]
     for k, (i, j) in enumerate(edges):
         for name in series:
-            chunks.add_chunks([_series_names_chunk(f"plots/{name}/edge_{k}",
-                                                   f"{legend_names.get(name, name)} {i + 1}–{j + 1}")])
+            chunks.add_chunks([_series_names_chunk(f"plots/{name}/edge_{k}", f"{labels[name]} {i + 1}–{j + 1}")])
     if entities:  # (edge, series) after (edge, series), each its rows in time order
         stacked = np.stack([series[name][:, k] for k in range(len(edges)) for name in series])
         chunks.add_stacked(entities, time, rr.Scalars.columns(scalars=stacked.reshape(-1)))

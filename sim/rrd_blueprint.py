@@ -19,6 +19,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 from rerun.chunk import Chunk
 
+from sim.schema import RECORD_PLOTS
+
 
 def make_blueprint(look_target: np.ndarray | None = None, eye: np.ndarray | None = None,
                    tracking_entity: str | None = None) -> rrb.Blueprint:
@@ -41,19 +43,27 @@ def _make_3d_view(controls: rrb.EyeControls3D | None) -> rrb.Spatial3DView:
                              eye_controls=controls)
 
 
+#: the schema's plot views, force first (its rows 3, the others' 2)
+_VIEW_ORDER = tuple(dict.fromkeys([p.view for p in RECORD_PLOTS if p.name.startswith("f_")]
+                                  + [p.view for p in RECORD_PLOTS]))
+_PLOT_SHARES = tuple(3 if i == 0 else 2 for i in range(len(_VIEW_ORDER)))
+
+
+def _make_plot_views() -> list[rrb.TimeSeriesView]:
+    """One time-series view per distinct ``view`` of :data:`sim.schema.RECORD_PLOTS`, holding its plots."""
+    return [rrb.TimeSeriesView(origin="/", contents=[f"/plots/{p.name}/**" for p in RECORD_PLOTS if p.view == view],
+                               name=view) for view in _VIEW_ORDER]
+
+
 def _make_layout(view_3d: rrb.Spatial3DView) -> rrb.Blueprint:
     return rrb.Blueprint(
         rrb.Horizontal(
             view_3d,
             rrb.Vertical(
-                rrb.TimeSeriesView(origin="/", contents=["/plots/f_axial/**", "/plots/f_axial_true/**"],
-                                   name="internal force along each edge [N] (+ stretch)"),
-                rrb.TimeSeriesView(origin="/", contents=["/plots/distance/**"], name="distance ‖ξ_i − ξ_j‖ [m]"),
-                rrb.TimeSeriesView(origin="/", contents=["/plots/formation_error/**"],
-                                   name="formation error d − d₀ [m]"),
+                *_make_plot_views(),
                 rrb.Horizontal(rrb.TextDocumentView(origin="/info/settings", name="settings"),
                                rrb.TextLogView(origin="/info/events", name="events")),
-                row_shares=[3, 2, 2, 2],
+                row_shares=[*_PLOT_SHARES, 2],
             ),
             column_shares=[3, 2],
         ),

@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -148,6 +149,28 @@ SAMPLED_FIELDS = tuple(f for f in RECORD_FIELDS if f.sampled)
 """The fields the loop copies at every row, in the row buffer's order."""
 
 
+@dataclass(frozen=True)
+class RecordPlot:
+    """A per-edge time series the rerun recording plots, at ``plots/<name>/edge_<k>``: ``name`` is a (T, E) field
+    of :data:`RECORD_FIELDS` or a (T, E) property of :class:`RunRecord` (``formation_error``); ``label`` its legend
+    name (followed by the edge's robots); ``view`` the title of the time-series view it is drawn in (plots of one
+    view share it)."""
+
+    name: str
+    label: str
+    view: str
+
+
+RECORD_PLOTS: tuple[RecordPlot, ...] = (
+    RecordPlot("distance", "distance", "distance ‖ξ_i − ξ_j‖ [m]"),
+    RecordPlot("formation_error", "formation_error", "formation error d − d₀ [m]"),
+    RecordPlot("f_axial", "sensors", "internal force along each edge [N] (+ stretch)"),
+    RecordPlot("f_axial_true", "truth", "internal force along each edge [N] (+ stretch)"),
+)
+"""What ``run.rrd`` plots over time (:func:`sim.record.write_run_rrd`) and its blueprint's time-series views
+(:func:`sim.rrd_blueprint.make_run_blueprint`): adding a plot of a (T, E) field is one entry here."""
+
+
 RecordSources = dataclasses.make_dataclass(
     "RecordSources",
     [(f.name, "np.ndarray | Callable[[], np.ndarray]") for f in SAMPLED_FIELDS],
@@ -224,3 +247,53 @@ def format_fields_table() -> str:
     lines += ["| `edges` | (E, 2) | the formation edges (robot pairs) |",
               "| `rest_length` | (E,) | each edge's length at t0 [m] |"]
     return "\n".join(lines) + "\n"
+
+
+def _check_plots() -> None:
+    by_name = {f.name: f for f in RECORD_FIELDS}
+    for plot in RECORD_PLOTS:
+        f = by_name.get(plot.name)
+        if f is None and not isinstance(getattr(RunRecord, plot.name, None), property):
+            raise ShapeError(f"RECORD_PLOTS: {plot.name!r} is neither a field of RECORD_FIELDS nor a RunRecord "
+                             f"property; fields: {', '.join(by_name)}")
+        if f is not None and f.dims != ("T", "E"):
+            raise ShapeError(f"RECORD_PLOTS: {plot.name!r} must be a (T, E) field; it is {f.dims}")
+
+
+_check_plots()
+
+
+def format_plots_table() -> str:
+    """The docs' table of what ``run.rrd`` plots over time (Markdown), made from :data:`RECORD_PLOTS`."""
+    lines = ["| entity | shows | legend | view |", "|---|---|---|---|"]
+    lines += [f"| `plots/{p.name}/edge_<k>` | `{p.name}` | {p.label} i–j | {p.view} |" for p in RECORD_PLOTS]
+    return "\n".join(lines) + "\n"
+
+
+GENERATED_TABLES = {"fields": format_fields_table, "plots": format_plots_table}
+"""The tables of docs/record.md made from this module: marker name → its maker (``<!-- name:start -->`` …
+``<!-- name:end -->``)."""
+
+
+def write_record_docs(path: str | Path) -> bool:
+    """Rewrite the generated tables of ``path`` (docs/record.md) between their markers, atomically; True if
+    anything changed. ConfigError names a marker that is missing."""
+    from coopsim.atomic import write_text_atomic
+    from coopsim.errors import ConfigError
+
+    path = Path(path)
+    text = old = path.read_text()
+    for name, make in GENERATED_TABLES.items():
+        start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
+        if start not in text or end not in text:
+            raise ConfigError(f"{path}: no {start} … {end} markers for the generated {name} table")
+        head, rest = text.split(start, 1)
+        text = head + start + "\n" + make() + end + rest.split(end, 1)[1]
+    if text != old:
+        write_text_atomic(path, text)
+    return text != old
+
+
+if __name__ == "__main__":  # python -m sim.schema: regenerate docs/record.md's tables
+    _docs = Path(__file__).resolve().parents[1] / "docs" / "record.md"
+    print(f"{_docs}: {'updated' if write_record_docs(_docs) else 'up to date'}")
