@@ -212,3 +212,13 @@ def test_an_installed_wheel_finds_the_shipped_files_by_name_outside_the_clone(wh
     listed = subprocess.run([str(venv / "bin" / "coopsim"), "scenarios"], cwd=cwd, capture_output=True, text=True,
                             timeout=300)
     assert f"(in {site / 'sweeps'})" in listed.stdout
+
+
+def test_every_python_package_of_the_project_is_installed():
+    """pyproject's explicit package list names every folder with an __init__.py under the project's top-level
+    packages: a wheel (a non-editable install) would otherwise lack the code (sim/pieces/ once did)."""
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {".".join(init.parent.relative_to(ROOT).parts)
+             for top in ("coopsim", "controller", "models", "sim", "experiments")
+             for init in (ROOT / top).rglob("__init__.py") if "__pycache__" not in init.parts}
+    assert found <= listed, f"packages missing from pyproject.toml's [tool.setuptools] packages: {sorted(found - listed)}"
