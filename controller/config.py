@@ -29,7 +29,14 @@ from controller.design import BfgsSettings
 from controller.model import DIM, STATE_PER_ROBOT, TeamModel, build_team_model
 from controller.rigidity import list_all_pairs, validate_edges
 from coopsim import paper
-from coopsim.checks import as_weight_matrix, check_n_robots, check_positive, freeze, read_toml_file
+from coopsim.checks import (
+    as_weight_matrix,
+    check_n_robots,
+    check_positive,
+    freeze,
+    read_table,
+    read_toml_file,
+)
 from coopsim.errors import ConfigError, ShapeError
 
 
@@ -229,13 +236,8 @@ def list_field_names() -> tuple[str, ...]:
 
 def build_config_from_mapping(values: dict, base: DesignConfig | None = None) -> DesignConfig:
     """``base`` (or the preset named by ``values["preset"]``, else the defaults) with ``values`` replacing fields."""
-    values = dict(values)
+    values = read_table(values, ("preset", *list_field_names()), "", noun="configuration key")
     preset_name = values.pop("preset", None)
-    unknown = sorted(set(values) - set(list_field_names()))
-    if unknown:
-        raise ConfigError(
-            f"unknown configuration key(s) {', '.join(map(repr, unknown))}; valid keys: preset, {', '.join(list_field_names())}"
-        )
     if preset_name is not None:
         base = preset(str(preset_name))
     base = DesignConfig() if base is None else base

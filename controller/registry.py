@@ -36,7 +36,7 @@ from controller.baselines.lqr_force import LqrForceController, LqrForceParams
 from controller.baselines.rigid import RigidController, RigidParams
 from controller.baselines.rigidity_force import RigidityForceController, RigidityForceParams
 from controller.team import LinearGainController, TeamController
-from coopsim.checks import freeze
+from coopsim.checks import check_table, freeze, read_table
 from coopsim.errors import ConfigError
 from coopsim.resources import ResourceNotFoundError, describe_builtins, find_example, list_builtin_names
 
@@ -64,22 +64,13 @@ class ControllerEntry:
 
     def parse_params(self, values: Mapping[str, Any] | Any | None = None) -> Any:
         """``values`` (a mapping of parameter → value, or already a ``params_type``) as a validated ``params_type``;
-        ConfigError on an unknown key (listing the valid ones) or a bad value (the dataclass's own message)."""
+        ConfigError on an unknown or missing key (listing the valid or required ones) or a bad value (the
+        dataclass's own message)."""
         if isinstance(values, self.params_type):
             return values
-        values = {} if values is None else values
-        if not isinstance(values, Mapping):
-            raise ConfigError(f"controller {self.name!r}: parameters must be a table of name = value; received "
-                              f"{values!r}")
-        valid = self.parameter_names
-        unknown = sorted(set(values) - set(valid))
-        if unknown:
-            raise ConfigError(f"controller {self.name!r}: unknown parameter(s) {', '.join(map(repr, unknown))}; "
-                              f"valid parameters: {', '.join(valid) or 'none'}")
-        try:
-            return self.params_type(**{k: freeze(v) for k, v in values.items()})
-        except TypeError as exc:  # e.g. a required parameter missing
-            raise ConfigError(f"controller {self.name!r}: {exc}") from exc
+        return read_table({} if values is None else values, self.params_type, f"controller {self.name!r}",
+                          noun="parameter", expected="a table of parameters (name = value)",
+                          convert=lambda value, _where: freeze(value))
 
     def build(self, params: Mapping[str, Any] | Any | None = None, gains: Gains | None = None) -> TeamController:
         """A new controller with ``params`` (validated by :meth:`parse_params`) and the design's ``gains`` (world
@@ -225,8 +216,7 @@ class ControllerSpec:
     def from_table(cls, table: Mapping[str, Any], where: str = "controller") -> ControllerSpec:
         """From ``{name = "<built-in>", ...}`` or ``{target = "<file.py:Class>", ...}``; the other keys are the
         controller's parameters."""
-        if not isinstance(table, Mapping):
-            raise ConfigError(f"{where}: expected a table (name or target, and parameters); received {table!r}")
+        check_table(table, where, "a table (name or target, and parameters)")
         has = [k for k in ("name", "target") if k in table]
         if len(has) != 1:
             raise ConfigError(f"{where}: give exactly one of name (a built-in: {', '.join(BUILT_IN)}) or target "

@@ -3,9 +3,18 @@
 "<name>: expected shape (n, m) but received (p, q)", "<name> must be symmetric positive definite; smallest eigenvalue
 −0.3", and so on. Every check returns the validated value so callers can use it directly: an array check a fresh
 float array, :func:`check_number` a float, :func:`check_integer` an int, :func:`check_flag` a bool.
+
+Every TOML table (a scenario's, a configuration file's, a sweep's, a controller's parameters) is read by
+:func:`read_table`: "<where>: unknown key(s) 'x', 'y'; valid keys: a, b, c", "<where>: missing key(s) 'a'; required
+keys: a, b", "<where>: expected a table; received 3", with ``where`` the table's dotted path (``imperfections.sensor``,
+``axes[2]``); the frozen dataclass it builds checks the values, in its own ``__post_init__``.
 """
 
 from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -169,3 +178,69 @@ def read_toml_file(path, kind: str) -> dict:
         raise ConfigError(f"{kind} {str(path)!r} cannot be read: {exc.strerror or exc}") from exc
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{kind} {str(path)!r} is not valid TOML: {exc}") from exc
+
+
+# --- TOML tables ------------------------------------------------------------------------------------------------
+Convert = Callable[[Any, str], Any]
+"""``convert(value, where)`` → the value a table's key holds, as its dataclass field takes it; ``where`` is the key's
+dotted path (``imperfections.sensor``), to be passed on to a nested :func:`read_table`."""
+
+
+def check_table(values: Any, where: str, expected: str = "a table") -> Mapping:
+    """``values`` if it is a table (a Mapping); otherwise ConfigError "<where>: expected <expected>; received …"."""
+    if not isinstance(values, Mapping):
+        raise ConfigError(f"{_prefix(where)}expected {expected}; received {values!r}")
+    return values
+
+
+def read_table(values: Any, target: type | Sequence[str], where: str, *, base: Any = None,
+               required: Sequence[str] = (), convert: Convert | Mapping[str, Convert] | None = None,
+               noun: str = "key", note: str = "", expected: str = "a table") -> Any:
+    """One TOML table ``values`` read into ``target``: a frozen dataclass (its init fields are the valid keys; built as
+    ``target(**values)``, or ``dataclasses.replace(base, **values)`` over ``base``) or a sequence of the valid keys
+    (a checked ``dict`` copy is returned). In this order, ConfigError
+
+    - "<where>: expected <expected>; received …" unless ``values`` is a Mapping;
+    - "<where>: unknown key(s) 'x', 'y'[ <note>]; valid keys: a, b, c" (unknown keys sorted, valid ones in
+      declaration order, ``none`` if there are none);
+    - "<where>: missing key(s) 'a'; required keys: a, b" for ``required``, and, for a dataclass without ``base``,
+      its fields that have no default;
+    - "<where>: <the TypeError>" if building the dataclass raises TypeError (a ConfigError of its ``__post_init__``
+      passes unchanged: the dataclass checks the values, once).
+
+    ``convert``: one ``convert(value, where)`` for every value, or one per key (of the keys present), with ``where``
+    the key's dotted path "<where>.<key>". ``noun`` names a key in the messages ("parameter": "unknown
+    parameter(s) …; valid parameters: …"; "configuration key": "unknown configuration key(s) …; valid keys: …").
+    An empty ``where`` leaves the "<where>: " prefix out (a caller adds the file's name)."""
+    values = check_table(values, where, expected)
+    is_dataclass = isinstance(target, type) and dataclasses.is_dataclass(target)
+    fields = [f for f in dataclasses.fields(target) if f.init] if is_dataclass else []
+    valid = tuple(f.name for f in fields) if is_dataclass else tuple(target)
+    plural = f"{noun.split()[-1]}s"
+    unknown = sorted(set(values) - set(valid), key=str)
+    if unknown:
+        raise ConfigError(f"{_prefix(where)}unknown {noun}(s) {', '.join(map(repr, unknown))}"
+                          f"{' ' + note if note else ''}; valid {plural}: {', '.join(valid) or 'none'}")
+    needed = list(dict.fromkeys([*required, *(
+        f.name for f in fields if base is None and f.default is dataclasses.MISSING
+        and f.default_factory is dataclasses.MISSING)]))
+    missing = [k for k in needed if k not in values]
+    if missing:
+        raise ConfigError(f"{_prefix(where)}missing {noun}(s) {', '.join(map(repr, missing))}; required {plural}: "
+                          f"{', '.join(needed)}")
+    out = dict(values)
+    if convert is not None:
+        for key, value in out.items():
+            fn = convert.get(key) if isinstance(convert, Mapping) else convert
+            if fn is not None:
+                out[key] = fn(value, f"{where}.{key}" if where else str(key))
+    if not is_dataclass:
+        return out
+    try:
+        return target(**out) if base is None else dataclasses.replace(base, **out)
+    except TypeError as exc:  # a value of a kind no check names (e.g. a table where a number belongs)
+        raise ConfigError(f"{_prefix(where)}{exc}") from exc
+
+
+def _prefix(where: str) -> str:
+    return f"{where}: " if where else ""

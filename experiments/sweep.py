@@ -70,7 +70,7 @@ import numpy as np
 
 from controller.registry import LINEAR_GAINS, load_controller
 from coopsim.atomic import write_json_atomic, write_text_atomic
-from coopsim.checks import freeze, read_toml_file
+from coopsim.checks import freeze, read_table, read_toml_file
 from coopsim.errors import ConfigError, CoopsimError
 from coopsim.resources import describe_builtins, find_sweep_file
 from coopsim.scenario import Scenario, apply_overrides, list_scenario_fields, load_scenario
@@ -168,12 +168,7 @@ def _check_path(path, where: str) -> str:
 
 def _parse_axis(raw, k: int) -> Axis:
     where = f"axes[{k}]"
-    if not isinstance(raw, dict):
-        raise _fail(where, "a table with path and values, or path and distribution", raw)
-    unknown = sorted(set(raw) - set(_AXIS_KEYS))
-    if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; valid keys: "
-                          f"{', '.join(_AXIS_KEYS)}")
+    raw = read_table(raw, _AXIS_KEYS, where, expected="a table with path and values, or path and distribution")
     path = _check_path(raw.get("path"), f"{where}.path")
     where = f"axes[{k}] ({path})"
     has_values, has_dist = "values" in raw, "distribution" in raw
@@ -184,9 +179,8 @@ def _parse_axis(raw, k: int) -> Axis:
         values = raw["values"]
         if not isinstance(values, list) or not values:
             raise _fail(f"{where}.values", "a non-empty list", values)
-        extra = sorted(set(raw) - {"path", "values"})
-        if extra:
-            raise ConfigError(f"{where}: {', '.join(extra)} belong to a distribution, not to grid values")
+        read_table(raw, ("path", "values"), where, note="for grid values (low, high, mean and std belong to a "
+                                                        "distribution)")
         return Axis(path, values=tuple(freeze(v) for v in values))
     if not has_dist:
         raise ConfigError(f"{where}: expected grid `values` or a `distribution` ({', '.join(DISTRIBUTIONS)})")
@@ -234,9 +228,7 @@ def read_sweep(path: str | Path) -> SweepSpec:
 
 def build_sweep(raw: dict, default_name: str = "sweep", base_dir: Path = Path(".")) -> SweepSpec:
     """A :class:`SweepSpec` from a TOML-shaped mapping (see the module docstring)."""
-    unknown = sorted(set(raw) - set(_TOP_KEYS))
-    if unknown:
-        raise ConfigError(f"unknown key(s) {', '.join(map(repr, unknown))}; valid keys: {', '.join(_TOP_KEYS)}")
+    raw = read_table(raw, _TOP_KEYS, "")  # read_sweep names the file
     names = raw.get("scenario", "paper_bar")
     names = [names] if isinstance(names, str) else names
     if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
@@ -270,9 +262,7 @@ def build_sweep(raw: dict, default_name: str = "sweep", base_dir: Path = Path(".
     paths = [a.path for a in axes] + list(overrides)
     if len(set(paths)) != len(paths):
         raise _fail("axes", "each field swept or overridden once", paths)
-    random = raw.get("random", {})
-    if not isinstance(random, dict) or sorted(set(random) - {"samples", "seed"}):
-        raise _fail("random", "a table with samples and seed", random)
+    random = read_table(raw.get("random", {}), ("samples", "seed"), "random", expected="a table with samples and seed")
     samples, sample_seed = random.get("samples", 0), random.get("seed", 0)
     for name, v in (("random.samples", samples), ("random.seed", sample_seed)):
         if isinstance(v, bool) or not isinstance(v, int) or v < 0:

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from coopsim.checks import check_number
+from coopsim.checks import check_number, read_table
 from coopsim.errors import ConfigError
 
 
@@ -359,7 +359,8 @@ TABLES: Mapping[str, type] = MappingProxyType({
 
 
 def _post_init(self) -> None:
-    pushes = tuple(p if isinstance(p, Push) else Push(**p) for p in self.pushes)
+    pushes = tuple(p if isinstance(p, Push) else read_table(p, Push, f"imperfections.pushes[{i}]")
+                   for i, p in enumerate(self.pushes))
     object.__setattr__(self, "pushes", pushes)
     for name, cls in TABLES.items():
         if not isinstance(getattr(self, name), cls):
@@ -388,45 +389,33 @@ Imperfections = dataclasses.make_dataclass(
                "__doc__": "Every imperfection of a run (all off by default), one field per :data:`TABLES` entry and "
                           "the ``pushes`` list: a scenario's ``[imperfections.*]`` tables."},
 )
-_SECTIONS = TABLES
 
 
-def build_imperfections(values: dict, base: Imperfections | None = None) -> Imperfections:
+def build_imperfections(values: Mapping[str, Any], base: Imperfections | None = None) -> Imperfections:
     """An :class:`Imperfections` from a TOML-shaped mapping (``{"sensor": {"noise_force": 0.5}, "pushes": [...]}``)
-    over ``base``; unknown keys are rejected with the valid ones."""
+    over ``base``: each table given replaces fields of the base's; unknown keys are rejected with the valid ones
+    (:func:`coopsim.checks.read_table`, the message naming ``imperfections.<table>``)."""
     base = base or Imperfections()
-    if not isinstance(values, dict):
-        raise ConfigError(f"imperfections: expected a table; received {values!r}")
-    unknown = sorted(set(values) - {*_SECTIONS, "pushes"})
-    if unknown:
-        raise ConfigError(f"imperfections: unknown key(s) {', '.join(map(repr, unknown))}; valid keys: "
-                          f"{', '.join([*_SECTIONS, 'pushes'])}")
-    changes: dict[str, Any] = {}
-    for name, cls in _SECTIONS.items():
-        if name in values:
-            valid = [f.name for f in dataclasses.fields(cls)]
-            sub = values[name]
-            bad = sorted(set(sub) - set(valid)) if isinstance(sub, dict) else ["<not a table>"]
-            if bad:
-                raise ConfigError(f"imperfections.{name}: unknown key(s) {', '.join(map(repr, bad))}; valid keys: "
-                                  f"{', '.join(valid)}")
-            changes[name] = dataclasses.replace(getattr(base, name), **sub)
-    if "pushes" in values:
-        valid = [f.name for f in dataclasses.fields(Push)]
-        pushes = []
-        for i, p in enumerate(values["pushes"]):
-            bad = sorted(set(p) - set(valid))
-            if bad:
-                raise ConfigError(f"imperfections.pushes[{i}]: unknown key(s) {', '.join(map(repr, bad))}; valid "
-                                  f"keys: {', '.join(valid)}")
-            pushes.append(Push(**p))
-        changes["pushes"] = tuple(pushes)
-    return dataclasses.replace(base, **changes)
+    convert: dict[str, Any] = {name: _read_over(getattr(base, name)) for name in TABLES}
+    convert["pushes"] = _read_pushes
+    return read_table(values, Imperfections, "imperfections", base=base, convert=convert)
+
+
+def _read_over(current: Any):
+    """A reader of one imperfection table over its ``current`` description."""
+    return lambda table, where: read_table(table, type(current), where, base=current)
+
+
+def _read_pushes(values: Any, where: str) -> tuple[Push, ...]:
+    if not isinstance(values, list | tuple):
+        raise ConfigError(f"{where}: expected an array of tables ([[imperfections.pushes]] with start, duration and "
+                          f"force); received {values!r}")
+    return tuple(read_table(p, Push, f"{where}[{i}]") for i, p in enumerate(values))
 
 
 def list_imperfection_fields() -> tuple[str, ...]:
     """Dotted paths (below ``imperfections.``) of every scalar or vector field."""
     out = []
-    for name, cls in _SECTIONS.items():
+    for name, cls in TABLES.items():
         out += [f"{name}.{f.name}" for f in dataclasses.fields(cls)]
     return (*out, "pushes")

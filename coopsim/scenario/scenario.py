@@ -102,7 +102,7 @@ from controller.config import (
 from controller.registry import BUILT_IN, ControllerSpec
 from controller.rigidity import list_all_pairs, validate_edges
 from coopsim import paper
-from coopsim.checks import check_number, freeze, read_toml_file
+from coopsim.checks import check_number, check_table, freeze, read_table, read_toml_file
 from coopsim.errors import ConfigError
 from coopsim.resources import ResourceNotFoundError, describe_builtins, find_scenario_file
 from coopsim.scenario.impedance import IMPEDANCE_FIELDS, ImpedanceGains
@@ -116,6 +116,7 @@ _DERIVED_DESIGN_FIELDS = ("n_robots", "start", "goal", "edges", "ic_shifts")
 """DesignConfig fields a scenario derives (from its team, goal, edges and initial conditions)."""
 DESIGN_FIELDS = tuple(k for k in list_field_names() if k not in _DERIVED_DESIGN_FIELDS)
 """The keys of a scenario's ``[design]`` table besides ``preset``."""
+_DERIVED_NOTE = "(n_robots, start, goal, edges and ic_shifts come from the scenario's team, goal, edges and ic_shifts)"
 
 
 @dataclass(frozen=True)
@@ -199,12 +200,7 @@ class Scenario:
                               f"received {shifts.tolist()}")
         set_(self, "ic_shifts", tuple(tuple(float(v) for v in row) for row in shifts))
         preset(self.preset)  # raises, listing the presets
-        design = dict(self.design)
-        unknown = sorted(set(design) - set(DESIGN_FIELDS))
-        if unknown:
-            raise ConfigError(f"design: unknown key(s) {', '.join(map(repr, unknown))}; valid keys: preset, "
-                              f"{', '.join(DESIGN_FIELDS)} (n_robots, start, goal, edges and ic_shifts come from "
-                              "the scenario's team, goal, edges and ic_shifts)")
+        design = read_table(dict(self.design), DESIGN_FIELDS, "design", note=_DERIVED_NOTE)
         set_(self, "design", tuple(sorted((k, freeze(v)) for k, v in design.items())))
         if not isinstance(self.impedance, ImpedanceGains):
             raise ConfigError(f"impedance: expected an ImpedanceGains; received {type(self.impedance).__name__}")
@@ -378,16 +374,8 @@ _TOP_KEYS = ("name", "base", "description", "edges", "ic_shifts", "arms", "team"
              "impedance", "run", "imperfections", "controller")
 _TEAM_KEYS = ("arms", "mounts", "grips", "platform_home", "postures", "tool_home_rpy_deg", "mount_tilts_deg")
 _OBJECT_KEYS = list_object_fields()
-_GOAL_KEYS = ("points", "translation", "yaw_deg")
+_GOAL_KEYS = tuple(f.name for f in dataclasses.fields(GoalSpec))
 _RUN_KEYS = RUN_KEYS
-
-
-def _reject_unknown(values: Mapping, valid: tuple[str, ...], where: str) -> None:
-    if not isinstance(values, Mapping):
-        raise ConfigError(f"{where}: expected a table; received {values!r}")
-    unknown = sorted(set(values) - set(valid))
-    if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; valid keys: {', '.join(valid)}")
 
 
 def build_scenario(values: Mapping[str, Any], base: Scenario | None = None,
@@ -395,21 +383,17 @@ def build_scenario(values: Mapping[str, Any], base: Scenario | None = None,
     """A scenario from a TOML-shaped mapping (see the module docstring) over ``base`` (or ``values["base"]``, else
     ``paper_bar``): what the mapping gives replaces the base's, field by field. ``base_dir``: the folder relative
     ``[arms.*]`` URDF paths start from (the scenario file's; default the working folder)."""
-    values = dict(values)
-    _reject_unknown(values, _TOP_KEYS, "scenario")
+    values = read_table(values, _TOP_KEYS, "scenario")
     if "base" in values:
         base = load_scenario(str(values.pop("base")))
     base = base or SCENARIOS["paper_bar"]()
     team = base.team
-    team_values = dict(values.get("team", {}))
-    _reject_unknown(team_values, _TEAM_KEYS, "team")
+    team_values = read_table(values.get("team", {}), _TEAM_KEYS, "team")
     obj_values = values.get("object")
     grips = team_values.get("grips")
     obj = team.obj
     if obj_values is not None:
-        if not isinstance(obj_values, Mapping):
-            raise ConfigError(f"object: expected a table; received {obj_values!r}")
-        obj_values = dict(obj_values)  # its keys are checked against the kind's own (models.objects)
+        obj_values = dict(check_table(obj_values, "object"))  # its keys are the kind's own (models.objects)
         if "grasp_points" in obj_values:
             points = obj_values.pop("grasp_points")
             n_arms = len(team_values.get("mounts", team.mounts))
@@ -454,21 +438,16 @@ def build_scenario(values: Mapping[str, Any], base: Scenario | None = None,
         team = dataclasses.replace(team, name=f"scene_{name}", **layout_values)
     goal = base.goal
     if "goal" in values:
-        _reject_unknown(values["goal"], _GOAL_KEYS, "goal")
-        g = dict(values["goal"])
-        goal = GoalSpec(points=g.get("points"), translation=tuple(g.get("translation", (0.0, 0.0))),
-                        yaw_deg=g.get("yaw_deg", 0.0))
-    design_values = dict(values.get("design", {}))
+        goal = read_table(values["goal"], GoalSpec, "goal")
+    design_values = read_table(values.get("design", {}), ("preset", *DESIGN_FIELDS), "design", note=_DERIVED_NOTE)
     preset_name = str(design_values.pop("preset", base.preset))
     design = {**dict(base.design), **design_values}
     imp = base.impedance
     if "impedance" in values:
-        _reject_unknown(values["impedance"], IMPEDANCE_FIELDS, "impedance")
-        imp = dataclasses.replace(imp, **values["impedance"])
+        imp = read_table(values["impedance"], ImpedanceGains, "impedance", base=imp)
     run = base.run
     if "run" in values:
-        _reject_unknown(values["run"], _RUN_KEYS, "run")
-        run = dataclasses.replace(run, **values["run"])
+        run = read_table(values["run"], RunSettings, "run", base=run)
     imperfections = base.imperfections
     if "imperfections" in values:
         imperfections = build_imperfections(values["imperfections"], base.imperfections)
@@ -487,8 +466,7 @@ def _build_controller_spec(table: Any, base: ControllerSpec | None) -> Controlle
     """The ``[controller]`` table over the base's: a new ``name``/``target`` starts from that controller's defaults
     (the base's parameters belong to another controller); parameters alone change the base's. ``name = "none"``
     clears it (the runs' own choice, default ``relaxed``)."""
-    if not isinstance(table, Mapping):
-        raise ConfigError(f"controller: expected a table (name or target, and parameters); received {table!r}")
+    check_table(table, "controller", "a table (name or target, and parameters)")
     if table.get("name") == "none":
         return None
     if "name" in table or "target" in table or base is None:

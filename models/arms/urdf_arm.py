@@ -39,7 +39,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from coopsim.checks import check_number
+from coopsim.checks import check_number, check_table, read_table
 from coopsim.errors import ConfigError
 from models.arms.catalog import find_example_robot_urdf
 from models.arms.frames import Inertial, Transform, compute_rotation_rpy, merge_inertials
@@ -161,17 +161,10 @@ def build_urdf_arm_spec(name: str, table: Mapping, base_dir: str | Path | None =
     """The :class:`UrdfArmSpec` of one arm table (the module docstring's keys; angles in degrees); relative ``urdf``
     paths are relative to ``base_dir`` (default: the working folder). ConfigError naming the key that is wrong."""
     where = f"arms.{name}"
-    if not isinstance(table, Mapping):
-        raise ConfigError(f"{where}: expected a table; received {table!r}")
-    unknown = sorted(set(table) - set(TABLE_KEYS))
-    if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; valid keys: "
-                          f"{', '.join(TABLE_KEYS)}")
-    missing = [k for k in ("flange_link", "tool_length", "posture_deg") if k not in table]
+    table = read_table(table, TABLE_KEYS, where, required=("flange_link", "tool_length", "posture_deg"))
     if ("urdf" in table) == ("example_robot_data" in table):
-        missing.insert(0, "urdf or example_robot_data (exactly one)")
-    if missing:
-        raise ConfigError(f"{where}: missing key(s) {', '.join(missing)}")
+        raise ConfigError(f"{where}: missing key(s) urdf or example_robot_data (exactly one); received "
+                          f"{'both' if 'urdf' in table else 'neither'}")
     if "urdf" in table:
         path = Path(str(table["urdf"])).expanduser()
         path = path if path.is_absolute() else Path(base_dir or ".") / path
@@ -280,6 +273,5 @@ def make_urdf_arm_model(arm_spec: UrdfArmSpec) -> ArmModel:
 
 def build_arm_specs(tables: Mapping, base_dir: str | Path | None = None) -> tuple[UrdfArmSpec, ...]:
     """The arm specs of a scenario's ``[arms]`` table (arm name → its table; see the module docstring)."""
-    if not isinstance(tables, Mapping):
-        raise ConfigError(f"arms: expected tables [arms.<name>]; received {tables!r}")
+    check_table(tables, "arms", "tables [arms.<name>]")
     return tuple(build_urdf_arm_spec(str(name), table, base_dir) for name, table in tables.items())

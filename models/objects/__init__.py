@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from coopsim.checks import check_number
+from coopsim.checks import check_number, check_table, read_table
 from coopsim.errors import ConfigError
 from models.arms import ROBOT_CONAFFINITY, ROBOT_CONTYPE
 
@@ -132,20 +132,15 @@ def list_object_fields() -> tuple[str, ...]:
 def build_object_spec(table: Mapping, current: ObjectSpec | None) -> ObjectSpec | None:
     """The object of a scenario's ``[object]`` table (without ``grasp_points``) over ``current``: ``kind = "none"``
     is no object; a table of the current kind changes only what it gives; a new kind starts from its defaults."""
-    if not isinstance(table, Mapping):
-        raise ConfigError(f"object: expected a table; received {table!r}")
-    values = dict(table)
-    kind_name = values.pop("kind", current.kind if current is not None else "none")
+    kind_name = check_table(table, "object").get("kind", current.kind if current is not None else "none")
     if kind_name == "none":
         return None
     if kind_name not in OBJECTS:
         raise ConfigError(f"object.kind: unknown object kind {kind_name!r}; options: {', '.join(OBJECTS)}, none")
     kind = get_object_kind(kind_name)
-    valid = ("kind", "mass", "grasp_points", *kind.default_dims())
-    unknown = sorted(set(values) - set(valid))
-    if unknown:
-        raise ConfigError(f"object: unknown key(s) {', '.join(map(repr, unknown))} for a {kind_name}; valid keys: "
-                          f"{', '.join(valid)}")
+    values = read_table(table, ("kind", "mass", "grasp_points", *kind.default_dims()), "object",
+                        note=f"for a {kind_name}")
+    values.pop("kind", None)
     same = current is not None and current.kind == kind_name
     mass = values.pop("mass", current.mass if same else None)
     dims = {**(dict(current.dims) if same else {}), **values}
