@@ -41,7 +41,7 @@ def _child(design_path: str, scene: str, duration: float, warm: bool) -> dict:
     from coopsim.scenario import load_scenario
     from experiments.runner import warm_worker
     from sim.loop import load_plant, run_simulation
-    from sim.run_files import write_run
+    from sim.record.files import write_run
 
     t1 = time.perf_counter()
     scenario = load_scenario(scene)

@@ -10,7 +10,7 @@ move between calls, so the figures are the calls' own cost, not the run's) and e
 ``mj_step`` on the same scene, and prints the per-step budget: physics, the stages (the checks and rows every 10
 steps: a tenth of a call per step) and the loop's own bookkeeping (what is left). The per-step history, the platform
 law and the controller's Euler step of ξ_d run inside the impedance stage (its compiled tail,
-:func:`sim.kernels.finish_step`) in an ideal run, so their stages read 0. One BLAS thread, like the
+:func:`sim.impedance.kernels.finish_step`) in an ideal run, so their stages read 0. One BLAS thread, like the
 command-line tools.
 """
 

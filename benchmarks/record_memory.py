@@ -7,7 +7,7 @@ Prints the RSS [MB] of the process that runs the loop (simulate: the command; sw
 after 5 s (set-up done, the loop running) and at the end, their difference (the record's growth: the target is
 ≤ +50 MB over the first minute), the simulated time reached (read from the streamed record on disk), the bytes on
 disk, and how the stop went (exit status, what was kept). The record streams into ``run.partial/`` as the run goes
-(sim.record_stream), so memory holds one chunk per table whatever the duration.
+(sim.record.stream), so memory holds one chunk per table whatever the duration.
 """
 
 from __future__ import annotations
@@ -59,7 +59,7 @@ def _disk_bytes(folder: Path) -> int:
 
 def _reached(folder: Path) -> float:
     """Simulated time [s] of the last row streamed into any run.partial/ under ``folder``."""
-    from sim.record_stream import read_stream
+    from sim.record.stream import read_stream
 
     best = 0.0
     for partial in folder.rglob("run.partial"):

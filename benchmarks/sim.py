@@ -62,7 +62,7 @@ def _loop_run(design, scene: str, duration: float, record: bool, stream: bool = 
     run goes (as ``coopsim simulate`` does), no files written after it."""
     from coopsim.scenario import load_scenario
     from sim.loop import run_simulation
-    from sim.run_files import write_run
+    from sim.record.files import write_run
 
     scenario = load_scenario(scene)
     if stream:

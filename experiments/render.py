@@ -12,7 +12,7 @@ along each formation edge over the whole run, with a cursor at the frame's time.
 faster than simulated time (default: 1×, or faster so that the video lasts at most 30 s).
 
 The scene comes from ``--scene``, else from the run's ``summary.json``: its ``scene_file`` (the MJCF path
-``sim.run_files.write_run`` stores), else its ``scene`` (a built-in scenario's name). Without a display the renderer needs
+``sim.record.files.write_run`` stores), else its ``scene`` (a built-in scenario's name). Without a display the renderer needs
 an offscreen OpenGL backend: ``MUJOCO_GL=egl`` (the default chosen here when ``MUJOCO_GL`` is unset and there is no
 ``DISPLAY``) or ``osmesa``; when none works the command says what to install and exits with status 4. A ``--size``
 whose offscreen buffer (the width × the 3-D view's height) is beyond what the OpenGL backend can allocate
@@ -237,9 +237,10 @@ def render_run(run_dir: str | Path, out: str | Path | None = None, *, fps: float
     import imageio_ffmpeg
     from PIL import Image, ImageDraw, ImageFont
 
-    from sim.record import choose_arrow_scale, load_run_npz
-    from sim.record_stream import STREAM_DIR
-    from sim.run_files import load_streamed_run
+    from sim.record.files import load_streamed_run
+    from sim.record.npz import load_run_npz
+    from sim.record.rrd import choose_arrow_scale
+    from sim.record.stream import STREAM_DIR
 
     run_dir = Path(run_dir)
     width, height = size

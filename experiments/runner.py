@@ -31,7 +31,7 @@ more workers only cost memory (a worker holds ~150–300 MB) and slow each other
 at a time (:data:`SUBMIT_WINDOW` per worker), so that a plan of 10⁶ runs does not become 10⁶ queued futures. A
 local pool's workers end with their parent even when it is killed (SIGKILL): see :func:`end_with_parent`.
 
-The numba kernels (:mod:`sim.kernels`, ``cache=True``) are loaded once per worker by :func:`warm_worker` (the
+The numba kernels (:mod:`sim.impedance.kernels`, ``cache=True``) are loaded once per worker by :func:`warm_worker` (the
 process pool's initializer; ``Client.run`` on Dask workers), from the on-disk cache when it is there.
 """
 
@@ -181,9 +181,9 @@ def describe_disk_full(path, kept: int, total: int, cause: OSError | None = None
 
 def describe_interrupted_batch(exc: BatchInterrupted, total: int, runs_dir: Path) -> str:
     """The log line of a stopped batch: how many runs are complete and kept, and how many stopped mid-way keep
-    their rows so far in ``runs/<name>/run.partial/`` (readable with :func:`sim.run_files.load_run_folder`; the next
+    their rows so far in ``runs/<name>/run.partial/`` (readable with :func:`sim.record.files.load_run_folder`; the next
     call runs them again)."""
-    from sim.record_stream import STREAM_DIR
+    from sim.record.stream import STREAM_DIR
 
     partial = sum(1 for d in runs_dir.glob(f"*/{STREAM_DIR}") if not (d.parent / MANIFEST).exists()) \
         if runs_dir.is_dir() else 0
@@ -292,7 +292,9 @@ def warm_worker(ignore_sigint: bool = False) -> float:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     t0 = time.perf_counter()
     from experiments.threads import limit_blas_threads
-    from sim import kernels, platform, recorder
+    from sim import platform
+    from sim.impedance import kernels
+    from sim.record import buffers as recorder
 
     limit_blas_threads(1)
     kernels.warm_up()  # one signature for every team size
@@ -317,8 +319,8 @@ def execute_run(task: RunTask) -> dict:
     from coopsim.scenario import apply_overrides
     from experiments.threads import limit_blas_threads
     from sim.loop import run_simulation
-    from sim.record_stream import STREAM_DIR
-    from sim.run_files import write_run_files
+    from sim.record.files import write_run_files
+    from sim.record.stream import STREAM_DIR
 
     limit_blas_threads(1)
     scenario = apply_overrides(task.scenario, dict(task.overrides)) if task.overrides else task.scenario
@@ -432,7 +434,7 @@ def read_run_record(folder: str | Path):
     import zipfile
     import zlib
 
-    from sim.record import load_run_npz
+    from sim.record.npz import load_run_npz
 
     path = Path(folder) / "run.npz"
     try:

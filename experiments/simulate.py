@@ -24,11 +24,11 @@ when the files could not be written. The keys of ``summary.json`` are documented
 ``provenance`` (the design's path and hashes, the scenario, the seed, the command, package versions, the git commit)
 in :mod:`experiments.provenance`.
 
-The output folder: the run's record streams into ``DIR/run.partial/`` as it runs (:mod:`sim.record_stream`; memory
+The output folder: the run's record streams into ``DIR/run.partial/`` as it runs (:mod:`sim.record.stream`; memory
 stays bounded whatever ``--duration`` is); at the end ``run.npz``, ``run.rrd`` and ``summary.json`` are written, each
 atomically, ``summary.json`` last, and the stream removed. Other files in ``DIR`` are never touched; a previous run's
 own files are removed when the new run starts. A run killed outright (SIGKILL, out of memory) leaves
-``run.partial/``: ``sim.run_files.load_run_folder(DIR)`` and ``coopsim render DIR`` read it (marked partial).
+``run.partial/``: ``sim.record.files.load_run_folder(DIR)`` and ``coopsim render DIR`` read it (marked partial).
 """
 
 from __future__ import annotations
@@ -61,8 +61,8 @@ from experiments.arguments import (
 from experiments.provenance import build_provenance
 from experiments.threads import limit_blas_threads
 from sim.loop import GAINS, choose_controller, estimate_record_bytes, load_plant, run_simulation
-from sim.record_stream import STREAM_DIR
-from sim.run_files import clear_run_files, write_run_in_place
+from sim.record.files import clear_run_files, write_run_in_place
+from sim.record.stream import STREAM_DIR
 
 #: a run setting (RunSettings' field) → the flag that sets it (its messages name the field; the user typed the flag)
 _FLAGS = {"seed": "--seed", "duration": "--duration", "ramp_time": "--ramp", "record_every": "--record-every",
@@ -202,7 +202,7 @@ def warn_if_short(out: Path, need: int) -> None:
 
 def write_run_with_provenance(out: Path, result, provenance: dict, *, design_hash: str | None = None,
                               spawn: bool = False) -> None:
-    """Write the run's files into ``out`` (:func:`sim.run_files.write_run_in_place`: only its own files, other files
+    """Write the run's files into ``out`` (:func:`sim.record.files.write_run_in_place`: only its own files, other files
     in the folder untouched) with its provenance in ``summary.json`` (key ``provenance``) and in ``run.npz`` (its
     ``metadata``, read back by ``sim.record.load_run_metadata``)."""
     result = dataclasses.replace(result, summary={**result.summary, "provenance": provenance})

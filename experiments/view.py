@@ -147,7 +147,7 @@ def play(model, record, *, speed: float = 1.0, launch=None, clock=time.perf_coun
     import mujoco
 
     from experiments.render import ARROW_LIFT, _add_arrow
-    from sim.record import choose_arrow_scale
+    from sim.record.rrd import choose_arrow_scale
 
     if launch is None:
         import mujoco.viewer

@@ -1,6 +1,6 @@
 """Calling a compiled (numba) kernel past numba's dispatcher: :func:`entry_point`, for the loop's hot calls.
 
-Its own module so that a kernel's module can use it without importing :mod:`sim.kernels` (which calls the
+Its own module so that a kernel's module can use it without importing :mod:`sim.impedance.kernels` (which calls the
 platform law of :mod:`sim.platform` from its compiled tail).
 """
 

@@ -5,10 +5,10 @@ actuate → record → physics — each its own call (the stage-by-stage step, :
 read and write only arrays that nothing else touches between the impedance step's compiled calls, so the fast path
 (:class:`FusedStep`) runs them there instead of as calls of their own:
 
-- ``state`` — Sense's gather of MuJoCo's q, v into Pinocchio's (``sim.kernels.sense``), when no sensor or state piece
+- ``state`` — Sense's gather of MuJoCo's q, v into Pinocchio's (``sim.impedance.kernels.sense``), when no sensor or state piece
   acts and the wrist sensors are contiguous in ``sensordata``;
 - ``history`` — Record's per-step row of each edge's force difference and length and the bar's spring force
-  (``sim.kernels.finish_step``), always;
+  (``sim.impedance.kernels.finish_step``), always;
 - ``platform`` — the platform law (``finish_step``), when no platform piece acts, the law reads MuJoCo's pose (no
   odometry piece) and that pose is a view of ``qpos``;
 - ``advance`` — the controller's Euler step of ξ_d, ξ_d ← ξ_d + Δt ξ̇_d, deferred from after ``mj_step`` to the

@@ -14,7 +14,7 @@ The imperfections of the scenario are pieces (:mod:`sim.pieces`) at those stages
 nothing, so the ideal run takes exactly the ideal path. Every random draw of a run comes from one
 ``numpy.random.Generator`` seeded with ``RunSettings.seed``. Every step stores each formation edge's force difference
 and length, so peak and RMS internal force are taken at the full 1 kHz after the loop; rows (``run.npz``, the fields
-of :mod:`sim.schema`) are recorded every ``record_every`` steps, and at the last step, into buffers that grow in
+of :mod:`sim.record.schema`) are recorded every ``record_every`` steps, and at the last step, into buffers that grow in
 chunks (memory follows the run, not its bound).
 
 Abnormal ends never lose data: the :class:`SimResult`'s ``stop_reason`` is one of :data:`STOP_REASONS` and its record
@@ -49,14 +49,14 @@ from models.layout import SceneLayout
 from sim.design_check import check_design, initial_offset
 from sim.frame_map import fit_frame_map
 from sim.fused_step import STAGE_BY_STAGE, FusedStep
-from sim.impedance import ImpedanceLayer, SingularArmError, contiguous_slice
+from sim.impedance.layer import ImpedanceLayer, SingularArmError, contiguous_slice
 from sim.pieces import ControlKnowledge, RunContext, StopReasons, build_pieces, collect_record_sources
 from sim.plant import Plant, build_plant
 from sim.platform import PlatformFollower, PlatformHome, compute_heading_weights
-from sim.record import BodyPoses, describe_body_shapes
-from sim.record_stream import StreamWriter, read_stream
+from sim.record.rrd import BodyPoses, describe_body_shapes
+from sim.record.schema import SAMPLED_FIELDS, RecordSources, RunRecord, assemble_record, field_shape
+from sim.record.stream import StreamWriter, read_stream
 from sim.scene import load_scene
-from sim.schema import SAMPLED_FIELDS, RecordSources, RunRecord, assemble_record, field_shape
 from sim.stages import (
     CHECK_EVERY,
     HISTORY_CHUNK,
@@ -121,7 +121,7 @@ class SimResult:
 
 def estimate_record_bytes(plant: Plant, n_edges: int, settings: RunSettings) -> int:
     """The size of a run's record if it runs its whole ``duration`` [bytes]: the per-step edge series (6 E + 1
-    floats per step) and a row every ``record_every`` steps (the sampled fields of :mod:`sim.schema` and the bodies'
+    floats per step) and a row every ``record_every`` steps (the sampled fields of :mod:`sim.record.schema` and the bodies'
     poses). A streamed run (``run_simulation(stream=...)``) puts about this much on disk and holds one chunk of each
     table in memory; a run that settles early takes only what it did."""
     sizes = {"T": 1, "N": plant.n_robots, "E": n_edges, "Q": plant.model.nq, "J": plant.layout.max_joints}
@@ -209,10 +209,10 @@ def run_simulation(design: Any, scenario: Scenario, *, controller: Any = None, g
     around each physics step after the imperfections' own (dm_control's before_step / after_step; a live viewer is
     one: ``coopsim view``); a hook that raises KeyboardInterrupt ends the run as ``interrupted``. ``progress`` is
     called with the fraction of ``duration`` done, about 100 times. ``stream``: a folder (made if missing; by
-    convention ``<run folder>/run.partial``, :data:`sim.record_stream.STREAM_DIR`) that receives the record while
-    the run goes (:mod:`sim.record_stream`: memory stays bounded whatever the duration, and a killed run leaves its
+    convention ``<run folder>/run.partial``, :data:`sim.record.stream.STREAM_DIR`) that receives the record while
+    the run goes (:mod:`sim.record.stream`: memory stays bounded whatever the duration, and a killed run leaves its
     rows up to the last second on disk); the SimResult is read back from it, bit-identical to an in-memory run's;
-    the folder stays until the caller removes it (:func:`sim.run_files.write_run_in_place` does, once the run's
+    the folder stays until the caller removes it (:func:`sim.record.files.write_run_in_place` does, once the run's
     files are written). ``fused_step``: the step's fast path where it applies (:class:`sim.fused_step.FusedStep`:
     the same record, bit for bit); False runs every stage as its own call, in the documented order (the reference).
     Bad input raises :class:`ConfigError`; failures in the run are reported through ``stop_reason`` with the data
@@ -382,7 +382,7 @@ class _Run:
         self.physics = Physics(m, d, plant, layer, self.actuate, self.platform, after, after_row)
 
     def _describe_stream(self, sizes: dict, body_ids: np.ndarray) -> dict:
-        """What ``stream.json`` holds (:mod:`sim.record_stream`): how to read the tables back into a record, and what
+        """What ``stream.json`` holds (:mod:`sim.record.stream`): how to read the tables back into a record, and what
         the run is."""
         plant = self.plant
         shapes = {f.name: list(field_shape(f, {**sizes, "T": 0})[1:]) for f in SAMPLED_FIELDS}

@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from sim.impedance import ArmLayout
+from sim.impedance.layer import ArmLayout
 from sim.scene import Scene, load_scene
 
 

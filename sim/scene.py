@@ -43,7 +43,7 @@ from models.build import find_scene_file
 from models.home import find_closures
 from models.layout import SceneLayout
 from models.objects import OBJECT_KINDS, get_object_kind
-from sim import kernels
+from sim.impedance import kernels
 
 PLATFORM_JOINTS = ("platform_x", "platform_y", "platform_yaw")
 HOME_KEY = "home"

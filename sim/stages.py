@@ -10,7 +10,7 @@
 - :class:`Platform` — the platform law's velocity command, then the platform imperfections;
 - :class:`Actuate` — the torque imperfections between computed and applied torques, the disturbances and the
   step hooks' ``before_step``;
-- :class:`Record` — the per-step edge series, a row every ``record_every`` steps (:mod:`sim.schema`) and, with
+- :class:`Record` — the per-step edge series, a row every ``record_every`` steps (:mod:`sim.record.schema`) and, with
   :class:`Monitor`, the checks that end a run;
 - :class:`Physics` — ``mj_step``, the controller's Euler step of ξ_d, the hooks' ``after_step``.
 
@@ -37,16 +37,15 @@ import numpy as np
 
 from controller.team import check_input, make_observation_factory
 from coopsim.errors import ConfigError
-from sim import kernels
 from sim.fused_step import FusedStep
-from sim.impedance import ImpedanceLayer, contiguous_slice
+from sim.impedance.layer import ImpedanceLayer, contiguous_slice, kernels
 from sim.observation import accept_input, fill_observation
 from sim.pieces import Piece, PieceDeclarationError
 from sim.plant import Plant
 from sim.platform import PlatformFollower
-from sim.record_stream import FLUSH_STEPS, StreamWriter, read_stream
-from sim.recorder import GrowingArray, RowBuffer
-from sim.schema import RecordSources
+from sim.record.buffers import GrowingArray, RowBuffer
+from sim.record.schema import RecordSources
+from sim.record.stream import FLUSH_STEPS, StreamWriter, read_stream
 
 CHECK_EVERY = 10
 """The checks and the settling test run every this many steps (10 ms), whatever ``record_every`` is."""
@@ -305,7 +304,7 @@ class Actuate:
 class Monitor:
     """The checks that end a run abnormally, and the settling test, every :data:`CHECK_EVERY` steps: no NaN/Inf
     (the layer's output carries any of the state or the readings), MuJoCo's warnings, arm joints inside their
-    range, |ξ_i − ξ_d,i| within ``max_tracking_error`` [m] (one compiled call, :func:`sim.kernels.check_run`);
+    range, |ξ_i − ξ_d,i| within ``max_tracking_error`` [m] (one compiled call, :func:`sim.impedance.kernels.check_run`);
     settled when every robot is within ``settle_tol`` [m] of its goal and slower than ``settle_speed`` [m/s] (if
     ``stop_when_settled``). The checks of the pieces declaring ``monitor`` (e.g. a safety monitor) come after the
     non-finite and warning checks and before the others: a piece's stop reason (one it declares in
@@ -358,16 +357,16 @@ class Record:
     """What a run keeps: every step, each formation edge's force difference and length (f*_j − f*_i, ξ_j − ξ_i:
     the internal force along each edge at the full rate, eqs. 6 and 8, evaluated after the loop) and the bar's
     axial spring force (the truth), written by the impedance step's compiled tail into chunks given here
-    (:meth:`~sim.impedance.ImpedanceLayer.bind_history`); rows of :data:`sim.schema.SAMPLED_FIELDS` from
-    ``sources`` (a :class:`~sim.schema.RecordSources`: a live array or callable per field) in a
-    :class:`~sim.recorder.RowBuffer`, with the body poses of each
+    (:meth:`~sim.impedance.ImpedanceLayer.bind_history`); rows of :data:`sim.record.schema.SAMPLED_FIELDS` from
+    ``sources`` (a :class:`~sim.record.schema.RecordSources`: a live array or callable per field) in a
+    :class:`~sim.record.buffers.RowBuffer`, with the body poses of each
     row's state."""
 
     def __init__(self, data: mujoco.MjData, plant: Plant, layer: ImpedanceLayer, n_edges: int,
                  sources: RecordSources, sizes: dict, body_ids: np.ndarray, reads: Sequence[Callable[[], None]] = (),
                  stream: StreamWriter | None = None) -> None:
         """``reads``: calls that fill source arrays a row reads (e.g. the true grip forces), made before each row;
-        ``stream``: where the record goes as the run goes (every :data:`~sim.record_stream.FLUSH_STEPS` steps and
+        ``stream``: where the record goes as the run goes (every :data:`~sim.record.stream.FLUSH_STEPS` steps and
         when a history chunk is full; memory then holds one chunk of each table), None: it stays in memory."""
         if HISTORY_CHUNK <= CHECK_EVERY or FLUSH_STEPS % CHECK_EVERY:
             raise ConfigError(f"HISTORY_CHUNK must exceed CHECK_EVERY ({CHECK_EVERY}: the chunk is renewed at the "
@@ -420,7 +419,7 @@ class Record:
         """(the per-step history at step k — None when ``step`` fuses it into the impedance step's compiled tail,
         :meth:`~sim.impedance.ImpedanceLayer.bind_history` —, a row at step k, after physics step k: the poses of a
         row just written, before the checks every :data:`CHECK_EVERY` steps at step k: room in the history for the
-        next :data:`CHECK_EVERY` steps, and with a stream every :data:`~sim.record_stream.FLUSH_STEPS` steps the
+        next :data:`CHECK_EVERY` steps, and with a stream every :data:`~sim.record.stream.FLUSH_STEPS` steps the
         flush)."""
         hist, hist_true, rows, layer = self.hist, self.hist_true, self.rows, self.layer
         qfrc_passive, axial_dof = self.data.qfrc_passive, self.plant.axial_dof

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from coopsim.scenario import RunSettings
-from sim.schema import RunRecord
+from sim.record.schema import RunRecord
 
 
 @dataclass(frozen=True)

@@ -361,7 +361,7 @@ def test_a_full_disk_stops_the_sweep_at_the_first_run_it_cannot_write(tmp_path, 
     import re
     import warnings
 
-    from sim import run_files
+    from sim.record import files as run_files
 
     real = run_files.write_run_files
     calls = tmp_path / "calls"

@@ -1,11 +1,11 @@
 """The docs that are made from code stay made from it: the tables of recorded fields and of the recording's plots in
-docs/record.md are :data:`sim.schema.GENERATED_TABLES` (regenerate: ``python -m sim.schema``)."""
+docs/record.md are :data:`sim.record.schema.GENERATED_TABLES` (regenerate: ``python -m sim.record.schema``)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from sim.schema import GENERATED_TABLES, RECORD_FIELDS, RECORD_PLOTS, write_record_docs
+from sim.record.schema import GENERATED_TABLES, RECORD_FIELDS, RECORD_PLOTS, write_record_docs
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -16,7 +16,7 @@ def test_record_page_holds_exactly_the_generated_tables(tmp_path):
         start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
         assert start in text and end in text, f"docs/record.md lost its {name}-table markers"
         table = text.split(start, 1)[1].split(end, 1)[0].strip()
-        assert table == make().strip(), f"the {name} table differs from the schema: run python -m sim.schema"
+        assert table == make().strip(), f"the {name} table differs from the schema: run python -m sim.record.schema"
     fields = text.split("<!-- fields:start -->", 1)[1].split("<!-- fields:end -->", 1)[0]
     plots = text.split("<!-- plots:start -->", 1)[1].split("<!-- plots:end -->", 1)[0]
     assert all(f"| `{f.name}` |" in fields for f in RECORD_FIELDS)

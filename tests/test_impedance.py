@@ -15,8 +15,8 @@ import pinocchio as pin
 import pytest
 
 from coopsim.errors import ConfigError, ShapeError
-from sim.impedance import ArmLayout, ImpedanceGains, ImpedanceLayer, compute_object_force
-from sim.impedance_reference import reference_torques, reference_wrench
+from sim.impedance.layer import ArmLayout, ImpedanceGains, ImpedanceLayer, compute_object_force
+from sim.impedance.reference import reference_torques, reference_wrench
 from sim.plant import build_plant
 
 M, D, K = 10.0 * np.eye(3), 80.0 * np.eye(3), 120.0 * np.eye(3)
@@ -49,7 +49,7 @@ def _layer(plant, gain=None, x_e=None, payload=None):
 
 @pytest.mark.parametrize("scene", ["free", "bar", "ur5_panda_bar"])
 def test_fused_step_matches_reference(scene, plant_free, plant_bar, plant_mixed):
-    """The compiled step (sim.kernels, the one implementation) against its plain reference twin."""
+    """The compiled step (sim.impedance.kernels, the one implementation) against its plain reference twin."""
     plant = {"free": plant_free, "bar": plant_bar, "ur5_panda_bar": plant_mixed}[scene]
     rng = np.random.default_rng(3)
     n = plant.n_robots
@@ -216,7 +216,7 @@ def test_wrench_map_turns_and_moves_the_reading():
     """A sensor turned +90° about z in the grip frame, 0.1 m below the grip point: a reading f = (1, 0, 0) N in the
     sensor frame is (0, 1, 0) N in the grip frame, and about the grip point it adds m' = R (m + s × f) with
     s = (0, 0, −0.1) m: s × f = (0, −0.1, 0) N·m → (0.1, 0, 0) N·m after the turn (exact to 1e-15)."""
-    from sim.control_map import build_wrench_map
+    from sim.impedance.control_map import build_wrench_map
 
     turn = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # sensor frame → grip frame
     T = build_wrench_map(np.array([[0.0, 0.0, -0.1]]), turn[None])

@@ -16,8 +16,7 @@ from coopsim.scenario import apply_overrides, load_scenario
 from coopsim.scenario.scenario import _PAPER_MOVE, Scenario
 from experiments.design import find_cached_design_dir, obtain_design
 from models.layout import UR5_HEIGHT, UR5_REACH, make_pair_layout
-from sim import kernels
-from sim.impedance import ImpedanceLayer, SingularArmError
+from sim.impedance.layer import ImpedanceLayer, SingularArmError, kernels
 from sim.loop import STOP_REASONS, run_simulation
 from sim.plant import build_plant
 

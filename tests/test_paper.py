@@ -21,7 +21,8 @@ from test_figures import _axes_pixels, _count_colour
 
 from controller.config import hash_config, preset
 from experiments import figures, paper
-from sim.record import load_run_npz, read_rrd_scalars
+from sim.record.npz import load_run_npz
+from sim.record.rrd import read_rrd_scalars
 
 _spec = importlib.util.spec_from_file_location("golden_regenerate", Path(__file__).parent / "golden" / "regenerate.py")
 golden = importlib.util.module_from_spec(_spec)

@@ -126,7 +126,7 @@ def test_simulate_runs_a_scenario_file_with_a_5_kg_plate(tmp_path, capsys, monke
     from controller.pipeline import run_design
     from coopsim.scenario import load_scenario
     from experiments.simulate import main as simulate
-    from sim.record import load_run_npz
+    from sim.record.npz import load_run_npz
 
     path = tmp_path / "plate5.toml"
     path.write_text('base = "three_arm_plate"\n[object]\nmass = 5.0\n')

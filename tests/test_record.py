@@ -8,18 +8,16 @@ import numpy as np
 import pytest
 
 from coopsim.errors import ConfigError, ShapeError
-from sim.record import (
+from sim.record.npz import load_run_metadata, load_run_npz, save_run_npz
+from sim.record.rrd import (
     BodyPoses,
-    RunRecord,
     choose_arrow_scale,
     color_by_force,
     describe_body_shapes,
-    load_run_metadata,
-    load_run_npz,
     read_rrd_scalars,
-    save_run_npz,
     write_run_rrd,
 )
+from sim.record.schema import RunRecord
 
 XML = """
 <mujoco><worldbody><body name="box_body"><joint name="j" type="free"/>
@@ -189,7 +187,7 @@ def test_recording_ids_differ_between_the_fast_and_paper_runs_of_one_case(tmp_pa
     from controller.pipeline import run_design
     from coopsim.scenario import load_scenario
     from sim.loop import run_simulation
-    from sim.run_files import write_run
+    from sim.record.files import write_run
 
     with threadpool_limits(1):  # one BLAS thread: ~10x faster on 2 shared cores than oversubscribed
         fast = dataclasses.replace(run_design(preset("fast")).to_design(), config_hash=hash_config(preset("fast")))
@@ -216,8 +214,8 @@ def test_row_buffer_gathers_every_kind_of_source_as_a_copy_of_its_values():
     """The compiled row gather against the plain concatenation of the sources, for views with strides, a view of a
     view, a read-only array, an array that is not float64, a callable and a scalar-backed array; later changes of
     the sources reach later rows only (a row is a copy)."""
-    from sim.recorder import RowBuffer
-    from sim.schema import SAMPLED_FIELDS, RecordSources, field_shape
+    from sim.record.buffers import RowBuffer
+    from sim.record.schema import SAMPLED_FIELDS, RecordSources, field_shape
 
     rng = np.random.default_rng(3)
     sizes = {"N": 2, "Q": 5, "J": 3, "T": 0}
@@ -263,7 +261,7 @@ def test_row_buffer_gathers_every_kind_of_source_as_a_copy_of_its_values():
 
 def test_record_sources_are_typed_by_the_schema():
     """One source per sampled field, by name: a missing or unknown one is refused when the sources are made."""
-    from sim.schema import SAMPLED_FIELDS, RecordSources
+    from sim.record.schema import SAMPLED_FIELDS, RecordSources
 
     full = {f.name: np.zeros(1) for f in SAMPLED_FIELDS}
     assert RecordSources(**full).xi is full["xi"]

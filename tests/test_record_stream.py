@@ -1,4 +1,4 @@
-"""The record streamed to disk as a run goes (sim.record_stream): bit-identical to the in-memory record, bounded
+"""The record streamed to disk as a run goes (sim.record.stream): bit-identical to the in-memory record, bounded
 memory (chunks dropped once on disk), a torn file read up to its last whole batch, and a run killed by SIGKILL or
 stopped by SIGTERM keeping its rows."""
 
@@ -15,16 +15,16 @@ import numpy as np
 import pytest
 from threadpoolctl import threadpool_limits
 
-import sim.recorder
+import sim.record.buffers
 import sim.stages
 from controller.config import preset
 from controller.io import save_design
 from controller.pipeline import run_design
 from coopsim.scenario import load_scenario
 from sim.loop import run_simulation
-from sim.record_stream import StreamWriter, read_stream
-from sim.recorder import GrowingArray
-from sim.run_files import load_run_folder
+from sim.record.buffers import GrowingArray
+from sim.record.files import load_run_folder
+from sim.record.stream import StreamWriter, read_stream
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -47,7 +47,7 @@ def test_a_streamed_record_is_the_in_memory_record_bit_for_bit(design, name, tmp
     if name != "paper_bar":
         with threadpool_limits(1, user_api="blas"):
             design = run_design(scenario.design_config("fast")).to_design()
-    monkeypatch.setattr(sim.recorder, "ROW_CHUNK", 16)
+    monkeypatch.setattr(sim.record.buffers, "ROW_CHUNK", 16)
     monkeypatch.setattr(sim.stages, "HISTORY_CHUNK", 64)
     monkeypatch.setattr(sim.stages, "FLUSH_STEPS", 50)
     memory = run_simulation(design, scenario, gain="lqr", ic=1, duration=0.6, record_every=3)
@@ -128,7 +128,7 @@ def design_path(design, tmp_path_factory):
 def test_sigkill_leaves_the_rows_up_to_the_last_flush_readable(design_path, tmp_path):
     """A run killed outright: its folder holds run.partial/ with every row up to the last flush (≤ 1 s of
     simulated time lost), read by the loader (marked partial) and written to an .rrd by the rerun writer."""
-    from sim.record import write_run_rrd
+    from sim.record.rrd import write_run_rrd
 
     out = tmp_path / "killed"
     process = _start_simulate(design_path, out)
@@ -166,7 +166,7 @@ def test_a_full_disk_mid_run_stops_it_as_write_error_keeping_what_is_on_disk(des
     and the OS error, and its record is what reached the disk (the first flush's rows)."""
     import errno
 
-    import sim.record_stream as record_stream
+    import sim.record.stream as record_stream
 
     real, calls = record_stream._Table.append, {"n": 0}
 

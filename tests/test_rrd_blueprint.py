@@ -8,7 +8,7 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
-import sim.rrd_blueprint as rb
+import sim.record.rrd_blueprint as rb
 
 
 def _stored_blueprint(path) -> dict:

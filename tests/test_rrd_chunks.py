@@ -10,8 +10,8 @@ import rerun as rr
 from rerun.chunk import RrdReader
 from test_record import XML, _record
 
-from sim.record import BodyPoses, describe_body_shapes, write_run_rrd
-from sim.rrd_chunks import RecordingChunks
+from sim.record.rrd import BodyPoses, describe_body_shapes, write_run_rrd
+from sim.record.rrd_chunks import RecordingChunks
 
 
 def _stored(path) -> dict:
@@ -145,7 +145,13 @@ def test_body_shapes_are_made_once_per_model_and_anew_for_a_changed_one():
 def _write_per_entity(path, record, *, shapes, poses, goal, settings, events, path_stride=10, overlay_stride=1):
     """The readable reference of :func:`write_run_rrd`'s recording: every entity with its own ``log`` or
     ``send_columns`` call, each archetype made where it is used (what the chunked writer must store)."""
-    from sim.record import FORCE_ARROWS, _take_rows, choose_arrow_scale, color_by_force, format_settings_md
+    from sim.record.rrd import (
+        FORCE_ARROWS,
+        _take_rows,
+        choose_arrow_scale,
+        color_by_force,
+        format_settings_md,
+    )
 
     rec = rr.RecordingStream("coopsim", recording_id="test", send_properties=False)
     rec.save(str(path))

@@ -159,7 +159,7 @@ def test_the_warm_up_compiles_what_a_run_uses(tmp_path, design):
     code = textwrap.dedent(f"""
         from experiments.runner import warm_worker
         warm_worker()
-        from sim import kernels
+        from sim.impedance import kernels
         from controller.io import load_design
         from sim.loop import run_simulation
         from coopsim.scenario import load_scenario

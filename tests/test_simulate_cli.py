@@ -19,7 +19,8 @@ from controller.io import save_design
 from controller.pipeline import run_design
 from experiments.design import find_cached_design_dir, obtain_design
 from experiments.simulate import main
-from sim.record import load_run_npz, read_rrd_scalars
+from sim.record.npz import load_run_npz
+from sim.record.rrd import read_rrd_scalars
 
 SUMMARY_KEYS = {
     "real_time_factor", "peak_axial_force", "rms_axial_force", "peak_axial_force_true", "max_formation_error",
@@ -179,7 +180,7 @@ def test_a_write_failure_after_the_run_is_a_clear_error(design_file, tmp_path, c
     err = capsys.readouterr().err
     assert f"cannot write the run into {out}: No space left on device ({out / 'run.npz'})" in err
     assert f"its record so far stays readable in {out / 'run.partial'}" in err
-    from sim.run_files import load_run_folder
+    from sim.record.files import load_run_folder
 
     kept = load_run_folder(out)  # the streamed record: every step of the 0.05 s run
     assert kept.partial and len(kept.record.t) == 6 and kept.record.t[-1] == pytest.approx(0.05)
@@ -220,7 +221,7 @@ def test_ctrl_c_before_the_loop_returns_exits_130_and_writes_nothing(design_file
 
 
 def test_provenance_is_in_the_summary_and_in_the_record(design_file, tmp_path):
-    from sim.record import load_run_metadata
+    from sim.record.npz import load_run_metadata
 
     out = tmp_path / "run"
     assert main(["--design", str(design_file), "--quiet", "--duration", "0.05", "--seed", "7", "--out", str(out)]) == 0

@@ -212,8 +212,8 @@ def test_a_run_stopped_mid_way_keeps_its_rows_and_is_run_again(tmp_path, six_run
     import signal
     import time
 
-    from sim.record_stream import read_stream
-    from sim.run_files import load_run_folder
+    from sim.record.files import load_run_folder
+    from sim.record.stream import read_stream
 
     _, cache, _ = six_runs
     toml = tmp_path / "long.toml"
@@ -238,7 +238,7 @@ def test_a_run_stopped_mid_way_keeps_its_rows_and_is_run_again(tmp_path, six_run
     assert "0 of 1 runs complete and kept" in err and "1 stopped mid-way keep their rows so far in " \
         "runs/<name>/run.partial/" in err
     kept = load_run_folder(partial[0].parent)
-    assert kept.partial and kept.summary["stop_reason"] == "killed" and kept.record.t[-1] >= 2.0
+    assert kept.partial and kept.summary["stop_reason"] == "killed" and kept.record.t[-1] >= 1.99  # row 199+
     toml.write_text(toml.read_text().replace("duration = 200.0", "duration = 0.5"))  # the next call: run again
     done = subprocess.run(cmd, stderr=subprocess.PIPE, text=True, timeout=300)
     assert done.returncode == 0, done.stderr

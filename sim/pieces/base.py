@@ -8,7 +8,7 @@ and never probes a piece for a method:
   made, so a declared hook it lacks, or a hook it implements but does not declare, is an error naming the class);
 - ``stop_reasons`` — reason → what it means, the reasons its ``monitor`` may return (all abnormal); the loop's
   :data:`sim.loop.STOP_REASONS` holds them with its own;
-- ``record_sources`` — the sampled fields of :data:`sim.schema.SAMPLED_FIELDS` it fills (each row copies
+- ``record_sources`` — the sampled fields of :data:`sim.record.schema.SAMPLED_FIELDS` it fills (each row copies
   :meth:`Piece.record_source`'s live array; without the piece the loop records its own default there).
 
 A piece is made by its classmethod :meth:`Piece.build` from the run's imperfections and :class:`RunContext` (None
@@ -30,7 +30,7 @@ import pinocchio as pin
 from coopsim.errors import CoopsimError
 from coopsim.scenario.imperfections import Imperfections
 from sim.plant import Plant
-from sim.schema import SAMPLED_FIELDS
+from sim.record.schema import SAMPLED_FIELDS
 
 #: hook → the stage it runs at and its signature, in the order of the step (sim.stages). In-place hooks write their
 #: second array; pieces declaring one hook are chained in the registry's order through buffers between them.
@@ -187,7 +187,7 @@ def _check_declarations(cls: type[Piece]) -> None:
     wrong = [f for f in fields if f not in _SAMPLED]
     if wrong or len(set(fields)) != len(fields):
         raise PieceDeclarationError(f"{name}.record_sources: {wrong or fields} — expected distinct sampled fields "
-                                    f"of sim.schema: {', '.join(_SAMPLED)}")
+                                    f"of sim.record.schema: {', '.join(_SAMPLED)}")
 
     defined = _overrides(cls, "record_source")
     if defined != bool(fields):

@@ -6,7 +6,7 @@ again, compare every array and summary value.
                                                  # + random pushes; each 3 s from IC 1
     python tests/golden/records.py compare A B   # prints each difference; "differences: 0" is the pass
     python tests/golden/records.py make DIR --stream S   # the same runs with their records streamed into S/<case>
-                                                         # and read back (sim.record_stream): must equal in memory
+                                                         # and read back (sim.record.stream): must equal in memory
 
 Designs are made once into DIR/designs (the fast preset, one BLAS thread) and reused, so that both sides of a
 comparison run the same gains: make the second set with ``--designs A/designs``. Every record array and body pose

@@ -15,7 +15,7 @@ all; the arms' blocks are flat and robot-major):
     one (1)      the constant 1
     wrench (6N)  measured wrench at the grip point (all beyond the sensor), world frame [f ; m] [N ; N·m]
     rhs (6N)     scratch for the Jacobian solve, after G's columns
-    jt_w (ΣJ_k), v_prev (3)  scratch of the compiled step (:mod:`sim.kernels`): Jᵀ W, the platform's previous velocity
+    jt_w (ΣJ_k), v_prev (3)  scratch of the compiled step (:mod:`sim.impedance.kernels`): Jᵀ W, the platform's previous velocity
 
 and G maps it to, in this order:
 

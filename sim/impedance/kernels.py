@@ -77,7 +77,7 @@ FIELDS = {
     "grips": _I2, "frame": _F3, "support": _I2,
     # the linear map: G's CSR (row pointers, column indices, values), the sensor map T_i (N, 6, 6)
     "g_ptr": _I1, "g_col": _I1, "g_val": _F1, "wrench_map": _F3,
-    # buffers: z and out (sim.control_map's blocks; z's scratch blocks hold Jᵀ W and the previous platform
+    # buffers: z and out (sim.impedance.control_map's blocks; z's scratch blocks hold Jᵀ W and the previous platform
     # velocity), the grip Jacobians (6N, nv), J Jᵀ's blocks (N, 6, 6), the two acceleration vectors (2, nv)
     # [for forwardKinematics ; for rnea], the wrist readings (N, 6) and the torque output (N·J,) the caller passes
     "z": _F1, "out": _F1, "j_rows": _F2, "jjt": _F3, "acc": _F2, "sens": _FA2, "tau_out": _FA1,
@@ -103,7 +103,7 @@ MIDDLE_OK, MIDDLE_RANK_LOST, MIDDLE_NEAR_SINGULAR = range(3)
 # the columns of ``grips``
 GRIP_JOINT, GRIP_ARM_LO, GRIP_ARM_HI = range(3)
 # the entries of ``dims``: N, nv, the arms' first column in v, the yaw's index in z, the platform's (x, y, yaw) in v,
-# the starts of z's blocks (sim.control_map.feature_blocks) and of out's (output_blocks); then the edge values in
+# the starts of z's blocks (sim.impedance.control_map.feature_blocks) and of out's (output_blocks); then the edge values in
 # out (start, 6E), the bar's axial dof in qfrc_passive (−1: none), ξ_d⁺ and a in out (start, length: they go to z's
 # ξ_d and acc, adjacent likewise)
 (D_N, D_NV, D_C0, D_YAW_Q, D_PLAT_V0, D_PLAT_V1, D_PLAT_V2, D_Z_XI_D, D_Z_H, D_Z_TWIST, D_Z_CH, D_Z_SH, D_Z_DRIFT,

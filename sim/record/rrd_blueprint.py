@@ -19,7 +19,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 from rerun.chunk import Chunk
 
-from sim.schema import RECORD_PLOTS
+from sim.record.schema import RECORD_PLOTS
 
 
 def make_blueprint(look_target: np.ndarray | None = None, eye: np.ndarray | None = None,
@@ -50,7 +50,7 @@ _PLOT_SHARES = tuple(3 if i == 0 else 2 for i in range(len(_VIEW_ORDER)))
 
 
 def _make_plot_views() -> list[rrb.TimeSeriesView]:
-    """One time-series view per distinct ``view`` of :data:`sim.schema.RECORD_PLOTS`, holding its plots."""
+    """One time-series view per distinct ``view`` of :data:`sim.record.schema.RECORD_PLOTS`, holding its plots."""
     return [rrb.TimeSeriesView(origin="/", contents=[f"/plots/{p.name}/**" for p in RECORD_PLOTS if p.view == view],
                                name=view) for view in _VIEW_ORDER]
 

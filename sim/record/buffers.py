@@ -18,8 +18,8 @@ import numba
 import numpy as np
 
 from coopsim.errors import ConfigError
-from sim.kernels import entry_point
-from sim.schema import SAMPLED_FIELDS, RecordSources, field_shape
+from sim.entry import entry_point
+from sim.record.schema import SAMPLED_FIELDS, RecordSources, field_shape
 
 
 class GrowingArray:
@@ -170,10 +170,10 @@ def _element_indices(a: np.ndarray, root: np.ndarray) -> np.ndarray | None:
 
 class RowBuffer:
     """The rows of a run (every ``record_every`` steps), in one growing buffer: each row is the step number and
-    then every sampled field of :data:`sim.schema.SAMPLED_FIELDS`, concatenated.
+    then every sampled field of :data:`sim.record.schema.SAMPLED_FIELDS`, concatenated.
 
-    ``sources``: a :class:`sim.schema.RecordSources`, each sampled field's live array (read at each row) or a
-    callable returning the array (for what is computed or gathered at a row); ``sizes``: the record's dimensions N, Q, J (:func:`sim.schema.field_shape`);
+    ``sources``: a :class:`sim.record.schema.RecordSources`, each sampled field's live array (read at each row) or a
+    callable returning the array (for what is computed or gathered at a row); ``sizes``: the record's dimensions N, Q, J (:func:`sim.record.schema.field_shape`);
     ``nbody``: MuJoCo's body count (the poses). A row is one compiled gather (:func:`gather_row`) from the live
     arrays' memory (each array source is a view of a flat float64 array: the table holds, per entry of the row,
     which array and which index); a callable's result is first copied into a buffer of its own, which the gather
@@ -183,7 +183,7 @@ class RowBuffer:
     def __init__(self, sources: RecordSources, sizes: Mapping[str, int], nbody: int) -> None:
         warm_up()
         if not isinstance(sources, RecordSources):
-            raise ConfigError(f"RowBuffer: sources must be a sim.schema.RecordSources (one per sampled field); "
+            raise ConfigError(f"RowBuffer: sources must be a sim.record.schema.RecordSources (one per sampled field); "
                               f"received {type(sources).__name__}")
         self.slices, start = {"k": slice(0, 1)}, 1
         self.shapes = {}
@@ -272,7 +272,7 @@ class RowBuffer:
 
     def flush(self, stream) -> None:
         """Hand the rows written since the last flush, and the poses set since, to ``stream`` (a
-        :class:`sim.record_stream.StreamWriter`); the chunks wholly on disk are dropped, and rows whose write
+        :class:`sim.record.stream.StreamWriter`); the chunks wholly on disk are dropped, and rows whose write
         failed (OSError: a full disk) are kept for the next flush."""
         count = self.count
         if self.buffer.taken < count:
@@ -301,7 +301,7 @@ def warm_up() -> None:
     if _WARMED:
         return
     _WARMED.append(True)
-    from sim import record
+    from sim.record import rrd as record
 
     record.warm_up()
     gather_row(np.zeros((1, 1)), 0, tuple(np.zeros(1) for _ in range(MAX_SOURCES)), np.zeros((1, 3), np.int64))

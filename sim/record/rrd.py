@@ -1,10 +1,9 @@
-"""Recording of one run: ``run.npz`` and a rerun ``run.rrd``, both atomic.
+"""A run's rerun recording ``run.rrd``, written atomically (``run.npz`` is :mod:`sim.record.npz`).
 
-The loop fills its rows and hands a frozen :class:`~sim.schema.RunRecord` over at the end. ``run.npz`` holds the
-record's arrays under the names of :data:`sim.schema.RECORD_FIELDS`; ``run.rrd`` holds a 3-D view (the bodies' simple
+``run.rrd`` holds a 3-D view (the bodies' simple
 geometry moving, end-effector and desired paths, force arrows, the formation's edges) and time series of the
 distance, the formation error and the internal force (sensors and truth), every entity's data gathered as chunks and
-sent in one call (:class:`sim.rrd_chunks.RecordingChunks`), with its blueprint (:mod:`sim.rrd_blueprint`).
+sent in one call (:class:`sim.record.rrd_chunks.RecordingChunks`), with its blueprint (:mod:`sim.record.rrd_blueprint`).
 
 Units: SI throughout — time [s], positions [m], velocities [m/s], forces [N], torques [N·m], angles [rad].
 """
@@ -13,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -26,48 +24,9 @@ from rerun.chunk import Chunk
 
 from coopsim.atomic import atomic_path
 from coopsim.errors import ConfigError
-from sim.rrd_blueprint import make_run_blueprint
-from sim.rrd_chunks import RecordingChunks
-from sim.schema import RECORD_FIELDS, RECORD_PLOTS, RunRecord
-
-
-def save_run_npz(path: str | Path, record: RunRecord, metadata: Mapping | None = None) -> None:
-    """Write ``record`` to ``path`` (``run.npz``) atomically, one array per field plus ``edges`` and ``rest_length``.
-
-    ``metadata`` (JSON-serialisable: e.g. the design's hash and path, the scenario, the seed, package versions) is
-    stored as one JSON string under the key ``metadata``; read it with :func:`load_run_metadata`.
-    """
-    arrays = {k.name: getattr(record, k.name) for k in dataclasses.fields(record)}
-    if metadata is not None:
-        arrays[METADATA_KEY] = np.array(json.dumps(dict(metadata), sort_keys=True))
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as f:
-            np.savez(f, **arrays)
-
-
-#: the key of the JSON metadata string in ``run.npz`` (absent in files written without metadata)
-METADATA_KEY = "metadata"
-
-
-def load_run_npz(path: str | Path) -> RunRecord:
-    """Read a ``run.npz`` written by :func:`save_run_npz`; missing fields are named in the error. Extra keys (the
-    metadata string) are ignored."""
-    with np.load(path) as data:
-        names = [k.name for k in dataclasses.fields(RunRecord)]
-        optional = {f.name for f in RECORD_FIELDS if f.optional}
-        missing = [n for n in names if n not in data.files and n not in optional]
-        if missing:
-            raise ConfigError(f"{path} is not a coopsim run file: missing {missing}; it has {sorted(data.files)}")
-        return RunRecord(**{n: data[n] for n in names if n in data.files})
-
-
-def load_run_metadata(path: str | Path) -> dict | None:
-    """The metadata dict stored by :func:`save_run_npz`, or None for a file written without it."""
-    with np.load(path) as data:
-        if METADATA_KEY not in data.files:
-            return None
-        return json.loads(str(data[METADATA_KEY][()]))
-
+from sim.record.rrd_blueprint import make_run_blueprint
+from sim.record.rrd_chunks import RecordingChunks
+from sim.record.schema import RECORD_FIELDS, RECORD_PLOTS, RunRecord
 
 # --- rerun ------------------------------------------------------------------------------------------------------
 
@@ -226,7 +185,7 @@ def write_run_rrd(
     (arrows, ξ_d, formation edges) are sent every ``overlay_stride``-th row (the scalar plots every row).
 
     Entities (every time-varying one in columns on the timeline ``sim_time``; every entity's data gathered as
-    chunks and sent in one call, :class:`sim.rrd_chunks.RecordingChunks`):
+    chunks and sent in one call, :class:`sim.record.rrd_chunks.RecordingChunks`):
 
     - ``world/bodies/<body>``: transforms over time, geometry static (from ``shapes`` and ``poses``);
     - ``world/paths/ee_<i>``, ``world/paths/desired_<i>``: static line strips, every ``path_stride``-th row;
@@ -235,7 +194,7 @@ def write_run_rrd(
     - ``world/xi_d``: the desired positions ξ_d,i per row; ``world/goal``: the goal points (static, if given);
     - ``world/formation``: per row, the formation edges ξ_i–ξ_j as lines coloured by their internal force along the
       edge (:func:`color_by_force`, saturating at the run's peak);
-    - ``plots/<name>/edge_<k>``: scalars, one per :data:`sim.schema.RECORD_PLOTS` entry (distance, formation
+    - ``plots/<name>/edge_<k>``: scalars, one per :data:`sim.record.schema.RECORD_PLOTS` entry (distance, formation
       error, f_axial, f_axial_true) and edge;
     - ``info/settings``: a Markdown TextDocument of ``settings`` and the legend; ``info/events``: a TextLog of
       ``events`` given as (time [s], level, text).

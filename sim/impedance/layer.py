@@ -26,11 +26,11 @@ grip point moves with its own arm's joints), so it is factored arm by arm: one 6
 Speed (the loop runs this 1000 times per simulated second): everything above is linear in one feature vector z — the
 desired and actual positions, the twists, the wrenches, the grip frames' rotations, the drift accelerations, the arm
 joints — except for the Jacobian solve. So the team's feedback u = −K (x − x_e), the impedance law, the posture term
-and the controller's Euler step of ξ_d are one precomputed matrix G (:mod:`sim.control_map`; one sparse product
+and the controller's Euler step of ξ_d are one precomputed matrix G (:mod:`sim.impedance.control_map`; one sparse product
 over G's nonzeros per step); Pinocchio's q, v are z's own slices and its joint data are read through live views;
 M_aa q̈* + h comes from one ``rnea`` with the arm accelerations q̈* (no mass matrix is formed). The rest is
-:mod:`sim.kernels`: three compiled (numba) calls around Pinocchio's ``forwardKinematics`` +
-``computeJointJacobians`` and ``rnea``, the step's one implementation. :mod:`sim.impedance_reference` is the same
+:mod:`sim.impedance.kernels`: three compiled (numba) calls around Pinocchio's ``forwardKinematics`` +
+``computeJointJacobians`` and ``rnea``, the step's one implementation. :mod:`sim.impedance.reference` is the same
 law written plainly, arm by arm, for the tests. Timings: docs/speed.md.
 
 Frames: world; Jacobians, twists and accelerations LOCAL_WORLD_ALIGNED (linear part first). Units: SI.
@@ -47,8 +47,8 @@ import pinocchio as pin
 from controller.rigidity import validate_edges
 from coopsim.errors import ConfigError, ShapeError
 from coopsim.scenario.impedance import ImpedanceGains
-from sim import kernels
-from sim.control_map import (
+from sim.impedance import kernels
+from sim.impedance.control_map import (
     Blocks,
     LawParameters,
     build_feature_map,
@@ -153,14 +153,14 @@ class ArmLayout:
 
 class SingularArmError(np.linalg.LinAlgError):
     """An arm's grip-point Jacobian J (6 × J_k on its own joints) came near a singularity: its smallest singular
-    value ``value`` = σ_min(J) fell below ``threshold`` (:data:`sim.kernels.MIN_SINGULAR_VALUE`). ``arm`` is 0-based;
+    value ``value`` = σ_min(J) fell below ``threshold`` (:data:`sim.impedance.kernels.MIN_SINGULAR_VALUE`). ``arm`` is 0-based;
     the message names it 1-based, as the scene does (``arm1_…``). The loop ends the run as ``singular_arm``."""
 
     def __init__(self, arm: int, value: float, threshold: float, n_joints: int) -> None:
         self.arm, self.value, self.threshold = arm, value, threshold
         super().__init__(
             f"arm {arm + 1}'s grip-point Jacobian ({n_joints} joints) is near a singularity: its smallest singular "
-            f"value σ_min(J) = {value:.4g} < {threshold:g} (sim.kernels.MIN_SINGULAR_VALUE; J in the world frame, "
+            f"value σ_min(J) = {value:.4g} < {threshold:g} (sim.impedance.kernels.MIN_SINGULAR_VALUE; J in the world frame, "
             "linear rows [m/rad], angular [rad/rad])")
 
     @classmethod
@@ -189,7 +189,7 @@ INPUTS = ("gain", "external")
 @dataclass(frozen=True, eq=False)
 class ImpedanceModel:
     """What does not change during a run: the Pinocchio model, the layout, the gains, the linear map G = G0 + s Gu
-    (:mod:`sim.control_map`) and its nonzero pattern, the sensor maps, the grips' placements and joint columns.
+    (:mod:`sim.impedance.control_map`) and its nonzero pattern, the sensor maps, the grips' placements and joint columns.
 
     Build it with :meth:`build`; make its workspace with :meth:`create_data` (Pinocchio's model/data split).
     ``input``: ``"gain"`` (u = −K (x − x_e) compiled into G) or ``"external"`` (u written into
@@ -327,8 +327,8 @@ def _arm_blocks(support: np.ndarray, arm_cols: slice, joint_counts: tuple[int, .
 
 class ImpedanceData:
     """What changes during a run, made by :meth:`ImpedanceModel.create_data`: z and out (the blocks of
-    :mod:`sim.control_map`), Pinocchio's data, the two acceleration vectors, the grip Jacobians, the torque limits,
-    G's values (the ramp scales them) and the compiled kernels' :class:`sim.kernels.StepArrays` over all of them.
+    :mod:`sim.impedance.control_map`), Pinocchio's data, the two acceleration vectors, the grip Jacobians, the torque limits,
+    G's values (the ramp scales them) and the compiled kernels' :class:`sim.impedance.kernels.StepArrays` over all of them.
 
     Named views: ``q``, ``v`` (Pinocchio's state), ``xi_d``, ``xi``, ``xi_dot`` (N, 3), ``R`` (N, 3, 3), ``H``
     (N, 3, 4), ``wrench`` (N, 6), ``acc`` (N, 3), ``u`` (N, 6) (what the step used), ``u_in`` (N, 6) (the external
@@ -437,8 +437,8 @@ class ImpedanceLayer:
     inverse dynamics use the platform's acceleration, estimated from its velocity over the last step (False: taken
     as zero, as an arm controller that does not know its base's motion). ``heading_weights`` (N, 2): the formation
     heading's weights for the platform features (:func:`sim.platform.compute_heading_weights`; None: the first
-    edge's direction). The step runs :mod:`sim.kernels` (its plain reference twin is
-    :mod:`sim.impedance_reference`).
+    edge's direction). The step runs :mod:`sim.impedance.kernels` (its plain reference twin is
+    :mod:`sim.impedance.reference`).
 
     Per step: write Pinocchio's :attr:`q`, :attr:`v` (or :meth:`bind_state` once), :meth:`step` (the torques into
     the given array), and after the physics step :meth:`advance`. A loop binds once instead what it calls every
@@ -542,7 +542,7 @@ class ImpedanceLayer:
         At the first call ξ_d is set to ξ (Assumption 2). Also evaluates u (:attr:`u`), the platform features, the
         edge values and the next ξ_d (applied by :meth:`advance` after the physics step). Raises
         :class:`SingularArmError` if an arm's grip-point Jacobian comes near a singularity (σ_min(J) below
-        :data:`sim.kernels.MIN_SINGULAR_VALUE`), :class:`numpy.linalg.LinAlgError` if the Jacobians lose rank.
+        :data:`sim.impedance.kernels.MIN_SINGULAR_VALUE`), :class:`numpy.linalg.LinAlgError` if the Jacobians lose rank.
 
         Kinematics: the platform acceleration q̈_p is estimated as its velocity change over the last step divided by
         Δt (what the servo actually did then; zero at the first call). Wrench: W = (R f, R (m + s × f)) with R the

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from sim.impedance import ArmLayout, ImpedanceGains
+from sim.impedance.layer import ArmLayout, ImpedanceGains
 
 
 def reference_wrench(layout: ArmLayout, sensor: np.ndarray, grip_rotation: np.ndarray) -> np.ndarray:

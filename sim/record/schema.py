@@ -24,7 +24,7 @@ import numpy as np
 
 from coopsim.errors import ShapeError
 from sim.forces import compute_edge_axial_force, compute_internal_forces
-from sim.impedance import compute_object_force
+from sim.impedance.layer import compute_object_force
 
 
 @dataclass(frozen=True)
@@ -168,7 +168,7 @@ RECORD_PLOTS: tuple[RecordPlot, ...] = (
     RecordPlot("f_axial_true", "truth", "internal force along each edge [N] (+ stretch)"),
 )
 """What ``run.rrd`` plots over time (:func:`sim.record.write_run_rrd`) and its blueprint's time-series views
-(:func:`sim.rrd_blueprint.make_run_blueprint`): adding a plot of a (T, E) field is one entry here."""
+(:func:`sim.record.rrd_blueprint.make_run_blueprint`): adding a plot of a (T, E) field is one entry here."""
 
 
 RecordSources = dataclasses.make_dataclass(
@@ -294,6 +294,6 @@ def write_record_docs(path: str | Path) -> bool:
     return text != old
 
 
-if __name__ == "__main__":  # python -m sim.schema: regenerate docs/record.md's tables
+if __name__ == "__main__":  # python -m sim.record.schema: regenerate docs/record.md's tables
     _docs = Path(__file__).resolve().parents[1] / "docs" / "record.md"
     print(f"{_docs}: {'updated' if write_record_docs(_docs) else 'up to date'}")

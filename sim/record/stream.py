@@ -6,11 +6,11 @@ its rows up to the last flush (every :data:`FLUSH_STEPS` steps: 1 s of simulated
 
 Layout of ``run.partial/``:
 
-- ``stream.json`` — what the tables need to be read back into a :class:`~sim.schema.RunRecord` (the dimensions, the
+- ``stream.json`` — what the tables need to be read back into a :class:`~sim.record.schema.RunRecord` (the dimensions, the
   step, the edges, the platform's qpos indices, the carried masses, the scene's gravity, the bodies drawn) and what the run was (scenario,
   controller, initial condition, settings, goal, scene file), written once, atomically, before the first step;
 - ``rows.arrows`` — the rows every ``record_every`` steps: ``k`` (the step) and one column per sampled field of
-  :data:`sim.schema.SAMPLED_FIELDS` (a fixed-size list of the field's values, C order);
+  :data:`sim.record.schema.SAMPLED_FIELDS` (a fixed-size list of the field's values, C order);
 - ``poses.arrows`` — each row's body poses: ``xpos`` (nbody · 3) and ``xquat`` (nbody · 4), MuJoCo's order;
 - ``steps.arrows`` — every physics step: ``edges`` (6 E: each edge's force difference and length vector) and
   ``bar_spring`` (the bar's axial spring force, −qfrc_passive; 0 without a bar).

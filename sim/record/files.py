@@ -1,5 +1,5 @@
 """A run's folder: ``run.npz``, the rerun recording and ``summary.json`` — and, while the run goes (or after it was
-killed), its streamed record ``run.partial/`` (:mod:`sim.record_stream`).
+killed), its streamed record ``run.partial/`` (:mod:`sim.record.stream`).
 
 Two ways to write it: :func:`write_run` replaces a folder that is the run's own (a sweep's ``runs/<name>/``) whole;
 :func:`write_run_in_place` writes into a folder that may hold other files (``coopsim simulate --out DIR``): only the
@@ -20,9 +20,10 @@ import numpy as np
 
 from coopsim.atomic import atomic_directory, write_json_atomic
 from coopsim.errors import ConfigError
-from sim.record import BodyPoses, load_run_npz, save_run_npz, write_run_rrd
-from sim.record_stream import STREAM_DIR, read_stream, remove_stream
-from sim.schema import RunRecord, assemble_record
+from sim.record.npz import load_run_npz, save_run_npz
+from sim.record.rrd import BodyPoses, write_run_rrd
+from sim.record.schema import RunRecord, assemble_record
+from sim.record.stream import STREAM_DIR, read_stream, remove_stream
 
 RUN_FILES = ("summary.json", "run.npz", "run.rrd", "provenance.json")
 """A run folder's own files (``summary.json`` first: removed first, written last; ``provenance.json``: an earlier
@@ -143,8 +144,8 @@ def load_run_folder(run_dir: str | Path) -> LoadedRun:
 
 
 def load_streamed_run(folder: str | Path) -> LoadedRun:
-    """The record of a streamed run (``run.partial/``, :mod:`sim.record_stream`) with its poses, marked partial:
-    every row whose step is on disk (a killed run loses at most the last :data:`~sim.record_stream.FLUSH_STEPS`
+    """The record of a streamed run (``run.partial/``, :mod:`sim.record.stream`) with its poses, marked partial:
+    every row whose step is on disk (a killed run loses at most the last :data:`~sim.record.stream.FLUSH_STEPS`
     steps)."""
     back = read_stream(folder)
     meta = back.meta
