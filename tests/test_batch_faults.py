@@ -68,6 +68,32 @@ def _forked_workers(pid: int) -> dict[int, str]:
     return found
 
 
+def _lock_held(path: Path) -> bool:
+    """Whether some process holds the flock of ``path`` (tried without blocking, and released at once)."""
+    import fcntl
+
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    finally:
+        os.close(fd)  # (closing drops the flock taken here)
+    return False
+
+
+def _holders(path: Path) -> list:
+    """(pid, parent, command) of every process with ``path`` open."""
+    out = []
+    for p in psutil.process_iter(["pid", "ppid", "cmdline"]):
+        try:
+            if any(f.path == str(path) for f in p.open_files()):
+                out.append((p.info["pid"], p.info["ppid"], " ".join(p.info["cmdline"] or [])[:120]))
+        except psutil.Error:
+            pass
+    return out
+
+
 def _alive(pid: int) -> bool:
     try:
         return psutil.Process(pid).status() != psutil.STATUS_ZOMBIE
@@ -144,6 +170,12 @@ def test_pool_workers_end_when_their_parent_is_killed_and_the_next_call_takes_ov
         _kill_all(p for p in workers if _alive(p))
     assert not left, f"workers {left} outlived their parent by 5 s"
     assert locked
+    # the kernel drops a dead process's flock when its last descriptor closes: wait for that (seen taking longer
+    # than the workers' exit under load); name any process that still holds the lock file if it does not come
+    lock, t0 = out / ".coopsim.lock", time.monotonic()
+    while _lock_held(lock) and time.monotonic() - t0 < 10.0:
+        time.sleep(0.1)
+    assert not _lock_held(lock), f"the killed call's lock is still held 10 s later, by {_holders(lock)}"
     # the killed call's lock is stale: the next call takes it over and finishes
     assert sweep.main([str(toml), "--out", str(out), "--design-cache", str(cache), "--jobs", "2"]) == 0
     err = capsys.readouterr().err

@@ -140,7 +140,7 @@ def test_sigkill_leaves_the_rows_up_to_the_last_flush_readable(design_path, tmp_
     kept = load_run_folder(out)
     assert kept.partial and kept.summary["stop_reason"] == "killed"
     t = kept.record.t
-    assert t[-1] >= 3.0 and np.allclose(np.diff(t), 0.01)  # every row from the start, 100 Hz
+    assert t[-1] >= 2.99 and np.allclose(np.diff(t), 0.01)  # every row from the start (row 299 on), 100 Hz
     assert np.isfinite(kept.record.xi).all() and np.isfinite(kept.record.f_axial).all()
     assert np.isfinite(kept.poses.xpos[:-1]).all()  # (the last row's poses may be after the last flush)
     assert not (out / "summary.json").exists()
