@@ -229,31 +229,18 @@ def _make_bodies_translucent(mujoco, scene, alpha: float = 0.45) -> None:
             geom.rgba[3] = min(geom.rgba[3], alpha)
 
 
-def render_run(run_dir: str | Path, out: str | Path | None = None, *, fps: float = 30.0,
-               size: tuple[int, int] = (640, 480), speed: float | None = None, scene: str | None = None
-               ) -> RenderStats:
-    """Render ``run_dir``'s run to ``out`` (default ``run_dir/run.mp4``), atomically; see the module docstring."""
-    mujoco = import_mujoco_for_rendering()
-    import imageio_ffmpeg
-    from PIL import Image, ImageDraw, ImageFont
-
+def _read_run(run_dir: Path, out: Path, scene: str | None):
+    """The run's record (from run.npz, or the streamed record of a run that never finished: replayed as far as it
+    got, saying so) and the scene to replay it in (``scene``, else a partial run's own); ``out`` checked writable
+    first. RenderError for a folder holding neither, or fewer than two rows."""
     from sim.record.files import load_streamed_run
     from sim.record.npz import load_run_npz
-    from sim.record.rrd import choose_arrow_scale
     from sim.record.stream import STREAM_DIR
 
-    run_dir = Path(run_dir)
-    width, height = size
-    if width % 2 or height % 2 or width < 64 or height < 64:
-        raise RenderError(f"--size must be even and at least 64x64 (H.264 with yuv420p); received {width}x{height}")
-    if not fps > 0:
-        raise RenderError(f"--fps must be > 0; received {fps}")
-    # a run that never finished (killed) has no run.npz, but its streamed record: replayed as far as it got
     partial = not (run_dir / "run.npz").is_file() and (run_dir / STREAM_DIR).is_dir()
     if not (run_dir / "run.npz").is_file() and not partial:
         raise RenderError(f"{run_dir} holds no run.npz (a folder written by `coopsim simulate` or `coopsim paper`) "
                           f"and no {STREAM_DIR}/ (the record of a run that was stopped before its files were written)")
-    out = Path(out) if out is not None else run_dir / "run.mp4"
     check_output_file(out, "--out")  # before any rendering: a read-only folder is said now, naming the file
     if partial:
         loaded = load_streamed_run(run_dir / STREAM_DIR)
@@ -266,6 +253,27 @@ def render_run(run_dir: str | Path, out: str | Path | None = None, *, fps: float
     if record.t.size < 2:
         raise RenderError(f"{run_dir}/{STREAM_DIR if partial else 'run.npz'} has {record.t.size} rows; nothing to "
                           "replay")
+    return record, scene
+
+
+def render_run(run_dir: str | Path, out: str | Path | None = None, *, fps: float = 30.0,
+               size: tuple[int, int] = (640, 480), speed: float | None = None, scene: str | None = None
+               ) -> RenderStats:
+    """Render ``run_dir``'s run to ``out`` (default ``run_dir/run.mp4``), atomically; see the module docstring."""
+    mujoco = import_mujoco_for_rendering()
+    import imageio_ffmpeg
+    from PIL import Image, ImageDraw, ImageFont
+
+    from sim.record.rrd import choose_arrow_scale
+
+    run_dir = Path(run_dir)
+    width, height = size
+    if width % 2 or height % 2 or width < 64 or height < 64:
+        raise RenderError(f"--size must be even and at least 64x64 (H.264 with yuv420p); received {width}x{height}")
+    if not fps > 0:
+        raise RenderError(f"--fps must be > 0; received {fps}")
+    out = Path(out) if out is not None else run_dir / "run.mp4"
+    record, scene = _read_run(run_dir, out, scene)
     speed = default_speed(float(record.t[-1] - record.t[0])) if speed is None else float(speed)
     model = _load_model(mujoco, run_dir, scene)
     if model.nq != record.q.shape[1]:
