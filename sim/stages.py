@@ -14,6 +14,23 @@
   :class:`Monitor`, the checks that end a run;
 - :class:`Physics` — ``mj_step``, the controller's Euler step of ξ_d, the hooks' ``after_step``.
 
+What each stage reads and writes — its ports, the named arrays it is built with or exposes (a stage's output is the
+next one's constructor argument, never looked up by name):
+
+    stage       reads                                          writes
+    Sense       MuJoCo qpos, qvel, sensordata                  layer.q, layer.v; raw, measured (N, 6)
+    Control     layer's grip state, measured, qpos/qvel        layer.u_in (N, 6) (and the first half of the
+                (a TeamObservation)                            impedance step: Pinocchio's kinematics)
+    Impedance   layer.q, v, u_in or its gain, measured         actuate.computed (ΣJ,); layer.u, xi_d⁺, edge_out,
+                                                               platform_features
+    Platform    the platform pose, layer.platform_features     applied (3,) (MuJoCo ctrl's platform entries)
+    Actuate     computed                                       applied (ΣJ,) (MuJoCo ctrl's arm entries); wrench (6,)
+                                                               on the object (xfrc_applied)
+    Record      layer.edge_out, qfrc_passive (every step);      its history chunks; a row of every
+                the record's sources (every row)               :class:`~sim.record.schema.RecordSources` field
+    Monitor     layer's state, MuJoCo's warnings               a stop reason (or None)
+    Physics     MuJoCo ctrl                                    MuJoCo's state t_k+1; layer.xi_d ← xi_d⁺
+
 Each stage is a small object with one job, configured when the run is built; :meth:`bind` returns its hot
 function with its buffers bound as locals (a closure: what a loop body of locals cost, without the loop body), or
 None when the stage has nothing to do — an imperfection that is off costs nothing, and the ideal run takes exactly
