@@ -68,6 +68,16 @@ def _forked_workers(pid: int) -> dict[int, str]:
     return found
 
 
+def _wait_for_a_finished_run(proc: subprocess.Popen, out: Path, seen: dict[int, str], poll: float) -> None:
+    """Until a first run folder under ``out/runs`` is complete (its manifest written), noting every forked worker of
+    ``proc`` seen meanwhile in ``seen``; fails if ``proc`` ends or 180 s pass first."""
+    deadline = time.monotonic() + 180
+    while not list(out.glob("runs/*/manifest.json")):
+        assert proc.poll() is None and time.monotonic() < deadline, "no run finished"
+        seen.update(_forked_workers(proc.pid))
+        time.sleep(poll)
+
+
 def _lock_held(path: Path) -> bool:
     """Whether some process holds the flock of ``path`` (tried without blocking, and released at once)."""
     import fcntl
@@ -122,11 +132,7 @@ def test_jobs_far_above_the_plan_starts_two_workers_and_ctrl_c_stops_them(tmp_pa
                             cwd=ROOT)
     seen: dict[int, str] = {}
     try:
-        deadline = time.monotonic() + 180
-        while not list(out.glob("runs/*/manifest.json")):
-            assert proc.poll() is None and time.monotonic() < deadline, "no run finished"
-            seen.update(_forked_workers(proc.pid))
-            time.sleep(0.05)
+        _wait_for_a_finished_run(proc, out, seen, poll=0.05)
         t0 = time.monotonic()
         proc.send_signal(signal.SIGINT)
         err = proc.communicate(timeout=30)[1]
@@ -485,11 +491,7 @@ def test_sigterm_to_the_whole_process_group_stops_a_sweep_as_ctrl_c_does_with_ex
     proc = subprocess.Popen(command, stderr=subprocess.PIPE, text=True, cwd=ROOT, start_new_session=True)
     seen: dict[int, str] = {}
     try:
-        deadline = time.monotonic() + 180
-        while not list(out.glob("runs/*/manifest.json")):
-            assert proc.poll() is None and time.monotonic() < deadline, "no run finished"
-            seen.update(_forked_workers(proc.pid))
-            time.sleep(0.02)
+        _wait_for_a_finished_run(proc, out, seen, poll=0.02)
         os.killpg(proc.pid, signal.SIGTERM)
         err = proc.communicate(timeout=30)[1]
     finally:
