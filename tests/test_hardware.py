@@ -292,7 +292,7 @@ def test_every_new_field_is_a_scenario_field_and_settable():
         "safety": {"max_wrist_force": 30.0}, "grasp": {"friction_coefficient": 0.3},
         "odometry": {"noise_yaw": 1e-3}, "load_friction": {"coefficient": 0.1, "radius": 0.01}}})
     imp = sc.imperfections
-    assert imp.active[-4:] == ("load_friction", "safety", "grasp", "odometry")
+    assert set(imp.active) == {"load_friction", "safety", "grasp", "odometry"}  # the tables given, and no other
     assert imp.grasp.capacity == pytest.approx(15.0) and imp.safety.over_time == 0.01
     swept = apply_overrides(sc, {"imperfections.odometry.drift_per_metre": 0.02})
     assert swept.imperfections.odometry.drift_per_metre == 0.02 and swept.imperfections.odometry.noise_yaw == 1e-3

@@ -49,8 +49,9 @@ def test_a_users_baseline_is_written_checked_and_regenerated(pytester):
     assert stored.is_file()
     with np.load(stored) as data:
         values = dict(data)
-    assert set(values) == {"t", "f_axial_edge_0", "peak_axial_force", "rms_axial_force", "max_formation_error",
-                           "final_goal_error"}
+    from experiments.force_regression import METRICS
+
+    assert set(values) == {"t", "f_axial_edge_0", *METRICS}  # the trace of the bar's one edge and every metric
     np.testing.assert_allclose(values["t"], np.arange(51) / 50.0)
     assert values["peak_axial_force"] > 0.1  # the start-up spike of the relaxed gain's first second
 
