@@ -19,15 +19,18 @@ test file that guards their controller::
 What is compared (see :meth:`InternalForceRegression.check`): the internal force along every rigid edge from the
 wrist sensors (the record's ``f_axial``, + = stretch), resampled to :data:`TRACE_RATE_HZ` by linear interpolation
 (keys ``t`` and ``f_axial_edge_<k>``), and the run's headline metrics (peak and RMS force along the edges over every
-1 ms step, the formation error, the final distance to the goal). Tolerances (:data:`TRACE_TOLERANCE`,
-:data:`FORCE_TOLERANCE`, :data:`LENGTH_TOLERANCE`): 3 % relative plus 0.05 N or 1 mm absolute — the same run on
-another CPU need not be bit-identical (MuJoCo is bit-exact only within one version and machine type); pass your own
-to ``check``.
+1 ms step, the formation error, the final distance to the goal). Default tolerances scale with the stored baseline
+(:data:`DEFAULT_FRACTION` of each signal's size: a trace's largest |force|, a metric's own value, with a floor of
+:data:`FLOOR_N` N or :data:`FLOOR_M` m), so that a small signal — a free formation's 0.2 mN — is guarded as tightly
+as a large one; the same run on another CPU need not be bit-identical (MuJoCo is bit-exact only within one version
+and machine type; a design from an iterative optimiser may stop a few iterations apart): pass your own to ``check``
+where 3 % is too tight or too loose for your controller.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -35,19 +38,27 @@ import pytest
 
 TRACE_RATE_HZ = 50.0
 """The rate [1/s] the per-edge force trace is resampled to before it is compared."""
-TRACE_TOLERANCE = {"atol": 0.05, "rtol": 0.03}
-"""np.isclose tolerances of every trace sample [N]."""
-FORCE_TOLERANCE = {"atol": 0.05, "rtol": 0.03}
-"""np.isclose tolerances of the force metrics [N]."""
-LENGTH_TOLERANCE = {"atol": 1e-3, "rtol": 0.03}
-"""np.isclose tolerances of the length metrics [m]."""
-METRICS = {
-    "peak_axial_force": FORCE_TOLERANCE,
-    "rms_axial_force": FORCE_TOLERANCE,
-    "max_formation_error": LENGTH_TOLERANCE,
-    "final_goal_error": LENGTH_TOLERANCE,
-}
-"""The headline metrics compared, with their tolerances (forces from the wrist sensors at every 1 ms step)."""
+DEFAULT_FRACTION = 0.03
+"""A default tolerance ÷ the stored signal's size (a trace's largest |value|, a metric's |value|)."""
+FLOOR_N, FLOOR_M = 1e-6, 1e-9
+"""The smallest default tolerances [N], [m]: what rounding moves in a signal that is zero."""
+METRICS = {"peak_axial_force": FLOOR_N, "rms_axial_force": FLOOR_N, "max_formation_error": FLOOR_M,
+           "final_goal_error": FLOOR_M}
+"""The headline metrics compared (forces from the wrist sensors at every 1 ms step) → their tolerance's floor."""
+
+
+def scale_tolerances(stored: dict[str, np.ndarray] | None) -> dict[str, dict]:
+    """The default tolerances for a baseline ``stored`` (key → array; None: no baseline yet, nothing to compare):
+    atol = :data:`DEFAULT_FRACTION` × the largest |value| of each trace (``f_axial_edge_*``, [N]) and of each metric,
+    at least its floor; rtol 0; ``t`` to 1e-9 s."""
+    out: dict[str, dict] = {"t": {"atol": 1e-9, "rtol": 0.0}}
+    for key, values in (stored or {}).items():
+        if key == "t":
+            continue
+        floor = METRICS.get(key, FLOOR_N)
+        size = float(np.max(np.abs(values))) if np.size(values) else 0.0
+        out[key] = {"atol": max(DEFAULT_FRACTION * size, floor), "rtol": 0.0}
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,25 +116,42 @@ class InternalForceRegression:
     def __init__(self, ndarrays_regression) -> None:
         self._regression = ndarrays_regression
 
+    def _stored(self, basename: str | None) -> dict[str, np.ndarray] | None:
+        """The baseline this check compares with (the file pytest-regressions reads: the test's data folder,
+        ``<basename>.npz``), or None before it is written."""
+        from pytest_regressions.common import resolve_check_paths
+
+        reg = self._regression
+        paths = resolve_check_paths(datadir=reg.datadir, original_datadir=reg.original_datadir, request=reg.request,
+                                    extension=".npz", basename=basename)
+        stored = Path(paths.expected)
+        if not stored.is_file():
+            return None
+        with np.load(stored) as data:
+            return {k: data[k] for k in data.files}
+
     def check(self, scenario, controller: str = "relaxed", duration: float = 2.0, *, ic: int = 0,
               rate_hz: float = TRACE_RATE_HZ, basename: str | None = None, trace_tolerance: dict | None = None,
               metric_tolerances: dict[str, dict] | None = None) -> RegressionRun:
         """Run ``controller`` in ``scenario`` for ``duration`` [s] from ``ic`` and compare its force trace along
         every edge (resampled to ``rate_hz``) and its headline metrics with the stored baseline ``basename``
         (default: the test's name); return the run. Fails on a difference beyond the tolerances (trace:
-        ``trace_tolerance``, default :data:`TRACE_TOLERANCE`; metrics: ``metric_tolerances``, default
-        :data:`METRICS`), on a missing baseline (written now) and with ``--force-regen`` (rewritten)."""
+        ``trace_tolerance``, metrics: ``metric_tolerances`` (key → np.isclose's atol, rtol); by default scaled to
+        the stored baseline, :func:`scale_tolerances`), on a missing baseline (written now) and with
+        ``--force-regen`` (rewritten)."""
         run = _run(scenario, controller, duration, ic)
         grid, trace = resample_trace(run.t, run.f_axial, rate_hz)
         data: dict[str, np.ndarray] = {"t": grid}
-        tolerances: dict[str, dict] = {"t": {"atol": 1e-9, "rtol": 0.0}}
         for k in range(trace.shape[1]):
             data[f"f_axial_edge_{k}"] = trace[:, k]
-            tolerances[f"f_axial_edge_{k}"] = dict(trace_tolerance or TRACE_TOLERANCE)
-        metric_tolerances = {**METRICS, **(metric_tolerances or {})}
         for key, value in run.metrics.items():
             data[key] = np.asarray(value, float)
-            tolerances[key] = dict(metric_tolerances[key])
+        tolerances = scale_tolerances(self._stored(basename))
+        for key in data:
+            if trace_tolerance is not None and key.startswith("f_axial_edge_"):
+                tolerances[key] = dict(trace_tolerance)
+            elif metric_tolerances is not None and key in metric_tolerances:
+                tolerances[key] = dict(metric_tolerances[key])
         self._regression.check(data, basename=basename, tolerances=tolerances)
         return run
 

@@ -88,3 +88,16 @@ def test_the_fixture_says_what_it_needs_without_pytest_regressions(pytester):
     result = pytester.runpytest(*_plugin_args(), "-p", "no:regressions", "-p", "no:cacheprovider", "-q")
     result.stdout.fnmatch_lines(["*internal_force_regression needs pytest-regressions*"])
     assert result.ret != 0
+
+
+def test_default_tolerances_scale_with_the_stored_signal():
+    """3 % of each stored signal's size (a free formation's 0.2 mN trace is guarded to 6 µN, not to 0.05 N), with a
+    floor for a signal that is zero; nothing stored yet: only the times' tolerance."""
+    from experiments.force_regression import DEFAULT_FRACTION, FLOOR_M, scale_tolerances
+
+    tol = scale_tolerances({"t": np.arange(3.0), "f_axial_edge_0": np.array([0.0, -2e-4, 1e-4]),
+                            "peak_axial_force": np.array(2.0), "max_formation_error": np.array(0.0)})
+    assert tol["f_axial_edge_0"] == {"atol": DEFAULT_FRACTION * 2e-4, "rtol": 0.0}
+    assert tol["peak_axial_force"]["atol"] == DEFAULT_FRACTION * 2.0
+    assert tol["max_formation_error"]["atol"] == FLOOR_M and tol["t"]["atol"] == 1e-9
+    assert set(scale_tolerances(None)) == {"t"}
