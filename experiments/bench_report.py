@@ -74,7 +74,7 @@ def _at_goal(row: dict) -> bool:
 
 def _select(rows, block, base=None, controller=None, scene=None) -> list[dict]:
     return [r for r in rows if r["block"] == block and (base is None or r["bench_scenario"] == base)
-            and (controller is None or r["gain"] == controller)
+            and (controller is None or r["controller"] == controller)
             and (scene is None or (r["scene"] == "free") == (scene == "free"))]
 
 
@@ -150,7 +150,7 @@ def _per_edge_tables(plan, rows: list[dict]) -> list[str]:
                   "| controller | " + " | ".join(f"edge {i + 1}–{j + 1}" for i, j in edges) + " |",
                   "|---|" + "---|" * len(edges)]
         for controller in plan.controllers:
-            runs = [r for r in loaded if r["gain"] == controller]
+            runs = [r for r in loaded if r["controller"] == controller]
             if not runs:
                 continue
             cells = [f"{_fmt(_mean(runs, name_edge_column('rms_axial_force_per_edge', e)))} / "
@@ -170,7 +170,7 @@ def _monte_carlo_table(plan, rows: list[dict]) -> list[str]:
              "| controller | runs | ok % | at goal % | peak F p50 | peak F p95 | RMS F p50 | RMS F p95 | stop reasons |",
              "|---|---|---|---|---|---|---|---|---|"]
     for controller in plan.controllers:
-        runs = [r for r in mc if r["gain"] == controller]
+        runs = [r for r in mc if r["controller"] == controller]
         if not runs:
             continue
         ok = [r for r in runs if r["status"] == "ok"]
@@ -215,7 +215,7 @@ def draw_leaderboard_figure(path: Path, rows: list[dict]) -> Path:
     from experiments.figures import distinct_colours
 
     ideal = [r for r in rows if r["block"] == "ideal"]
-    controllers, scenarios = _order(ideal, "gain"), _order(ideal, "bench_scenario")
+    controllers, scenarios = _order(ideal, "controller"), _order(ideal, "bench_scenario")
     markers = "osD^vP*Xh<>"
     colours = distinct_colours(len(controllers))  # tab10 wraps at 10 controllers: two would share a colour
     fig, ax = plt.subplots(figsize=(7.5, 5.5))

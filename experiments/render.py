@@ -12,7 +12,8 @@ along each formation edge over the whole run, with a cursor at the frame's time.
 faster than simulated time (default: 1×, or faster so that the video lasts at most 30 s).
 
 The scene comes from ``--scene``, else from the run's ``summary.json``: its ``scene_file`` (the MJCF path
-``sim.record.files.write_run`` stores), else its ``scene`` (a built-in scenario's name). Without a display the renderer needs
+``sim.record.files.write_run`` stores), else its ``scenario`` (a built-in scenario's name; ``scene`` in a summary
+written before 2026-12-24, read by :func:`sim.summary.read_summary`). Without a display the renderer needs
 an offscreen OpenGL backend: ``MUJOCO_GL=egl`` (the default chosen here when ``MUJOCO_GL`` is unset and there is no
 ``DISPLAY``) or ``osmesa``; when none works the command says what to install and exits with status 4. A ``--size``
 whose offscreen buffer (the width × the 3-D view's height) is beyond what the OpenGL backend can allocate
@@ -24,7 +25,6 @@ before anything is rendered. 1: the video could not be written once rendering ha
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import subprocess
 import sys
@@ -140,9 +140,11 @@ def check_buffer_size(size: tuple[int, int], buffer: tuple[int, int], limit: int
 
 
 def _load_model(mujoco, run_dir: Path, scene: str | None):
+    from sim.summary import read_summary
+
     summary_path = run_dir / "summary.json"
-    summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
-    choice = scene or summary.get("scene_file") or summary.get("scene")
+    summary = read_summary(summary_path) if summary_path.is_file() else {}
+    choice = scene or summary.get("scene_file") or summary.get("scenario")
     if choice is None:
         raise RenderError(f"{run_dir}: no summary.json naming the scene; give --scene NAME|FILE.xml")
     if str(choice).endswith(".xml"):
@@ -245,7 +247,7 @@ def _read_run(run_dir: Path, out: Path, scene: str | None):
     if partial:
         loaded = load_streamed_run(run_dir / STREAM_DIR)
         record = loaded.record
-        scene = scene or loaded.summary.get("scene_file") or loaded.summary.get("scene")
+        scene = scene or loaded.summary.get("scene_file") or loaded.summary.get("scenario")
         print(f"coopsim render: {run_dir} holds the partial record of a run that did not finish "
               f"({record.t.size} rows, up to t = {record.t[-1] if record.t.size else 0.0:.2f} s)", file=sys.stderr)
     else:

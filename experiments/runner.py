@@ -73,9 +73,11 @@ PARENT_POLL = 0.5
 
 @dataclass(frozen=True)
 class RunTask:
-    """One run: ``scenario`` with ``overrides`` (dotted paths, :func:`coopsim.scenario.apply_overrides`) applied, gain
-    ``gain`` of the design ``design_path`` (whose configuration hash is ``design_hash``), initial condition ``ic``,
-    seed ``seed``, at most ``duration`` [s]; written to ``folder``. ``rrd_path``: where the rerun recording goes
+    """One run: ``scenario`` with ``overrides`` (dotted paths, :func:`coopsim.scenario.apply_overrides`) applied, run
+    by the controller ``gain`` (a design gain, a built-in controller or ``file.py:Class``: the summary's
+    ``controller``; the field keeps its name, which configuration hashes and manifests hold) with the design
+    ``design_path`` (whose configuration hash is ``design_hash``), initial condition ``ic``, seed ``seed``, at most
+    ``duration`` [s]; written to ``folder``. ``rrd_path``: where the rerun recording goes
     (None: no recording — sweeps' default); it may lie outside the folder (``coopsim paper`` keeps its recordings
     beside its summary)."""
 
@@ -385,7 +387,11 @@ def check_run_folder(task: RunTask) -> tuple[dict | None, str | None]:
     """``(row, None)`` if ``task``'s folder is complete for this task (manifest, hash, every file with its size and
     checksum), else ``(None, problem)``: ``problem`` says what is wrong with a folder that claims to be complete
     ("run.npz does not match its checksum"), or is None when there is nothing to say (no folder yet, not finished,
-    another configuration). A manifest without checksums (written before them) is checked by size only."""
+    another configuration). A manifest without checksums (written before them) is checked by size only. The row's
+    summary has today's keys (:func:`sim.summary.read_summary`: a folder written before 2026-12-24 names the
+    controller and scenario ``gain`` and ``scene``)."""
+    from sim.summary import read_summary
+
     folder = Path(task.folder)
     try:
         text = (folder / MANIFEST).read_text()
@@ -416,7 +422,7 @@ def check_run_folder(task: RunTask) -> tuple[dict | None, str | None]:
             if compute_file_digest(checking) != digest:
                 return None, f"{name(checking)} does not match its checksum"
         checking = folder / "summary.json"
-        summary = json.loads(checking.read_text())
+        summary = read_summary(checking)
     except (OSError, ValueError) as exc:
         return None, f"{name(checking)} cannot be read ({type(exc).__name__}: {exc})"
     return {"name": task.name, **summary}, None

@@ -42,10 +42,10 @@ runs are submitted. One command at a time writes into DIR (``DIR/.coopsim.lock``
 a second one refuses, naming the process that holds it. ``--scheduler`` is checked before any design.
 
 Writes into DIR (default ``results/sweeps/<file stem>``): ``results.parquet`` (one row per run: its parameters,
-every scalar summary metric, status, wall time), ``summary.md`` (per scenario, gain and axis value: mean, 5/50/95th
-percentiles, success rate; failed runs listed), figures (``axis_<path>.png``: each metric against each axis;
-``distributions.png`` for random samples), ``sweep.json`` (the plan) and ``runs/<run>/`` (run.npz, summary.json,
-manifest.json). A second call skips the complete runs (a run whose files do not match their manifest's checksums
+every scalar summary metric, status, wall time), ``summary.md`` (per scenario, controller and axis value: mean,
+5/50/95th percentiles, success rate; failed runs listed), figures (``axis_<path>.png``: each metric against each
+axis; ``distributions.png`` for random samples), ``sweep.json`` (the plan) and ``runs/<run>/`` (run.npz,
+summary.json, manifest.json). A second call skips the complete runs (a run whose files do not match their manifest's checksums
 is run again). Exit status: 0 done — runs stopped abnormally by a safety check are results (``status = "abnormal"``,
 counted apart on the progress line), as in ``coopsim bench``; 1 a run could not run (it raised, or its worker
 died), or the disk is full (the sweep stops at the first run or report it cannot write: "disk full while writing
@@ -530,10 +530,14 @@ def _plan_and_run(args, spec: SweepSpec, choice, out: Path, log, t0: float) -> i
 
 
 def read_results(path: str | Path) -> list[dict]:
-    """``results.parquet`` back as a list of rows (dicts)."""
+    """``results.parquet`` (a sweep's or a bench's) back as a list of rows (dicts), with today's column names: a
+    table written before 2026-12-24 names the controller column ``gain``, read as ``controller``
+    (:func:`sim.summary.normalise_summary`; a bench table's own ``scene`` column, free | the object's kind, stays)."""
     import pyarrow.parquet as pq
 
-    return pq.read_table(path).to_pylist()
+    from sim.summary import normalise_summary
+
+    return [normalise_summary(row) for row in pq.read_table(path).to_pylist()]
 
 
 if __name__ == "__main__":

@@ -1,13 +1,15 @@
 """The outputs of ``coopsim sweep``: its results table (``results.parquet``), ``summary.md`` and figures.
 
-A row holds a run's parameters (scenario, gain, ic, seed, duration, the point's index and one column per swept
-axis), its status (``ok``, ``abnormal``: stopped by a safety check, ``failed``: raised), its error, and every scalar
-of its ``summary.json`` (:mod:`sim.summary`), with the lists reduced to their largest entry
-(``final_goal_error_max``, ``peak_torque_ratio_max``) and ``platform_travel`` flattened. The per-edge values
-(``peak_axial_force_per_edge``, ``rms_axial_force_per_edge``) become one column per rigid edge, named by its robots
-(1-based, as in the figures): ``peak_axial_force_edge_1_2`` [N] is the largest force along the edge between robots
-1 and 2. Plain scalar columns, rather than a list column, so that a table of several teams (one edge, or six) filters
-and plots by edge without unpacking; a run without that edge (another team, or no object) holds null there.
+A row holds a run's parameters (scenario, controller: the sweep file's ``gains``/``controllers`` entry it ran, ic,
+seed, duration, the point's index and one column per swept axis), its status (``ok``, ``abnormal``: stopped by a
+safety check, ``failed``: raised), its error, and every scalar of its ``summary.json`` (:mod:`sim.summary`), with
+the lists reduced to their largest entry (``final_goal_error_max``, ``peak_torque_ratio_max``) and
+``platform_travel`` flattened. The per-edge values (``peak_axial_force_per_edge``, ``rms_axial_force_per_edge``)
+become one column per rigid edge, named by its robots (1-based, as in the figures): ``peak_axial_force_edge_1_2``
+[N] is the largest force along the edge between robots 1 and 2. Plain scalar columns, rather than a list column, so
+that a table of several teams (one edge, or six) filters and plots by edge without unpacking; a run without that
+edge (another team, or no object) holds null there. Tables written before 2026-12-24 call the ``controller`` column
+``gain``: :func:`experiments.sweep.read_results` reads it as ``controller``.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ HEADLINE = {
     "final_goal_error_max": ("final goal error (worst robot)", "mm", 1000.0),
     "time_to_goal": ("time to within 1 cm of the goal", "s", 1.0),
 }
-PARAMS = ("name", "scenario", "point", "gain", "ic", "seed", "duration", "design_hash")
+PARAMS = ("name", "scenario", "point", "controller", "ic", "seed", "duration", "design_hash")
 
 
 def axis_column(path: str) -> str:
@@ -53,15 +55,15 @@ def collect_rows(planned, batch_rows: dict[str, dict]) -> list[dict]:
     for p in planned:
         t = p.task
         result = batch_rows.get(t.name, {"error": "not run"})
-        row = {"name": t.name, "scenario": p.scenario, "point": p.point, "gain": t.gain, "ic": t.ic, "seed": t.seed,
-               "duration": t.duration, "design_hash": t.design_hash[:12]}
+        row = {"name": t.name, "scenario": p.scenario, "point": p.point, "controller": t.gain, "ic": t.ic,
+               "seed": t.seed, "duration": t.duration, "design_hash": t.design_hash[:12]}
         row.update({axis_column(k): _scalar(v) for k, v in p.values.items()})
         if "error" in result:
             row.update(status="failed", error=result["error"], stop_reason=None)
         else:
             row.update(status="abnormal" if result.get("failed") else "ok", error=None)
             for key, value in result.items():
-                if key in ("name", "scene", "gain", "ic", "seed"):
+                if key in ("name", "scenario", "controller", "ic", "seed"):  # the row's own (the plan's)
                     continue
                 if key == "platform_travel":
                     row["platform_travel_distance"] = value["distance"]
@@ -109,10 +111,10 @@ def _stats_cells(rows: list[dict], key: str, scale: float) -> list[str]:
 
 
 def _groups(rows: list[dict]) -> list[tuple[str, list[dict]]]:
-    keys = list(dict.fromkeys((r["scenario"], r["gain"]) for r in rows))
+    keys = list(dict.fromkeys((r["scenario"], r["controller"]) for r in rows))
     multi = len({k[0] for k in keys}) > 1
-    return [(f"{s} / {g}" if multi else g, [r for r in rows if (r["scenario"], r["gain"]) == (s, g)])
-            for s, g in keys]
+    return [(f"{s} / {c}" if multi else c, [r for r in rows if (r["scenario"], r["controller"]) == (s, c)])
+            for s, c in keys]
 
 
 def _bins(axis, rows: list[dict]) -> list[tuple[str, list[dict]]]:
@@ -131,15 +133,16 @@ def _bins(axis, rows: list[dict]) -> list[tuple[str, list[dict]]]:
 
 
 def format_sweep_md(spec, rows: list[dict], wall_time: float, skipped: int) -> str:
-    """summary.md: per axis and metric a table of (scenario /) gain × axis value: runs, success, statistics."""
+    """summary.md: per axis and metric a table of (scenario /) controller × axis value: runs, success,
+    statistics."""
     status = {s: sum(r["status"] == s for r in rows) for s in ("ok", "abnormal", "failed")}
     lines = [f"# coopsim sweep — `{_escape(spec.name)}`", ""]
     if spec.description:
         lines += [spec.description, ""]
     lines += [f"{len(rows)} runs ({status['ok']} ok, {status['abnormal']} stopped abnormally, {status['failed']} "
               f"failed; {skipped} reused from an earlier call); scenarios: "
-              f"{', '.join(s.name for s in spec.scenarios)}; gains: {', '.join(spec.gains)}; initial conditions: "
-              f"{', '.join(map(str, spec.ics))}; wall time {wall_time:.0f} s.", ""]
+              f"{', '.join(s.name for s in spec.scenarios)}; controllers: {', '.join(spec.gains)}; initial "
+              f"conditions: {', '.join(map(str, spec.ics))}; wall time {wall_time:.0f} s.", ""]
     if spec.overrides:
         lines += ["Fixed overrides: " + ", ".join(f"`{k}` = {_escape(v)}" for k, v in spec.overrides) + ".", ""]
     lines += ["Columns: runs, ok (normal end) and at goal (within 1 cm at the end) in %, then mean, 5th, 50th and "
@@ -165,8 +168,8 @@ def _metric_tables(label: str, rows: list[dict], axis=None) -> list[str]:
     for key, (name, unit, scale) in HEADLINE.items():
         if "axial" in key and not any(r.get("has_object") for r in rows):
             continue
-        lines += [f"### {name} [{unit}]", "", f"| gain | {_escape(label)} | runs | ok % | at goal % | mean | p5 | "
-                  "p50 | p95 |", "|---|---|---|---|---|---|---|---|---|"]
+        lines += [f"### {name} [{unit}]", "", f"| controller | {_escape(label)} | runs | ok % | at goal % | mean | "
+                  "p5 | p50 | p95 |", "|---|---|---|---|---|---|---|---|---|"]
         for group, g_rows in _groups(rows):
             for value, b_rows in ([("all", g_rows)] if axis is None else _bins(axis, g_rows)):
                 n = len(b_rows)
@@ -209,8 +212,9 @@ def _add_series_legend(fig, axs) -> None:
 
 
 def build_axis_figure(spec, axis, rows: list[dict], metrics: list[str]):
-    """The figure of ``axis_<path>.png``: each of ``metrics`` against the axis, one series per (scenario /) gain
-    (grid axes: median and the 5–95 % band; random axes: points), each its own colour, one legend below."""
+    """The figure of ``axis_<path>.png``: each of ``metrics`` against the axis, one series per (scenario /)
+    controller (grid axes: median and the 5–95 % band; random axes: points), each its own colour, one legend
+    below."""
     import matplotlib.ticker as mticker
 
     from experiments.figures import distinct_colours
@@ -249,8 +253,8 @@ def build_axis_figure(spec, axis, rows: list[dict], metrics: list[str]):
 
 
 def build_distributions_figure(spec, rows: list[dict], metrics: list[str]):
-    """The figure of ``distributions.png``: a histogram of each of ``metrics`` per (scenario /) gain, one set of
-    bins for all (logarithmic when the values span more than two decades), one legend below."""
+    """The figure of ``distributions.png``: a histogram of each of ``metrics`` per (scenario /) controller, one set
+    of bins for all (logarithmic when the values span more than two decades), one legend below."""
     from experiments.figures import distinct_colours
 
     groups_rows = _groups(rows)
@@ -264,7 +268,7 @@ def build_distributions_figure(spec, rows: list[dict], metrics: list[str]):
         values = values[np.isfinite(values)]
         if not values.size:
             continue
-        # one set of bins for every gain, logarithmic when the values span more than two decades (a few
+        # one set of bins for every controller, logarithmic when the values span more than two decades (a few
         # aborted runs' forces would otherwise put every other run into one bin)
         positive = values[values > 0]
         wide = positive.size == values.size and positive.max() > 100 * positive.min()

@@ -306,7 +306,7 @@ class _Run:
                                dt=self.dt, imp_M=R @ imp[0] @ R.T, imp_D=R @ imp[1] @ R.T, imp_K=R @ imp[2] @ R.T,
                                object_mass=knowledge.payload_mass, gravity=plant.gravity)
         self.controller = ctrl = self._build_controller(design, choice, fmap)
-        self.gain = ctrl.name
+        self.controller_name = ctrl.name
         try:
             ctrl.reset(team)
         except (Exception, SystemExit) as exc:  # the user's code: refused before the run, with its name
@@ -388,7 +388,8 @@ class _Run:
         shapes = {f.name: list(field_shape(f, {**sizes, "T": 0})[1:]) for f in SAMPLED_FIELDS}
         return {
             "status": "running", "pid": os.getpid(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-            "scene": self.scenario.name, "gain": self.gain, "ic": self.ic, "seed": int(self.settings.seed),
+            "scenario": self.scenario.name, "controller": self.controller_name, "ic": self.ic,
+            "seed": int(self.settings.seed),
             "settings": dataclasses.asdict(self.settings), "scene_file": str(plant.scene.path),
             "sizes": {**sizes, "E": len(self.edges)}, "nbody": int(self.model.nbody), "shapes": shapes,
             "dt": self.dt, "edges": self.edges.tolist(), "bar": plant.axial_dof >= 0,
@@ -504,17 +505,17 @@ class _Run:
             max_formation_error=float(np.abs(dist - rest).max()), clip_count=layer.clip_count,
             clip_steps=layer.clip_steps,
             controller_seconds=None if self.control is None else self.control.seconds)
-        summary = summarize(record, self.goal, figures, scene=self.scenario.name, controller=self.gain, ic=self.ic,
-                            settings=self.settings, stop_reason=stop_reason, failed=STOP_REASONS[stop_reason],
-                            joint_range=plant.joint_range, arm_qpos=plant.arm_qpos,
-                            torque_limit=plant.layout.torque_limit, stop_message=message,
+        summary = summarize(record, self.goal, figures, scenario=self.scenario.name,
+                            controller=self.controller_name, ic=self.ic, settings=self.settings,
+                            stop_reason=stop_reason, failed=STOP_REASONS[stop_reason], joint_range=plant.joint_range,
+                            arm_qpos=plant.arm_qpos, torque_limit=plant.layout.torque_limit, stop_message=message,
                             # (a team of one joint count: the rows as they are; a gather would change the sums'
                             # order, and the effort's last bits)
                             tau_columns=None if _one_joint_count(plant) else plant.layout.padded_columns)
         shapes = tuple(describe_body_shapes(self.model, plant.drawn_bodies))
         return SimResult(record=record, poses=poses, summary=summary, stop_reason=stop_reason,
-                         scenario=self.scenario, settings=self.settings, controller=self.gain, ic=self.ic,
-                         shapes=shapes, goal=self.goal.copy(), scene_file=str(plant.scene.path),
+                         scenario=self.scenario, settings=self.settings, controller=self.controller_name,
+                         ic=self.ic, shapes=shapes, goal=self.goal.copy(), scene_file=str(plant.scene.path),
                          stop_message=message)
 
 

@@ -2,8 +2,10 @@
 
 Keys (SI units; forces [N], lengths [m], times [s]):
 
-- ``scene``, ``gain`` (the controller's name), ``ic``, ``stop_reason``, ``stop_message`` (why, for an abnormal stop),
-  ``failed`` (abnormal stop), ``settled`` (stopped at the goal)
+- ``scenario`` (the scenario's name), ``controller`` (the controller's name: a design gain's, a built-in's, a user
+  class's), ``ic``, ``stop_reason``, ``stop_message`` (why, for an abnormal stop), ``failed`` (abnormal stop),
+  ``settled`` (stopped at the goal). Summaries written before 2026-12-24 name these two ``scene`` and ``gain``:
+  :func:`read_summary` reads them under today's names (:data:`RENAMED_KEYS`)
 - ``sim_time``, ``wall_time``, ``real_time_factor`` (sim_time / wall_time of the loop), ``steps``, ``record_every``,
   ``ramp_time``, ``contacts`` (the run's options); summaries written before 2026-12 also hold ``compiled_kernels``
   (always true then: the key said nothing and is gone; readers ignore it)
@@ -31,14 +33,40 @@ Keys (SI units; forces [N], lengths [m], times [s]):
 
 from __future__ import annotations
 
+import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from coopsim.scenario import RunSettings
-from sim.record.schema import RunRecord
+if TYPE_CHECKING:  # annotations only: sim.record reads summaries back through this module (no import circle)
+    from coopsim.scenario import RunSettings
+    from sim.record.schema import RunRecord
+
+
+RENAMED_KEYS = {"scene": "scenario", "gain": "controller"}
+"""The keys summaries written before 2026-12-24 hold under another name: old name → today's."""
+
+
+def normalise_summary(summary: Mapping[str, Any]) -> dict[str, Any]:
+    """``summary`` with today's keys: an old key of :data:`RENAMED_KEYS` (``scene``, ``gain``) becomes its new name,
+    in its place, unless the new name is already there (then both stay: a results table's row keeps its own columns,
+    e.g. ``coopsim bench``'s ``scene`` beside ``scenario``). Every other key and every value as it is. Used for a
+    summary.json, a runner's row ``{"name", **summary}`` and a results table's row read back."""
+    return {RENAMED_KEYS[k] if k in RENAMED_KEYS and RENAMED_KEYS[k] not in summary else k: v
+            for k, v in summary.items()}
+
+
+def read_summary(source: str | Path | Mapping[str, Any]) -> dict[str, Any]:
+    """A run's summary with today's keys (:func:`normalise_summary`): ``source`` is a ``summary.json`` path or the
+    dict read from one. A file written before 2026-12-24 (``scene``, ``gain``) reads as one written today
+    (``scenario``, ``controller``)."""
+    if not isinstance(source, Mapping):
+        source = json.loads(Path(source).read_text())
+    return normalise_summary(source)
 
 
 @dataclass(frozen=True)
@@ -70,10 +98,10 @@ def _finite_or_none(v: float) -> float | None:
     return None if v is None or not math.isfinite(v) else float(v)
 
 
-def summarize(record: RunRecord, goal: np.ndarray, figures: RunFigures, *, scene: str, controller: str, ic: int,
-              settings: RunSettings, stop_reason: str, failed: bool, joint_range: np.ndarray, arm_qpos: np.ndarray,
-              torque_limit: np.ndarray, stop_message: str = "", tau_columns: np.ndarray | None = None
-              ) -> dict[str, Any]:
+def summarize(record: RunRecord, goal: np.ndarray, figures: RunFigures, *, scenario: str, controller: str,
+              ic: int, settings: RunSettings, stop_reason: str, failed: bool, joint_range: np.ndarray,
+              arm_qpos: np.ndarray, torque_limit: np.ndarray, stop_message: str = "",
+              tau_columns: np.ndarray | None = None) -> dict[str, Any]:
     """The summary dict of a run (see the module docstring for the keys). ``tau_columns``: where each arm joint's
     torque lies in a row of ``record.tau`` flattened (arms of different joint counts: the record's rows are padded;
     :attr:`sim.impedance.ArmLayout.padded_columns`); None: every entry is a joint."""
@@ -95,8 +123,8 @@ def summarize(record: RunRecord, goal: np.ndarray, figures: RunFigures, *, scene
     plat = record.platform
     has_object = bool(figures.has_object)
     return {
-        "scene": scene,
-        "gain": controller,
+        "scenario": scenario,
+        "controller": controller,
         "ic": int(ic),
         "stop_reason": stop_reason,
         "stop_message": stop_message,

@@ -170,8 +170,8 @@ def _sweep_rows(scenarios: dict[str, bool], gains, values) -> list[dict]:
     for j, (scenario, has_object) in enumerate(scenarios.items()):
         for k, gain in enumerate(gains):  # each series its own values: no line hides another
             for q in values:
-                rows.append({"name": f"{scenario}_{gain}_{q}", "scenario": scenario, "gain": gain, "status": "ok",
-                             "axis:design.q_bar": q, "has_object": has_object,
+                rows.append({"name": f"{scenario}_{gain}_{q}", "scenario": scenario, "controller": gain,
+                             "status": "ok", "axis:design.q_bar": q, "has_object": has_object,
                              "peak_axial_force": 1.0 + k if has_object else None,
                              "rms_axial_force": 0.5 + k if has_object else None, "max_formation_error": 1e-3 * q * (1 + k + 2 * j),
                              "max_tracking_error": 0.002, "final_goal_error_max": 0.003, "time_to_goal": 10.0 + k})
@@ -211,7 +211,7 @@ def test_more_than_ten_sweep_series_keep_distinct_colours(tmp_path, saved):
 
 def test_a_sweep_whose_runs_all_failed_draws_without_a_matplotlib_warning(tmp_path, saved, recwarn):
     spec = SimpleNamespace(name="failed", samples=0, axes=(sweep.Axis("design.q_bar", values=(10.0,)),))
-    rows = [{"name": "r", "scenario": "s", "gain": "lqr", "status": "failed", "axis:design.q_bar": 10.0}]
+    rows = [{"name": "r", "scenario": "s", "controller": "lqr", "status": "failed", "axis:design.q_bar": 10.0}]
     sweep_report.draw_sweep_figures(tmp_path, spec, rows)
     # matplotlib's "No artists with labels found to put in legend" names the caller's file, not matplotlib's
     assert not [w for w in recwarn if issubclass(w.category, UserWarning)], [str(w.message) for w in recwarn]

@@ -62,6 +62,15 @@ def test_a_streamed_record_is_the_in_memory_record_bit_for_bit(design, name, tmp
         {k: v for k, v in streamed.summary.items() if k not in drop}
     back = read_stream(tmp_path / "run.partial")  # what a reader outside the run sees: the same rows
     assert _same(back.rows["xi"], memory.record.xi) and len(back.bar_spring) == 601
+    # the stream says what the run is (a killed run's summary), and a stream.json written before 2026-12-24 (its
+    # "scene" and "gain") reads the same
+    said = load_run_folder(tmp_path).summary
+    assert (said["scenario"], said["controller"]) == (name, "lqr") and not {"gain", "scene"} & set(said)
+    meta_path = tmp_path / "run.partial" / "stream.json"
+    meta = json.loads(meta_path.read_text())
+    old = {{"scenario": "scene", "controller": "gain"}.get(k, k): v for k, v in meta.items()}
+    meta_path.write_text(json.dumps(old))
+    assert load_run_folder(tmp_path).summary == said
 
 
 def test_peek_and_release_hand_over_rows_and_drop_the_chunks_on_disk():

@@ -149,3 +149,16 @@ def test_the_partial_record_of_a_killed_run_is_rendered(run_dir, tmp_path):
     assert "holds the partial record of a run that did not finish (51 rows, up to t = 0.50 s)" in proc.stderr
     _, frames = _decode(out)
     assert len(frames) == 11 and np.stack(frames).astype(float).std(axis=0).max() > 20
+
+
+@pytest.mark.parametrize("key", ["scenario", "scene"])
+def test_the_scene_comes_from_the_summarys_scenario_in_old_summaries_too(tmp_path, key):
+    """Without ``scene_file`` and ``--scene``, the scene is the summary's scenario by name: ``scenario``, or
+    ``scene`` in a summary written before 2026-12-24."""
+    import mujoco
+
+    from sim.scene import load_scene
+
+    (tmp_path / "summary.json").write_text(json.dumps({key: "paper_free"}))
+    model = render._load_model(mujoco, tmp_path, None)
+    assert model.nbody == load_scene("paper_free").model.nbody != load_scene("paper_bar").model.nbody

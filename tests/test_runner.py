@@ -39,6 +39,7 @@ def test_a_run_writes_one_complete_folder_and_is_recognised(tmp_path, design):
     assert runner.read_complete_run(task) is None
     row = runner.execute_run(task)
     assert row["name"] == "a" and row["stop_reason"] == "duration"
+    assert row["controller"] == "lqr" and row["scenario"] == "paper_free" and not {"gain", "scene"} & set(row)
     folder = Path(task.folder)
     assert sorted(p.name for p in folder.iterdir()) == ["manifest.json", "run.npz", "summary.json"]
     manifest = json.loads((folder / "manifest.json").read_text())
@@ -51,6 +52,22 @@ def test_a_run_writes_one_complete_folder_and_is_recognised(tmp_path, design):
     # redoing a run swaps the new folder in whole
     runner.execute_run(other)
     assert runner.read_complete_run(other) is not None and runner.read_complete_run(task) is None
+
+
+def test_a_complete_folder_written_before_the_rename_is_reused_with_todays_keys(tmp_path, design):
+    """A folder whose summary.json names the controller ``gain`` and the scenario ``scene`` (before 2026-12-24) is
+    still complete, and its row reads with ``controller`` and ``scenario``, the same values."""
+    task = _task(tmp_path / "runs" / "old", design)
+    row = runner.execute_run(task)
+    folder = Path(task.folder)
+    summary = json.loads((folder / "summary.json").read_text())
+    old = {{"scenario": "scene", "controller": "gain"}.get(k, k): v for k, v in summary.items()}
+    (folder / "summary.json").write_text(json.dumps(old))
+    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest["files"]["summary.json"] = (folder / "summary.json").stat().st_size
+    manifest["sha256"]["summary.json"] = runner.compute_file_digest(folder / "summary.json")
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    assert runner.read_complete_run(task) == row
 
 
 def test_broken_folders_are_not_complete(tmp_path, design):

@@ -19,6 +19,7 @@ from controller.io import save_design
 from controller.pipeline import run_design
 from experiments.design import find_cached_design_dir, obtain_design
 from experiments.simulate import main
+from sim.record.files import load_run_folder
 from sim.record.npz import load_run_npz
 from sim.record.rrd import read_rrd_scalars
 
@@ -45,6 +46,12 @@ def test_run_writes_files_and_summary(design_file, tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     assert SUMMARY_KEYS <= set(summary)
     assert summary["stop_reason"] == "duration" and summary["sim_time"] == pytest.approx(1.0)
+    assert summary["scenario"] == "paper_bar" and summary["controller"] == "lqr"
+    assert not {"gain", "scene"} & set(summary)  # the names before 2026-12-24
+    # a folder written before then reads with today's keys, the same values
+    (out / "summary.json").write_text(json.dumps({{"scenario": "scene", "controller": "gain"}.get(k, k): v
+                                                  for k, v in summary.items()}))
+    assert load_run_folder(out).summary == summary
     record = load_run_npz(out / "run.npz")
     assert record.xi.shape == (101, 2, 3) and record.tau.shape == (101, 2, 7)
     # the internal-force series read back from the .rrd with rerun's own reader equals run.npz's

@@ -63,15 +63,17 @@ def test_six_runs_on_the_pool_and_on_dask_give_the_same_rows(_six_runs):
                        "--dask-local"]) == 0
     rows_pool, rows_dask = sweep.read_results(pool / "results.parquet"), sweep.read_results(dask / "results.parquet")
     assert len(rows_pool) == 6 and {r["status"] for r in rows_pool} == {"ok"}
+    assert {r["controller"] for r in rows_pool} == {"relaxed", "lqr"} and {r["scenario"] for r in rows_pool} == \
+        {"paper_free"} and not {"gain", "scene"} & {k for r in rows_pool for k in r}
     for a, b in zip(_strip(rows_pool), _strip(rows_dask), strict=True):
         assert a == b, {k: (a.get(k), b.get(k)) for k in set(a) | set(b) if a.get(k) != b.get(k)}
     # a q̄ sweep designs once per value; the LQR baseline does not depend on q̄, the relaxed gain does
     assert len(list(cache.glob("*/design.npz"))) == 3
-    by = {(r["gain"], r["axis:design.q_bar"]): r for r in rows_pool}
+    by = {(r["controller"], r["axis:design.q_bar"]): r for r in rows_pool}
     assert by[("lqr", 100.0)]["max_formation_error"] == by[("lqr", 10000.0)]["max_formation_error"]
     assert by[("relaxed", 100.0)]["max_formation_error"] != by[("relaxed", 10000.0)]["max_formation_error"]
     text = (pool / "summary.md").read_text()
-    assert "| gain | design.q_bar | runs | ok % |" in text and "| relaxed | 10000.0 | 1 | 100 |" in text
+    assert "| controller | design.q_bar | runs | ok % |" in text and "| relaxed | 10000.0 | 1 | 100 |" in text
     _check_axis_figure(pool / "axis_design_q_bar.png", saved, rows_pool)
     assert not list(pool.rglob("run.rrd")), "sweeps write no recordings by default"
     assert not list(pool.rglob("*.tmp*"))
@@ -83,13 +85,13 @@ def _check_axis_figure(path: Path, saved, rows: list[dict]) -> None:
     PNG's magic bytes only, which an empty plot has too)."""
     fig, dpi, _ = figure_of(path, saved)
     image = mimage.imread(path)
-    gains = list(dict.fromkeys(r["gain"] for r in rows))
+    gains = list(dict.fromkeys(r["controller"] for r in rows))
     assert sorted(_legend_entries(fig)) == sorted(gains)
     metrics = sweep_report.list_figure_metrics(rows)
     for ax, key in zip(fig.axes, metrics, strict=False):
         scale = sweep_report.HEADLINE[key][2]
         series = {gain: sorted((r["axis:design.q_bar"], r[key] * scale) for r in rows
-                               if r["gain"] == gain and r.get(key) is not None) for gain in gains}
+                               if r["controller"] == gain and r.get(key) is not None) for gain in gains}
         lines = {line.get_label(): line for line in ax.get_lines()}
         assert sorted(lines) == sorted(g for g, points in series.items() if points), key
         pixels = _axes_pixels(image, fig, ax, dpi)
@@ -176,13 +178,29 @@ def test_random_samples_are_seeded_and_inside_their_distribution():
 
 def test_summary_escapes_pipes_in_labels():
     spec = sweep.build_sweep({"name": "a|b", "axes": [{"path": "design.q_bar", "values": [1.0]}]})
-    row = {"name": "r", "scenario": "paper_bar", "gain": "relaxed", "status": "ok", "axis:design.q_bar": 1.0,
+    row = {"name": "r", "scenario": "paper_bar", "controller": "relaxed", "status": "ok", "axis:design.q_bar": 1.0,
            "has_object": True, "peak_axial_force": 1.0, "time_to_goal": None}
     failed = {**row, "name": "r|2", "status": "failed", "error": "ValueError: x | y"}
     text = format_sweep_md(spec, [row, failed], 1.0, 0)
     assert "`a\\|b`" in text and "- r|2: failed — ValueError: x \\| y" in text
     table = [line for line in text.splitlines() if line.startswith("| relaxed")]
     assert table and all(line.count("|") - line.count("\\|") == 10 for line in table)
+
+
+def test_an_old_results_table_reads_with_todays_columns(tmp_path):
+    """A results.parquet written before 2026-12-24 names the controller column ``gain``: read as ``controller``, in
+    its place; a bench table's own ``scene`` column (free | the object's kind) stays beside ``scenario``."""
+    from experiments.sweep_report import write_results_parquet
+
+    old = [{"name": "r", "scenario": "paper_bar", "point": 0, "gain": "lqr", "ic": 0, "status": "ok",
+            "peak_axial_force": 1.5},
+           {"name": "s", "scenario": "paper_bar", "point": 0, "gain": "relaxed", "ic": 0, "status": "ok",
+            "peak_axial_force": None, "block": "ideal", "bench_scenario": "paper_bar", "scene": "free"}]
+    write_results_parquet(tmp_path / "results.parquet", old)
+    rows = sweep.read_results(tmp_path / "results.parquet")
+    assert [r["controller"] for r in rows] == ["lqr", "relaxed"] and not any("gain" in r for r in rows)
+    assert list(rows[0])[:5] == ["name", "scenario", "point", "controller", "ic"]
+    assert [r["scene"] for r in rows] == [None, "free"] and rows[0]["peak_axial_force"] == 1.5
 
 
 def test_shipped_sweep_files_are_valid():

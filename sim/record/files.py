@@ -24,6 +24,7 @@ from sim.record.npz import load_run_npz, save_run_npz
 from sim.record.rrd import BodyPoses, write_run_rrd
 from sim.record.schema import RunRecord, assemble_record
 from sim.record.stream import STREAM_DIR, read_stream, remove_stream
+from sim.summary import normalise_summary, read_summary
 
 RUN_FILES = ("summary.json", "run.npz", "run.rrd", "provenance.json")
 """A run folder's own files (``summary.json`` first: removed first, written last; ``provenance.json``: an earlier
@@ -49,26 +50,26 @@ def write_run_files(out: Path, result, *, rrd_name: str = "run.rrd", pose_stride
     folder one unit): ``run.npz`` (with ``metadata``, e.g. provenance, as JSON), the rerun recording (bodies and
     plots; force arrows, desired positions, goal, formation edges coloured by their force, settings and events as
     text, a blueprint; ``spawn``: also streamed to a live viewer) and ``summary.json`` (with ``scene_file`` and the
-    ``recording_id``, unique per run: scene, gain, IC, the design's hash and a digest of the run's settings and
-    commands). The .rrd's time series have every recorded row; its 3-D view every ``pose_stride``-th (25 Hz by
+    ``recording_id``, unique per run: scenario, controller, IC, the design's hash and a digest of the run's settings
+    and commands). The .rrd's time series have every recorded row; its 3-D view every ``pose_stride``-th (25 Hz by
     default: the bodies' transforms are most of a recording's size, ~6 MB per simulated minute at 100 Hz)."""
     import hashlib
-    import json
 
     out = Path(out)
     run, s = result.settings, result.summary
-    name, gain, ic = result.scenario.name, result.controller, result.ic
+    name, controller, ic = result.scenario.name, result.controller, result.ic
     save_run_npz(out / "run.npz", result.record, metadata=metadata)
     scene_file = scene_file if scene_file is not None else result.scene_file
-    what = {"scene": name, "gain": gain, "ic": ic, "settings": dataclasses.asdict(run),
+    # the digest's input keeps its first key names ("scene", "gain"): a run keeps the recording id it always had
+    what = {"scene": name, "gain": controller, "ic": ic, "settings": dataclasses.asdict(run),
             "impedance": dataclasses.asdict(result.scenario.impedance),
             "imperfections": repr(result.scenario.imperfections)}
     digest = hashlib.sha256(json.dumps(what, sort_keys=True, default=str).encode())
     digest.update(np.ascontiguousarray(result.record.u).tobytes())
-    recording_id = f"coopsim-{name}-{gain}-ic{ic}-design-{(design_hash or 'unknown')[:12]}-run-" \
+    recording_id = f"coopsim-{name}-{controller}-ic{ic}-design-{(design_hash or 'unknown')[:12]}-run-" \
                    f"{digest.hexdigest()[:12]}"
     if rrd:
-        settings = {"scene": name, "scene file": scene_file, "gain": gain, "initial condition": ic,
+        settings = {"scenario": name, "scene file": scene_file, "controller": controller, "initial condition": ic,
                     "design hash": design_hash, "seed": run.seed, "duration bound [s]": run.duration,
                     "record every [steps]": run.record_every, "ramp [s]": run.ramp_time, "contacts": run.contacts,
                     "imperfections": ", ".join(s.get("imperfections") or []) or "none",
@@ -79,7 +80,7 @@ def write_run_files(out: Path, result, *, rrd_name: str = "run.rrd", pose_stride
                         "no object" if not s["has_object"] else "no step taken",
                     "time to within 1 cm of the goal [s]": s.get("time_to_goal")}
         t0 = float(result.record.t[0]) if result.record.t.size else 0.0
-        events = [(t0, "INFO", f"start: gain {gain} from initial condition {ic}")]
+        events = [(t0, "INFO", f"start: controller {controller} from initial condition {ic}")]
         if s.get("time_to_goal") is not None:
             events.append((float(s["time_to_goal"]), "INFO", "every robot within 1 cm of its goal from here on"))
         if s.get("clip_count"):
@@ -131,11 +132,13 @@ class LoadedRun:
 def load_run_folder(run_dir: str | Path) -> LoadedRun:
     """Read a run folder: ``run.npz`` and ``summary.json`` when the run completed; else its streamed record
     ``run.partial/`` (a run killed before its files were written: SIGKILL, an OOM kill, a second Ctrl-C), marked
-    ``partial`` with ``summary["stop_reason"] == "killed"``. :class:`ConfigError` when the folder holds neither."""
+    ``partial`` with ``summary["stop_reason"] == "killed"``. :class:`ConfigError` when the folder holds neither.
+    The summary has today's keys whatever wrote it (:func:`sim.summary.read_summary`: an older run's ``scene`` and
+    ``gain`` read as ``scenario`` and ``controller``)."""
     run_dir = Path(run_dir)
     summary_path, npz = run_dir / "summary.json", run_dir / "run.npz"
     if summary_path.is_file() and npz.is_file():
-        summary = json.loads(summary_path.read_text())
+        summary = read_summary(summary_path)
         return LoadedRun(record=load_run_npz(npz), poses=None, summary=summary, partial=False)
     if not (run_dir / STREAM_DIR).is_dir():
         raise ConfigError(f"{run_dir} holds no run: neither run.npz with summary.json (a finished run) nor "
@@ -146,9 +149,10 @@ def load_run_folder(run_dir: str | Path) -> LoadedRun:
 def load_streamed_run(folder: str | Path) -> LoadedRun:
     """The record of a streamed run (``run.partial/``, :mod:`sim.record.stream`) with its poses, marked partial:
     every row whose step is on disk (a killed run loses at most the last :data:`~sim.record.stream.FLUSH_STEPS`
-    steps)."""
+    steps). A stream written before 2026-12-24 names the scenario and controller ``scene`` and ``gain`` in its
+    ``stream.json``: read the same."""
     back = read_stream(folder)
-    meta = back.meta
+    meta = normalise_summary(back.meta)
     n_edges = int(meta["sizes"]["E"])
     hist, spring = back.edges, back.bar_spring
     if not len(hist):
@@ -162,8 +166,8 @@ def load_streamed_run(folder: str | Path) -> LoadedRun:
     poses = BodyPoses(t=record.t.copy(), names=tuple(meta["drawn_bodies"]), xpos=back.xpos[:, ids],
                       xquat=back.xquat[:, ids])
     sim_time = float(record.t[-1]) if record.t.size else 0.0
-    summary = {"scene": meta["scene"], "gain": meta["gain"], "ic": meta["ic"], "seed": meta["seed"],
-               "stop_reason": "killed", "failed": True, "partial": True, "sim_time": sim_time,
+    summary = {"scenario": meta["scenario"], "controller": meta["controller"], "ic": meta["ic"],
+               "seed": meta["seed"], "stop_reason": "killed", "failed": True, "partial": True, "sim_time": sim_time,
                "stop_message": f"the run stopped before its files were written; its rows up to t = {sim_time:.3f} s "
                                f"were read from {folder}", "scene_file": meta.get("scene_file"),
                "has_object": meta.get("has_object"), "goal": meta.get("goal")}

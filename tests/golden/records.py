@@ -11,7 +11,10 @@ again, compare every array and summary value.
 Designs are made once into DIR/designs (the fast preset, one BLAS thread) and reused, so that both sides of a
 comparison run the same gains: make the second set with ``--designs A/designs``. Every record array and body pose
 must be equal (NaN equal to NaN); the summaries are compared without their timings (``wall_time``,
-``real_time_factor``, ``controller_us_per_step``) and ``compiled_kernels``.
+``real_time_factor``, ``controller_us_per_step``) and ``compiled_kernels``, each read with today's keys
+(:func:`sim.summary.normalise_summary`: a set made before 2026-12-24 names ``controller`` and ``scenario`` ``gain``
+and ``scene``), so that a set made before the rename still compares key by key with one made after it; a key
+only the second set has is a difference too.
 """
 
 from __future__ import annotations
@@ -67,6 +70,8 @@ def make(out: Path, designs: Path, stream_dir: Path | None = None) -> None:
 
 
 def compare(a: Path, b: Path) -> int:
+    from sim.summary import normalise_summary
+
     bad = 0
     for f in sorted(a.glob("*.npz")):
         x, y = np.load(f), np.load(b / f.name)
@@ -77,12 +82,15 @@ def compare(a: Path, b: Path) -> int:
             elif x[k].shape != y[k].shape or not np.array_equal(x[k], y[k], equal_nan=True):
                 print(f.name, k, "DIFF", np.nanmax(np.abs(x[k] - y[k])) if x[k].shape == y[k].shape else "shape")
                 bad += 1
-        ja = json.loads(f.with_suffix(".json").read_text())
-        jb = json.loads((b / f.with_suffix(".json").name).read_text())
+        ja = normalise_summary(json.loads(f.with_suffix(".json").read_text()))
+        jb = normalise_summary(json.loads((b / f.with_suffix(".json").name).read_text()))
         for k in ja:
             if k not in ("compiled_kernels", "controller_us_per_step") and ja[k] != jb.get(k):
                 print(f.name, "summary", k, ja[k], jb.get(k))
                 bad += 1
+        for k in sorted(set(jb) - set(ja)):  # (e.g. an old key written beside its new name)
+            print(f.name, "summary", k, "only in", b)
+            bad += 1
     print("differences:", bad)
     return 1 if bad else 0
 
