@@ -27,13 +27,15 @@ in :mod:`experiments.provenance`.
 The output folder: the run's record streams into ``DIR/run.partial/`` as it runs (:mod:`sim.record.stream`; memory
 stays bounded whatever ``--duration`` is); at the end ``run.npz``, ``run.rrd`` and ``summary.json`` are written, each
 atomically, ``summary.json`` last, and the stream removed. Other files in ``DIR`` are never touched; a previous run's
-own files are removed when the new run starts. A run killed outright (SIGKILL, out of memory) leaves
+own files are removed when the new run starts. One command at a time writes into ``DIR`` (its lock,
+:mod:`experiments.output_lock`, as ``sweep`` and ``paper``): a second one is refused with exit 2. A run killed outright (SIGKILL, out of memory) leaves
 ``run.partial/``: ``sim.record.files.load_run_folder(DIR)`` and ``coopsim render DIR`` read it (marked partial).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import sys
 import time
@@ -58,6 +60,7 @@ from experiments.arguments import (
     positive_float,
     positive_int,
 )
+from experiments.output_lock import hold_output_lock
 from experiments.provenance import build_provenance
 from experiments.threads import limit_blas_threads
 from sim.loop import GAINS, choose_controller, estimate_record_bytes, load_plant, run_simulation
@@ -234,6 +237,11 @@ def _obtain_design(args, scenario):
 
 
 def main(argv: list[str] | None = None) -> int:
+    with contextlib.ExitStack() as held:  # the output folder's lock, from the clearing of an earlier run to the end
+        return _main(argv, held)
+
+
+def _main(argv: list[str] | None, held: contextlib.ExitStack) -> int:
     args = _parser().parse_args(argv)
     command = ["coopsim", "simulate", *(sys.argv[1:] if argv is None else argv)]
     limit_blas_threads(1)
@@ -262,8 +270,13 @@ def main(argv: list[str] | None = None) -> int:
                               f"{design.x0.shape[0]} (0..{design.x0.shape[0] - 1})")
         label = f"{scenario.name}/{gain}/ic{ic}"
         progress = None if args.quiet else _Progress(label, settings.duration)
-        with naming_flag(f"--out {out}" if args.out is not None else f"the output directory {out}"):
-            clear_run_files(out)  # a previous run's own files: the folder never mixes two runs
+        out_flag = "--out" if args.out is not None else "the output directory"
+        # one command at a time in the folder (two runs streaming into one run.partial/ would mix), then a
+        # previous run's own files go: the folder never mixes two runs
+        held.enter_context(hold_output_lock(Path(out), " ".join(command), lambda m: print(m, file=sys.stderr),
+                                            flag=out_flag))
+        with naming_flag(f"{out_flag} {out}"):
+            clear_run_files(out)
         warn_if_short(out, estimate_record_bytes(plant, len(scenario.rigid_edges), settings))
         with naming_flag(f"--controller {args.controller}" if args.controller is not None else "the controller"):
             result = run_simulation(design, dataclasses.replace(scenario, run=settings), controller=choice, ic=ic,

@@ -364,3 +364,19 @@ def test_bad_design_files(design_file, tmp_path, capsys):
              "x0": np.zeros((5, 9 * n)), "edges": np.array([[0, 1], [1, 2], [0, 2]]), "n_robots": np.int64(3)}
     assert main(["--design", str(_write_npz(tmp_path / "three.npz", **three)), "--quiet"]) == 2
     assert "the design is for 3 robots; the scene has 2 arms" in capsys.readouterr().err
+
+
+def test_a_folder_another_command_writes_into_is_refused(design_file, tmp_path, capsys):
+    """Two runs streaming into one run.partial/ would mix: while another command holds --out (its lock), simulate
+    refuses it with exit 2 naming the holder, and touches nothing there."""
+    from experiments.output_lock import hold_output_lock
+
+    out = tmp_path / "busy"
+    with hold_output_lock(out, "coopsim simulate (the other one)"):
+        (out / "summary.json").write_text('{"stop_reason": "settled"}')
+        assert main(["--design", str(design_file), "--quiet", "--duration", "0.05", "--out", str(out)]) == 2
+        assert (out / "summary.json").read_text() == '{"stop_reason": "settled"}'
+    err = capsys.readouterr().err
+    assert "another coopsim command writes into this folder" in err and "(the other one)" in err
+    assert main(["--design", str(design_file), "--quiet", "--duration", "0.05", "--out", str(out)]) == 0
+    assert not (out / ".coopsim.lock").exists()
