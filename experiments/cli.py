@@ -50,8 +50,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if argv is None:  # the console command: SIGTERM stops it as Ctrl-C does, keeping what was recorded
         raise_on_sigterm()
-    module = importlib.import_module(COMMANDS[name][0])
     try:
+        module = importlib.import_module(COMMANDS[name][0])  # (a SIGTERM while it imports is an interrupt too)
         return int(module.main(rest) or 0)
     except KeyboardInterrupt as exc:  # a command that handles Ctrl-C itself returns 130 (143) with its own message
         print(f"\ncoopsim {name}: {describe_interrupt(exc)}", file=sys.stderr)

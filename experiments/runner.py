@@ -189,7 +189,8 @@ def describe_interrupted_batch(exc: BatchInterrupted, total: int, runs_dir: Path
 
     partial = sum(1 for d in runs_dir.glob(f"*/{STREAM_DIR}") if not (d.parent / MANIFEST).exists()) \
         if runs_dir.is_dir() else 0
-    kept = f"; {partial} stopped mid-way keep their rows so far in runs/<name>/{STREAM_DIR}/" if partial else ""
+    verb = "keeps its rows" if partial == 1 else "keep their rows"
+    kept = f"; {partial} stopped mid-way {verb} so far in runs/<name>/{STREAM_DIR}/" if partial else ""
     return (f"{exc.what}: {len(exc.result.rows)} of {total} runs complete and kept in {runs_dir}{kept}; run the same "
             "command again to finish the rest")
 
@@ -331,10 +332,18 @@ def execute_run(task: RunTask) -> dict:
     # run.partial/); an earlier, incomplete or damaged run there first loses its manifest, so that the folder never
     # looks complete while it holds the new run's stream. The finished folder replaces it whole (stream included).
     (folder / MANIFEST).unlink(missing_ok=True)
+    partial = folder / STREAM_DIR  # the folder is the runner's own: whatever stands at the stream's name goes
+    if partial.is_symlink() or partial.is_file():
+        partial.unlink()
+    elif partial.is_dir():
+        shutil.rmtree(partial)
     # the task's gain names a design gain or any controller (a built-in's name, file.py:Class): the runner runs both
     result = run_simulation(_load_design(task.design_path, task.design_hash), scenario, controller=task.gain,
                             ic=int(task.ic), duration=float(task.duration), seed=int(task.seed),
                             stream=folder / STREAM_DIR)
+    if result.stop_reason == "interrupted":  # a worker ignores Ctrl-C: this came from the controller's own code
+        raise CoopsimError(f"{task.name}: the run was interrupted inside its worker ({result.stop_message}, raised by "
+                           "the controller); not kept as a result, so the next call runs it again")
     with atomic_directory(folder) as tmp:  # the folder appears whole, manifest included, or not at all
         write_run_files(tmp, result, rrd=task.rrd_path is not None, design_hash=task.design_hash)
         files = {p.name: p.stat().st_size for p in tmp.iterdir() if p.is_file()}

@@ -309,7 +309,9 @@ class _Run:
         self.controller_name = ctrl.name
         try:
             ctrl.reset(team)
-        except (Exception, SystemExit) as exc:  # the user's code: refused before the run, with its name
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # the user's code: refused before the run, with its name
             raise ConfigError(f"controller {ctrl.name!r}: reset(team) raised {type(exc).__name__}: {exc}") from exc
         # a linear gain run every step is compiled into the impedance map (the designed gains' path); any other
         # controller writes the layer's external input at its rate (sim.stages.Control)
@@ -332,7 +334,13 @@ class _Run:
             return LinearGainController(fmap.gain_to_sim(np.asarray(select_gain(design, choice), float)), name=choice)
         if isinstance(choice, ControllerSpec):
             gains = {name: fmap.gain_to_sim(np.asarray(K, float)) for name, K in design.gains.items()}
-            return choice.build(gains)
+            try:
+                return choice.build(gains)
+            except (ConfigError, KeyboardInterrupt):
+                raise
+            except BaseException as exc:  # the user's code (its constructor): refused before the run, with its name
+                raise ConfigError(f"controller {choice.target!r}: building it raised {type(exc).__name__}: {exc}"
+                                  ) from exc
         return choice
 
     def _build_stages(self, hooks: tuple, stream: str | Path | None, fused_step: bool) -> None:
@@ -444,6 +452,8 @@ class _Run:
                     break
         except ControllerFailure as exc:
             stop_reason, message = "controller_error", str(exc)
+        except ArithmeticError as exc:  # a compiled kernel divided by an overflowed value (a controller's u of 1e300)
+            stop_reason, message = "non_finite", f"{type(exc).__name__} in the step at t = {k * self.dt:.3f} s: {exc}"
         except np.linalg.LinAlgError as exc:
             # a diverged MuJoCo resets its data, often to a singular pose: report the cause, not the symptom
             near = "singular_arm" if isinstance(exc, SingularArmError) else "singular"

@@ -210,7 +210,9 @@ class Control:
             t0 = clock()
             try:
                 u = controller.compute_input(obs)
-            except (Exception, SystemExit) as exc:  # the user's code: any failure is the controller's, reported
+            except KeyboardInterrupt:  # Ctrl-C (or SIGTERM) while the controller ran: the run's interrupt
+                raise
+            except BaseException as exc:  # the user's code: any other failure is the controller's, reported
                 raise ControllerFailure(f"controller {name!r} raised {type(exc).__name__} at t = {k * dt:.3f} s: "
                                         f"{exc}") from exc
             if not (type(u) is ndarray and u.shape == shape and u.dtype == f64 and accept(u, u_in)):
@@ -401,7 +403,7 @@ class Record:
         """Write what is new (the steps, the rows, their poses) to the stream, if there is one."""
         if self.stream is None:
             return
-        written = self.layer.history_written
+        written = self.written  # the kernel's count on the fast path, the stage's own stage by stage
         if self.hist.taken < written:
             self.stream.append("steps", {"edges": self.hist.peek(written), "bar_spring": self.hist_true.peek(written)})
             self.hist.release(written)

@@ -42,6 +42,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from coopsim.errors import ConfigError
+
 if TYPE_CHECKING:  # annotations only: sim.record reads summaries back through this module (no import circle)
     from coopsim.scenario import RunSettings
     from sim.record.schema import RunRecord
@@ -65,7 +67,14 @@ def read_summary(source: str | Path | Mapping[str, Any]) -> dict[str, Any]:
     dict read from one. A file written before 2026-12-24 (``scene``, ``gain``) reads as one written today
     (``scenario``, ``controller``)."""
     if not isinstance(source, Mapping):
-        source = json.loads(Path(source).read_text())
+        path = Path(source)
+        try:
+            source = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise ConfigError(f"{path} is not a readable summary.json ({type(exc).__name__}: {exc})") from exc
+        if not isinstance(source, Mapping):
+            raise ConfigError(f"{path} is not a run's summary: expected a JSON object; received "
+                              f"{type(source).__name__}")
     return normalise_summary(source)
 
 

@@ -194,3 +194,15 @@ def test_a_full_disk_mid_run_stops_it_as_write_error_keeping_what_is_on_disk(des
     # flushes at steps 1000 (rows of steps 0-990: written) and 2000 (failed): the first second is on disk
     np.testing.assert_allclose(result.record.t, np.arange(100) * 0.01, rtol=0, atol=1e-12)
     assert result.summary["stop_reason"] == "write_error"
+
+
+def test_the_stage_by_stage_step_streams_the_same_record(design, tmp_path):
+    """fused_step=False keeps its per-step history itself (not the kernel's counter): streamed, the record is the
+    in-memory fast path's, bit for bit."""
+    scenario = load_scenario("paper_bar")
+    memory = run_simulation(design, scenario, gain="lqr", ic=1, duration=0.3)
+    streamed = run_simulation(design, scenario, gain="lqr", ic=1, duration=0.3, fused_step=False,
+                              stream=tmp_path / "run.partial")
+    assert len(streamed.record.t) == 31
+    for f in dataclasses.fields(memory.record):
+        assert _same(getattr(memory.record, f.name), getattr(streamed.record, f.name)), f.name

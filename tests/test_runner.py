@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from controller.config import preset
-from coopsim.errors import ConfigError
+from coopsim.errors import ConfigError, CoopsimError
 from coopsim.scenario import load_scenario
 from experiments import runner
 from experiments.design import obtain_design
@@ -187,3 +187,20 @@ def test_the_warm_up_compiles_what_a_run_uses(tmp_path, design):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["1", "1"]
+
+
+def test_a_run_the_controller_interrupts_is_not_kept_and_junk_at_the_stream_is_replaced(tmp_path, design):
+    """A worker ignores Ctrl-C, so a KeyboardInterrupt inside a run is the controller's own: the run is not written
+    as a complete result (the next call runs it again). Whatever stands at the run folder's run.partial (a file
+    here) is the runner's to replace."""
+    ctl = tmp_path / "ctl.py"
+    ctl.write_text("import numpy as np\nclass Stop:\n    def __init__(self, params=None):\n"
+                   "        self.name, self.rate_hz = 'stop', None\n    def reset(self, team):\n        pass\n"
+                   "    def compute_input(self, obs):\n        raise KeyboardInterrupt\n")
+    folder = tmp_path / "runs" / "k"
+    folder.mkdir(parents=True)
+    (folder / "run.partial").write_text("junk")
+    task = _task(folder, design, gain=f"{ctl}:Stop")
+    with pytest.raises(CoopsimError, match="interrupted inside its worker"):
+        runner.execute_run(task)
+    assert runner.read_complete_run(task) is None and (folder / "run.partial").is_dir()

@@ -290,6 +290,7 @@ class Failing:
     (1, "return np.full((self.n, 6), np.nan)", "u"),
     (1, "return np.zeros((self.n, 5))", "(2, 6)"),
     (1, "raise SystemExit(7)", "SystemExit at t = 0.000 s: 7"),
+    (1, "raise GeneratorExit('gone')", "GeneratorExit at t = 0.000 s: gone"),
     (30, "raise RuntimeError(f'boom on call {self.calls}')", "boom on call 30"),
 ])
 def test_a_failing_controller_stops_the_run_with_its_message(design_file, tmp_path, capsys, at, what, says):
@@ -380,3 +381,39 @@ def test_a_folder_another_command_writes_into_is_refused(design_file, tmp_path, 
     assert "another coopsim command writes into this folder" in err and "(the other one)" in err
     assert main(["--design", str(design_file), "--quiet", "--duration", "0.05", "--out", str(out)]) == 0
     assert not (out / ".coopsim.lock").exists()
+
+
+def test_a_huge_input_stops_the_run_as_non_finite(design_file, tmp_path, capsys):
+    """u = 1e300 overflows inside the compiled step (a division by an infinite value): an abnormal stop with its
+    summary, exit 3 — not a traceback."""
+    module = tmp_path / "huge.py"
+    module.write_text(_FAILING.format(at=1, what="return np.full((self.n, 6), 1e300)"))
+    out = tmp_path / "out"
+    assert main(["--design", str(design_file), "--quiet", "--duration", "0.1", "--controller", f"{module}:Failing",
+                 "--out", str(out)]) == 3
+    assert json.loads((out / "summary.json").read_text())["stop_reason"] in {"non_finite", "tracking_error"}
+    assert "stopped abnormally" in capsys.readouterr().err
+
+
+def test_a_controller_whose_constructor_raises_is_refused_before_the_run(tmp_path, design_file, capsys):
+    module = tmp_path / "ctor.py"
+    module.write_text("class Broken:\n    name, rate_hz = 'broken', None\n\n    def __init__(self, params=None):\n"
+                      "        raise RuntimeError('no licence')\n\n    def reset(self, team):\n        pass\n\n"
+                      "    def compute_input(self, obs):\n        return None\n")
+    assert main(["--design", str(design_file), "--quiet", "--controller", f"{module}:Broken",
+                 "--out", str(tmp_path / "o")]) == 2
+    assert "building it raised RuntimeError: no licence" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("kind", ["file", "link"])
+def test_something_else_at_run_partial_is_refused_naming_it(design_file, tmp_path, capsys, kind):
+    out = tmp_path / "o"
+    out.mkdir()
+    (tmp_path / "elsewhere").mkdir()
+    if kind == "file":
+        (out / "run.partial").write_text("mine")
+    else:
+        (out / "run.partial").symlink_to(tmp_path / "elsewhere")
+    assert main(["--design", str(design_file), "--quiet", "--duration", "0.05", "--out", str(out)]) == 2
+    assert "not a coopsim stream folder" in capsys.readouterr().err
+    assert (out / "run.partial").is_symlink() if kind == "link" else (out / "run.partial").read_text() == "mine"

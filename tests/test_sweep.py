@@ -253,7 +253,7 @@ def test_a_run_stopped_mid_way_keeps_its_rows_and_is_run_again(tmp_path, six_run
     proc.send_signal(signal.SIGINT)
     err = proc.communicate(timeout=60)[1]
     assert proc.returncode == 130, err
-    assert "0 of 1 runs complete and kept" in err and "1 stopped mid-way keep their rows so far in " \
+    assert "0 of 1 runs complete and kept" in err and "1 stopped mid-way keeps its rows so far in " \
         "runs/<name>/run.partial/" in err
     kept = load_run_folder(partial[0].parent)
     assert kept.partial and kept.summary["stop_reason"] == "killed" and kept.record.t[-1] >= 1.99  # row 199+

@@ -106,12 +106,19 @@ class StreamWriter:
 
 
 def remove_stream(folder: str | os.PathLike[str]) -> None:
-    """Remove a ``run.partial/`` folder's files and the folder (nothing else: a folder of other files is refused)."""
+    """Remove a ``run.partial/`` folder's files and the folder (nothing else: a folder of other files, a file or a
+    link of that name is refused with :class:`ConfigError`, and nothing is removed)."""
     folder = Path(folder)
+    if folder.is_symlink() or (folder.exists() and not folder.is_dir()):
+        kind = "a symbolic link" if folder.is_symlink() else "a file"
+        raise ConfigError(f"{folder} is {kind}, not a coopsim stream folder; remove it or choose another output "
+                          "folder")
     if not folder.exists():
         return
     names = {META_FILE, *(f"{t}.arrows" for t in TABLES)}
-    others = sorted(p.name for p in folder.iterdir() if p.name not in names and not p.name.startswith(f".{META_FILE}"))
+    others = sorted(p.name for p in folder.iterdir()
+                    if (p.name not in names and not p.name.startswith(f".{META_FILE}")) or not p.is_file()
+                    or p.is_symlink())
     if others:
         raise ConfigError(f"{folder} is not a coopsim stream folder (it holds {others[:5]}); remove it or choose "
                           "another output folder")
