@@ -462,13 +462,21 @@ def read_run_record(folder: str | Path):
 
 
 def remove_temporary_folders(tasks: Sequence[RunTask]) -> int:
-    """Remove every ``.<name>.tmp-*`` folder beside the tasks' folders (left by a killed call); return how many."""
+    """Remove every ``.<name>.tmp-*`` folder beside the tasks' folders, and every temporary file an atomic write left
+    inside a run's stream (``run.partial/.<file>.*.tmp*``: a worker stopped mid-write), left by a killed call; return
+    how many. A stream's whole files stay (a stopped run's rows)."""
+    from sim.record.stream import STREAM_DIR
+
     removed = 0
     for parent in {Path(t.folder).parent for t in tasks}:
         if parent.is_dir():
             for p in parent.glob(f".*{TMP_MARK}*"):
                 shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
                 removed += 1
+    for task in tasks:
+        for p in (Path(task.folder) / STREAM_DIR).glob(".*.tmp*"):
+            p.unlink(missing_ok=True)
+            removed += 1
     return removed
 
 
