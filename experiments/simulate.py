@@ -118,19 +118,23 @@ def _parser() -> argparse.ArgumentParser:
 
 
 class _Progress:
-    """A one-line progress display on stderr (rewritten in place on a terminal, a few lines otherwise)."""
+    """A one-line progress display on stderr: rewritten in place on a terminal; otherwise a line every quarter of the
+    run, at least every :data:`QUIET_SECONDS` of wall time (a long run still shows it goes), and once at the end."""
+
+    QUIET_SECONDS = 30.0
 
     def __init__(self, label: str, duration: float) -> None:
-        self.label, self.duration, self.t0, self.last = label, duration, None, -1.0
+        self.label, self.duration, self.t0, self.last, self.last_wall = label, duration, None, -1.0, 0.0
         self.tty = sys.stderr.isatty()
 
     def __call__(self, fraction: float) -> None:
         if self.t0 is None:  # the loop's first call: its real-time factor is the summary's (the loop's own time)
             self.t0 = time.perf_counter()
-        if not self.tty and fraction - self.last < 0.25 and fraction < 1.0:
-            return
-        self.last = fraction
         wall = time.perf_counter() - self.t0
+        if fraction == self.last or not self.tty and fraction - self.last < 0.25 and fraction < 1.0 and \
+                wall - self.last_wall < self.QUIET_SECONDS:
+            return
+        self.last, self.last_wall = fraction, wall
         rtf = fraction * self.duration / wall if wall > 0 else 0.0
         end = "\r" if self.tty else "\n"
         print(f"{self.label}: {100 * fraction:5.1f} %  t = {fraction * self.duration:6.1f} s  ({rtf:4.1f}x real time)",

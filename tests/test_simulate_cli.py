@@ -417,3 +417,22 @@ def test_something_else_at_run_partial_is_refused_naming_it(design_file, tmp_pat
     assert main(["--design", str(design_file), "--quiet", "--duration", "0.05", "--out", str(out)]) == 2
     assert "not a coopsim stream folder" in capsys.readouterr().err
     assert (out / "run.partial").is_symlink() if kind == "link" else (out / "run.partial").read_text() == "mine"
+
+
+def test_the_progress_off_a_terminal_is_a_few_lines_and_says_a_long_run_goes(capsys, monkeypatch):
+    """Off a terminal: a line per quarter, one at the end (not twice), and one at least every QUIET_SECONDS of wall
+    time however slowly the fraction grows."""
+    clock = [0.0]
+    monkeypatch.setattr(command.time, "perf_counter", lambda: clock[0])
+    progress = command._Progress("run", 100.0)
+    for k in range(101):
+        clock[0] = 0.1 * k
+        progress(k / 100)
+    progress(1.0)
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert [line.split(":")[1].split("%")[0].strip() for line in lines] == ["0.0", "25.0", "50.0", "75.0", "100.0"]
+    slow = command._Progress("slow", 1e5)
+    for k in range(4):
+        clock[0] = 40.0 * k
+        slow(k * 1e-4)
+    assert len(capsys.readouterr().err.strip().splitlines()) == 4  # every 40 s of wall time, below 1 % done
