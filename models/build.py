@@ -35,6 +35,7 @@ import argparse
 import functools
 import hashlib
 import importlib.metadata
+import re
 import sys
 import tempfile
 from pathlib import Path
@@ -342,6 +343,32 @@ def find_scene_file(layout: SceneLayout, cache_dir: Path | None = None) -> Path:
     return path
 
 
+NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+"""A number in MJCF text."""
+
+
+def find_model_text_difference(committed: str, built: str) -> str | None:
+    """Where the MJCF text ``built`` differs from ``committed`` beyond the writer's last digit, or None.
+
+    The text between numbers must be the same; each number agrees to rtol 1e-5, one unit of the 6 significant
+    digits MuJoCo's writer keeps (a unit of the 6th digit is at most 1e-5 of the value), and atol 1e-12 (a value
+    that is 0 in exact arithmetic, written as a rounding residue). The committed files were written on one CPU;
+    another's OpenBLAS kernels sum in another order (the home pose's IK, the holding torques' Jᵀf), which moves the
+    last bits and can tip a 6th digit: four_arm_box's ctrl -2.27101 is -2.27102 with OPENBLAS_CORETYPE=Sandybridge.
+    """
+    lines_a, lines_b = committed.splitlines(), built.splitlines()
+    if len(lines_a) != len(lines_b):
+        return f"{len(lines_b)} lines against {len(lines_a)}"
+    for row, (a, b) in enumerate(zip(lines_a, lines_b, strict=True)):
+        if NUMBER.split(a) != NUMBER.split(b):
+            return f"line {row + 1}: {b!r} against {a!r}"
+        x, y = (np.array([float(n) for n in NUMBER.findall(line)]) for line in (a, b))
+        if not np.allclose(y, x, rtol=1e-5, atol=1e-12):
+            k = int(np.flatnonzero(~np.isclose(y, x, rtol=1e-5, atol=1e-12))[0])
+            return f"line {row + 1}, number {k + 1}: {float(y[k])!r} against {float(x[k])!r}"
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     """Write (or with ``--check`` compare) every committed model file; 1 if a file is out of date, else 0."""
     parser = argparse.ArgumentParser(prog="python -m models.build", description=__doc__.splitlines()[0])
@@ -355,7 +382,8 @@ def main(argv: list[str] | None = None) -> int:
     for name, text in files.items():
         path = args.out / name
         if args.check:
-            if not path.exists() or path.read_text(encoding="utf-8") != text:
+            # to the writer's last digit: the files were written on one CPU, another sums in another order
+            if not path.exists() or find_model_text_difference(path.read_text(encoding="utf-8"), text) is not None:
                 stale.append(name)
         else:
             write_text_atomic(path, text)

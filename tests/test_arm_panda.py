@@ -11,7 +11,6 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
-from test_models import find_model_text_difference
 
 from coopsim.errors import ConfigError
 from models import build, home
@@ -19,6 +18,7 @@ from models.arms import get_arm
 from models.arms.catalog import find_example_robot_urdf
 from models.arms.frames import compute_rotation_rpy
 from models.arms.urdf_arm import read_arm
+from models.build import find_model_text_difference
 from models.layout import SCENE_FREE, rotation_z
 
 TOLERANCE = 1e-8

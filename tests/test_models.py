@@ -14,6 +14,7 @@ import pytest
 from coopsim.errors import ConfigError
 from models import build, home
 from models.arms import lwr as arm
+from models.build import find_model_text_difference
 from models.layout import SCENE_BAR, SCENE_FREE, ObjectSpec, SceneLayout, make_triangle_layout, rotation_z
 
 FILES = ("lwr.xml", "panda.xml", "ur5.xml", "xarm7.xml", "scene_paper_bar.xml", "scene_paper_free.xml",
@@ -53,29 +54,6 @@ def plate_model() -> mujoco.MjModel:
     return build.build_scene_spec(make_triangle_layout()).compile()
 
 
-NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
-
-
-def find_model_text_difference(committed: str, built: str) -> str | None:
-    """Where the MJCF text ``built`` differs from ``committed`` beyond the writer's last digit, or None.
-
-    The text between numbers must be the same; each number agrees to rtol 1e-5, one unit of the 6 significant
-    digits MuJoCo's writer keeps (a unit of the 6th digit is at most 1e-5 of the value), and atol 1e-12 (a value
-    that is 0 in exact arithmetic, written as a rounding residue). The committed files were written on one CPU;
-    another's OpenBLAS kernels sum in another order (the home pose's IK, the holding torques' Jᵀf), which moves the
-    last bits and can tip a 6th digit: four_arm_box's ctrl -2.27101 is -2.27102 with OPENBLAS_CORETYPE=Sandybridge.
-    """
-    lines_a, lines_b = committed.splitlines(), built.splitlines()
-    if len(lines_a) != len(lines_b):
-        return f"{len(lines_b)} lines against {len(lines_a)}"
-    for row, (a, b) in enumerate(zip(lines_a, lines_b, strict=True)):
-        if NUMBER.split(a) != NUMBER.split(b):
-            return f"line {row + 1}: {b!r} against {a!r}"
-        x, y = (np.array([float(n) for n in NUMBER.findall(line)]) for line in (a, b))
-        if not np.allclose(y, x, rtol=1e-5, atol=1e-12):
-            k = int(np.flatnonzero(~np.isclose(y, x, rtol=1e-5, atol=1e-12))[0])
-            return f"line {row + 1}, number {k + 1}: {float(y[k])!r} against {float(x[k])!r}"
-    return None
 
 
 def test_committed_files_equal_the_builder_output(built: dict[str, str]) -> None:
