@@ -33,7 +33,7 @@ def compute_polygon_inertia(points: np.ndarray, mass: float) -> tuple[np.ndarray
     return com, inertia
 
 
-def _is_accepted_by_mujoco(mass: float, com: np.ndarray, inertia: np.ndarray) -> bool:
+def is_accepted_by_mujoco(mass: float, com: np.ndarray, inertia: np.ndarray) -> bool:
     """Whether MuJoCo builds a body of ``mass`` [kg] with ``inertia`` (3, 3) [kg·m²] about ``com``, both from the
     spec and from the MJCF text it writes (its principal moments, at the writer's precision)."""
     import mujoco  # only when a plate is built: reading a scenario loads no engine
@@ -61,12 +61,12 @@ def make_inertia_acceptable(mass: float, com: np.ndarray, inertia: np.ndarray) -
     builds as it is stays bit-identical, so every scene that built before is unchanged.
     """
     inertia = np.asarray(inertia, float)
-    if _is_accepted_by_mujoco(mass, com, inertia):
+    if is_accepted_by_mujoco(mass, com, inertia):
         return inertia
     scale = float(np.trace(inertia)) / 3.0
     for exponent in range(-40, -9):
         balanced = inertia + scale * 2.0**exponent * np.eye(3)
-        if _is_accepted_by_mujoco(mass, com, balanced):
+        if is_accepted_by_mujoco(mass, com, balanced):
             return balanced
     raise ConfigError(f"the object's inertia {inertia.tolist()} [kg·m²] is refused by MuJoCo even with 1e-3 of "
                       "its mean principal moment added to each; expected a physical inertia (A + B >= C)")

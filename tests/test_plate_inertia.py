@@ -12,7 +12,7 @@ import pytest
 from coopsim.errors import ConfigError
 from models import build
 from models import inertia as inertia_lib
-from models.arms import set_body_inertia
+from models.inertia import is_accepted_by_mujoco
 from models.layout import BUILT_IN_LAYOUTS, ObjectSpec
 
 MASSES = np.round(np.arange(0.2, 12.01, 0.2), 1)
@@ -58,25 +58,11 @@ def _rotated(moments) -> np.ndarray:
     return rotation @ np.diag(moments) @ rotation.T
 
 
-def _builds_in_mujoco(mass: float, com: np.ndarray, inertia: np.ndarray) -> bool:
-    """Whether a body with this inertial compiles, and loads again from the MJCF text MuJoCo writes for it."""
-    spec = mujoco.MjSpec()
-    body = spec.worldbody.add_body(name="probe")
-    body.add_joint(name="probe_yaw", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0.0, 0.0, 1.0])
-    set_body_inertia(body, mass, com, inertia)
-    try:
-        spec.compile()
-        mujoco.MjModel.from_xml_string(spec.to_xml())
-    except ValueError:
-        return False
-    return True
-
-
 def test_an_accepted_inertia_is_returned_unchanged() -> None:
     # A + B - C = 0.2 of moments near 0.4: no rounding of the rotation, MuJoCo's eigen-decomposition or its 6-digit
     # writer comes near the edge, on any CPU
     inertia = _rotated([0.3, 0.4, 0.5])
-    assert _builds_in_mujoco(2.0, np.zeros(3), inertia)
+    assert is_accepted_by_mujoco(2.0, np.zeros(3), inertia)
     # the library promises bit-identity for a tensor that builds (the committed scenes stay byte-identical)
     np.testing.assert_array_equal(inertia_lib.make_inertia_acceptable(2.0, np.zeros(3), inertia), inertia)
 
@@ -87,13 +73,13 @@ def test_a_refused_inertia_gets_the_smallest_delta_of_the_series_that_builds() -
     # writer (5e-7 per moment), so the expected step does not depend on the CPU
     moments = np.array([0.25, 0.25, 0.50006])
     inertia = _rotated(moments)
-    assert not _builds_in_mujoco(2.0, np.zeros(3), inertia)
+    assert not is_accepted_by_mujoco(2.0, np.zeros(3), inertia)
     balanced = inertia_lib.make_inertia_acceptable(2.0, np.zeros(3), inertia)
-    assert _builds_in_mujoco(2.0, np.zeros(3), balanced)
+    assert is_accepted_by_mujoco(2.0, np.zeros(3), balanced)
     delta = moments.sum() / 3.0 * 2.0**-12
     # δ·I added to a tensor of entries <= 0.5: a few roundings of 0.5 (1e-16 each), far below δ (8e-5)
     np.testing.assert_allclose(balanced, inertia + delta * np.eye(3), rtol=0, atol=1e-15)
-    assert not _builds_in_mujoco(2.0, np.zeros(3), inertia + 0.5 * delta * np.eye(3))  # the step before is refused
+    assert not is_accepted_by_mujoco(2.0, np.zeros(3), inertia + 0.5 * delta * np.eye(3))  # the step before is refused
 
 
 def test_an_unphysical_inertia_is_refused_with_the_check_it_fails() -> None:
@@ -110,7 +96,7 @@ def test_a_thin_plate_inertia_builds_within_1e_9_of_its_moments(mass: float) -> 
     com, inertia = inertia_lib.compute_polygon_inertia(_corners_in_object_frame(BUILT_IN_LAYOUTS["three_arm_plate"]),
                                                        mass)
     balanced = inertia_lib.make_inertia_acceptable(mass, com, inertia)
-    assert _builds_in_mujoco(mass, com, balanced)
+    assert is_accepted_by_mujoco(mass, com, balanced)
     delta = np.trace(balanced - inertia) / 3.0
     assert 0.0 <= delta <= 1e-9 * np.trace(inertia)
     # only δ·I is added: the rest is the input to its last bit but for the rounding of adding δ (entries <= 0.5)
