@@ -479,7 +479,6 @@ class _Run:
         """The SimResult of a loop that ended at step ``k`` for ``stop_reason``: the record, the per-step edge
         series at the full rate, the summary's figures."""
         plant, layer, rec = self.plant, self.layer, self.record
-        n_edges = len(self.edges)
         written = rec.written
         # the steps taken: all written for a normal end; an abnormal check leaves out the step it stopped at; an
         # interrupt (which may come anywhere in a step) keeps what was written
@@ -490,10 +489,7 @@ class _Run:
         except OSError as exc:  # the last flush failed: the record as far as it is on disk
             stop_reason, message = "write_error", f"writing the record to {rec.stream.folder} failed: {exc}"
             back = read_stream(rec.stream.folder)
-            rows, hist, spring, pos, quat = back.rows, back.edges[:n_done], back.bar_spring[:n_done], back.xpos, \
-                back.xquat
-            if not len(hist):
-                hist, spring = np.full((1, 6 * n_edges), np.nan), np.full(1, np.nan)
+            rows, (hist, spring), pos, quat = back.rows, back.history(n_done), back.xpos, back.xquat
         record, f_axial, dist, f_true = assemble_record(
             rows, hist, spring, dt=self.dt, edges=self.edges, bar=plant.axial_dof >= 0,
             platform_qpos=plant.platform_qpos, carried_mass=layer.carried_mass, gravity=plant.gravity)

@@ -424,10 +424,7 @@ class Record:
         self.flush()
         self.stream.close()
         back = read_stream(self.stream.folder, rows=rows.count)
-        hist, spring = back.edges[:n_steps], back.bar_spring[:n_steps]
-        if not len(hist):  # as the in-memory chunk's first row: never written
-            hist, spring = np.full((1, hist.shape[1]), np.nan), np.full(1, np.nan)
-        return back.rows, hist, spring, back.xpos, back.xquat
+        return back.rows, *back.history(n_steps), back.xpos, back.xquat
 
     @property
     def written(self) -> int:

@@ -88,7 +88,10 @@ def test_a_golden_moved_by_three_tolerances_fails(internal_force_regression, laz
     temporary copy of the golden file, is named in the failure (a free scene's traces of 0.2 mN under the relaxed
     gain, and a bar's 19 μm formation error under the LQR)."""
     if request.config.getoption("force_regen"):
-        pytest.skip("--force-regen rewrites the golden files: there is nothing to compare")
+        # under regeneration the fixture writes what it is given into the real golden file: this test's moved
+        # copy would replace the golden, so it does not run then (regeneration compares nothing anyway)
+        pytest.skip("--force-regen rewrites the golden files: nothing is compared, and the moved copy must not be "
+                    "written over the real golden")
     case = f"{scenario}_{gain}"
     stored = _stored(case)
     trace, metrics = golden_tolerances(stored, gain)

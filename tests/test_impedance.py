@@ -455,6 +455,7 @@ def test_the_six_joint_arm_has_no_posture_term_and_the_seven_joint_arm_keeps_it(
 def test_gravity_is_the_scenes(plant_bar):
     """g comes from the scene's MJCF (MuJoCo's option), set into Pinocchio's model and read by the layer from it:
     no constant of ours (a scene with another g would be obeyed by both engines and the law)."""
+    # (exact: each is a copy of the last, no arithmetic between them, so on any CPU)
     np.testing.assert_array_equal(plant_bar.gravity, plant_bar.model.opt.gravity)
     np.testing.assert_array_equal(np.array(plant_bar.pin_model.gravity.linear), plant_bar.gravity)
     moon = plant_bar.pin_model.copy()

@@ -128,11 +128,12 @@ def test_every_figure_draws_its_runs_into_its_axes(_short_run):
             paths = [np.column_stack(line.get_data()) for line in fig.axes[0].get_lines()
                      if mcolors.to_hex(line.get_color()) == colour[gain] and len(line.get_xdata()) == len(xi)]
             assert len(paths) == xi.shape[1]
-            for i, path in enumerate(paths):
-                np.testing.assert_array_equal(path, xi[:, i, :2])
+            for i, path in enumerate(paths):  # (exact: the figure plots the record's own values, copied, in
+                np.testing.assert_array_equal(path, xi[:, i, :2])  # this process: nothing is recomputed)
     top = figure_of(out / "fig5_axial_force.png", saved).figure.axes[0]  # Fig. 5: the sensors' recorded force
     for gain in GAINS:
         (line,) = [line for line in top.get_lines() if mcolors.to_hex(line.get_color()) == colour[gain]]
+        # (exact: the line's data is the record's array, read from the same run.npz in this process)
         np.testing.assert_array_equal(line.get_ydata(), records[f"bar_{gain}_ic0"].f_axial[:, 0])
 
 

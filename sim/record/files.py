@@ -153,10 +153,7 @@ def load_streamed_run(folder: str | Path) -> LoadedRun:
     ``stream.json``: read the same."""
     back = read_stream(folder)
     meta = normalise_summary(back.meta)
-    n_edges = int(meta["sizes"]["E"])
-    hist, spring = back.edges, back.bar_spring
-    if not len(hist):
-        hist, spring = np.full((1, 6 * n_edges), np.nan), np.full(1, np.nan)
+    hist, spring = back.history()
     record, *_ = assemble_record(back.rows, hist, spring, dt=float(meta["dt"]),
                                  edges=np.asarray(meta["edges"], int).reshape(-1, 2), bar=bool(meta["bar"]),
                                  platform_qpos=np.asarray(meta["platform_qpos"], int),

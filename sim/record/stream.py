@@ -175,6 +175,14 @@ class StreamedRun:
     edges: np.ndarray
     bar_spring: np.ndarray
 
+    def history(self, n_steps: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The first ``n_steps`` (default all) steps' ``edges`` and ``bar_spring``, at least one row: NaN for a run
+        that took no step, as the loop's in-memory chunk holds then (its first row, never written)."""
+        edges, spring = self.edges[:n_steps], self.bar_spring[:n_steps]
+        if not len(edges):
+            edges, spring = np.full((1, edges.shape[1]), np.nan), np.full(1, np.nan)
+        return edges, spring
+
 
 def read_stream(folder: str | os.PathLike[str], *, rows: int | None = None) -> StreamedRun:
     """Read a ``run.partial/`` folder (see the module docstring), a killed run's included: every whole batch of each
