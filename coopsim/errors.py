@@ -34,9 +34,13 @@ class Terminated(KeyboardInterrupt):
     EXIT_STATUS = 143
 
 
+SIGTERM_MESSAGE, CTRL_C_MESSAGE = "interrupted (SIGTERM)", "interrupted (Ctrl-C)"
+"""The stop messages of a run stopped by SIGTERM or Ctrl-C (:func:`describe_interrupt`)."""
+
+
 def describe_interrupt(exc: BaseException) -> str:
-    """``interrupted (SIGTERM)`` for :class:`Terminated`, else ``interrupted (Ctrl-C)``."""
-    return "interrupted (SIGTERM)" if isinstance(exc, Terminated) else "interrupted (Ctrl-C)"
+    """:data:`SIGTERM_MESSAGE` for :class:`Terminated`, else :data:`CTRL_C_MESSAGE`."""
+    return SIGTERM_MESSAGE if isinstance(exc, Terminated) else CTRL_C_MESSAGE
 
 
 def interrupt_exit_status(exc: BaseException) -> int:

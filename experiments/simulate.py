@@ -43,6 +43,7 @@ from pathlib import Path
 
 from controller.registry import BUILT_IN
 from coopsim.errors import (
+    SIGTERM_MESSAGE,
     ConfigError,
     Terminated,
     describe_interrupt,
@@ -320,7 +321,7 @@ def _main(argv: list[str] | None, held: contextlib.ExitStack) -> int:
     if result.stop_reason == INTERRUPTED:
         print(f"coopsim simulate: {result.stop_message or 'interrupted'}; the files hold what was recorded up to t = "
               f"{s['sim_time']:.3f} s", file=sys.stderr)
-        return Terminated.EXIT_STATUS if "SIGTERM" in result.stop_message else 130
+        return Terminated.EXIT_STATUS if result.stop_message == SIGTERM_MESSAGE else 130
     if result.failed:
         why = f": {result.stop_message}" if result.stop_message else ""
         print(f"coopsim simulate: the run stopped abnormally ({result.stop_reason}){why}; the files hold what was "
