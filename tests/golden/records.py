@@ -1,7 +1,7 @@
 """Full-record comparison, the guard of every refactor: make the reference records, change the code, make them
 again, compare every array and summary value.
 
-    python tests/golden/records.py make DIR      # 20 runs (CASES): 8 of the 9 built-ins (not ur5_panda_bar)
+    python tests/golden/records.py make DIR      # 24 runs (CASES): 8 of the 9 built-ins (not ur5_panda_bar) and imperfections
                                                  # x relaxed/lqr, robustness x 2, a ramp, model errors + friction
                                                  # + random pushes; each 3 s from IC 1
     python tests/golden/records.py compare A B   # prints each difference; "differences: 0" is the pass
@@ -38,7 +38,13 @@ CASES += [("ramp", "paper_bar", "relaxed", {"run.ramp_time": 0.5}),
               "imperfections.friction.arm_coulomb": 0.5, "imperfections.random_pushes.count": 2,
               "imperfections.random_pushes.window": [0.5, 2.5], "imperfections.random_pushes.force_max": 20.0,
               "imperfections.random_pushes.duration": 0.2,
-              "imperfections.model.platform_acceleration_known": False})]
+              "imperfections.model.platform_acceleration_known": False}),
+          ("odometry", "paper_bar", "relaxed", {
+              "imperfections.odometry.drift_per_metre": 0.02, "imperfections.odometry.yaw_drift_per_metre": 0.01,
+              "imperfections.odometry.random_walk_per_metre": 0.002, "imperfections.odometry.noise_position": 0.001,
+              "imperfections.odometry.noise_yaw": 0.001}),
+          ("platform", "four_arm_box", "relaxed", {
+              "imperfections.platform.max_velocity": [0.3, 0.3, 0.3], "imperfections.platform.lag": 0.05})]
 
 
 def make(out: Path, designs: Path, stream_dir: Path | None = None) -> None:
