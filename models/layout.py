@@ -14,9 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from coopsim import paper
+from coopsim.checks import check_positive
 from coopsim.errors import ConfigError
 from models.arms import get_arm
 from models.arms.frames import compute_rotation_rpy as compute_urdf_rotation
+from models.bases import BASE_FOOTPRINT, check_base_assignment, check_footprints
 from models.objects import ObjectSpec, get_object_kind
 from models.objects.bar import DEFAULT_MASS as BAR_MASS
 from models.objects.box import DEFAULT_MASS as BOX_MASS
@@ -49,8 +51,13 @@ def _check_angles(values, n_arms: int, width: int, name: str, what: str) -> tupl
 
 @dataclass(frozen=True)
 class SceneLayout:
-    """Everything a scene is made from. Mount poses are in the platform frame; grip points are world positions at
-    ``home``, with the platform at ``platform_home`` = (x [m], y [m], yaw [rad]).
+    """Everything a scene is made from. Mount poses are in the frame of the arm's base; grip points are world
+    positions at ``home``, with the platform at ``platform_home`` = (x [m], y [m], yaw [rad]).
+
+    Bases (:mod:`models.bases`): ``bases`` gives each arm's base (0-based) and ``base_homes`` each base's home pose;
+    both None (the default, and the stored form of any one-base team) is today's one shared platform at
+    ``platform_home``. With B > 1 bases ``platform_home`` is base 0's home (``base_homes[0]``), every base carries
+    an arm, and the bases' square footprints (half side ``base_footprint`` [m]) must not overlap at home.
 
     ``arms``: the arm model of each robot (names of :data:`models.arms.ARMS` or of ``custom_arms``, the scenario's own
     URDF arm tables); ``postures``: the home IK's null-space target per arm [rad] (None: each arm model's own hint).
@@ -63,7 +70,8 @@ class SceneLayout:
 
     name: str
     mounts: tuple[tuple[float, float, float], ...]
-    """Per arm: x, y [m] of the arm's base on the platform top, and the base's yaw [rad] (its forward direction)."""
+    """Per arm: x, y [m] of the arm's base on its platform's top (in that platform's frame), and the arm base's yaw
+    [rad] (its forward direction)."""
     grips: tuple[tuple[float, float, float], ...]
     platform_home: tuple[float, float, float]
     obj: ObjectSpec | None = None
@@ -74,6 +82,13 @@ class SceneLayout:
     mount_tilts: tuple[tuple[float, float], ...] | None = None
     custom_arms: tuple = ()
     """:class:`models.arms.urdf_arm.UrdfArmSpec` of the arms the scenario defines itself."""
+    bases: tuple[int, ...] | None = None
+    """Per arm: the base (0-based) it stands on; None: every arm on base 0, the one platform."""
+    base_homes: tuple[tuple[float, float, float], ...] | None = None
+    """Per base: its home pose (x [m], y [m], yaw [rad]); None: ``(platform_home,)``, one base."""
+    base_footprint: float = BASE_FOOTPRINT
+    """Half the side of each base's square footprint [m] when there are several bases (one base is the platform
+    box of :mod:`models.build`, whatever this says)."""
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -97,6 +112,16 @@ class SceneLayout:
                 f"{self.platform_home!r}"
             )
         set_(self, "platform_home", tuple(float(v) for v in self.platform_home))
+        bases, base_homes, platform_home = check_base_assignment(self.bases, self.base_homes, self.platform_home,
+                                                                 self.n_arms, f"layout {self.name!r}")
+        set_(self, "bases", bases)
+        set_(self, "base_homes", base_homes)
+        set_(self, "platform_home", platform_home)
+        if base_homes is None:
+            set_(self, "base_footprint", check_positive(self.base_footprint, f"layout {self.name!r}: "
+                                                                             "team.base_footprint"))
+        else:
+            set_(self, "base_footprint", check_footprints(base_homes, self.base_footprint, f"layout {self.name!r}"))
         custom = tuple(self.custom_arms)
         from models.arms import ARMS  # noqa: PLC0415
 
@@ -159,9 +184,28 @@ class SceneLayout:
                               "there is no one J (use joint_counts)")
         return counts.pop()
 
+    @property
+    def n_bases(self) -> int:
+        """B, the number of bases (1: the shared platform)."""
+        return 1 if self.base_homes is None else len(self.base_homes)
+
+    @property
+    def arm_bases(self) -> tuple[int, ...]:
+        """(N,) the base (0-based) of each arm; all 0 for one base."""
+        return (0,) * self.n_arms if self.bases is None else self.bases
+
+    @property
+    def base_poses(self) -> tuple[tuple[float, float, float], ...]:
+        """(B,) each base's home pose (x [m], y [m], yaw [rad]); ``(platform_home,)`` for one base."""
+        return (self.platform_home,) if self.base_homes is None else self.base_homes
+
+    def arms_of_base(self, b: int) -> tuple[int, ...]:
+        """The arms (0-based) mounted on base b, in order."""
+        return tuple(k for k, base in enumerate(self.arm_bases) if base == b)
+
     def compute_heading(self, k: int) -> float:
-        """The yaw of arm k's heading frame at home: the platform's plus the mount's [rad]."""
-        return self.platform_home[2] + self.mounts[k][2]
+        """The yaw of arm k's heading frame at home: its base's plus the mount's [rad]."""
+        return self.base_poses[self.arm_bases[k]][2] + self.mounts[k][2]
 
     def tool_rotation_home(self, k: int) -> np.ndarray:
         """R_world_tool of arm k at home: R_z(heading) R(tool_home_rpy[k]); by default the tool points down and its
