@@ -88,21 +88,25 @@ def _mat_to_quat(rot: np.ndarray) -> np.ndarray:
     return quat
 
 
-def _add_platform(spec: mujoco.MjSpec) -> mujoco.MjsBody:
+def _add_platform(spec: mujoco.MjSpec, parent: mujoco.MjsBody, prefix: str, half_size) -> mujoco.MjsBody:
+    """One holonomic base under ``parent``: bodies ``{prefix}_xstage`` → ``{prefix}_ystage`` → ``{prefix}`` with the
+    slides ``{prefix}_x``, ``{prefix}_y`` and the hinge ``{prefix}_yaw``, a box ``{prefix}_geom`` of ``half_size``
+    (x, y, z) [m] with its top at ``PLATFORM_TOP``, and the velocity servos ``{prefix}_x_vel`` ... (gains
+    ``PLATFORM_KV``, limits ``PLATFORM_CTRL``). Returns the base body (the arms' parent)."""
     slide, hinge = mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE
-    xstage = spec.worldbody.add_body(
-        name="platform_xstage", mass=CARRIAGE_MASS, inertia=[0.1, 0.1, 0.1], ipos=[0.0, 0.0, 0.1]
+    xstage = parent.add_body(
+        name=f"{prefix}_xstage", mass=CARRIAGE_MASS, inertia=[0.1, 0.1, 0.1], ipos=[0.0, 0.0, 0.1]
     )
     xstage.explicitinertial = True
-    xstage.add_joint(name="platform_x", type=slide, axis=[1.0, 0.0, 0.0])
+    xstage.add_joint(name=f"{prefix}_x", type=slide, axis=[1.0, 0.0, 0.0])
     ystage = xstage.add_body(
-        name="platform_ystage", mass=CARRIAGE_MASS, inertia=[0.1, 0.1, 0.1], ipos=[0.0, 0.0, 0.1]
+        name=f"{prefix}_ystage", mass=CARRIAGE_MASS, inertia=[0.1, 0.1, 0.1], ipos=[0.0, 0.0, 0.1]
     )
     ystage.explicitinertial = True
-    ystage.add_joint(name="platform_y", type=slide, axis=[0.0, 1.0, 0.0])
-    platform = ystage.add_body(name="platform")
-    platform.add_joint(name="platform_yaw", type=hinge, axis=[0.0, 0.0, 1.0])
-    hx, hy, hz = PLATFORM_HALF_SIZE
+    ystage.add_joint(name=f"{prefix}_y", type=slide, axis=[0.0, 1.0, 0.0])
+    platform = ystage.add_body(name=prefix)
+    platform.add_joint(name=f"{prefix}_yaw", type=hinge, axis=[0.0, 0.0, 1.0])
+    hx, hy, hz = half_size
     platform.mass = PLATFORM_MASS
     platform.ipos = [0.0, 0.0, PLATFORM_TOP - hz]
     platform.inertia = [
@@ -112,7 +116,7 @@ def _add_platform(spec: mujoco.MjSpec) -> mujoco.MjsBody:
     ]
     platform.explicitinertial = True
     platform.add_geom(
-        name="platform_geom",
+        name=f"{prefix}_geom",
         type=mujoco.mjtGeom.mjGEOM_BOX,
         size=[hx, hy, hz],
         pos=[0.0, 0.0, PLATFORM_TOP - hz],
@@ -122,7 +126,7 @@ def _add_platform(spec: mujoco.MjSpec) -> mujoco.MjsBody:
         conaffinity=0,
     )  # the slides carry it: no floor contact, no friction
     for joint, kv, limit in zip(
-        ("platform_x", "platform_y", "platform_yaw"), PLATFORM_KV, PLATFORM_CTRL, strict=True
+        (f"{prefix}_x", f"{prefix}_y", f"{prefix}_yaw"), PLATFORM_KV, PLATFORM_CTRL, strict=True
     ):
         act = spec.add_actuator(
             name=f"{joint}_vel", target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT, ctrlrange=[-limit, limit]
@@ -130,6 +134,23 @@ def _add_platform(spec: mujoco.MjSpec) -> mujoco.MjsBody:
         act.set_to_velocity(kv=kv)
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
     return platform
+
+
+def name_bases(n_bases: int) -> tuple[str, ...]:
+    """The name prefix of each base's bodies, joints and servos: ``("platform",)`` for one base (today's names),
+    ``("base0", "base1", ...)`` for several."""
+    return ("platform",) if n_bases == 1 else tuple(f"base{b}" for b in range(n_bases))
+
+
+def _add_bases(spec: mujoco.MjSpec, layout: SceneLayout) -> list[mujoco.MjsBody]:
+    """The layout's bases: one is today's platform, the first body of the world; several hang under a jointless root
+    ``bases`` at the origin (Pinocchio reads only the first body under the world body, and ignores a jointless
+    root's pose), each a square of half side ``layout.base_footprint``, as separate bodies."""
+    if layout.n_bases == 1:
+        return [_add_platform(spec, spec.worldbody, "platform", PLATFORM_HALF_SIZE)]
+    root = spec.worldbody.add_body(name="bases")
+    half = (layout.base_footprint, layout.base_footprint, PLATFORM_HALF_SIZE[2])
+    return [_add_platform(spec, root, prefix, half) for prefix in name_bases(layout.n_bases)]
 
 
 def _add_closure(
@@ -207,11 +228,12 @@ def _build_spec_without_key(layout: SceneLayout) -> mujoco.MjSpec:
     spec.compiler.degree = True
     spec.option.timestep = TIMESTEP
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    platform = _add_platform(spec)
+    bases = _add_bases(spec, layout)
     tools = []
     for k, (mx, my, myaw) in enumerate(layout.mounts):
         quat = _quat_z(myaw) if not any(layout.mount_tilts[k]) else _mat_to_quat(layout.compute_mount_rotation(k))
-        tools.append(layout.arm_model(k).add(spec, platform, f"arm{k + 1}_", [mx, my, PLATFORM_TOP], list(quat)))
+        parent = bases[layout.arm_bases[k]]
+        tools.append(layout.arm_model(k).add(spec, parent, f"arm{k + 1}_", [mx, my, PLATFORM_TOP], list(quat)))
     if layout.obj is not None:
         _add_object(spec, layout, tools)
     spec.worldbody.add_geom(
@@ -229,11 +251,13 @@ def _build_spec_without_key(layout: SceneLayout) -> mujoco.MjSpec:
 
 
 def solve_home(model: mujoco.MjModel, layout: SceneLayout) -> tuple[np.ndarray, np.ndarray]:
-    """(qpos, ctrl) of the ``home`` keyframe: platform at ``platform_home``, each ee site on its grip point with the
-    tool as ``layout.tool_rotation_home`` says, object joints at zero, arm motors holding the configuration (``compute_holding_qfrc``)."""
+    """(qpos, ctrl) of the ``home`` keyframe: each base at its home (the platform at ``platform_home``), each ee site
+    on its grip point with the tool as ``layout.tool_rotation_home`` says, object joints at zero, arm motors holding
+    the configuration (``compute_holding_qfrc``)."""
     data = mujoco.MjData(model)
-    for joint, value in zip(("platform_x", "platform_y", "platform_yaw"), layout.platform_home, strict=True):
-        data.qpos[model.joint(joint).qposadr[0]] = value
+    for prefix, pose in zip(name_bases(layout.n_bases), layout.base_poses, strict=True):
+        for axis, value in zip(("x", "y", "yaw"), pose, strict=True):
+            data.qpos[model.joint(f"{prefix}_{axis}").qposadr[0]] = value
     for k in range(layout.n_arms):
         qpos_adr, dof_adr = home.find_arm_addresses(model, k, layout.joint_counts[k])
         try:

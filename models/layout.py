@@ -330,6 +330,48 @@ def make_box_layout(mount_radius: float = 0.30, half: float = 0.15, height: floa
                        arms=("lwr",) * 4, tool_home_rpy=(SIDE_RPY,) * 4)
 
 
+def make_two_base_bar_layout(footprint: float = 0.25) -> SceneLayout:
+    """The paper's two arms and bar with each arm on its own base: the bases stand where the paper's arms are mounted
+    on its one platform (0.56 m apart, each arm at its base's centre), so that the grip points, the arms' home
+    postures and the goal are the paper's. ``footprint``: half side of each square base [m] (0.25: a 6 cm gap)."""
+    x, y, yaw = _PAPER_PLATFORM
+    homes = tuple((x + mx, y + my, yaw) for mx, my, _ in _PAPER_MOUNTS)
+    return SceneLayout("scene_two_base_bar", ((0.0, 0.0, 0.0),) * 2, PAPER_GRIPS, homes[0], ObjectSpec("bar", BAR_MASS),
+                       arms=("lwr", "lwr"), bases=(0, 1), base_homes=homes, base_footprint=footprint)
+
+
+def make_four_base_box_layout(base_radius: float = 0.55, footprint: float = 0.25) -> SceneLayout:
+    """``four_arm_box``'s four arms around its box, each on its own base: base k at ``base_radius`` [m] from the box's
+    centre, facing it, its arm at the front edge of its square (half side ``footprint`` [m]), so that every arm stands
+    exactly where it stands in ``four_arm_box`` (0.30 m from the centre): the same grips, side grasps and postures.
+    The nearest corners of neighbouring bases are √2 (``base_radius`` − 2 ``footprint``) = 7 cm apart."""
+    box = make_box_layout()
+    angles = np.deg2rad([0.0, 90.0, 180.0, 270.0])
+    homes = tuple((base_radius * np.cos(a), base_radius * np.sin(a), a + np.pi) for a in angles)
+    offset = base_radius - np.hypot(*box.mounts[0][:2])
+    return SceneLayout("scene_four_base_box", ((offset, 0.0, 0.0),) * 4, box.grips, homes[0], box.obj,
+                       arms=("lwr",) * 4, tool_home_rpy=box.tool_home_rpy, bases=(0, 1, 2, 3), base_homes=homes,
+                       base_footprint=footprint)
+
+
+SIX_RING_RADIUS = 0.75
+"""The hexagonal plate's circumradius [m]: its six corners, the grip points, 0.75 m from its centre (1.5 m across)."""
+SIX_RING_MASS = 6.0
+"""The hexagonal plate's mass [kg]: 1 kg per arm, as the 3 kg plates of three arms."""
+
+
+def make_six_base_ring_layout(radius: float = SIX_RING_RADIUS, mass: float = SIX_RING_MASS) -> SceneLayout:
+    """Six mobile manipulators around a hexagonal plate of circumradius ``radius`` [m], one arm at the centre of
+    each base: base k at ``radius`` + ``REACH`` from the centre at 60° k, facing the centre, its grip point (a corner
+    of the plate) ``REACH`` in front of it at 1.0 m with the tool down, the paper's arm-to-grip geometry. Neighbouring
+    bases are ``radius`` + ``REACH`` = 1.1 m apart (centre to centre) with the default footprint."""
+    angles = np.deg2rad(60.0 * np.arange(6))
+    homes = tuple(((radius + REACH) * np.cos(a), (radius + REACH) * np.sin(a), a + np.pi) for a in angles)
+    grips = tuple((radius * np.cos(a), radius * np.sin(a), 1.0) for a in angles)
+    return SceneLayout("scene_six_base_ring", ((0.0, 0.0, 0.0),) * 6, grips, homes[0], ObjectSpec("plate", mass),
+                       arms=("lwr",) * 6, bases=tuple(range(6)), base_homes=homes)
+
+
 #: scenario name → the layout of its committed scene file ``models/<layout.name>.xml`` (``coopsim.scenario`` holds the
 #: scenarios themselves: goal, design weights, gains, run bounds)
 BUILT_IN_LAYOUTS: dict[str, SceneLayout] = {
@@ -345,4 +387,7 @@ BUILT_IN_LAYOUTS: dict[str, SceneLayout] = {
     "four_arm_box": make_box_layout(),
     "ur5_panda_bar": make_pair_layout("scene_ur5_panda_bar", ObjectSpec("bar", BAR_MASS), ("ur5", "panda"),
                                       (UR5_REACH, PANDA_REACH_LOW), UR5_HEIGHT),
+    "two_base_bar": make_two_base_bar_layout(),
+    "four_base_box": make_four_base_box_layout(),
+    "six_base_ring": make_six_base_ring_layout(),
 }

@@ -46,6 +46,8 @@ from models.objects import OBJECT_KINDS, get_object_kind
 from sim.impedance import kernels
 
 PLATFORM_JOINTS = ("platform_x", "platform_y", "platform_yaw")
+"""The one base's joints (a scene of several bases names base b's ``base{b}_x``, ``base{b}_y``, ``base{b}_yaw``)."""
+BASE_AXES = ("x", "y", "yaw")
 HOME_KEY = "home"
 
 
@@ -90,12 +92,19 @@ class SceneIds:
     wrist_torque_adr: np.ndarray
     """(N, 3) torque on the tool about the wrist site, in its frame [N·m]."""
     platform_joint_ids: np.ndarray
-    """(3,) x, y, yaw."""
+    """(3B,) x, y, yaw of each base, base-major (base b's are ``[3 b : 3 b + 3]``; one base: today's (3,))."""
     platform_qpos_adr: np.ndarray
+    """(3B,) base-major, as ``platform_joint_ids``."""
     platform_dof_adr: np.ndarray
+    """(3B,) base-major."""
     platform_actuator_ids: np.ndarray
-    """(3,) velocity servos."""
+    """(3B,) the bases' velocity servos, base-major."""
+    platform_body_ids: np.ndarray
+    """(B,) each base's body (``platform`` for one base, ``base{b}`` for several)."""
     platform_body_id: int
+    """Base 0's body."""
+    arm_base: np.ndarray
+    """(N,) the base (0-based) each arm hangs from, read from the MJCF tree."""
     home_key_id: int
     object_kind: str | None
     """The object's kind (``models.objects``), None without an object."""
@@ -149,7 +158,7 @@ class PinocchioTwin:
     v_idx: np.ndarray
     """(ΣJ_k,) indices of the arms' joints into Pinocchio's q and v, robot-major (as ``SceneIds.dof_adr``)."""
     platform_v_idx: np.ndarray
-    """(3,) x, y, yaw in Pinocchio's q and v."""
+    """(3B,) x, y, yaw of each base in Pinocchio's q and v, base-major (as ``SceneIds.platform_dof_adr``)."""
     ee_frame_ids: np.ndarray
     """(N,) frames of the ``armK_ee`` sites."""
     wrist_frame_ids: np.ndarray
@@ -184,6 +193,10 @@ class Scene:
         except ValueError as exc:
             raise ConfigError(f"scene file {self.path} does not load in MuJoCo: {exc}") from exc
         self.n_arms = self._count_arms()
+        self.base_prefixes = self._find_base_prefixes()
+        """Each base's name prefix: ``("platform",)`` for one base, ``("base0", "base1", ...)`` for several."""
+        self.n_bases = len(self.base_prefixes)
+        """B, the number of bases."""
         self.joint_counts = self._count_joints()
         self._closures = find_closures(self.model)
         self._eq_rows = 3 * self.model.neq
@@ -271,6 +284,35 @@ class Scene:
             self._body("arm1_base")  # raises, listing the bodies
         return n
 
+    def _find_base_prefixes(self) -> tuple[str, ...]:
+        """``("platform",)`` if the scene has the one platform body, else the bodies ``base0``, ``base1``, ...;
+        ConfigError listing the bodies if it has neither."""
+        if mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "platform") >= 0:
+            return ("platform",)
+        b = 0
+        while mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"base{b}") >= 0:
+            b += 1
+        if b == 0:
+            self._body("platform")  # raises, listing the bodies
+        return tuple(f"base{i}" for i in range(b))
+
+    def _name_base_joints(self) -> list[str]:
+        """(3B,) the bases' joint names, base-major."""
+        return [f"{prefix}_{axis}" for prefix in self.base_prefixes for axis in BASE_AXES]
+
+    def _find_arm_bases(self, base_bodies: np.ndarray) -> np.ndarray:
+        """(N,) the base each arm hangs from: the first base body up the tree from ``armK_base``."""
+        parent, found = self.model.body_parentid, []
+        for k in range(self.n_arms):
+            body = self._body(f"arm{k + 1}_base")
+            while body > 0 and body not in base_bodies:
+                body = int(parent[body])
+            if body == 0:
+                raise ConfigError(f"scene {self.name!r}: arm{k + 1}_base hangs from none of the bases "
+                                  f"{', '.join(self.base_prefixes)}; expected every arm mounted on a base")
+            found.append(int(np.flatnonzero(base_bodies == body)[0]))
+        return np.array(found, dtype=int)
+
     def _count_joints(self) -> tuple[int, ...]:
         """J_k, the joints ``armK_j1..J_k`` of every arm; ConfigError for an arm without any."""
         counts = []
@@ -300,7 +342,8 @@ class Scene:
         arms = [f"arm{k + 1}_" for k in range(self.n_arms)]
         joints = [f"{a}j{i}" for a, j in zip(arms, self.joint_counts, strict=True) for i in range(1, j + 1)]
         joint_ids = np.array([self._joint(name) for name in joints])
-        platform_joints = np.array([self._joint(j) for j in PLATFORM_JOINTS])
+        platform_joints = np.array([self._joint(j) for j in self._name_base_joints()])
+        base_bodies = np.array([self._body(prefix) for prefix in self.base_prefixes], dtype=int)
         kind_name, object_body = self._find_object()
         object_joints: list[int] = []
         gauge = -1
@@ -332,8 +375,10 @@ class Scene:
             platform_joint_ids=platform_joints,
             platform_qpos_adr=m.jnt_qposadr[platform_joints],
             platform_dof_adr=m.jnt_dofadr[platform_joints],
-            platform_actuator_ids=np.array([self._actuator(f"{j}_vel") for j in PLATFORM_JOINTS]),
-            platform_body_id=self._body("platform"),
+            platform_actuator_ids=np.array([self._actuator(f"{j}_vel") for j in self._name_base_joints()]),
+            platform_body_ids=base_bodies,
+            platform_body_id=int(base_bodies[0]),
+            arm_base=self._find_arm_bases(base_bodies),
             home_key_id=home_key,
             object_kind=kind_name,
             object_body_id=object_body,
@@ -490,7 +535,7 @@ class Scene:
             joint_counts=self.joint_counts,
             v_idx=np.array([v_of_joint[f"{a}j{i}"] for a, j in zip(arms, self.joint_counts, strict=True)
                             for i in range(1, j + 1)]),
-            platform_v_idx=np.array([v_of_joint[j] for j in PLATFORM_JOINTS]),
+            platform_v_idx=np.array([v_of_joint[j] for j in self._name_base_joints()]),
             ee_frame_ids=np.array([frame(f"{a}ee") for a in arms]),
             wrist_frame_ids=np.array([frame(f"{a}wrist") for a in arms]),
         )
