@@ -27,6 +27,12 @@ it), :attr:`Scenario.run` the run's settings
     tool_home_rpy_deg = [[0, 180, 0], [0, 180, 0]]   # per arm the tool at home in its heading frame [deg]:
                                        # [0, 180, 0] down (default), [0, 90, 0] forward (a side grasp)
     mount_tilts_deg = [[0, 0], [0, 0]]  # per arm the base's roll, pitch on the platform [deg] (default upright)
+    bases = [0, 1]                     # per arm the base (0-based) it stands on (default: all on the one platform);
+                                       # mounts are then in the frame of the arm's own base
+    base_homes = [[1.419, 2.08, 0], [1.419, 1.52, 0]]  # per base x [m], y [m], yaw [deg] (with several bases
+                                       # instead of platform_home; base 0's is the platform_home then)
+    base_footprint = 0.25              # half side of each base's square footprint [m] (default 0.30); bases whose
+                                       # footprints overlap at home are refused
 
     [object]                           # kind = "none" for no object
     kind = "bar"                       # bar | plate | box | none (models.objects)
@@ -256,6 +262,8 @@ class Scenario:
         """One line: name, arms, object, goal."""
         obj = "no object" if self.team.obj is None else f"{self.team.obj.kind} {self.team.obj.mass:g} kg"
         arms = ", ".join(f"{self.team.arms.count(a)} × {a}" for a in dict.fromkeys(self.team.arms))
+        if self.team.n_bases > 1:
+            arms += f" on {self.team.n_bases} bases"
         return f"{self.name}: {arms}, {obj}, {len(self.rigid_edges)} rigid edge(s) — {self.description}"
 
 
@@ -322,6 +330,24 @@ def _ur5_panda_bar() -> Scenario:
                                 "bar along the paper's path, 0.8 m high: a team of different joint counts")
 
 
+def _two_base_bar() -> Scenario:
+    return Scenario("two_base_bar", BUILT_IN_LAYOUTS["two_base_bar"], _PAPER_GOAL, edges=((0, 1),),
+                    description="the paper's experiment with each LWR-like arm on its own base (two 0.5 m bases where "
+                                "the paper's arms stand): the same bar, grip points and goal as paper_bar")
+
+
+def _four_base_box() -> Scenario:
+    return Scenario("four_base_box", BUILT_IN_LAYOUTS["four_base_box"], _PLATE_GOAL,
+                    description="four_arm_box with each arm on its own base around the 3 kg box (the arms where "
+                                "four_arm_box mounts them): carry it 2.2 m and turn it 90° (all six pairs rigid)")
+
+
+def _six_base_ring() -> Scenario:
+    return Scenario("six_base_ring", BUILT_IN_LAYOUTS["six_base_ring"], _PLATE_GOAL,
+                    description="six mobile manipulators, one LWR-like arm on each base, around a 6 kg hexagonal "
+                                "plate 1.5 m across: carry it 2.2 m and turn it 90° (all 15 pairs rigid)")
+
+
 #: built-in scenario name → factory
 SCENARIOS: Mapping[str, Callable[[], Scenario]] = MappingProxyType({
     "paper_bar": _paper_bar,
@@ -333,6 +359,9 @@ SCENARIOS: Mapping[str, Callable[[], Scenario]] = MappingProxyType({
     "mixed_bar": _mixed_bar,
     "four_arm_box": _four_arm_box,
     "ur5_panda_bar": _ur5_panda_bar,
+    "two_base_bar": _two_base_bar,
+    "four_base_box": _four_base_box,
+    "six_base_ring": _six_base_ring,
 })
 #: the paper scenes' old names (``--scene bar|free``), kept so that existing scripts do not break
 ALIASES: Mapping[str, str] = MappingProxyType({"bar": "paper_bar", "free": "paper_free"})
@@ -372,7 +401,8 @@ def locate_scenario_file(name_or_path: str | Path) -> Path | None:
 # --- TOML -------------------------------------------------------------------------------------------------------
 _TOP_KEYS = ("name", "base", "description", "edges", "ic_shifts", "arms", "team", "object", "goal", "design",
              "impedance", "run", "imperfections", "controller")
-_TEAM_KEYS = ("arms", "mounts", "grips", "platform_home", "postures", "tool_home_rpy_deg", "mount_tilts_deg")
+_TEAM_KEYS = ("arms", "mounts", "grips", "platform_home", "postures", "tool_home_rpy_deg", "mount_tilts_deg", "bases",
+              "base_homes", "base_footprint")
 _OBJECT_KEYS = list_object_fields()
 _GOAL_KEYS = tuple(f.name for f in dataclasses.fields(GoalSpec))
 _RUN_KEYS = RUN_KEYS
@@ -419,6 +449,7 @@ def build_scenario(values: Mapping[str, Any], base: Scenario | None = None,
     if "platform_home" in team_values:
         x, y, yaw = team_values["platform_home"]
         layout_values["platform_home"] = (x, y, math.radians(yaw))
+    layout_values.update(_read_bases(team_values))
     if "postures" in team_values:
         layout_values["postures"] = tuple(tuple(p) for p in team_values["postures"])
     for key, field_name in (("tool_home_rpy_deg", "tool_home_rpy"), ("mount_tilts_deg", "mount_tilts")):
@@ -436,6 +467,10 @@ def build_scenario(values: Mapping[str, Any], base: Scenario | None = None,
             if field_name not in layout_values and n_arms != team.n_arms:
                 layout_values[field_name] = None
         team = dataclasses.replace(team, name=f"scene_{name}", **layout_values)
+    if "platform_home" in team_values and team.n_bases > 1:
+        raise ConfigError(f"team.platform_home: the team stands on {team.n_bases} bases; expected their poses in "
+                          "team.base_homes (x [m], y [m], yaw [deg] per base) instead; received team.platform_home = "
+                          f"{team_values['platform_home']!r}")
     goal = base.goal
     if "goal" in values:
         goal = read_table(values["goal"], GoalSpec, "goal")
@@ -460,6 +495,30 @@ def build_scenario(values: Mapping[str, Any], base: Scenario | None = None,
                     ic_shifts=tuple(tuple(s) for s in values.get("ic_shifts", base.ic_shifts)),
                     preset=preset_name, design=design, impedance=imp, run=run, imperfections=imperfections,
                     controller=controller)
+
+
+def _read_bases(team_values: Mapping[str, Any]) -> dict[str, Any]:
+    """The SceneLayout fields of ``team.bases``, ``team.base_homes`` (yaw in degrees) and ``team.base_footprint``
+    that the table gives; the layout checks them (``models.bases``)."""
+    out: dict[str, Any] = {}
+    if "bases" in team_values:
+        bases = team_values["bases"]
+        if not isinstance(bases, list | tuple):
+            raise ConfigError(f"team.bases: expected a list of base indices (0-based), one per arm; received "
+                              f"{bases!r}")
+        out["bases"] = tuple(bases)
+    if "base_homes" in team_values:
+        try:
+            rows = np.asarray(team_values["base_homes"], dtype=float)
+        except (TypeError, ValueError):
+            rows = np.zeros((0,))
+        if rows.ndim != 2 or rows.shape[1] != 3 or not np.all(np.isfinite(rows)):
+            raise ConfigError(f"team.base_homes: expected rows (x [m], y [m], yaw [deg]), one per base; received "
+                              f"{team_values['base_homes']!r}")
+        out["base_homes"] = tuple((r[0], r[1], math.radians(r[2])) for r in rows)
+    if "base_footprint" in team_values:
+        out["base_footprint"] = team_values["base_footprint"]
+    return out
 
 
 def _build_controller_spec(table: Any, base: ControllerSpec | None) -> ControllerSpec | None:
