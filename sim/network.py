@@ -1,0 +1,264 @@
+"""The network between the robots: one channel per directed link j → i, carrying x_j = [ξ_d ; ξ ; ξ̇] (9,) and
+its send step, over preallocated ring buffers advanced by one compiled call per physics step (:func:`step_network`).
+
+A :class:`~coopsim.scenario.network.NetworkSpec` (in seconds and Hz) becomes a :class:`NetworkModel` (in whole
+physics steps, per link) through :func:`resolve_network`, which refuses what cannot be applied (a delay that is not
+a whole number of steps, a rate that does not divide the physics rate, a graph leaving a robot deaf, a graph
+missing a link the gain uses). :meth:`NetworkModel.create_data` makes the buffers of one run.
+
+Step k (:func:`step_network`), in this order:
+
+    k = 0           every receiver's belief of x_j is x_j(0) (the team starts from a known configuration, as ξ_d = ξ
+                    at the start: Assumption 2), stamped 0
+    k % period = 0  send, per link: the Gilbert–Elliott state steps (good → bad with p_gb, bad → good with p_bg,
+                    bursty links only), the packet is lost with the state's loss probability, else it is put in the
+                    ring slot of its arrival step k + d + J (J uniform in {0, …, jitter}); a packet already in that
+                    slot is older (it was sent earlier): the newer replaces it (the receiver would keep the newer)
+    every k         deliver, per link: the packet in slot k mod C (C = longest delay + 1) replaces the belief if it is
+                    not older than it (newest by send time); an older one is dropped
+
+The random numbers come in blocks of :data:`DRAW_BLOCK` sends × L links × 3 (jitter, state, loss), filled from
+the run's generator's child (:meth:`NetworkData.refill`), so the same seed gives the same packets.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from coopsim.errors import ConfigError
+from coopsim.scenario.network import NetworkSpec
+
+DRAW_BLOCK = 1024
+"""Sends per block of random draws."""
+#: columns of NetworkModel.link_int / .link_p / NetworkData.counts
+SRC, DST, DELAY, JITTER = range(4)
+LOSS_GOOD, LOSS_BAD, P_GB, P_BG = range(4)
+BAD, SENT, LOST, DELIVERED, STALE = range(5)
+
+
+def resolve_steps(seconds: float, dt: float, name: str) -> int:
+    """``seconds`` as a whole number of physics steps of ``dt`` [s] (to 1e-9); ConfigError naming ``network.<name>``
+    and the two nearest whole-step values otherwise."""
+    steps = seconds / dt
+    k = round(steps)
+    if abs(steps - k) > 1e-9 * max(1.0, steps):
+        lo, hi = math.floor(steps), math.ceil(steps)
+        raise ConfigError(
+            f"network.{name} = {seconds:g} s is not a whole number of physics steps (Δt = {dt:g} s, "
+            f"{steps:.6g} steps); nearest: {lo * dt:g} s ({lo} steps) or {hi * dt:g} s ({hi} steps)"
+        )
+    return int(k)
+
+
+def resolve_period(rate: float | None, dt: float) -> int:
+    """Physics steps between sends: 1 for ``rate`` None, else 1 / (rate · dt), a whole number ≥ 1 (ConfigError
+    naming ``network.rate`` and the nearest rates that divide the physics rate)."""
+    if rate is None:
+        return 1
+    steps = 1.0 / (rate * dt)
+    k = round(steps)
+    if k < 1 or abs(steps - k) > 1e-9 * max(1.0, steps):
+        lo, hi = max(1, math.floor(steps)), max(1, math.ceil(steps))
+        raise ConfigError(
+            f"network.rate = {rate:g} Hz does not divide the physics rate {1.0 / dt:g} Hz (1/(rate·Δt) "
+            f"= {steps:.6g} steps); nearest: {1.0 / (hi * dt):g} Hz or {1.0 / (lo * dt):g} Hz"
+        )
+    return int(k)
+
+
+def build_links(spec: NetworkSpec, n: int, edges: np.ndarray, gain_uses: np.ndarray | None) -> np.ndarray:
+    """The directed links (L, 2) (sender, receiver), sorted, of ``spec.graph`` for ``n`` robots (``edges`` the rigid
+    ones; ``gain_uses`` (N, N) bool: robot i's input uses x_j, None for a controller that is not a gain).
+    ConfigError naming ``network.graph`` for a robot index out of range, a robot hearing no one, or (with a gain)
+    a link the gain uses and the graph lacks."""
+    graph = spec.graph
+    if graph == "auto":
+        graph = "full" if gain_uses is None else "gain"
+    if graph == "full":
+        pairs = {(j, i) for i in range(n) for j in range(n) if i != j}
+    elif graph == "gain":
+        pairs = {(j, i) for i in range(n) for j in range(n) if i != j and gain_uses[i, j]}
+    elif graph == "formation":
+        pairs = {
+            (int(a), int(b)) for i, j in np.asarray(edges, int).reshape(-1, 2) for a, b in ((i, j), (j, i))
+        }
+    elif graph == "local":
+        pairs = set()
+    else:
+        bad = [p for p in graph if max(p) >= n]
+        if bad:
+            raise ConfigError(
+                f"network.graph: robot indices must be 0..{n - 1} (the team has {n} robots); received {bad}"
+            )
+        pairs = set(graph) if spec.directed else {q for i, j in graph for q in ((i, j), (j, i))}
+    deaf = [i for i in range(n) if not any(dst == i for _, dst in pairs)]
+    if deaf:
+        why = " (the gain uses no other robot's state: run it without a [network])" if graph == "gain" else ""
+        raise ConfigError(
+            f"network.graph = {spec.graph!r} leaves robot(s) {deaf} hearing no one{why}; expected a "
+            "graph in which every robot hears at least one other"
+        )
+    if gain_uses is not None:
+        missing = sorted(
+            (j, i) for i in range(n) for j in range(n) if i != j and gain_uses[i, j] and (j, i) not in pairs
+        )
+        if missing:
+            raise ConfigError(
+                f"network.graph = {spec.graph!r} lacks links (sender, receiver) {missing} whose states "
+                "the gain uses (its block K_ij is nonzero); use graph = 'auto', or a decentralised "
+                "gain designed on this graph"
+            )
+    return np.array(sorted(pairs), np.int64).reshape(-1, 2)
+
+
+@dataclass(frozen=True, eq=False)
+class NetworkModel:
+    """What does not change during a run: ``link_int`` (L, 4) [sender, receiver, delay, jitter] (steps),
+    ``link_p`` (L, 4) [loss good, loss bad, p_gb, p_bg], ``period`` (steps between sends), ``capacity`` C (ring
+    slots: the longest delay + 1), ``random`` (any draw needed), ``extrapolate`` (the belief), ``n_robots``."""
+
+    link_int: np.ndarray
+    link_p: np.ndarray
+    period: int
+    capacity: int
+    random: bool
+    extrapolate: bool
+    n_robots: int
+
+    @property
+    def n_links(self) -> int:
+        return len(self.link_int)
+
+    def create_data(self, rng: np.random.Generator) -> NetworkData:
+        """The buffers of one run, drawing from ``rng``."""
+        return NetworkData(self, rng)
+
+
+def resolve_network(
+    spec: NetworkSpec, n_robots: int, edges: np.ndarray, dt: float, gain_uses: np.ndarray | None = None
+) -> NetworkModel:
+    """``spec`` in physics steps of ``dt`` [s] for ``n_robots`` (see :func:`build_links`, :func:`resolve_steps`,
+    :func:`resolve_period`)."""
+    links = build_links(spec, n_robots, edges, gain_uses)
+    delay, jitter = resolve_steps(spec.delay, dt, "delay"), resolve_steps(spec.jitter, dt, "jitter")
+    n_links = len(links)
+    link_int = np.column_stack([links, np.full(n_links, delay), np.full(n_links, jitter)]).astype(np.int64)
+    link_p = np.tile([spec.loss, spec.loss_bad, spec.p_gb, spec.p_bg], (n_links, 1)).astype(float)
+    return NetworkModel(
+        link_int=link_int,
+        link_p=link_p,
+        period=resolve_period(spec.rate, dt),
+        capacity=delay + jitter + 1,
+        random=bool(jitter or not spec.lossless),
+        extrapolate=spec.belief == "extrapolate",
+        n_robots=int(n_robots),
+    )
+
+
+class NetworkData:
+    """One run's buffers: the rings ``ring_stamp`` (L, C) (send step, −1 empty) and ``ring_x`` (L, C, 9), the
+    receivers' beliefs ``belief_stamp`` (L,) and ``belief_x`` (L, 9) (link l's receiver's belief of its sender),
+    ``counts`` (L, 5) [bad state, sent, lost, delivered, stale], the random ``draws`` (block, L, 3)."""
+
+    def __init__(self, model: NetworkModel, rng: np.random.Generator) -> None:
+        n_links, cap = model.n_links, model.capacity
+        self.model, self.rng = model, rng
+        self.ring_stamp = np.full((n_links, cap), -1, np.int64)
+        self.ring_x = np.zeros((n_links, cap, 9))
+        self.belief_stamp = np.zeros(n_links, np.int64)
+        self.belief_x = np.zeros((n_links, 9))
+        self.counts = np.zeros((n_links, 5), np.int64)
+        self.draws = np.zeros((DRAW_BLOCK if model.random else 1, n_links, 3))
+
+    def refill(self) -> None:
+        """The next block of uniform draws in [0, 1) (only when the model needs any)."""
+        if self.model.random:
+            self.rng.random(out=self.draws)
+
+    def arrays(self) -> tuple:
+        """(link_int, link_p, ring_stamp, ring_x, belief_stamp, belief_x, counts, draws): :func:`step_network`'s
+        arguments after k, period and the state."""
+        m = self.model
+        return (
+            m.link_int,
+            m.link_p,
+            self.ring_stamp,
+            self.ring_x,
+            self.belief_stamp,
+            self.belief_x,
+            self.counts,
+            self.draws,
+        )
+
+
+@numba.njit(cache=True, nogil=True)
+def step_network(
+    k, period, xi_d, xi, xi_dot, link_int, link_p, ring_stamp, ring_x, belief_stamp, belief_x, counts, draws
+):
+    """Step k of every link (the module docstring): beliefs at k = 0, the sends at k % period = 0 (the senders'
+    state now: ``xi_d``, ``xi``, ``xi_dot`` (N, 3)), then the deliveries; ``draws`` row (k / period) mod block."""
+    n_links, cap = ring_stamp.shape
+    if k == 0:
+        for lk in range(n_links):
+            src = link_int[lk, SRC]
+            for a in range(3):
+                belief_x[lk, a], belief_x[lk, 3 + a], belief_x[lk, 6 + a] = (
+                    xi_d[src, a],
+                    xi[src, a],
+                    xi_dot[src, a],
+                )
+            belief_stamp[lk] = 0
+    if k % period == 0:
+        row = (k // period) % draws.shape[0]
+        for lk in range(n_links):
+            counts[lk, SENT] += 1
+            bad = counts[lk, BAD]
+            if link_p[lk, P_GB] > 0.0:  # bursty: the chain steps once per packet
+                u = draws[row, lk, 1]
+                bad = (0 if u < link_p[lk, P_BG] else 1) if bad else (1 if u < link_p[lk, P_GB] else 0)
+                counts[lk, BAD] = bad
+            p = link_p[lk, LOSS_BAD] if bad else link_p[lk, LOSS_GOOD]
+            if p > 0.0 and draws[row, lk, 2] < p:
+                counts[lk, LOST] += 1
+                continue
+            d = link_int[lk, DELAY]
+            jitter = link_int[lk, JITTER]
+            if jitter > 0:
+                d += min(int(draws[row, lk, 0] * (jitter + 1)), jitter)
+            slot = (k + d) % cap
+            if ring_stamp[lk, slot] >= 0:  # an older packet arriving in the same step: superseded
+                counts[lk, STALE] += 1
+            ring_stamp[lk, slot] = k
+            src = link_int[lk, SRC]
+            for a in range(3):
+                ring_x[lk, slot, a], ring_x[lk, slot, 3 + a] = xi_d[src, a], xi[src, a]
+                ring_x[lk, slot, 6 + a] = xi_dot[src, a]
+    slot = k % cap
+    for lk in range(n_links):
+        stamp = ring_stamp[lk, slot]
+        if stamp < 0:
+            continue
+        ring_stamp[lk, slot] = -1
+        if stamp >= belief_stamp[lk]:
+            belief_stamp[lk] = stamp
+            for c in range(9):
+                belief_x[lk, c] = ring_x[lk, slot, c]
+            counts[lk, DELIVERED] += 1
+        else:  # overtaken by a newer packet
+            counts[lk, STALE] += 1
+
+
+__all__ = [
+    "DRAW_BLOCK",
+    "NetworkData",
+    "NetworkModel",
+    "build_links",
+    "resolve_network",
+    "resolve_period",
+    "resolve_steps",
+    "step_network",
+]
