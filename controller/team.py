@@ -48,7 +48,8 @@ class TeamDescription:
     ``goal`` (N, 3) the goal grip points [m]; ``x_e`` (9N,) the goal state (ξ_d = ξ = goal, ξ̇ = 0); ``dt`` the
     physics step [s]; ``object_mass`` [kg] (0 without an object; the impedance layer already feeds its weight forward,
     eq. 2); ``gravity`` (3,) [m/s²]; ``imp_M`` [kg], ``imp_D`` [N·s/m], ``imp_K`` [N/m] (3, 3) the impedance of
-    every grip point (Assumption 1).
+    every grip point (Assumption 1); ``arm_base`` (N,) int, the base (0..B−1) each robot's arm stands on (None:
+    every arm on one base), :attr:`n_bases` B (the observation's platform arrays are (3B,)).
     """
 
     n_robots: int
@@ -62,6 +63,12 @@ class TeamDescription:
     imp_K: np.ndarray
     object_mass: float = 0.0
     gravity: np.ndarray = GRAVITY
+    arm_base: np.ndarray | None = None
+
+    @property
+    def n_bases(self) -> int:
+        """B, the bases the team's arms stand on."""
+        return int(self.arm_base.max()) + 1
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -90,6 +97,14 @@ class TeamDescription:
             value = check_spd(getattr(self, name), (DIM, DIM), f"TeamDescription.{name}")
             value.setflags(write=False)
             set_(self, name, value)
+        bases = np.zeros(n, np.int64) if self.arm_base is None else np.asarray(self.arm_base)
+        if bases.shape != (n,) or not np.issubdtype(bases.dtype, np.integer) or bases.min() < 0 or \
+                set(bases.tolist()) != set(range(int(bases.max()) + 1)):
+            raise ConfigError(f"TeamDescription.arm_base: expected one base index 0..B−1 per robot ({n}), every "
+                              f"base carrying an arm; received {bases.tolist()}")
+        bases = bases.astype(np.int64)
+        bases.setflags(write=False)
+        set_(self, "arm_base", bases)
 
     @classmethod
     def at_rest(cls, home, goal, edges, imp_M, imp_D, imp_K, dt: float, object_mass: float = 0.0,
@@ -110,8 +125,9 @@ class TeamObservation:
     ``t`` [s]; ``x`` (N, 9) per robot [ξ_d ; ξ ; ξ̇] [m, m, m/s]; ``wrench`` (N, 6) the measured wrist wrench at the
     grip point [N, N·m] (force the robot exerts on the object, then torque); ``f_int`` (N, 3) the internal force per
     robot [N] (eq. 6, f_int,i = f°_i − mean_j f°_j); ``f_edge`` (E,) the internal force along each rigid edge [N]
-    (½ (f_int,j − f_int,i)·e_ij, + = stretch); ``platform_pose`` (3,) x [m], y [m], yaw [rad];
-    ``platform_velocity`` (3,) [m/s, m/s, rad/s].
+    (½ (f_int,j − f_int,i)·e_ij, + = stretch); ``platform_pose`` (3B,) x [m], y [m], yaw [rad] of each of the
+    team's B bases, flat and base-major (base b at 3b..3b+2; one shared base: (3,)); ``platform_velocity`` (3B,)
+    [m/s, m/s, rad/s] likewise.
 
     Not validated when built (it is built every update); :func:`check_observation` checks one against a team.
     """
@@ -162,8 +178,9 @@ def check_observation(obs: TeamObservation, team: TeamDescription) -> None:
     """Raise :class:`ShapeError` if an array of ``obs`` does not have the shape ``team`` implies (for tests and for a
     loop's first update; not on the hot path)."""
     n, e = team.n_robots, len(team.edges)
-    shapes = {"x": (n, STATE_PER_ROBOT), "wrench": (n, 6), "f_int": (n, DIM), "f_edge": (e,), "platform_pose": (3,),
-              "platform_velocity": (3,)}
+    nb = 3 * team.n_bases
+    shapes = {"x": (n, STATE_PER_ROBOT), "wrench": (n, 6), "f_int": (n, DIM), "f_edge": (e,), "platform_pose": (nb,),
+              "platform_velocity": (nb,)}
     for key, shape in shapes.items():
         got = np.shape(getattr(obs, key))
         if got != shape:

@@ -9,8 +9,9 @@ read and write only arrays that nothing else touches between the impedance step'
   acts and the wrist sensors are contiguous in ``sensordata``;
 - ``history`` — Record's per-step row of each edge's force difference and length and the bar's spring force
   (``sim.impedance.kernels.finish_step``), always;
-- ``platform`` — the platform law (``finish_step``), when no platform piece acts, the law reads MuJoCo's pose (no
-  odometry piece) and that pose is a view of ``qpos``;
+- ``platform`` — the platform law of every base (``finish_step``), when no platform piece acts: the kernel
+  gathers the bases' poses from Pinocchio's q of this step (MuJoCo's, or the believed ones a state piece wrote:
+  what the platform stage reads), whether or not they are contiguous in ``qpos``;
 - ``advance`` — the controller's Euler step of ξ_d, ξ_d ← ξ_d + Δt ξ̇_d, deferred from after ``mj_step`` to the
   next step's ``sense`` kernel, when no step hook reads ξ_d in between.
 

@@ -124,7 +124,8 @@ def estimate_record_bytes(plant: Plant, n_edges: int, settings: RunSettings) -> 
     floats per step) and a row every ``record_every`` steps (the sampled fields of :mod:`sim.record.schema` and the bodies'
     poses). A streamed run (``run_simulation(stream=...)``) puts about this much on disk and holds one chunk of each
     table in memory; a run that settles early takes only what it did."""
-    sizes = {"T": 1, "N": plant.n_robots, "E": n_edges, "Q": plant.model.nq, "J": plant.layout.max_joints}
+    sizes = {"T": 1, "N": plant.n_robots, "E": n_edges, "Q": plant.model.nq, "J": plant.layout.max_joints,
+             "3B": 3 * plant.n_bases}
     row = 1 + sum(int(np.prod(field_shape(f, sizes))) for f in SAMPLED_FIELDS) + 7 * plant.model.nbody
     steps = int(round(settings.duration / float(plant.model.opt.timestep))) + 1
     rows = steps // settings.record_every + 2 if settings.record else 2
@@ -156,6 +157,17 @@ def _load_plant_of_layout(layout: SceneLayout) -> Plant:
             if isinstance(value, np.ndarray):
                 value.flags.writeable = False
     return plant
+
+
+def _home_each_base(plant: Plant, poses: np.ndarray, xi_home: np.ndarray, heading: np.ndarray
+                    ) -> tuple[PlatformHome, ...]:
+    """Each base's :class:`PlatformHome` from the bases' home poses (3B,) and the grip points at home (N, 3) [m]:
+    the centroid of its own arms, the whole formation's heading (``heading``: its weights (N, 2))."""
+    if plant.n_bases == 1:
+        return (PlatformHome.from_poses(poses, xi_home, heading),)
+    return tuple(PlatformHome.from_poses(poses[3 * b : 3 * b + 3], xi_home, heading,
+                                         members=np.flatnonzero(plant.arm_base == b))
+                 for b in range(plant.n_bases))
 
 
 def _one_joint_count(plant: Plant) -> bool:
@@ -286,13 +298,14 @@ class _Run:
         xi_home = d.site_xpos[plant.ee_site_ids].copy()
         self.edges = np.asarray(design.edges, int).reshape(-1, 2)
         heading = compute_heading_weights(xi_home, tuple(self.edges[0]) if len(self.edges) else (0, 1))
-        home = PlatformHome.from_poses(d.qpos[plant.platform_qpos], xi_home, heading)
+        homes = _home_each_base(plant, d.qpos[plant.platform_qpos], xi_home, heading)
         fmap = fit_frame_map(np.asarray(design.x0)[0], xi_home)
         shift = fmap.R @ initial_offset(design, ic)
         if abs(shift[2]) > 1e-9:
             raise ConfigError(f"initial condition {ic} moves the formation vertically by {shift[2]:.4f} m; "
                               "only horizontal shifts can be made by moving the platform")
-        d.qpos[plant.platform_qpos[:2]] += shift[:2]  # the object hangs from the arms: it moves along
+        for b in range(plant.n_bases):  # every base by the same shift: the object hangs from the arms, it moves along
+            d.qpos[plant.platform_qpos[3 * b : 3 * b + 2]] += shift[:2]
         mujoco.mj_forward(m, d)
         x_e = fmap.state_to_sim(np.asarray(design.x_e, float))
         self.goal = x_e.reshape(-1, 3, 3)[:, 1, :].copy()
@@ -304,7 +317,7 @@ class _Run:
         R = fmap.R  # the controller is told the impedance in the scene's (world) frame: R M Rᵀ
         team = TeamDescription(n_robots=plant.n_robots, edges=self.edges, home=xi_home, goal=self.goal, x_e=x_e,
                                dt=self.dt, imp_M=R @ imp[0] @ R.T, imp_D=R @ imp[1] @ R.T, imp_K=R @ imp[2] @ R.T,
-                               object_mass=knowledge.payload_mass, gravity=plant.gravity)
+                               object_mass=knowledge.payload_mass, gravity=plant.gravity, arm_base=plant.arm_base)
         self.controller = ctrl = self._build_controller(design, choice, fmap)
         self.controller_name = ctrl.name
         try:
@@ -322,7 +335,7 @@ class _Run:
             payload_mass=knowledge.payload_mass, dt=self.dt, gains=scenario.impedance, edges=self.edges,
             heading_weights=heading, platform_acceleration=knowledge.platform_acceleration_known,
             input="gain" if self.in_map else "external")
-        self.follower = PlatformFollower(home, gain=settings.platform_gain)
+        self.follower = PlatformFollower(homes, gain=settings.platform_gain)
         self.n_steps = int(round(settings.duration / self.dt))
         self._build_stages(hooks, stream, fused_step)
 
@@ -383,7 +396,7 @@ class _Run:
         sources = dataclasses.replace(sources, **collect_record_sources(pieces))
         body_ids = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in plant.drawn_bodies])
         reads = (plant.scene.bind_grip_forces_true(d, m, true_forces),) if has_object else ()  # before each row
-        sizes = {"N": plant.n_robots, "Q": m.nq, "J": plant.layout.max_joints}
+        sizes = {"N": plant.n_robots, "Q": m.nq, "J": plant.layout.max_joints, "3B": 3 * plant.n_bases}
         writer = None if stream is None else StreamWriter(stream, self._describe_stream(sizes, body_ids))
         self.record = Record(d, plant, layer, len(self.edges), sources, sizes, body_ids, reads=reads, stream=writer)
         self.history, self.record_row, after_row, self.make_room = self.record.bind(self.step)
@@ -402,7 +415,7 @@ class _Run:
             "sizes": {**sizes, "E": len(self.edges)}, "nbody": int(self.model.nbody), "shapes": shapes,
             "dt": self.dt, "edges": self.edges.tolist(), "bar": plant.axial_dof >= 0,
             "has_object": plant.scene.ids.object_body_id is not None,
-            "platform_qpos": np.asarray(plant.platform_qpos).tolist(),
+            "platform_qpos": np.asarray(plant.platform_qpos).tolist(), "arm_base": plant.arm_base.tolist(),
             "carried_mass": np.asarray(self.layer.carried_mass, float).tolist(), "gravity": plant.gravity.tolist(),
             "body_ids": np.asarray(body_ids).tolist(), "drawn_bodies": list(plant.drawn_bodies),
             "goal": self.goal.tolist(),
@@ -492,7 +505,8 @@ class _Run:
             rows, (hist, spring), pos, quat = back.rows, back.history(n_done), back.xpos, back.xquat
         record, f_axial, dist, f_true = assemble_record(
             rows, hist, spring, dt=self.dt, edges=self.edges, bar=plant.axial_dof >= 0,
-            platform_qpos=plant.platform_qpos, carried_mass=layer.carried_mass, gravity=plant.gravity)
+            platform_qpos=plant.platform_qpos, carried_mass=layer.carried_mass, gravity=plant.gravity,
+            arm_base=plant.arm_base)
         rest = record.rest_length
         body_ids = rec.body_ids
         poses = BodyPoses(t=record.t.copy(), names=plant.drawn_bodies, xpos=pos[:, body_ids], xquat=quat[:, body_ids])

@@ -24,10 +24,11 @@ import numpy as np
 @numba.njit(cache=True, nogil=True, error_model="numpy")  # a zero-length edge gives inf/nan, not an exception
 def fill_observation(xi_d, xi, xi_dot, R, acc, wrench_map, sens, carried, gravity, edges, qpos, qvel, pose_idx,
                      vel_idx, x, wrench, f_int, f_edge, pose, vel):
-    """Write x (N, 9), wrench (N, 6), f_int (N, 3), f_edge (E,) (see the module docstring) and the platform's pose
-    and velocity (3,) (``qpos[pose_idx]``, ``qvel[vel_idx]``); ``gravity`` (3,) [m/s²] is the scene's."""
+    """Write x (N, 9), wrench (N, 6), f_int (N, 3), f_edge (E,) (see the module docstring) and the bases' poses
+    and velocities (3B,) (``qpos[pose_idx]``, ``qvel[vel_idx]``: x, y, yaw per base, base-major); ``gravity`` (3,)
+    [m/s²] is the scene's."""
     n = xi.shape[0]
-    for a in range(3):
+    for a in range(pose_idx.shape[0]):
         pose[a] = qpos[pose_idx[a]]
         vel[a] = qvel[vel_idx[a]]
     loc = np.empty(6)

@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
+from coopsim.errors import ConfigError
 from sim.impedance.layer import ArmLayout
 from sim.scene import Scene, load_scene
 
@@ -32,9 +33,9 @@ class Plant:
     pin_from_mj_q: np.ndarray  # (nq_pin,) qpos index of each Pinocchio q entry
     pin_from_mj_v: np.ndarray  # (nv_pin,) qvel index of each Pinocchio v entry
     arm_actuators: np.ndarray  # (ΣJ_k,) ctrl index, in the order of the layout's arm joints
-    platform_actuators: np.ndarray  # (3,)
-    platform_qpos: np.ndarray  # (3,) qpos index of x, y, yaw
-    platform_qvel: np.ndarray  # (3,)
+    platform_actuators: np.ndarray  # (3B,) velocity servos of x, y, yaw per base, base-major
+    platform_qpos: np.ndarray  # (3B,) qpos index of x, y, yaw per base
+    platform_qvel: np.ndarray  # (3B,)
     arm_qpos: np.ndarray  # (ΣJ_k,) MuJoCo qpos index of the arm joints
     joint_range: np.ndarray  # (ΣJ_k, 2) [rad]
     force_adr: np.ndarray  # (N, 3) sensordata index of the wrist forces (site frame)
@@ -46,10 +47,16 @@ class Plant:
     home_qpos: np.ndarray  # (nq,) MuJoCo qpos at home
     drawn_bodies: tuple[str, ...]  # bodies with geometry, for the 3-D view
     gravity: np.ndarray  # (3,) [m/s²] the scene's gravity (MuJoCo's option, from the MJCF); Pinocchio's is set to it
+    arm_base: np.ndarray  # (N,) the base each arm stands on (0..B−1), read from the kinematic tree
 
     @property
     def n_robots(self) -> int:
         return self.layout.n_robots
+
+    @property
+    def n_bases(self) -> int:
+        """B, the team's bases (holonomic platforms), each with its x, y, yaw."""
+        return len(self.platform_qpos) // 3
 
 
 def _subtree(model: mujoco.MjModel, root: int) -> list[int]:
@@ -78,6 +85,23 @@ def remove_tool_inertia(scene: Scene) -> pin.Model:
     return pm
 
 
+def find_arm_bases(pin_model: pin.Model, ee_frames, platform_v_index: np.ndarray) -> np.ndarray:
+    """(N,) the base each grip stands on: the base b whose yaw dof (``platform_v_index[3b + 2]``) moves the grip
+    (is in the support of its frame's parent joint), from the kinematic tree; ConfigError if not exactly one."""
+    yaws = np.asarray(platform_v_index, int)[2::3]
+    out = []
+    for k, f in enumerate(ee_frames):
+        joint = pin_model.frames[int(f)].parentJoint
+        cols = {int(pin_model.idx_vs[j]) + d for j in list(pin_model.supports[joint])[1:]
+                for d in range(pin_model.nvs[j])}
+        found = [b for b, yaw in enumerate(yaws) if int(yaw) in cols]
+        if len(found) != 1:
+            raise ConfigError(f"arm {k + 1}'s grip must hang from exactly one base; it moves with the yaw of "
+                              f"base(s) {found} (expected one of 0..{len(yaws) - 1})")
+        out.append(found[0])
+    return np.array(out, np.int64)
+
+
 def build_plant(scene: Scene | str) -> Plant:
     """The :class:`Plant` of a :class:`~sim.scene.Scene` (or of a scene name, ``"bar"`` / ``"free"``)."""
     if not isinstance(scene, Scene):
@@ -85,9 +109,7 @@ def build_plant(scene: Scene | str) -> Plant:
     m, ids, twin = scene.model, scene.ids, scene.pin_control
     data = scene.make_data()
     n = scene.n_arms
-    yaw = float(data.qpos[ids.platform_qpos_adr[2]])
-    c, s = np.cos(yaw), np.sin(yaw)
-    rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    arm_base = find_arm_bases(twin.model, twin.ee_frame_ids, twin.platform_v_idx)
     obj = set(_subtree(m, ids.object_body_id)) if ids.object_body_id is not None else set()
     sensor_offset, sensor_rot, tool_mass, grip_mass, home_rot = [], [], [], [], []
     for k in range(n):
@@ -98,6 +120,9 @@ def build_plant(scene: Scene | str) -> Plant:
         tool_mass.append(float(m.body_mass[tool]))
         extra = [b for b in _subtree(m, tool)[1:] if b not in obj]
         grip_mass.append(float(sum(m.body_mass[b] for b in extra)))
+        yaw = float(data.qpos[ids.platform_qpos_adr[3 * arm_base[k] + 2]])  # its own base's yaw
+        c, s = np.cos(yaw), np.sin(yaw)
+        rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         home_rot.append(rz.T @ r_ee)
     arm_q = ids.qpos_adr
     layout = ArmLayout(
@@ -113,6 +138,7 @@ def build_plant(scene: Scene | str) -> Plant:
         grip_mass=np.array(grip_mass),
         sensor_rotation=np.array(sensor_rot),
         joint_counts=scene.joint_counts,
+        arm_base=arm_base.copy(),
     )
     payload = float(m.body_subtreemass[ids.object_body_id]) if ids.object_body_id is not None else 0.0
     drawn = tuple(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in range(1, m.nbody)
@@ -130,5 +156,5 @@ def build_plant(scene: Scene | str) -> Plant:
         sensor_site_ids=ids.wrist_site_ids.copy(), ee_site_ids=ids.ee_site_ids.copy(),
         payload_mass=payload,
         axial_dof=-1 if ids.bar_axial_dof_adr is None else int(ids.bar_axial_dof_adr),
-        home_qpos=data.qpos.copy(), drawn_bodies=drawn, gravity=gravity,
+        home_qpos=data.qpos.copy(), drawn_bodies=drawn, gravity=gravity, arm_base=arm_base,
     )

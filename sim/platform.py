@@ -17,18 +17,25 @@ function (:func:`follow`, numba, cached on disk) on named arrays: the parameters
 heading, the target pose) in one float array whose entries are the ``LAW_*`` constants. The platform acceleration,
 which the arms' inverse dynamics need, is estimated as the velocity difference over the last step (what the servo
 actually did then).
+
+B bases (``SceneLayout.bases``): base b runs the same law on its own pose with the centroid c taken over its own
+arms' grip points and the heading h of the whole formation (one h for every base), its own offsets (r_c,b, ψ_0,b)
+(:class:`PlatformHome` per base) and its own law state. The arrays are flat and base-major: pose and command (3B,)
+(base b's x, y, yaw at 3b..3b+2), features (8B,), law (B · LAW_SIZE,). B = 1 is the one-platform law above, the same
+operations.
 """
 
 from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 
-from coopsim.errors import ConfigError
+from coopsim.errors import ConfigError, ShapeError
 from sim.entry import entry_point
 
 
@@ -40,11 +47,18 @@ class PlatformHome:
     psi_0: float
 
     @classmethod
-    def from_poses(cls, platform: np.ndarray, xi: np.ndarray, weights: np.ndarray | None = None) -> PlatformHome:
+    def from_poses(cls, platform: np.ndarray, xi: np.ndarray, weights: np.ndarray | None = None,
+                   members: np.ndarray | None = None) -> PlatformHome:
         """From the platform pose (x, y, yaw) and the grip points ξ (N, 3) [m] at home; ``weights`` (N, 2): the
-        heading weights of :func:`compute_heading_weights` (default: those of ``xi``)."""
+        heading weights of :func:`compute_heading_weights` (default: those of ``xi``); ``members``: the indices of
+        the arms on this base, whose centroid it follows (None: every arm; the heading is always the whole
+        formation's)."""
         x, y, th = (float(v) for v in platform)
-        cx, cy = float(np.mean(xi[:, 0])), float(np.mean(xi[:, 1]))
+        own = xi if members is None else np.asarray(xi)[np.asarray(members, int)]
+        if len(own) == 0:
+            raise ConfigError("PlatformHome.from_poses: a base carries no arm (members is empty); expected the "
+                              "indices of at least one arm")
+        cx, cy = float(np.mean(own[:, 0])), float(np.mean(own[:, 1]))
         c, s = math.cos(th), math.sin(th)
         dx, dy = cx - x, cy - y
         w = compute_heading_weights(xi) if weights is None else np.asarray(weights, float)
@@ -94,67 +108,96 @@ LAW_SIZE = 9
 
 @numba.njit(cache=True)
 def follow(pose, features, law, out):
-    """The platform law (module docstring): the velocity command (v_x [m/s], v_y [m/s], ω [rad/s]) into ``out``
-    (3,) from the platform's ``pose`` (x, y, yaw) and the desired formation's ``features`` (8,) (see
-    :meth:`PlatformFollower.compute_command`); ``law``: parameters and state (``LAW_*``), updated. The same
-    operations in the same order as its plain-float twin in tests/test_platform.py (the same bits); a NaN heading
-    is left unwrapped (the loop's checks stop the run)."""
-    cx, cy, vx, vy, dx, dy, ddx, ddy = features[0], features[1], features[2], features[3], features[4], \
-        features[5], features[6], features[7]
+    """The platform law (module docstring) of every base: the velocity command (v_x [m/s], v_y [m/s], ω [rad/s])
+    of base b into ``out[3b:3b + 3]`` from its ``pose[3b:3b + 3]`` (x, y, yaw) and the desired formation's
+    ``features[8b:8b + 8]`` (see :meth:`PlatformFollower.compute_command`); ``law[LAW_SIZE b:]``: its parameters
+    and state (``LAW_*``), updated. B = ``out.shape[0] // 3``. The same operations in the same order as its
+    plain-float twin in tests/test_platform.py (the same bits); a NaN heading is left unwrapped (the loop's checks
+    stop the run)."""
+    for b in range(out.shape[0] // 3):
+        _follow_base(pose, features, law, out, 3 * b, 8 * b, LAW_SIZE * b)
+
+
+@numba.njit
+def _follow_base(pose, features, law, out, p, f, w):
+    """One base's law: pose and command at ``p``, features at ``f``, law entries at ``w`` (offsets)."""
+    cx, cy, vx, vy, dx, dy, ddx, ddy = features[f], features[f + 1], features[f + 2], features[f + 3], \
+        features[f + 4], features[f + 5], features[f + 6], features[f + 7]
     psi = math.atan2(dy, dx)
-    if law[LAW_HAS_PREV]:  # unwrap: stay within π of the previous heading
-        turns = (law[LAW_PSI_PREV] - psi) / (2.0 * math.pi)
+    if law[w + LAW_HAS_PREV]:  # unwrap: stay within π of the previous heading
+        turns = (law[w + LAW_PSI_PREV] - psi) / (2.0 * math.pi)
         if turns == turns:
             psi += 2.0 * math.pi * round(turns)
-    law[LAW_PSI_PREV] = psi
-    law[LAW_HAS_PREV] = 1.0
+    law[w + LAW_PSI_PREV] = psi
+    law[w + LAW_HAS_PREV] = 1.0
     psi_dot = (dx * ddy - dy * ddx) / (dx * dx + dy * dy)
-    th_t = psi - law[LAW_PSI_0]
+    th_t = psi - law[w + LAW_PSI_0]
     c, s = math.cos(th_t), math.sin(th_t)
-    rx, ry = law[LAW_RC_X], law[LAW_RC_Y]
+    rx, ry = law[w + LAW_RC_X], law[w + LAW_RC_Y]
     ox, oy = c * rx - s * ry, s * rx + c * ry  # R_z(θ*) r_c
     px, py = cx - ox, cy - oy
-    k = law[LAW_GAIN]
-    out[0] = vx + psi_dot * oy + k * (px - pose[0])
-    out[1] = vy - psi_dot * ox + k * (py - pose[1])
-    out[2] = psi_dot + k * (th_t - pose[2])
-    law[LAW_TARGET_X], law[LAW_TARGET_Y], law[LAW_TARGET_YAW] = px, py, th_t
+    k = law[w + LAW_GAIN]
+    out[p] = vx + psi_dot * oy + k * (px - pose[p])
+    out[p + 1] = vy - psi_dot * ox + k * (py - pose[p + 1])
+    out[p + 2] = psi_dot + k * (th_t - pose[p + 2])
+    law[w + LAW_TARGET_X], law[w + LAW_TARGET_Y], law[w + LAW_TARGET_YAW] = px, py, th_t
 
 
 class PlatformFollower:
-    """The velocity command of the platform from the desired formation; keeps the heading unwrapped. Its
-    parameters and state are :attr:`law` (``LAW_*``), the array the compiled :func:`follow` updates."""
+    """The velocity command of every base from the desired formation; keeps each base's heading unwrapped. Its
+    parameters and state are :attr:`law` (``LAW_*`` per base, base-major: (B · LAW_SIZE,)), the array the compiled
+    :func:`follow` updates. ``home``: one :class:`PlatformHome` (one base) or one per base."""
 
-    def __init__(self, home: PlatformHome, gain: float = 8.0) -> None:
+    def __init__(self, home: PlatformHome | Sequence[PlatformHome], gain: float = 8.0) -> None:
         if not (np.isfinite(gain) and gain > 0):
             raise ConfigError(f"platform gain must be finite and > 0 [1/s]; received {gain}")
-        self.home, self.gain = home, float(gain)
+        homes = (home,) if isinstance(home, PlatformHome) else tuple(home)
+        if not homes or not all(isinstance(h, PlatformHome) for h in homes):
+            raise ConfigError(f"PlatformFollower: home must be a PlatformHome or a non-empty sequence of them (one "
+                              f"per base); received {home!r}")
+        self.homes, self.gain = homes, float(gain)
+        self.home = homes[0]
         warm_up()  # compile or load the law once per process, here and not in a run's first step
-        self.law = np.zeros(LAW_SIZE)
-        self.law[[LAW_RC_X, LAW_RC_Y, LAW_PSI_0, LAW_GAIN]] = home.r_c[0], home.r_c[1], home.psi_0, self.gain
+        self.law = np.zeros(LAW_SIZE * len(homes))
+        for b, h in enumerate(homes):
+            w = LAW_SIZE * b
+            self.law[[w + LAW_RC_X, w + LAW_RC_Y, w + LAW_PSI_0, w + LAW_GAIN]] = h.r_c[0], h.r_c[1], h.psi_0, \
+                self.gain
 
     @property
-    def target(self) -> tuple[float, float, float]:
-        """The platform pose the law drives to (x [m], y [m], yaw [rad]); zeros before the first command."""
-        return (float(self.law[LAW_TARGET_X]), float(self.law[LAW_TARGET_Y]), float(self.law[LAW_TARGET_YAW]))
+    def n_bases(self) -> int:
+        return len(self.homes)
+
+    @property
+    def target(self) -> tuple[float, ...]:
+        """The poses the law drives the bases to, flat (x [m], y [m], yaw [rad]) per base (3B,); zeros before the
+        first command."""
+        law = self.law.reshape(self.n_bases, LAW_SIZE)
+        return tuple(float(v) for v in law[:, [LAW_TARGET_X, LAW_TARGET_Y, LAW_TARGET_YAW]].ravel())
 
     def compute_command(self, pose, features, out: np.ndarray) -> None:
-        """Write the velocity command (v_x [m/s], v_y [m/s], ω [rad/s]) into ``out`` (3,).
+        """Write the velocity commands (v_x [m/s], v_y [m/s], ω [rad/s]) per base into ``out`` (3B,).
 
-        ``pose``: the platform's (x, y, yaw); ``features``: the desired formation's centroid (x, y), centroid velocity
-        (x, y), heading vector h (x, y) and its rate ḣ (x, y) — linear in ξ_d and u, so they are rows of the
-        impedance layer's G (``ImpedanceLayer.platform_features``). Any sequences of floats; the loop calls the
-        compiled law directly on its arrays (:meth:`bind`, or ``ImpedanceLayer.bind_platform``: in the step's
-        compiled tail).
+        ``pose``: the bases' (x, y, yaw) (3B,); ``features``: per base the desired formation's centroid of its own
+        arms (x, y), their centroid velocity (x, y), the whole formation's heading vector h (x, y) and its rate ḣ
+        (x, y) (8B,) — linear in ξ_d and u, so they are rows of the impedance layer's G
+        (``ImpedanceLayer.platform_features``). Any sequences of floats; the loop calls the compiled law directly on
+        its arrays (:meth:`bind`, or ``ImpedanceLayer.bind_platform``: in the step's compiled tail).
         """
-        follow(np.asarray(pose, float), np.asarray(features, float), self.law, out)
+        pose, features = np.asarray(pose, float), np.asarray(features, float)
+        b = self.n_bases
+        if pose.shape != (3 * b,) or features.shape != (8 * b,) or np.shape(out) != (3 * b,):
+            raise ShapeError(f"PlatformFollower.compute_command: for {b} base(s) pose and out must be ({3 * b},) "
+                             f"and features ({8 * b},); received {pose.shape}, {np.shape(out)}, {features.shape}")
+        follow(pose, features, self.law, out)
 
     def bind(self, pose: np.ndarray, features: np.ndarray, out: np.ndarray):
-        """A call ``law()`` writing the command into ``out`` (3,) from the live arrays ``pose`` (3,) and
-        ``features`` (8,) (contiguous float64), through the compiled entry point (no per-call type dispatch)."""
+        """A call ``law()`` writing the commands into ``out`` (3B,) from the live arrays ``pose`` (3B,) and
+        ``features`` (8B,) (contiguous float64), through the compiled entry point (no per-call type dispatch)."""
         args = (pose, features, self.law, out)
-        for name, a in zip(("pose", "features", "out"), (pose, features, out), strict=True):
-            if problem := find_vector_problem(a):
+        b = self.n_bases
+        for name, a, size in (("pose", pose, 3 * b), ("features", features, 8 * b), ("out", out, 3 * b)):
+            if problem := find_vector_problem(a, size):
                 raise TypeError(f"PlatformFollower.bind: {name} {problem}")
         return functools.partial(entry_point(follow, *args), *args)
 

@@ -23,7 +23,7 @@ next one's constructor argument, never looked up by name):
                 (a TeamObservation)                            impedance step: Pinocchio's kinematics)
     Impedance   layer.q, v, u_in or its gain, measured         actuate.computed (ΣJ,); layer.u, xi_d⁺, edge_out,
                                                                platform_features
-    Platform    the platform pose, layer.platform_features     applied (3,) (MuJoCo ctrl's platform entries)
+    Platform    the bases' poses, layer.platform_features      applied (3B,) (MuJoCo ctrl's platform entries)
     Actuate     computed                                       applied (ΣJ,) (MuJoCo ctrl's arm entries); wrench (6,)
                                                                on the object (xfrc_applied)
     Record      layer.edge_out, qfrc_passive (every step);      its history chunks; a row of every
@@ -190,8 +190,9 @@ class Control:
                 np.ascontiguousarray(self.edges, np.int64))
         qpos_args = (d.qpos, d.qvel, np.ascontiguousarray(plant.platform_qpos, np.int64),
                      np.ascontiguousarray(plant.platform_qvel, np.int64))
-        buffers = (np.zeros((n, 9)), np.zeros((n, 6)), np.zeros((n, 3)), np.zeros(len(self.edges)), np.zeros(3),
-                   np.zeros(3))  # x, wrench, f_int, f_edge, platform pose, platform velocity
+        nb3 = 3 * plant.n_bases
+        buffers = (np.zeros((n, 9)), np.zeros((n, 6)), np.zeros((n, 3)), np.zeros(len(self.edges)), np.zeros(nb3),
+                   np.zeros(nb3))  # x, wrench, f_int, f_edge, the bases' poses, their velocities (3B,)
         views = tuple(_read_only(a) for a in buffers)  # what the controller gets: read-only, refilled each update
         fill_args = (*args, *qpos_args, *buffers)
         fill = kernels.entry_point(fill_observation, *fill_args)  # compiled (or loaded) now, not inside the run's timed loop;
@@ -247,21 +248,23 @@ class Impedance:
 
 
 class Platform:
-    """The platform law's velocity command (:class:`sim.platform.PlatformFollower`) from the platform's pose and
-    the layer's formation features, then the platform pieces → :attr:`applied` (a view of MuJoCo's ctrl when its
-    actuators are contiguous)."""
+    """The platform law's velocity commands (:class:`sim.platform.PlatformFollower`, one per base: (3B,)) from the
+    bases' poses and the layer's formation features, then the platform pieces → :attr:`applied` (a view of MuJoCo's
+    ctrl when its actuators are contiguous)."""
 
     def __init__(self, data: mujoco.MjData, plant: Plant, layer: ImpedanceLayer, follower: PlatformFollower,
                  pieces: Sequence[Piece]) -> None:
         self.data, self.plant, self.layer, self.follower = data, plant, layer, follower
         self.ctrl_slice = contiguous_slice(plant.platform_actuators)
-        self.applied = data.ctrl[self.ctrl_slice] if self.ctrl_slice else np.zeros(3)
+        size = 3 * plant.n_bases
+        self.applied = data.ctrl[self.ctrl_slice] if self.ctrl_slice else np.zeros(size)
         self.calls = [p.command for p in pieces if "command" in p.hooks]
-        self.computed = np.zeros(3) if self.calls else self.applied
+        self.computed = np.zeros(size) if self.calls else self.applied
         self.believed = any("sense_state" in p.hooks for p in pieces)
         """The law reads the pose the controller believes (the layer's q) instead of MuJoCo's."""
-        self.fusable = bool(contiguous_slice(plant.platform_qpos)) and not self.calls and not self.believed
-        """No platform piece, MuJoCo's pose a view of qpos: the impedance step's compiled tail may run the law."""
+        self.fusable = not self.calls
+        """No platform piece: the impedance step's compiled tail may run the law (on the poses in the layer's q,
+        which are MuJoCo's, gathered this step, or the believed ones: what this stage reads)."""
 
     def bind(self, step: FusedStep) -> StepFunction | None:
         """The stage's call; None when ``step`` fuses the platform law (the impedance step's compiled tail runs it:
@@ -271,12 +274,12 @@ class Platform:
         if self.believed:
             qpos, p_qpos = self.layer.q, np.asarray(self.plant.layout.platform_v_index)
         pq_slice = contiguous_slice(p_qpos)
-        pose = qpos[pq_slice] if pq_slice else np.zeros(3)  # a view of the platform's (x, y, yaw), or gathered
+        pose = qpos[pq_slice] if pq_slice else np.zeros(p_qpos.size)  # a view of the (x, y, yaw)s, or gathered
         if step.platform:
             if not self.fusable:
-                raise ConfigError("FusedStep.platform: a platform piece or a believed pose stands between the law "
-                                  "and the kernel; this step cannot be fused")
-            self.layer.bind_platform(pose, self.follower.law, self.computed)
+                raise ConfigError("FusedStep.platform: a platform piece stands between the law and the servos; this "
+                                  "step cannot be fused")
+            self.layer.bind_platform(self.follower.law, self.computed)
             return None
         law = self.follower.bind(pose, self.layer.platform_features, self.computed)  # the compiled law
         pieces = _chain(self.calls, self.computed, self.applied)

@@ -7,15 +7,16 @@ all; the arms' blocks are flat and robot-major):
     acc (3N)     the grip points' commanded acceleration of the previous step [m/s²] (the sensors are one step old)
     H (12N)      grip frames' placements [R | p] (the top 3 rows of the 4×4, row-major)
     twist (6N)   grip-point twists [v ; ω] [m/s ; rad/s]
-    cH, sH (12N each)  H times cos θ and sin θ of the platform yaw θ (so that the orientation error about
-                 R_d = R_z(θ) R_0 is linear in z)
+    cH, sH (12N each)  H_i times cos θ_b and sin θ_b of the yaw θ_b of robot i's base (so that the orientation
+                 error about R_d = R_z(θ_b) R_0 is linear in z)
     drift (6N)   c = J̇v + J_p q̈_p [lin ; ang]
     q, v         Pinocchio's configuration and velocity (platform and arms)
     u_in (6N)    only with an external team input: u = [ξ̇_d ; f_d] per robot, world frame, written by the caller
     one (1)      the constant 1
     wrench (6N)  measured wrench at the grip point (all beyond the sensor), world frame [f ; m] [N ; N·m]
     rhs (6N)     scratch for the Jacobian solve, after G's columns
-    jt_w (ΣJ_k), v_prev (3)  scratch of the compiled step (:mod:`sim.impedance.kernels`): Jᵀ W, the platform's previous velocity
+    jt_w (ΣJ_k), v_prev (3B)  scratch of the compiled step (:mod:`sim.impedance.kernels`): Jᵀ W, the bases' previous
+                 velocities (B bases, base-major)
 
 and G maps it to, in this order:
 
@@ -25,8 +26,9 @@ and G maps it to, in this order:
     qdd0 (ΣJ_k)   posture acceleration k_n (q_home − q) − d_n q̇ of the arm joints
     friction (ΣJ_k) the arm joints' viscous friction d_j q̇ [N·m] (MuJoCo's joint damping; Pinocchio's rnea omits it)
     xi_d_next (3N) ξ_d + Δt ξ̇_d (the controller's explicit Euler step)
-    platform (8)  for the platform law: centroid of ξ_d (x, y), of ξ̇_d (x, y), heading vector h = Σ w_i ξ_d,i (x, y)
-                  and its rate (x, y) (:func:`sim.platform.compute_heading_weights`)
+    platform (8B) for the platform law, per base b: centroid of its own arms' ξ_d (x, y), of their ξ̇_d (x, y), the
+                  whole formation's heading vector h = Σ w_i ξ_d,i (x, y) and its rate (x, y)
+                  (:func:`sim.platform.compute_heading_weights`)
     edges (6E)    per formation edge (i, j): f*_j − f*_i and ξ_j − ξ_i
 
 With E = R R_dᵀ = (R R_0ᵀ) R_zᵀ and F = R R_0ᵀ (linear in R), the orientation error ½ vee(E − Eᵀ) is
@@ -66,20 +68,20 @@ class Blocks:
         self.size = start
 
 
-def feature_blocks(n: int, nq: int, nv: int, external: bool = False, nj: int = 0) -> Blocks:
+def feature_blocks(n: int, nq: int, nv: int, external: bool = False, nj: int = 0, n_bases: int = 1) -> Blocks:
     """z's blocks; G's columns stop at ``wrench.stop`` (``rhs``, ``jt_w`` (``nj`` = ΣJ_k, the team's arm joints) and
-    ``v_prev`` are scratch). ``external``: with the ``u_in`` block (the blocks before it, which the loop records,
-    are the same either way)."""
+    ``v_prev`` (3 per base) are scratch). ``external``: with the ``u_in`` block (the blocks before it, which the
+    loop records, are the same either way)."""
     return Blocks([("xi_d", 3 * n), ("acc", 3 * n), ("H", 12 * n), ("twist", 6 * n), ("cH", 12 * n),
                    ("sH", 12 * n), ("drift", 6 * n), ("q", nq), ("v", nv), ("u_in", 6 * n if external else 0),
-                   ("one", 1), ("wrench", 6 * n), ("rhs", 6 * n), ("jt_w", nj), ("v_prev", 3)])
+                   ("one", 1), ("wrench", 6 * n), ("rhs", 6 * n), ("jt_w", nj), ("v_prev", 3 * n_bases)])
 
 
-def output_blocks(n: int, nj: int, n_edges: int) -> Blocks:
-    """G's output blocks (``nj`` = ΣJ_k, the team's arm joints); ``xi_d_next`` and ``acc`` are adjacent like z's
-    ``xi_d`` and ``acc`` (one copy per step)."""
+def output_blocks(n: int, nj: int, n_edges: int, n_bases: int = 1) -> Blocks:
+    """G's output blocks (``nj`` = ΣJ_k, the team's arm joints; 8 platform features per base); ``xi_d_next`` and
+    ``acc`` are adjacent like z's ``xi_d`` and ``acc`` (one copy per step)."""
     return Blocks([("u", 6 * n), ("b", 6 * n), ("qdd0", nj), ("friction", nj), ("xi_d_next", 3 * n),
-                   ("acc", 3 * n), ("platform", 8), ("edges", 6 * n_edges)])
+                   ("acc", 3 * n), ("platform", 8 * n_bases), ("edges", 6 * n_edges)])
 
 
 @dataclass(frozen=True)
@@ -97,11 +99,11 @@ class LawParameters:
     null_stiffness: float  # [1/s²]
     null_damping: float  # [1/s]
     q_home: np.ndarray  # (ΣJ_k,) [rad]
-    home_rotation: np.ndarray  # (N, 3, 3) R_0: grip frames relative to the platform's yaw frame at home
+    home_rotation: np.ndarray  # (N, 3, 3) R_0: grip frames relative to their base's yaw frame at home
     arm_q: np.ndarray  # (ΣJ_k,) arm joints in Pinocchio's q
     arm_v: np.ndarray  # (ΣJ_k,) arm joints in Pinocchio's v
     joint_damping: np.ndarray  # (ΣJ_k,) [N·m·s/rad] viscous friction of the arm joints
-    yaw_v: int  # the platform yaw in Pinocchio's v
+    yaw_v: np.ndarray  # (N,) the yaw of each robot's base in Pinocchio's v
     tool_mass: np.ndarray  # (N,) [kg], beyond the sensor, not in the Pinocchio model
     grip_mass: np.ndarray  # (N,) [kg], neither in the Pinocchio model nor part of the object
     payload_mass: float  # [kg]
@@ -109,6 +111,16 @@ class LawParameters:
     dt: float  # [s]
     edges: np.ndarray  # (E, 2)
     heading_weights: np.ndarray | None = None  # (N, 2) complex weights of the heading; None: the first edge's
+    arm_base: np.ndarray | None = None  # (N,) each robot's base (0..B−1); None: every robot on base 0
+
+    @property
+    def n_bases(self) -> int:
+        return 1 if self.arm_base is None else int(np.max(self.arm_base)) + 1
+
+    @property
+    def bases(self) -> np.ndarray:
+        """(N,) each robot's base."""
+        return np.zeros(len(self.tool_mass), int) if self.arm_base is None else np.asarray(self.arm_base, int)
 
 
 def build_feature_map(p: LawParameters, n: int, nj: int, nq: int, nv: int) -> tuple[np.ndarray, np.ndarray]:
@@ -120,7 +132,8 @@ def build_feature_map(p: LawParameters, n: int, nj: int, nq: int, nv: int) -> tu
     The posture rows q̈_0 are written for every arm joint; for an arm of 6 joints (J square) they do not act: q̈* =
     J⁻¹ (ẍ* − c − J q̈_0) + q̈_0 = J⁻¹ (ẍ* − c), so its torques are those without a posture term (to round-off;
     tests/test_impedance.py)."""
-    zb, ob = feature_blocks(n, nq, nv, p.K is None), output_blocks(n, nj, len(p.edges))
+    zb = feature_blocks(n, nq, nv, p.K is None, nj, p.n_bases)
+    ob = output_blocks(n, nj, len(p.edges), p.n_bases)
     G0 = np.zeros((ob.size, zb.wrench.stop))
     Gu = np.zeros_like(G0)
     U = _input_map(p, zb, n)
@@ -181,15 +194,16 @@ def _write_translational_impedance(G0: np.ndarray, Gu: np.ndarray, p: LawParamet
 
 
 def _write_orientation_hold(G0: np.ndarray, p: LawParameters, zb: Blocks, ob: Blocks, i: int) -> None:
-    """Robot i's angular acceleration holding its home orientation relative to the platform's yaw: α = −k_r ½
-    vee(E − Eᵀ) − d_r ω + d_r θ̇ e_z [rad/s²], E = R (R_z(θ) R_0)ᵀ, F[a, b] = Σ_j R[a, j] R_0[b, j]."""
+    """Robot i's angular acceleration holding its home orientation relative to its base's yaw θ: α = −k_r ½
+    vee(E − Eᵀ) − d_r ω + d_r θ̇ e_z [rad/s²], E = R (R_z(θ) R_0)ᵀ, F[a, b] = Σ_j R[a, j] R_0[b, j] (cH, sH: H_i
+    times cos θ, sin θ of the same base's yaw)."""
     ang = ob.b.start + 6 * i + 3 + _XYZ
     for k in range(3):
         for a, b_, coef, factor in _PHI_TERMS[k]:
             base = {"1": zb.H, "c": zb.cH, "s": zb.sH}[factor].start + 12 * i + 4 * a
             G0[ang[k], base + _XYZ] -= 0.5 * p.rot_stiffness * coef * p.home_rotation[i][b_]
         G0[ang[k], zb.twist.start + 6 * i + 3 + k] -= p.rot_damping
-    G0[ang[2], zb.v.start + p.yaw_v] += p.rot_damping
+    G0[ang[2], zb.v.start + int(p.yaw_v[i])] += p.rot_damping
 
 
 def _write_drift(G0: np.ndarray, zb: Blocks, ob: Blocks, i: int) -> None:
@@ -220,25 +234,29 @@ def _write_next_xi_d(G0: np.ndarray, Gu: np.ndarray, p: LawParameters, U: np.nda
 
 def _write_platform_features(G0: np.ndarray, Gu: np.ndarray, p: LawParameters, U: np.ndarray, zb: Blocks,
                              ob: Blocks, n: int) -> None:
-    """The platform law's features: the centroids of ξ_d and ξ̇_d (x, y) [m, m/s] and the heading vector h = Σ w_i
-    ξ_d,i in complex form (h_x = Σ a x − b y, h_y = Σ b x + a y) with its rate ḣ from ξ̇_d (u's first part)."""
-    op = ob.platform.start
-    for i in range(n):
-        G0[op + np.arange(2), zb.xi_d.start + 3 * i + np.arange(2)] += 1.0 / n
-        Gu[op + 2 + np.arange(2)] += U[6 * i + np.arange(2)] / n
+    """The platform law's features, 8 per base b (rows ``platform[8b:8b + 8]``): the centroids of its own robots'
+    ξ_d and ξ̇_d (x, y) [m, m/s] and the whole formation's heading vector h = Σ w_i ξ_d,i in complex form (h_x =
+    Σ a x − b y, h_y = Σ b x + a y) with its rate ḣ from ξ̇_d (u's first part): the same rows for every base."""
+    bases = p.bases
     w = p.heading_weights
     if w is None and len(p.edges):  # the first edge's direction
         w = compute_edge_heading_weights(n, tuple(p.edges[0]))
-    if w is None:
-        return
-    # only nonzero weights are written, so that for two robots (w = −1, +1) G is exactly the edge difference
     xd = zb.xi_d.start
-    for i in range(n):
-        a, b = float(w[i, 0]), float(w[i, 1])
-        for row, col, coef in ((0, 0, a), (0, 1, -b), (1, 0, b), (1, 1, a)):
-            if coef != 0.0:
-                G0[op + 4 + row, xd + 3 * i + col] += coef
-                Gu[op + 6 + row] += coef * U[6 * i + col]
+    for base in range(p.n_bases):
+        op = ob.platform.start + 8 * base
+        members = [i for i in range(n) if bases[i] == base]
+        for i in members:
+            G0[op + np.arange(2), xd + 3 * i + np.arange(2)] += 1.0 / len(members)
+            Gu[op + 2 + np.arange(2)] += U[6 * i + np.arange(2)] / len(members)
+        if w is None:
+            continue
+        # only nonzero weights are written, so that for two robots (w = −1, +1) G is exactly the edge difference
+        for i in range(n):
+            a, b = float(w[i, 0]), float(w[i, 1])
+            for row, col, coef in ((0, 0, a), (0, 1, -b), (1, 0, b), (1, 1, a)):
+                if coef != 0.0:
+                    G0[op + 4 + row, xd + 3 * i + col] += coef
+                    Gu[op + 6 + row] += coef * U[6 * i + col]
 
 
 def _write_edge_values(G0: np.ndarray, p: LawParameters, zb: Blocks, ob: Blocks) -> None:

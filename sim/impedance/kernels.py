@@ -3,13 +3,14 @@
 :meth:`sim.impedance.ImpedanceLayer.step` is three Pinocchio calls (``forwardKinematics``, ``computeJointJacobians``,
 ``rnea``) between three compiled calls, each taking one argument, the step's :class:`StepArrays`:
 
-- :func:`sense`: gather Pinocchio's q, v from MuJoCo's qpos, qvel (when bound), and the platform acceleration
-  q̈_p = (v_p − v_p,prev)/Δt into the two acceleration vectors [q̈_p, 0] and [q̈_p, q̈*];
+- :func:`sense`: gather Pinocchio's q, v from MuJoCo's qpos, qvel (when bound), and the bases' acceleration
+  q̈_p = (v_p − v_p,prev)/Δt (3 dofs per base) into the two acceleration vectors [q̈_p, 0] and [q̈_p, q̈*];
 - :func:`linear_middle`: from the joint quantities Pinocchio computed (``data.oMi``, ``data.v``, ``data.a``,
   ``data.J``: read through live views) the grip frames' placements H_i = oMi · placement, their Jacobians
   (LOCAL_WORLD_ALIGNED: J_lin = J_lin,world − p × J_ang) and classical drift accelerations, in the same order of
   operations as Pinocchio's ``getFrameJacobian`` and ``getFrameClassicalAcceleration`` (the same bits: tested); then
-  the twists J v, the wrenches W_i = diag(R_i, R_i) T_i s_i, [cos θ H ; sin θ H], out = G z over G's nonzeros (CSR),
+  the twists J v, the wrenches W_i = diag(R_i, R_i) T_i s_i, [cos θ_b H_i ; sin θ_b H_i] (θ_b the yaw of robot i's
+  base), out = G z over G's nonzeros (CSR),
   b − J q̈_0, the Cholesky factor of J Jᵀ and the solve, Jᵀ W and q̈* = q̈_0 + Jᵀ y. J is block-diagonal on the
   arm joints (each grip point moves with its own arm), so J Jᵀ is factored block by block (N 6 × 6 blocks instead
   of one 6N × 6N): the terms left out are exact zeros, so the numbers are those of the full product;
@@ -71,10 +72,11 @@ FIELDS = {
     "pin_oMi": _RA2, "pin_v": _RA2, "pin_a": _RA2, "pin_J": _FF2, "pin_tau": _F1,
     # MuJoCo's state when bound (else empty): qpos, qvel and the maps to Pinocchio's q, v
     "qpos": _F1, "qvel": _F1, "q_map": _I1, "v_map": _I1,
-    # the grips: (N, 3) [parent joint, first arm column, end arm column] (GRIP_*: each arm's columns within the arm
-    # slice are [lo, hi)), the constant placement in the parent joint (N, 4, 3) [R_f ; p_f], the joints moving each
-    # grip (their columns in v, padded with −1)
-    "grips": _I2, "frame": _F3, "support": _I2,
+    # the grips: (N, 5) [parent joint, first arm column, end arm column, column offset, base yaw] (GRIP_*: each arm's
+    # entries of the flat arm arrays are [lo, hi), its joint c's column in v is offset + c; the z index of its base's
+    # yaw q), the constant placement in the parent joint (N, 4, 3) [R_f ; p_f], the joints moving each grip (their
+    # columns in v, padded with −1), the bases' dofs in v (3B,) [x, y, yaw per base]
+    "grips": _I2, "frame": _F3, "support": _I2, "plat_v": _I1,
     # the linear map: G's CSR (row pointers, column indices, values), the sensor map T_i (N, 6, 6)
     "g_ptr": _I1, "g_col": _I1, "g_val": _F1, "wrench_map": _F3,
     # buffers: z and out (sim.impedance.control_map's blocks; z's scratch blocks hold Jᵀ W and the previous platform
@@ -86,8 +88,9 @@ FIELDS = {
     # the loop's per-step history, written by torque_tail when bound (:func:`bind_history`): the current chunk of
     # the edge values (rows, 6E) and of the bar's axial spring force (rows,), and MuJoCo's qfrc_passive it reads
     "hist": _F2, "hist_true": _F1, "qfrc": _F1,
-    # the platform law run by torque_tail when bound (:func:`bind_platform`): the platform's pose (x, y, yaw), the
-    # desired formation's features (out's block), the law's parameters and state, the velocity command
+    # the platform law run by torque_tail when bound (:func:`bind_platform`): the bases' poses (x, y, yaw) (3B,),
+    # gathered from z's q, the desired formation's features (out's block), the law's parameters and state, the
+    # velocity commands (3B,)
     "plat_pose": _F1, "plat_features": _F1, "plat_law": _F1, "plat_cmd": _F1,
 }
 # the entries of the ``state`` array; the last six: the history is bound (1/0), the next row in its chunk, the
@@ -101,15 +104,14 @@ STATE_SIZE = 14
 # MIN_SINGULAR_VALUE (which arm: state[STATE_SINGULAR_ARM])
 MIDDLE_OK, MIDDLE_RANK_LOST, MIDDLE_NEAR_SINGULAR = range(3)
 # the columns of ``grips``
-GRIP_JOINT, GRIP_ARM_LO, GRIP_ARM_HI = range(3)
-# the entries of ``dims``: N, nv, the arms' first column in v, the yaw's index in z, the platform's (x, y, yaw) in v,
-# the starts of z's blocks (sim.impedance.control_map.feature_blocks) and of out's (output_blocks); then the edge values in
-# out (start, 6E), the bar's axial dof in qfrc_passive (−1: none), ξ_d⁺ and a in out (start, length: they go to z's
-# ξ_d and acc, adjacent likewise)
-(D_N, D_NV, D_C0, D_YAW_Q, D_PLAT_V0, D_PLAT_V1, D_PLAT_V2, D_Z_XI_D, D_Z_H, D_Z_TWIST, D_Z_CH, D_Z_SH, D_Z_DRIFT,
- D_Z_Q, D_Z_V, D_Z_WRENCH, D_Z_RHS, D_Z_JT_W, D_Z_V_PREV, D_O_B, D_O_QDD0, D_O_FRICTION, D_O_EDGES, D_N_EDGE_VALUES,
- D_AXIAL_DOF, D_O_NEXT, D_NEXT_LEN) = range(27)
-DIMS_SIZE = 27
+GRIP_JOINT, GRIP_ARM_LO, GRIP_ARM_HI, GRIP_C0, GRIP_YAW = range(5)
+GRIP_COLUMNS = 5
+# the entries of ``dims``: N, nv, the starts of z's blocks (sim.impedance.control_map.feature_blocks) and of out's
+# (output_blocks); then the edge values in out (start, 6E), the bar's axial dof in qfrc_passive (−1: none), ξ_d⁺ and
+# a in out (start, length: they go to z's ξ_d and acc, adjacent likewise)
+(D_N, D_NV, D_Z_XI_D, D_Z_H, D_Z_TWIST, D_Z_CH, D_Z_SH, D_Z_DRIFT, D_Z_Q, D_Z_V, D_Z_WRENCH, D_Z_RHS, D_Z_JT_W,
+ D_Z_V_PREV, D_O_B, D_O_QDD0, D_O_FRICTION, D_O_EDGES, D_N_EDGE_VALUES, D_AXIAL_DOF, D_O_NEXT, D_NEXT_LEN) = range(22)
+DIMS_SIZE = 22
 # what check_run returns (index into CHECKS)
 CHECK_OK, CHECK_NON_FINITE, CHECK_WARNING, CHECK_JOINT_LIMIT, CHECK_TRACKING, CHECK_SETTLED = range(6)
 CHECKS = (None, "non_finite", "mujoco_warning", "joint_limit", "tracking_error", "settled")
@@ -132,13 +134,13 @@ STEP_ARRAYS = StepArraysType(list(FIELDS.items()))
 
 
 @numba.njit(cache=True)
-def _new_step_arrays(pin_oMi, pin_v, pin_a, pin_J, pin_tau, qpos, qvel, q_map, v_map, grips, frame, support, g_ptr,
-                     g_col, g_val, wrench_map, z, out, j_rows, jjt, acc, sens, tau_out, limits, state, dims, inv_dt,
-                     hist, hist_true, qfrc, plat_pose, plat_features, plat_law, plat_cmd):
+def _new_step_arrays(pin_oMi, pin_v, pin_a, pin_J, pin_tau, qpos, qvel, q_map, v_map, grips, frame, support, plat_v,
+                     g_ptr, g_col, g_val, wrench_map, z, out, j_rows, jjt, acc, sens, tau_out, limits, state, dims,
+                     inv_dt, hist, hist_true, qfrc, plat_pose, plat_features, plat_law, plat_cmd):
     s = structref.new(STEP_ARRAYS)
     s.pin_oMi, s.pin_v, s.pin_a, s.pin_J, s.pin_tau = pin_oMi, pin_v, pin_a, pin_J, pin_tau
     s.qpos, s.qvel, s.q_map, s.v_map = qpos, qvel, q_map, v_map
-    s.grips, s.frame, s.support = grips, frame, support
+    s.grips, s.frame, s.support, s.plat_v = grips, frame, support, plat_v
     s.g_ptr, s.g_col, s.g_val, s.wrench_map = g_ptr, g_col, g_val, wrench_map
     s.z, s.out, s.j_rows, s.jjt, s.acc, s.sens, s.tau_out = z, out, j_rows, jjt, acc, sens, tau_out
     s.limits, s.state, s.dims, s.inv_dt = limits, state, dims, inv_dt
@@ -202,10 +204,10 @@ def bind_history(s, hist, hist_true, qfrc):
 
 
 @numba.njit(cache=True)
-def bind_platform(s, pose, law, cmd):
-    """From now on :func:`torque_tail` ends with the platform law (:func:`sim.platform.follow`) from ``pose``
-    (x, y, yaw), the features in out and ``law`` into ``cmd`` (3,)."""
-    s.plat_pose = pose
+def bind_platform(s, law, cmd):
+    """From now on :func:`torque_tail` ends with the platform law (:func:`sim.platform.follow`) from the bases'
+    poses in z's q (``plat_v``: q and v indices coincide, 1-dof joints), the features in out and ``law`` into
+    ``cmd`` (3B,)."""
     s.plat_law = law
     s.plat_cmd = cmd
     s.state[STATE_PLATFORM] = 1
@@ -225,9 +227,10 @@ def _rot(m, x0, x1, x2):
 
 @numba.njit(cache=True)
 def sense(s):
-    """Gather q, v (when bound) and put the platform acceleration q̈_p = (v_p − v_p,prev)/Δt into both acceleration
-    vectors (zero at the first call, and always when the platform's motion is taken as unknown). First, when the
-    last step's advance was deferred (``STATE_DEFER_ADVANCE``), it: ξ_d ← ξ_d⁺, acc ← a (out → z)."""
+    """Gather q, v (when bound) and put the bases' acceleration q̈_p = (v_p − v_p,prev)/Δt (each dof of ``plat_v``)
+    into both acceleration vectors (zero at the first call, and always when the platform's motion is taken as
+    unknown). First, when the last step's advance was deferred (``STATE_DEFER_ADVANCE``), it: ξ_d ← ξ_d⁺, acc ← a
+    (out → z)."""
     z, st, dims, acc = s.z, s.state, s.dims, s.acc
     if st[STATE_ADVANCE_PENDING]:  # the last step's ξ_d⁺ and a (ImpedanceLayer.advance, deferred to here)
         out, z_xi_d, o_next = s.out, dims[D_Z_XI_D], dims[D_O_NEXT]
@@ -241,20 +244,17 @@ def sense(s):
             z[z_q + k] = qpos[q_map[k]]
         for k in range(v_map.shape[0]):
             z[z_v + k] = qvel[v_map[k]]
-    i0, i1, i2 = dims[D_PLAT_V0], dims[D_PLAT_V1], dims[D_PLAT_V2]
-    v0, v1, v2 = z[z_v + i0], z[z_v + i1], z[z_v + i2]
-    prev = dims[D_Z_V_PREV]
-    if st[STATE_HAS_PREV]:
-        p0, p1, p2 = z[prev], z[prev + 1], z[prev + 2]
-    else:
-        p0, p1, p2 = v0, v1, v2
-    if st[STATE_KNOWS_PLATFORM]:
-        z[prev], z[prev + 1], z[prev + 2] = v0, v1, v2
+    plat, prev, inv = s.plat_v, dims[D_Z_V_PREV], s.inv_dt
+    has_prev, knows = st[STATE_HAS_PREV], st[STATE_KNOWS_PLATFORM]
+    for k in range(plat.shape[0]):
+        i = plat[k]
+        v = z[z_v + i]
+        p = z[prev + k] if has_prev else v
+        if knows:
+            z[prev + k] = v
+        acc[0, i] = acc[1, i] = (v - p) * inv
+    if knows:
         st[STATE_HAS_PREV] = 1
-    inv = s.inv_dt
-    acc[0, i0] = acc[1, i0] = (v0 - p0) * inv
-    acc[0, i1] = acc[1, i1] = (v1 - p1) * inv
-    acc[0, i2] = acc[1, i2] = (v2 - p2) * inv
 
 
 @numba.njit
@@ -401,8 +401,7 @@ def linear_middle(s):
     z, out, j_rows, jjt, a_id, sens, wmap, grips = s.z, s.out, s.j_rows, s.jjt, s.acc[1], s.sens, s.wrench_map, \
         s.grips
     dims = s.dims
-    n, c0, z_h, z_wrench, z_rhs, z_jt_w = dims[D_N], dims[D_C0], dims[D_Z_H], dims[D_Z_WRENCH], dims[D_Z_RHS], \
-        dims[D_Z_JT_W]
+    n, z_h, z_wrench, z_rhs, z_jt_w = dims[D_N], dims[D_Z_H], dims[D_Z_WRENCH], dims[D_Z_RHS], dims[D_Z_JT_W]
     o_b, o_qdd0 = dims[D_O_B], dims[D_O_QDD0]
     for i in range(n):  # W_i: the reading moved to the grip point (T_i), then turned into the world by R_i
         h = z_h + 12 * i
@@ -420,11 +419,13 @@ def linear_middle(s):
                 rab = z[h + 4 * a + r]
                 z[w + a] += rab * fr
                 z[w + 3 + a] += rab * mr
-    cy, sy = math.cos(z[dims[D_YAW_Q]]), math.sin(z[dims[D_YAW_Q]])
     z_ch, z_sh = dims[D_Z_CH], dims[D_Z_SH]
-    for k in range(12 * n):
-        z[z_ch + k] = z[z_h + k] * cy
-        z[z_sh + k] = z[z_h + k] * sy
+    for i in range(n):  # H_i times cos, sin of its base's yaw
+        yaw = z[grips[i, GRIP_YAW]]
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        for k in range(12 * i, 12 * i + 12):
+            z[z_ch + k] = z[z_h + k] * cy
+            z[z_sh + k] = z[z_h + k] * sy
     g_ptr, g_col, g_val = s.g_ptr, s.g_col, s.g_val
     for r in range(out.shape[0]):  # out = G z
         acc = 0.0
@@ -432,7 +433,7 @@ def linear_middle(s):
             acc += g_val[p] * z[g_col[p]]
         out[r] = acc
     for i in range(n):  # per arm (J is block-diagonal on the arm joints): rhs = b − J q̈_0, L Lᵀ = J Jᵀ, solve
-        lo, hi = grips[i, GRIP_ARM_LO], grips[i, GRIP_ARM_HI]
+        lo, hi, c0 = grips[i, GRIP_ARM_LO], grips[i, GRIP_ARM_HI], grips[i, GRIP_C0]
         blk = jjt[i]
         r0 = 6 * i
         for r in range(6):
@@ -491,13 +492,15 @@ def torque_tail(s):
     """τ = (Jᵀ W + τ_rnea,arm) + d_j q̇ into the torque output, clipped to ±τ_max; returns how many were clipped.
     Then what is bound of the rest of the step (:func:`finish_step`)."""
     tau, lim, inv_lim, z, out, pin_tau, dims = s.tau_out, s.limits[0], s.limits[1], s.z, s.out, s.pin_tau, s.dims
-    c0, z_jt_w, o_friction = dims[D_C0], dims[D_Z_JT_W], dims[D_O_FRICTION]
+    z_jt_w, o_friction, grips = dims[D_Z_JT_W], dims[D_O_FRICTION], s.grips
     total = 0.0
-    for i in range(tau.shape[0]):
-        t = (z[z_jt_w + i] + pin_tau[c0 + i]) + out[o_friction + i]
-        tau[i] = t
-        r = t * inv_lim[i]
-        total += r * r
+    for a in range(grips.shape[0]):  # arm by arm: its joints' columns in v are offset + i
+        c0 = grips[a, GRIP_C0]
+        for i in range(grips[a, GRIP_ARM_LO], grips[a, GRIP_ARM_HI]):
+            t = (z[z_jt_w + i] + pin_tau[c0 + i]) + out[o_friction + i]
+            tau[i] = t
+            r = t * inv_lim[i]
+            total += r * r
     clipped = 0
     if total >= 1.0:  # else Σ (τ_i/τ_max,i)² < 1: every |τ_i| < τ_max,i (the common case)
         for i in range(tau.shape[0]):
@@ -533,8 +536,11 @@ def finish_step(s):
                 s.hist_true[row] = s.qfrc[dims[D_AXIAL_DOF]]
             st[STATE_HIST_ROW] = row + 1
             st[STATE_HIST_WRITTEN] += 1
-    if st[STATE_PLATFORM]:
-        follow(s.plat_pose, s.plat_features, s.plat_law, s.plat_cmd)
+    if st[STATE_PLATFORM]:  # the bases' poses from z's q (what the platform stage reads), then the law
+        pose, plat, z, z_q = s.plat_pose, s.plat_v, s.z, dims[D_Z_Q]
+        for k in range(plat.shape[0]):
+            pose[k] = z[z_q + plat[k]]
+        follow(pose, s.plat_features, s.plat_law, s.plat_cmd)
     if st[STATE_DEFER_ADVANCE]:
         st[STATE_ADVANCE_PENDING] = 1
 
@@ -611,15 +617,15 @@ def warm_up() -> None:
     if _WARMED:
         return
     f0, i0 = np.zeros(0), np.zeros(0, np.int64)
-    f2, f3, i2 = np.zeros((0, 0)), np.zeros((0, 6, 6)), np.zeros((0, 3), np.int64)
+    f2, f3, i2 = np.zeros((0, 0)), np.zeros((0, 6, 6)), np.zeros((0, GRIP_COLUMNS), np.int64)
     joints = np.zeros((1, 12))  # Pinocchio's joint data: read-only views, contiguous as ImpedanceData makes them
     joints.flags.writeable = False
     dims = np.zeros(DIMS_SIZE, np.int64)
-    dims[[D_PLAT_V0, D_PLAT_V1, D_PLAT_V2]] = 0, 1, 2
     state = np.zeros(STATE_SIZE, np.int64)
     s = new_step_arrays(
         pin_oMi=joints, pin_v=joints, pin_a=joints, pin_J=np.zeros((6, 2), order="F"), pin_tau=f0, qpos=f0,
         qvel=f0, q_map=i0, v_map=i0, grips=i2, frame=np.zeros((0, 4, 3)), support=np.zeros((0, 1), np.int64),
+        plat_v=i0,
         g_ptr=np.zeros(1, np.int64), g_col=i0, g_val=f0, wrench_map=f3, z=np.zeros(3), out=f0, j_rows=f2, jjt=f3,
         acc=np.zeros((2, 3)), sens=f2[:, :], tau_out=f0[:], limits=np.zeros((2, 0)), state=state, dims=dims,
         inv_dt=1.0, hist=f2, hist_true=f0, qfrc=f0, plat_pose=f0, plat_features=f0, plat_law=f0,
@@ -627,7 +633,7 @@ def warm_up() -> None:
     bind_io(s, f2[:, :], f0[:])
     bind_state(s, f0, f0, i0, i0)
     bind_history(s, f2, f0, f0)
-    bind_platform(s, f0, f0, f0)
+    bind_platform(s, f0, f0)
     state[STATE_HISTORY] = state[STATE_PLATFORM] = 0  # (the law would read features beyond these empty arrays)
     sense(s)
     grip_kinematics(s)

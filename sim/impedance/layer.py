@@ -6,7 +6,7 @@ Each arm's grip point ξ_i is made to behave as the impedance (the paper's eqs. 
 
 where f*_i is the force arm i exerts on the object (its wrist sensor, less the weight of what it carries that is not
 the object) and f_motion = −m_o g (the object's weight, fed forward). The orientation of each grip frame is held fixed
-relative to the platform's yaw, R_d = R_z(θ) R_0, by a rotational impedance α = −k_r φ − d_r (ω − θ̇ e_z) with
+relative to its base's yaw, R_d = R_z(θ) R_0, by a rotational impedance α = −k_r φ − d_r (ω − θ̇ e_z) with
 φ = ½ vee(R R_dᵀ − R_d Rᵀ) (sin of the angle times the axis, world frame); the redundancy by a posture acceleration
 q̈_0 = k_n (q_home − q) − d_n q̇ in the task's null space.
 
@@ -69,12 +69,13 @@ class ArmLayout:
     (N,) gives J_k; None takes it from ``q_index`` given as an (N, J) array (arms of one joint count, flattened here).
 
     ``ee_frames`` (N,) Pinocchio frame ids of the grip points; ``q_index``/``v_index`` (ΣJ_k,) the arms' joints in
-    Pinocchio's q and v; ``platform_v_index`` (3,) the platform's dofs (x, y, yaw) in v. ``sensor_offset`` (N, 3) is
+    Pinocchio's q and v; ``platform_v_index`` (3B,) the bases' dofs (x, y, yaw per base, base-major) in v, and
+    ``arm_base`` (N,) the base each arm stands on (None: every arm on base 0, B = 1). ``sensor_offset`` (N, 3) is
     the wrist sensor's position relative to the grip point in the sensor frame [m]. Beyond each sensor hang the tool
     body, ``tool_mass`` (N,) [kg], and bodies that are not part of the object either (a grip body on a passive hinge),
     ``grip_mass`` (N,) [kg]; none of them is in the Pinocchio model (the sensor reading carries their weight and
     inertia into the torques), and their m (g − a) is taken off the reading to give the force on the object.
-    ``home_rotation`` (N, 3, 3) is each grip frame's orientation relative to the platform's yaw frame
+    ``home_rotation`` (N, 3, 3) is each grip frame's orientation relative to its base's yaw frame
     at home, ``q_home`` (ΣJ_k,) the home posture [rad], ``torque_limit`` (ΣJ_k,) [N·m], ``sensor_rotation`` (N, 3, 3)
     the sensor frame's orientation in the grip frame (identity by default).
     """
@@ -91,10 +92,16 @@ class ArmLayout:
     grip_mass: np.ndarray | None = None
     sensor_rotation: np.ndarray | None = None
     joint_counts: tuple[int, ...] | None = None
+    arm_base: np.ndarray | None = None
 
     @property
     def n_robots(self) -> int:
         return len(self.ee_frames)
+
+    @property
+    def n_bases(self) -> int:
+        """B, the bases the arms stand on."""
+        return int(np.max(self.arm_base)) + 1
 
     @property
     def n_joints(self) -> int:
@@ -139,9 +146,17 @@ class ArmLayout:
             set_(self, "grip_mass", np.zeros(n))
         if self.sensor_rotation is None:
             set_(self, "sensor_rotation", np.tile(np.eye(3), (n, 1, 1)))
+        if self.arm_base is None:
+            set_(self, "arm_base", np.zeros(n, np.int64))
+        bases = np.asarray(self.arm_base)
+        if bases.shape != (n,) or not np.issubdtype(bases.dtype, np.integer) or (n and (
+                bases.min() < 0 or set(bases.tolist()) != set(range(int(bases.max()) + 1)))):
+            raise ShapeError(f"ArmLayout.arm_base must give each of the {n} arms a base 0..B−1, every base carrying "
+                             f"an arm; received {bases.tolist()}")
+        nb = int(bases.max()) + 1 if n else 1
         nj = sum(counts)
         expected = {
-            "q_index": (nj,), "v_index": (nj,), "platform_v_index": (3,), "sensor_offset": (n, 3),
+            "q_index": (nj,), "v_index": (nj,), "platform_v_index": (3 * nb,), "sensor_offset": (n, 3),
             "tool_mass": (n,), "grip_mass": (n,), "home_rotation": (n, 3, 3),
             "q_home": (nj,), "torque_limit": (nj,), "sensor_rotation": (n, 3, 3),
         }
@@ -168,7 +183,7 @@ class SingularArmError(np.linalg.LinAlgError):
         """The error for ``arm`` of a step that stopped: σ_min(J) from the arm's Jacobian of that step."""
         m = data.model
         lo, hi = int(m.arm_lo[arm]), int(m.arm_hi[arm])
-        c0 = m.arm_cols.start
+        c0 = int(m.arm_c0[arm])
         J = data.j_rows[6 * arm : 6 * arm + 6, c0 + lo : c0 + hi]
         value = float(np.linalg.svd(J, compute_uv=False).min())
         return cls(arm, value, kernels.MIN_SINGULAR_VALUE, hi - lo)
@@ -215,9 +230,11 @@ class ImpedanceModel:
     frame_rot: np.ndarray  # (N, 3, 3) the grips' placements in them
     frame_pos: np.ndarray  # (N, 3) [m]
     support: np.ndarray  # (N, S) the v columns moving each grip, padded with −1
-    arm_cols: slice  # the arms' columns in v
-    arm_lo: np.ndarray  # (N,) each arm's columns within arm_cols: [arm_lo, arm_hi)
+    arm_v: np.ndarray  # (ΣJ_k,) the arms' columns in v (= their q indices)
+    arm_lo: np.ndarray  # (N,) each arm's entries of the flat arm arrays: [arm_lo, arm_hi)
     arm_hi: np.ndarray
+    arm_c0: np.ndarray  # (N,) arm k's joint c (flat) is column arm_c0[k] + c of v
+    yaw_v: np.ndarray  # (N,) the yaw of each arm's base in v (= its q index)
     torque_limit: np.ndarray  # (ΣJ_k,) [N·m]
     carried_mass: np.ndarray  # (N,) [kg]
     gravity: np.ndarray  # (3,) [m/s²] Pinocchio's model's (the plant sets it from the scene's MJCF)
@@ -258,10 +275,14 @@ class ImpedanceModel:
         edges = np.zeros((0, 2), int) if edges is None else \
             np.array(validate_edges(np.asarray(edges).reshape(-1, 2).tolist(), n), dtype=int).reshape(-1, 2)
         arm_v = np.asarray(layout.v_index, int).ravel()
-        arm_cols = contiguous_slice(arm_v)
-        if arm_cols is None or not np.array_equal(np.asarray(layout.q_index, int).ravel(), arm_v):
-            raise ConfigError(f"the arms' joints must be one contiguous range of Pinocchio's v, with q and v indices "
+        slices = layout.arm_slices
+        if not np.array_equal(np.asarray(layout.q_index, int).ravel(), arm_v) or \
+                any(contiguous_slice(arm_v[sl]) is None for sl in slices):
+            raise ConfigError(f"each arm's joints must be one contiguous range of Pinocchio's v, with q and v indices "
                               f"equal (1-dof joints); received v {arm_v.tolist()}")
+        arm_c0 = np.array([int(arm_v[sl.start]) - sl.start for sl in slices], np.int64)
+        plat_v = np.asarray(layout.platform_v_index, int)
+        yaw_v = np.array([plat_v[3 * int(b) + 2] for b in layout.arm_base], np.int64)
         params = LawParameters(
             K=None if gain is None else np.asarray(gain, float), x_e=None if gain is None else np.asarray(x_e, float),
             M=np.asarray(M, float), D=np.asarray(D, float), Kimp=np.asarray(Kimp, float),
@@ -269,26 +290,28 @@ class ImpedanceModel:
             null_damping=gains.null_damping, q_home=np.asarray(layout.q_home, float).ravel(),
             home_rotation=np.asarray(layout.home_rotation, float), arm_q=np.asarray(layout.q_index, int).ravel(),
             arm_v=arm_v, joint_damping=np.asarray(pin_model.damping)[arm_v].copy(),
-            yaw_v=int(layout.platform_v_index[2]), tool_mass=np.asarray(layout.tool_mass, float),
+            yaw_v=yaw_v, tool_mass=np.asarray(layout.tool_mass, float),
             grip_mass=np.asarray(layout.grip_mass, float), payload_mass=float(payload_mass), gravity=gravity,
             dt=float(dt), edges=edges,
-            heading_weights=None if heading_weights is None else np.asarray(heading_weights, float))
+            heading_weights=None if heading_weights is None else np.asarray(heading_weights, float),
+            arm_base=np.asarray(layout.arm_base, int))
         G0, Gu = build_feature_map(params, n, nj, pin_model.nq, nv)
         g_ptr, g_col, (g_rows, g_cols) = kernels.csr_pattern(G0, Gu)
         frames = [pin_model.frames[int(f)] for f in layout.ee_frames]
         support = _grip_support(pin_model, [int(f.parentJoint) for f in frames])
-        arm_lo, arm_hi = _arm_blocks(support, arm_cols, layout.joint_counts)
+        arm_lo, arm_hi = _arm_blocks(support, arm_v, layout.joint_counts)
         goal = np.full((n, 3), np.nan) if x_e is None else np.asarray(x_e, float).reshape(n, 3, 3)[:, 1, :].copy()
         return cls(
             pin_model=pin_model, layout=layout, gains=gains, input=input, n=n, nj=nj,
-            zb=feature_blocks(n, pin_model.nq, nv, input == "external", nj), ob=output_blocks(n, nj, len(edges)),
+            zb=feature_blocks(n, pin_model.nq, nv, input == "external", nj, layout.n_bases),
+            ob=output_blocks(n, nj, len(edges), layout.n_bases),
             G0=G0, Gu=Gu, g_ptr=g_ptr, g_col=g_col, g_rows=g_rows, g_cols=g_cols,
             wrench_map=build_wrench_map(np.asarray(layout.sensor_offset, float),
                                         np.asarray(layout.sensor_rotation, float)),
             frame_joint=np.array([f.parentJoint for f in frames], np.int64),
             frame_rot=np.array([f.placement.rotation for f in frames], float).reshape(n, 3, 3),
             frame_pos=np.array([f.placement.translation for f in frames], float).reshape(n, 3),
-            support=support, arm_cols=arm_cols, arm_lo=arm_lo, arm_hi=arm_hi,
+            support=support, arm_v=arm_v.astype(np.int64), arm_lo=arm_lo, arm_hi=arm_hi, arm_c0=arm_c0, yaw_v=yaw_v,
             torque_limit=np.array(layout.torque_limit, float).ravel(),  # a copy: the layout may be a shared Plant's
             carried_mass=np.asarray(layout.tool_mass, float) + np.asarray(layout.grip_mass, float), gravity=gravity,
             goal=goal, dt=float(dt), platform_acceleration=bool(platform_acceleration), edges=edges)
@@ -308,18 +331,19 @@ def _grip_support(pin_model: pin.Model, joints: list[int]) -> np.ndarray:
     return np.array([c + [-1] * (width - len(c)) for c in cols], np.int64)
 
 
-def _arm_blocks(support: np.ndarray, arm_cols: slice, joint_counts: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
-    """Each grip's arm columns within the arms' slice, [lo, hi) (J_k of them for arm k): a block of J Jᵀ per arm.
+def _arm_blocks(support: np.ndarray, arm_v: np.ndarray, joint_counts: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Each grip's entries of the flat arm arrays, [lo, hi) (J_k of them for arm k): a block of J Jᵀ per arm.
     Checked: a grip moved by another arm's joints (a shared link) would couple the blocks, so it raises instead."""
     n = len(joint_counts)
     lo, hi = np.zeros(n, np.int64), np.zeros(n, np.int64)
     start = 0
+    arm_columns = set(np.asarray(arm_v).tolist())
     for i, nj in enumerate(joint_counts):
-        own = support[i][(support[i] >= arm_cols.start) & (support[i] < arm_cols.stop)] - arm_cols.start
-        if not np.array_equal(own, np.arange(start, start + nj)):
-            raise ConfigError(f"grip {i} must be moved by its own {nj} arm joints only (arm columns "
-                              f"{start}..{start + nj - 1}, after the previous arm's); its arm columns are "
-                              f"{own.tolist()}")
+        own = [int(c) for c in support[i] if c in arm_columns]
+        expected = np.asarray(arm_v[start : start + nj]).tolist()
+        if own != expected:
+            raise ConfigError(f"grip {i} must be moved by its own {nj} arm joints only (v columns {expected}, "
+                              f"after the previous arm's); its arm columns are {own}")
         lo[i], hi[i] = start, start + nj
         start += nj
     return lo, hi
@@ -332,7 +356,7 @@ class ImpedanceData:
 
     Named views: ``q``, ``v`` (Pinocchio's state), ``xi_d``, ``xi``, ``xi_dot`` (N, 3), ``R`` (N, 3, 3), ``H``
     (N, 3, 4), ``wrench`` (N, 6), ``acc`` (N, 3), ``u`` (N, 6) (what the step used), ``u_in`` (N, 6) (the external
-    input, None with a gain), ``edge_out`` (6E,), ``platform_features`` (8,), ``lim``, ``inv_lim`` (ΣJ_k,).
+    input, None with a gain), ``edge_out`` (6E,), ``platform_features`` (8B,), ``lim``, ``inv_lim`` (ΣJ_k,).
     """
 
     def __init__(self, model: ImpedanceModel) -> None:
@@ -370,10 +394,9 @@ class ImpedanceData:
         self.sensor: np.ndarray | None = None
         self.torque_out: np.ndarray | None = None
         self.set_ramp(1.0)
-        plat = np.asarray(m.layout.platform_v_index, int)
+        plat = np.array(m.layout.platform_v_index, np.int64)  # (3B,) a writeable copy: one kernel signature
         dims = kernels.make_dims(
-            n=n, nv=pm.nv, c0=m.arm_cols.start, yaw_q=zb.q.start + int(plat[2]), plat_v0=plat[0], plat_v1=plat[1],
-            plat_v2=plat[2], z_xi_d=zb.xi_d.start, z_h=zb.H.start, z_twist=zb.twist.start, z_ch=zb.cH.start,
+            n=n, nv=pm.nv, z_xi_d=zb.xi_d.start, z_h=zb.H.start, z_twist=zb.twist.start, z_ch=zb.cH.start,
             z_sh=zb.sH.start, z_drift=zb.drift.start, z_q=zb.q.start, z_v=zb.v.start, z_wrench=zb.wrench.start,
             z_rhs=zb.rhs.start, z_jt_w=zb.jt_w.start, z_v_prev=zb.v_prev.start, o_b=ob.b.start,
             o_qdd0=ob.qdd0.start, o_friction=ob.friction.start, o_edges=ob.edges.start,
@@ -387,12 +410,14 @@ class ImpedanceData:
             pin_v=_joint_array_view(pd.v, lambda x: x.vector, 6, pm.njoints),
             pin_a=_joint_array_view(pd.a, lambda x: x.vector, 6, pm.njoints),
             pin_J=pd.J, pin_tau=pd.tau, qpos=np.zeros(0), qvel=np.zeros(0), q_map=np.zeros(0, np.int64),
-            v_map=np.zeros(0, np.int64), grips=np.stack([m.frame_joint, m.arm_lo, m.arm_hi], axis=1),
-            frame=np.concatenate([m.frame_rot, m.frame_pos[:, None, :]], axis=1), support=m.support, g_ptr=m.g_ptr,
+            v_map=np.zeros(0, np.int64),
+            grips=np.stack([m.frame_joint, m.arm_lo, m.arm_hi, m.arm_c0, zb.q.start + m.yaw_v], axis=1),
+            frame=np.concatenate([m.frame_rot, m.frame_pos[:, None, :]], axis=1), support=m.support, plat_v=plat,
+            g_ptr=m.g_ptr,
             g_col=m.g_col, g_val=self.g_val, wrench_map=m.wrench_map, z=z, out=out, j_rows=self.j_rows,
             jjt=np.zeros((n, 6, 6)), acc=self.accelerations, sens=np.zeros((n, 6)), tau_out=np.zeros(m.nj),
             limits=self.limits, state=self.state, dims=dims, inv_dt=1.0 / m.dt, hist=np.zeros((0, 0)),
-            hist_true=np.zeros(0), qfrc=np.zeros(0), plat_pose=np.zeros(0),
+            hist_true=np.zeros(0), qfrc=np.zeros(0), plat_pose=np.zeros(plat.size),
             plat_features=np.ascontiguousarray(self.platform_features), plat_law=np.zeros(0), plat_cmd=np.zeros(0))
         if not np.shares_memory(self.platform_features, out):
             raise RuntimeError("the platform features are not a view of out: the bound platform law cannot read them")
@@ -444,7 +469,7 @@ class ImpedanceLayer:
     the given array), and after the physics step :meth:`advance`. A loop binds once instead what it calls every
     step: :meth:`bind_step`, and into the step's compiled tail :meth:`bind_history`, :meth:`bind_platform` and
     :meth:`defer_advance` (the loop's per-step record, its platform law, its Euler step of ξ_d). Views the loop may read: ``xi_d``, ``xi``,
-    ``xi_dot`` (N, 3), ``u`` (N, 6), ``edge_out`` (6E,), ``platform_features`` (8,), ``z``, ``out``;
+    ``xi_dot`` (N, 3), ``u`` (N, 6), ``edge_out`` (6E,), ``platform_features`` (8B,), ``z``, ``out``;
     :attr:`f_star` (N, 3), :attr:`q_arm`, :attr:`tracking_error` and :attr:`goal_error` are computed on demand.
     """
 
@@ -507,7 +532,7 @@ class ImpedanceLayer:
     @property
     def q_arm(self) -> np.ndarray:
         """The arm joints (ΣJ_k,) [rad]."""
-        return self.q[self.impedance_model.arm_cols]
+        return self.q[self.impedance_model.arm_v]
 
     def set_ramp(self, scale: float) -> None:
         """Scale u by ``scale`` ∈ [0, 1] from now on (a smooth start; 1 = off)."""
@@ -623,14 +648,16 @@ class ImpedanceLayer:
         """Steps written into the bound history so far (every chunk)."""
         return int(self.impedance_data.state[kernels.STATE_HIST_WRITTEN])
 
-    def bind_platform(self, pose: np.ndarray, law: np.ndarray, command: np.ndarray) -> None:
-        """From now on every step ends with the platform law (:func:`sim.platform.follow`) from the live ``pose``
-        (x, y, yaw), :attr:`platform_features` and ``law`` (a :class:`~sim.platform.PlatformFollower`'s) into
-        ``command`` (3,): the loop's platform stage, in the step's compiled tail."""
-        for name, a, size in (("pose", pose, 3), ("command", command, 3), ("law", law, None)):
+    def bind_platform(self, law: np.ndarray, command: np.ndarray) -> None:
+        """From now on every step ends with the platform law (:func:`sim.platform.follow`) from the bases' poses in
+        :attr:`q` (x, y, yaw per base at ``layout.platform_v_index``: MuJoCo's pose, or the believed one where a
+        piece replaced it), :attr:`platform_features` and ``law`` (a :class:`~sim.platform.PlatformFollower`'s)
+        into ``command`` (3B,): the loop's platform stage, in the step's compiled tail."""
+        b = self.layout.n_bases
+        for name, a, size in (("command", command, 3 * b), ("law", law, None)):
             if problem := find_vector_problem(a, size):
                 raise ShapeError(f"bind_platform: {name} {problem}")
-        kernels.bind_platform(self.impedance_data.arrays, pose, law, command)
+        kernels.bind_platform(self.impedance_data.arrays, law, command)
 
     def complete_advance(self) -> None:
         """:meth:`advance` if a deferred one is pending (a loop that ends after a physics step)."""

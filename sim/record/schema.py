@@ -9,7 +9,8 @@ made from this list, so a sampled field without one is refused by name —, or, 
 fills, the piece's declaration: ``record_sources`` of :class:`sim.pieces.Piece`).
 
 Dimensions: T rows, N robots, E formation edges, Q = MuJoCo's nq, J arm joints per robot (the most of any arm in
-a team of different joint counts: a shorter arm's row ends in NaN); "3"/"6" literal sizes.
+a team of different joint counts: a shorter arm's row ends in NaN), 3B the x, y, yaw of each of the team's B bases
+(flat, base-major: base b at 3b..3b+2; one shared base: 3); "3"/"6" literal sizes.
 Units: SI — time [s], positions [m], velocities [m/s], forces [N], torques [N·m], angles [rad].
 """
 
@@ -32,8 +33,9 @@ class RecordInputs:
     """What derived fields are computed from: the sampled rows (name → (T, ...) array), the row steps ``ks``, the
     step ``dt`` [s], the per-step series at every step taken (``f_axial`` (S, E) [N] and ``distance`` (S, E) [m] of
     the sensors, ``bar_spring`` (S,) the bar's axial spring force [N] or None without a bar), the ``edges`` (E, 2),
-    the MuJoCo qpos index of the platform's (x, y, yaw), the mass each arm carries beyond its sensor that is not
-    the object (tool, grip) (N,) [kg] and the scene's gravity (3,) [m/s²]."""
+    the MuJoCo qpos index of the bases' (x, y, yaw) (3B,), the mass each arm carries beyond its sensor that is not
+    the object (tool, grip) (N,) [kg], the scene's gravity (3,) [m/s²] and the base each arm stands on (N,) (None:
+    every arm on base 0)."""
 
     rows: Mapping[str, np.ndarray]
     ks: np.ndarray
@@ -45,6 +47,7 @@ class RecordInputs:
     platform_qpos: np.ndarray
     carried_mass: np.ndarray
     gravity: np.ndarray
+    arm_base: np.ndarray | None = None
 
 
 def _axial_true(x: RecordInputs) -> np.ndarray:
@@ -61,18 +64,25 @@ def _object_force(x: RecordInputs) -> np.ndarray:
 
 
 def _true_positions(x: RecordInputs) -> np.ndarray:
-    """ξ_true = T T̂⁻¹ ξ: the controller computed ξ with the believed planar base pose T̂ = (p̂, θ̂) (the
-    kinematics from the base on are the true joints'), so ξ_true = p + R(θ − θ̂)(ξ − p̂) in x, y (z unchanged);
-    rows whose believed pose is the true one are ξ itself, exactly."""
+    """ξ_true = T T̂⁻¹ ξ per arm: the controller computed ξ_i with the believed planar pose T̂ = (p̂, θ̂) of arm i's
+    base (the kinematics from the base on are the true joints'), so ξ_true = p + R(θ − θ̂)(ξ − p̂) in x, y (z
+    unchanged) with the true pose (p, θ) of the same base; rows whose believed poses are the true ones are ξ itself,
+    exactly."""
     xi, true, believed = x.rows["xi"], x.rows["q"][:, x.platform_qpos], x.rows["platform_believed"]
     out = xi.copy()
-    rows = np.flatnonzero(np.any(true != believed, axis=1))
-    if rows.size:
-        d = (true[rows, 2] - believed[rows, 2])[:, None]
+    bases = np.zeros(xi.shape[1], int) if x.arm_base is None else np.asarray(x.arm_base, int)
+    for b in range(true.shape[1] // 3):
+        t, e = true[:, 3 * b : 3 * b + 3], believed[:, 3 * b : 3 * b + 3]
+        rows = np.flatnonzero(np.any(t != e, axis=1))
+        arms = np.flatnonzero(bases == b)
+        if not rows.size or not arms.size:
+            continue
+        d = (t[rows, 2] - e[rows, 2])[:, None]
         c, s = np.cos(d), np.sin(d)
-        rx, ry = xi[rows, :, 0] - believed[rows, 0, None], xi[rows, :, 1] - believed[rows, 1, None]
-        out[rows, :, 0] = true[rows, 0, None] + c * rx - s * ry
-        out[rows, :, 1] = true[rows, 1, None] + s * rx + c * ry
+        cell = np.ix_(rows, arms)
+        rx, ry = xi[..., 0][cell] - e[rows, 0, None], xi[..., 1][cell] - e[rows, 1, None]
+        out[..., 0][cell] = t[rows, 0, None] + c * rx - s * ry
+        out[..., 1][cell] = t[rows, 1, None] + s * rx + c * ry
     return out
 
 
@@ -117,7 +127,7 @@ RECORD_FIELDS: tuple[RecordField, ...] = (
     RecordField("q", ("T", "Q"), "MuJoCo qpos"),
     RecordField("tau", ("T", "N", "J"), "arm joint torques after clipping [N·m] (an arm with fewer than J joints: "
                 "NaN after its last)"),
-    RecordField("platform", ("T", "3"), "platform pose (x [m], y [m], yaw [rad])",
+    RecordField("platform", ("T", "3B"), "the bases' poses (x [m], y [m], yaw [rad] per base)",
                 lambda x: x.rows["q"][:, x.platform_qpos].copy()),
     RecordField("f_wrist", ("T", "N", "3"), "the force each wrist sensor measures (on the tool and all beyond it), "
                 "world frame [N], as the controller read it", optional=True),
@@ -133,10 +143,10 @@ RECORD_FIELDS: tuple[RecordField, ...] = (
                 "applied)", optional=True),
     RecordField("disturbance", ("T", "6"), "the push applied on the object in this row's step: force [N], torque "
                 "about its com [N·m] (world)", optional=True),
-    RecordField("platform_command", ("T", "3"), "the velocity sent to the platform's servo (after its limits) "
+    RecordField("platform_command", ("T", "3B"), "the velocity sent to each base's servo (after its limits) "
                 "[m/s, rad/s]", optional=True),
-    RecordField("platform_velocity", ("T", "3"), "the platform's realised velocity [m/s, rad/s]", optional=True),
-    RecordField("platform_believed", ("T", "3"), "the platform pose the controller read (x [m], y [m], yaw [rad]): "
+    RecordField("platform_velocity", ("T", "3B"), "each base's realised velocity [m/s, rad/s]", optional=True),
+    RecordField("platform_believed", ("T", "3B"), "the bases' poses the controller read (x [m], y [m], yaw [rad]): "
                 "``platform`` itself unless an odometry error acts (imperfections.odometry)", optional=True),
     RecordField("xi_true", ("T", "N", "3"), "the grip points' true positions [m] (world): ``xi`` is where the "
                 "controller believes them, from the believed platform pose; the same unless an odometry error acts",
@@ -184,13 +194,17 @@ RecordSources = dataclasses.make_dataclass(
 
 
 def field_shape(f: RecordField, sizes: Mapping[str, int]) -> tuple[int, ...]:
-    """The shape of field ``f`` for the dimension sizes ``sizes`` (T, N, E, Q, J)."""
+    """The shape of field ``f`` for the dimension sizes ``sizes`` (T, N, E, Q, J, 3B; 3B defaults to 3: one base)."""
+    if "3B" not in sizes:
+        sizes = {**sizes, "3B": 3}
     return tuple(int(d) if d.isdigit() else int(sizes[d]) for d in f.dims)
 
 
 def _check_record(self) -> None:
     sizes = {"T": self.t.shape[0], "N": self.xi.shape[1], "E": self.edges.shape[0], "Q": self.q.shape[1],
-             "J": self.tau.shape[2]}
+             "J": self.tau.shape[2], "3B": self.platform.shape[1]}
+    if self.platform.shape[1] % 3 or not self.platform.shape[1]:
+        raise ShapeError(f"RunRecord.platform must have shape (T, 3B), 3 per base; received {self.platform.shape}")
     for f in RECORD_FIELDS:
         if getattr(self, f.name) is None:  # absent (an older record): NaN of the field's shape
             object.__setattr__(self, f.name, np.full(field_shape(f, sizes), np.nan))
@@ -220,11 +234,13 @@ RunRecord = dataclasses.make_dataclass(
 
 def assemble_record(rows: Mapping[str, np.ndarray], hist: np.ndarray, spring: np.ndarray, *, dt: float,
                     edges: np.ndarray, bar: bool, platform_qpos: np.ndarray, carried_mass: np.ndarray,
-                    gravity: np.ndarray) -> tuple[RunRecord, np.ndarray, np.ndarray, np.ndarray]:
+                    gravity: np.ndarray, arm_base: np.ndarray | None = None,
+                    ) -> tuple[RunRecord, np.ndarray, np.ndarray, np.ndarray]:
     """A run's :class:`RunRecord` from what the loop kept: the sampled ``rows`` (field → (T, ...), ``k`` the steps),
     the per-step ``hist`` (S, 6 E: each edge's force difference f*_j − f*_i [N] and vector ξ_j − ξ_i [m]) and the
     bar's axial spring ``spring`` (S,) [N] as −qfrc_passive (used when ``bar``), the scene's ``gravity`` (3,)
-    [m/s²]. Returns (record, the axial force
+    [m/s²], the bases' qpos indices ``platform_qpos`` (3B,) and each arm's base ``arm_base`` (N,) (None: one base).
+    Returns (record, the axial force
     along each edge at every step (S, E) [N], each edge's length at every step (S, E) [m], the true axial force at
     every step (S,) [N]); the rest length is each edge's length at the first step."""
     edges = np.asarray(edges)
@@ -234,7 +250,8 @@ def assemble_record(rows: Mapping[str, np.ndarray], hist: np.ndarray, spring: np
     f_true = -spring
     inputs = RecordInputs(rows=rows, ks=rows["k"], dt=dt, f_axial=f_axial, distance=dist,
                           bar_spring=f_true if bar else None, edges=edges, platform_qpos=np.asarray(platform_qpos),
-                          carried_mass=np.asarray(carried_mass), gravity=np.asarray(gravity, float))
+                          carried_mass=np.asarray(carried_mass), gravity=np.asarray(gravity, float),
+                          arm_base=None if arm_base is None else np.asarray(arm_base, int))
     values = {f.name: rows[f.name] if f.sampled else f.derive(inputs) for f in RECORD_FIELDS}
     return RunRecord(**values, edges=edges, rest_length=dist[0].copy()), f_axial, dist, f_true
 
