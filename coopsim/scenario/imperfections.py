@@ -36,6 +36,7 @@ import numpy as np
 
 from coopsim.checks import check_number, read_table
 from coopsim.errors import ConfigError
+from coopsim.scenario.localisation import Localisation, Odometry
 
 
 def _number(value: Any, name: str, minimum: float = 0.0, strict: bool = False) -> float:
@@ -309,52 +310,14 @@ class GraspSlip:
         return math.inf if self.friction_coefficient is None else self.friction_coefficient * self.grip_force
 
 
-@dataclass(frozen=True)
-class Odometry:
-    """The base pose the controller believes (odometry) against the true one: the arms' world-frame impedance, the
-    team feedback and the platform law all read it. From the true increments of each step (Δb the translation in
-    the base frame, |Δb| its length, Δθ the rotation) the belief integrates
-
-        Δb̂ = (1 + ``drift_per_metre``) Δb + n_b,         n_b ~ N(0, ``random_walk_per_metre``² |Δb| I₂)
-        Δθ̂ = (1 + ``drift_per_radian``) Δθ + ``yaw_drift_per_metre`` |Δb| + n_θ,   n_θ ~ N(0, ``random_walk_per_radian``² |Δθ|)
-        p̂ ← p̂ + R(θ̂) Δb̂,   θ̂ ← θ̂ + Δθ̂
-
-    (systematic drift [m/m], [rad/rad], [rad/m]; random walks σ [m/√m], [rad/√rad]), started at the true pose; the
-    controller reads p̂ + n_p, θ̂ + n_yaw with white noise σ ``noise_position`` [m] per axis and ``noise_yaw``
-    [rad] per reading, and the velocity the belief's increments imply (scale and yaw drift, no noise). The world-frame
-    velocity the platform law commands reaches the base turned by θ − θ̂ (it is sent in the believed base frame).
-    Draws from the run's generator, only for the non-zero σ."""
-
-    drift_per_metre: float = 0.0
-    drift_per_radian: float = 0.0
-    yaw_drift_per_metre: float = 0.0
-    random_walk_per_metre: float = 0.0
-    random_walk_per_radian: float = 0.0
-    noise_position: float = 0.0
-    noise_yaw: float = 0.0
-
-    def __post_init__(self) -> None:
-        set_ = object.__setattr__
-        for name in ("drift_per_metre", "drift_per_radian"):
-            set_(self, name, _number(getattr(self, name), f"odometry.{name}", minimum=-1.0, strict=True))
-        set_(self, "yaw_drift_per_metre", check_number(self.yaw_drift_per_metre,
-                                                       "imperfections.odometry.yaw_drift_per_metre [rad/m]"))
-        for name in ("random_walk_per_metre", "random_walk_per_radian", "noise_position", "noise_yaw"):
-            set_(self, name, _number(getattr(self, name), f"odometry.{name}"))
-
-    @property
-    def active(self) -> bool:
-        return any(getattr(self, f.name) for f in dataclasses.fields(self))
-
-
 #: an imperfection's table name → its description, in the order they are listed as active (the registry: adding
 #: one is its dataclass above and its line here; its engine piece is its sim.pieces.PIECES entry). The
 #: ``pushes`` list of :class:`Push` is the one table that is not a single description (it is listed as active with
-#: ``random_pushes``).
+#: ``random_pushes``); ``localisation`` is one :class:`Localisation` (every base) or a tuple of them (one per base).
 TABLES: Mapping[str, type] = MappingProxyType({
     "sensor": SensorModel, "actuation": TorqueDelay, "friction": Friction, "platform": PlatformModel,
     "model": ModelError, "random_pushes": RandomPushes, "load_friction": LoadFriction, "safety": SafetyMonitor,
-    "grasp": GraspSlip, "odometry": Odometry,
+    "grasp": GraspSlip, "odometry": Odometry, "localisation": Localisation,
 })
 
 
@@ -362,10 +325,22 @@ def _post_init(self) -> None:
     pushes = tuple(p if isinstance(p, Push) else read_table(p, Push, f"imperfections.pushes[{i}]")
                    for i, p in enumerate(self.pushes))
     object.__setattr__(self, "pushes", pushes)
+    if isinstance(self.localisation, list | tuple):
+        object.__setattr__(self, "localisation", _read_localisations(self.localisation, "imperfections.localisation"))
     for name, cls in TABLES.items():
-        if not isinstance(getattr(self, name), cls):
-            raise ConfigError(f"imperfections.{name}: expected a {cls.__name__}; received "
-                              f"{type(getattr(self, name)).__name__}")
+        value = getattr(self, name)
+        if not (isinstance(value, cls) or name == "localisation" and isinstance(value, tuple)):
+            raise ConfigError(f"imperfections.{name}: expected a {cls.__name__}"
+                              f"{' or a list of them (one per base)' if name == 'localisation' else ''}; received "
+                              f"{type(value).__name__}")
+    if self.odometry.active and _is_active(self.localisation):
+        raise ConfigError("imperfections.odometry and imperfections.localisation are both set; expected one of them "
+                          "(the odometry table is localisation's odometry-only case: move its fields into "
+                          "[imperfections.localisation])")
+
+
+def _is_active(value: Any) -> bool:
+    return any(v.active for v in value) if isinstance(value, tuple) else value.active
 
 
 def _active(self) -> tuple[str, ...]:
@@ -375,7 +350,7 @@ def _active(self) -> tuple[str, ...]:
         if name == "random_pushes":
             if self.pushes or self.random_pushes.count:
                 out.append("pushes")
-        elif getattr(self, name).active:
+        elif _is_active(getattr(self, name)):
             out.append(name)
     return tuple(out)
 
@@ -398,12 +373,34 @@ def build_imperfections(values: Mapping[str, Any], base: Imperfections | None = 
     base = base or Imperfections()
     convert: dict[str, Any] = {name: _read_over(getattr(base, name)) for name in TABLES}
     convert["pushes"] = _read_pushes
+    convert["localisation"] = _read_localisation_over(base.localisation)
     return read_table(values, Imperfections, "imperfections", base=base, convert=convert)
 
 
 def _read_over(current: Any):
     """A reader of one imperfection table over its ``current`` description."""
     return lambda table, where: read_table(table, type(current), where, base=current)
+
+
+def _read_localisation_over(current: Localisation | tuple[Localisation, ...]):
+    """A reader of ``imperfections.localisation`` over its ``current`` description: one table (``[imperfections.
+    localisation]``: every base; over a list, its fields replace those of every base's) or a list of tables
+    (``[[imperfections.localisation]]``: one per base, each over the defaults)."""
+    def read(values: Any, where: str) -> Localisation | tuple[Localisation, ...]:
+        if isinstance(values, list | tuple):
+            return _read_localisations(values, where)
+        if isinstance(current, tuple):
+            return tuple(read_table(values, Localisation, where, base=c) for c in current)
+        return read_table(values, Localisation, where, base=current)
+    return read
+
+
+def _read_localisations(values: list | tuple, where: str) -> tuple[Localisation, ...]:
+    if not values:
+        raise ConfigError(f"{where}: expected one table per base ([[imperfections.localisation]]) or one table for "
+                          f"every base ([imperfections.localisation]); received an empty list")
+    return tuple(v if isinstance(v, Localisation) else read_table(v, Localisation, f"{where}[{i}]")
+                 for i, v in enumerate(values))
 
 
 def _read_pushes(values: Any, where: str) -> tuple[Push, ...]:

@@ -4,7 +4,7 @@ descriptions (frozen, validated, off by default) are :mod:`coopsim.scenario.impe
 
 This package owns the piece interface (:mod:`sim.pieces.base`), one module per imperfection — ``sensor``,
 ``torque_delay``, ``platform_servo``, ``pushes``, ``friction`` (constant and load-dependent), ``model_error``,
-``safety``, ``grasp``, ``odometry`` — and what the loop reads of the registry: :func:`build_pieces`, the pieces'
+``safety``, ``grasp``, ``localisation`` (each base's, and the shared platform's odometry) — and what the loop reads of the registry: :func:`build_pieces`, the pieces'
 stop reasons (:class:`StopReasons`) and record sources (:func:`collect_record_sources`).
 
 Adding an imperfection: its description in :mod:`coopsim.scenario.imperfections` (one dataclass and its ``TABLES``
@@ -24,8 +24,8 @@ from coopsim.scenario.imperfections import Imperfections
 from sim.pieces.base import HOOKS, ControlKnowledge, Piece, PieceDeclarationError, RunContext
 from sim.pieces.friction import FrictionPiece, LoadFrictionPiece
 from sim.pieces.grasp import GraspSlipPiece
+from sim.pieces.localisation import LocalisationPiece
 from sim.pieces.model_error import ModelErrorPiece
-from sim.pieces.odometry import OdometryPiece
 from sim.pieces.platform_servo import PlatformServoPiece
 from sim.pieces.pushes import PushPiece
 from sim.pieces.safety import SafetyPiece
@@ -37,7 +37,7 @@ from sim.pieces.torque_delay import TorqueDelayPiece
 PIECES: Mapping[str, type[Piece]] = MappingProxyType({
     "model": ModelErrorPiece,
     "sensor": SensorPiece,
-    "odometry": OdometryPiece,
+    "localisation": LocalisationPiece,  # each base's, and the shared platform's odometry (its one-base case)
     "actuation": TorqueDelayPiece,
     "friction": FrictionPiece,
     "load_friction": LoadFrictionPiece,  # after friction: its base is friction's grip_coulomb
@@ -112,6 +112,6 @@ def collect_record_sources(pieces: Sequence[Piece]) -> dict[str, np.ndarray | Ca
 
 
 __all__ = ["HOOKS", "PIECES", "ControlKnowledge", "FrictionPiece", "GraspSlipPiece", "LoadFrictionPiece",
-           "ModelErrorPiece", "OdometryPiece", "Piece", "PieceDeclarationError", "PlatformServoPiece", "PushPiece",
+           "LocalisationPiece", "ModelErrorPiece", "Piece", "PieceDeclarationError", "PlatformServoPiece", "PushPiece",
            "RunContext", "SafetyPiece", "SensorPiece", "StopReasons", "TorqueDelayPiece", "build_pieces",
            "collect_record_sources", "describe_stop_reasons"]

@@ -1,0 +1,268 @@
+"""Each robot's own localisation (:class:`~coopsim.scenario.localisation.Localisation`, one per base; the shared
+platform's :class:`~coopsim.scenario.localisation.Odometry` is its one-base case): at the sense stage each base's
+pose (x, y, yaw) and velocity in the layer's Pinocchio q, v are replaced by what its robot believes, so that the
+grip points the controller and the impedance layer read are computed through the belief while MuJoCo's physics runs
+on the truth; at the platform stage each base's world-frame command is turned by θ_b − θ̂_b (sent in the believed
+base frame).
+
+Per base and step, from the true pose T = (p, θ) and the last one: the odometry estimate T̃ = (p̃, θ̃) integrates
+the step's base-frame translation Δb [m] scaled by (1 + drift per metre) plus a random walk ~ N(0, σ_m² |Δb|) and
+its turn Δθ [rad] scaled by (1 + drift per radian) plus yaw drift per metre × |Δb| plus a random walk ~ N(0, σ_r²
+|Δθ|), along θ̃; a fix (every P steps, arriving L steps late) replaces T̃ by the true pose of L steps ago plus its
+noise; the robot reads T̃ Δ (the calibration offset Δ in the base frame) plus white noise, and the velocity of that
+frame the odometry implies. The equations: :class:`~coopsim.scenario.localisation.Localisation`.
+
+The step is one compiled kernel over the bases (:func:`localise`, numba, cached on disk) on named arrays: each
+base's parameters (``PAR_*`` columns) and state (``ST_*`` columns), the ring of its last true poses for the fix's
+latency, and the run's generator through :mod:`sim.pieces.compiled_rng` (the draws are the generator's own, in the
+order of the plain-Python odometry it replaced: for one base without offset or fix, the same operations, the same
+bits; its plain-float twin is in tests/test_localisation.py).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numba
+import numpy as np
+
+from coopsim.errors import ConfigError
+from coopsim.scenario.imperfections import Imperfections
+from coopsim.scenario.localisation import Localisation, Odometry, list_base_localisations
+from sim.entry import entry_point
+from sim.pieces.base import Piece, RunContext
+from sim.pieces.compiled_rng import bit_generator, read_generator_addresses, standard_normal
+from sim.platform import find_vector_problem
+
+PAR_SCALE, PAR_YAW_SCALE, PAR_YAW_DRIFT, PAR_WALK_M, PAR_WALK_R, PAR_NOISE_P, PAR_NOISE_YAW, PAR_OFFSET_X, \
+    PAR_OFFSET_Y, PAR_OFFSET_YAW, PAR_HAS_OFFSET, PAR_FIX_PERIOD, PAR_FIX_LATENCY, PAR_FIX_NOISE_P, \
+    PAR_FIX_NOISE_YAW = range(15)
+PAR_SIZE = 15
+ST_STARTED, ST_STEP, ST_TRUE_X, ST_TRUE_Y, ST_TRUE_YAW, ST_EST_X, ST_EST_Y, ST_EST_YAW, ST_YAW_ERROR = range(9)
+ST_SIZE = 9
+
+
+@numba.njit(cache=True, inline="always")
+def _mul(x, y):
+    """x y as an unevaluated sum hi + lo (Dekker's product with Veltkamp's split)."""
+    t = x * 134217729.0
+    xh = t - (t - x)
+    xl = x - xh
+    t = y * 134217729.0
+    yh = t - (t - y)
+    yl = y - yh
+    p = xh * yh
+    q = xh * yl + xl * yh
+    z = p + q
+    return z, p - z + q + xl * yl
+
+
+@numba.njit(cache=True)
+def python_hypot(x, y):
+    """CPython 3.11's ``math.hypot(x, y)``, the same bits (numba's hypot is libm's, which differs in the last bit
+    for ~0.5 % of arguments): scaled by a power of two, the squares summed losslessly, one differential correction.
+    Subnormal maxima (< 2⁻¹⁰²²) take CPython's fallback."""
+    x, y = abs(x), abs(y)
+    mx = max(x, y)
+    if math.isinf(mx):
+        return mx
+    if math.isnan(x) or math.isnan(y):
+        return math.nan
+    if mx == 0.0:
+        return mx
+    _, e = math.frexp(mx)
+    if e < -1023:
+        csum, frac = 1.0, 0.0
+        for a in (x, y):
+            a /= mx
+            a = a * a
+            old = csum
+            csum += a
+            frac += (old - csum) + a
+        return mx * math.sqrt(csum - 1.0 + frac)
+    scale = math.ldexp(1.0, -e)
+    csum, frac1, frac2 = 1.0, 0.0, 0.0
+    for a in (x, y):
+        hi, lo = _mul(a * scale, a * scale)
+        s = csum + hi
+        frac2 += (csum - s) + hi
+        csum = s
+        frac1 += lo
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
+    hi, lo = _mul(-h, h)
+    s = csum + hi
+    frac2 += (csum - s) + hi
+    csum = s
+    frac1 += lo
+    return (h + (csum - 1.0 + (frac1 + frac2)) / (2.0 * h)) / scale
+
+
+@numba.njit(cache=True)
+def localise(q, v, idx, par, st, history, reading, rng):
+    """One step of every base's localisation (module docstring): the true poses and velocities at ``idx`` (3B,) of
+    ``q``, ``v`` → the believed ones, in place, and into ``reading`` (3B,); ``par`` (B, PAR_SIZE), ``st`` (B,
+    ST_SIZE) updated, ``history`` (B, H, 3) the ring of the last true poses (H ≥ latency + 1 steps), ``rng`` the
+    generator's addresses (:func:`~sim.pieces.compiled_rng.read_generator_addresses`)."""
+    gen = bit_generator(rng)
+    for b in range(par.shape[0]):
+        p, s = par[b], st[b]
+        i0, i1, i2 = idx[3 * b], idx[3 * b + 1], idx[3 * b + 2]
+        x, y, th = q[i0], q[i1], q[i2]
+        if s[ST_STARTED] == 0.0:  # the odometry starts at the true pose
+            s[ST_EST_X], s[ST_EST_Y], s[ST_EST_YAW] = x, y, th
+            s[ST_TRUE_X], s[ST_TRUE_Y], s[ST_TRUE_YAW] = x, y, th
+            s[ST_STARTED] = 1.0
+        px, py, pth = s[ST_TRUE_X], s[ST_TRUE_Y], s[ST_TRUE_YAW]
+        c, sn = math.cos(pth), math.sin(pth)
+        dx, dy = x - px, y - py
+        bx, by = c * dx + sn * dy, -sn * dx + c * dy  # the step's translation in the base frame
+        dist, dth = python_hypot(bx, by), th - pth
+        scale = p[PAR_SCALE]
+        bx, by = scale * bx, scale * by
+        if p[PAR_WALK_M] != 0.0 and dist > 0.0:
+            sd = p[PAR_WALK_M] * math.sqrt(dist)
+            bx += standard_normal(gen) * sd
+            by += standard_normal(gen) * sd
+        dth_hat = p[PAR_YAW_SCALE] * dth + p[PAR_YAW_DRIFT] * dist
+        if p[PAR_WALK_R] != 0.0 and dth != 0.0:
+            dth_hat += standard_normal(gen) * p[PAR_WALK_R] * math.sqrt(abs(dth))
+        ce, se = math.cos(s[ST_EST_YAW]), math.sin(s[ST_EST_YAW])
+        s[ST_EST_X] += ce * bx - se * by
+        s[ST_EST_Y] += se * bx + ce * by
+        s[ST_EST_YAW] += dth_hat
+        s[ST_TRUE_X], s[ST_TRUE_Y], s[ST_TRUE_YAW] = x, y, th
+        period = int(p[PAR_FIX_PERIOD])
+        if period > 0:  # the fix: the true pose sampled every `period` steps, arriving `latency` steps later
+            latency, k = int(p[PAR_FIX_LATENCY]), int(s[ST_STEP])
+            ring = history[b]
+            now = ring[k % (latency + 1)]
+            now[0], now[1], now[2] = x, y, th
+            if k >= latency and (k - latency) % period == 0:
+                then = ring[(k - latency) % (latency + 1)]
+                fx, fy, fth = then[0], then[1], then[2]
+                if p[PAR_FIX_NOISE_P] != 0.0:
+                    fx += standard_normal(gen) * p[PAR_FIX_NOISE_P]
+                    fy += standard_normal(gen) * p[PAR_FIX_NOISE_P]
+                if p[PAR_FIX_NOISE_YAW] != 0.0:
+                    fth += standard_normal(gen) * p[PAR_FIX_NOISE_YAW]
+                s[ST_EST_X], s[ST_EST_Y], s[ST_EST_YAW] = fx, fy, fth
+            s[ST_STEP] = k + 1
+        ex, ey, eth = s[ST_EST_X], s[ST_EST_Y], s[ST_EST_YAW]
+        ce, se = math.cos(eth), math.sin(eth)
+        ox, oy = p[PAR_OFFSET_X], p[PAR_OFFSET_Y]
+        rx, ry, rth = ex, ey, eth
+        if p[PAR_HAS_OFFSET] != 0.0:  # the believed base frame T̃ Δ
+            rx, ry, rth = ex + (ce * ox - se * oy), ey + (se * ox + ce * oy), eth + p[PAR_OFFSET_YAW]
+        if p[PAR_NOISE_P] != 0.0:
+            rx += standard_normal(gen) * p[PAR_NOISE_P]
+            ry += standard_normal(gen) * p[PAR_NOISE_P]
+        if p[PAR_NOISE_YAW] != 0.0:
+            rth += standard_normal(gen) * p[PAR_NOISE_YAW]
+        # the velocity the belief implies: the base-frame velocity scaled, turned by the estimated heading
+        vx, vy, vth = v[i0], v[i1], v[i2]
+        c, sn = math.cos(th), math.sin(th)
+        ux, uy = scale * (c * vx + sn * vy), scale * (-sn * vx + c * vy)
+        w = p[PAR_YAW_SCALE] * vth + p[PAR_YAW_DRIFT] * python_hypot(vx, vy)
+        if p[PAR_HAS_OFFSET] != 0.0:  # the offset frame's point moves with the turn: u + ω̂ e_z × (dx, dy)
+            ux, uy = ux - w * oy, uy + w * ox
+        q[i0], q[i1], q[i2] = rx, ry, rth
+        v[i0], v[i1], v[i2] = ce * ux - se * uy, se * ux + ce * uy, w
+        reading[3 * b], reading[3 * b + 1], reading[3 * b + 2] = rx, ry, rth
+        s[ST_YAW_ERROR] = th - rth
+
+
+@numba.njit(cache=True)
+def turn_command(computed, applied, st):
+    """Each base's world-frame velocity command ``computed`` (3B,) [m/s, m/s, rad/s] turned by its θ − θ̂
+    (``st``'s ``ST_YAW_ERROR``) into ``applied`` (3B,): the command sent in the believed base frame."""
+    for b in range(st.shape[0]):
+        c, s = math.cos(st[b, ST_YAW_ERROR]), math.sin(st[b, ST_YAW_ERROR])
+        cx, cy, cth = computed[3 * b], computed[3 * b + 1], computed[3 * b + 2]
+        applied[3 * b], applied[3 * b + 1], applied[3 * b + 2] = c * cx - s * cy, s * cx + c * cy, cth
+
+
+def fill_parameters(spec: Localisation, dt: float | None) -> np.ndarray:
+    """(PAR_SIZE,): the kernel's parameters of one base from its description; ``dt`` [s] the physics step (needed
+    for a fix: its period and latency in steps, :meth:`~coopsim.scenario.localisation.Localisation.count_fix_steps`)."""
+    par = np.zeros(PAR_SIZE)
+    par[[PAR_SCALE, PAR_YAW_SCALE, PAR_YAW_DRIFT, PAR_WALK_M, PAR_WALK_R, PAR_NOISE_P, PAR_NOISE_YAW]] = (
+        1.0 + spec.drift_per_metre, 1.0 + spec.drift_per_radian, spec.yaw_drift_per_metre,
+        spec.random_walk_per_metre, spec.random_walk_per_radian, spec.noise_position, spec.noise_yaw)
+    par[[PAR_OFFSET_X, PAR_OFFSET_Y, PAR_OFFSET_YAW]] = spec.calibration_offset
+    par[PAR_HAS_OFFSET] = float(any(spec.calibration_offset))
+    if spec.fix_rate:
+        if dt is None:
+            raise ConfigError("LocalisationPiece: a fix (imperfections.localisation.fix_rate > 0) needs the physics "
+                              "step dt [s]; received dt None")
+        par[[PAR_FIX_PERIOD, PAR_FIX_LATENCY]] = spec.count_fix_steps(dt)
+        par[[PAR_FIX_NOISE_P, PAR_FIX_NOISE_YAW]] = spec.fix_noise_position, spec.fix_noise_yaw
+    return par
+
+
+class LocalisationPiece(Piece):
+    """The believed base poses in the layer's q, v (indices ``idx`` (3B,) of each base's x, y, yaw, base after base:
+    the same in q and v, 1-dof joints). ``spec``: one description for every base (an :class:`Odometry` or a
+    :class:`Localisation`) or one :class:`Localisation` per base; ``dt`` [s] the physics step (for a fix).
+    :attr:`reading` (3B,) is what the robots read this step; :attr:`state` (B, ST_SIZE) the kernel's state."""
+
+    hooks = frozenset({"sense_state", "command"})
+
+    def __init__(self, spec: Odometry | Localisation | Sequence[Localisation], idx: np.ndarray,
+                 rng: np.random.Generator, dt: float | None = None) -> None:
+        self.idx = np.array(idx, dtype=np.int64).ravel()
+        n_bases, rest = divmod(self.idx.size, 3)
+        if rest or not n_bases:
+            raise ConfigError(f"LocalisationPiece: idx must hold x, y, yaw of each base (3B entries); received "
+                              f"{self.idx.size}")
+        specs = (spec.to_localisation() if isinstance(spec, Odometry) else spec,) * n_bases \
+            if isinstance(spec, Odometry | Localisation) else tuple(spec)
+        if len(specs) != n_bases or not all(isinstance(s, Localisation) for s in specs):
+            raise ConfigError(f"LocalisationPiece: expected one Localisation per base ({n_bases}); received "
+                              f"{[type(s).__name__ for s in specs]}")
+        self.specs, self.rng = specs, rng  # the piece holds the generator its kernel draws from
+        self.parameters = np.array([fill_parameters(s, dt) for s in specs])
+        self.state = np.zeros((n_bases, ST_SIZE))
+        self.history = np.zeros((n_bases, int(self.parameters[:, PAR_FIX_LATENCY].max()) + 1, 3))
+        self.reading = np.zeros(3 * n_bases)
+        self._addresses = read_generator_addresses(rng)
+        # the hooks' arrays last seen and the kernels' entry points for their types
+        self._state_arrays: tuple | None = None
+        self._command_arrays: tuple | None = None
+        self._state_call = self._command_call = None
+
+    @classmethod
+    def build(cls, imp: Imperfections, ctx: RunContext) -> LocalisationPiece | None:
+        idx = ctx.plant.layout.platform_v_index
+        specs = list_base_localisations(imp, len(idx) // 3)
+        return None if specs is None else cls(specs, idx, ctx.rng, ctx.dt)
+
+    @property
+    def yaw_error(self) -> np.ndarray:
+        """(B,) θ − θ̂ [rad] of each base's reading this step."""
+        return self.state[:, ST_YAW_ERROR]
+
+    def sense_state(self, q: np.ndarray, v: np.ndarray) -> None:
+        if self._state_arrays is None or self._state_arrays[0] is not q or self._state_arrays[1] is not v:
+            self._state_call = _bind(localise, "sense_state", {"q": q, "v": v}, (
+                self.idx, self.parameters, self.state, self.history, self.reading, self._addresses))
+            self._state_arrays = (q, v)
+        self._state_call(q, v, self.idx, self.parameters, self.state, self.history, self.reading, self._addresses)
+
+    def command(self, computed: np.ndarray, applied: np.ndarray) -> None:
+        if self._command_arrays is None or self._command_arrays[0] is not computed or \
+                self._command_arrays[1] is not applied:
+            self._command_call = _bind(turn_command, "command", {"computed": computed, "applied": applied},
+                                       (self.state,), self.idx.size)
+            self._command_arrays = (computed, applied)
+        self._command_call(computed, applied, self.state)
+
+
+def _bind(kernel, hook: str, arrays: dict[str, np.ndarray], own: tuple, size: int | None = None):
+    """``kernel``'s compiled entry point (past numba's per-call type dispatch) for the hook's live ``arrays`` (each a
+    contiguous float64 vector, of ``size`` entries if given; TypeError naming it otherwise) followed by the piece's
+    ``own`` arrays: checked once per pair of arrays the loop passes, not at every step."""
+    for name, a in arrays.items():
+        if problem := find_vector_problem(a, size):
+            raise TypeError(f"LocalisationPiece.{hook}: {name} {problem}")
+    return entry_point(kernel, *arrays.values(), *own)
