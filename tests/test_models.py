@@ -19,7 +19,8 @@ from models.layout import SCENE_BAR, SCENE_FREE, ObjectSpec, SceneLayout, make_t
 
 FILES = ("lwr.xml", "panda.xml", "ur5.xml", "xarm7.xml", "scene_paper_bar.xml", "scene_paper_free.xml",
          "scene_panda_bar.xml", "scene_three_arm_plate.xml", "scene_four_arm_plate.xml", "scene_ur5_bar.xml",
-         "scene_mixed_bar.xml", "scene_four_arm_box.xml", "scene_ur5_panda_bar.xml")
+         "scene_mixed_bar.xml", "scene_four_arm_box.xml", "scene_ur5_panda_bar.xml", "scene_two_base_bar.xml",
+         "scene_four_base_box.xml", "scene_six_base_ring.xml")
 NAMED = {
     "body": mujoco.mjtObj.mjOBJ_BODY,
     "joint": mujoco.mjtObj.mjOBJ_JOINT,
@@ -233,11 +234,15 @@ SMALL_MOVES = (
     + [(0.0, 0.0, yaw) for yaw in (-22.5, 22.5)]
 )
 NEW_BUILT_IN_MARGINS = {"ur5_bar": (60.0, 0.12), "mixed_bar": (10.0, 0.1), "four_arm_box": (40.0, 0.12),
-                        "ur5_panda_bar": (20.0, 0.12)}
+                        "ur5_panda_bar": (20.0, 0.12), "two_base_bar": (10.0, 0.15), "four_base_box": (40.0, 0.12),
+                        "six_base_ring": (10.0, 0.15)}
 """Smallest joint margin [deg] and smallest ee-Jacobian singular value the sweep below must keep (measured: ur5_bar
 72.0° / 0.150, mixed_bar 11.7° / 0.123 (the LWR's margin; the xArm7 keeps 51°), four_arm_box 47.7° / 0.165; a run
 keeps the formation within millimetres of its home relative to the platform); ur5_panda_bar 26.0° / 0.150 (the
-Panda's margin; the UR5 keeps 72°)."""
+Panda's margin; the UR5 keeps 72°); the teams of several bases, bases at home: two_base_bar 11.7° / 0.178 (the paper's
+arms where they stand on its platform), four_base_box 47.7° / 0.165 (four_arm_box's arms where they stand),
+six_base_ring 11.7° / 0.178 (the paper's arm-to-grip geometry; turning the 1.5 m plate by 22.5° moves each grip
+point 0.29 m)."""
 
 
 @pytest.mark.parametrize("name", list(NEW_BUILT_IN_MARGINS))

@@ -131,7 +131,8 @@ def _ragged_layout():
 
 
 @pytest.mark.parametrize("name", ["paper_bar", "paper_free", "panda_bar", "three_arm_plate", "four_arm_plate",
-                                  "ur5_bar", "mixed_bar", "four_arm_box", "ur5_panda_bar", "panda_ur5"])
+                                  "ur5_bar", "mixed_bar", "four_arm_box", "ur5_panda_bar", "panda_ur5",
+                                  "two_base_bar", "four_base_box", "six_base_ring"])
 def test_whole_scene_agrees(name: str) -> None:
     """Every built-in scenario's scene, and a team of a 7- and a 6-joint arm built on demand: mass matrix, bias and
     every grip and wrist site's position and Jacobian."""
@@ -221,7 +222,7 @@ def test_control_model_of_bar_scene_maps_onto_mujoco() -> None:
             J_pin = pin.getFrameJacobian(twin.model, pdata, frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
             worst = max(
                 worst,
-                np.abs(data.site_xpos[site] - pdata.oMf[frame].translation).max(),
+                np.abs(data.site_xpos[site] - pdata.oMf[int(frame)].translation).max(),
                 np.abs(np.vstack([jacp, jacr])[:, twin.dof_adr] - J_pin).max(),
             )
         # the control model's mass matrix is the free scene's, state for state
@@ -229,6 +230,37 @@ def test_control_model_of_bar_scene_maps_onto_mujoco() -> None:
         M_free = pin.crba(free.pin_full.model, free.pin_full.model.createData(), q)
         worst = max(worst, np.abs(np.triu(M_control) - np.triu(M_free)).max())
     assert worst < TOLERANCE
+
+
+@pytest.mark.parametrize("name", ["two_base_bar", "four_base_box", "six_base_ring"])
+def test_control_model_of_separate_bases_maps_onto_mujoco(name: str) -> None:
+    """Teams of several bases: the control twin (no object) has every base and arm joint and no other, its grip
+    points and their Jacobians are MuJoCo's through the joint-order map, and each grip point's Jacobian is zero on
+    the dofs of every other base (in Pinocchio too the bases are separate bodies)."""
+    scene = load_scene(name)
+    twin, ids = scene.pin_control, scene.ids
+    assert set(twin.dof_adr) == set(range(scene.model.nv)) - set(scene.model.jnt_dofadr[ids.object_joint_ids])
+    rng = np.random.default_rng(9)
+    data = mujoco.MjData(scene.model)
+    pdata = twin.model.createData()
+    jacp, jacr = np.zeros((3, scene.model.nv)), np.zeros((3, scene.model.nv))
+    worst, others = 0.0, 0.0
+    for _ in range(20):
+        data.qpos[:] = sample_qpos(scene.model, rng)
+        mujoco.mj_kinematics(scene.model, data)
+        mujoco.mj_comPos(scene.model, data)
+        q = twin.q_from_mujoco(data.qpos)
+        pin.computeJointJacobians(twin.model, pdata, q)
+        pin.updateFramePlacements(twin.model, pdata)
+        for k, (site, frame) in enumerate(zip(ids.ee_site_ids, twin.ee_frame_ids, strict=True)):
+            mujoco.mj_jacSite(scene.model, data, jacp, jacr, int(site))
+            J_pin = pin.getFrameJacobian(twin.model, pdata, int(frame), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+            worst = max(worst, np.abs(data.site_xpos[site] - pdata.oMf[int(frame)].translation).max(),
+                        np.abs(np.vstack([jacp, jacr])[:, twin.dof_adr] - J_pin).max())
+            foreign = [v for b in range(scene.n_bases) if b != ids.arm_base[k]
+                       for v in twin.platform_v_idx[3 * b: 3 * b + 3]]
+            others = max(others, np.abs(J_pin[:, foreign]).max())
+    assert worst < TOLERANCE and others == 0.0
 
 
 def _panda_urdf() -> Path:

@@ -45,6 +45,22 @@ def test_the_built_ins_are_listed(capsys):
     assert "2 × panda, bar 2 kg" in listed["panda_bar"] and "1 × lwr, 1 × xarm7, bar 2 kg" in listed["mixed_bar"]
     assert "4 × lwr, box 3 kg, 6 rigid edge(s)" in listed["four_arm_box"]
     assert "1 × ur5, 1 × panda, bar 2 kg" in listed["ur5_panda_bar"]
+    assert "2 × lwr on 2 bases, bar 2 kg, 1 rigid edge(s)" in listed["two_base_bar"]
+    assert "4 × lwr on 4 bases, box 3 kg, 6 rigid edge(s)" in listed["four_base_box"]
+    assert "6 × lwr on 6 bases, plate 6 kg, 15 rigid edge(s)" in listed["six_base_ring"]
+
+
+def test_the_teams_of_bases_are_their_one_base_peers_split():
+    """two_base_bar is the paper's design problem exactly (same grip points, goal and edges: the same cached gains),
+    four_base_box is four_arm_box's; the six bases stand around the plate, each arm's grip point 0.35 m in front."""
+    for ours, peer in (("two_base_bar", "paper_bar"), ("four_base_box", "four_arm_box")):
+        a, b = load_scenario(ours), load_scenario(peer)
+        assert a.design_config() == b.design_config() and hash_config(a.design_config()) == hash_config(b.design_config())
+        assert a.team.n_bases == a.team.n_arms and a.team.grips == b.team.grips
+    ring = load_scenario("six_base_ring").team
+    homes, grips = np.asarray(ring.base_poses), np.asarray(ring.grips)
+    np.testing.assert_allclose(np.linalg.norm(homes[:, :2] - grips[:, :2], axis=1), 0.35, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(grips[:, :2], axis=1), 0.75, atol=1e-12)
 
 
 def test_the_paper_scenarios_design_is_the_papers_exactly():

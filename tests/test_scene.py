@@ -169,7 +169,7 @@ def test_home_satisfies_the_bar_equality_without_internal_force(bar: Scene) -> N
 
 
 BUILT_INS = ["paper_bar", "paper_free", "panda_bar", "three_arm_plate", "four_arm_plate", "ur5_bar", "mixed_bar",
-             "four_arm_box", "ur5_panda_bar"]
+             "four_arm_box", "ur5_panda_bar", "two_base_bar", "four_base_box", "six_base_ring"]
 
 
 @pytest.mark.parametrize("name", [*BUILT_INS, "plate_file"])
@@ -194,7 +194,8 @@ def test_holding_fails_without_compensation(free: Scene) -> None:
 
 
 @pytest.mark.parametrize("name", ["bar", "free", "panda_bar", "three_arm_plate", "four_arm_plate", "ur5_bar",
-                                  "mixed_bar", "four_arm_box", "ur5_panda_bar"])
+                                  "mixed_bar", "four_arm_box", "ur5_panda_bar", "two_base_bar", "four_base_box",
+                                  "six_base_ring"])
 def test_static_wrist_forces_add_up_to_the_carried_weight(name: str) -> None:
     """Read after 0.2 s of holding (the sensors are one step old and the soft equality settles): the flanges carry
     the tools, the grip body and the bar."""
@@ -215,7 +216,7 @@ def test_static_wrist_forces_add_up_to_the_carried_weight(name: str) -> None:
 
 
 @pytest.mark.parametrize("name", ["bar", "panda_bar", "three_arm_plate", "four_arm_plate", "ur5_bar", "mixed_bar",
-                                  "four_arm_box", "ur5_panda_bar"])
+                                  "four_arm_box", "ur5_panda_bar", "two_base_bar", "four_base_box", "six_base_ring"])
 def test_true_grip_forces_carry_the_object_without_internal_force(name: str) -> None:
     """At rest after 0.2 s of holding, the grips' true forces on the object (arm 1's hinge, the others' connects) add
     up to its weight, each carries its share (half the bar, a third of the triangle, ...), and their internal part
