@@ -199,8 +199,8 @@ def test_a_lagging_base_pulls_on_the_other_arm(two_design):
     """two_base_bar, relaxed, 6 s from IC 0 at 1 kHz rows: base 1's servo lagging by 0.3 s (a first-order lag on
     base 1 only) leaves base 1 up to 0.15 m behind its path (measured 0.154 m) and base 0 on its own (within 1 mm:
     measured 2.6e-5 m) — separate bodies — and changes arm 0's wrist force by up to 0.87 N (measured; asserted
-    between 0.2 N and 5 N): the lagging base moves arm 1, which pulls on the bar. The same hook with both specs off gives the ideal run, bit for
-    bit (the check can tell)."""
+    between 0.2 N and 5 N): the lagging base moves arm 1, which pulls on the bar. The same hook with both specs off
+    gives the ideal run, bit for bit (the check can tell)."""
     cfg = {"gain": "relaxed", "duration": 6.0, "stop_when_settled": False, "record_every": 1}
     ideal = run_simulation(two_design, TWO, **cfg)
     through = run_simulation(two_design, TWO, **cfg, hooks=(_BaseServos((PlatformModel(), PlatformModel())),))
