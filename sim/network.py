@@ -28,9 +28,12 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
+from numba.core import types
+from numba.experimental import structref
 
 from coopsim.errors import ConfigError
 from coopsim.scenario.network import NetworkSpec
+from sim.entry import entry_point
 
 DRAW_BLOCK = 1024
 """Sends per block of random draws."""
@@ -133,9 +136,9 @@ class NetworkModel:
     def n_links(self) -> int:
         return len(self.link_int)
 
-    def create_data(self, rng: np.random.Generator) -> NetworkData:
-        """The buffers of one run, drawing from ``rng``."""
-        return NetworkData(self, rng)
+    def create_data(self, rng: np.random.Generator, state: tuple) -> NetworkData:
+        """The buffers of one run, drawing from ``rng``; ``state``: the senders' (ξ_d, ξ, ξ̇) (N, 3) each."""
+        return NetworkData(self, rng, state)
 
 
 def resolve_network(
@@ -159,12 +162,57 @@ def resolve_network(
     )
 
 
+@structref.register
+class NetworkArraysType(types.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(t)) for name, t in fields)
+
+
+class NetworkArrays(structref.StructRefProxy):
+    """The named arrays of one run's network (the fields of :data:`FIELDS`), as :func:`step_network` sees them:
+    one argument per call (each array argument of a compiled call costs its unboxing, ~70 ns here)."""
+
+
+structref.define_boxing(NetworkArraysType, NetworkArrays)
+_I1, _I2, _F2, _F3 = types.int64[::1], types.int64[:, ::1], types.float64[:, ::1], types.float64[:, :, ::1]
+_FA2 = types.Array(types.float64, 2, "A")
+#: the fields of NetworkArrays: the model's link_int, link_p, period; the senders' state now (N, 3) each (views of
+#: the impedance layer's); the data's buffers
+FIELDS = {
+    "link_int": _I2,
+    "link_p": _F2,
+    "period": types.int64,
+    "xi_d": _FA2,
+    "xi": _FA2,
+    "xi_dot": _FA2,
+    "ring_stamp": _I2,
+    "ring_x": _F3,
+    "belief_stamp": _I1,
+    "belief_x": _F2,
+    "counts": _I2,
+    "draws": _F3,
+}
+NETWORK_ARRAYS = NetworkArraysType(list(FIELDS.items()))
+
+
+@numba.njit(cache=True)
+def _new_network_arrays(
+    link_int, link_p, period, xi_d, xi, xi_dot, ring_stamp, ring_x, belief_stamp, belief_x, counts, draws
+):
+    s = structref.new(NETWORK_ARRAYS)
+    s.link_int, s.link_p, s.period, s.xi_d, s.xi, s.xi_dot = link_int, link_p, period, xi_d, xi, xi_dot
+    s.ring_stamp, s.ring_x, s.belief_stamp, s.belief_x = ring_stamp, ring_x, belief_stamp, belief_x
+    s.counts, s.draws = counts, draws
+    return s
+
+
 class NetworkData:
     """One run's buffers: the rings ``ring_stamp`` (L, C) (send step, −1 empty) and ``ring_x`` (L, C, 9), the
     receivers' beliefs ``belief_stamp`` (L,) and ``belief_x`` (L, 9) (link l's receiver's belief of its sender),
-    ``counts`` (L, 5) [bad state, sent, lost, delivered, stale], the random ``draws`` (block, L, 3)."""
+    ``counts`` (L, 5) [bad state, sent, lost, delivered, stale], the random ``draws`` (block, L, 3); ``state``:
+    the senders' (ξ_d, ξ, ξ̇) (N, 3) each, the arrays the sends read (the impedance layer's views in a run)."""
 
-    def __init__(self, model: NetworkModel, rng: np.random.Generator) -> None:
+    def __init__(self, model: NetworkModel, rng: np.random.Generator, state: tuple) -> None:
         n_links, cap = model.n_links, model.capacity
         self.model, self.rng = model, rng
         self.ring_stamp = np.full((n_links, cap), -1, np.int64)
@@ -173,19 +221,11 @@ class NetworkData:
         self.belief_x = np.zeros((n_links, 9))
         self.counts = np.zeros((n_links, 5), np.int64)
         self.draws = np.zeros((DRAW_BLOCK if model.random else 1, n_links, 3))
-
-    def refill(self) -> None:
-        """The next block of uniform draws in [0, 1) (only when the model needs any)."""
-        if self.model.random:
-            self.rng.random(out=self.draws)
-
-    def arrays(self) -> tuple:
-        """(link_int, link_p, ring_stamp, ring_x, belief_stamp, belief_x, counts, draws): :func:`step_network`'s
-        arguments after k, period and the state."""
-        m = self.model
-        return (
-            m.link_int,
-            m.link_p,
+        self.arrays = _new_network_arrays(
+            np.ascontiguousarray(model.link_int),
+            np.ascontiguousarray(model.link_p),
+            model.period,
+            *state,
             self.ring_stamp,
             self.ring_x,
             self.belief_stamp,
@@ -193,14 +233,41 @@ class NetworkData:
             self.counts,
             self.draws,
         )
+        """The :class:`NetworkArrays` over these buffers (what :func:`step_network` takes)."""
+
+    def refill(self) -> None:
+        """The next block of uniform draws in [0, 1) (only when the model needs any)."""
+        if self.model.random:
+            self.rng.random(out=self.draws)
+
+    def bind(self):
+        """``step(k)``: refill the draws when a block is used up, then :func:`step_network` (its compiled entry
+        point, called past numba's type dispatch)."""
+        s, refill = self.arrays, self.refill
+        every = self.model.period * DRAW_BLOCK if self.model.random else 0
+        kernel = entry_point(step_network, 0, s)
+
+        def step(k: int) -> None:
+            if every and k % every == 0:
+                refill()
+            kernel(k, s)
+
+        return step
 
 
 @numba.njit(cache=True, nogil=True)
-def step_network(
-    k, period, xi_d, xi, xi_dot, link_int, link_p, ring_stamp, ring_x, belief_stamp, belief_x, counts, draws
-):
+def step_network(k, s):
     """Step k of every link (the module docstring): beliefs at k = 0, the sends at k % period = 0 (the senders'
-    state now: ``xi_d``, ``xi``, ``xi_dot`` (N, 3)), then the deliveries; ``draws`` row (k / period) mod block."""
+    state now), then the deliveries; ``draws`` row (k / period) mod block."""
+    link_int, link_p, ring_stamp, ring_x, counts, draws = (
+        s.link_int,
+        s.link_p,
+        s.ring_stamp,
+        s.ring_x,
+        s.counts,
+        s.draws,
+    )
+    belief_x, belief_stamp, xi_d, xi, xi_dot = s.belief_x, s.belief_stamp, s.xi_d, s.xi, s.xi_dot
     n_links, cap = ring_stamp.shape
     if k == 0:
         for lk in range(n_links):
@@ -212,8 +279,8 @@ def step_network(
                     xi_dot[src, a],
                 )
             belief_stamp[lk] = 0
-    if k % period == 0:
-        row = (k // period) % draws.shape[0]
+    if k % s.period == 0:
+        row = (k // s.period) % draws.shape[0]
         for lk in range(n_links):
             counts[lk, SENT] += 1
             bad = counts[lk, BAD]
@@ -254,6 +321,8 @@ def step_network(
 
 __all__ = [
     "DRAW_BLOCK",
+    "FIELDS",
+    "NetworkArrays",
     "NetworkData",
     "NetworkModel",
     "build_links",

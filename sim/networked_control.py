@@ -7,14 +7,15 @@ of the others, received over the network (:mod:`sim.network`), into the impedanc
 Each step k: Pinocchio's kinematics of this step (:meth:`~sim.impedance.ImpedanceLayer.compute_kinematics`), then
 
 - a linear gain (:class:`~controller.team.LinearGainController`, :class:`~controller.per_robot.PerRobotGain`): one
-  compiled call, :func:`step_networked_gain` — the network's step (:func:`sim.network.step_network`) and
-  u_i = −K_i (x̂⁽ⁱ⁾ − x_e) for every robot (:func:`compute_robot_inputs`, over the blocks K_ij robot i uses);
+  compiled call, :func:`sim.robot_gain.step_networked_gain` — the network's step (:func:`sim.network.step_network`)
+  and u_i = −K_i (x̂⁽ⁱ⁾ − x_e) for every robot (:mod:`sim.robot_gain`, over the blocks K_ij robot i uses);
 - per-robot controllers (:class:`~controller.per_robot.RobotController`, one instance per robot): the network's
   step, then at the controllers' rate each robot's ``compute_input(obs, received)`` (6,), held in u_in.
 
 The belief x̂_j⁽ⁱ⁾ of robot j at robot i is the last packet received on link j → i (``hold``), or with
 ``extrapolate`` that packet's ξ_d and ξ (entries 0–5 of x_j) advanced by its ξ̇ (entries 6–8) times its age
-(k − send step) Δt; ξ̇ is held. Robot i's own x_i is always this step's.
+(k − send step) Δt; ξ̇ is held (the same for the gain and for a per-robot controller's ReceivedMessages.x).
+Robot i's own x_i is always this step's.
 
 :func:`select_network` says which path a run takes: None (today's: a linear gain compiled into the impedance map,
 or a team controller through Control) or the resolved :class:`~sim.network.NetworkModel`.
@@ -27,7 +28,6 @@ import time
 from collections.abc import Sequence
 
 import mujoco
-import numba
 import numpy as np
 
 from controller.per_robot import (
@@ -42,9 +42,10 @@ from coopsim.errors import ConfigError
 from coopsim.scenario.network import NetworkSpec
 from sim.entry import entry_point
 from sim.impedance.layer import ImpedanceLayer
-from sim.network import DRAW_BLOCK, NetworkModel, resolve_network, step_network
+from sim.network import NetworkModel, resolve_network
 from sim.observation import fill_observation
 from sim.plant import Plant
+from sim.robot_gain import new_gain_arrays, step_networked_gain
 from sim.stages import ControllerFailure, StepFunction
 
 
@@ -83,91 +84,6 @@ def select_network(
     return model
 
 
-@numba.njit(cache=True, nogil=True)
-def compute_robot_inputs(
-    k, dt, extrapolate, xi_d, xi, xi_dot, pairs, K, x_e, belief_stamp, belief_x, x_b, u_in
-):
-    """u_in[i] = −Σ_j K_ij (x̂_j⁽ⁱ⁾ − x_e,j) over ``pairs`` (P, 3) = (i, j, link of j → i, −1 for j = i); ``x_b``
-    (9,) scratch."""
-    u_in[:, :] = 0.0
-    for p in range(pairs.shape[0]):
-        i, j, lk = pairs[p, 0], pairs[p, 1], pairs[p, 2]
-        if lk < 0:
-            for a in range(3):
-                x_b[a], x_b[3 + a], x_b[6 + a] = xi_d[i, a], xi[i, a], xi_dot[i, a]
-        else:
-            for c in range(9):
-                x_b[c] = belief_x[lk, c]
-            if extrapolate:
-                age = (k - belief_stamp[lk]) * dt
-                for a in range(3):
-                    x_b[a] += age * x_b[6 + a]
-                    x_b[3 + a] += age * x_b[6 + a]
-        for c in range(9):
-            x_b[c] -= x_e[9 * j + c]
-        for r in range(6):
-            s = 0.0
-            for c in range(9):
-                s += K[6 * i + r, 9 * j + c] * x_b[c]
-            u_in[i, r] -= s
-
-
-@numba.njit(cache=True, nogil=True)
-def step_networked_gain(
-    k,
-    period,
-    dt,
-    extrapolate,
-    xi_d,
-    xi,
-    xi_dot,
-    link_int,
-    link_p,
-    ring_stamp,
-    ring_x,
-    belief_stamp,
-    belief_x,
-    counts,
-    draws,
-    pairs,
-    K,
-    x_e,
-    x_b,
-    u_in,
-):
-    """The network's step k, then every robot's gain input (one call)."""
-    step_network(
-        k,
-        period,
-        xi_d,
-        xi,
-        xi_dot,
-        link_int,
-        link_p,
-        ring_stamp,
-        ring_x,
-        belief_stamp,
-        belief_x,
-        counts,
-        draws,
-    )
-    compute_robot_inputs(
-        k, dt, extrapolate, xi_d, xi, xi_dot, pairs, K, x_e, belief_stamp, belief_x, x_b, u_in
-    )
-
-
-def build_pairs(uses: np.ndarray, link_int: np.ndarray) -> np.ndarray:
-    """(P, 3) (i, j, link j → i, −1 for i = j) for every block robot i uses, robot-major."""
-    link_of = {(int(s), int(d)): lk for lk, (s, d) in enumerate(link_int[:, :2])}
-    rows = [
-        (i, j, -1 if i == j else link_of[(j, i)])
-        for i in range(len(uses))
-        for j in range(len(uses))
-        if uses[i, j] or i == j
-    ]
-    return np.array(rows, np.int64).reshape(-1, 3)
-
-
 class NetworkedControl:
     """The stage (see the module docstring). ``controller``: a linear gain, a :class:`RobotController` (copied
     once per robot) or a sequence of N of them; ``period``: the controller's update period [steps]; ``model``:
@@ -190,7 +106,7 @@ class NetworkedControl:
     ) -> None:
         self.data, self.plant, self.layer, self.measured = data, plant, layer, measured
         self.edges, self.period, self.dt, self.model = edges, int(period), float(dt), model
-        self.network = model.create_data(rng.spawn(1)[0])
+        self.network = model.create_data(rng.spawn(1)[0], (layer.xi_d, layer.xi, layer.xi_dot))
         self.seconds = 0.0
         n = plant.n_robots
         self.gain = controller if isinstance(controller, LinearGainController | PerRobotGain) else None
@@ -225,47 +141,30 @@ class NetworkedControl:
                 "NetworkedControl needs the impedance layer's external input (input='external')"
             )
         net, layer, model = self.network, self.layer, self.model
-        state = (layer.xi_d, layer.xi, layer.xi_dot)
-        refill, refill_every = net.refill, model.period * DRAW_BLOCK if model.random else 0
-        compute_kinematics = layer.compute_kinematics
-        n_period, clock, stage = model.period, time.perf_counter, self
+        compute_kinematics, clock, stage = layer.compute_kinematics, time.perf_counter, self
         if self.gain is not None:
-            gain = self.gain
-            args = (
-                model.period,
-                self.dt,
-                model.extrapolate,
-                *state,
-                *net.arrays(),
-                build_pairs(find_gain_uses(gain.K), model.link_int),
-                np.ascontiguousarray(gain.K),
-                np.ascontiguousarray(gain.x_e, float),
-                np.zeros(9),
-                layer.u_in,
-            )
-            kernel = entry_point(step_networked_gain, 0, *args)
+            s = net.arrays
+            g = new_gain_arrays(find_gain_uses(self.gain.K), model.link_int, self.gain.K, self.gain.x_e,
+                                layer.u_in, self.dt, model.extrapolate)  # fmt: skip
+            kernel, refill = entry_point(step_networked_gain, 0, s, g), net.refill
+            refill_every = model.period * net.draws.shape[0] if model.random else 0
 
             def networked_gain(k: int) -> None:
                 compute_kinematics()
                 if refill_every and k % refill_every == 0:
                     refill()
                 t0 = clock()
-                kernel(k, *args)
+                kernel(k, s, g)
                 stage.seconds += clock() - t0
 
             return networked_gain
-        net_args = (model.period, *state, *net.arrays())
-        network = entry_point(step_network, 0, *net_args)
-        control = self._bind_robots()
-        period = self.period
+        network, control, period, n_period = net.bind(), self._bind_robots(), self.period, model.period
 
         def networked(k: int) -> None:
-            sends, acts = k % n_period == 0, k % period == 0
-            if sends or acts:
+            acts = k % period == 0
+            if acts or k % n_period == 0:  # this step's state: for the sends and for the controllers
                 compute_kinematics()
-            if refill_every and k % refill_every == 0:
-                refill()
-            network(k, *net_args)
+            network(k)
             if acts:
                 control(k)
 
@@ -360,4 +259,4 @@ def _read_only(a: np.ndarray) -> np.ndarray:
     return view
 
 
-__all__ = ["NetworkedControl", "build_pairs", "compute_robot_inputs", "select_network", "step_networked_gain"]
+__all__ = ["NetworkedControl", "select_network"]

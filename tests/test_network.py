@@ -10,7 +10,7 @@ import pytest
 
 from coopsim.errors import ConfigError
 from coopsim.scenario.network import NETWORK_KEYS, NetworkSpec
-from sim.network import BAD, DELIVERED, LOST, SENT, STALE, build_links, resolve_network, step_network
+from sim.network import BAD, DELIVERED, LOST, SENT, STALE, build_links, resolve_network
 
 DT = 1e-3
 RING4 = np.array([[0, 1], [1, 2], [2, 3], [3, 0]])
@@ -26,21 +26,21 @@ class Channel:
 
     def __init__(self, spec: NetworkSpec, n: int = 4, seed: int = 0, gain_uses=None) -> None:
         self.model = resolve_network(spec, n, RING4[:n] if n == 4 else np.array([[0, 1]]), DT, gain_uses)
-        self.data = self.model.create_data(np.random.default_rng(seed))
         self.x = np.zeros((n, 9))
+        self.data = self.model.create_data(
+            np.random.default_rng(seed), (self.x[:, :3], self.x[:, 3:6], self.x[:, 6:])
+        )
         self.n = n
 
     def run(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
         """(belief stamps (steps, L), losses per step (steps, L))."""
         m, d = self.model, self.data
         stamps, lost = np.zeros((steps, m.n_links), np.int64), np.zeros((steps, m.n_links), np.int64)
-        block = m.period * d.draws.shape[0]
+        step = d.bind()
         for k in range(steps):
             self.x[:] = 1000.0 * np.arange(self.n)[:, None] + k
-            if m.random and k % block == 0:
-                d.refill()
             before = d.counts[:, LOST].copy()
-            step_network(k, m.period, self.x[:, :3], self.x[:, 3:6], self.x[:, 6:], *d.arrays())
+            step(k)
             stamps[k], lost[k] = d.belief_stamp, d.counts[:, LOST] - before
         return stamps, lost
 

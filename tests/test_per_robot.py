@@ -27,8 +27,9 @@ from coopsim.errors import ConfigError
 from coopsim.scenario import Scenario, apply_overrides, load_scenario
 from coopsim.scenario.network import NetworkSpec
 from sim.frame_map import fit_frame_map
-from sim.network import resolve_network, step_network
-from sim.networked_control import build_pairs, compute_robot_inputs, select_network
+from sim.network import resolve_network
+from sim.networked_control import select_network
+from sim.robot_gain import compute_robot_inputs, new_gain_arrays
 
 SC = load_scenario("bar")
 WIRED = "network" in {f.name for f in dataclasses.fields(Scenario)}
@@ -136,18 +137,25 @@ def run_networked(design, network: dict, monkeypatch, controller=None, **setting
 
 # --- the compiled gain against its reference ------------------------------------------------------------------
 def _random_case(seed: int, n: int = 4, extrapolate: bool = False):
+    """A sparse K (30 % of the off-diagonal blocks zero), random beliefs with random send steps, a random own state;
+    the compiled inputs at step 60."""
     rng = np.random.default_rng(seed)
     K = rng.normal(size=(6 * n, 9 * n))
-    K[
-        np.kron(rng.random((n, n)) < 0.3, np.ones((6, 9), bool))
-        & ~np.kron(np.eye(n, dtype=bool), np.ones((6, 9), bool))
-    ] = 0.0
-    x_e = rng.normal(size=9 * n)
+    off = np.kron(rng.random((n, n)) < 0.3, np.ones((6, 9), bool)) & ~np.kron(
+        np.eye(n, dtype=bool), np.ones((6, 9), bool)
+    )
+    K[off] = 0.0
+    x_e, x, u = rng.normal(size=9 * n), rng.normal(size=(n, 9)), np.zeros((n, 6))
     spec = NetworkSpec(enabled=True, belief="extrapolate" if extrapolate else "hold")
     model = resolve_network(spec, n, np.zeros((0, 2), int), DT)
-    belief_x, stamps = rng.normal(size=(model.n_links, 9)), rng.integers(0, 50, model.n_links)
-    x = rng.normal(size=(n, 9))
-    return K, x_e, model, belief_x, stamps, x
+    data = model.create_data(rng, (x[:, :3], x[:, 3:6], x[:, 6:]))
+    data.belief_x[:], data.belief_stamp[:] = (
+        rng.normal(size=(model.n_links, 9)),
+        rng.integers(0, 50, model.n_links),
+    )
+    gain = new_gain_arrays(find_gain_uses(K), model.link_int, K, x_e, u, DT, extrapolate)
+    compute_robot_inputs(60, data.arrays, gain)
+    return K, x_e, model, data, x, u
 
 
 @pytest.mark.parametrize("extrapolate", [False, True])
@@ -155,12 +163,7 @@ def test_the_compiled_per_robot_gain_matches_its_reference(extrapolate):
     """u_i of compute_robot_inputs = PerRobotGain.compute_input on the same beliefs, to 1e-12 relative (a sparse K:
     the zero blocks' robots are not read)."""
     n, k = 4, 60
-    K, x_e, model, belief_x, stamps, x = _random_case(1, n, extrapolate)
-    u = np.zeros((n, 6))
-    pairs = build_pairs(find_gain_uses(K), model.link_int)
-    compute_robot_inputs(
-        k, DT, extrapolate, x[:, :3], x[:, 3:6], x[:, 6:], pairs, K, x_e, stamps, belief_x, np.zeros(9), u
-    )
+    K, x_e, model, data, x, u = _random_case(1, n, extrapolate)
     team = TeamDescription.at_rest(
         np.zeros((n, 3)), x_e.reshape(n, 3, 3)[:, 1], [(0, 1)], np.eye(3), np.eye(3), np.eye(3), DT
     )
@@ -168,13 +171,34 @@ def test_the_compiled_per_robot_gain_matches_its_reference(extrapolate):
         gain = PerRobotGain(K, x_e=x_e)
         gain.reset(team, i)
         lk = np.flatnonzero(model.link_int[:, 1] == i)
-        age = (k - stamps[lk]) * DT
-        got = belief_x[lk].copy()
+        age = (k - data.belief_stamp[lk]) * DT
+        got = data.belief_x[lk].copy()
         if extrapolate:
             got[:, :6] += age[:, None] * np.tile(got[:, 6:], 2)
         obs = RobotObservation(k * DT, i, x[i], np.zeros(6), np.zeros(3), np.zeros(3))
-        ref = gain.compute_input(obs, ReceivedMessages(model.link_int[lk, 0], got, stamps[lk] * DT, age))
+        received = ReceivedMessages(model.link_int[lk, 0], got, data.belief_stamp[lk] * DT, age)
+        ref = gain.compute_input(obs, received)
         np.testing.assert_allclose(u[i], ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+
+
+def test_the_reference_fails_on_a_wrong_belief():
+    """The comparison above can fail: a belief one send step older changes robot 0's extrapolated input."""
+    n, k = 4, 60
+    K, x_e, model, data, x, u = _random_case(1, n, True)
+    team = TeamDescription.at_rest(
+        np.zeros((n, 3)), x_e.reshape(n, 3, 3)[:, 1], [(0, 1)], np.eye(3), np.eye(3), np.eye(3), DT
+    )
+    gain = PerRobotGain(K, x_e=x_e)
+    gain.reset(team, 0)
+    lk = np.flatnonzero(model.link_int[:, 1] == 0)
+    age = (k - data.belief_stamp[lk] + 1) * DT
+    got = data.belief_x[lk].copy()
+    got[:, :6] += age[:, None] * np.tile(got[:, 6:], 2)
+    obs = RobotObservation(k * DT, 0, x[0], np.zeros(6), np.zeros(3), np.zeros(3))
+    ref = gain.compute_input(
+        obs, ReceivedMessages(model.link_int[lk, 0], got, data.belief_stamp[lk] * DT, age)
+    )
+    assert np.abs(u[0] - ref).max() > 1e-6
 
 
 def _moving_sender(belief: str, steps: int = 400):
@@ -187,31 +211,16 @@ def _moving_sender(belief: str, steps: int = 400):
     K[6, 0] = 1.0  # robot 1 uses robot 0 (a robot hearing no one is refused)
     spec = NetworkSpec(enabled=True, delay=0.02, loss=0.3, belief=belief)
     model = resolve_network(spec, 2, np.array([[0, 1]]), DT, find_gain_uses(K))
-    data = model.create_data(np.random.default_rng(5))
-    pairs = build_pairs(find_gain_uses(K), model.link_int)
     x, u, out = np.zeros((2, 9)), np.zeros((2, 6)), []
+    data = model.create_data(np.random.default_rng(5), (x[:, :3], x[:, 3:6], x[:, 6:]))
+    gain = new_gain_arrays(find_gain_uses(K), model.link_int, K, np.zeros(18), u, DT, model.extrapolate)
+    step = data.bind()
     for k in range(steps):
-        if k % 1024 == 0:
-            data.refill()
         x[1, 3:6] = np.array([1.0, 2.0, 0.5]) + v * k * DT
         x[1, 0:3] = x[1, 3:6] - 0.01
         x[1, 6:9] = v
-        step_network(k, model.period, x[:, :3], x[:, 3:6], x[:, 6:], *data.arrays())
-        compute_robot_inputs(
-            k,
-            DT,
-            model.extrapolate,
-            x[:, :3],
-            x[:, 3:6],
-            x[:, 6:],
-            pairs,
-            K,
-            np.zeros(18),
-            data.belief_stamp,
-            data.belief_x,
-            np.zeros(9),
-            u,
-        )
+        step(k)
+        compute_robot_inputs(k, data.arrays, gain)
         out.append((u[0].copy(), x[1].copy(), int(data.belief_stamp[model.link_int[:, 1] == 0][0])))
     return out, v
 

@@ -1,0 +1,194 @@
+"""Cost of the network and of the per-robot gain, against the loop's own cost per step on the same scene.
+
+    python benchmarks/network.py [--scenario four_base_box] [--duration 5] [--repeats 3] [--calls 200000]
+
+Prints (best of ``--repeats``, interleaved):
+
+1. the compiled calls alone, on the run's sizes (N robots, the full graph's N (N − 1) links): the network's step
+   (sim.network.step_network: sends, loss, jitter, delivery) for a lossy bursty jittered network and for a perfect
+   one, the per-robot gain (sim.networked_control.compute_robot_inputs) and both fused in one call (what the
+   stage makes) [µs per physics step];
+2. the loop: the compiled team gain with the network off (today's path: no stage at all), and the per-robot path
+   over a perfect and over the lossy network [µs per physics step], with their difference to the compiled path.
+
+The issue's budget: localisation + network ≤ 3 µs per physics step together on four_base_box when on, nothing
+when off (the network off takes today's compiled path: no stage is built).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+from experiments.threads import limit_blas_threads
+
+LOSSY = {"delay": 0.005, "jitter": 0.002, "loss": 0.05, "p_gb": 0.01, "p_bg": 0.2, "belief": "extrapolate"}
+PERFECT = {"compile_perfect": False}
+
+
+def _time_calls(call, args, calls: int) -> float:
+    """µs per call of ``call(k, *args)`` for k = 0 … calls − 1."""
+    t0 = time.perf_counter()
+    for k in range(calls):
+        call(k, *args)
+    return 1e6 * (time.perf_counter() - t0) / calls
+
+
+def time_kernels(n: int, calls: int) -> dict[str, float]:
+    """The compiled calls alone on N robots and the full graph (µs per call, the Python call included)."""
+    import numpy as np
+
+    from controller.per_robot import find_gain_uses
+    from coopsim.scenario.network import NetworkSpec
+    from sim.entry import entry_point
+    from sim.network import resolve_network, step_network
+    from sim.robot_gain import compute_robot_inputs, new_gain_arrays, step_networked_gain
+
+    rng = np.random.default_rng(0)
+    x, u, K, x_e = (
+        rng.normal(size=(n, 9)),
+        np.zeros((n, 6)),
+        rng.normal(size=(6 * n, 9 * n)),
+        rng.normal(size=9 * n),
+    )
+    out = {}
+    for label, table in (("lossy", LOSSY), ("perfect", PERFECT)):
+        model = resolve_network(NetworkSpec.from_table(table), n, np.zeros((0, 2), int), 1e-3)
+        data = model.create_data(rng, (x[:, :3], x[:, 3:6], x[:, 6:]))
+        data.refill()
+        s = data.arrays
+        g = new_gain_arrays(find_gain_uses(K), model.link_int, K, x_e, u, 1e-3, model.extrapolate)
+        step = data.bind()  # what a run calls per step: the refill test and the kernel
+        out[f"network ({label}, {model.n_links} links), bound step"] = _time_calls(step, (), calls)
+        out[f"network ({label}), kernel alone"] = _time_calls(entry_point(step_network, 0, s), (s,), calls)
+        out[f"per-robot gain ({label} belief)"] = _time_calls(
+            entry_point(compute_robot_inputs, 0, s, g), (s, g), calls
+        )
+        out[f"network + gain, one call ({label})"] = _time_calls(
+            entry_point(step_networked_gain, 0, s, g), (s, g), calls
+        )
+    return out
+
+
+def run_with_network(design, scenario, table: dict | None, **settings):
+    """The relaxed gain in ``scenario`` through the network of ``table`` (None: none): the scenario's [network]
+    table once the loop is wired (Scenario.network); before, the loop's Control stage replaced by NetworkedControl,
+    built from the same arguments (as tests/test_per_robot.py does)."""
+    import dataclasses
+
+    import numpy as np
+
+    import sim.loop
+    from controller.registry import BUILT_IN
+    from controller.team import LinearGainController
+    from coopsim.scenario import Scenario, apply_overrides
+    from coopsim.scenario.network import NetworkSpec
+    from sim.networked_control import NetworkedControl, select_network
+
+    if table is None:
+        return sim.loop.run_simulation(design, scenario, gain="relaxed", **settings)
+    if "network" in {f.name for f in dataclasses.fields(Scenario)}:
+        wired = apply_overrides(scenario, {f"network.{k}": v for k, v in table.items()})
+        return sim.loop.run_simulation(design, wired, gain="relaxed", **settings)
+    spec, build, control, build_controller = (
+        NetworkSpec.from_table(table),
+        sim.loop._Run._build_controller,
+        sim.loop.Control,
+        sim.loop._Run.__dict__["_build_controller"],
+    )
+
+    class Carrier:  # a team controller standing for the gain, so that the loop builds a Control stage for it
+        rate_hz, name = None, "relaxed"
+
+        def __init__(self, gain: LinearGainController) -> None:
+            self.gain = gain
+
+        def reset(self, team) -> None:
+            self.team = team
+            self.gain.reset(team)
+
+    def stage(carrier, data, plant, layer, measured, edges, period, dt):
+        model = select_network(carrier.gain, spec, plant.n_robots, edges, dt)
+        return NetworkedControl(
+            carrier.gain,
+            data,
+            plant,
+            layer,
+            measured,
+            edges,
+            period,
+            dt,
+            model,
+            np.random.default_rng(0),
+            carrier.team,
+        )
+
+    sim.loop.Control = stage
+    sim.loop._Run._build_controller = staticmethod(lambda d, choice, fmap: Carrier(build(d, "relaxed", fmap)))
+    try:
+        return sim.loop.run_simulation(design, scenario, controller=BUILT_IN["rigid"].build(), **settings)
+    finally:
+        sim.loop.Control, sim.loop._Run._build_controller = control, build_controller
+
+
+def time_loops(scenario_name: str, duration: float) -> dict[str, float]:
+    """The loop's µs per physics step: compiled gain, per-robot perfect, per-robot lossy (one repetition)."""
+    from controller.pipeline import run_design
+    from coopsim.scenario import load_scenario
+
+    scenario = load_scenario(scenario_name)
+    design = run_design(scenario.design_config("fast")).to_design()
+    out = {}
+    for label, table in (
+        ("compiled gain, network off", None),
+        ("per-robot gain, perfect network", PERFECT),
+        ("per-robot gain, lossy network", LOSSY),
+    ):
+        run = run_with_network(
+            design, scenario, table, duration=duration, stop_when_settled=False, record=False
+        )
+        out[label] = 1e6 * run.summary["wall_time"] / max(run.summary["steps"], 1)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--scenario", default="four_base_box")
+    p.add_argument("--duration", type=float, default=5.0)
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--calls", type=int, default=200000)
+    args = p.parse_args(argv)
+    limit_blas_threads(1)
+    here = str(Path(__file__).resolve().parent)
+    sys.path[:] = [x for x in sys.path if str(Path(x or ".").resolve()) != here]
+    from coopsim.scenario import load_scenario
+
+    n = load_scenario(args.scenario).n_robots
+    load_before = os.getloadavg()[0]
+    kernels: dict[str, list[float]] = {}
+    loops: dict[str, list[float]] = {}
+    time_loops(args.scenario, 0.2)  # compile and warm up
+    for _ in range(args.repeats):
+        for key, value in time_kernels(n, args.calls).items():
+            kernels.setdefault(key, []).append(value)
+        for key, value in time_loops(args.scenario, args.duration).items():
+            loops.setdefault(key, []).append(value)
+    print(
+        f"# {args.scenario}: N = {n} robots; best of {args.repeats}; load average {load_before:.2f} -> "
+        f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} cores"
+    )
+    print("\n| compiled call alone | µs per physics step |\n|---|---|")
+    for key, values in kernels.items():
+        print(f"| {key} | {min(values):.2f} |")
+    base = min(loops["compiled gain, network off"])
+    print("\n| loop | µs per physics step | vs compiled |\n|---|---|---|")
+    for key, values in loops.items():
+        print(f"| {key} | {min(values):.1f} | {min(values) - base:+.1f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
