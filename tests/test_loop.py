@@ -434,7 +434,8 @@ def test_the_fused_step_equals_the_stage_by_stage_one(design, monkeypatch):
 
 
 @pytest.mark.parametrize("name", ["paper_bar", "paper_free", "panda_bar", "three_arm_plate", "four_arm_plate",
-                                  "ur5_bar", "mixed_bar", "four_arm_box", "ur5_panda_bar"])
+                                  "ur5_bar", "mixed_bar", "four_arm_box", "ur5_panda_bar", "two_base_bar",
+                                  "four_base_box", "six_base_ring"])
 def test_every_built_in_runs_the_same_bits_stage_by_stage(name):
     """The fast path (sim.fused_step.FusedStep: the state gather, the per-step history, the platform law and the
     deferred Euler step of ξ_d inside the impedance step's compiled calls) against every stage as its own call in

@@ -43,7 +43,9 @@ class PlatformServoPiece(Piece):
 
     @classmethod
     def build(cls, imp: Imperfections, ctx: RunContext) -> PlatformServoPiece | None:
-        return cls(imp.platform, ctx.dt, ctx.plant.n_bases) if imp.platform.active else None
+        spec = imp.platform  # one table (every base) or, where the scenario gives one per base, a sequence
+        specs = (spec,) if isinstance(spec, PlatformModel) else tuple(spec)
+        return cls(spec, ctx.dt, ctx.plant.n_bases) if any(s.active for s in specs) else None
 
     def command(self, computed: np.ndarray, applied: np.ndarray) -> None:
         v, alpha, dvmax, vmax, through = self.v, self.alpha, self.dvmax, self.vmax, self.through
