@@ -1,11 +1,19 @@
 """Cost of each imperfection in the 1 kHz loop, against the ideal loop on the same scene, in one run.
 
     python benchmarks/imperfections.py [--scenario paper_bar] [--duration 10] [--repeats 3]
+    python benchmarks/imperfections.py --localisation [--scenarios paper_bar four_base_box] [--calls 200000]
 
 Prints, for the loop with nothing active and with each imperfection alone (then all together), the best real-time
 factor over ``--repeats`` interleaved repetitions (recording off: rows only for the checks) and the extra cost per
 step against the ideal loop, (1/rate − 1/rate_ideal) [µs]. The ideal loop is the one every paper run takes; the
 issue's targets: ≥ 28× real time with nothing active, ≤ 3 µs per active imperfection.
+
+With ``--localisation``: the localisation piece's own cost per physics step (its two hooks, ``sense_state`` and
+``command``, as the stages call them: best of ``--repeats`` × ``--calls`` calls on the scene's q, v and index
+arrays, B bases), for the old one-base odometry table and for every part on (offset, drift, random walks, white
+noise, a 250 Hz fix 3 ms late with its noise) on each of ``--scenarios``; then the loop's µs per step with it on
+against off on each (best of ``--repeats`` interleaved runs of ``--duration`` s). Off, no piece is built: the
+ideal path, nothing to pay. The issue's budget: localisation + network ≤ 3 µs per step together on four_base_box.
 """
 
 from __future__ import annotations
@@ -14,6 +22,7 @@ import argparse
 import dataclasses
 import os
 import sys
+import time
 from pathlib import Path
 
 from experiments.threads import limit_blas_threads
@@ -29,7 +38,15 @@ CASES = {
                                            "lag": 0.05}},
     "one push": {"pushes": [{"start": 1.0, "duration": 0.2, "force": [0, 10, 0]}]},
     "payload + link-mass error (model only)": {"model": {"payload_mass_error": 0.3, "link_mass_error": 0.05}},
+    "odometry (drift, walk, noise)": {"odometry": {"drift_per_metre": 0.02, "yaw_drift_per_metre": 0.01,
+                                                   "random_walk_per_metre": 0.002, "noise_position": 0.001,
+                                                   "noise_yaw": 0.001}},
 }
+#: the localisation with every part on (each base the same table)
+LOCALISATION = {"calibration_offset": [0.01, -0.005, 0.002], "drift_per_metre": 0.02, "drift_per_radian": 0.02,
+                "yaw_drift_per_metre": 0.01, "random_walk_per_metre": 0.002, "random_walk_per_radian": 0.001,
+                "noise_position": 0.001, "noise_yaw": 0.001, "fix_rate": 250.0, "fix_latency": 0.003,
+                "fix_noise_position": 0.0005, "fix_noise_yaw": 0.0005}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -37,10 +54,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scenario", default="paper_bar")
     p.add_argument("--duration", type=float, default=10.0)
     p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--localisation", action="store_true", help="the localisation piece's cost (see above)")
+    p.add_argument("--scenarios", nargs="+", default=["paper_bar", "four_base_box"])
+    p.add_argument("--calls", type=int, default=200_000)
     args = p.parse_args(argv)
     limit_blas_threads(1)
     here = str(Path(__file__).resolve().parent)
     sys.path[:] = [x for x in sys.path if str(Path(x or ".").resolve()) != here]
+    if args.localisation:
+        return measure_localisation(args.scenarios, args.calls, args.repeats, args.duration)
     from controller.pipeline import run_design
     from coopsim.scenario import build_imperfections, load_scenario
     from sim.loop import load_plant, run_simulation
@@ -69,6 +91,90 @@ def main(argv: list[str] | None = None) -> int:
         best = max(values)
         extra = 1e6 * (1.0 / best - 1.0 / ideal)
         print(f"{name:<42} {best * 1e-3:6.1f}x real time   {1e6 / best:6.1f} us/step   {extra:+5.1f} us/step vs ideal")
+    return 0
+
+
+def time_piece(piece, q, v, calls: int) -> tuple[float, float]:
+    """µs per physics step of ``piece``'s two hooks as the stages call them (sense_state on q, v; command on (3B,)
+    arrays): (sense_state, command), each in this thread's CPU time (``time.thread_time``: another process taking
+    the core does not count, as it would in wall time on a loaded machine)."""
+    import numpy as np
+
+    computed, applied = np.full(piece.idx.size, 0.1), np.zeros(piece.idx.size)
+    sense, command = piece.sense_state, piece.command
+    t0 = time.thread_time()
+    for _ in range(calls):
+        sense(q, v)
+    t1 = time.thread_time()
+    for _ in range(calls):
+        command(computed, applied)
+    t2 = time.thread_time()
+    return 1e6 * (t1 - t0) / calls, 1e6 * (t2 - t1) / calls
+
+
+def time_peer(calls: int) -> float:
+    """µs per call, in CPU time, of the peer: the platform law's compiled call on its live arrays (what every run
+    pays per step for its base law), measured beside the piece so that the machine's state affects both."""
+    import numpy as np
+
+    from sim.platform import PlatformFollower, PlatformHome
+
+    law = PlatformFollower(PlatformHome((0.1, 0.0), 0.0)).bind(np.zeros(3), np.array([0, 0, 0, 0, 1.0, 0, 0, 0]),
+                                                               np.zeros(3))
+    t0 = time.thread_time()
+    for _ in range(calls):
+        law()
+    return 1e6 * (time.thread_time() - t0) / calls
+
+
+def measure_localisation(scenarios: list[str], calls: int, repeats: int, duration: float) -> int:
+    import numpy as np
+
+    from controller.pipeline import run_design
+    from coopsim.scenario import build_imperfections, load_scenario
+    from coopsim.scenario.localisation import list_base_localisations
+    from sim.loop import load_plant, run_simulation
+    from sim.pieces.localisation import LocalisationPiece
+
+    tables = {"odometry table (old, one base's)": {"odometry": CASES["odometry (drift, walk, noise)"]["odometry"]},
+              "localisation, every part on": {"localisation": LOCALISATION}}
+    load_before = os.getloadavg()[0]
+    rows = []
+    for name in scenarios:
+        scenario = load_scenario(name)
+        plant = load_plant(scenario.team)
+        idx = plant.layout.platform_v_index
+        n_bases = len(idx) // 3
+        rng = np.random.default_rng(0)
+        q0 = np.zeros(plant.pin_model.nq)
+        v0 = 0.01 * rng.standard_normal(plant.pin_model.nv)  # moving: the random walks draw every step
+        for label, values in tables.items():
+            specs = list_base_localisations(build_imperfections(values), n_bases)
+            piece = LocalisationPiece(specs, idx, np.random.default_rng(1), 1e-3)
+            q, v = q0.copy(), v0.copy()
+            time_piece(piece, q, v, 1000)  # bind the hooks' kernels
+            times = [time_piece(piece, q, v, calls) for _ in range(repeats)]
+            sense, command = min(t[0] for t in times), min(t[1] for t in times)
+            peer = min(time_peer(calls) for _ in range(repeats))
+            rows.append(f"{name:<14} B={n_bases}  {label:<33} {sense + command:5.2f} us/step (sense_state "
+                        f"{sense:4.2f} + command {command:4.2f}; {(sense + command) / n_bases:4.2f} per base) = "
+                        f"{(sense + command) / peer:4.1f} x the base law's call ({peer:4.2f} us)")
+        design = run_design(scenario.design_config("fast")).to_design()
+        rates: dict[str, list[float]] = {"off": [], "on": []}
+        runs = {"off": scenario, "on": dataclasses.replace(scenario, imperfections=build_imperfections(
+            tables["localisation, every part on"]))}
+        for _ in range(repeats):
+            for key, run in runs.items():
+                s = run_simulation(design, run, gain="relaxed", duration=duration, stop_when_settled=False,
+                                   record=False, plant=plant).summary
+                rates[key].append(s["steps"] / s["wall_time"])
+        off, on = 1e6 / max(rates["off"]), 1e6 / max(rates["on"])
+        rows.append(f"{name:<16} B={n_bases}  loop, localisation off {off:6.1f} us/step, every part on {on:6.1f} "
+                    f"us/step: {on - off:+5.1f} us/step")
+    print(f"localisation: best of {repeats} x {calls} calls (CPU time), loops of {duration:g} s (wall time); "
+          f"1-min load average "
+          f"{load_before:.2f} before, {os.getloadavg()[0]:.2f} after ({os.cpu_count()} cores)")
+    print("\n".join(rows))
     return 0
 
 

@@ -40,10 +40,12 @@ def read_generator_addresses(rng: np.random.Generator) -> np.ndarray:
 
 @intrinsic
 def bit_generator(typingctx, addresses):
-    """numba's bit generator (the struct its ``Generator`` methods draw from) from the (4,) uint64 ``addresses`` of
-    :func:`read_generator_addresses`."""
-    if not (isinstance(addresses, types.Array) and addresses.dtype == types.uint64 and addresses.ndim == 1):
-        raise numba.errors.TypingError(f"bit_generator: expected a uint64 vector; received {addresses}")
+    """numba's bit generator (the struct its ``Generator`` methods draw from) from the (4,) ``addresses`` of
+    :func:`read_generator_addresses` (uint64, or the same bits as int64: a kernel may keep them in one int64 array
+    with its indices)."""
+    if not (isinstance(addresses, types.Array) and addresses.dtype in (types.uint64, types.int64)
+            and addresses.ndim == 1):
+        raise numba.errors.TypingError(f"bit_generator: expected a uint64 or int64 vector; received {addresses}")
 
     def codegen(context, builder, sig, args):
         arr = context.make_array(sig.args[0])(context, builder, args[0])

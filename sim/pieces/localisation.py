@@ -12,11 +12,14 @@ its turn Δθ [rad] scaled by (1 + drift per radian) plus yaw drift per metre ×
 noise; the robot reads T̃ Δ (the calibration offset Δ in the base frame) plus white noise, and the velocity of that
 frame the odometry implies. The equations: :class:`~coopsim.scenario.localisation.Localisation`.
 
-The step is one compiled kernel over the bases (:func:`localise`, numba, cached on disk) on named arrays: each
-base's parameters (``PAR_*`` columns) and state (``ST_*`` columns), the ring of its last true poses for the fix's
-latency, and the run's generator through :mod:`sim.pieces.compiled_rng` (the draws are the generator's own, in the
-order of the plain-Python odometry it replaced: for one base without offset or fix, the same operations, the same
-bits; its plain-float twin is in tests/test_localisation.py).
+The step is one compiled kernel over the bases (:func:`localise`, numba, cached on disk) on named views of one
+float buffer (:func:`split_workspace`: each base's parameters, ``PAR_*`` columns, and state, ``ST_*`` columns, the
+reading, the ring of each base's last true poses for the fix's latency) and one int64 array (the base dofs' indices
+and the run's generator's addresses, :mod:`sim.pieces.compiled_rng`): two buffers rather than seven arrays, because
+numba's entry point unboxes each array argument at every call (~0.1 µs each, more than the kernel's work for four
+bases). The draws are the generator's own, in the order of the plain-Python odometry the kernel replaced: for one
+base without offset or fix, the same operations, the same bits; its plain-float twin is in
+tests/test_localisation.py.
 """
 
 from __future__ import annotations
@@ -41,6 +44,22 @@ PAR_SCALE, PAR_YAW_SCALE, PAR_YAW_DRIFT, PAR_WALK_M, PAR_WALK_R, PAR_NOISE_P, PA
 PAR_SIZE = 15
 ST_STARTED, ST_STEP, ST_TRUE_X, ST_TRUE_Y, ST_TRUE_YAW, ST_EST_X, ST_EST_Y, ST_EST_YAW, ST_YAW_ERROR = range(9)
 ST_SIZE = 9
+
+
+def count_workspace(n_bases: int, n_history: int) -> int:
+    """The float buffer's size for ``n_bases`` bases and rings of ``n_history`` poses (:func:`split_workspace`)."""
+    return n_bases * (PAR_SIZE + ST_SIZE + 3 + 3 * n_history)
+
+
+@numba.njit(cache=True)
+def split_workspace(work, n_bases, n_history):
+    """The views of the float buffer ``work``: parameters (B, PAR_SIZE), state (B, ST_SIZE), reading (3B,) and the
+    rings of true poses (B, H, 3), in this order."""
+    a = n_bases * PAR_SIZE
+    b = a + n_bases * ST_SIZE
+    c = b + 3 * n_bases
+    return (work[:a].reshape((n_bases, PAR_SIZE)), work[a:b].reshape((n_bases, ST_SIZE)), work[b:c],
+            work[c : c + 3 * n_bases * n_history].reshape((n_bases, n_history, 3)))
 
 
 @numba.njit(cache=True, inline="always")
@@ -99,13 +118,16 @@ def python_hypot(x, y):
 
 
 @numba.njit(cache=True)
-def localise(q, v, idx, par, st, history, reading, rng):
-    """One step of every base's localisation (module docstring): the true poses and velocities at ``idx`` (3B,) of
-    ``q``, ``v`` → the believed ones, in place, and into ``reading`` (3B,); ``par`` (B, PAR_SIZE), ``st`` (B,
-    ST_SIZE) updated, ``history`` (B, H, 3) the ring of the last true poses (H ≥ latency + 1 steps), ``rng`` the
-    generator's addresses (:func:`~sim.pieces.compiled_rng.read_generator_addresses`)."""
-    gen = bit_generator(rng)
-    for b in range(par.shape[0]):
+def localise(q, v, ints, work, n_bases, n_history):
+    """One step of every base's localisation (module docstring): the true poses and velocities of ``q``, ``v`` at
+    the indices ``ints[:3B]`` → the believed ones, in place, and into the reading; ``ints[3B:]`` the generator's
+    addresses (:func:`~sim.pieces.compiled_rng.read_generator_addresses`); ``work`` the float buffer
+    (:func:`split_workspace`: parameters, state updated, reading, the rings of the last ``n_history`` true poses,
+    n_history ≥ latency + 1)."""
+    par, st, reading, history = split_workspace(work, n_bases, n_history)
+    idx = ints[: 3 * n_bases]
+    gen = bit_generator(ints[3 * n_bases : 3 * n_bases + 4])
+    for b in range(n_bases):
         p, s = par[b], st[b]
         i0, i1, i2 = idx[3 * b], idx[3 * b + 1], idx[3 * b + 2]
         x, y, th = q[i0], q[i1], q[i2]
@@ -173,10 +195,12 @@ def localise(q, v, idx, par, st, history, reading, rng):
 
 
 @numba.njit(cache=True)
-def turn_command(computed, applied, st):
-    """Each base's world-frame velocity command ``computed`` (3B,) [m/s, m/s, rad/s] turned by its θ − θ̂
-    (``st``'s ``ST_YAW_ERROR``) into ``applied`` (3B,): the command sent in the believed base frame."""
-    for b in range(st.shape[0]):
+def turn_command(computed, applied, work, n_bases, n_history):
+    """Each base's world-frame velocity command ``computed`` (3B,) [m/s, m/s, rad/s] turned by its θ − θ̂ (the
+    state's ``ST_YAW_ERROR`` in ``work``, :func:`split_workspace`) into ``applied`` (3B,): the command sent in the
+    believed base frame."""
+    st = split_workspace(work, n_bases, n_history)[1]
+    for b in range(n_bases):
         c, s = math.cos(st[b, ST_YAW_ERROR]), math.sin(st[b, ST_YAW_ERROR])
         cx, cy, cth = computed[3 * b], computed[3 * b + 1], computed[3 * b + 2]
         applied[3 * b], applied[3 * b + 1], applied[3 * b + 2] = c * cx - s * cy, s * cx + c * cy, cth
@@ -221,11 +245,12 @@ class LocalisationPiece(Piece):
             raise ConfigError(f"LocalisationPiece: expected one Localisation per base ({n_bases}); received "
                               f"{[type(s).__name__ for s in specs]}")
         self.specs, self.rng = specs, rng  # the piece holds the generator its kernel draws from
-        self.parameters = np.array([fill_parameters(s, dt) for s in specs])
-        self.state = np.zeros((n_bases, ST_SIZE))
-        self.history = np.zeros((n_bases, int(self.parameters[:, PAR_FIX_LATENCY].max()) + 1, 3))
-        self.reading = np.zeros(3 * n_bases)
-        self._addresses = read_generator_addresses(rng)
+        parameters = np.array([fill_parameters(s, dt) for s in specs])
+        self.sizes = (n_bases, int(parameters[:, PAR_FIX_LATENCY].max()) + 1)  # B, the rings' length H
+        self.work = np.zeros(count_workspace(*self.sizes))
+        self.parameters, self.state, self.reading, self.history = split_workspace(self.work, *self.sizes)
+        self.parameters[:] = parameters
+        self.ints = np.concatenate([self.idx, read_generator_addresses(rng).view(np.int64)])
         # the hooks' arrays last seen and the kernels' entry points for their types
         self._state_arrays: tuple | None = None
         self._command_arrays: tuple | None = None
@@ -244,18 +269,17 @@ class LocalisationPiece(Piece):
 
     def sense_state(self, q: np.ndarray, v: np.ndarray) -> None:
         if self._state_arrays is None or self._state_arrays[0] is not q or self._state_arrays[1] is not v:
-            self._state_call = _bind(localise, "sense_state", {"q": q, "v": v}, (
-                self.idx, self.parameters, self.state, self.history, self.reading, self._addresses))
+            self._state_call = _bind(localise, "sense_state", {"q": q, "v": v}, (self.ints, self.work, *self.sizes))
             self._state_arrays = (q, v)
-        self._state_call(q, v, self.idx, self.parameters, self.state, self.history, self.reading, self._addresses)
+        self._state_call(q, v, self.ints, self.work, *self.sizes)
 
     def command(self, computed: np.ndarray, applied: np.ndarray) -> None:
         if self._command_arrays is None or self._command_arrays[0] is not computed or \
                 self._command_arrays[1] is not applied:
             self._command_call = _bind(turn_command, "command", {"computed": computed, "applied": applied},
-                                       (self.state,), self.idx.size)
+                                       (self.work, *self.sizes), self.idx.size)
             self._command_arrays = (computed, applied)
-        self._command_call(computed, applied, self.state)
+        self._command_call(computed, applied, self.work, *self.sizes)
 
 
 def _bind(kernel, hook: str, arrays: dict[str, np.ndarray], own: tuple, size: int | None = None):
