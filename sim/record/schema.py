@@ -312,5 +312,5 @@ def write_record_docs(path: str | Path) -> bool:
 
 
 if __name__ == "__main__":  # python -m sim.record.schema: regenerate docs/record.md's tables
-    _docs = Path(__file__).resolve().parents[1] / "docs" / "record.md"
+    _docs = Path(__file__).resolve().parents[2] / "docs" / "record.md"
     print(f"{_docs}: {'updated' if write_record_docs(_docs) else 'up to date'}")
