@@ -8,6 +8,12 @@
     twin = scene.pin_control                  # Pinocchio: platform + arms, no object (use this for control)
     q, v = twin.q_from_mujoco(data.qpos), twin.v_from_mujoco(data.qvel)
 
+Bases: one base is the platform (bodies ``platform_xstage`` → ``platform_ystage`` → ``platform``, joints
+``platform_x``, ``platform_y``, ``platform_yaw``); a scene of B > 1 bases (``models.build``) names base b's
+``base{b}_xstage`` → ``base{b}_ystage`` → ``base{b}`` and ``base{b}_x``, ``base{b}_y``, ``base{b}_yaw``. Every base
+index array is flat and base-major, (3B,) (base b's x, y, yaw at ``[3 b : 3 b + 3]``; one base: (3,)), and
+``ids.arm_base`` (N,) says which base each arm hangs from, found by walking the file's body tree.
+
 Two Pinocchio models are offered, both read from MJCF by ``pin.buildModelFromMJCF``:
 
 - ``pin_control``: the platform and the arms with their tools, the object and the grip bodies removed (their subtrees
