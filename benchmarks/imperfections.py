@@ -160,17 +160,20 @@ def measure_localisation(scenarios: list[str], calls: int, repeats: int, duratio
                         f"{sense:4.2f} + command {command:4.2f}; {(sense + command) / n_bases:4.2f} per base) = "
                         f"{(sense + command) / peer:4.1f} x the base law's call ({peer:4.2f} us)")
         design = run_design(scenario.design_config("fast")).to_design()
-        rates: dict[str, list[float]] = {"off": [], "on": []}
-        runs = {"off": scenario, "on": dataclasses.replace(scenario, imperfections=build_imperfections(
-            tables["localisation, every part on"]))}
+        on = dataclasses.replace(scenario, imperfections=build_imperfections(tables["localisation, every part on"]))
+        runs = {"off": (scenario, True), "off, stage by stage": (scenario, False), "on": (on, True)}
+        cpu: dict[str, list[float]] = {key: [] for key in runs}
         for _ in range(repeats):
-            for key, run in runs.items():
+            for key, (run, fused) in runs.items():
+                t0 = time.thread_time()
                 s = run_simulation(design, run, gain="relaxed", duration=duration, stop_when_settled=False,
-                                   record=False, plant=plant).summary
-                rates[key].append(s["steps"] / s["wall_time"])
-        off, on = 1e6 / max(rates["off"]), 1e6 / max(rates["on"])
-        rows.append(f"{name:<16} B={n_bases}  loop, localisation off {off:6.1f} us/step, every part on {on:6.1f} "
-                    f"us/step: {on - off:+5.1f} us/step")
+                                   record=False, plant=plant, fused_step=fused).summary
+                cpu[key].append(1e6 * (time.thread_time() - t0) / s["steps"])
+        off, unfused, with_it = (min(cpu[key]) for key in runs)
+        rows.append(f"{name:<14} B={n_bases}  loop (CPU time per step, building the run included): off {off:5.1f} "
+                    f"us, off stage by stage {unfused:5.1f} us, on {with_it:5.1f} us: {with_it - off:+4.1f} us "
+                    f"(of which the piece {with_it - unfused:+4.1f}, the fused path it stops "
+                    f"{unfused - off:+4.1f})")
     print(f"localisation: best of {repeats} x {calls} calls (CPU time), loops of {duration:g} s (wall time); "
           f"1-min load average "
           f"{load_before:.2f} before, {os.getloadavg()[0]:.2f} after ({os.cpu_count()} cores)")

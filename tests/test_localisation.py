@@ -296,6 +296,24 @@ def test_with_a_calibration_offset_the_team_reaches_the_goal_in_its_belief_and_m
                                np.repeat([[-0.01 * math.cos(yaw), -0.01 * math.sin(yaw), 0.0]], 2, axis=0), atol=1e-3)
 
 
+def test_on_separate_bases_one_robots_offset_squeezes_the_object():
+    """four_base_box, relaxed, 5 s, base 0 alone offset by 1 cm (one table per base): only arm 0's believed grip is
+    off its true one (by 1 cm, 1e-9; the others 0 exactly), and the disagreement between the bases' beliefs raises
+    the RMS internal force along the edges (wrist sensors) above twice the ideal run's (measured 0.14 → 0.37 N)."""
+    sc = load_scenario("four_base_box")
+    design = run_design(sc.design_config("fast")).to_design()
+    runs = [run_simulation(design, dataclasses.replace(sc, imperfections=build_imperfections(imp)), gain="relaxed",
+                           duration=5.0, stop_when_settled=False)
+            for imp in ({}, {"localisation": [{"calibration_offset": [0.01, 0.0, 0.0]}, {}, {}, {}]})]
+    ideal, offset = runs
+    gap = np.linalg.norm(offset.record.xi - offset.record.xi_true, axis=2)
+    np.testing.assert_allclose(gap[:, 0], 0.01, atol=1e-9)
+    assert np.all(gap[:, 1:] == 0.0)
+    assert offset.summary["rms_axial_force"] > 2.0 * ideal.summary["rms_axial_force"]
+    print(f"four_base_box RMS internal force: ideal {ideal.summary['rms_axial_force']:.3f} N, one base offset by "
+          f"1 cm {offset.summary['rms_axial_force']:.3f} N")
+
+
 def test_the_same_seed_gives_the_same_bits_another_seed_other_draws(design):
     noisy = {"localisation": {"noise_position": 0.001, "noise_yaw": 0.001, "random_walk_per_metre": 0.002,
                               "fix_rate": 100.0, "fix_latency": 0.003, "fix_noise_position": 0.001}}
