@@ -222,3 +222,32 @@ def test_platform_home_of_a_team_of_bases_is_refused() -> None:
     moved = build_scenario({"base": "two_base_bar", "team": {"base_homes": [[1.419, 2.18, 0], [1.419, 1.42, 0]],
                                                              "grips": [[1.769, 2.18, 1.0], [1.769, 1.42, 1.0]]}})
     assert moved.team.base_poses[1][1] == 1.42
+
+
+def _drive_bases(scene: Scene, velocity: np.ndarray, steps: int = 300) -> tuple[float, mujoco.MjData]:
+    """``steps`` of physics from home with the bases' servos at ``velocity`` (3B,) and each arm's joints held at home
+    by a stiff joint PD (1000 N·m/rad, 50 N·m·s/rad) over the holding torques; (bar tension [N], data)."""
+    ids = scene.ids
+    data = scene.make_data()
+    q0 = data.qpos[ids.qpos_adr].copy()
+    for _ in range(steps):
+        hold = scene.compute_holding_qfrc(data)[ids.dof_adr]
+        data.ctrl[ids.actuator_ids] = hold + 1000.0 * (q0 - data.qpos[ids.qpos_adr]) - 50.0 * data.qvel[ids.dof_adr]
+        data.ctrl[ids.platform_actuator_ids] = velocity
+        mujoco.mj_step(scene.model, data)
+    return float(scene.read_bar_tension(data)), data
+
+
+def test_a_base_that_moves_alone_pulls_on_the_bar() -> None:
+    """Physics of separate bases: with both arms held stiffly at their home joints, base 1 driven away from base 0
+    at 2 cm/s for 0.3 s stretches the bar by more than 3 N and drags base 0 after it through arm, bar and arm; both
+    bases driven together carry the bar without stretching it (within 0.3 N of the tension at rest)."""
+    # measured on this machine: 6.77 N alone, 0.09 N together; base 0 dragged 0.41 mm
+    scene = load_scene("two_base_bar")
+    rest, _ = _drive_bases(scene, np.zeros(6))
+    alone, data = _drive_bases(scene, np.array([0.0, 0.0, 0.0, 0.0, -0.02, 0.0]))
+    together, _ = _drive_bases(scene, np.array([0.0, -0.02, 0.0, 0.0, -0.02, 0.0]))
+    assert alone - rest > 3.0
+    assert abs(together - rest) < 0.3
+    assert data.qpos[scene.ids.platform_qpos_adr[1]] < BUILT_IN_LAYOUTS["two_base_bar"].base_poses[0][1] - 1e-4
+    assert data.warning.number.sum() == 0
