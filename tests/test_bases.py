@@ -178,6 +178,41 @@ def test_each_arm_holds_its_orientation_relative_to_its_own_base():
     np.testing.assert_allclose(np.delete(alpha, 1, axis=0), 0.0, atol=1e-9)
 
 
+def test_the_step_on_four_bases_is_the_reference_law_with_every_base_accelerating():
+    """four_base_box, a random gain, state and readings, two steps with every base's velocity changed between them:
+    the compiled step's torques are the plain reference's (sim.impedance.reference, arm by arm with the yaw of its
+    own base and every base's acceleration (v₂ − v₁)/Δt) to 1e-9 N·m."""
+    from sim.impedance.reference import reference_torques, reference_wrench
+
+    plant = load_plant(BOX)
+    n, lay = plant.n_robots, plant.layout
+    rng = np.random.default_rng(5)
+    gain, x_e = rng.normal(scale=0.3, size=(6 * n, 9 * n)), rng.normal(size=9 * n)
+    M, D, K = 2.0 * np.eye(3), 40.0 * np.eye(3), 120.0 * np.eye(3)
+    layer = ImpedanceLayer(plant.pin_model, lay, gain, x_e, M, D, K, payload_mass=plant.payload_mass,
+                           edges=np.array([[0, 1], [1, 2], [2, 3]]))
+    layer.impedance_data.lim[:] = 1e9  # unclipped torques
+    layer.impedance_data.inv_lim[:] = 1e-9
+    layer.q[:] = plant.home_qpos[plant.pin_from_mj_q] + rng.normal(scale=0.2, size=layer.q.size)
+    v1 = rng.normal(scale=0.5, size=layer.v.size)
+    layer.v[:] = v1
+    out = np.zeros(lay.n_joints)
+    layer.step(rng.normal(scale=5.0, size=(n, 6)), out)
+    layer.advance()
+    layer.v[:] = v2 = v1 + rng.normal(scale=0.01, size=v1.size)
+    sensor = rng.normal(scale=5.0, size=(n, 6))
+    layer.step(sensor, out)
+    plat, yaw = lay.platform_v_index, lay.platform_v_index[2::3]
+    xi_d, xi, xi_dot = layer.xi_d.copy(), layer.xi.copy(), layer.xi_dot.copy()
+    x = np.concatenate([np.concatenate([xi_d[i], xi[i], xi_dot[i]]) for i in range(n)])
+    u = (-gain @ (x - x_e)).reshape(n, 6)
+    wrench = reference_wrench(lay, sensor, layer.impedance_data.R.copy())
+    tau = reference_torques(plant.pin_model, lay, layer.q.copy(), v2, (v2[plat] - v1[plat]) / 1e-3, xi_d,
+                            u[:, :3], u[:, 3:], wrench, layer.impedance_data.acc.copy(), layer.q[yaw].copy(),
+                            v2[yaw], M, D, K, plant.payload_mass, layer.gains)
+    np.testing.assert_allclose(out, tau, rtol=1e-9, atol=1e-9)
+
+
 # --- runs ------------------------------------------------------------------------------------------------------
 
 

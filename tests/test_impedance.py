@@ -38,6 +38,12 @@ def plant_bar():
     return build_plant("bar")
 
 
+@pytest.fixture(scope="module")
+def plant_bases():
+    """Four arms, each on its own base (yaws π, 3π/2, 2π, 5π/2 at home)."""
+    return build_plant("four_base_box")
+
+
 def _layer(plant, gain=None, x_e=None, payload=None):
     n = plant.n_robots
     gain = np.zeros((6 * n, 9 * n)) if gain is None else gain
@@ -47,10 +53,11 @@ def _layer(plant, gain=None, x_e=None, payload=None):
                           edges=np.array([[0, 1]]))
 
 
-@pytest.mark.parametrize("scene", ["free", "bar", "ur5_panda_bar"])
-def test_fused_step_matches_reference(scene, plant_free, plant_bar, plant_mixed):
-    """The compiled step (sim.impedance.kernels, the one implementation) against its plain reference twin."""
-    plant = {"free": plant_free, "bar": plant_bar, "ur5_panda_bar": plant_mixed}[scene]
+@pytest.mark.parametrize("scene", ["free", "bar", "ur5_panda_bar", "four_base_box"])
+def test_fused_step_matches_reference(scene, plant_free, plant_bar, plant_mixed, plant_bases):
+    """The compiled step (sim.impedance.kernels, the one implementation) against its plain reference twin (on
+    four separate bases too: each arm's columns, its base's yaw and rate, every base's acceleration)."""
+    plant = {"free": plant_free, "bar": plant_bar, "ur5_panda_bar": plant_mixed, "four_base_box": plant_bases}[scene]
     rng = np.random.default_rng(3)
     n = plant.n_robots
     gain = rng.normal(scale=0.3, size=(6 * n, 9 * n))
@@ -73,10 +80,10 @@ def test_fused_step_matches_reference(scene, plant_free, plant_bar, plant_mixed)
     u = (-gain @ (x - x_e)).reshape(n, 6)
     wrench = reference_wrench(plant.layout, sensor, layer.impedance_data.R.copy())
     np.testing.assert_allclose(layer.impedance_data.wrench, wrench, rtol=0, atol=1e-12)
-    yaw_q = plant.layout.platform_v_index[2]
-    tau_ref = reference_torques(plant.pin_model, plant.layout, layer.q.copy(), layer.v.copy(), np.zeros(3), xi,
-                                u[:, :3], u[:, 3:], wrench, np.zeros((n, 3)), float(layer.q[yaw_q]),
-                                float(layer.v[yaw_q]), M, D, K, plant.payload_mass, layer.gains)
+    yaw_q = plant.layout.platform_v_index[2::3]  # each base's
+    tau_ref = reference_torques(plant.pin_model, plant.layout, layer.q.copy(), layer.v.copy(),
+                                np.zeros(3 * plant.n_bases), xi, u[:, :3], u[:, 3:], wrench, np.zeros((n, 3)),
+                                layer.q[yaw_q].copy(), layer.v[yaw_q].copy(), M, D, K, plant.payload_mass, layer.gains)
     np.testing.assert_allclose(out, tau_ref, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(layer.u, u, rtol=1e-12, atol=1e-12)
     # the next ξ_d is one explicit Euler step

@@ -24,14 +24,16 @@ def reference_wrench(layout: ArmLayout, sensor: np.ndarray, grip_rotation: np.nd
 
 def reference_torques(model: pin.Model, layout: ArmLayout, q: np.ndarray, v: np.ndarray, platform_acc: np.ndarray,
                       xi_d: np.ndarray, xi_dot_d: np.ndarray, f_d: np.ndarray, wrench: np.ndarray, acc: np.ndarray,
-                      yaw: float, yaw_rate: float, M: np.ndarray, D: np.ndarray, Kimp: np.ndarray,
+                      yaw: float | np.ndarray, yaw_rate: float | np.ndarray, M: np.ndarray, D: np.ndarray, Kimp: np.ndarray,
                       payload_mass: float, gains: ImpedanceGains) -> np.ndarray:
     """The same law as :class:`ImpedanceLayer`, arm by arm with plain numpy (slow; for the tests). Unclipped τ
     (ΣJ_k,), robot-major; arm k's joints are ``layout.arm_slices[k]`` (6 or 7 of them: with 6, J is square and
     J⁺ J = I, so the posture term drops out).
 
     ``wrench`` (N, 6): W_i at the grip point, world frame (force, moment), everything beyond the sensor;
-    ``acc`` (N, 3): the grip points' acceleration during the step of the readings [m/s²].
+    ``acc`` (N, 3): the grip points' acceleration during the step of the readings [m/s²]; ``platform_acc`` (3B,)
+    the bases' accelerations; ``yaw`` [rad], ``yaw_rate`` [rad/s]: each base's (B,) (a float: one base), arm i
+    holding its orientation relative to the yaw of its base ``layout.arm_base[i]``.
     """
     data = model.createData()
     g = np.array(model.gravity.linear)  # [m/s²] the model's gravity
@@ -43,11 +45,14 @@ def reference_torques(model: pin.Model, layout: ArmLayout, q: np.ndarray, v: np.
     pin.forwardKinematics(model, data, q, v, a0)
     pin.computeJointJacobians(model, data, q)
     pin.updateFramePlacements(model, data)
-    c, s = np.cos(yaw), np.sin(yaw)
-    rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    yaws = np.broadcast_to(np.asarray(yaw, float), (layout.n_bases,))
+    rates = np.broadcast_to(np.asarray(yaw_rate, float), (layout.n_bases,))
     out = []
     for i, fid in enumerate(layout.ee_frames):
         arm = layout.arm_slices[i]
+        base = int(layout.arm_base[i])
+        c, s = np.cos(yaws[base]), np.sin(yaws[base])
+        rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         idx = np.asarray(layout.v_index[arm])
         J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
         twist = J @ v
@@ -59,7 +64,7 @@ def reference_torques(model: pin.Model, layout: ArmLayout, q: np.ndarray, v: np.
         a_lin = np.linalg.solve(M, f_d[i] - f - D @ (twist[:3] - xi_dot_d[i]) - Kimp @ (pose.translation - xi_d[i]))
         E = pose.rotation @ (rz @ layout.home_rotation[i]).T
         phi = 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
-        alpha = -gains.rot_stiffness * phi - gains.rot_damping * (twist[3:] - np.array([0.0, 0.0, yaw_rate]))
+        alpha = -gains.rot_stiffness * phi - gains.rot_damping * (twist[3:] - np.array([0.0, 0.0, rates[base]]))
         Ja = J[:, idx]
         qa = q[np.asarray(layout.q_index[arm])]
         qdd0 = gains.null_stiffness * (np.asarray(layout.q_home[arm]) - qa) - gains.null_damping * v[idx]
