@@ -244,6 +244,7 @@ class LocalisationPiece(Piece):
         if len(specs) != n_bases or not all(isinstance(s, Localisation) for s in specs):
             raise ConfigError(f"LocalisationPiece: expected one Localisation per base ({n_bases}); received "
                               f"{[type(s).__name__ for s in specs]}")
+        warm_up()  # compile or load the kernels once per process, here and not in a run's first step
         self.specs, self.rng = specs, rng  # the piece holds the generator its kernel draws from
         parameters = np.array([fill_parameters(s, dt) for s in specs])
         self.sizes = (n_bases, int(parameters[:, PAR_FIX_LATENCY].max()) + 1)  # B, the rings' length H
@@ -290,3 +291,20 @@ def _bind(kernel, hook: str, arrays: dict[str, np.ndarray], own: tuple, size: in
         if problem := find_vector_problem(a, size):
             raise TypeError(f"LocalisationPiece.{hook}: {name} {problem}")
     return entry_point(kernel, *arrays.values(), *own)
+
+
+_WARMED: list[bool] = []
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) both kernels once per process, for the hooks' array types, on
+    throw-away arrays (one base, no draws)."""
+    if _WARMED:
+        return
+    _WARMED.append(True)
+    work, sizes = np.zeros(count_workspace(1, 1)), (1, 1)
+    split_workspace(work, *sizes)[0][0, [PAR_SCALE, PAR_YAW_SCALE]] = 1.0
+    ints = np.concatenate([np.arange(3), read_generator_addresses(np.random.default_rng(0)).view(np.int64)])
+    localise(np.zeros(3), np.zeros(3), ints, work, *sizes)
+    turn_command(np.zeros(3), np.zeros(3), work, *sizes)
+
