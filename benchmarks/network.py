@@ -11,6 +11,9 @@ Prints (best of ``--repeats``, interleaved):
 2. the loop: the compiled team gain with the network off (today's path: no stage at all), and the per-robot path
    over a perfect and over the lossy network [µs per physics step], with their difference to the compiled path.
 
+``--physics [SCENARIO ...]`` prints instead the RMS internal force of the relaxed and LQR gains under a few networks
+(delay, loss, bursts, hold vs extrapolate; docs/network.md).
+
 The issue's budget: localisation + network ≤ 3 µs per physics step together on four_base_box when on, nothing
 when off (the network off takes today's compiled path: no stage is built).
 """
@@ -73,8 +76,8 @@ def time_kernels(n: int, calls: int) -> dict[str, float]:
     return out
 
 
-def run_with_network(design, scenario, table: dict | None, **settings):
-    """The relaxed gain in ``scenario`` through the network of ``table`` (None: none): the scenario's [network]
+def run_with_network(design, scenario, table: dict | None, gain: str = "relaxed", **settings):
+    """The design's ``gain`` in ``scenario`` through the network of ``table`` (None: none): the scenario's [network]
     table once the loop is wired (Scenario.network); before, the loop's Control stage replaced by NetworkedControl,
     built from the same arguments (as tests/test_per_robot.py does)."""
     import dataclasses
@@ -89,10 +92,10 @@ def run_with_network(design, scenario, table: dict | None, **settings):
     from sim.networked_control import NetworkedControl, select_network
 
     if table is None:
-        return sim.loop.run_simulation(design, scenario, gain="relaxed", **settings)
+        return sim.loop.run_simulation(design, scenario, gain=gain, **settings)
     if "network" in {f.name for f in dataclasses.fields(Scenario)}:
         wired = apply_overrides(scenario, {f"network.{k}": v for k, v in table.items()})
-        return sim.loop.run_simulation(design, wired, gain="relaxed", **settings)
+        return sim.loop.run_simulation(design, wired, gain=gain, **settings)
     spec, build, control, build_controller = (
         NetworkSpec.from_table(table),
         sim.loop._Run._build_controller,
@@ -101,7 +104,7 @@ def run_with_network(design, scenario, table: dict | None, **settings):
     )
 
     class Carrier:  # a team controller standing for the gain, so that the loop builds a Control stage for it
-        rate_hz, name = None, "relaxed"
+        rate_hz, name = None, gain
 
         def __init__(self, gain: LinearGainController) -> None:
             self.gain = gain
@@ -127,7 +130,7 @@ def run_with_network(design, scenario, table: dict | None, **settings):
         )
 
     sim.loop.Control = stage
-    sim.loop._Run._build_controller = staticmethod(lambda d, choice, fmap: Carrier(build(d, "relaxed", fmap)))
+    sim.loop._Run._build_controller = staticmethod(lambda d, choice, fmap: Carrier(build(d, gain, fmap)))
     try:
         return sim.loop.run_simulation(design, scenario, controller=BUILT_IN["rigid"].build(), **settings)
     finally:
@@ -154,18 +157,62 @@ def time_loops(scenario_name: str, duration: float) -> dict[str, float]:
     return out
 
 
+PHYSICS = {
+    "none": None,
+    "delay 5 ms": {"delay": 0.005},
+    "delay 20 ms": {"delay": 0.02},
+    "delay 50 ms": {"delay": 0.05},
+    "delay 50 ms, extrapolated": {"delay": 0.05, "belief": "extrapolate"},
+    "delay 20 ms, 30 % loss": {"delay": 0.02, "loss": 0.3},
+    "delay 20 ms, 30 % loss, extrapolated": {"delay": 0.02, "loss": 0.3, "belief": "extrapolate"},
+    "delay 20 ms, bursts (p_gb 0.02, p_bg 0.1)": {"delay": 0.02, "p_gb": 0.02, "p_bg": 0.1},
+}
+
+
+def print_physics(scenarios: list[str], gains: tuple[str, ...] = ("relaxed", "lqr")) -> None:
+    """RMS internal force along the edges (wrist sensors) [N] of each gain in each scenario, from IC 0 until
+    settled (40 s bound), for each network of :data:`PHYSICS`; and how each run ended."""
+    from controller.pipeline import run_design
+    from coopsim.scenario import load_scenario
+
+    columns, ends = [], set()
+    for name in scenarios:
+        scenario = load_scenario(name)
+        design = run_design(scenario.design_config("fast")).to_design()
+        for gain in gains:
+            column = []
+            for table in PHYSICS.values():
+                run = run_with_network(design, scenario, table, gain=gain, duration=40.0, record=False)
+                column.append(run.summary["rms_axial_force"])
+                ends.add(f"{name} {gain}: {run.stop_reason}")
+            columns.append((f"{name} {gain}", column))
+    print("\n| network | " + " | ".join(c for c, _ in columns) + " |\n|---|" + "---|" * len(columns))
+    for row, label in enumerate(PHYSICS):
+        print(f"| {label} | " + " | ".join(f"{c[row]:.4g}" for _, c in columns) + " |")
+    print("\nends: " + "; ".join(sorted(ends)))
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--scenario", default="four_base_box")
     p.add_argument("--duration", type=float, default=5.0)
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--calls", type=int, default=200000)
+    p.add_argument(
+        "--physics",
+        nargs="*",
+        metavar="SCENARIO",
+        help="instead: the internal force under each network of PHYSICS (default two_base_bar four_base_box)",
+    )
     args = p.parse_args(argv)
     limit_blas_threads(1)
     here = str(Path(__file__).resolve().parent)
     sys.path[:] = [x for x in sys.path if str(Path(x or ".").resolve()) != here]
     from coopsim.scenario import load_scenario
 
+    if args.physics is not None:
+        print_physics(args.physics or ["two_base_bar", "four_base_box"])
+        return 0
     n = load_scenario(args.scenario).n_robots
     load_before = os.getloadavg()[0]
     kernels: dict[str, list[float]] = {}

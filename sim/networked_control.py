@@ -45,7 +45,7 @@ from sim.impedance.layer import ImpedanceLayer
 from sim.network import NetworkModel, resolve_network
 from sim.observation import fill_observation
 from sim.plant import Plant
-from sim.robot_gain import new_gain_arrays, step_networked_gain
+from sim.robot_gain import compute_robot_inputs, new_gain_arrays, step_networked_gain
 from sim.stages import ControllerFailure, StepFunction
 
 
@@ -146,6 +146,20 @@ class NetworkedControl:
             s = net.arrays
             g = new_gain_arrays(find_gain_uses(self.gain.K), model.link_int, self.gain.K, self.gain.x_e,
                                 layer.u_in, self.dt, model.extrapolate)  # fmt: skip
+            if (
+                self.period > 1
+            ):  # a gain slower than the physics: the network every step, u held between updates
+                network, inputs, period = net.bind(), entry_point(compute_robot_inputs, 0, s, g), self.period
+
+                def networked_slow_gain(k: int) -> None:
+                    compute_kinematics()
+                    network(k)
+                    if k % period == 0:
+                        t0 = clock()
+                        inputs(k, s, g)
+                        stage.seconds += clock() - t0
+
+                return networked_slow_gain
             kernel, refill = entry_point(step_networked_gain, 0, s, g), net.refill
             refill_every = model.period * net.draws.shape[0] if model.random else 0
 
