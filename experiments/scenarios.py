@@ -48,6 +48,10 @@ def main(argv: list[str] | None = None) -> int:
     home = s.team.platform_home
     print(f"  home grip points [m]: {np.round(s.team.grips, 4).tolist()}; platform home (x, y [m], yaw [deg]): "
           f"{[round(home[0], 4), round(home[1], 4), round(float(np.degrees(home[2])), 2)]}")
+    if s.team.n_bases > 1:
+        homes = [[round(x, 4), round(y, 4), round(float(np.degrees(a)), 2)] for x, y, a in s.team.base_poses]
+        print(f"  bases (per arm): {list(s.team.arm_bases)}; base homes (x, y [m], yaw [deg]): {homes}; "
+              f"footprint half side {s.team.base_footprint} m")
     if s.imperfections.active:
         print(f"  imperfections: {', '.join(s.imperfections.active)}: {s.imperfections}")
     print(f"  object: {s.team.obj}; rigid edges: {list(s.rigid_edges)}")
