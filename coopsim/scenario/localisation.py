@@ -134,9 +134,10 @@ class Localisation:
         k = round(period)
         if k < 1 or abs(period - k) > 1e-9 * period:
             near = sorted({max(1, math.floor(period)), max(1, math.ceil(period))})
+            options = " or ".join(f"{1.0 / (n * dt):.10g} Hz ({n} step{'s' if n > 1 else ''})" for n in near)
             raise ConfigError(f"imperfections.localisation.fix_rate {self.fix_rate:g} Hz is a period of "
                               f"{period:.4g} physics steps of {dt * 1e3:g} ms; expected a whole number of steps: "
-                              f"e.g. {' or '.join(f'{1.0 / (n * dt):.10g} Hz ({n} steps)' for n in near)}")
+                              f"e.g. {options}")
         steps = self.fix_latency / dt
         n = round(steps)
         if abs(steps - n) > 1e-9 * max(1.0, steps):
@@ -154,8 +155,8 @@ def list_base_localisations(imp: Any, n_bases: int) -> tuple[Localisation, ...] 
     loc = imp.localisation
     if isinstance(loc, tuple):
         if len(loc) != n_bases:
-            raise ConfigError(f"imperfections.localisation: {len(loc)} tables ([[imperfections.localisation]], one "
-                              f"per base) for a team of {n_bases} base{'s' if n_bases > 1 else ''}; expected "
+            raise ConfigError(f"imperfections.localisation: {len(loc)} table{'s' if len(loc) != 1 else ''} "
+                              f"([[imperfections.localisation]], one per base) for a team of {n_bases} base{'s' if n_bases > 1 else ''}; expected "
                               f"{n_bases} (base 0 first), or one [imperfections.localisation] table for every base")
         return loc if any(b.active for b in loc) else None
     if loc.active:
