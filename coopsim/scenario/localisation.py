@@ -14,10 +14,13 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from coopsim.checks import check_number, check_shape
 from coopsim.errors import ConfigError
+
+if TYPE_CHECKING:  # (imperfections imports this module)
+    from coopsim.scenario.imperfections import Imperfections
 
 #: the odometry's seven fields (:class:`Odometry`, and each base's :class:`Localisation`)
 ODOMETRY_FIELDS = ("drift_per_metre", "drift_per_radian", "yaw_drift_per_metre", "random_walk_per_metre",
@@ -147,7 +150,7 @@ class Localisation:
         return int(k), int(n)
 
 
-def list_base_localisations(imp: Any, n_bases: int) -> tuple[Localisation, ...] | None:
+def list_base_localisations(imp: Imperfections, n_bases: int) -> tuple[Localisation, ...] | None:
     """Each base's :class:`Localisation` for a team of ``n_bases`` bases (in the order of their indices), or None
     when no base has one: ``imp.localisation``'s list (one per base: ConfigError naming the field unless it has
     ``n_bases`` entries), its one table for every base, or the odometry table's (:meth:`Odometry.to_localisation`)
@@ -155,9 +158,10 @@ def list_base_localisations(imp: Any, n_bases: int) -> tuple[Localisation, ...] 
     loc = imp.localisation
     if isinstance(loc, tuple):
         if len(loc) != n_bases:
-            raise ConfigError(f"imperfections.localisation: {len(loc)} table{'s' if len(loc) != 1 else ''} "
-                              f"([[imperfections.localisation]], one per base) for a team of {n_bases} base{'s' if n_bases > 1 else ''}; expected "
-                              f"{n_bases} (base 0 first), or one [imperfections.localisation] table for every base")
+            tables, bases = f"table{'s' if len(loc) != 1 else ''}", f"base{'s' if n_bases != 1 else ''}"
+            raise ConfigError(f"imperfections.localisation: {len(loc)} {tables} ([[imperfections.localisation]], one "
+                              f"per base) for a team of {n_bases} {bases}; expected {n_bases} (base 0 first), or one "
+                              f"[imperfections.localisation] table for every base")
         return loc if any(b.active for b in loc) else None
     if loc.active:
         return (loc,) * n_bases
