@@ -127,6 +127,27 @@ def time_peer(calls: int) -> float:
     return 1e6 * (time.thread_time() - t0) / calls
 
 
+def time_unboxing(calls: int) -> dict[int, float]:
+    """µs per call, in CPU time, of an empty compiled function through its entry point with 1, 4 and 8 array
+    arguments: what the piece's layout (two buffers, not seven arrays) saves."""
+    import numba
+    import numpy as np
+
+    from sim.entry import entry_point
+
+    kernels = {1: numba.njit(lambda a: None), 4: numba.njit(lambda a, b, c, d: None),
+               8: numba.njit(lambda a, b, c, d, e, f, g, h: None)}
+    out = {}
+    for n, kernel in kernels.items():
+        args = [np.zeros(3) for _ in range(n)]
+        call = entry_point(kernel, *args)
+        t0 = time.thread_time()
+        for _ in range(calls):
+            call(*args)
+        out[n] = 1e6 * (time.thread_time() - t0) / calls
+    return out
+
+
 def measure_localisation(scenarios: list[str], calls: int, repeats: int, duration: float) -> int:
     import numpy as np
 
@@ -174,6 +195,9 @@ def measure_localisation(scenarios: list[str], calls: int, repeats: int, duratio
                     f"us, off stage by stage {unfused:5.1f} us, on {with_it:5.1f} us: {with_it - off:+4.1f} us "
                     f"(of which the piece {with_it - unfused:+4.1f}, the fused path it stops "
                     f"{unfused - off:+4.1f})")
+    unbox = {n: min(t[n] for t in (time_unboxing(calls) for _ in range(repeats))) for n in (1, 4, 8)}
+    rows.append("an empty compiled call through its entry point: " + ", ".join(
+        f"{n} array{'s' if n > 1 else ''} {t:4.2f} us" for n, t in unbox.items()))
     print(f"localisation: best of {repeats} x {calls} calls (CPU time), loops of {duration:g} s (wall time); "
           f"1-min load average "
           f"{load_before:.2f} before, {os.getloadavg()[0]:.2f} after ({os.cpu_count()} cores)")

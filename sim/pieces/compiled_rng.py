@@ -2,7 +2,7 @@
 as the generator's own methods, so that a piece's kernel and the pieces that draw in Python share one generator.
 
 numba accepts a ``numpy.random.Generator`` argument, but it unboxes it at every call through its ``ctypes``
-interface (a few µs: more than the rest of a piece's step). Here the generator's bit-generator addresses — its
+interface, in Python (slower than the rest of a piece's step). Here the generator's bit-generator addresses — its
 state and its ``next_*`` functions, fixed for the generator's life — are read once (:func:`read_generator_addresses`)
 into a uint64 array; a kernel rebuilds numba's bit generator from them (:func:`bit_generator`) and draws with numba's
 own implementation of NumPy's algorithms (:func:`standard_normal`: the ziggurat of ``Generator.standard_normal``;

@@ -16,8 +16,8 @@ The step is one compiled kernel over the bases (:func:`localise`, numba, cached 
 float buffer (:func:`split_workspace`: each base's parameters, ``PAR_*`` columns, and state, ``ST_*`` columns, the
 reading, the ring of each base's last true poses for the fix's latency) and one int64 array (the base dofs' indices
 and the run's generator's addresses, :mod:`sim.pieces.compiled_rng`): two buffers rather than seven arrays, because
-numba's entry point unboxes each array argument at every call (~0.1 µs each, more than the kernel's work for four
-bases). The draws are the generator's own, in the order of the plain-Python odometry the kernel replaced: for one
+numba's entry point unboxes each array argument at every call, which costs more than the kernel's work (the piece's
+cost: docs/imperfections.md). The draws are the generator's own, in the order of the plain-Python odometry the kernel replaced: for one
 base without offset or fix, the same operations, the same bits; its plain-float twin is in
 tests/test_localisation.py.
 """
@@ -79,8 +79,8 @@ def _mul(x, y):
 
 @numba.njit(cache=True)
 def python_hypot(x, y):
-    """CPython 3.11's ``math.hypot(x, y)``, the same bits (numba's hypot is libm's, which differs in the last bit
-    for ~0.5 % of arguments): scaled by a power of two, the squares summed losslessly, one differential correction.
+    """CPython 3.11's ``math.hypot(x, y)``, the same bits (numba's hypot is libm's, which differs from it in the last
+    bit for some arguments: tests/test_localisation.py): scaled by a power of two, the squares summed losslessly, one differential correction.
     Subnormal maxima (< 2⁻¹⁰²²) take CPython's fallback."""
     x, y = abs(x), abs(y)
     mx = max(x, y)
