@@ -23,7 +23,6 @@ the run's generator's child (:meth:`NetworkData.refill`), so the same seed gives
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numba
@@ -41,36 +40,6 @@ DRAW_BLOCK = 1024
 SRC, DST, DELAY, JITTER = range(4)
 LOSS_GOOD, LOSS_BAD, P_GB, P_BG = range(4)
 BAD, SENT, LOST, DELIVERED, STALE = range(5)
-
-
-def resolve_steps(seconds: float, dt: float, name: str) -> int:
-    """``seconds`` as a whole number of physics steps of ``dt`` [s] (to 1e-9); ConfigError naming ``network.<name>``
-    and the two nearest whole-step values otherwise."""
-    steps = seconds / dt
-    k = round(steps)
-    if abs(steps - k) > 1e-9 * max(1.0, steps):
-        lo, hi = math.floor(steps), math.ceil(steps)
-        raise ConfigError(
-            f"network.{name} = {seconds:g} s is not a whole number of physics steps (Δt = {dt:g} s, "
-            f"{steps:.6g} steps); nearest: {lo * dt:g} s ({lo} steps) or {hi * dt:g} s ({hi} steps)"
-        )
-    return int(k)
-
-
-def resolve_period(rate: float | None, dt: float) -> int:
-    """Physics steps between sends: 1 for ``rate`` None, else 1 / (rate · dt), a whole number ≥ 1 (ConfigError
-    naming ``network.rate`` and the nearest rates that divide the physics rate)."""
-    if rate is None:
-        return 1
-    steps = 1.0 / (rate * dt)
-    k = round(steps)
-    if k < 1 or abs(steps - k) > 1e-9 * max(1.0, steps):
-        lo, hi = max(1, math.floor(steps)), max(1, math.ceil(steps))
-        raise ConfigError(
-            f"network.rate = {rate:g} Hz does not divide the physics rate {1.0 / dt:g} Hz (1/(rate·Δt) "
-            f"= {steps:.6g} steps); nearest: {1.0 / (hi * dt):g} Hz or {1.0 / (lo * dt):g} Hz"
-        )
-    return int(k)
 
 
 def build_links(spec: NetworkSpec, n: int, edges: np.ndarray, gain_uses: np.ndarray | None) -> np.ndarray:
@@ -144,17 +113,17 @@ class NetworkModel:
 def resolve_network(
     spec: NetworkSpec, n_robots: int, edges: np.ndarray, dt: float, gain_uses: np.ndarray | None = None
 ) -> NetworkModel:
-    """``spec`` in physics steps of ``dt`` [s] for ``n_robots`` (see :func:`build_links`, :func:`resolve_steps`,
-    :func:`resolve_period`)."""
+    """``spec`` in physics steps of ``dt`` [s] for ``n_robots`` (see :func:`build_links` and
+    :meth:`~coopsim.scenario.network.NetworkSpec.check_timing`)."""
     links = build_links(spec, n_robots, edges, gain_uses)
-    delay, jitter = resolve_steps(spec.delay, dt, "delay"), resolve_steps(spec.jitter, dt, "jitter")
+    delay, jitter, period = spec.check_timing(dt)
     n_links = len(links)
     link_int = np.column_stack([links, np.full(n_links, delay), np.full(n_links, jitter)]).astype(np.int64)
     link_p = np.tile([spec.loss, spec.loss_bad, spec.p_gb, spec.p_bg], (n_links, 1)).astype(float)
     return NetworkModel(
         link_int=link_int,
         link_p=link_p,
-        period=resolve_period(spec.rate, dt),
+        period=period,
         capacity=delay + jitter + 1,
         random=bool(jitter or not spec.lossless),
         extrapolate=spec.belief == "extrapolate",
@@ -327,7 +296,5 @@ __all__ = [
     "NetworkModel",
     "build_links",
     "resolve_network",
-    "resolve_period",
-    "resolve_steps",
     "step_network",
 ]

@@ -235,3 +235,10 @@ def test_a_lossless_fixed_delay_network_draws_nothing():
     assert not model.random and model.capacity == 4
     spec = _spec(p_gb=0.1, p_bg=0.5, loss_bad=0.0)
     assert spec.lossless and not resolve_network(spec, 2, np.array([[0, 1]]), DT).random
+
+
+def test_the_timing_is_checked_without_an_engine():
+    """NetworkSpec.check_timing (what a scenario can call at load, with the scenes' 1 ms step): whole steps."""
+    assert _spec(delay=0.004, jitter=0.002, rate=250.0).check_timing(DT) == (4, 2, 4)
+    with pytest.raises(ConfigError, match=r"network\.delay = 0\.0005 s"):
+        _spec(delay=0.0005).check_timing(DT)

@@ -32,6 +32,7 @@ Giving the table turns the network on (``enabled`` defaults to true there; ``ena
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -142,6 +143,12 @@ class NetworkSpec:
         values.setdefault("enabled", True)
         return dataclasses.replace(base or cls(), **values)
 
+    def check_timing(self, dt: float) -> tuple[int, int, int]:
+        """(delay, jitter, send period) in whole physics steps of ``dt`` [s]; ConfigError naming the field and the
+        nearest whole-step values otherwise (:func:`resolve_steps`, :func:`resolve_period`)."""
+        return resolve_steps(self.delay, dt, "delay"), resolve_steps(self.jitter, dt, "jitter"), \
+            resolve_period(self.rate, dt)  # fmt: skip
+
     @property
     def bursty(self) -> bool:
         """Whether the Gilbert–Elliott chain can leave its good state."""
@@ -158,7 +165,37 @@ class NetworkSpec:
         return self.delay == 0.0 and self.jitter == 0.0 and self.rate is None
 
 
+def resolve_steps(seconds: float, dt: float, name: str) -> int:
+    """``seconds`` as a whole number of physics steps of ``dt`` [s] (to 1e-9); ConfigError naming ``network.<name>``
+    and the two nearest whole-step values otherwise."""
+    steps = seconds / dt
+    k = round(steps)
+    if abs(steps - k) > 1e-9 * max(1.0, steps):
+        lo, hi = math.floor(steps), math.ceil(steps)
+        raise ConfigError(
+            f"network.{name} = {seconds:g} s is not a whole number of physics steps (Δt = {dt:g} s, "
+            f"{steps:.6g} steps); nearest: {lo * dt:g} s ({lo} steps) or {hi * dt:g} s ({hi} steps)"
+        )
+    return int(k)
+
+
+def resolve_period(rate: float | None, dt: float) -> int:
+    """Physics steps between sends: 1 for ``rate`` None, else 1 / (rate · dt), a whole number ≥ 1 (ConfigError
+    naming ``network.rate`` and the nearest rates that divide the physics rate)."""
+    if rate is None:
+        return 1
+    steps = 1.0 / (rate * dt)
+    k = round(steps)
+    if k < 1 or abs(steps - k) > 1e-9 * max(1.0, steps):
+        lo, hi = max(1, math.floor(steps)), max(1, math.ceil(steps))
+        raise ConfigError(
+            f"network.rate = {rate:g} Hz does not divide the physics rate {1.0 / dt:g} Hz (1/(rate·Δt) "
+            f"= {steps:.6g} steps); nearest: {1.0 / (hi * dt):g} Hz or {1.0 / (lo * dt):g} Hz"
+        )
+    return int(k)
+
+
 NETWORK_KEYS = tuple(f.name for f in dataclasses.fields(NetworkSpec))
 """The keys of a scenario's ``[network]`` table."""
 
-__all__ = ["BELIEFS", "GRAPH_NAMES", "NETWORK_KEYS", "NetworkSpec"]
+__all__ = ["BELIEFS", "GRAPH_NAMES", "NETWORK_KEYS", "NetworkSpec", "resolve_period", "resolve_steps"]
