@@ -344,6 +344,15 @@ def test_one_table_is_every_bases_a_list_one_per_base_and_the_odometry_table_the
     assert toml.imperfections.localisation[0].count_fix_steps(DT) == (2, 2)
 
 
+def test_the_python_api_takes_descriptions_or_tables_and_refuses_anything_else():
+    imp = Imperfections(localisation=[Localisation(noise_yaw=1e-3), {"calibration_offset": [0.0, 0.01, 0.0]}])
+    assert imp.localisation == (Localisation(noise_yaw=1e-3), Localisation(calibration_offset=(0.0, 0.01, 0.0)))
+    with pytest.raises(ConfigError, match=r"imperfections.localisation: expected a Localisation or a list of them "
+                                          r"\(one per base\); received str"):
+        Imperfections(localisation="odometry")
+    assert Odometry(noise_yaw=1e-3).to_localisation() == Localisation(noise_yaw=1e-3)
+
+
 @pytest.mark.parametrize(("values", "message"), [
     ({"fix_rate": -1.0}, r"imperfections.localisation.fix_rate \[Hz\] must be a finite number >= 0; received -1"),
     ({"fix_latency": 0.003}, r"imperfections.localisation.fix_latency is 0.003 but there is no fix \(fix_rate 0"),
