@@ -17,6 +17,15 @@ so every gain tried and returned has exactly 0.0 outside the pattern (:mod:`cont
 Scaling: the raw gradient is about 1e5 times the gain entries, so with D_0 = I the first trial step is shortened to
 ‖ΔK‖ = ``first_step``·‖K‖; after that first step D is replaced by (pᵀq / qᵀq) I before its first update (Nocedal &
 Wright eq. 6.20), which puts D on the problem's scale. If D ever gives an ascent direction, it is reset the same way.
+
+Large teams: D has n² entries for n free gain entries (n = 54 N² for a full gain: 136 GiB at N = 50). Up to
+``dense_limit`` free entries the design is Algorithm 1 with the dense D; beyond it, limited-memory BFGS
+(:mod:`controller.quasi_newton`): the same line search, stability guard, scaling, resets and stopping rules, with D
+replaced by the two-loop recursion over the last ``lbfgs_pairs`` steps. The switch is a fixed count of free entries,
+not the machine's memory, so that a configuration gives the same gain on every machine (the design cache keys on the
+configuration). Before anything is allocated, the design's memory need (:mod:`controller.design_memory`) is checked
+against the machine's available memory (or ``memory_budget``): beyond it, a DesignError naming N, the need and the
+budget (docs/large_teams.md).
 """
 
 from __future__ import annotations
@@ -33,6 +42,8 @@ from controller.cost import (
     compute_cost_and_gradient,
     compute_spectral_abscissa,
 )
+from controller.design_memory import DesignMemory, check_design_memory, estimate_design_memory
+from controller.quasi_newton import SOLVER_DENSE, SOLVER_LIMITED, SOLVER_NAMES, build_inverse_hessian
 from coopsim.checks import check_integer, check_nonnegative, check_positive, check_shape
 from coopsim.errors import ConfigError, DesignError
 
@@ -45,6 +56,13 @@ STOP_LINE_SEARCH = "line_search_failed"
 #: the stop reasons that mean the design converged (DesignResult.converged)
 CONVERGED_STOPS = frozenset({STOP_GRADIENT, STOP_COST_CHANGE})
 
+#: free gain entries up to which the dense inverse Hessian is used (54 N² for a full gain: N ≤ 8; why: docs/large_teams.md)
+DENSE_LIMIT = 4096
+#: curvature pairs kept by limited-memory BFGS (docs/large_teams.md)
+LBFGS_PAIRS = 100
+#: BfgsSettings.solver: the dense or limited-memory model by the number of free entries, or one of them always
+SOLVER_AUTO = "auto"
+
 
 @dataclass(frozen=True)
 class BfgsSettings:
@@ -54,6 +72,9 @@ class BfgsSettings:
     grad_rtol: stop when ‖∇J‖_F ≤ grad_rtol·‖∇J(K_0)‖_F. cost_rtol: stop when an accepted step changes J by less
     than cost_rtol·|J|. max_iterations, max_time [s]: caps. first_step: relative length of the first trial step.
     max_trials: function evaluations per line search.
+    solver: ``auto`` (dense BFGS up to ``dense_limit`` free gain entries, limited-memory BFGS with ``lbfgs_pairs``
+    pairs beyond), ``bfgs`` or ``lbfgs`` (always that one). memory_budget [bytes]: the most a design may need; None:
+    the machine's available memory (:func:`controller.design_memory.read_available_memory`).
     """
 
     c1: float = 1e-4
@@ -65,6 +86,10 @@ class BfgsSettings:
     max_time: float = 600.0
     first_step: float = 1e-3
     max_trials: int = 50
+    solver: str = SOLVER_AUTO
+    dense_limit: int = DENSE_LIMIT
+    lbfgs_pairs: int = LBFGS_PAIRS
+    memory_budget: int | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -76,8 +101,21 @@ class BfgsSettings:
         set_(self, "margin", check_nonnegative(self.margin, "margin σ [1/s]"))
         for name in ("grad_rtol", "cost_rtol", "max_time", "first_step"):
             set_(self, name, check_positive(getattr(self, name), name))
-        for name in ("max_iterations", "max_trials"):
+        for name in ("max_iterations", "max_trials", "dense_limit", "lbfgs_pairs"):
             set_(self, name, check_integer(getattr(self, name), name, 1))
+        if self.solver not in (SOLVER_AUTO, *SOLVER_NAMES):
+            raise ConfigError(
+                f"solver: expected one of {', '.join((SOLVER_AUTO, *SOLVER_NAMES))}; received {self.solver!r}"
+            )
+        if self.memory_budget is not None:
+            set_(self, "memory_budget", check_integer(self.memory_budget, "memory_budget [bytes]", 1))
+
+    def choose_solver(self, n_free: int) -> str:
+        """The inverse-Hessian model for ``n_free`` free gain entries: ``solver``, or for ``auto`` dense BFGS up to
+        ``dense_limit`` entries and limited-memory BFGS beyond."""
+        if self.solver != SOLVER_AUTO:
+            return self.solver
+        return SOLVER_DENSE if n_free <= self.dense_limit else SOLVER_LIMITED
 
 
 @dataclass(frozen=True)
@@ -95,7 +133,9 @@ class IterationRecord:
 @dataclass(frozen=True, eq=False)
 class DesignResult:
     """The relaxed gain K and how it was found. ``history[0]`` is the start (iteration 0), ``history[-1]`` the gain
-    returned; ``spectral_abscissa`` is the slowest closed-loop eigenvalue's real part of K [1/s]."""
+    returned; ``spectral_abscissa`` is the slowest closed-loop eigenvalue's real part of K [1/s]. ``solver``: the
+    inverse-Hessian model used (``bfgs`` dense, ``lbfgs`` limited memory); ``memory``: the need estimated before the
+    design started (:class:`~controller.design_memory.DesignMemory`, bytes)."""
 
     K: np.ndarray
     K_start: np.ndarray
@@ -103,6 +143,8 @@ class DesignResult:
     history: tuple[IterationRecord, ...]
     wall_time: float
     spectral_abscissa: float
+    solver: str = SOLVER_DENSE
+    memory: DesignMemory | None = None
 
     @property
     def converged(self) -> bool:
@@ -178,26 +220,19 @@ class _Objective:
         return cg.cost, g if self.free is None else g[self.free]
 
 
-def update_inverse_hessian(D: np.ndarray, p: np.ndarray, q: np.ndarray) -> None:
-    """In place: D ← D + ((p − Dq)pᵀ + p(p − Dq)ᵀ)/(pᵀq) − ((p − Dq)ᵀq)/(pᵀq)² ppᵀ (Algorithm 1; needs pᵀq > 0).
-
-    Written as v pᵀ + p vᵀ with v = r/(pᵀq) − (rᵀq / 2(pᵀq)²) p, r = p − Dq: two rank-1 updates instead of the three
-    outer products (docs/speed.md). Afterwards D q = p (the secant condition).
-    """
-    pq = float(p @ q)
-    r = p - D @ q
-    v = r / pq - (0.5 * float(r @ q) / pq**2) * p
-    D += np.outer(v, p)
-    D += np.outer(p, v)
-
-
 def _first_step(settings: BfgsSettings, k: np.ndarray, d: np.ndarray) -> float:
     """The trial step γ along an unscaled direction d that gives ‖ΔK‖ = first_step·‖K‖."""
     return settings.first_step * float(np.linalg.norm(k)) / float(np.linalg.norm(d))
 
 
-def _line_search(obj: _Objective, k, f0, g0, d, alpha, s: BfgsSettings) -> _Trial | None:
-    """Weak-Wolfe step along d from k, or None if none was found within ``s.max_trials`` evaluations."""
+def _line_search(
+    obj: _Objective, k, f0, g0, d, alpha, s: BfgsSettings, with_gradient: bool = False
+) -> _Trial | None:
+    """Weak-Wolfe step along d from k, or None if none was found within ``s.max_trials`` evaluations.
+
+    ``with_gradient``: evaluate J and ∇J together at every stable trial (one evaluation where the first trial is
+    accepted, as it mostly is for limited-memory BFGS) instead of J first and ∇J only once the Armijo test holds.
+    """
     slope0 = float(g0 @ d)
     lo, hi = 0.0, np.inf
     start = obj.evaluations
@@ -207,7 +242,7 @@ def _line_search(obj: _Objective, k, f0, g0, d, alpha, s: BfgsSettings) -> _Tria
             hi = alpha
             alpha = 0.5 * (lo + hi)
             continue
-        f = obj.cost(trial)
+        f, g = obj.cost_and_grad(trial) if with_gradient else (obj.cost(trial), None)
         if not np.isfinite(f) or f > f0 + s.c1 * alpha * slope0:
             hi = alpha
             # minimiser of the quadratic through f0, slope0 and f(alpha), kept well inside [lo, hi]
@@ -215,7 +250,8 @@ def _line_search(obj: _Objective, k, f0, g0, d, alpha, s: BfgsSettings) -> _Tria
             a_q = -slope0 * alpha * alpha / denom if denom > 0 else 0.5 * (lo + hi)
             alpha = float(np.clip(a_q, lo + 0.1 * (hi - lo), lo + 0.5 * (hi - lo)))
             continue
-        f, g = obj.cost_and_grad(trial)
+        if g is None:
+            f, g = obj.cost_and_grad(trial)
         if g @ d < s.c2 * slope0:
             lo = alpha
             alpha = 4.0 * alpha if np.isinf(hi) else 0.5 * (lo + hi)
@@ -242,6 +278,14 @@ def _free_indices(mask, shape: tuple[int, int], K_start: np.ndarray) -> np.ndarr
     return np.flatnonzero(mask)
 
 
+def estimate_gain_design_memory(problem: CostProblem, settings: BfgsSettings, mask=None) -> DesignMemory:
+    """The memory need of :func:`design_gain` on ``problem`` with ``settings`` (and the pattern ``mask``, bool, the
+    shape of K, if any) [bytes, by part], known before the design starts (:mod:`controller.design_memory`)."""
+    shape = (problem.model.n_inputs, problem.model.n_states)
+    n_free = shape[0] * shape[1] if mask is None else int(np.count_nonzero(mask))
+    return estimate_design_memory(problem, n_free, settings.choose_solver(n_free), settings.lbfgs_pairs)
+
+
 def design_gain(
     problem: CostProblem, K_start: np.ndarray, settings: BfgsSettings, progress=None, mask=None
 ) -> DesignResult:
@@ -251,11 +295,18 @@ def design_gain(
     returned K (every trial too) is exactly 0.0 elsewhere, ``K_start`` must already be 0.0 there, and ``grad_norm``
     in the history is the norm of the projected gradient. None: every entry is free (the unstructured design).
 
-    Raises DesignError if K_start does not place every closed-loop eigenvalue left of −σ; ConfigError on a bad mask.
+    The inverse-Hessian model is ``settings.choose_solver(free entries)`` (module docstring).
+
+    Raises DesignError, before anything is allocated, if the design needs more memory than ``settings.memory_budget``
+    or the machine has; DesignError if K_start does not place every closed-loop eigenvalue left of −σ; ConfigError on
+    a bad mask.
     """
     shape = (problem.model.n_inputs, problem.model.n_states)
     K_start = check_shape(K_start, shape, "start gain K")
     free = None if mask is None else _free_indices(mask, shape, K_start)
+    memory = estimate_gain_design_memory(problem, settings, mask)
+    check_design_memory(memory, settings.memory_budget)
+    solver = memory.solver
     t0 = time.perf_counter()
     obj = _Objective(problem, shape, settings.margin, free)
     abscissa = compute_spectral_abscissa(compute_closed_loop(problem, K_start))
@@ -270,30 +321,29 @@ def design_gain(
     history = [IterationRecord(0, f, g0_norm, 0.0, obj.evaluations, time.perf_counter() - t0)]
     if progress is not None:
         progress(history[-1])
-    D: np.ndarray | None = None  # None: D_0 = I, not yet scaled
+    H = build_inverse_hessian(solver, k.size, settings.lbfgs_pairs)  # unscaled: D_0 = I
+    fused = solver == SOLVER_LIMITED  # its unit step is mostly accepted: J and ∇J in one evaluation
     stop = STOP_MAX_ITERATIONS
     for it in range(1, settings.max_iterations + 1):
         if time.perf_counter() - t0 > settings.max_time:
             stop = STOP_TIME
             break
-        d = -g if D is None else -(D @ g)
-        if D is not None and g @ d >= 0.0:
-            D, d = None, -g
-        alpha = _first_step(settings, k, d) if D is None else 1.0
-        trial = _line_search(obj, k, f, g, d, alpha, settings)
-        if trial is None and D is not None:  # the quasi-Newton model went bad: restart from steepest descent
-            D, d = None, -g
-            trial = _line_search(obj, k, f, g, d, _first_step(settings, k, d), settings)
+        d = H.compute_direction(g)
+        if H.is_scaled and g @ d >= 0.0:
+            H.reset()
+            d = -g
+        alpha = 1.0 if H.is_scaled else _first_step(settings, k, d)
+        trial = _line_search(obj, k, f, g, d, alpha, settings, fused)
+        if trial is None and H.is_scaled:  # the quasi-Newton model went bad: restart from steepest descent
+            H.reset()
+            d = -g
+            trial = _line_search(obj, k, f, g, d, _first_step(settings, k, d), settings, fused)
         if trial is None:
             stop = STOP_LINE_SEARCH
             break
         p = trial.alpha * d
         q = trial.grad - g
-        pq = float(p @ q)
-        if D is None:
-            D = (pq / float(q @ q)) * np.eye(k.size)
-        if pq > 0.0:  # curvature condition holds after a Wolfe step; guard against round-off anyway
-            update_inverse_hessian(D, p, q)
+        H.update(p, q)  # the curvature condition holds after a Wolfe step; H guards against round-off anyway
         f_old = f
         k, f, g = k + p, trial.cost, trial.grad
         gn = float(np.linalg.norm(g))
@@ -316,4 +366,6 @@ def design_gain(
         history=tuple(history),
         wall_time=time.perf_counter() - t0,
         spectral_abscissa=compute_spectral_abscissa(compute_closed_loop(problem, K)),
+        solver=solver,
+        memory=memory,
     )

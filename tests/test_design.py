@@ -27,11 +27,11 @@ from controller.design import (
     _line_search,
     _Objective,
     design_gain,
-    update_inverse_hessian,
 )
 from controller.linear import formation_error, simulate_linear
 from controller.lqr import design_lqr
 from controller.pipeline import run_design
+from controller.quasi_newton import update_inverse_hessian
 from coopsim.errors import ConfigError, DesignError
 from experiments.threads import limit_blas_threads
 
