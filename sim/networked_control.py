@@ -67,7 +67,7 @@ def select_network(
         spec = NetworkSpec(enabled=True)
     elif not (is_gain or per_robot):
         raise ConfigError(
-            f"network: controller {getattr(controller, 'name', controller)!r} is a team controller (it "
+            f"network: controller {controller.name!r} is a team controller (it "
             "reads every robot's state at once); a networked run takes a linear gain (relaxed, lqr, "
             "decentralised) or a per-robot controller (controller.per_robot.RobotController)"
         )

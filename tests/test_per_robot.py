@@ -101,11 +101,15 @@ class _Carrier:
         raise AssertionError("never called: NetworkedControl runs the robots")
 
 
-def run_networked(design, network: dict, monkeypatch, controller=None, **settings):
+def run_networked(design, network: dict, monkeypatch, controller=None, scenario=SC, **settings):
     """A 5 s paper_bar run (never stopping early) of ``controller`` (None: the relaxed gain) through the network
     of ``network`` (a [network] table; {} with a per-robot controller: no table, a perfect network)."""
     settings = {"duration": 5.0, "stop_when_settled": False, **settings}
-    sc = apply_overrides(SC, {f"network.{k}": v for k, v in network.items()}) if WIRED and network else SC
+    sc = (
+        apply_overrides(scenario, {f"network.{k}": v for k, v in network.items()})
+        if WIRED and network
+        else scenario
+    )
     if WIRED:
         kind = {"gain": "relaxed"} if controller is None else {"controller": controller}
         return sim.loop.run_simulation(design, sc, **kind, **settings)
@@ -317,3 +321,40 @@ def test_a_lossy_delayed_network_is_deterministic_and_acts(design, compiled, mon
     assert held > 1e-3
     moved = run_networked(design, {**table, "belief": "extrapolate"}, monkeypatch, seed=3)
     assert float(np.abs(moved.record.xi - compiled.record.xi).max()) < 0.5 * held
+
+
+class Recording(RobotController):
+    """Holds still (u = 0) and notes what each robot saw at its first update (a class-level list: the loop copies
+    the instance once per robot)."""
+
+    name, seen = "recording", []
+
+    def reset(self, team, robot):
+        self.robot, self.first = robot, True
+
+    def compute_input(self, obs, received):
+        if self.first:
+            Recording.seen.append(
+                (obs.robot, obs.platform_pose.copy(), received.senders.copy(), received.x.copy())
+            )
+            self.first = False
+        return np.zeros(6)
+
+
+def test_each_robot_sees_its_own_base_and_the_others_states(monkeypatch):
+    """On two_base_bar (one arm per base) robot i's observation holds base i's pose, and it hears the other robot
+    with its state at the start (the known configuration)."""
+    scenario = load_scenario("two_base_bar")
+    design = run_design(scenario.design_config("fast")).to_design()
+    plant = sim.loop.load_plant(scenario)
+    monkeypatch.setattr(Recording, "seen", [])
+    run_networked(design, {}, monkeypatch, controller=Recording(), scenario=scenario, duration=0.01)
+    seen = {robot: rest for robot, *rest in Recording.seen}
+    assert sorted(seen) == [0, 1]
+    for i in (0, 1):
+        base = int(plant.arm_base[i])
+        np.testing.assert_allclose(
+            seen[i][0], plant.home_qpos[plant.platform_qpos[3 * base : 3 * base + 3]], atol=1e-12
+        )
+        assert seen[i][1].tolist() == [1 - i]
+    assert not np.allclose(seen[0][0], seen[1][0])  # two bases, two poses
