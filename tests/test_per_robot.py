@@ -89,10 +89,8 @@ _BUILD_CONTROLLER = sim.loop._Run._build_controller  # the loop's own, before an
 class _Carrier:
     """A team controller standing for what the stage runs (only before the loop's wiring)."""
 
-    rate_hz = None
-
     def __init__(self, inner) -> None:
-        self.inner, self.name = inner, getattr(inner, "name", "robots")
+        self.inner, self.name, self.rate_hz = inner, inner.name, inner.rate_hz
 
     def reset(self, team):
         self.team = team
@@ -358,3 +356,15 @@ def test_each_robot_sees_its_own_base_and_the_others_states(monkeypatch):
         )
         assert seen[i][1].tolist() == [1 - i]
     assert not np.allclose(seen[0][0], seen[1][0])  # two bases, two poses
+
+
+def test_a_gain_slower_than_the_physics_holds_its_input_between_updates(design, world_gain, monkeypatch):
+    """A linear gain at 100 Hz over a 1 ms network: its u changes only at the updates (every 10 steps), as a team
+    controller's does, and the run ends normally."""
+    gain = LinearGainController(world_gain, name="relaxed_100hz")
+    gain.rate_hz = 100.0
+    run = run_networked(design, {"delay": 0.001}, monkeypatch, controller=gain, duration=0.5, record_every=1)
+    assert run.stop_reason == "duration"
+    u = run.record.u.reshape(len(run.record.u), -1)
+    changes = np.flatnonzero(np.abs(np.diff(u, axis=0)).max(axis=1) > 0) + 1
+    assert len(changes) > 10 and np.all(changes % 10 == 0)
