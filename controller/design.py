@@ -6,8 +6,9 @@ With k = vec(K) (row-major) and g = vec(∇J):
     D ← D + ((p − Dq) pᵀ + p (p − Dq)ᵀ) / (pᵀq) − ((p − Dq)ᵀ q) / (pᵀq)² p pᵀ
 
 γ satisfies the (weak) Wolfe conditions of eq. 26, J(K + γs) − J(K) ≤ c1 γ gᵀs and g(K + γs)ᵀs ≥ c2 gᵀs, found by
-bracketing with safeguarded quadratic interpolation. A trial gain whose closed loop A − BK has an eigenvalue with real
-part > −σ is rejected like an Armijo failure (the unconstrained optimum is unstable: docs/presets.md).
+bracketing with safeguarded quadratic interpolation (:mod:`controller.wolfe_search`). A trial gain whose closed loop
+A − BK has an eigenvalue with real part > −σ is rejected like an Armijo failure (the unconstrained optimum is
+unstable: docs/presets.md).
 
 Structured gains: with a ``mask`` (bool, the shape of K) only the entries where it is True are free. The same
 algorithm then runs on the vector z of the free entries (row-major order): K = mat(z) with zeros elsewhere, the
@@ -21,7 +22,8 @@ Wright eq. 6.20), which puts D on the problem's scale. If D ever gives an ascent
 Large teams: D has n² entries for n free gain entries (n = 54 N² for a full gain: 136 GiB at N = 50). Up to
 ``dense_limit`` free entries the design is Algorithm 1 with the dense D; beyond it, limited-memory BFGS
 (:mod:`controller.quasi_newton`): the same line search, stability guard, scaling, resets and stopping rules, with D
-replaced by the two-loop recursion over the last ``lbfgs_pairs`` steps. The switch is a fixed count of free entries,
+replaced by the two-loop recursion over the last ``lbfgs_pairs`` steps (and J, ∇J evaluated together at each trial,
+since its unit step is mostly accepted). The switch is a fixed count of free entries,
 not the machine's memory, so that a configuration gives the same gain on every machine (the design cache keys on the
 configuration). Before anything is allocated, the design's memory need (:mod:`controller.design_memory`) is checked
 against the machine's available memory (or ``memory_budget``): beyond it, a DesignError naming N, the need and the
@@ -35,15 +37,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.cost import (
-    CostProblem,
-    compute_closed_loop,
-    compute_cost,
-    compute_cost_and_gradient,
-    compute_spectral_abscissa,
-)
+from controller.cost import CostProblem, compute_closed_loop, compute_spectral_abscissa
 from controller.design_memory import DesignMemory, check_design_memory, estimate_design_memory
 from controller.quasi_newton import SOLVER_DENSE, SOLVER_LIMITED, SOLVER_NAMES, build_inverse_hessian
+from controller.wolfe_search import GainObjective, find_wolfe_step
 from coopsim.checks import check_integer, check_nonnegative, check_positive, check_shape
 from coopsim.errors import ConfigError, DesignError
 
@@ -56,8 +53,8 @@ STOP_LINE_SEARCH = "line_search_failed"
 #: the stop reasons that mean the design converged (DesignResult.converged)
 CONVERGED_STOPS = frozenset({STOP_GRADIENT, STOP_COST_CHANGE})
 
-#: free gain entries up to which the dense inverse Hessian is used (54 N² for a full gain: N ≤ 8; why: docs/large_teams.md)
-DENSE_LIMIT = 4096
+#: free gain entries up to which the dense inverse Hessian is used (54 N² for a full gain: N ≤ 6; why: docs/large_teams.md)
+DENSE_LIMIT = 2048
 #: curvature pairs kept by limited-memory BFGS (docs/large_teams.md)
 LBFGS_PAIRS = 100
 #: BfgsSettings.solver: the dense or limited-memory model by the number of free entries, or one of them always
@@ -173,91 +170,9 @@ class DesignResult:
         return np.array([r.cost for r in self.history])
 
 
-@dataclass(frozen=True)
-class _Trial:
-    alpha: float
-    cost: float
-    grad: np.ndarray
-    evaluations: int
-
-
-class _Objective:
-    """J and ∇J on the free entries z of K, with the stability guard; counts evaluations.
-
-    ``free`` None: z = vec(K), every entry free. Otherwise ``free`` holds the flat (row-major) indices of the free
-    entries: K = mat(z) with exact zeros elsewhere and the gradient is ∇J at those indices only.
-    """
-
-    def __init__(
-        self, problem: CostProblem, shape: tuple[int, int], margin: float, free: np.ndarray | None = None
-    ) -> None:
-        self.problem, self.shape, self.margin, self.free = problem, shape, margin, free
-        self.evaluations = 0
-
-    def gain(self, k: np.ndarray) -> np.ndarray:
-        """K (shape) from the free entries k."""
-        if self.free is None:
-            return k.reshape(self.shape)
-        K = np.zeros(self.shape)
-        K.flat[self.free] = k
-        return K
-
-    def free_entries(self, K: np.ndarray) -> np.ndarray:
-        """The free entries of K, as a fresh vector."""
-        return K.ravel().copy() if self.free is None else K.ravel()[self.free]
-
-    def stable(self, k: np.ndarray) -> bool:
-        return compute_spectral_abscissa(compute_closed_loop(self.problem, self.gain(k))) <= -self.margin
-
-    def cost(self, k: np.ndarray) -> float:
-        self.evaluations += 1
-        return compute_cost(self.problem, self.gain(k))
-
-    def cost_and_grad(self, k: np.ndarray) -> tuple[float, np.ndarray]:
-        self.evaluations += 1
-        cg = compute_cost_and_gradient(self.problem, self.gain(k))
-        g = cg.gradient.ravel()
-        return cg.cost, g if self.free is None else g[self.free]
-
-
 def _first_step(settings: BfgsSettings, k: np.ndarray, d: np.ndarray) -> float:
     """The trial step γ along an unscaled direction d that gives ‖ΔK‖ = first_step·‖K‖."""
     return settings.first_step * float(np.linalg.norm(k)) / float(np.linalg.norm(d))
-
-
-def _line_search(
-    obj: _Objective, k, f0, g0, d, alpha, s: BfgsSettings, with_gradient: bool = False
-) -> _Trial | None:
-    """Weak-Wolfe step along d from k, or None if none was found within ``s.max_trials`` evaluations.
-
-    ``with_gradient``: evaluate J and ∇J together at every stable trial (one evaluation where the first trial is
-    accepted, as it mostly is for limited-memory BFGS) instead of J first and ∇J only once the Armijo test holds.
-    """
-    slope0 = float(g0 @ d)
-    lo, hi = 0.0, np.inf
-    start = obj.evaluations
-    for _ in range(s.max_trials):
-        trial = k + alpha * d
-        if not obj.stable(trial):
-            hi = alpha
-            alpha = 0.5 * (lo + hi)
-            continue
-        f, g = obj.cost_and_grad(trial) if with_gradient else (obj.cost(trial), None)
-        if not np.isfinite(f) or f > f0 + s.c1 * alpha * slope0:
-            hi = alpha
-            # minimiser of the quadratic through f0, slope0 and f(alpha), kept well inside [lo, hi]
-            denom = 2.0 * (f - f0 - slope0 * alpha) if np.isfinite(f) else np.inf
-            a_q = -slope0 * alpha * alpha / denom if denom > 0 else 0.5 * (lo + hi)
-            alpha = float(np.clip(a_q, lo + 0.1 * (hi - lo), lo + 0.5 * (hi - lo)))
-            continue
-        if g is None:
-            f, g = obj.cost_and_grad(trial)
-        if g @ d < s.c2 * slope0:
-            lo = alpha
-            alpha = 4.0 * alpha if np.isinf(hi) else 0.5 * (lo + hi)
-            continue
-        return _Trial(alpha, f, g, obj.evaluations - start)
-    return None
 
 
 def _free_indices(mask, shape: tuple[int, int], K_start: np.ndarray) -> np.ndarray:
@@ -308,7 +223,7 @@ def design_gain(
     check_design_memory(memory, settings.memory_budget)
     solver = memory.solver
     t0 = time.perf_counter()
-    obj = _Objective(problem, shape, settings.margin, free)
+    obj = GainObjective(problem, shape, settings.margin, free)
     abscissa = compute_spectral_abscissa(compute_closed_loop(problem, K_start))
     if abscissa > -settings.margin:
         raise DesignError(
@@ -333,11 +248,11 @@ def design_gain(
             H.reset()
             d = -g
         alpha = 1.0 if H.is_scaled else _first_step(settings, k, d)
-        trial = _line_search(obj, k, f, g, d, alpha, settings, fused)
+        trial = find_wolfe_step(obj, k, f, g, d, alpha, settings, fused)
         if trial is None and H.is_scaled:  # the quasi-Newton model went bad: restart from steepest descent
             H.reset()
             d = -g
-            trial = _line_search(obj, k, f, g, d, _first_step(settings, k, d), settings, fused)
+            trial = find_wolfe_step(obj, k, f, g, d, _first_step(settings, k, d), settings, fused)
         if trial is None:
             stop = STOP_LINE_SEARCH
             break

@@ -24,14 +24,13 @@ from controller.design import (
     STOP_MAX_ITERATIONS,
     STOP_TIME,
     BfgsSettings,
-    _line_search,
-    _Objective,
     design_gain,
 )
 from controller.linear import formation_error, simulate_linear
 from controller.lqr import design_lqr
 from controller.pipeline import run_design
 from controller.quasi_newton import update_inverse_hessian
+from controller.wolfe_search import GainObjective, find_wolfe_step
 from coopsim.errors import ConfigError, DesignError
 from experiments.threads import limit_blas_threads
 
@@ -113,7 +112,7 @@ def test_stability_guard_uses_the_margin_not_zero():
     _, K_out = _fast_start(margin=0.01)
     a_in, a_out = (compute_spectral_abscissa(compute_closed_loop(problem, K)) for K in (K_in, K_out))
     assert -0.01 < a_in < 0.0 and a_out <= -0.01
-    obj = _Objective(problem, K_in.shape, margin=0.01)
+    obj = GainObjective(problem, K_in.shape, margin=0.01)
     assert not obj.stable(K_in.ravel()) and obj.stable(K_out.ravel())
     with pytest.raises(DesignError, match=r"real part -0\.00[0-9]+ \(needs <= -0\.01\)"):
         design_gain(problem, K_in, BfgsSettings(margin=0.01))
@@ -122,7 +121,7 @@ def test_stability_guard_uses_the_margin_not_zero():
 def test_line_search_rejects_gains_without_margin_and_returns_a_wolfe_step():
     problem, K = _fast_start()
     settings = BfgsSettings(margin=0.01)
-    obj = _Objective(problem, K.shape, margin=settings.margin)
+    obj = GainObjective(problem, K.shape, margin=settings.margin)
     evaluated = []  # the slowest eigenvalue of every gain whose cost the line search asked for
     cost, cost_and_grad = obj.cost, obj.cost_and_grad
 
@@ -139,7 +138,7 @@ def test_line_search_rejects_gains_without_margin_and_returns_a_wolfe_step():
     d = -g0
     huge = 10.0 * np.linalg.norm(K) / np.linalg.norm(d)  # a step 10× the gain itself: unstable
     assert compute_spectral_abscissa(compute_closed_loop(problem, K + huge * d.reshape(K.shape))) > 0.0
-    trial = _line_search(obj, K.ravel(), cg.cost, g0, d, huge, settings)
+    trial = find_wolfe_step(obj, K.ravel(), cg.cost, g0, d, huge, settings)
     assert trial is not None and evaluated
     assert max(evaluated) <= -settings.margin, "a gain inside the margin was evaluated, not rejected"
     K_new = K + trial.alpha * d.reshape(K.shape)
@@ -151,7 +150,7 @@ def test_line_search_rejects_gains_without_margin_and_returns_a_wolfe_step():
     assert trial.evaluations == len(evaluated)
     # a far too short first trial passes Armijo but not the curvature condition: the step must grow
     tiny = 1e-9 * np.linalg.norm(K) / np.linalg.norm(d)
-    short = _line_search(obj, K.ravel(), cg.cost, g0, d, tiny, settings)
+    short = find_wolfe_step(obj, K.ravel(), cg.cost, g0, d, tiny, settings)
     assert short is not None and short.alpha >= 4 * tiny
     assert short.grad @ d >= settings.c2 * (g0 @ d)
 

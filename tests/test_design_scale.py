@@ -104,8 +104,8 @@ def test_auto_uses_the_dense_model_up_to_the_limit_and_limited_memory_beyond():
     assert s.choose_solver(DENSE_LIMIT + 1) == SOLVER_LIMITED
     assert BfgsSettings(solver=SOLVER_LIMITED).choose_solver(1) == SOLVER_LIMITED
     assert BfgsSettings(solver=SOLVER_DENSE).choose_solver(10**9) == SOLVER_DENSE
-    # every built-in team (N ≤ 4: 864 entries) and N = 8 (3456) keep the dense design
-    assert 54 * 8**2 <= DENSE_LIMIT < 54 * 9**2
+    # every built-in team (N ≤ 4: 864 entries) and N = 6 (1944) keep the dense design, N = 7 (2646) does not
+    assert 54 * 6**2 <= DENSE_LIMIT < 54 * 7**2
     cfg, problem, K0 = _ring(2, max_iterations=3)
     r = design_gain(problem, K0, dataclasses.replace(cfg.bfgs_settings(), dense_limit=215))
     assert r.solver == SOLVER_LIMITED and r.memory.solver == SOLVER_LIMITED

@@ -7,7 +7,7 @@ import pytest
 
 from controller.config import preset
 from controller.cost import compute_closed_loop, compute_cost, compute_spectral_abscissa
-from controller.design import BfgsSettings, _Objective, design_gain
+from controller.design import BfgsSettings, design_gain
 from controller.lqr import design_lqr
 from controller.structure import (
     OWN_LOOP_MARGIN_FACTORS,
@@ -19,6 +19,7 @@ from controller.structure import (
     list_structure_names,
     list_unlinked_rigid_edges,
 )
+from controller.wolfe_search import GainObjective
 from coopsim.errors import ConfigError, DesignError
 from experiments.threads import limit_blas_threads
 
@@ -82,7 +83,8 @@ def test_masks_follow_the_communication_graph():
 
 def test_unknown_structure_and_bad_links_are_config_errors():
     with pytest.raises(
-        ConfigError, match=f"unknown gain structure 'ring'; valid structures: {', '.join(list_structure_names())}"
+        ConfigError,
+        match=f"unknown gain structure 'ring'; valid structures: {', '.join(list_structure_names())}",
     ):
         build_gain_mask("ring", 3, PATH3)
     with pytest.raises(
@@ -92,7 +94,9 @@ def test_unknown_structure_and_bad_links_are_config_errors():
         build_gain_mask([(0, 3)], 3, PATH3)
     with pytest.raises(ConfigError, match=r"communication graph: edge \(1, 1\) joins a robot to itself"):
         build_gain_mask([(1, 1)], 3, PATH3)
-    with pytest.raises(ConfigError, match=f"expected one of {', '.join(list_structure_names())} or a list of robot"):
+    with pytest.raises(
+        ConfigError, match=f"expected one of {', '.join(list_structure_names())} or a list of robot"
+    ):
         build_gain_mask(7, 3, PATH3)
 
 
@@ -126,7 +130,7 @@ def test_projected_gradient_matches_central_differences_on_the_pattern(fast):
     K = find_structured_start(problem, mask, 0.01).K
     rng = np.random.default_rng(7)
     K = np.where(mask, K + 0.05 * np.abs(K).max() * rng.standard_normal(K.shape), 0.0)
-    obj = _Objective(problem, K.shape, 0.01, free)
+    obj = GainObjective(problem, K.shape, 0.01, free)
     k = obj.free_entries(K)
     assert k.size == 108 and obj.gain(k)[~mask].tolist() == [0.0] * (12 * 18 - 108)
     cost, g = obj.cost_and_grad(k)
