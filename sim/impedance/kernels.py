@@ -314,18 +314,23 @@ def grip_kinematics(s):
     team controller reads before it writes an external u; :func:`linear_middle` then goes on from them."""
     _grip_kinematics(s)
     z, j_rows, dims, st = s.z, s.j_rows, s.dims, s.state
-    n, nv, z_h, z_v, z_twist = dims[D_N], dims[D_NV], dims[D_Z_H], dims[D_Z_V], dims[D_Z_TWIST]
+    n, z_h, z_v, z_twist = dims[D_N], dims[D_Z_H], dims[D_Z_V], dims[D_Z_TWIST]
     if st[STATE_FIRST]:  # ξ_d starts at ξ (Assumption 2)
         z_xi_d = dims[D_Z_XI_D]
         for i in range(n):
             for a in range(3):
                 z[z_xi_d + 3 * i + a] = z[z_h + 12 * i + 4 * a + 3]
         st[STATE_FIRST] = 0
-    for r in range(6 * n):  # twist = J v
-        acc = 0.0
-        for c in range(nv):
-            acc += j_rows[r, c] * z[z_v + c]
-        z[z_twist + r] = acc
+    support = s.support
+    for i in range(n):  # twist = J v over the columns moving grip i (the others' entries of J are exact zeros; the
+        for r in range(6 * i, 6 * i + 6):  # same terms in the same order: the same sums, also with several bases)
+            acc = 0.0
+            for k in range(support.shape[1]):
+                c = support[i, k]
+                if c < 0:
+                    break
+                acc += j_rows[r, c] * z[z_v + c]
+            z[z_twist + r] = acc
     st[STATE_KINEMATICS] = 1
 
 
