@@ -10,6 +10,10 @@ reads ξ_d between: the same numbers).
 The wrist sensors are MuJoCo's, one step old (computed inside the previous ``mj_step``); the ground truth of the
 force along the bar is the ``bar_axial`` spring-damper force of the same instant (−qfrc_passive).
 
+A team may stand on B separate bases (``SceneLayout.bases``): each is its own body with its own joints and servos,
+follows its own arms (:mod:`sim.platform`, a law per base), and an initial condition's horizontal shift moves every
+base alike; the platform arrays of the plant, the record and the observation are (3B,), base-major (one base: (3,)).
+
 The imperfections of the scenario are pieces (:mod:`sim.pieces`) at those stages; one that is off costs
 nothing, so the ideal run takes exactly the ideal path. Every random draw of a run comes from one
 ``numpy.random.Generator`` seeded with ``RunSettings.seed``. Every step stores each formation edge's force difference
