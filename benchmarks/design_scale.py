@@ -18,6 +18,8 @@ tables: stopped on that cap, J an upper bound). One BLAS thread.
    answered with J = +inf (it has no other way to see the margin), against our own two-loop L-BFGS.
 4. N = 6: the relaxed (full) design and the decentralised ones (formation = ring, local): time, iterations, stop.
 5. The number of L-BFGS pairs, ``--pairs`` on ``--peer-n``: time, iterations, J against the dense design's.
+6. The memory estimate against tracemalloc's peak of building the problem, the start LQR and a four-step design
+   (two L-BFGS pairs, so that its memory is full), for the ``--memory-n`` sizes (dense up to N = 6).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import argparse
 import dataclasses
 import sys
 import time
+import tracemalloc
 
 import numpy as np
 import scipy.optimize
@@ -211,6 +214,25 @@ def bench_pairs(ns, pairs, max_time: float) -> None:
             print(f"   N = {n}: " + _row(f"m={m}", r) + f", J / J_bfgs {r.cost / dense.cost:.6f}")
 
 
+def bench_memory(ns) -> None:
+    print("6. memory estimate against the tracemalloc peak (problem + start LQR + 4 design steps):")
+    for n in ns:
+        solver = SOLVER_DENSE if n <= 6 else SOLVER_LIMITED
+        cfg = dataclasses.replace(build_ring_config(n, 60.0), max_iterations=4)
+        tracemalloc.start()
+        try:
+            problem, K0 = _start(cfg)
+            settings = dataclasses.replace(cfg.bfgs_settings(), solver=solver, lbfgs_pairs=2)
+            r = design_gain(problem, K0, settings)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+        print(
+            f"   N = {n:2d} {solver:5s}: peak {format_bytes(peak):>9s}, estimate {format_bytes(r.memory.total):>9s}, "
+            f"ratio {r.memory.total / peak:.2f}"
+        )
+
+
 def find_dense_limit_n(budget: int, problem_of) -> int:
     """The smallest N whose dense design's estimate exceeds ``budget`` [bytes]."""
     n = 2
@@ -235,10 +257,15 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--skip-n6", action="store_true")
     parser.add_argument(
+        "--memory-n", type=int, nargs="*", default=[2, 4, 6, 8, 16, 32], help="sizes of part 6"
+    )
+    parser.add_argument(
         "--pairs", type=int, nargs="*", default=[], help="L-BFGS pair counts to compare (part 5)"
     )
     args = parser.parse_args(argv)
     print(f"coopsim design-scale benchmark (BLAS libraries limited to one thread: {limit_blas_threads(1)})")
+    if args.memory_n:
+        bench_memory(args.memory_n)
     budget = int(args.dense_budget * 2**30)
     n_limit = find_dense_limit_n(budget, lambda n: build_ring_config(n, args.max_time).build_cost_problem())
     print(f"dense BFGS stops fitting {format_bytes(budget)} at N = {n_limit}")

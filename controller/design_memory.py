@@ -79,13 +79,22 @@ class DesignMemory:
         return name, parts[name]
 
     def describe(self) -> str:
-        """One line: the total and every part, in binary units."""
+        """One line: the total, the sizes and every part, in binary units."""
         return (
             f"{format_bytes(self.total)} for N = {self.n_robots} ({self.n_free} free gain entries, {self.solver}): "
-            f"inverse Hessian {format_bytes(self.inverse_hessian)}, cost evaluation {format_bytes(self.evaluation)}, "
-            f"problem {format_bytes(self.problem)}, start LQR {format_bytes(self.lqr)}, vectors "
-            f"{format_bytes(self.vectors)}"
+            f"{self.describe_parts()}"
         )
+
+    def describe_parts(self) -> str:
+        """Every part, largest first, in binary units."""
+        parts = {
+            "inverse Hessian": self.inverse_hessian,
+            "cost evaluation": self.evaluation,
+            "problem": self.problem,
+            "start LQR": self.lqr,
+            "vectors": self.vectors,
+        }
+        return ", ".join(f"{k} {format_bytes(v)}" for k, v in sorted(parts.items(), key=lambda kv: -kv[1]))
 
 
 def format_bytes(n: float) -> str:
@@ -146,7 +155,7 @@ def read_available_memory() -> tuple[int, str] | None:
 
 def check_design_memory(memory: DesignMemory, budget: int | None = None) -> None:
     """Raise DesignError if ``memory.total`` exceeds ``budget`` [bytes] (None: :func:`read_available_memory`; a
-    machine whose memory cannot be read is not refused)."""
+    machine whose memory cannot be read is not refused). The message names N, the need by part and the budget."""
     if budget is None:
         found = read_available_memory()
         if found is None:
@@ -157,14 +166,13 @@ def check_design_memory(memory: DesignMemory, budget: int | None = None) -> None
         where = f"the memory budget is {format_bytes(budget)}"
     if memory.total <= budget:
         return
-    part, size = memory.largest_part()
     hint = (
         "the limited-memory solver (solver 'lbfgs' or 'auto'), a structured gain with fewer entries, or fewer robots"
         if memory.solver == SOLVER_DENSE
         else "fewer robots, fewer rigid edges, fewer initial conditions or a coarser quadrature_step"
     )
+    solver = "dense BFGS" if memory.solver == SOLVER_DENSE else "limited-memory BFGS"
     raise DesignError(
-        f"the design of N = {memory.n_robots} robots needs {format_bytes(memory.total)} "
-        f"(largest part: {part.replace('_', ' ')} {format_bytes(size)}; {memory.describe()}) but {where}; "
-        f"refused before it started: use {hint}"
+        f"the design of N = {memory.n_robots} robots ({memory.n_free} free gain entries, {solver}) needs "
+        f"{format_bytes(memory.total)} ({memory.describe_parts()}) but {where}; refused before it started: use {hint}"
     )

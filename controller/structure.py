@@ -33,6 +33,10 @@ fallback (which won where: docs/decentralised.md).
 
 A ``local`` design ends close to the margin: Algorithm 1 then crawls near the stability boundary and may end on
 ``max_iterations`` rather than on the gradient test (figures: docs/decentralised.md).
+
+Size: a pattern has 54 N (``local``) to 54 N (1 + 2E/N) (``formation``) free entries instead of 54 N²; Algorithm 1
+chooses its inverse-Hessian model by that count (dense BFGS up to ``BfgsSettings.dense_limit``, limited memory
+beyond: :mod:`controller.design`), so a ``local`` design of up to 37 robots keeps the dense model.
 """
 
 from __future__ import annotations

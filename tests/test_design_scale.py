@@ -231,7 +231,8 @@ def test_a_fifty_robot_dense_design_is_refused_on_this_machine_and_auto_chooses_
     cfg, problem, _ = _ring(50)
     zeros = np.zeros((problem.model.n_inputs, problem.model.n_states))
     with pytest.raises(
-        DesignError, match=r"N = 50 robots needs 272 GiB .*inverse hessian 272 GiB.*available"
+        DesignError,
+        match=r"N = 50 robots \(135000 free gain entries, dense BFGS\) needs 272 GiB \(inverse Hessian 272 GiB, .*available",
     ):
         design_gain(problem, zeros, dataclasses.replace(cfg.bfgs_settings(), solver=SOLVER_DENSE))
     auto = estimate_gain_design_memory(problem, cfg.bfgs_settings())
