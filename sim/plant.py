@@ -110,6 +110,9 @@ def build_plant(scene: Scene | str) -> Plant:
     data = scene.make_data()
     n = scene.n_arms
     arm_base = find_arm_bases(twin.model, twin.ee_frame_ids, twin.platform_v_idx)
+    if not np.array_equal(arm_base, ids.arm_base):  # the control twin's tree against MuJoCo's
+        raise ConfigError(f"{scene.path}: the arms' bases in Pinocchio's model, {arm_base.tolist()}, differ from "
+                          f"MuJoCo's, {np.asarray(ids.arm_base).tolist()}; expected the same tree")
     obj = set(_subtree(m, ids.object_body_id)) if ids.object_body_id is not None else set()
     sensor_offset, sensor_rot, tool_mass, grip_mass, home_rot = [], [], [], [], []
     for k in range(n):
