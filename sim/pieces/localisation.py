@@ -252,9 +252,9 @@ class LocalisationPiece(Piece):
         self.parameters, self.state, self.reading, self.history = split_workspace(self.work, *self.sizes)
         self.parameters[:] = parameters
         self.ints = np.concatenate([self.idx, read_generator_addresses(rng).view(np.int64)])
-        # the hooks' arrays last seen and the kernels' entry points for their types
-        self._state_arrays: tuple | None = None
-        self._command_arrays: tuple | None = None
+        self._own = (self.ints, self.work, *self.sizes)  # the kernels' arguments after the hooks' arrays
+        # the hooks' arrays last seen, and the kernels' entry points bound for their types
+        self._q = self._v = self._computed = self._applied = None
         self._state_call = self._command_call = None
 
     @classmethod
@@ -269,18 +269,17 @@ class LocalisationPiece(Piece):
         return self.state[:, ST_YAW_ERROR]
 
     def sense_state(self, q: np.ndarray, v: np.ndarray) -> None:
-        if self._state_arrays is None or self._state_arrays[0] is not q or self._state_arrays[1] is not v:
-            self._state_call = _bind(localise, "sense_state", {"q": q, "v": v}, (self.ints, self.work, *self.sizes))
-            self._state_arrays = (q, v)
-        self._state_call(q, v, self.ints, self.work, *self.sizes)
+        if q is not self._q or v is not self._v:  # new arrays: checked and bound once
+            self._state_call = _bind(localise, "sense_state", {"q": q, "v": v}, self._own)
+            self._q, self._v = q, v
+        self._state_call(q, v, *self._own)
 
     def command(self, computed: np.ndarray, applied: np.ndarray) -> None:
-        if self._command_arrays is None or self._command_arrays[0] is not computed or \
-                self._command_arrays[1] is not applied:
+        if computed is not self._computed or applied is not self._applied:
             self._command_call = _bind(turn_command, "command", {"computed": computed, "applied": applied},
-                                       (self.work, *self.sizes), self.idx.size)
-            self._command_arrays = (computed, applied)
-        self._command_call(computed, applied, self.work, *self.sizes)
+                                       self._own[1:], self.idx.size)
+            self._computed, self._applied = computed, applied
+        self._command_call(computed, applied, *self._own[1:])
 
 
 def _bind(kernel, hook: str, arrays: dict[str, np.ndarray], own: tuple, size: int | None = None):
