@@ -314,6 +314,30 @@ def test_on_separate_bases_one_robots_offset_squeezes_the_object():
           f"1 cm {offset.summary['rms_axial_force']:.3f} N")
 
 
+def test_in_the_loop_each_base_has_its_own_localisation_and_the_fix_its_latency():
+    """two_base_bar, relaxed, 2 s recorded every step: base 0 (odometry 5 %/m and 5 %/rad, a 250 Hz fix 3 ms late)
+    believes, at every step a fix arrives, exactly the true pose of 3 steps before; base 1 (a 1 cm offset along its
+    y, white noise 1 mm) reads its true pose plus the offset turned by its yaw plus noise of σ 1 mm (2000 steps:
+    within 10 %); the same seed gives the same bits."""
+    sc = load_scenario("two_base_bar")
+    design = run_design(sc.design_config("fast")).to_design()
+    imp = build_imperfections({"localisation": [
+        {"drift_per_metre": 0.05, "drift_per_radian": 0.05, "fix_rate": 250.0, "fix_latency": 0.003},
+        {"calibration_offset": [0.0, 0.01, 0.0], "noise_position": 0.001}]})
+    runs = [run_simulation(design, dataclasses.replace(sc, imperfections=imp), gain="relaxed", duration=2.0,
+                           record_every=1, stop_when_settled=False, seed=3).record for _ in range(2)]
+    r = runs[0]
+    fixes = np.arange(3, len(r.t), 4)
+    np.testing.assert_array_equal(r.platform_believed[fixes, :3], r.platform[fixes - 3, :3])
+    assert np.abs(np.diff(r.platform[:, :2], axis=0)).max() > 1e-4  # the base moves: a late fix is a stale one
+    yaw = r.platform[:, 5]
+    noise = r.platform_believed[:, 3:5] - r.platform[:, 3:5] - 0.01 * np.stack([-np.sin(yaw), np.cos(yaw)], axis=1)
+    np.testing.assert_allclose(noise.std(axis=0), [0.001, 0.001], rtol=0.1)
+    np.testing.assert_array_equal(r.platform_believed[:, 5], r.platform[:, 5])  # no yaw error on base 1
+    np.testing.assert_array_equal(runs[0].platform_believed, runs[1].platform_believed)
+    np.testing.assert_array_equal(runs[0].xi, runs[1].xi)
+
+
 def test_the_same_seed_gives_the_same_bits_another_seed_other_draws(design):
     noisy = {"localisation": {"noise_position": 0.001, "noise_yaw": 0.001, "random_walk_per_metre": 0.002,
                               "fix_rate": 100.0, "fix_latency": 0.003, "fix_noise_position": 0.001}}
