@@ -102,3 +102,19 @@ def test_the_compiled_law_is_the_plain_law_to_the_bit():
         assert out.tolist() == list(cmd) and out_bound.tolist() == list(cmd)
         assert f.target == target == g.target
     assert abs(psi_prev) > 20 * math.pi  # the heading was unwrapped across many turns
+
+
+def test_homes_of_several_bases_and_their_shapes():
+    """One PlatformHome per base: the law array is LAW_SIZE per base and the commands 3 per base; an empty list, a
+    non-home and commands of the wrong width are refused naming what was expected."""
+    from coopsim.errors import ShapeError
+    from sim.platform import LAW_SIZE
+
+    homes = [PlatformHome(r_c=(0.1, 0.0), psi_0=0.0), PlatformHome(r_c=(0.0, 0.2), psi_0=1.0)]
+    f = PlatformFollower(homes, gain=8.0)
+    assert f.n_bases == 2 and f.law.shape == (2 * LAW_SIZE,) and len(f.target) == 6
+    for bad in ([], [homes[0], (0.0, 0.0)]):
+        with pytest.raises(ConfigError, match="one per base"):
+            PlatformFollower(bad)
+    with pytest.raises(ShapeError, match=r"pose and out must be \(6,\) and features \(16,\)"):
+        f.compute_command(np.zeros(3), np.zeros(8), np.zeros(3))

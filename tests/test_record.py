@@ -26,8 +26,9 @@ XML = """
 </body></worldbody></mujoco>"""
 
 
-def _record(n_rows=200, seed=0, n_edges=1):
-    """A record whose every field holds its own distinct values (so that a swapped or dropped field shows)."""
+def _record(n_rows=200, seed=0, n_edges=1, n_bases=1, **fields):
+    """A record whose every field holds its own distinct values (so that a swapped or dropped field shows);
+    ``fields``: optional fields given."""
     rng = np.random.default_rng(seed)
     k = np.arange(n_rows)
     xi = rng.normal(size=(n_rows, 2, 3))
@@ -36,9 +37,9 @@ def _record(n_rows=200, seed=0, n_edges=1):
         f_int=rng.normal(size=(n_rows, 2, 3)), f_axial=np.sin(k / 10.0)[:, None],
         f_axial_true=np.cos(k / 10.0)[:, None],
         f_int_true=rng.normal(size=(n_rows, 2, 3)), distance=(0.56 + 0.01 * np.sin(k / 20.0))[:, None],
-        q=rng.normal(size=(n_rows, 7)), tau=rng.normal(size=(n_rows, 2, 7)), platform=rng.normal(size=(n_rows, 3)),
-        edges=np.array([[0, 1]] * n_edges), rest_length=np.full(n_edges, 0.56),
-        f_wrist=10.0 + rng.normal(size=(n_rows, 2, 3)),
+        q=rng.normal(size=(n_rows, 7)), tau=rng.normal(size=(n_rows, 2, 7)),
+        platform=rng.normal(size=(n_rows, 3 * n_bases)), edges=np.array([[0, 1]] * n_edges),
+        rest_length=np.full(n_edges, 0.56), f_wrist=10.0 + rng.normal(size=(n_rows, 2, 3)), **fields,
     )
 
 
@@ -106,6 +107,18 @@ def test_failed_write_keeps_the_old_file(tmp_path):
 def test_record_validates_shapes():
     with pytest.raises(ShapeError, match=r"RunRecord.f_axial must have shape \(200, 2\)"):
         _record(n_edges=2)
+
+
+def test_the_platform_fields_are_3_per_base():
+    """Two bases: the platform fields are (T, 6); one of another width is refused naming its shape and (T, 3B);
+    an absent optional one loads as NaN of the bases' width; a width that is not 3 per base is refused."""
+    rec = _record(n_bases=2, platform_command=np.zeros((200, 6)))
+    assert rec.platform_command.shape == rec.platform_velocity.shape == (200, 6)
+    assert np.isnan(rec.platform_believed).all() and rec.platform_believed.shape == (200, 6)
+    with pytest.raises(ShapeError, match=r"RunRecord.platform_command must have shape \(200, 6\) \('T', '3B'\)"):
+        _record(n_bases=2, platform_command=np.zeros((200, 3)))
+    with pytest.raises(ShapeError, match=r"3 per base"):
+        dataclasses.replace(rec, platform=np.zeros((200, 4)))
 
 
 def _arrows(path, entity):
