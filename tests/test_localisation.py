@@ -4,6 +4,7 @@ latency, the odometry's drift per base, the generator shared with Python's draws
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import types
@@ -162,6 +163,24 @@ def test_the_kernel_is_its_plain_float_twin_bit_for_bit(specs):
     assert piece.rng.standard_normal() == twin.rng.standard_normal()
     np.testing.assert_array_equal(piece.reading, _drive(TwinLocalisation(specs, np.random.default_rng(7)),
                                                         path)[0][-1])
+
+
+def test_each_bases_calibration_error_is_drawn_once_from_the_runs_generator():
+    """600 bases with a calibration error of σ 5 mm per axis and 2 mrad: the offsets are the generator's next draws
+    (dx, dy, dyaw base after base, added to calibration_offset), of that σ (within 10 %); then the kernel is its twin
+    with those offsets, bit for bit, the generator continuing from there."""
+    spec = Localisation(calibration_offset=(0.01, 0.0, 0.0), calibration_error_position=0.005,
+                        calibration_error_yaw=0.002, noise_position=0.001)
+    piece = LocalisationPiece(spec, np.arange(3 * 600), np.random.default_rng(2))
+    draws = np.random.default_rng(2).standard_normal((600, 3)) * [0.005, 0.005, 0.002]
+    np.testing.assert_array_equal(piece.calibration, draws + [0.01, 0.0, 0.0])
+    np.testing.assert_allclose(draws.std(axis=0), [0.005, 0.005, 0.002], rtol=0.1)
+    twin_rng = copy.deepcopy(piece.rng)
+    fixed = [dataclasses.replace(spec, calibration_offset=tuple(c), calibration_error_position=0.0,
+                                 calibration_error_yaw=0.0) for c in piece.calibration]
+    path = _path(600, 50, seed=8)
+    for a, b in zip(_drive(piece, path), _drive(TwinLocalisation(fixed, twin_rng), path), strict=True):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_python_hypot_is_cpythons_to_the_last_bit():

@@ -89,14 +89,18 @@ class Localisation:
     integrates from it. Without a fix (r = 0) the estimate is the odometry alone. P and L/Δt must be whole numbers
     of steps (:meth:`count_fix_steps`; refused otherwise, naming the rates that are).
 
-    The robot reads its base frame through a constant ``calibration_offset`` Δ = (dx [m], dy [m], dyaw [rad]) in
-    the base frame: T̂ = T̃ Δ, i.e. p̂ = p̃ + R(θ̃) (dx, dy), θ̂ = θ̃ + dyaw, plus the reading's white noise
+    The robot reads its base frame through a constant calibration offset Δ = (dx [m], dy [m], dyaw [rad]) in the
+    base frame: ``calibration_offset`` plus, drawn once per base when the run is built (base after base, from the
+    run's generator), N(0, ``calibration_error_position``²) [m] per axis and N(0, ``calibration_error_yaw``²)
+    [rad] — robots calibrated each with its own error; T̂ = T̃ Δ, i.e. p̂ = p̃ + R(θ̃) (dx, dy), θ̂ = θ̃ + dyaw, plus the reading's white noise
     (``noise_position``, ``noise_yaw``); the velocity it reads is the odometry's of that frame, R(θ̃) (u + ω̂ e_z ×
     (dx, dy)) with u the odometry's base-frame velocity and ω̂ its yaw rate. The world-frame velocity the base law
     commands reaches the base turned by θ − θ̂ (it is sent in the believed base frame). Draws from the run's
     generator, only for the non-zero σ, base after base."""
 
     calibration_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    calibration_error_position: float = 0.0
+    calibration_error_yaw: float = 0.0
     drift_per_metre: float = 0.0
     drift_per_radian: float = 0.0
     yaw_drift_per_metre: float = 0.0
@@ -113,6 +117,8 @@ class Localisation:
         set_ = object.__setattr__
         set_(self, "calibration_offset", tuple(float(v) for v in check_shape(
             self.calibration_offset, (3,), "imperfections.localisation.calibration_offset (dx [m], dy [m], dyaw [rad])")))
+        for name in ("calibration_error_position", "calibration_error_yaw"):
+            set_(self, name, check_number(getattr(self, name), f"imperfections.localisation.{name}", 0.0))
         _check_odometry(self, "localisation")
         set_(self, "fix_rate", check_number(self.fix_rate, "imperfections.localisation.fix_rate [Hz]", 0.0))
         for name in ("fix_latency", "fix_noise_position", "fix_noise_yaw"):

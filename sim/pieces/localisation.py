@@ -206,15 +206,21 @@ def turn_command(computed, applied, work, n_bases, n_history):
         applied[3 * b], applied[3 * b + 1], applied[3 * b + 2] = c * cx - s * cy, s * cx + c * cy, cth
 
 
-def fill_parameters(spec: Localisation, dt: float | None) -> np.ndarray:
+def fill_parameters(spec: Localisation, dt: float | None, rng: np.random.Generator) -> np.ndarray:
     """(PAR_SIZE,): the kernel's parameters of one base from its description; ``dt`` [s] the physics step (needed
-    for a fix: its period and latency in steps, :meth:`~coopsim.scenario.localisation.Localisation.count_fix_steps`)."""
+    for a fix: its period and latency in steps, :meth:`~coopsim.scenario.localisation.Localisation.count_fix_steps`);
+    the calibration errors drawn from ``rng`` (dx, dy, then dyaw; only the non-zero σ)."""
     par = np.zeros(PAR_SIZE)
+    offset = np.array(spec.calibration_offset)
+    if spec.calibration_error_position:
+        offset[:2] += rng.standard_normal(2) * spec.calibration_error_position
+    if spec.calibration_error_yaw:
+        offset[2] += rng.standard_normal() * spec.calibration_error_yaw
     par[[PAR_SCALE, PAR_YAW_SCALE, PAR_YAW_DRIFT, PAR_WALK_M, PAR_WALK_R, PAR_NOISE_P, PAR_NOISE_YAW]] = (
         1.0 + spec.drift_per_metre, 1.0 + spec.drift_per_radian, spec.yaw_drift_per_metre,
         spec.random_walk_per_metre, spec.random_walk_per_radian, spec.noise_position, spec.noise_yaw)
-    par[[PAR_OFFSET_X, PAR_OFFSET_Y, PAR_OFFSET_YAW]] = spec.calibration_offset
-    par[PAR_HAS_OFFSET] = float(any(spec.calibration_offset))
+    par[[PAR_OFFSET_X, PAR_OFFSET_Y, PAR_OFFSET_YAW]] = offset
+    par[PAR_HAS_OFFSET] = float(np.any(offset != 0.0))
     if spec.fix_rate:
         if dt is None:
             raise ConfigError("LocalisationPiece: a fix (imperfections.localisation.fix_rate > 0) needs the physics "
@@ -228,7 +234,8 @@ class LocalisationPiece(Piece):
     """The believed base poses in the layer's q, v (indices ``idx`` (3B,) of each base's x, y, yaw, base after base:
     the same in q and v, 1-dof joints). ``spec``: one description for every base (an :class:`Odometry` or a
     :class:`Localisation`) or one :class:`Localisation` per base; ``dt`` [s] the physics step (for a fix).
-    :attr:`reading` (3B,) is what the robots read this step; :attr:`state` (B, ST_SIZE) the kernel's state."""
+    :attr:`reading` (3B,) is what the robots read this step; :attr:`state` (B, ST_SIZE) the kernel's state;
+    :attr:`calibration` (B, 3) each base's offset Δ (with its drawn error)."""
 
     hooks = frozenset({"sense_state", "command"})
 
@@ -246,11 +253,12 @@ class LocalisationPiece(Piece):
                               f"{[type(s).__name__ for s in specs]}")
         warm_up()  # compile or load the kernels once per process, here and not in a run's first step
         self.specs, self.rng = specs, rng  # the piece holds the generator its kernel draws from
-        parameters = np.array([fill_parameters(s, dt) for s in specs])
+        parameters = np.array([fill_parameters(s, dt, rng) for s in specs])
         self.sizes = (n_bases, int(parameters[:, PAR_FIX_LATENCY].max()) + 1)  # B, the rings' length H
         self.work = np.zeros(count_workspace(*self.sizes))
         self.parameters, self.state, self.reading, self.history = split_workspace(self.work, *self.sizes)
         self.parameters[:] = parameters
+        self.calibration = self.parameters[:, [PAR_OFFSET_X, PAR_OFFSET_Y, PAR_OFFSET_YAW]]  # (a copy)
         self.ints = np.concatenate([self.idx, read_generator_addresses(rng).view(np.int64)])
         self._own = (self.ints, self.work, *self.sizes)  # the kernels' arguments after the hooks' arrays
         # the hooks' arrays last seen, and the kernels' entry points bound for their types
