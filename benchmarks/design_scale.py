@@ -1,6 +1,8 @@
 """Designs for large teams on the linear model (issue 28 item 4): dense BFGS against limited-memory BFGS; prints tables.
 
     python benchmarks/design_scale.py [--max-time 120] [--n 2 4 6 8 16] [--big 50] [--peer-n 4 8] [--skip-n6]
+                                      [--pairs 10 30 100 300] [--memory-n 2 4 6 8 16 32] [--dense-budget 2]
+                                      [--no-limit-size]
 
 Problem: the ``fast`` weights (Q = I, R = 20 I, S = I, q̄ = 1000, T = 20 s, h = 0.02 s, σ = 0.01 1/s, its five initial
 conditions); N robots at rest on a regular N-gon of 0.3 m radius centred at (1.769, 1.8, 1.0) m, goal the same N-gon
@@ -257,6 +259,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--skip-n6", action="store_true")
     parser.add_argument(
+        "--no-limit-size",
+        dest="limit_size",
+        action="store_false",
+        help="do not add the smallest N whose dense design exceeds --dense-budget to part 1",
+    )
+    parser.add_argument(
         "--memory-n", type=int, nargs="*", default=[2, 4, 6, 8, 16, 32], help="sizes of part 6"
     )
     parser.add_argument(
@@ -270,7 +278,7 @@ def main(argv: list[str] | None = None) -> int:
     n_limit = find_dense_limit_n(budget, lambda n: build_ring_config(n, args.max_time).build_cost_problem())
     print(f"dense BFGS stops fitting {format_bytes(budget)} at N = {n_limit}")
     if args.n:
-        bench_sizes(sorted(set(args.n) | {n_limit}), args.max_time, budget)
+        bench_sizes(sorted(set(args.n) | ({n_limit} if args.limit_size else set())), args.max_time, budget)
     if args.big:
         bench_big(args.big, args.max_time)
     if args.peer_n:

@@ -48,7 +48,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.cost import CostProblem, compute_closed_loop, compute_cost, compute_spectral_abscissa
-from controller.design import BfgsSettings, DesignResult, design_gain
+from controller.design import BfgsSettings, DesignResult, design_gain, estimate_gain_design_memory
+from controller.design_memory import check_design_memory
 from controller.lqr import design_lqr
 from controller.model import DIM, INPUT_PER_ROBOT, STATE_PER_ROBOT
 from controller.rigidity import Edges, list_all_pairs, validate_edges
@@ -213,12 +214,15 @@ def design_structured_gain(
     """Algorithm 1 on the entries of K that ``structure`` allows (the problem's rigid edges define ``formation``).
 
     ``K_start``: a stabilising gain in the pattern (e.g. the ``local`` design for ``formation``); None searches one
-    with :func:`find_structured_start`. Raises ConfigError on a bad structure, DesignError if no start is found.
+    with :func:`find_structured_start`. Raises ConfigError on a bad structure, DesignError if no start is found, and
+    DesignError before the start search if the design needs more memory than the machine has (or
+    ``settings.memory_budget``: :func:`controller.design_memory.check_design_memory`).
     """
     n = problem.model.n_robots
     rigid = problem.edges.edges
     links = build_communication_graph(structure, n, rigid)
     mask = build_gain_mask(structure, n, rigid)
+    check_design_memory(estimate_gain_design_memory(problem, settings, mask), settings.memory_budget)
     t0 = time.perf_counter()
     if K_start is None:
         start = find_structured_start(problem, mask, settings.margin)

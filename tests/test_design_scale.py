@@ -33,7 +33,7 @@ from controller.quasi_newton import (
     DenseInverseHessian,
     LimitedMemoryInverseHessian,
 )
-from controller.structure import build_gain_mask
+from controller.structure import build_gain_mask, design_structured_gain
 from coopsim.errors import ConfigError, DesignError
 from experiments.threads import limit_blas_threads
 
@@ -240,12 +240,22 @@ def test_a_fifty_robot_dense_design_is_refused_on_this_machine_and_auto_chooses_
     check_design_memory(auto)  # fits this machine
 
 
-def test_the_structured_gain_counts_only_its_free_entries():
+def test_the_structured_gain_counts_only_its_free_entries_and_is_refused_before_its_start_search(monkeypatch):
+    import controller.structure as structure
+
     cfg, problem, _ = _ring(12)
     mask = build_gain_mask("local", 12, cfg.edges)
     need = estimate_gain_design_memory(problem, cfg.bfgs_settings(), mask)
     assert need.n_free == 12 * 54 and need.solver == SOLVER_DENSE
     assert estimate_gain_design_memory(problem, cfg.bfgs_settings()).solver == SOLVER_LIMITED
+
+    def no_start_search(*_args):
+        raise AssertionError("the start search ran before the memory check")
+
+    monkeypatch.setattr(structure, "find_structured_start", no_start_search)
+    settings = dataclasses.replace(cfg.bfgs_settings(), memory_budget=need.total - 1)
+    with pytest.raises(DesignError, match=r"N = 12 robots \(648 free gain entries, dense BFGS\)"):
+        design_structured_gain(problem, "local", settings)
 
 
 def test_available_memory_is_read_from_proc_meminfo_or_sysconf(monkeypatch, tmp_path):
