@@ -303,3 +303,15 @@ def test_fused_stage_by_stage_and_streamed_give_the_same_bits(two_design, tmp_pa
 def test_a_per_base_servo_spec_list_must_match_the_bases():
     with pytest.raises(ValueError, match="one per base"):
         PlatformServoPiece((PlatformModel(lag=0.1),) * 3, 1e-3, 2)
+
+
+def test_one_platform_table_limits_every_base(two_design):
+    """``imperfections.platform`` as one table acts on each base alike: with max_velocity 0.05 (m/s, m/s, rad/s)
+    every base's command stays within it (to 1e-12) and both bases reach it during the transfer."""
+    from coopsim.scenario import apply_overrides
+
+    limited = apply_overrides(TWO, {"imperfections.platform.max_velocity": [0.05, 0.05, 0.05]})
+    res = run_simulation(two_design, limited, gain="relaxed", duration=1.5, stop_when_settled=False)
+    peak = np.abs(res.record.platform_command).max(axis=0)
+    assert peak.shape == (6,) and (peak <= 0.05 + 1e-12).all()
+    assert peak[[0, 1]].max() == pytest.approx(0.05) and peak[[3, 4]].max() == pytest.approx(0.05)
