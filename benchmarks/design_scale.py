@@ -2,7 +2,7 @@
 
     python benchmarks/design_scale.py [--max-time 120] [--n 2 4 6 8 16] [--big 50] [--peer-n 4 8] [--skip-n6]
                                       [--pairs 10 30 100 300] [--memory-n 2 4 6 8 16 32] [--dense-budget 2]
-                                      [--no-limit-size]
+                                      [--step-n 4 6 7 8 16] [--no-limit-size]
 
 Problem: the ``fast`` weights (Q = I, R = 20 I, S = I, q̄ = 1000, T = 20 s, h = 0.02 s, σ = 0.01 1/s, its five initial
 conditions); N robots at rest on a regular N-gon of 0.3 m radius centred at (1.769, 1.8, 1.0) m, goal the same N-gon
@@ -22,6 +22,9 @@ tables: stopped on that cap, J an upper bound). One BLAS thread.
 5. The number of L-BFGS pairs, ``--pairs`` on ``--peer-n``: time, iterations, J against the dense design's.
 6. The memory estimate against tracemalloc's peak of building the problem, the start LQR and a four-step design
    (two L-BFGS pairs, so that its memory is full), for the ``--memory-n`` sizes (dense up to N = 6).
+7. Per iteration, for the ``--step-n`` sizes: the inverse-Hessian model's own work (direction and update; dense D,
+   and L-BFGS with its pairs full) against one evaluation of J and ∇J, interleaved, median of 7 (a ratio that a busy
+   machine changes less than the times).
 """
 
 from __future__ import annotations
@@ -40,7 +43,12 @@ from controller.cost import compute_closed_loop, compute_cost_and_gradient, comp
 from controller.design import BfgsSettings, design_gain
 from controller.design_memory import check_design_memory, estimate_design_memory, format_bytes
 from controller.lqr import design_lqr
-from controller.quasi_newton import SOLVER_DENSE, SOLVER_LIMITED
+from controller.quasi_newton import (
+    SOLVER_DENSE,
+    SOLVER_LIMITED,
+    DenseInverseHessian,
+    LimitedMemoryInverseHessian,
+)
 from controller.structure import design_structured_gain
 from coopsim.errors import DesignError
 from experiments.threads import limit_blas_threads
@@ -235,6 +243,41 @@ def bench_memory(ns) -> None:
         )
 
 
+def bench_step_cost(ns, pairs: int) -> None:
+    print(
+        "7. per iteration: the inverse-Hessian model's direction + update against one J, ∇J (median of 7):"
+    )
+    rng = np.random.default_rng(0)
+    for n in ns:
+        cfg = build_ring_config(n, 60.0)
+        problem, K0 = _start(cfg)
+        size = K0.size
+        dense = DenseInverseHessian(size)
+        limited = LimitedMemoryInverseHessian(size, pairs)
+        for model in (dense, limited):
+            for _ in range(pairs if model is limited else 1):
+                p = rng.standard_normal(size)
+                model.update(p, p + 0.1 * rng.standard_normal(size))
+        g = rng.standard_normal(size)
+        p, q = rng.standard_normal(size), rng.standard_normal(size)
+        q = q if p @ q > 0 else -q
+        t = {"eval": [], "bfgs": [], "lbfgs": []}
+        for _ in range(7):
+            t0 = time.perf_counter()
+            compute_cost_and_gradient(problem, K0)
+            t["eval"].append(time.perf_counter() - t0)
+            for name, model in (("bfgs", dense), ("lbfgs", limited)):
+                t0 = time.perf_counter()
+                model.compute_direction(g)
+                model.update(p, q)
+                t[name].append(time.perf_counter() - t0)
+        med = {k: float(np.median(v)) for k, v in t.items()}
+        print(
+            f"   N = {n:2d} ({size} entries): J, ∇J {1e3 * med['eval']:8.2f} ms; dense {1e3 * med['bfgs']:8.2f} ms "
+            f"({med['bfgs'] / med['eval']:.2f}×); L-BFGS {1e3 * med['lbfgs']:7.2f} ms ({med['lbfgs'] / med['eval']:.3f}×)"
+        )
+
+
 def find_dense_limit_n(budget: int, problem_of) -> int:
     """The smallest N whose dense design's estimate exceeds ``budget`` [bytes]."""
     n = 2
@@ -258,6 +301,7 @@ def main(argv: list[str] | None = None) -> int:
         "--dense-budget", type=float, default=2.0, help="[GiB] where the dense design must fit"
     )
     parser.add_argument("--skip-n6", action="store_true")
+    parser.add_argument("--step-n", type=int, nargs="*", default=[4, 6, 7, 8, 16], help="sizes of part 7")
     parser.add_argument(
         "--no-limit-size",
         dest="limit_size",
@@ -274,6 +318,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"coopsim design-scale benchmark (BLAS libraries limited to one thread: {limit_blas_threads(1)})")
     if args.memory_n:
         bench_memory(args.memory_n)
+    if args.step_n:
+        bench_step_cost(args.step_n, BfgsSettings.lbfgs_pairs)
     budget = int(args.dense_budget * 2**30)
     n_limit = find_dense_limit_n(budget, lambda n: build_ring_config(n, args.max_time).build_cost_problem())
     print(f"dense BFGS stops fitting {format_bytes(budget)} at N = {n_limit}")
