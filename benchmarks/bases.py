@@ -13,8 +13,10 @@ four_arm_box) it designs the ``fast`` design in-process (timed: ``design s``), l
 
 It prints the best of the rounds per figure, as a table: N robots, B bases, design [s], mj_step [µs], loop off and
 with files [µs], the ratio plain/loop with files (the issue's constraint: four_base_box ≥ 0.40), the control layer's
-cost per step (loop off − mj_step) and that per arm [µs]. One BLAS thread, like the command-line tools; the machine's
-1-minute load average before and after (a busy core slows every figure: compare ratios of one run only).
+cost per step (loop off − mj_step) and that per arm [µs]; once by the wall clock and once by the process's CPU time
+(all threads: rerun writes from its own; the loop's CPU time includes the run's set-up, ~10 ms a run), which a
+machine shared with other work disturbs less. One BLAS thread, like the command-line tools; the machine's 1-minute
+load average before and after (a busy core slows every figure: compare ratios of one run only).
 """
 
 from __future__ import annotations
@@ -33,34 +35,36 @@ from experiments.threads import limit_blas_threads
 DEFAULT = ("paper_bar", "two_base_bar", "four_arm_box", "four_base_box", "six_base_ring")
 
 
-def measure_plain_step(scenario, n_steps: int) -> float:
-    """Plain ``mj_step`` of the scenario's scene from its home keyframe, contacts off [s per step]."""
+def measure_plain_step(scenario, n_steps: int) -> tuple[float, float]:
+    """Plain ``mj_step`` of the scenario's scene from its home keyframe, contacts off: (wall, CPU) [s per step]."""
     from sim.scene import load_scene
 
     scene = load_scene(scenario.team)
     model = scene.model
     model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     data = scene.make_data()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(n_steps):
         mujoco.mj_step(model, data)
-    return (time.perf_counter() - t0) / n_steps
+    return (time.perf_counter() - t0) / n_steps, (time.process_time() - c0) / n_steps
 
 
-def measure_loop_step(design, scenario, duration: float, files: bool) -> float:
-    """The loop's wall time per step [s]: recording off, or on with the run's files written after it (included)."""
+def measure_loop_step(design, scenario, duration: float, files: bool) -> tuple[float, float]:
+    """The loop's (wall, CPU) time per step [s]: recording off, or on with the run's files written after it
+    (included); the wall time is the loop's own (``wall_time``), the CPU time the whole ``run_simulation``'s."""
     from sim.loop import run_simulation
     from sim.record.files import write_run
 
+    c0 = time.process_time()
     result = run_simulation(design, scenario, gain="relaxed", duration=duration, stop_when_settled=False,
                             record=files)
-    wall, steps = result.summary["wall_time"], result.summary["steps"]
+    wall, steps = result.summary["wall_time"], max(result.summary["steps"], 1)
     if files:
         with tempfile.TemporaryDirectory(prefix="coopsim_bench_") as tmp:
             t0 = time.perf_counter()
             write_run(Path(tmp), result)
             wall += time.perf_counter() - t0
-    return wall / max(steps, 1)
+    return wall / steps, (time.process_time() - c0) / steps
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -88,25 +92,29 @@ def main(argv: list[str] | None = None) -> int:
         load_plant(sc)  # scene and Pinocchio twin loaded once, outside the timings
     n_steps = int(round(args.duration * 1000))
     load_before = os.getloadavg()[0]
-    best = {name: {"plain": float("inf"), "off": float("inf"), "files": float("inf")} for name in names}
+    inf = (float("inf"), float("inf"))
+    best = {name: {"plain": inf, "off": inf, "files": inf} for name in names}
     for _ in range(args.repeats):
         for name in names:
             sc, b = scenarios[name], best[name]
-            b["plain"] = min(b["plain"], measure_plain_step(sc, n_steps))
-            b["off"] = min(b["off"], measure_loop_step(designs[name], sc, args.duration, files=False))
-            b["files"] = min(b["files"], measure_loop_step(designs[name], sc, args.duration, files=True))
+            for key, (wall, cpu) in (("plain", measure_plain_step(sc, n_steps)),
+                                     ("off", measure_loop_step(designs[name], sc, args.duration, files=False)),
+                                     ("files", measure_loop_step(designs[name], sc, args.duration, files=True))):
+                b[key] = (min(b[key][0], wall), min(b[key][1], cpu))
     print(f"{n_steps} steps of 1 ms per run, best of {args.repeats} interleaved rounds; 1-min load average "
           f"{load_before:.2f} before, {os.getloadavg()[0]:.2f} after ({os.cpu_count()} cores)")
-    print("| scenario | N | B | design [s] | mj_step [µs] | loop, rec. off [µs] | loop, with files [µs] | "
-          "plain/loop with files | control layer [µs] | per arm [µs] |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
-    for name in names:
-        plant, b = load_plant(scenarios[name]), best[name]
-        n = plant.n_robots
-        layer = b["off"] - b["plain"]
-        print(f"| {name} | {n} | {plant.n_bases} | {design_s[name]:.2f} | {1e6 * b['plain']:.1f} | "
-              f"{1e6 * b['off']:.1f} | {1e6 * b['files']:.1f} | {b['plain'] / b['files']:.2f} | "
-              f"{1e6 * layer:.1f} | {1e6 * layer / n:.1f} |")
+    for clock, c in (("wall clock", 0), ("CPU time", 1)):
+        print(f"\n{clock}:")
+        print("| scenario | N | B | design [s] | mj_step [µs] | loop, rec. off [µs] | loop, with files [µs] | "
+              "plain/loop with files | control layer [µs] | per arm [µs] |")
+        print("|---|---|---|---|---|---|---|---|---|---|")
+        for name in names:
+            plant, b = load_plant(scenarios[name]), best[name]
+            n = plant.n_robots
+            plain, off, files = b["plain"][c], b["off"][c], b["files"][c]
+            print(f"| {name} | {n} | {plant.n_bases} | {design_s[name]:.2f} | {1e6 * plain:.1f} | "
+                  f"{1e6 * off:.1f} | {1e6 * files:.1f} | {plain / files:.2f} | {1e6 * (off - plain):.1f} | "
+                  f"{1e6 * (off - plain) / n:.1f} |")
     return 0
 
 
