@@ -319,9 +319,10 @@ class _Run:
                 piece.prepare_control(knowledge)
         imp = (np.asarray(design.imp_M, float), np.asarray(design.imp_D, float), np.asarray(design.imp_K, float))
         R = fmap.R  # the controller is told the impedance in the scene's (world) frame: R M Rᵀ
-        team = TeamDescription(n_robots=plant.n_robots, edges=self.edges, home=xi_home, goal=self.goal, x_e=x_e,
-                               dt=self.dt, imp_M=R @ imp[0] @ R.T, imp_D=R @ imp[1] @ R.T, imp_K=R @ imp[2] @ R.T,
-                               object_mass=knowledge.payload_mass, gravity=plant.gravity, arm_base=plant.arm_base)
+        self.team = team = TeamDescription(
+            n_robots=plant.n_robots, edges=self.edges, home=xi_home, goal=self.goal, x_e=x_e, dt=self.dt,
+            imp_M=R @ imp[0] @ R.T, imp_D=R @ imp[1] @ R.T, imp_K=R @ imp[2] @ R.T, object_mass=knowledge.payload_mass,
+            gravity=plant.gravity, arm_base=plant.arm_base)
         self.controller = ctrl = self._build_controller(design, choice, fmap)
         self.controller_name = ctrl.name
         try:
@@ -360,6 +361,15 @@ class _Run:
                                   ) from exc
         return choice
 
+    def _build_control(self) -> Control | None:
+        """The control stage: None for a linear gain run every step (compiled into the impedance map: :attr:`in_map`),
+        else the team controller at its rate (:class:`~sim.stages.Control`: ``bind()`` and ``seconds``, what the loop
+        uses of it). Built after the sense stage (it reads what the controller measures)."""
+        if self.in_map:
+            return None
+        return Control(self.controller, self.data, self.plant, self.layer, self.sense.measured, self.edges,
+                       self.period, self.dt)
+
     def _build_stages(self, hooks: tuple, stream: str | Path | None, fused_step: bool) -> None:
         """The step's stages (:mod:`sim.stages`) with their pieces, and the record's sources."""
         m, d, plant, layer, pieces = self.model, self.data, self.plant, self.layer, self.pieces
@@ -368,8 +378,7 @@ class _Run:
         after = [functools.partial(h.after_step, state=state) for h in hooks if hasattr(h, "after_step")]
         self.sense = Sense(d, plant, layer, pieces)
         self.ramp = RampIn(layer, self.settings.ramp_time, self.dt)
-        self.control = None if self.in_map else Control(self.controller, d, plant, layer, self.sense.measured,
-                                                          self.edges, self.period, self.dt)
+        self.control = self._build_control()
         self.actuate = Actuate(d, plant, pieces, before, self.n_steps)
         self.impedance = Impedance(layer, self.sense.measured, self.actuate.computed)
         self.platform = Platform(d, plant, layer, self.follower, pieces)
