@@ -20,7 +20,8 @@ from coopsim.scenario.imperfections import Imperfections, build_imperfections
 from coopsim.scenario.localisation import Localisation, Odometry, list_base_localisations
 from sim.loop import run_simulation
 from sim.pieces.compiled_rng import bit_generator, read_generator_addresses, standard_normal, uniform
-from sim.pieces.localisation import LocalisationPiece, python_hypot
+from sim.pieces.cpython_math import python_hypot
+from sim.pieces.localisation import LocalisationPiece
 
 DT = 1e-3
 
@@ -454,3 +455,5 @@ def test_the_hooks_refuse_arrays_the_kernel_cannot_read():
         piece.sense_state(np.zeros(6)[::2], np.zeros(3))
     with pytest.raises(TypeError, match=r"LocalisationPiece.command: applied must be a contiguous float64 vector of 3"):
         piece.command(np.zeros(3), np.zeros(4))
+    with pytest.raises(IndexError, match=r"the base dofs' indices \[0, 1, 2\] must lie in q \(2\) and v \(3\)"):
+        piece.sense_state(np.zeros(2), np.zeros(3))

@@ -36,6 +36,7 @@ from coopsim.scenario.localisation import Localisation, Odometry, list_base_loca
 from sim.entry import entry_point
 from sim.pieces.base import Piece, RunContext
 from sim.pieces.compiled_rng import bit_generator, read_generator_addresses, standard_normal
+from sim.pieces.cpython_math import python_hypot
 from sim.platform import find_vector_problem
 
 PAR_SCALE, PAR_YAW_SCALE, PAR_YAW_DRIFT, PAR_WALK_M, PAR_WALK_R, PAR_NOISE_P, PAR_NOISE_YAW, PAR_OFFSET_X, \
@@ -60,61 +61,6 @@ def split_workspace(work, n_bases, n_history):
     c = b + 3 * n_bases
     return (work[:a].reshape((n_bases, PAR_SIZE)), work[a:b].reshape((n_bases, ST_SIZE)), work[b:c],
             work[c : c + 3 * n_bases * n_history].reshape((n_bases, n_history, 3)))
-
-
-@numba.njit(cache=True, inline="always")
-def _mul(x, y):
-    """x y as an unevaluated sum hi + lo (Dekker's product with Veltkamp's split)."""
-    t = x * 134217729.0
-    xh = t - (t - x)
-    xl = x - xh
-    t = y * 134217729.0
-    yh = t - (t - y)
-    yl = y - yh
-    p = xh * yh
-    q = xh * yl + xl * yh
-    z = p + q
-    return z, p - z + q + xl * yl
-
-
-@numba.njit(cache=True)
-def python_hypot(x, y):
-    """CPython 3.11's ``math.hypot(x, y)``, the same bits (numba's hypot is libm's, which differs from it in the last
-    bit for some arguments: tests/test_localisation.py): scaled by a power of two, the squares summed losslessly, one differential correction.
-    Subnormal maxima (< 2⁻¹⁰²²) take CPython's fallback."""
-    x, y = abs(x), abs(y)
-    mx = max(x, y)
-    if math.isinf(mx):
-        return mx
-    if math.isnan(x) or math.isnan(y):
-        return math.nan
-    if mx == 0.0:
-        return mx
-    _, e = math.frexp(mx)
-    if e < -1023:
-        csum, frac = 1.0, 0.0
-        for a in (x, y):
-            a /= mx
-            a = a * a
-            old = csum
-            csum += a
-            frac += (old - csum) + a
-        return mx * math.sqrt(csum - 1.0 + frac)
-    scale = math.ldexp(1.0, -e)
-    csum, frac1, frac2 = 1.0, 0.0, 0.0
-    for a in (x, y):
-        hi, lo = _mul(a * scale, a * scale)
-        s = csum + hi
-        frac2 += (csum - s) + hi
-        csum = s
-        frac1 += lo
-    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
-    hi, lo = _mul(-h, h)
-    s = csum + hi
-    frac2 += (csum - s) + hi
-    csum = s
-    frac1 += lo
-    return (h + (csum - 1.0 + (frac1 + frac2)) / (2.0 * h)) / scale
 
 
 @numba.njit(cache=True)
@@ -278,6 +224,9 @@ class LocalisationPiece(Piece):
 
     def sense_state(self, q: np.ndarray, v: np.ndarray) -> None:
         if q is not self._q or v is not self._v:  # new arrays: checked and bound once
+            if self.idx.min() < 0 or self.idx.max() >= min(q.size, v.size):
+                raise IndexError(f"LocalisationPiece.sense_state: the base dofs' indices {self.idx.tolist()} must "
+                                 f"lie in q ({q.size}) and v ({v.size})")
             self._state_call = _bind(localise, "sense_state", {"q": q, "v": v}, self._own)
             self._q, self._v = q, v
         self._state_call(q, v, *self._own)
