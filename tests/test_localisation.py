@@ -358,6 +358,23 @@ def test_in_the_loop_each_base_has_its_own_localisation_and_the_fix_its_latency(
     np.testing.assert_array_equal(runs[0].xi, runs[1].xi)
 
 
+def test_a_localised_run_is_the_same_in_memory_streamed_and_stage_by_stage(tmp_path):
+    """two_base_bar, 1 s, a fix on base 0 and a drawn calibration error on base 1: the streamed record and the
+    stage-by-stage step's record equal the in-memory fast path's, bit for bit."""
+    sc = load_scenario("two_base_bar")
+    design = run_design(sc.design_config("fast")).to_design()
+    imp = build_imperfections({"localisation": [
+        {"drift_per_metre": 0.05, "fix_rate": 250.0, "fix_latency": 0.003, "noise_yaw": 0.001},
+        {"calibration_error_position": 0.01, "noise_position": 0.001}]})
+    run = dataclasses.replace(sc, imperfections=imp)
+    kw = {"gain": "relaxed", "duration": 1.0, "stop_when_settled": False, "seed": 4}
+    a = run_simulation(design, run, **kw).record
+    for b in (run_simulation(design, run, stream=tmp_path / "run", **kw).record,
+              run_simulation(design, run, fused_step=False, **kw).record):
+        for name in ("platform_believed", "platform", "xi", "xi_true", "tau"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
 def test_the_same_seed_gives_the_same_bits_another_seed_other_draws(design):
     noisy = {"localisation": {"noise_position": 0.001, "noise_yaw": 0.001, "random_walk_per_metre": 0.002,
                               "fix_rate": 100.0, "fix_latency": 0.003, "fix_noise_position": 0.001}}
