@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.model import INPUT_PER_ROBOT, STATE_PER_ROBOT
-from controller.team import TeamDescription
+from controller.team import TeamController, TeamDescription, TeamObservation
 from coopsim.checks import check_shape
 from coopsim.errors import ConfigError, ShapeError
 
@@ -142,11 +142,51 @@ class PerRobotGain(RobotController):
         return -rows[:, cols] @ (x_hat[cols] - self.x_e[cols])
 
 
+class TeamCopy(RobotController):
+    """Robot i's own copy of a team controller (``team_controller``, copied once per robot by the loop): at each
+    update it is given the team observation robot i can form — x (N, 9) its belief x̂⁽ⁱ⁾ (its own fresh row, the
+    others' as received; NaN for a robot it does not hear), its own wrench, and NaN for what the network does not
+    carry (the others' wrenches, every internal force per robot and per edge, the bases' poses) — and robot i takes
+    row i of its u. A controller that reads only x and t (``rigid``, ``leader_follower``) runs this way as it would
+    on the team, each robot integrating its own copy's state; one that reads the forces (``lqr_force``,
+    ``rigidity_force``) returns a non-finite u and is stopped at its first update, saying why."""
+
+    def __init__(self, team_controller: TeamController) -> None:
+        self.inner, self.name, self.rate_hz = team_controller, team_controller.name, team_controller.rate_hz
+        self.robot = -1
+
+    def reset(self, team: TeamDescription, robot: int) -> None:
+        self.inner.reset(team)
+        self.robot, n = int(robot), team.n_robots
+        self._x = np.full((n, STATE_PER_ROBOT), np.nan)
+        self._wrench = np.full((n, 6), np.nan)
+        self._unknown = (np.full((n, 3), np.nan), np.full(len(team.edges), np.nan), np.full(3 * team.n_bases, np.nan),
+                         np.full(3 * team.n_bases, np.nan))  # fmt: skip
+
+    def compute_input(self, obs: RobotObservation, received: ReceivedMessages) -> np.ndarray:
+        """Row i of the team controller's u on robot i's observation of the team."""
+        i = self.robot
+        self._x[np.asarray(received.senders, int)] = received.x
+        self._x[i] = obs.x
+        self._wrench[i] = obs.wrench
+        f_int, f_edge, pose, velocity = self._unknown
+        u = np.asarray(self.inner.compute_input(TeamObservation(obs.t, self._x, self._wrench, f_int, f_edge, pose,
+                                                                velocity)), float)  # fmt: skip
+        if u.shape != (len(self._x), INPUT_PER_ROBOT) or not np.all(np.isfinite(u[i])):
+            raise ConfigError(
+                f"team controller {self.name!r} run per robot returned a non-finite or misshapen u for "
+                f"robot {i} (shape {u.shape}): it reads what the network does not carry (messages "
+                "carry x_j only: not the other robots' wrenches or the internal forces)"
+            )
+        return u[i]
+
+
 __all__ = [
     "PerRobotGain",
     "ReceivedMessages",
     "RobotController",
     "RobotObservation",
+    "TeamCopy",
     "assemble_belief",
     "find_gain_uses",
 ]

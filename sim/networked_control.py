@@ -9,8 +9,9 @@ Each step k: Pinocchio's kinematics of this step (:meth:`~sim.impedance.Impedanc
 - a linear gain (:class:`~controller.team.LinearGainController`, :class:`~controller.per_robot.PerRobotGain`): one
   compiled call, :func:`sim.robot_gain.step_networked_gain` — the network's step (:func:`sim.network.step_network`)
   and u_i = −K_i (x̂⁽ⁱ⁾ − x_e) for every robot (:mod:`sim.robot_gain`, over the blocks K_ij robot i uses);
-- per-robot controllers (:class:`~controller.per_robot.RobotController`, one instance per robot): the network's
-  step, then at the controllers' rate each robot's ``compute_input(obs, received)`` (6,), held in u_in.
+- per-robot controllers (:class:`~controller.per_robot.RobotController`, one instance per robot; a team controller
+  as one :class:`~controller.per_robot.TeamCopy` per robot): the network's step, then at the controllers' rate each
+  robot's ``compute_input(obs, received)`` (6,), held in u_in.
 
 The belief x̂_j⁽ⁱ⁾ of robot j at robot i is the last packet received on link j → i (``hold``), or with
 ``extrapolate`` that packet's ξ_d and ξ (entries 0–5 of x_j) advanced by its ξ̇ (entries 6–8) times its age
@@ -35,6 +36,7 @@ from controller.per_robot import (
     ReceivedMessages,
     RobotController,
     RobotObservation,
+    TeamCopy,
     find_gain_uses,
 )
 from controller.team import LinearGainController, TeamDescription
@@ -52,11 +54,12 @@ from sim.stages import ControllerFailure, StepFunction
 def select_network(
     controller, spec: NetworkSpec | None, n_robots: int, edges: np.ndarray, dt: float
 ) -> NetworkModel | None:
-    """The network a run's control goes through, or None for today's path: no network (``spec`` off) and a team
-    controller; or a perfect network (:attr:`NetworkSpec.perfect_timing`, lossless, ``compile_perfect``) with a
-    linear gain run every step (its compiled path: the same bits). A per-robot controller always goes through one
-    (a perfect one when ``spec`` is off). ConfigError for a team controller that is not a linear gain with the
-    network on (it reads every robot's state at once), and for what :func:`sim.network.resolve_network` refuses."""
+    """The network a run's control goes through, or None for today's path: no network (``spec`` off) with a team
+    controller, or a perfect network (:attr:`NetworkSpec.perfect_timing`, lossless) with ``compile_perfect`` and a
+    linear gain run every step (its compiled path) or a team controller (sim.stages.Control): the same bits. A
+    per-robot controller always goes through one (a perfect one when ``spec`` is off); a team controller over a
+    network runs as one copy per robot (:class:`~controller.per_robot.TeamCopy`). ConfigError for what
+    :func:`sim.network.resolve_network` refuses (checked even when today's path runs)."""
     is_gain = isinstance(controller, LinearGainController | PerRobotGain)
     per_robot = isinstance(controller, RobotController) or (
         isinstance(controller, Sequence) and all(isinstance(c, RobotController) for c in controller)
@@ -65,30 +68,20 @@ def select_network(
         if not per_robot:
             return None
         spec = NetworkSpec(enabled=True)
-    elif not (is_gain or per_robot):
-        raise ConfigError(
-            f"network: controller {controller.name!r} is a team controller (it "
-            "reads every robot's state at once); a networked run takes a linear gain (relaxed, lqr, "
-            "decentralised) or a per-robot controller (controller.per_robot.RobotController)"
-        )
     uses = find_gain_uses(controller.K) if is_gain else None
-    model = resolve_network(spec, n_robots, edges, dt, uses)  # checked even when the compiled path runs
-    if (
-        isinstance(controller, LinearGainController)
-        and controller.rate_hz is None
-        and spec.compile_perfect
-        and spec.perfect_timing
-        and spec.lossless
-    ):
+    model = resolve_network(spec, n_robots, edges, dt, uses)
+    perfect = spec.compile_perfect and spec.perfect_timing and spec.lossless
+    if perfect and not per_robot:
         return None
     return model
 
 
 class NetworkedControl:
     """The stage (see the module docstring). ``controller``: a linear gain, a :class:`RobotController` (copied
-    once per robot) or a sequence of N of them; ``period``: the controller's update period [steps]; ``model``:
-    :func:`select_network`'s. :attr:`seconds` is the wall time spent in the controllers [s] (the compiled gain's
-    call included); :attr:`network` the run's :class:`~sim.network.NetworkData` (its ``counts`` per link)."""
+    once per robot), a sequence of N of them, or a team controller (a :class:`TeamCopy` of it per robot);
+    ``period``: the controller's update period [steps]; ``model``: :func:`select_network`'s. :attr:`seconds` is
+    the wall time spent in the controllers [s] (the compiled gain's call included); :attr:`network` the run's
+    :class:`~sim.network.NetworkData` (its ``counts`` per link)."""
 
     def __init__(
         self,
@@ -111,11 +104,12 @@ class NetworkedControl:
         n = plant.n_robots
         self.gain = controller if isinstance(controller, LinearGainController | PerRobotGain) else None
         if self.gain is None:
-            robots = (
-                list(controller)
-                if isinstance(controller, Sequence)
-                else [copy.deepcopy(controller) for _ in range(n)]
-            )
+            if isinstance(controller, Sequence):
+                robots = list(controller)
+            elif isinstance(controller, RobotController):
+                robots = [copy.deepcopy(controller) for _ in range(n)]
+            else:  # a team controller: one copy per robot, each on what its robot knows
+                robots = [TeamCopy(copy.deepcopy(controller)) for _ in range(n)]
             if len(robots) != n:
                 raise ConfigError(
                     f"per-robot controllers: expected one per robot ({n}); received {len(robots)}"

@@ -263,9 +263,13 @@ def test_which_path_a_run_takes():
         ReferenceGain(K), None, 2, edges, DT
     )  # per robot: always a network (a perfect one)
     assert robots is not None and robots.capacity == 1 and not robots.random
-    assert select_network(BUILT_IN["rigid"].build(), None, 2, edges, DT) is None
-    with pytest.raises(ConfigError, match="network: controller 'rigid' is a team controller"):
-        select_network(BUILT_IN["rigid"].build(), on, 2, edges, DT)
+    rigid = BUILT_IN[
+        "rigid"
+    ].build()  # a team controller: today's Control path unless the network is imperfect
+    assert (
+        select_network(rigid, None, 2, edges, DT) is None and select_network(rigid, on, 2, edges, DT) is None
+    )
+    assert select_network(rigid, dataclasses.replace(on, loss=0.1), 2, edges, DT).random
     with pytest.raises(
         ConfigError, match=r"network\.graph = 'local' leaves"
     ):  # checked on the compiled path too
@@ -368,3 +372,34 @@ def test_a_gain_slower_than_the_physics_holds_its_input_between_updates(design, 
     u = run.record.u.reshape(len(run.record.u), -1)
     changes = np.flatnonzero(np.abs(np.diff(u, axis=0)).max(axis=1) > 0) + 1
     assert len(changes) > 10 and np.all(changes % 10 == 0)
+
+
+def test_a_team_controller_over_a_network_runs_as_one_copy_per_robot(design, monkeypatch):
+    """``rigid`` (reads x and t only) as a TeamCopy per robot over a perfect network (compile_perfect = false): the
+    record of rigid run as one team controller, bit for bit (each copy computes the team's u from the same x and
+    integrates the same reference). ``leader_follower`` over a 20 ms network (the followers track the leader's
+    received grip point) ends normally and departs from its team run by more than 0.1 mm (rigid would not: it
+    reads x only at its first update, when every belief is the known start)."""
+    team = sim.loop.run_simulation(design, SC, controller="rigid", duration=5.0, stop_when_settled=False)
+    copies = run_networked(
+        design, {"compile_perfect": False}, monkeypatch, controller=BUILT_IN["rigid"].build()
+    )
+    for f in ("u", "xi", "xi_d"):
+        np.testing.assert_array_equal(getattr(copies.record, f), getattr(team.record, f))
+    follow = sim.loop.run_simulation(
+        design, SC, controller="leader_follower", duration=5.0, stop_when_settled=False
+    )
+    late = run_networked(design, {"delay": 0.02}, monkeypatch, controller=BUILT_IN["leader_follower"].build())
+    assert late.stop_reason == "duration" and _max_difference(late, follow) > 1e-4
+
+
+def test_a_force_feedback_controller_over_a_network_is_stopped_saying_why(design, monkeypatch):
+    """``lqr_force`` reads the internal forces, which no message carries: its first update stops the run."""
+    run = run_networked(
+        design,
+        {"delay": 0.005},
+        monkeypatch,
+        controller=BUILT_IN["lqr_force"].build(gains={"lqr": np.asarray(design.gains["lqr"], float)}),
+    )
+    assert run.stop_reason == "controller_error"
+    assert "reads what the network does not carry" in run.stop_message
