@@ -26,7 +26,8 @@ Keys (SI units; forces [N], lengths [m], times [s]):
 - ``clip_count`` (torque entries clipped), ``clip_steps`` (steps with a clipped torque)
 - ``min_joint_margin_deg``: the arm joints' smallest distance to their range over the recorded rows; ``peak_torque_ratio``:
   max |τ| / limit per arm joint (list, robot-major)
-- ``platform_travel``: straight distance [m] and yaw change [deg] of the platform from start to end
+- ``platform_travel``: straight distance [m] and yaw change [deg] of the platform from start to end (a team of
+  several bases: base 0's, and ``per_base`` the same for every base)
 - ``effort``: ∫ ‖τ‖² dt over the recorded rows [N²·m²·s]; ``controller_us_per_step``: the team controller's own
   compute_input time per physics step [µs] (null for a gain compiled into the impedance map)
 """
@@ -173,8 +174,16 @@ def summarize(record: RunRecord, goal: np.ndarray, figures: RunFigures, *, scena
         "effort": float(np.trapezoid(np.sum(tau**2, axis=1), t)) if t.size > 1 else 0.0,
         "controller_us_per_step": None if figures.controller_seconds is None
         else 1e6 * figures.controller_seconds / max(int(figures.steps), 1),
-        "platform_travel": {
-            "distance": float(np.hypot(*(plat[-1, :2] - plat[0, :2]))) if t.size else 0.0,
-            "yaw_deg": float(np.degrees(plat[-1, 2] - plat[0, 2])) if t.size else 0.0,
-        },
+        "platform_travel": _platform_travel(plat, t.size > 0),
     }
+
+
+def _platform_travel(plat: np.ndarray, ran: bool) -> dict:
+    """The straight distance [m] and yaw change [deg] of each base from the first row to the last; ``plat`` (T, 3B)."""
+    per_base = [{"distance": float(np.hypot(*(p[-1, :2] - p[0, :2]))) if ran else 0.0,
+                 "yaw_deg": float(np.degrees(p[-1, 2] - p[0, 2])) if ran else 0.0}
+                for p in np.split(np.asarray(plat), max(np.shape(plat)[1] // 3, 1), axis=1)]
+    travel = dict(per_base[0])
+    if len(per_base) > 1:
+        travel["per_base"] = per_base
+    return travel

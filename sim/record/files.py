@@ -158,7 +158,8 @@ def load_streamed_run(folder: str | Path) -> LoadedRun:
                                  edges=np.asarray(meta["edges"], int).reshape(-1, 2), bar=bool(meta["bar"]),
                                  platform_qpos=np.asarray(meta["platform_qpos"], int),
                                  carried_mass=np.asarray(meta["carried_mass"], float),
-                                 gravity=np.asarray(meta["gravity"], float))
+                                 gravity=np.asarray(meta["gravity"], float),
+                                 arm_base=None if meta.get("arm_base") is None else np.asarray(meta["arm_base"], int))
     ids = np.asarray(meta["body_ids"], int)
     poses = BodyPoses(t=record.t.copy(), names=tuple(meta["drawn_bodies"]), xpos=back.xpos[:, ids],
                       xquat=back.xquat[:, ids])
