@@ -244,9 +244,7 @@ def bench_memory(ns) -> None:
 
 
 def bench_step_cost(ns, pairs: int) -> None:
-    print(
-        "7. per iteration: the inverse-Hessian model's direction + update against one J, ∇J (median of 7):"
-    )
+    print("7. per iteration: the inverse-Hessian model's direction + update against one J, ∇J (median of 7):")
     rng = np.random.default_rng(0)
     for n in ns:
         cfg = build_ring_config(n, 60.0)
