@@ -14,7 +14,8 @@ from threadpoolctl import threadpool_limits
 
 from controller.config import DesignConfig
 from controller.cost import CostProblem, compute_closed_loop, compute_cost, compute_spectral_abscissa
-from controller.design import DesignResult, design_gain
+from controller.design import DesignResult, design_gain, estimate_gain_design_memory
+from controller.design_memory import check_design_memory
 from controller.io import Design
 from controller.lqr import LqrResult, design_lqr
 from controller.model import TeamModel
@@ -130,9 +131,11 @@ def _run_design(config: DesignConfig, progress) -> TeamDesign:
     t0 = time.perf_counter()
     problem = config.build_cost_problem()
     model = problem.model
+    settings = config.bfgs_settings()
+    check_design_memory(estimate_gain_design_memory(problem, settings), settings.memory_budget)  # before any solve
     start = design_lqr(model.A, model.B, config.Q, config.R, margin=config.margin)
     baseline = design_lqr(model.A, model.B, config.baseline_Q, config.baseline_R)
-    result = design_gain(problem, start.K, config.bfgs_settings(), progress=progress)
+    result = design_gain(problem, start.K, settings, progress=progress)
     baseline_cost = compute_cost(problem, baseline.K)
     structured = None
     if config.structure is not None:

@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from controller.config import PRESETS, DesignConfig, hash_config, load_config, preset
+from controller.design import estimate_gain_design_memory
 from controller.io import Design, load_design, save_design
 from controller.pipeline import TeamDesign, run_design
 from coopsim.atomic import atomic_path
@@ -338,6 +339,9 @@ def main(argv: list[str] | None = None) -> int:
 
     print(f"coopsim design: {'scenario ' + scenario.name + ', ' if scenario else ''}preset {preset_name} "
           f"({config.name}), N = {config.n_robots}, T = {config.T} s, σ = {config.margin} 1/s", file=sys.stderr)
+    print(f"coopsim design: memory need "
+          f"{estimate_gain_design_memory(config.build_cost_problem(), config.bfgs_settings()).describe()}",
+          file=sys.stderr)
     try:
         team = run_design(config, progress=progress)
     except DesignError as exc:
