@@ -45,6 +45,7 @@ import mujoco
 import numpy as np
 
 from controller.io import select_gain
+from controller.per_robot import RobotController
 from controller.registry import LINEAR_GAINS, ControllerSpec, check_controller
 from controller.team import LinearGainController, TeamController, TeamDescription, compute_update_period
 from coopsim.errors import ConfigError, describe_interrupt
@@ -54,6 +55,7 @@ from sim.design_check import check_design, initial_offset
 from sim.frame_map import fit_frame_map
 from sim.fused_step import STAGE_BY_STAGE, FusedStep
 from sim.impedance.layer import ImpedanceLayer, SingularArmError, contiguous_slice
+from sim.networked_control import NetworkedControl, select_network
 from sim.pieces import ControlKnowledge, RunContext, StopReasons, build_pieces, collect_record_sources
 from sim.plant import Plant, build_plant
 from sim.platform import PlatformFollower, PlatformHome, compute_heading_weights
@@ -325,15 +327,20 @@ class _Run:
             gravity=plant.gravity, arm_base=plant.arm_base)
         self.controller = ctrl = self._build_controller(design, choice, fmap)
         self.controller_name = ctrl.name
-        try:
-            ctrl.reset(team)
-        except KeyboardInterrupt:
-            raise
-        except BaseException as exc:  # the user's code: refused before the run, with its name
-            raise ConfigError(f"controller {ctrl.name!r}: reset(team) raised {type(exc).__name__}: {exc}") from exc
-        # a linear gain run every step is compiled into the impedance map (the designed gains' path); any other
-        # controller writes the layer's external input at its rate (sim.stages.Control)
-        self.in_map = isinstance(ctrl, LinearGainController) and ctrl.rate_hz is None
+        if not isinstance(ctrl, RobotController):  # a per-robot controller is reset per robot by its stage
+            try:
+                ctrl.reset(team)
+            except KeyboardInterrupt:
+                raise
+            except BaseException as exc:  # the user's code: refused before the run, with its name
+                raise ConfigError(f"controller {ctrl.name!r}: reset(team) raised {type(exc).__name__}: {exc}"
+                                  ) from exc
+        # the network the control goes through (the scenario's [network], or a perfect one for a per-robot
+        # controller: sim.networked_control.select_network), None for today's path: a linear gain run every step is
+        # compiled into the impedance map (the designed gains' path, and a perfect network's: the same bits); any
+        # other controller writes the layer's external input at its rate (sim.stages.Control)
+        self.network = select_network(ctrl, scenario.network, plant.n_robots, self.edges, self.dt)
+        self.in_map = self.network is None and isinstance(ctrl, LinearGainController) and ctrl.rate_hz is None
         self.period = compute_update_period(ctrl.rate_hz, self.dt, ctrl.name)
         self.layer = ImpedanceLayer(
             knowledge.pin_model, plant.layout, ctrl.K if self.in_map else None, x_e, *imp,
@@ -361,10 +368,13 @@ class _Run:
                                   ) from exc
         return choice
 
-    def _build_control(self) -> Control | None:
+    def _build_control(self) -> Control | NetworkedControl | None:
         """The control stage: None for a linear gain run every step (compiled into the impedance map: :attr:`in_map`),
         else the team controller at its rate (:class:`~sim.stages.Control`: ``bind()`` and ``seconds``, what the loop
         uses of it). Built after the sense stage (it reads what the controller measures)."""
+        if self.network is not None:  # every robot its own u_i from what it received (sim.networked_control)
+            return NetworkedControl(self.controller, self.data, self.plant, self.layer, self.sense.measured,
+                                    self.edges, self.period, self.dt, self.network, self.rng, self.team)
         if self.in_map:
             return None
         return Control(self.controller, self.data, self.plant, self.layer, self.sense.measured, self.edges,

@@ -64,6 +64,10 @@ it), :attr:`Scenario.run` the run's settings
     name = "lqr_force"                 # name, or target = "path/file.py:Class" / "module:Class", and its
     kp = 1.0                           # parameters (validated by the controller's Params)
 
+    [network]                          # coopsim.scenario.network: the robots talk over a network (off
+    delay = 0.005                      # without the table): delay, jitter [s], rate [Hz], loss, loss_bad,
+    loss = 0.1                         # p_gb, p_bg, graph, directed, belief, compile_perfect
+
     [imperfections.sensor]             # coopsim.scenario.imperfections: every table optional, all off by default
     noise_force = 0.5                  # σ [N] per axis; also noise_torque, bias_force, bias_torque,
                                        # filter_time_constant [s], delay_steps
@@ -113,6 +117,7 @@ from coopsim.errors import ConfigError
 from coopsim.resources import ResourceNotFoundError, describe_builtins, find_scenario_file
 from coopsim.scenario.impedance import IMPEDANCE_FIELDS, ImpedanceGains
 from coopsim.scenario.imperfections import Imperfections, build_imperfections, list_imperfection_fields
+from coopsim.scenario.network import NETWORK_KEYS, NetworkSpec
 from coopsim.scenario.run import RUN_KEYS, RunSettings
 from models.arms.urdf_arm import build_arm_specs
 from models.layout import BUILT_IN_LAYOUTS, SceneLayout
@@ -184,6 +189,9 @@ class Scenario:
     imperfections: Imperfections = field(default_factory=Imperfections)
     controller: ControllerSpec | None = None
     """The ``[controller]`` table: which controller the runs take when they are not told (None: ``relaxed``)."""
+    network: NetworkSpec = field(default_factory=NetworkSpec)
+    """The ``[network]`` table: how the robots talk to each other (off by default: every robot reads every other's
+    state instantly and exactly)."""
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -213,6 +221,9 @@ class Scenario:
         if self.controller is not None and not isinstance(self.controller, ControllerSpec):
             raise ConfigError(f"controller: expected a controller.registry.ControllerSpec or None; received "
                               f"{type(self.controller).__name__}")
+        if not isinstance(self.network, NetworkSpec):
+            raise ConfigError(f"network: expected a coopsim.scenario.network.NetworkSpec; received "
+                              f"{type(self.network).__name__}")
         if not isinstance(self.run, RunSettings):
             raise ConfigError(f"run: expected a coopsim.scenario.RunSettings; received {type(self.run).__name__}")
         if not isinstance(self.imperfections, Imperfections):
@@ -400,7 +411,7 @@ def locate_scenario_file(name_or_path: str | Path) -> Path | None:
 
 # --- TOML -------------------------------------------------------------------------------------------------------
 _TOP_KEYS = ("name", "base", "description", "edges", "ic_shifts", "arms", "team", "object", "goal", "design",
-             "impedance", "run", "imperfections", "controller")
+             "impedance", "run", "imperfections", "controller", "network")
 _TEAM_KEYS = ("arms", "mounts", "grips", "platform_home", "postures", "tool_home_rpy_deg", "mount_tilts_deg", "bases",
               "base_homes", "base_footprint")
 _OBJECT_KEYS = list_object_fields()
@@ -489,12 +500,15 @@ def build_scenario(values: Mapping[str, Any], base: Scenario | None = None,
     controller = base.controller
     if "controller" in values:
         controller = _build_controller_spec(values["controller"], base.controller)
+    network = base.network
+    if "network" in values:
+        network = NetworkSpec.from_table(values["network"], base.network)
     edges = values.get("edges", base.edges if team.n_arms == base.team.n_arms else None)
     return Scenario(name=name, team=team, goal=goal, description=str(values.get("description", base.description)),
                     edges=None if edges is None else tuple(tuple(e) for e in edges),
                     ic_shifts=tuple(tuple(s) for s in values.get("ic_shifts", base.ic_shifts)),
                     preset=preset_name, design=design, impedance=imp, run=run, imperfections=imperfections,
-                    controller=controller)
+                    controller=controller, network=network)
 
 
 def _read_bases(team_values: Mapping[str, Any]) -> dict[str, Any]:
@@ -571,6 +585,7 @@ def list_scenario_fields() -> tuple[str, ...]:
     out += [f"impedance.{k}" for k in IMPEDANCE_FIELDS] + [f"run.{k}" for k in _RUN_KEYS]
     out += [f"imperfections.{k}" for k in list_imperfection_fields()]
     out += ["controller.name", "controller.target", "controller.<parameter>"]
+    out += [f"network.{k}" for k in NETWORK_KEYS]
     return tuple(out)
 
 
