@@ -77,64 +77,14 @@ def time_kernels(n: int, calls: int) -> dict[str, float]:
 
 
 def run_with_network(design, scenario, table: dict | None, gain: str = "relaxed", **settings):
-    """The design's ``gain`` in ``scenario`` through the network of ``table`` (None: none): the scenario's [network]
-    table once the loop is wired (Scenario.network); before, the loop's Control stage replaced by NetworkedControl,
-    built from the same arguments (as tests/test_per_robot.py does)."""
-    import dataclasses
-
-    import numpy as np
-
+    """The design's ``gain`` in ``scenario`` through the network of ``table`` (the scenario's [network] table;
+    None: no network)."""
     import sim.loop
-    from controller.registry import BUILT_IN
-    from controller.team import LinearGainController
-    from coopsim.scenario import Scenario, apply_overrides
-    from coopsim.scenario.network import NetworkSpec
-    from sim.networked_control import NetworkedControl, select_network
+    from coopsim.scenario import apply_overrides
 
-    if table is None:
-        return sim.loop.run_simulation(design, scenario, gain=gain, **settings)
-    if "network" in {f.name for f in dataclasses.fields(Scenario)}:
-        wired = apply_overrides(scenario, {f"network.{k}": v for k, v in table.items()})
-        return sim.loop.run_simulation(design, wired, gain=gain, **settings)
-    spec, build, control, build_controller = (
-        NetworkSpec.from_table(table),
-        sim.loop._Run._build_controller,
-        sim.loop.Control,
-        sim.loop._Run.__dict__["_build_controller"],
-    )
-
-    class Carrier:  # a team controller standing for the gain, so that the loop builds a Control stage for it
-        rate_hz, name = None, gain
-
-        def __init__(self, gain: LinearGainController) -> None:
-            self.gain = gain
-
-        def reset(self, team) -> None:
-            self.team = team
-            self.gain.reset(team)
-
-    def stage(carrier, data, plant, layer, measured, edges, period, dt):
-        model = select_network(carrier.gain, spec, plant.n_robots, edges, dt)
-        return NetworkedControl(
-            carrier.gain,
-            data,
-            plant,
-            layer,
-            measured,
-            edges,
-            period,
-            dt,
-            model,
-            np.random.default_rng(0),
-            carrier.team,
-        )
-
-    sim.loop.Control = stage
-    sim.loop._Run._build_controller = staticmethod(lambda d, choice, fmap: Carrier(build(d, gain, fmap)))
-    try:
-        return sim.loop.run_simulation(design, scenario, controller=BUILT_IN["rigid"].build(), **settings)
-    finally:
-        sim.loop.Control, sim.loop._Run._build_controller = control, build_controller
+    if table is not None:
+        scenario = apply_overrides(scenario, {f"network.{k}": v for k, v in table.items()})
+    return sim.loop.run_simulation(design, scenario, gain=gain, **settings)
 
 
 def time_loops(scenario_name: str, duration: float) -> dict[str, float]:

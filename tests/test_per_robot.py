@@ -24,7 +24,7 @@ from controller.pipeline import run_design
 from controller.registry import BUILT_IN
 from controller.team import LinearGainController, TeamDescription
 from coopsim.errors import ConfigError
-from coopsim.scenario import Scenario, apply_overrides, load_scenario
+from coopsim.scenario import apply_overrides, load_scenario
 from coopsim.scenario.network import NetworkSpec
 from sim.frame_map import fit_frame_map
 from sim.network import resolve_network
@@ -32,7 +32,6 @@ from sim.networked_control import select_network
 from sim.robot_gain import compute_robot_inputs, new_gain_arrays
 
 SC = load_scenario("bar")
-WIRED = "network" in {f.name for f in dataclasses.fields(Scenario)}
 DT = 1e-3
 #: |per-robot − compiled| over a 5 s run with a perfect network: the same u up to the summation order (measured
 #: 6.7e-14 in u, 1.0e-13 m in ξ_d on paper_bar); 1e-9 leaves room for the growth of rounding differences
@@ -83,58 +82,13 @@ class Failing(RobotController):
         return np.zeros(6)
 
 
-_BUILD_CONTROLLER = sim.loop._Run._build_controller  # the loop's own, before any test patches it
-
-
-class _Carrier:
-    """A team controller standing for what the stage runs (only before the loop's wiring)."""
-
-    def __init__(self, inner) -> None:
-        self.inner, self.name, self.rate_hz = inner, inner.name, inner.rate_hz
-
-    def reset(self, team):
-        self.team = team
-
-    def compute_input(self, obs):
-        raise AssertionError("never called: NetworkedControl runs the robots")
-
-
-def run_networked(design, network: dict, monkeypatch, controller=None, scenario=SC, **settings):
+def run_networked(design, network: dict, controller=None, scenario=SC, **settings):
     """A 5 s paper_bar run (never stopping early) of ``controller`` (None: the relaxed gain) through the network
     of ``network`` (a [network] table; {} with a per-robot controller: no table, a perfect network)."""
     settings = {"duration": 5.0, "stop_when_settled": False, **settings}
-    sc = (
-        apply_overrides(scenario, {f"network.{k}": v for k, v in network.items()})
-        if WIRED and network
-        else scenario
-    )
-    if WIRED:
-        kind = {"gain": "relaxed"} if controller is None else {"controller": controller}
-        return sim.loop.run_simulation(design, sc, **kind, **settings)
-    from sim.networked_control import NetworkedControl
-
-    spec = NetworkSpec.from_table(network) if network else None
-
-    def control(carrier, data, plant, layer, measured, edges, period, dt):
-        inner = carrier.inner
-        if isinstance(inner, LinearGainController):
-            inner.reset(carrier.team)
-        model = select_network(inner, spec, plant.n_robots, edges, dt)
-        rng = np.random.default_rng(settings.get("seed", 0))
-        return NetworkedControl(
-            inner, data, plant, layer, measured, edges, period, dt, model, rng, carrier.team
-        )
-
-    build = _BUILD_CONTROLLER
-    monkeypatch.setattr(sim.loop, "Control", control)
-    monkeypatch.setattr(
-        sim.loop._Run,
-        "_build_controller",
-        staticmethod(
-            lambda d, choice, fmap: _Carrier(build(d, "relaxed", fmap) if controller is None else controller)
-        ),
-    )
-    return sim.loop.run_simulation(design, sc, controller=BUILT_IN["rigid"].build(), **settings)
+    sc = apply_overrides(scenario, {f"network.{k}": v for k, v in network.items()}) if network else scenario
+    kind = {"gain": "relaxed"} if controller is None else {"controller": controller}
+    return sim.loop.run_simulation(design, sc, **kind, **settings)
 
 
 # --- the compiled gain against its reference ------------------------------------------------------------------
@@ -286,42 +240,42 @@ def _max_difference(a, b) -> float:
     return max(float(np.abs(getattr(a.record, f) - getattr(b.record, f)).max()) for f in ("u", "xi", "xi_d"))
 
 
-def test_a_perfect_network_gives_the_compiled_gains_record(design, compiled, monkeypatch):
+def test_a_perfect_network_gives_the_compiled_gains_record(design, compiled):
     """The per-robot gain over a perfect network (compile_perfect = false): the compiled team gain's u, ξ, ξ_d
     within PERFECT_TOL, and its internal force to 1e-9 relative."""
-    run = run_networked(design, {"compile_perfect": False}, monkeypatch)
+    run = run_networked(design, {"compile_perfect": False})
     assert run.stop_reason == "duration"
     assert _max_difference(run, compiled) <= PERFECT_TOL
     assert run.summary["rms_axial_force"] == pytest.approx(compiled.summary["rms_axial_force"], rel=1e-9)
 
 
-def test_a_users_per_robot_controller_over_a_perfect_network(design, world_gain, compiled, monkeypatch):
+def test_a_users_per_robot_controller_over_a_perfect_network(design, world_gain, compiled):
     """A RobotController (one copy per robot, the Python path: observation and messages per robot) computing the
     gain's u_i: the compiled team gain's record within PERFECT_TOL."""
-    run = run_networked(design, {}, monkeypatch, controller=ReferenceGain(world_gain))
+    run = run_networked(design, {}, controller=ReferenceGain(world_gain))
     assert run.stop_reason == "duration"
     assert _max_difference(run, compiled) <= PERFECT_TOL
 
 
-def test_a_per_robot_controller_that_raises_stops_the_run_naming_the_robot(design, monkeypatch):
-    run = run_networked(design, {}, monkeypatch, controller=Failing())
+def test_a_per_robot_controller_that_raises_stops_the_run_naming_the_robot(design):
+    run = run_networked(design, {}, controller=Failing())
     assert run.stop_reason == "controller_error"
     assert "'failing' (robot 1) raised RuntimeError" in run.stop_message
 
 
-def test_a_lossy_delayed_network_is_deterministic_and_acts(design, compiled, monkeypatch):
+def test_a_lossy_delayed_network_is_deterministic_and_acts(design, compiled):
     """Delay 20 ms, jitter 5 ms, 20 % loss: the same seed gives the same bits; the run departs from the compiled
     gain's (by more than 1 mm somewhere) and ends normally; extrapolation keeps it closer than hold (measured on
     paper_bar: ξ within 0.55 mm vs 2.7 mm of the perfect run, delay 20 ms and 20 % loss, no jitter)."""
     table = {"delay": 0.02, "jitter": 0.005, "loss": 0.2}
-    a = run_networked(design, table, monkeypatch, seed=3)
-    b = run_networked(design, table, monkeypatch, seed=3)
+    a = run_networked(design, table, seed=3)
+    b = run_networked(design, table, seed=3)
     for f in ("u", "xi", "xi_d", "f_wrist"):
         np.testing.assert_array_equal(getattr(a.record, f), getattr(b.record, f))
     assert a.stop_reason == "duration"
     held = float(np.abs(a.record.xi - compiled.record.xi).max())
     assert held > 1e-3
-    moved = run_networked(design, {**table, "belief": "extrapolate"}, monkeypatch, seed=3)
+    moved = run_networked(design, {**table, "belief": "extrapolate"}, seed=3)
     assert float(np.abs(moved.record.xi - compiled.record.xi).max()) < 0.5 * held
 
 
@@ -350,7 +304,7 @@ def test_each_robot_sees_its_own_base_and_the_others_states(monkeypatch):
     design = run_design(scenario.design_config("fast")).to_design()
     plant = sim.loop.load_plant(scenario)
     monkeypatch.setattr(Recording, "seen", [])
-    run_networked(design, {}, monkeypatch, controller=Recording(), scenario=scenario, duration=0.01)
+    run_networked(design, {}, controller=Recording(), scenario=scenario, duration=0.01)
     seen = {robot: rest for robot, *rest in Recording.seen}
     assert sorted(seen) == [0, 1]
     for i in (0, 1):
@@ -362,43 +316,41 @@ def test_each_robot_sees_its_own_base_and_the_others_states(monkeypatch):
     assert not np.allclose(seen[0][0], seen[1][0])  # two bases, two poses
 
 
-def test_a_gain_slower_than_the_physics_holds_its_input_between_updates(design, world_gain, monkeypatch):
+def test_a_gain_slower_than_the_physics_holds_its_input_between_updates(design, world_gain):
     """A linear gain at 100 Hz over a 1 ms network: its u changes only at the updates (every 10 steps), as a team
     controller's does, and the run ends normally."""
     gain = LinearGainController(world_gain, name="relaxed_100hz")
     gain.rate_hz = 100.0
-    run = run_networked(design, {"delay": 0.001}, monkeypatch, controller=gain, duration=0.5, record_every=1)
+    run = run_networked(design, {"delay": 0.001}, controller=gain, duration=0.5, record_every=1)
     assert run.stop_reason == "duration"
     u = run.record.u.reshape(len(run.record.u), -1)
     changes = np.flatnonzero(np.abs(np.diff(u, axis=0)).max(axis=1) > 0) + 1
     assert len(changes) > 10 and np.all(changes % 10 == 0)
 
 
-def test_a_team_controller_over_a_network_runs_as_one_copy_per_robot(design, monkeypatch):
+def test_a_team_controller_over_a_network_runs_as_one_copy_per_robot(design):
     """``rigid`` (reads x and t only) as a TeamCopy per robot over a perfect network (compile_perfect = false): the
     record of rigid run as one team controller, bit for bit (each copy computes the team's u from the same x and
     integrates the same reference). ``leader_follower`` over a 20 ms network (the followers track the leader's
     received grip point) ends normally and departs from its team run by more than 0.1 mm (rigid would not: it
     reads x only at its first update, when every belief is the known start)."""
     team = sim.loop.run_simulation(design, SC, controller="rigid", duration=5.0, stop_when_settled=False)
-    copies = run_networked(
-        design, {"compile_perfect": False}, monkeypatch, controller=BUILT_IN["rigid"].build()
+    copies = run_networked(design, {"compile_perfect": False}, controller=BUILT_IN["rigid"].build()
     )
     for f in ("u", "xi", "xi_d"):
         np.testing.assert_array_equal(getattr(copies.record, f), getattr(team.record, f))
     follow = sim.loop.run_simulation(
         design, SC, controller="leader_follower", duration=5.0, stop_when_settled=False
     )
-    late = run_networked(design, {"delay": 0.02}, monkeypatch, controller=BUILT_IN["leader_follower"].build())
+    late = run_networked(design, {"delay": 0.02}, controller=BUILT_IN["leader_follower"].build())
     assert late.stop_reason == "duration" and _max_difference(late, follow) > 1e-4
 
 
-def test_a_force_feedback_controller_over_a_network_is_stopped_saying_why(design, monkeypatch):
+def test_a_force_feedback_controller_over_a_network_is_stopped_saying_why(design):
     """``lqr_force`` reads the internal forces, which no message carries: its first update stops the run."""
     run = run_networked(
         design,
         {"delay": 0.005},
-        monkeypatch,
         controller=BUILT_IN["lqr_force"].build(gains={"lqr": np.asarray(design.gains["lqr"], float)}),
     )
     assert run.stop_reason == "controller_error"
