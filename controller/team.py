@@ -127,7 +127,8 @@ class TeamObservation:
     robot [N] (eq. 6, f_int,i = f°_i − mean_j f°_j); ``f_edge`` (E,) the internal force along each rigid edge [N]
     (½ (f_int,j − f_int,i)·e_ij, + = stretch); ``platform_pose`` (3B,) x [m], y [m], yaw [rad] of each of the
     team's B bases, flat and base-major (base b at 3b..3b+2; one shared base: (3,)); ``platform_velocity`` (3B,)
-    [m/s, m/s, rad/s] likewise.
+    [m/s, m/s, rad/s] likewise — both as the robots believe them (their localisation's estimate, which x is
+    computed through; the truth when there is no localisation error).
 
     Not validated when built (it is built every update); :func:`check_observation` checks one against a team.
     """

@@ -45,7 +45,7 @@ from coopsim.scenario.network import NetworkSpec
 from sim.entry import entry_point
 from sim.impedance.layer import ImpedanceLayer
 from sim.network import NetworkModel, resolve_network
-from sim.observation import fill_observation
+from sim.observation import fill_observation, select_base_state
 from sim.plant import Plant
 from sim.robot_gain import compute_robot_inputs, new_gain_arrays, step_networked_gain
 from sim.stages import ControllerFailure, StepFunction
@@ -181,7 +181,7 @@ class NetworkedControl:
     def _bind_robots(self) -> StepFunction:
         """Each robot's ``compute_input`` on its own observation (its row of the team's, filled in one compiled call
         as :class:`sim.stages.Control` does) and its received messages, checked and written into u_in."""
-        layer, plant, d, net, dt = self.layer, self.plant, self.data, self.network, self.dt
+        layer, plant, net, dt = self.layer, self.plant, self.network, self.dt
         n, pq = plant.n_robots, np.ascontiguousarray(plant.platform_qpos, np.int64)
         buffers = (
             np.zeros((n, 9)),
@@ -202,10 +202,7 @@ class NetworkedControl:
             np.asarray(layer.carried_mass, float),
             np.ascontiguousarray(layer.impedance_model.gravity, float),
             np.ascontiguousarray(self.edges, np.int64),
-            d.qpos,
-            d.qvel,
-            pq,
-            np.ascontiguousarray(plant.platform_qvel, np.int64),
+            *select_base_state(layer, plant),  # the believed poses (the truth without a localisation error)
             *buffers,
         )
         fill = entry_point(fill_observation, *fill_args)

@@ -70,6 +70,14 @@ def fill_observation(xi_d, xi, xi_dot, R, acc, wrench_map, sens, carried, gravit
         f_edge[e] = 0.5 * dot / math.sqrt(length)
 
 
+def select_base_state(layer, plant) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The arrays :func:`fill_observation` reads the bases' poses and velocities from: the layer's Pinocchio q, v
+    (what the controller believes: a localisation error acts there; MuJoCo's own values otherwise, copied at the
+    sense stage) and the bases' (x, y, yaw) indices in them (3B,), the same in q and v (1-dof joints)."""
+    idx = np.ascontiguousarray(plant.layout.platform_v_index, np.int64)
+    return layer.q, layer.v, idx, idx
+
+
 @numba.njit(cache=True, nogil=True)
 def accept_input(u, u_in) -> bool:
     """u_in ← u (N, 6); False if an entry is not finite (u_in then holds it: the run stops on it)."""

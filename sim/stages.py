@@ -19,7 +19,7 @@ next one's constructor argument, never looked up by name):
 
     stage       reads                                          writes
     Sense       MuJoCo qpos, qvel, sensordata                  layer.q, layer.v; raw, measured (N, 6)
-    Control     layer's grip state, measured, qpos/qvel        layer.u_in (N, 6) (and the first half of the
+    Control     layer's grip state, measured, q, v (believed)  layer.u_in (N, 6) (and the first half of the
                 (a TeamObservation)                            impedance step: Pinocchio's kinematics)
     Impedance   layer.q, v, u_in or its gain, measured         actuate.computed (ΣJ,); layer.u, xi_d⁺, edge_out,
                                                                platform_features
@@ -56,7 +56,7 @@ from controller.team import check_input, make_observation_factory
 from coopsim.errors import ConfigError
 from sim.fused_step import FusedStep
 from sim.impedance.layer import ImpedanceLayer, contiguous_slice, kernels
-from sim.observation import accept_input, fill_observation
+from sim.observation import accept_input, fill_observation, select_base_state
 from sim.pieces import Piece, PieceDeclarationError
 from sim.plant import Plant
 from sim.platform import PlatformFollower
@@ -181,15 +181,14 @@ class Control:
         """Wall time spent in the controller's compute_input so far [s] (its own cost, without the seam's)."""
 
     def bind(self) -> StepFunction:
-        layer, plant, d, controller = self.layer, self.plant, self.data, self.controller
+        layer, plant, controller = self.layer, self.plant, self.controller
         n, period, dt = plant.n_robots, self.period, self.dt
         compute_kinematics, u_in, name = layer.compute_kinematics, layer.u_in, controller.name
         args = (layer.xi_d, layer.xi, layer.xi_dot, layer.impedance_data.R, layer.impedance_data.acc,
                 layer.impedance_model.wrench_map, self.measured, np.asarray(layer.carried_mass, float),
                 np.ascontiguousarray(layer.impedance_model.gravity, float),
                 np.ascontiguousarray(self.edges, np.int64))
-        qpos_args = (d.qpos, d.qvel, np.ascontiguousarray(plant.platform_qpos, np.int64),
-                     np.ascontiguousarray(plant.platform_qvel, np.int64))
+        qpos_args = select_base_state(layer, plant)  # the believed poses (the truth without a localisation error)
         nb3 = 3 * plant.n_bases
         buffers = (np.zeros((n, 9)), np.zeros((n, 6)), np.zeros((n, 3)), np.zeros(len(self.edges)), np.zeros(nb3),
                    np.zeros(nb3))  # x, wrench, f_int, f_edge, the bases' poses, their velocities (3B,)
