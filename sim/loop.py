@@ -32,7 +32,7 @@ import functools
 import math
 import os
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -218,6 +218,15 @@ def run_simulation(design: Any, scenario: Scenario, *, controller: Any = None, g
     Bad input raises :class:`ConfigError`; failures in the run are reported through ``stop_reason`` with the data
     so far.
     """
+    return prepare_run(design, scenario, controller=controller, gain=gain, ic=ic, hooks=hooks, plant=plant,
+                       stream=stream, fused_step=fused_step, **settings).execute(progress)
+
+
+def prepare_run(design: Any, scenario: Scenario, *, controller: Any = None, gain: str | None = None, ic: int = 0,
+                hooks: tuple = (), plant: Plant | None = None, stream: str | Path | None = None,
+                fused_step: bool = True, **settings: Any) -> _Run:
+    """The run :func:`run_simulation` makes (the same arguments, checked the same way), built but not started: its
+    ``execute(progress)`` runs it to the end, its ``iterate(progress, pause)`` steps it (``coopsim.envs``)."""
     if not isinstance(scenario, Scenario):
         raise ConfigError(f"run_simulation: expected a coopsim.scenario.Scenario (load_scenario(name) gives one); "
                           f"received {type(scenario).__name__}")
@@ -234,8 +243,7 @@ def run_simulation(design: Any, scenario: Scenario, *, controller: Any = None, g
     elif plant.n_robots != scenario.n_robots:
         raise ConfigError(f"plant: {plant.n_robots} robots, but scenario {scenario.name!r} has {scenario.n_robots}")
     check_design(design, plant.n_robots, int(ic))
-    return _Run(design, scenario, run, choice, int(ic), plant, tuple(hooks), stream, bool(fused_step)
-                ).execute(progress)
+    return _Run(design, scenario, run, choice, int(ic), plant, tuple(hooks), stream, bool(fused_step))
 
 
 def choose_controller(scenario: Scenario, controller: Any = None, gain: str | None = None) -> str | ControllerSpec \
@@ -325,6 +333,8 @@ class _Run:
         self.follower = PlatformFollower(home, gain=settings.platform_gain)
         self.n_steps = int(round(settings.duration / self.dt))
         self._build_stages(hooks, stream, fused_step)
+        self.result: SimResult | None = None
+        """The run's SimResult, once :meth:`iterate` has ended."""
 
     @staticmethod
     def _build_controller(design: Any, choice: Any, fmap) -> TeamController:
@@ -409,16 +419,30 @@ class _Run:
         }
 
     def execute(self, progress: Callable[[float], None] | None) -> SimResult:
-        """The loop over the stages (see the module docstring); Ctrl-C ends it as ``interrupted`` with the data so
-        far, a controller's failure as ``controller_error``, a singular Jacobian as ``singular`` (an arm's near
-        a singularity as ``singular_arm``, naming the arm, σ_min(J) and the threshold)."""
+        """The whole run: :meth:`iterate` to its end, then its :class:`SimResult`."""
+        for _ in self.iterate(progress):
+            pass
+        return self.result
+
+    def iterate(self, progress: Callable[[float], None] | None = None, pause: int = 0) -> Iterator[int]:
+        """The loop over the stages (see the module docstring), as a generator; when it ends, :attr:`result` is the
+        run's :class:`SimResult`. Ctrl-C ends it as ``interrupted`` with the data so far, a controller's failure as
+        ``controller_error``, a singular Jacobian as ``singular`` (an arm's near a singularity as ``singular_arm``,
+        naming the arm, σ_min(J) and the threshold).
+
+        ``pause`` > 0 (a multiple of the controller's period): it yields k after the control stage of each step k
+        that ``pause`` divides (k < the last step), before the impedance stage reads the layer's external input
+        :attr:`ImpedanceLayer.u_in`: a caller stepping the run from outside (``coopsim.envs``) writes u there, then
+        resumes it. 0 (:meth:`execute`): it never yields, and the stages run as one sequence (the same bits)."""
         settings, n_steps, rows = self.settings, self.n_steps, self.record.rows
         step = self.step
         control = None if self.control is None else self.control.bind()
-        # the stages up to the row, in the documented order (a part the fast path fused binds to None)
-        before_record = tuple(f for f in (self.sense.bind(step), self.ramp.bind(), control, self.impedance.bind(),
-                                          self.platform.bind(step), self.actuate.bind(), self.history)
-                              if f is not None)
+        # the stages up to the row, in the documented order (a part the fast path fused binds to None); with a
+        # pause, those up to the control stage first, then the rest
+        stages = (self.sense.bind(step), self.ramp.bind(), control, self.impedance.bind(), self.platform.bind(step),
+                  self.actuate.bind(), self.history)
+        before_record = tuple(f for f in (stages[:3] if pause else stages) if f is not None)
+        after_control = tuple(f for f in stages[3:] if f is not None) if pause else ()
         record_row, make_room, monitor, physics = self.record_row, self.make_room, self.monitor.bind(), \
             self.physics.bind(step)
         every, recording = settings.record_every, settings.record
@@ -431,6 +455,11 @@ class _Run:
             for k in range(n_steps + 1):
                 for stage in before_record:
                     stage(k)
+                if pause:
+                    if k % pause == 0 and k < n_steps:
+                        yield k
+                    for stage in after_control:
+                        stage(k)
                 if k % CHECK_EVERY == 0:
                     make_room(k)
                     found = monitor(k)
@@ -473,7 +502,7 @@ class _Run:
             rows.set_poses(self.data.xpos, self.data.xquat)
         if progress is not None:
             progress(min(1.0, k / max(n_steps, 1)))
-        return self._finish(k, stop_reason, message, wall)
+        self.result = self._finish(k, stop_reason, message, wall)
 
     def _finish(self, k: int, stop_reason: str, message: str, wall: float) -> SimResult:
         """The SimResult of a loop that ended at step ``k`` for ``stop_reason``: the record, the per-step edge
@@ -526,4 +555,4 @@ class _Run:
 
 
 __all__ = ["CHECK_EVERY", "GAINS", "HISTORY_CHUNK", "LOOP_STOP_REASONS", "STOP_REASONS", "RunState", "SimResult",
-           "estimate_record_bytes", "load_plant", "run_simulation"]
+           "estimate_record_bytes", "load_plant", "prepare_run", "run_simulation"]
