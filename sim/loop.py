@@ -479,6 +479,8 @@ class _Run:
                 physics(k)
                 if stop_reason == "settled":
                     break
+        except GeneratorExit:  # closed while paused (a stepped run dropped before its end): nothing to finish
+            raise
         except ControllerFailure as exc:
             stop_reason, message = "controller_error", str(exc)
         except ArithmeticError as exc:  # a compiled kernel divided by an overflowed value (a controller's u of 1e300)

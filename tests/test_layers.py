@@ -27,7 +27,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("coopsim", "controller", "sim", "models", "experiments")
 ENGINES = ("mujoco", "pinocchio")
-SUBLAYERS = ("coopsim.scenario",)
+SUBLAYERS = ("coopsim.scenario", "coopsim.envs")
 """Subpackages that are a layer of their own (everything else is the layer of its top-level package)."""
 #: layer → what its modules may load (project layers and engines), directly or through any module they import
 ALLOWED = {
@@ -36,7 +36,9 @@ ALLOWED = {
     "models": {"coopsim", "models", "mujoco"},
     "coopsim.scenario": {"coopsim", "coopsim.scenario", "controller", "models"},
     "sim": {"coopsim", "coopsim.scenario", "controller", "models", "sim", *ENGINES},
-    "experiments": {*PACKAGES, *SUBLAYERS, *ENGINES},
+    "experiments": {*PACKAGES, *SUBLAYERS, *ENGINES} - {"coopsim.envs"},
+    # the environments stand above everything (they run scenarios through sim and take designs from experiments)
+    "coopsim.envs": {*PACKAGES, *SUBLAYERS, *ENGINES},
 }
 #: Graph: module → {imported module or engine: imported at top level (rather than only inside a function)?}
 Graph = dict[str, dict[str, bool]]

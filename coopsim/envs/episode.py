@@ -1,0 +1,215 @@
+"""One episode of an environment: a run of the scenario (:func:`sim.loop.prepare_run`) stepped from outside, one
+control update at a time, with the reward and the internal-force metrics of each step.
+
+The run's team controller is a stand-in (:class:`_Agent`) that hands the loop's :class:`~controller.team.
+TeamObservation` out and holds the last action; the loop pauses after the control stage of every control step
+(:meth:`sim.loop._Run.iterate`), the action is written into the impedance layer's external input ``u_in`` and the
+run resumes, so an env step is exactly a team controller's update (zero-order hold between updates, ξ_d integrated
+at the physics rate, the same checks). The observation of an env step is the one the controller is given at the
+step's last control update: at an abnormal stop between updates, that of the last update before it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from controller.team import TeamDescription, TeamObservation
+from coopsim.envs.options import EnvOptions
+from coopsim.errors import ConfigError, ShapeError
+from coopsim.scenario import Scenario
+from sim.frame_map import fit_frame_map
+from sim.loop import STOP_REASONS, SimResult, prepare_run
+
+OBSERVATION_KEYS = ("x", "wrench", "f_int", "f_edge", "platform_pose", "platform_velocity", "goal", "t")
+"""The observation's entries, in the flat form's order: the :class:`~controller.team.TeamObservation` fields x (N, 9)
+[m, m, m/s], wrench (N, 6) [N, N·m], f_int (N, 3) [N], f_edge (E,) [N], platform_pose (3,) [m, m, rad],
+platform_velocity (3,) [m/s, m/s, rad/s], then goal (N, 3) [m] and t (1,) [s]."""
+ENV_STOP_REASONS = {"non_finite_action": True}
+"""The env's own stop reason (→ abnormal) beside the loop's (:data:`sim.loop.STOP_REASONS`)."""
+
+
+class _Agent:
+    """The run's team controller: it keeps the loop's observation and returns the held action (the env writes
+    the new one into the layer's ``u_in`` before the impedance stage reads it)."""
+
+    def __init__(self, n_robots: int, rate_hz: float) -> None:
+        self.name, self.rate_hz = "env", rate_hz
+        self.held = np.zeros((n_robots, 6))
+        self.obs: TeamObservation | None = None
+        self.team: TeamDescription | None = None
+
+    def reset(self, team: TeamDescription) -> None:
+        self.team = team
+        self.held[:] = 0.0
+
+    def compute_input(self, obs: TeamObservation) -> np.ndarray:
+        self.obs = obs
+        return self.held
+
+
+@dataclass(frozen=True)
+class StepReport:
+    """What one env step gives: the ``reward`` (its ``terms``, see :class:`~coopsim.envs.options.RewardWeights`),
+    whether the episode ended (``terminated``: at the goal or an abnormal stop; ``truncated``: the run's duration)
+    and the ``info`` dict (:meth:`Episode.describe`)."""
+
+    reward: float
+    terms: dict[str, float]
+    terminated: bool
+    truncated: bool
+    info: dict[str, Any]
+
+
+class Episode:
+    """A run of ``scenario`` from ``design.x0[ic]`` with run seed ``seed``, paused at its first control update.
+
+    :meth:`step` applies an action a (N, 6) ∈ [-1, 1] (clipped; u = scale · a) for one control period; the
+    observation after it is :attr:`obs` (the :data:`OBSERVATION_KEYS` arrays, copies). Once :attr:`done`,
+    :attr:`result` is the run's :class:`sim.loop.SimResult` (its summary has the full-rate internal-force figures;
+    None after a non-finite action, which ends the run without one)."""
+
+    def __init__(self, scenario: Scenario, design: Any, options: EnvOptions, ic: int, seed: int) -> None:
+        n = scenario.n_robots
+        self.options, self.n, self.design = options, n, design
+        self.agent = _Agent(n, options.control_hz)
+        self.run = prepare_run(design, scenario, controller=self.agent, ic=ic, seed=seed, **options.run_settings)
+        self.dt_control = self.run.period * self.run.dt
+        self.scale = np.repeat([[options.max_speed, options.max_force]], 3, axis=1)  # (1, 6): per robot
+        self._steps = self.run.iterate(None, pause=self.run.period)
+        self.team = self.agent.team
+        self.result: SimResult | None = None
+        self.stop_reason, self.stop_message = "", ""
+        self.clipped_total = 0
+        self._force_sq, self._force_peak, self._count = 0.0, 0.0, 0
+        self.obs: dict[str, np.ndarray] = {}
+        self._advance()
+        if self.done:
+            raise ConfigError(f"scenario {scenario.name!r}: the run ended before its first control update "
+                              f"({self.stop_reason}: {self.stop_message or 'its duration is shorter than one period'})")
+        x = self.obs["x"]
+        edges = self.team.edges
+        self.rest_length = np.linalg.norm(x[edges[:, 1], 3:6] - x[edges[:, 0], 3:6], axis=1)
+        self.distance = self.goal_distance()
+
+    @property
+    def done(self) -> bool:
+        return bool(self.stop_reason)
+
+    @property
+    def gains(self) -> dict[str, np.ndarray]:
+        """The design's gains in the scene's (world) frame (what the loop gives a controller's ``from_design``)."""
+        design = self.design
+        fmap = fit_frame_map(np.asarray(design.x0)[0], self.team.home)
+        return {name: fmap.gain_to_sim(np.asarray(K, float)) for name, K in design.gains.items()}
+
+    def _advance(self) -> None:
+        """Run to the next pause (or the end); copy the observation."""
+        try:
+            next(self._steps)
+        except StopIteration:
+            self.result = self.run.result
+            self.stop_reason, self.stop_message = self.result.stop_reason, self.result.stop_message
+            if self.stop_reason == "interrupted":
+                raise KeyboardInterrupt(self.stop_message) from None
+        obs = self.agent.obs
+        if obs is None:  # the run stopped before the first update
+            return
+        self.obs = {"x": np.array(obs.x), "wrench": np.array(obs.wrench), "f_int": np.array(obs.f_int),
+                    "f_edge": np.array(obs.f_edge), "platform_pose": np.array(obs.platform_pose),
+                    "platform_velocity": np.array(obs.platform_velocity), "goal": np.array(self.agent.team.goal),
+                    "t": np.array([obs.t])}
+
+    def goal_distance(self) -> float:
+        """e = mean_i ‖ξ_i − goal_i‖ [m] of the observation."""
+        return float(np.linalg.norm(self.obs["x"][:, 3:6] - self.obs["goal"], axis=1).mean())
+
+    def check_action(self, action: Any) -> np.ndarray:
+        """``action`` as a float (N, 6) array (a (6N,) one is reshaped); ShapeError otherwise."""
+        try:
+            a = np.asarray(action, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ShapeError(f"action: expected a numeric array of shape ({self.n}, 6) = per robot [ξ̇_d ; f_d] "
+                             f"scaled to [-1, 1]; received {type(action).__name__}") from exc
+        if a.shape == (6 * self.n,):
+            a = a.reshape(self.n, 6)
+        if a.shape != (self.n, 6):
+            raise ShapeError(f"action: expected shape ({self.n}, 6) = per robot [ξ̇_d ; f_d] scaled to [-1, 1]; "
+                             f"received {a.shape}")
+        return a
+
+    def step(self, action: Any) -> StepReport:
+        """One control period with ``action`` (see the class docstring)."""
+        if self.done:
+            raise ConfigError(f"step() after the episode ended ({self.stop_reason}): call reset() first")
+        a = self.check_action(action)
+        if not np.isfinite(a).all():
+            bad = np.argwhere(~np.isfinite(a))[0]
+            self.stop_reason = "non_finite_action"
+            self.stop_message = (f"the action has a non-finite entry (robot {bad[0]}, entry {bad[1]}: "
+                                 f"{a[tuple(bad)]}) at t = {self.obs['t'][0]:.3f} s; the episode ends here")
+            self._steps.close()
+            return self._report(0.0, {}, a, 0)
+        clipped = np.clip(a, -1.0, 1.0)
+        n_clipped = int(np.count_nonzero(clipped != a))
+        self.clipped_total += n_clipped
+        u = clipped * self.scale
+        self.run.layer.u_in[:] = u
+        self.agent.held[:] = u
+        before = self.distance
+        self._advance()
+        self.distance = self.goal_distance()
+        w, dt = self.options.reward, self.dt_control
+        f_edge, length = self.obs["f_edge"], self._edge_lengths()
+        terms = {"progress": w.progress * (before - self.distance),
+                 "force": -w.force * dt * float(np.mean(f_edge**2)) if f_edge.size else 0.0,
+                 "formation": -w.formation * dt * float(np.mean((length - self.rest_length)**2)) if length.size
+                 else 0.0,
+                 "effort": -w.effort * dt * float(np.mean(clipped**2)),
+                 "goal": w.goal if self.stop_reason == "settled" else 0.0}
+        return self._report(float(sum(terms.values())), terms, clipped, n_clipped)
+
+    def _edge_lengths(self) -> np.ndarray:
+        x, edges = self.obs["x"], self.team.edges
+        return np.linalg.norm(x[edges[:, 1], 3:6] - x[edges[:, 0], 3:6], axis=1)
+
+    def _report(self, reward: float, terms: dict, action: np.ndarray, n_clipped: int) -> StepReport:
+        reason = self.stop_reason
+        return StepReport(reward=reward, terms=terms, terminated=bool(reason) and reason != "duration",
+                          truncated=reason == "duration", info=self.describe(n_clipped))
+
+    def describe(self, n_clipped: int = 0) -> dict[str, Any]:
+        """The info dict of a step: the time ``t`` [s], ``goal_distance`` e [m], the internal force along each
+        edge ``f_edge`` (E,) [N] (the observation's) and its running ``f_edge_rms`` and ``f_edge_peak`` over the
+        episode's steps [N], the simulator's truth along the bar ``f_axial_true`` [N] (the ``bar_axial`` spring;
+        only in a scene with a bar), the largest edge length change ``formation_error`` [m], the action entries ``clipped``
+        this step and ``clipped_total``, the ``stop_reason`` ("" while running) and ``stop_message``; at the end,
+        ``summary``: the run's summary (its peak and RMS internal force at the full 1 kHz)."""
+        f_edge = self.obs["f_edge"]
+        if f_edge.size:
+            self._count += 1
+            self._force_sq += float(np.mean(f_edge**2))
+            self._force_peak = max(self._force_peak, float(np.abs(f_edge).max()))
+        axial_dof = self.run.plant.axial_dof
+        length = self._edge_lengths()
+        info = {"t": float(self.obs["t"][0]), "goal_distance": self.goal_distance(), "f_edge": f_edge.copy(),
+                "f_edge_rms": float(np.sqrt(self._force_sq / max(self._count, 1))), "f_edge_peak": self._force_peak,
+                "formation_error": float(np.abs(length - self.rest_length).max()) if length.size else 0.0,
+                "clipped": n_clipped, "clipped_total": self.clipped_total, "stop_reason": self.stop_reason,
+                "stop_message": self.stop_message}
+        if axial_dof >= 0:
+            info["f_axial_true"] = -float(self.run.data.qfrc_passive[axial_dof])
+        if self.result is not None:
+            info["summary"] = self.result.summary
+        return info
+
+    def close(self) -> None:
+        """Drop the run where it is (a new episode replaces it; no result is made)."""
+        self._steps.close()
+
+    @property
+    def failed(self) -> bool:
+        """Whether the episode ended abnormally."""
+        return bool(self.stop_reason) and {**STOP_REASONS, **ENV_STOP_REASONS}[self.stop_reason]
