@@ -11,12 +11,14 @@ step's last control update: at an abnormal stop between updates, that of the las
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from controller.team import TeamDescription, TeamObservation
+from coopsim.envs import kernels
 from coopsim.envs.options import EnvOptions
 from coopsim.errors import ConfigError, ShapeError
 from coopsim.scenario import Scenario
@@ -77,22 +79,30 @@ class Episode:
         self.agent = _Agent(n, options.control_hz)
         self.run = prepare_run(design, scenario, controller=self.agent, ic=ic, seed=seed, **options.run_settings)
         self.dt_control = self.run.period * self.run.dt
-        self.scale = np.repeat([[options.max_speed, options.max_force]], 3, axis=1)  # (1, 6): per robot
+        self.scale = np.array([options.max_speed] * 3 + [options.max_force] * 3)  # (6,): per robot
         self._steps = self.run.iterate(None, pause=self.run.period)
         self.team = self.agent.team
         self.result: SimResult | None = None
         self.stop_reason, self.stop_message = "", ""
         self.clipped_total = 0
         self._force_sq, self._force_peak, self._count = 0.0, 0.0, 0
+        self._t = np.zeros(1)
+        self._goal = np.array(self.team.goal)
         self.obs: dict[str, np.ndarray] = {}
         self._advance()
         if self.done:
             raise ConfigError(f"scenario {scenario.name!r}: the run ended before its first control update "
                               f"({self.stop_reason}: {self.stop_message or 'its duration is shorter than one period'})")
-        x = self.obs["x"]
-        edges = self.team.edges
+        x, edges = self.obs["x"], np.ascontiguousarray(self.team.edges, np.int64)
         self.rest_length = np.linalg.norm(x[edges[:, 1], 3:6] - x[edges[:, 0], 3:6], axis=1)
-        self.distance = self.goal_distance()
+        self.clipped = np.zeros((n, 6))
+        self.measures = np.zeros(kernels.N_MEASURES)
+        self._apply, self._measure = kernels.bind_kernels(
+            self.clipped, self.scale, self.run.layer.u_in, self.agent.held, self.clipped, x, self._goal,
+            self.obs["f_edge"], edges, self.rest_length, self.measures)
+        self._edges = edges
+        self._measure(x, self._goal, self.obs["f_edge"], edges, self.rest_length, self.clipped, self.measures)
+        self.distance = float(self.measures[kernels.M_GOAL_DISTANCE])
 
     @property
     def done(self) -> bool:
@@ -106,7 +116,8 @@ class Episode:
         return {name: fmap.gain_to_sim(np.asarray(K, float)) for name, K in design.gains.items()}
 
     def _advance(self) -> None:
-        """Run to the next pause (or the end); copy the observation."""
+        """Run to the next pause (or the end); :attr:`obs` then holds the controller's observation: read-only views
+        of the loop's buffers, valid until the next step (an env copies what it hands out)."""
         try:
             next(self._steps)
         except StopIteration:
@@ -117,19 +128,15 @@ class Episode:
         obs = self.agent.obs
         if obs is None:  # the run stopped before the first update
             return
-        self.obs = {"x": np.array(obs.x), "wrench": np.array(obs.wrench), "f_int": np.array(obs.f_int),
-                    "f_edge": np.array(obs.f_edge), "platform_pose": np.array(obs.platform_pose),
-                    "platform_velocity": np.array(obs.platform_velocity), "goal": np.array(self.agent.team.goal),
-                    "t": np.array([obs.t])}
-
-    def goal_distance(self) -> float:
-        """e = mean_i ‖ξ_i − goal_i‖ [m] of the observation."""
-        return float(np.linalg.norm(self.obs["x"][:, 3:6] - self.obs["goal"], axis=1).mean())
+        self._t[0] = obs.t
+        self.obs = {"x": obs.x, "wrench": obs.wrench, "f_int": obs.f_int, "f_edge": obs.f_edge,
+                    "platform_pose": obs.platform_pose, "platform_velocity": obs.platform_velocity,
+                    "goal": self._goal, "t": self._t}
 
     def check_action(self, action: Any) -> np.ndarray:
-        """``action`` as a float (N, 6) array (a (6N,) one is reshaped); ShapeError otherwise."""
+        """``action`` as a C-contiguous float (N, 6) array (a (6N,) one is reshaped); ShapeError otherwise."""
         try:
-            a = np.asarray(action, dtype=float)
+            a = np.ascontiguousarray(action, dtype=float)
         except (TypeError, ValueError) as exc:
             raise ShapeError(f"action: expected a numeric array of shape ({self.n}, 6) = per robot [ξ̇_d ; f_d] "
                              f"scaled to [-1, 1]; received {type(action).__name__}") from exc
@@ -145,60 +152,46 @@ class Episode:
         if self.done:
             raise ConfigError(f"step() after the episode ended ({self.stop_reason}): call reset() first")
         a = self.check_action(action)
-        if not np.isfinite(a).all():
+        n_clipped = self._apply(a, self.scale, self.run.layer.u_in, self.agent.held, self.clipped)
+        if n_clipped < 0:
             bad = np.argwhere(~np.isfinite(a))[0]
             self.stop_reason = "non_finite_action"
             self.stop_message = (f"the action has a non-finite entry (robot {bad[0]}, entry {bad[1]}: "
-                                 f"{a[tuple(bad)]}) at t = {self.obs['t'][0]:.3f} s; the episode ends here")
+                                 f"{a[tuple(bad)]}) at t = {self._t[0]:.3f} s; the episode ends here")
             self._steps.close()
-            return self._report(0.0, {}, a, 0)
-        clipped = np.clip(a, -1.0, 1.0)
-        n_clipped = int(np.count_nonzero(clipped != a))
+            return StepReport(0.0, {}, True, False, self.describe(0))
         self.clipped_total += n_clipped
-        u = clipped * self.scale
-        self.run.layer.u_in[:] = u
-        self.agent.held[:] = u
         before = self.distance
         self._advance()
-        self.distance = self.goal_distance()
+        m = self.measures
+        self._measure(self.obs["x"], self._goal, self.obs["f_edge"], self._edges, self.rest_length, self.clipped, m)
+        self.distance = float(m[kernels.M_GOAL_DISTANCE])
         w, dt = self.options.reward, self.dt_control
-        f_edge, length = self.obs["f_edge"], self._edge_lengths()
-        terms = {"progress": w.progress * (before - self.distance),
-                 "force": -w.force * dt * float(np.mean(f_edge**2)) if f_edge.size else 0.0,
-                 "formation": -w.formation * dt * float(np.mean((length - self.rest_length)**2)) if length.size
-                 else 0.0,
-                 "effort": -w.effort * dt * float(np.mean(clipped**2)),
+        terms = {"progress": w.progress * (before - self.distance), "force": -w.force * dt * float(m[kernels.M_FORCE_SQ]),
+                 "formation": -w.formation * dt * float(m[kernels.M_FORMATION_SQ]),
+                 "effort": -w.effort * dt * float(m[kernels.M_ACTION_SQ]),
                  "goal": w.goal if self.stop_reason == "settled" else 0.0}
-        return self._report(float(sum(terms.values())), terms, clipped, n_clipped)
-
-    def _edge_lengths(self) -> np.ndarray:
-        x, edges = self.obs["x"], self.team.edges
-        return np.linalg.norm(x[edges[:, 1], 3:6] - x[edges[:, 0], 3:6], axis=1)
-
-    def _report(self, reward: float, terms: dict, action: np.ndarray, n_clipped: int) -> StepReport:
         reason = self.stop_reason
-        return StepReport(reward=reward, terms=terms, terminated=bool(reason) and reason != "duration",
-                          truncated=reason == "duration", info=self.describe(n_clipped))
+        return StepReport(terms["progress"] + terms["force"] + terms["formation"] + terms["effort"] + terms["goal"],
+                          terms, bool(reason) and reason != "duration", reason == "duration", self.describe(n_clipped))
 
     def describe(self, n_clipped: int = 0) -> dict[str, Any]:
         """The info dict of a step: the time ``t`` [s], ``goal_distance`` e [m], the internal force along each
         edge ``f_edge`` (E,) [N] (the observation's) and its running ``f_edge_rms`` and ``f_edge_peak`` over the
         episode's steps [N], the simulator's truth along the bar ``f_axial_true`` [N] (the ``bar_axial`` spring;
-        only in a scene with a bar), the largest edge length change ``formation_error`` [m], the action entries ``clipped``
-        this step and ``clipped_total``, the ``stop_reason`` ("" while running) and ``stop_message``; at the end,
-        ``summary``: the run's summary (its peak and RMS internal force at the full 1 kHz)."""
-        f_edge = self.obs["f_edge"]
-        if f_edge.size:
-            self._count += 1
-            self._force_sq += float(np.mean(f_edge**2))
-            self._force_peak = max(self._force_peak, float(np.abs(f_edge).max()))
-        axial_dof = self.run.plant.axial_dof
-        length = self._edge_lengths()
-        info = {"t": float(self.obs["t"][0]), "goal_distance": self.goal_distance(), "f_edge": f_edge.copy(),
-                "f_edge_rms": float(np.sqrt(self._force_sq / max(self._count, 1))), "f_edge_peak": self._force_peak,
-                "formation_error": float(np.abs(length - self.rest_length).max()) if length.size else 0.0,
+        only in a scene with a bar), the largest edge length change ``formation_error`` [m], the action entries
+        ``clipped`` this step and ``clipped_total``, the ``stop_reason`` ("" while running) and ``stop_message``;
+        at the end, ``summary``: the run's summary (its peak and RMS internal force at the full 1 kHz)."""
+        m = self.measures
+        self._count += 1
+        self._force_sq += float(m[kernels.M_FORCE_SQ])
+        self._force_peak = max(self._force_peak, float(m[kernels.M_FORCE_PEAK]))
+        info = {"t": float(self._t[0]), "goal_distance": float(m[kernels.M_GOAL_DISTANCE]),
+                "f_edge": np.array(self.obs["f_edge"]), "f_edge_rms": math.sqrt(self._force_sq / self._count),
+                "f_edge_peak": self._force_peak, "formation_error": float(m[kernels.M_FORMATION_MAX]),
                 "clipped": n_clipped, "clipped_total": self.clipped_total, "stop_reason": self.stop_reason,
                 "stop_message": self.stop_message}
+        axial_dof = self.run.plant.axial_dof
         if axial_dof >= 0:
             info["f_axial_true"] = -float(self.run.data.qfrc_passive[axial_dof])
         if self.result is not None:
