@@ -243,3 +243,25 @@ def test_render_gives_frames_of_the_team():
     assert done.returncode == 0, done.stderr
     shape, dtype, spread = json.loads(done.stdout.strip().splitlines()[-1])
     assert shape == [360, 480, 3] and dtype == "|u1" and spread > 5.0
+
+
+def test_the_learning_example_learns_a_little_and_its_policy_runs_on_the_loop(tmp_path, monkeypatch):
+    """examples/learn_ars.py, one ARS iteration of two directions: its files, the return of W = 0 (which moves
+    nothing) exactly 0, a W that changed, and that W run by the testbed as a --controller file (the full run's
+    figures: docs/envs.md)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("learn_ars", ROOT / "examples" / "learn_ars.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    curve = module.main(["--iterations", "1", "--directions", "2", "--top", "2", "--workers", "1", "--out",
+                         str(tmp_path)])
+    assert curve[0][1] == pytest.approx(0.0, abs=1e-9) and len(curve) == 2
+    assert {p.name for p in tmp_path.iterdir()} >= {"policy.npz", "curve.csv", "curve.png"}
+    monkeypatch.setenv("COOPSIM_ARS_POLICY", str(tmp_path / "policy.npz"))
+    env = CoopsimEnv("paper_bar")
+    run = run_simulation(env.design, env.scenario, duration=2.0,
+                         controller=f"{ROOT / 'examples' / 'learn_ars.py'}:LearnedLinearPolicy")
+    assert run.controller == "ars_linear" and run.stop_reason == "duration"
+    W = np.load(tmp_path / "policy.npz")["W"]
+    assert W.shape == (6, module.N_FEATURES) and np.abs(W).max() > 0
