@@ -253,6 +253,7 @@ def test_the_learning_example_learns_a_little_and_its_policy_runs_on_the_loop(tm
 
     spec = importlib.util.spec_from_file_location("learn_ars", ROOT / "examples" / "learn_ars.py")
     module = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, "learn_ars", module)  # its rollouts are pickled to the pool by name
     spec.loader.exec_module(module)
     curve = module.main(["--iterations", "1", "--directions", "2", "--top", "2", "--workers", "1", "--out",
                          str(tmp_path)])
