@@ -107,12 +107,20 @@ def test_the_same_seed_gives_the_same_episode_bit_for_bit_and_the_seed_draws_the
     assert not np.array_equal(c[-1][0], a[-1][0])
 
 
-def test_truncated_at_the_duration_with_the_runs_summary():
+def test_truncated_at_the_duration_with_the_runs_summary_and_the_running_force_figures():
     env = CoopsimEnv("paper_bar", run={"duration": 0.1, "stop_when_settled": False})
-    env.reset(seed=0)
+    obs, info = env.reset(seed=0)
+    forces, rest = [info["f_edge"]], np.linalg.norm(obs["x"][1, 3:6] - obs["x"][0, 3:6])
+    rng = np.random.default_rng(5)
     for step in range(1, 11):
-        _, _, terminated, truncated, info = env.step(np.zeros((2, 6)))
+        obs, _, terminated, truncated, info = env.step(rng.uniform(-0.5, 0.5, (2, 6)))
         assert (terminated, truncated) == (False, step == 10)
+        forces.append(info["f_edge"])
+        np.testing.assert_array_equal(info["f_edge"], obs["f_edge"])
+        assert info["f_edge_rms"] == pytest.approx(np.sqrt(np.mean(np.square(forces))), rel=1e-12)
+        assert info["f_edge_peak"] == pytest.approx(np.abs(forces).max(), rel=1e-12)
+        length = np.linalg.norm(obs["x"][1, 3:6] - obs["x"][0, 3:6])
+        assert info["formation_error"] == pytest.approx(abs(length - rest), rel=1e-9, abs=1e-15)
     assert info["stop_reason"] == "duration" and info["t"] == pytest.approx(0.1, abs=1e-12)
     assert info["summary"]["stop_reason"] == "duration" and np.isfinite(info["summary"]["rms_axial_force"])
     with pytest.raises(ConfigError, match=r"step\(\) after the episode ended \(duration\): call reset\(\)"):

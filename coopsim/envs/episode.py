@@ -103,6 +103,7 @@ class Episode:
         self._edges = edges
         self._measure(x, self._goal, self.obs["f_edge"], edges, self.rest_length, self.clipped, self.measures)
         self.distance = float(self.measures[kernels.M_GOAL_DISTANCE])
+        self._accumulate()
 
     @property
     def done(self) -> bool:
@@ -166,6 +167,7 @@ class Episode:
         m = self.measures
         self._measure(self.obs["x"], self._goal, self.obs["f_edge"], self._edges, self.rest_length, self.clipped, m)
         self.distance = float(m[kernels.M_GOAL_DISTANCE])
+        self._accumulate()
         w, dt = self.options.reward, self.dt_control
         terms = {"progress": w.progress * (before - self.distance), "force": -w.force * dt * float(m[kernels.M_FORCE_SQ]),
                  "formation": -w.formation * dt * float(m[kernels.M_FORMATION_SQ]),
@@ -175,17 +177,22 @@ class Episode:
         return StepReport(terms["progress"] + terms["force"] + terms["formation"] + terms["effort"] + terms["goal"],
                           terms, bool(reason) and reason != "duration", reason == "duration", self.describe(n_clipped))
 
-    def describe(self, n_clipped: int = 0) -> dict[str, Any]:
-        """The info dict of a step: the time ``t`` [s], ``goal_distance`` e [m], the internal force along each
-        edge ``f_edge`` (E,) [N] (the observation's) and its running ``f_edge_rms`` and ``f_edge_peak`` over the
-        episode's steps [N], the simulator's truth along the bar ``f_axial_true`` [N] (the ``bar_axial`` spring;
-        only in a scene with a bar), the largest edge length change ``formation_error`` [m], the action entries
-        ``clipped`` this step and ``clipped_total``, the ``stop_reason`` ("" while running) and ``stop_message``;
-        at the end, ``summary``: the run's summary (its peak and RMS internal force at the full 1 kHz)."""
+    def _accumulate(self) -> None:
+        """The running mean square and peak of the edge forces over the episode's observations (the first
+        included)."""
         m = self.measures
         self._count += 1
         self._force_sq += float(m[kernels.M_FORCE_SQ])
         self._force_peak = max(self._force_peak, float(m[kernels.M_FORCE_PEAK]))
+
+    def describe(self, n_clipped: int = 0) -> dict[str, Any]:
+        """The info dict of a step: the time ``t`` [s], ``goal_distance`` e [m], the internal force along each
+        edge ``f_edge`` (E,) [N] (the observation's) and its running ``f_edge_rms`` and ``f_edge_peak`` over the
+        episode's observations so far (at the control rate) [N], the simulator's truth along the bar ``f_axial_true`` [N] (the ``bar_axial`` spring;
+        only in a scene with a bar), the largest edge length change ``formation_error`` [m], the action entries
+        ``clipped`` this step and ``clipped_total``, the ``stop_reason`` ("" while running) and ``stop_message``;
+        at the end, ``summary``: the run's summary (its peak and RMS internal force at the full 1 kHz)."""
+        m = self.measures
         info = {"t": float(self._t[0]), "goal_distance": float(m[kernels.M_GOAL_DISTANCE]),
                 "f_edge": np.array(self.obs["f_edge"]), "f_edge_rms": math.sqrt(self._force_sq / self._count),
                 "f_edge_peak": self._force_peak, "formation_error": float(m[kernels.M_FORMATION_MAX]),
