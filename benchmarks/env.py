@@ -2,15 +2,16 @@
 
     python benchmarks/env.py [--scenario paper_bar] [--duration 20] [--control-hz 100] [--repeats 3]
 
-Each figure is the best of ``--repeats`` [s of wall time per simulated s] in this process, peers measured in the same
-run (no file numbers are compared):
+Each figure is the best of ``--repeats`` [s of wall time per simulated s] in this process, the peers' runs
+interleaved (no file numbers are compared):
 
 - ``loop``: the testbed's own loop (``run_simulation``) running a team controller at ``--control-hz`` that returns
   u = 0 (the same physics and the same seam as the env: the peer of the env's overhead);
 - ``env``: ``CoopsimEnv`` stepped with a = 0 at ``--control-hz`` from ``reset`` to the end (both with ``record``
   off, the env's default: the per-step internal forces and the first and last row);
 - ``relaxed``: the testbed's compiled relaxed gain (its fast path, no seam: for scale);
-- the env's overhead, env / loop − 1 (the issue's bound: ≤ 10 % at 100 Hz);
+- the env's overhead, env / loop − 1 (the issue's bound: ≤ 10 % at 100 Hz), and, less exposed to the load's
+  noise, the env's own time per step outside the run's loop (``Episode.loop_seconds``) against the loop's time;
 - env steps per second: one env, and ``gymnasium.vector.AsyncVectorEnv`` of 2 envs on 2 worker processes
   (``SyncVectorEnv`` of 2 in this process beside it), each stepped with zero actions for ``--duration`` simulated s.
 
@@ -57,15 +58,18 @@ def _time_loop(design, scenario, duration: float, controller) -> float:
     return time.perf_counter() - t0
 
 
-def _time_env(env) -> tuple[float, int]:
+def _time_env(env) -> tuple[float, int, float]:
+    """(wall time [s], env steps, the env's own time outside the run's loop [s])."""
     env.reset(seed=0)
     zero = np.zeros(env.action_space.shape)
+    in_loop = env.episode.loop_seconds  # the first pause, made by reset
     t0, steps = time.perf_counter(), 0
     while True:
         _, _, terminated, truncated, _ = env.step(zero)
         steps += 1
         if terminated or truncated:
-            return time.perf_counter() - t0, steps
+            wall = time.perf_counter() - t0
+            return wall, steps, wall - (env.episode.loop_seconds - in_loop)
 
 
 def _make_env(scenario: str, control_hz: float, duration: float):
@@ -104,17 +108,21 @@ def main(argv: list[str] | None = None) -> int:
     design, scenario = env.design, env.scenario
     _time_loop(design, scenario, 1.0, _Zero(args.control_hz))  # every kernel compiled before the timing
     _time_env(env)
-    loop = min(_time_loop(design, scenario, args.duration, _Zero(args.control_hz)) for _ in range(args.repeats))
-    relaxed = min(_time_loop(design, scenario, args.duration, None) for _ in range(args.repeats))
-    env_runs = [_time_env(env) for _ in range(args.repeats)]
-    env_time, env_steps = min(env_runs)
+    loops, relaxeds, env_runs = [], [], []
+    for _ in range(args.repeats):  # interleaved: a load that comes and goes slows each alike
+        loops.append(_time_loop(design, scenario, args.duration, _Zero(args.control_hz)))
+        env_runs.append(_time_env(env))
+        relaxeds.append(_time_loop(design, scenario, args.duration, None))
+    loop, relaxed = min(loops), min(relaxeds)
+    env_time, env_steps, own = min(env_runs)
     per = args.duration
     print(f"{args.scenario}, {args.duration:g} s simulated, control at {args.control_hz:g} Hz, best of {args.repeats}")
     print(f"  loop (u = 0 at {args.control_hz:g} Hz)   {loop / per * 1e3:8.2f} ms per simulated s")
     print(f"  env  (a = 0 at {args.control_hz:g} Hz)   {env_time / per * 1e3:8.2f} ms per simulated s  "
           f"({env_steps / env_time:,.0f} env steps/s)")
     print(f"  relaxed (compiled gain)     {relaxed / per * 1e3:8.2f} ms per simulated s")
-    print(f"  env overhead over the loop: {100 * (env_time / loop - 1):+.1f} %")
+    print(f"  env overhead over the loop: {100 * (env_time / loop - 1):+.1f} % (A/B); the env's own time outside "
+          f"the loop: {own / env_steps * 1e6:.1f} µs per step = {100 * own / (env_time - own):.1f} % of the loop's")
     make = functools.partial(_make_env, args.scenario, args.control_hz, args.duration)
     for name, cls in (("SyncVectorEnv x2 (1 process)", gymnasium.vector.SyncVectorEnv),
                       ("AsyncVectorEnv x2 (2 workers)", gymnasium.vector.AsyncVectorEnv)):

@@ -12,6 +12,7 @@ step's last control update: at an abnormal stop between updates, that of the las
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -87,6 +88,8 @@ class Episode:
         self.clipped_total = 0
         self._force_sq, self._force_peak, self._count = 0.0, 0.0, 0
         self._t = np.zeros(1)
+        self.loop_seconds = 0.0
+        """Wall time spent inside the run's loop so far [s] (the rest of an env step is the env's own cost)."""
         self._goal = np.array(self.team.goal)
         self.obs: dict[str, np.ndarray] = {}
         self._advance()
@@ -119,6 +122,7 @@ class Episode:
     def _advance(self) -> None:
         """Run to the next pause (or the end); :attr:`obs` then holds the controller's observation: read-only views
         of the loop's buffers, valid until the next step (an env copies what it hands out)."""
+        t0 = time.perf_counter()
         try:
             next(self._steps)
         except StopIteration:
@@ -126,6 +130,8 @@ class Episode:
             self.stop_reason, self.stop_message = self.result.stop_reason, self.result.stop_message
             if self.stop_reason == "interrupted":
                 raise KeyboardInterrupt(self.stop_message) from None
+        finally:
+            self.loop_seconds += time.perf_counter() - t0
         obs = self.agent.obs
         if obs is None:  # the run stopped before the first update
             return
