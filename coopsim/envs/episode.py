@@ -70,7 +70,8 @@ class Episode:
     """A run of ``scenario`` from ``design.x0[ic]`` with run seed ``seed``, paused at its first control update.
 
     :meth:`step` applies an action a (N, 6) ∈ [-1, 1] (clipped; u = scale · a) for one control period; the
-    observation after it is :attr:`obs` (the :data:`OBSERVATION_KEYS` arrays, copies). Once :attr:`done`,
+    observation after it is :attr:`obs` (the :data:`OBSERVATION_KEYS` arrays: read-only views of the loop's
+    buffers, valid until the next step). Once :attr:`done`,
     :attr:`result` is the run's :class:`sim.loop.SimResult` (its summary has the full-rate internal-force figures;
     None after a non-finite action, which ends the run without one)."""
 
