@@ -26,7 +26,7 @@ from coopsim.scenario import (
 from coopsim.scenario.imperfections import LoadFriction, Odometry
 from sim.loop import STOP_REASONS, _Run, load_plant, run_simulation
 from sim.pieces.friction import LoadFrictionPiece, fills_interaction_forces
-from sim.pieces.odometry import OdometryPiece
+from sim.pieces.localisation import LocalisationPiece
 
 DT = 1e-3
 G = 9.81
@@ -202,9 +202,9 @@ def test_a_grasp_slips_only_on_a_bar(design):
 
 
 # --- odometry -----------------------------------------------------------------------------------------------------
-def _drive(spec: Odometry, path: np.ndarray, seed: int = 0) -> tuple[np.ndarray, OdometryPiece]:
+def _drive(spec: Odometry, path: np.ndarray, seed: int = 0) -> tuple[np.ndarray, LocalisationPiece]:
     """Feed ``path`` (S, 3) of true poses (x, y, yaw) through the piece (velocities by differences); the readings."""
-    piece = OdometryPiece(spec, np.array([0, 1, 2]), np.random.default_rng(seed))
+    piece = LocalisationPiece(spec, np.array([0, 1, 2]), np.random.default_rng(seed))
     out = np.empty_like(path)
     q, v = np.zeros(3), np.zeros(3)
     for i, pose in enumerate(path):

@@ -84,6 +84,9 @@ it), :attr:`Scenario.run` the run's settings
     [imperfections.grasp]              # friction_coefficient μ, grip_force [N], slip_damping [N·s/m]
     [imperfections.odometry]           # drift_per_metre, drift_per_radian, yaw_drift_per_metre [rad/m], random
                                        # walks σ [m/√m], [rad/√rad], noise_position [m], noise_yaw [rad]
+    [imperfections.localisation]       # each base's own estimate (coopsim.scenario.localisation): a calibration
+                                       # offset, odometry as above, a fix at fix_rate [Hz] with fix_latency [s];
+                                       # [[imperfections.localisation]]: one table per base
 
 Unknown keys are rejected with the list of valid ones; a wrong value names its field (``object.mass``,
 ``team.grips[1]``, ...). Dotted paths (``object.mass``, ``design.q_bar``, ``run.seed``) name the same fields for
@@ -117,6 +120,7 @@ from coopsim.errors import ConfigError
 from coopsim.resources import ResourceNotFoundError, describe_builtins, find_scenario_file
 from coopsim.scenario.impedance import IMPEDANCE_FIELDS, ImpedanceGains
 from coopsim.scenario.imperfections import Imperfections, build_imperfections, list_imperfection_fields
+from coopsim.scenario.localisation import list_base_localisations
 from coopsim.scenario.network import NETWORK_KEYS, NetworkSpec
 from coopsim.scenario.run import RUN_KEYS, RunSettings
 from models.arms.urdf_arm import build_arm_specs
@@ -230,6 +234,7 @@ class Scenario:
             raise ConfigError(f"imperfections: expected a coopsim.scenario.imperfections.Imperfections; received "
                               f"{type(self.imperfections).__name__}")
         self.goal.compute_points(np.asarray(self.team.grips))  # checks the goal's size against the team
+        list_base_localisations(self.imperfections, self.team.n_bases)  # one table, or one per base
         self.design_config()  # every design field is checked here, once, with its name
 
     # --- what the layers read ---------------------------------------------------------------------------------

@@ -147,9 +147,10 @@ RECORD_FIELDS: tuple[RecordField, ...] = (
                 "[m/s, rad/s]", optional=True),
     RecordField("platform_velocity", ("T", "3B"), "each base's realised velocity [m/s, rad/s]", optional=True),
     RecordField("platform_believed", ("T", "3B"), "the bases' poses the controller read (x [m], y [m], yaw [rad]): "
-                "``platform`` itself unless an odometry error acts (imperfections.odometry)", optional=True),
+                "``platform`` itself unless a localisation error acts (imperfections.localisation or "
+                "imperfections.odometry)", optional=True),
     RecordField("xi_true", ("T", "N", "3"), "the grip points' true positions [m] (world): ``xi`` is where the "
-                "controller believes them, from the believed platform pose; the same unless an odometry error acts",
+                "controller believes them, from the believed base poses; the same unless a localisation error acts",
                 _true_positions, optional=True),
     RecordField("grip_slip", ("T", "N"), "each grip's distance slid along the bar [m] (+ from grip 1 towards grip 2; "
                 "imperfections.grasp), 0 for a perfect grasp, NaN without an object", optional=True),
