@@ -99,6 +99,7 @@ from controller.config import (
     list_field_names,
     preset,
 )
+from controller.limits import LIMITS_KEYS, Limits
 from controller.registry import BUILT_IN, ControllerSpec
 from controller.rigidity import list_all_pairs, validate_edges
 from coopsim import paper
@@ -178,6 +179,9 @@ class Scenario:
     imperfections: Imperfections = field(default_factory=Imperfections)
     controller: ControllerSpec | None = None
     """The ``[controller]`` table: which controller the runs take when they are not told (None: ``relaxed``)."""
+    limits: Limits = field(default_factory=Limits)
+    """The ``[limits]`` table: the hardware limits the controller is told, the governor's switch
+    (:mod:`controller.limits`)."""
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -212,6 +216,8 @@ class Scenario:
         if not isinstance(self.imperfections, Imperfections):
             raise ConfigError(f"imperfections: expected a coopsim.scenario.imperfections.Imperfections; received "
                               f"{type(self.imperfections).__name__}")
+        if not isinstance(self.limits, Limits):
+            raise ConfigError(f"limits: expected a controller.limits.Limits; received {type(self.limits).__name__}")
         self.goal.compute_points(np.asarray(self.team.grips))  # checks the goal's size against the team
         self.design_config()  # every design field is checked here, once, with its name
 
@@ -371,7 +377,7 @@ def locate_scenario_file(name_or_path: str | Path) -> Path | None:
 
 # --- TOML -------------------------------------------------------------------------------------------------------
 _TOP_KEYS = ("name", "base", "description", "edges", "ic_shifts", "arms", "team", "object", "goal", "design",
-             "impedance", "run", "imperfections", "controller")
+             "impedance", "run", "imperfections", "controller", "limits")
 _TEAM_KEYS = ("arms", "mounts", "grips", "platform_home", "postures", "tool_home_rpy_deg", "mount_tilts_deg")
 _OBJECT_KEYS = list_object_fields()
 _GOAL_KEYS = tuple(f.name for f in dataclasses.fields(GoalSpec))
@@ -454,12 +460,15 @@ def build_scenario(values: Mapping[str, Any], base: Scenario | None = None,
     controller = base.controller
     if "controller" in values:
         controller = _build_controller_spec(values["controller"], base.controller)
+    limits = base.limits
+    if "limits" in values:
+        limits = read_table(values["limits"], Limits, "limits", base=limits)
     edges = values.get("edges", base.edges if team.n_arms == base.team.n_arms else None)
     return Scenario(name=name, team=team, goal=goal, description=str(values.get("description", base.description)),
                     edges=None if edges is None else tuple(tuple(e) for e in edges),
                     ic_shifts=tuple(tuple(s) for s in values.get("ic_shifts", base.ic_shifts)),
                     preset=preset_name, design=design, impedance=imp, run=run, imperfections=imperfections,
-                    controller=controller)
+                    controller=controller, limits=limits)
 
 
 def _build_controller_spec(table: Any, base: ControllerSpec | None) -> ControllerSpec | None:
@@ -512,6 +521,7 @@ def list_scenario_fields() -> tuple[str, ...]:
     out += [f"impedance.{k}" for k in IMPEDANCE_FIELDS] + [f"run.{k}" for k in _RUN_KEYS]
     out += [f"imperfections.{k}" for k in list_imperfection_fields()]
     out += ["controller.name", "controller.target", "controller.<parameter>"]
+    out += [f"limits.{k}" for k in LIMITS_KEYS]
     return tuple(out)
 
 
