@@ -10,11 +10,14 @@ unlimited); a given one must be > 0:
     wrist_force        the wrist force of every robot beyond its share of the object's weight, quasi-static
                        f°_i ≈ K (ξ_d,i − ξ_i) (paper eq. 7) [N]
 
-``governor``: a linear gain (relaxed, lqr, decentralised) runs under the reference governor
-(:mod:`controller.governor`), which moves the goal it tracks only as fast as these limits allow; ``governor_rate_hz``
-its update rate [1/s] (the physics rate divided by a whole number); ``governor_horizon`` [s] how far ahead it
-predicts the closed loop's response; ``governor_margin`` the fraction of each limit it keeps in reserve (0 ≤ m < 1)
-for what the linear model does not know (the base's lag, the arms' dynamics).
+``governor``: a linear gain (relaxed, lqr, decentralised) runs under the governor (:mod:`controller.governor`),
+which slows the gain's own closed loop only as much as these limits ask; ``governor_rate_hz`` its update rate [1/s]
+(the physics rate divided by a whole number); ``governor_horizon`` [s] how far ahead it predicts the response;
+``governor_margin`` the fraction of each limit it keeps in reserve (0 ≤ m < 1) for what the linear model does not
+know (the base's lag, the arms' dynamics); ``governor_scale_rate`` [1/s] the fastest rise of its time scale s;
+``formation_error`` [m] how far the predicted formation may depart from its rest lengths (None: the ungoverned
+design's own peak on the linear model from the run's start, at least
+:data:`controller.governor.FORMATION_FLOOR`), so that governing never costs the formation.
 
 The base is asked what the platform law follows (:mod:`sim.platform`): the velocity of the desired formation's
 centroid, ċ_d = mean_i ξ̇_d,i (x, y), and of its heading, ψ̇_d = (h × ḣ)_z / |h|² with h = Σ_i w_i ξ_d,i.
@@ -66,15 +69,17 @@ class Limits:
     grip_speed: float | None = None
     wrist_force: float | None = None
     governor: bool = False
-    governor_rate_hz: float = 50.0
+    governor_rate_hz: float = 20.0
     governor_horizon: float = 30.0
     governor_margin: float = 0.05
+    governor_scale_rate: float = 0.25
+    formation_error: float | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         for name in ("base_velocity", "base_acceleration"):
             set_(self, name, _axes(getattr(self, name), name))
-        for name in ("grip_speed", "wrist_force"):
+        for name in ("grip_speed", "wrist_force", "formation_error"):
             set_(self, name, _scalar(getattr(self, name), name))
         set_(self, "governor", check_flag(self.governor, "limits.governor"))
         set_(
@@ -87,6 +92,8 @@ class Limits:
             "governor_horizon",
             check_number(self.governor_horizon, "limits.governor_horizon [s]", 0.0, strict=True),
         )
+        set_(self, "governor_scale_rate", check_number(self.governor_scale_rate,
+                                                       "limits.governor_scale_rate [1/s]", 0.0, strict=True))
         margin = check_number(self.governor_margin, "limits.governor_margin", 0.0)
         if margin >= 1.0:
             raise ConfigError(

@@ -49,6 +49,7 @@ from models.layout import SceneLayout
 from sim.design_check import check_design, initial_offset
 from sim.frame_map import fit_frame_map
 from sim.fused_step import STAGE_BY_STAGE, FusedStep
+from sim.governing import build_govern_stage
 from sim.impedance.layer import ImpedanceLayer, SingularArmError, contiguous_slice
 from sim.pieces import ControlKnowledge, RunContext, StopReasons, build_pieces, collect_record_sources
 from sim.plant import Plant, build_plant
@@ -323,6 +324,8 @@ class _Run:
             heading_weights=heading, platform_acceleration=knowledge.platform_acceleration_known,
             input="gain" if self.in_map else "external")
         self.follower = PlatformFollower(home, gain=settings.platform_gain)
+        self.govern = build_govern_stage(scenario.limits, settings, ctrl, self.in_map, self.layer, team, heading,
+                                         d.site_xpos[plant.ee_site_ids], self.edges, self.dt)
         self.n_steps = int(round(settings.duration / self.dt))
         self._build_stages(hooks, stream, fused_step)
 
@@ -416,7 +419,8 @@ class _Run:
         step = self.step
         control = None if self.control is None else self.control.bind()
         # the stages up to the row, in the documented order (a part the fast path fused binds to None)
-        before_record = tuple(f for f in (self.sense.bind(step), self.ramp.bind(), control, self.impedance.bind(),
+        govern = None if self.govern is None else self.govern.bind()
+        before_record = tuple(f for f in (self.sense.bind(step), self.ramp.bind(), govern, control, self.impedance.bind(),
                                           self.platform.bind(step), self.actuate.bind(), self.history)
                               if f is not None)
         record_row, make_room, monitor, physics = self.record_row, self.make_room, self.monitor.bind(), \
@@ -518,6 +522,8 @@ class _Run:
                             # (a team of one joint count: the rows as they are; a gather would change the sums'
                             # order, and the effort's last bits)
                             tau_columns=None if _one_joint_count(plant) else plant.layout.padded_columns)
+        if self.govern is not None:
+            summary["governor"] = self.govern.describe(k)
         shapes = tuple(describe_body_shapes(self.model, plant.drawn_bodies))
         return SimResult(record=record, poses=poses, summary=summary, stop_reason=stop_reason,
                          scenario=self.scenario, settings=self.settings, controller=self.controller_name,

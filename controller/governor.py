@@ -1,0 +1,366 @@
+"""A scalar reference governor for any linear gain: the gain as designed, the goal it tracks moved only as fast as the
+limits allow (Garone, Di Cairano & Kolmanovsky, "Reference and command governors for systems with constraints: a
+survey on theory and applications", Automatica 75, 2017, §3: the scalar reference governor).
+
+The gain u = −K (x − r) tracks a reference r(κ) on a path from the start x_0 (κ = 0) to the goal (κ = 1). At each
+update (period Δ) the governor picks
+
+    κ_k = max { κ ∈ [κ_{k−1}, 1] : the predicted closed-loop response from the current state x_k, with r(κ) held,
+                keeps every limited output within its limit (times 1 − margin) at every predicted instant }
+
+    x̃(t) = e^{A_cl t} (x_k − r(κ)),   A_cl = A − B K,   u(t) = −K x̃(t),   u̇(t) = −K A_cl x̃(t)
+
+on the paper's linear team model (:mod:`controller.model`), by bisection; κ is non-decreasing and, when even κ_{k−1}
+is predicted to violate a limit (a disturbance, the model's error), held (never lowered). Why this design: the
+survey's scalar governor keeps the gain's own closed loop (its rigidity, its stability margin) untouched, needs only
+the prediction of one LTI response, and its cost is a handful of vector operations per update — where an MPC
+re-solves an optimisation. Its recursive feasibility (Theorem 1 of the survey) holds for a straight reference line
+and a linear model; the path here turns (below), so the governor checks every candidate it accepts instead of
+relying on convexity.
+
+The path. A straight line from x_0 to the goal would shrink a formation that turns (the LQR's chord, 164 mm on the
+paper's bar); the path is the formation's own rigid motion instead: the centroid on the straight line, the
+formation turned about the vertical by κ Δθ (Δθ the least-squares, Procrustes, rotation from start to goal), and
+whatever part of the goal is not a rigid motion of the start blended in linearly (none for the built-ins), so that
+every intermediate goal is the start's formation, and
+
+    r(κ) = a + κ b + cos(κ Δθ) c + sin(κ Δθ) d      (a, b, c, d fixed 9N-vectors; ξ_d = ξ, ξ̇ = 0 on all of it)
+
+What is limited (:mod:`controller.limits`): the base's velocity and acceleration per axis — the desired formation's
+centroid ċ_d = mean_i ξ̇_d,i and heading rate ψ̇_d = (h × ḣ)_z / |h|², h = Σ w_i ξ_d,i, and their rates — the grip
+points' commanded and actual speeds |ξ̇_d,i|, |ξ̇_i|, and the quasi-static wrist force |K (ξ_d,i − ξ_i)| (eq. 7).
+The step of u at an update, K (r(κ_k) − r(κ_{k−1})), is a step of the base's velocity command: it is limited to
+the base's acceleration times Δ.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from controller.limits import Limits
+from controller.model import DIM, INPUT_PER_ROBOT, STATE_PER_ROBOT, position_indices
+from coopsim.checks import check_number, check_shape
+from coopsim.errors import ConfigError
+
+#: bisection steps per update (κ resolved to 2⁻¹² of the path)
+BISECTION_STEPS = 12
+#: the smallest time scale s the governor runs at (from its first update on)
+MIN_SCALE = 0.05
+#: predicted instants besides t = 0, spaced geometrically from one update period to the horizon
+PREDICTION_SAMPLES = 40
+
+
+@dataclass(frozen=True, eq=False)
+class GoalPath:
+    """r(κ) = a + κ b + cos(κ Δθ) c + sin(κ Δθ) d (9N each, robot after robot [ξ_d ; ξ ; ξ̇]), κ ∈ [0, 1]: the
+    rigid motion from the start (κ = 0) to the goal (κ = 1) of the module docstring; ``dtheta`` Δθ [rad]."""
+
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    d: np.ndarray
+    dtheta: float
+
+    @property
+    def basis(self) -> np.ndarray:
+        """(4, 9N) the rows a, b, c, d."""
+        return np.stack([self.a, self.b, self.c, self.d])
+
+    def weights(self, kappa: float) -> np.ndarray:
+        """(4,) the coefficients (1, κ, cos κΔθ, sin κΔθ) of the basis at ``kappa``."""
+        phi = kappa * self.dtheta
+        return np.array([1.0, kappa, math.cos(phi), math.sin(phi)])
+
+    def at(self, kappa: float) -> np.ndarray:
+        """r(κ) (9N,)."""
+        return self.weights(kappa) @ self.basis
+
+
+def build_goal_path(start: np.ndarray, goal: np.ndarray) -> GoalPath:
+    """The path from the grip points ``start`` (N, 3) [m] to ``goal`` (N, 3) [m] (module docstring)."""
+    p0 = check_shape(start, ("N", DIM), "governor path: start [m]")
+    p1 = check_shape(goal, (len(p0), DIM), "governor path: goal [m]")
+    c0, c1 = p0.mean(axis=0), p1.mean(axis=0)
+    r0, r1 = p0 - c0, p1 - c1
+    cross = float(np.sum(r0[:, 0] * r1[:, 1] - r0[:, 1] * r1[:, 0]))
+    dot = float(np.sum(r0[:, 0] * r1[:, 0] + r0[:, 1] * r1[:, 1]))
+    dtheta = math.atan2(cross, dot) if cross or dot else 0.0
+    cz, sz = math.cos(dtheta), math.sin(dtheta)
+    turned = np.column_stack([cz * r0[:, 0] - sz * r0[:, 1], sz * r0[:, 0] + cz * r0[:, 1], r0[:, 2]])
+    rest = r1 - turned  # the part of the goal that is not a rigid motion of the start (zero for a rigid goal)
+    const = np.column_stack([np.broadcast_to(c0[:2], (len(p0), 2)), c0[2] + r0[:, 2]])
+    lin = (c1 - c0)[None, :] + rest
+    cos_part = np.column_stack([r0[:, 0], r0[:, 1], np.zeros(len(p0))])
+    sin_part = np.column_stack([-r0[:, 1], r0[:, 0], np.zeros(len(p0))])
+
+    def state(pos: np.ndarray) -> np.ndarray:
+        return np.concatenate([pos, pos, np.zeros_like(pos)], axis=1).ravel()
+
+    a, b, c, d = (state(v) for v in (const, lin, cos_part, sin_part))
+    for arr in (a, b, c, d):
+        arr.setflags(write=False)
+    return GoalPath(a, b, c, d, dtheta)
+
+
+@dataclass(frozen=True, eq=False)
+class LimitedOutputs:
+    """The rows of what is limited, as linear maps of the state deviation x̃ = x − r (each (rows, 9N)):
+
+    ``h_pos`` (2, 9N) the heading vector's x̃ part, h = h_pos (x̃ + r); ``c_vel``, ``h_vel`` (2, 9N) ċ_d and ḣ
+    from u = −K x̃; ``c_acc``, ``h_acc`` from u̇ = −K A_cl x̃; ``cmd_vel``, ``vel``, ``force`` (3N, 9N) ξ̇_d,i,
+    ξ̇_i and K (ξ_d,i − ξ_i).
+    """
+
+    h_pos: np.ndarray
+    c_vel: np.ndarray
+    h_vel: np.ndarray
+    c_acc: np.ndarray
+    h_acc: np.ndarray
+    cmd_vel: np.ndarray
+    vel: np.ndarray
+    force: np.ndarray
+
+    def stack(self) -> np.ndarray:
+        """(10 + 9N, 9N) every row, in the field order."""
+        return np.concatenate([self.h_pos, self.c_vel, self.h_vel, self.c_acc, self.h_acc, self.cmd_vel, self.vel,
+                               self.force])
+
+
+def build_limited_outputs(A: np.ndarray, B: np.ndarray, K: np.ndarray, heading_weights: np.ndarray,
+                          imp_K: np.ndarray) -> LimitedOutputs:
+    """The :class:`LimitedOutputs` of the closed loop A − B K of a team with ``heading_weights`` (N, 2) (complex w_i
+    = (Re, Im), :func:`sim.platform.compute_heading_weights`) and impedance stiffness ``imp_K`` (3, 3) [N/m]."""
+    nx = A.shape[0]
+    n = nx // STATE_PER_ROBOT
+    K = check_shape(K, (INPUT_PER_ROBOT * n, nx), "governor: gain K")
+    w = check_shape(heading_weights, (n, 2), "governor: heading weights")
+    A_cl = A - B @ K
+    # ξ̇_d,i from u, and the position ξ_d,i from the state
+    vel_of_u = np.zeros((DIM * n, INPUT_PER_ROBOT * n))
+    pos = np.zeros((DIM * n, nx))
+    xi = np.zeros((DIM * n, nx))
+    xi_dot = np.zeros((DIM * n, nx))
+    for i in range(n):
+        for k in range(DIM):
+            vel_of_u[DIM * i + k, INPUT_PER_ROBOT * i + k] = 1.0
+            pos[DIM * i + k, STATE_PER_ROBOT * i + k] = 1.0
+            xi[DIM * i + k, STATE_PER_ROBOT * i + DIM + k] = 1.0
+            xi_dot[DIM * i + k, STATE_PER_ROBOT * i + 2 * DIM + k] = 1.0
+    centroid = np.zeros((2, DIM * n))
+    heading = np.zeros((2, DIM * n))  # h = Σ w_i (x_i + i y_i), complex product
+    for i in range(n):
+        centroid[0, DIM * i], centroid[1, DIM * i + 1] = 1.0 / n, 1.0 / n
+        wr, wi = w[i]
+        heading[0, DIM * i], heading[0, DIM * i + 1] = wr, -wi
+        heading[1, DIM * i], heading[1, DIM * i + 1] = wi, wr
+    cmd_vel = vel_of_u @ (-K)
+    cmd_acc = vel_of_u @ (-K @ A_cl)
+    force = np.kron(np.eye(n), imp_K) @ (pos - xi)
+    return LimitedOutputs(h_pos=heading @ pos, c_vel=centroid @ cmd_vel, h_vel=heading @ cmd_vel,
+                          c_acc=centroid @ cmd_acc, h_acc=heading @ cmd_acc, cmd_vel=cmd_vel, vel=xi_dot,
+                          force=force)
+
+
+def evaluate_outputs(y: np.ndarray, n: int) -> dict[str, np.ndarray]:
+    """The limited quantities from stacked output values ``y`` (..., 10 + 9N) (:meth:`LimitedOutputs.stack`, with the
+    heading's position part absolute): base velocity and acceleration (..., 3) [m/s, m/s, rad/s; /s], the grip
+    points' commanded and actual speeds and the wrist forces (..., N)."""
+    h, cv, hv, ca, ha = y[..., 0:2], y[..., 2:4], y[..., 4:6], y[..., 6:8], y[..., 8:10]
+    h2 = h[..., 0] ** 2 + h[..., 1] ** 2
+    cross_v = h[..., 0] * hv[..., 1] - h[..., 1] * hv[..., 0]
+    dot_v = h[..., 0] * hv[..., 0] + h[..., 1] * hv[..., 1]
+    cross_a = h[..., 0] * ha[..., 1] - h[..., 1] * ha[..., 0]
+    yaw_rate = cross_v / h2
+    yaw_acc = cross_a / h2 - 2.0 * cross_v * dot_v / (h2 * h2)
+    rest = y[..., 10:].reshape(*y.shape[:-1], 3, n, DIM)
+    speeds = np.sqrt(np.sum(rest * rest, axis=-1))
+    return {"base_velocity": np.concatenate([cv, yaw_rate[..., None]], axis=-1),
+            "base_acceleration": np.concatenate([ca, yaw_acc[..., None]], axis=-1),
+            "cmd_speed": speeds[..., 0, :], "speed": speeds[..., 1, :], "wrist_force": speeds[..., 2, :]}
+
+
+def check_within(values: dict[str, np.ndarray], limits: Limits, scale: float = 1.0) -> bool:
+    """Whether every limited quantity of ``values`` (:func:`evaluate_outputs`) is within ``scale`` × its limit."""
+    for name, key in (("base_velocity", "base_velocity"), ("base_acceleration", "base_acceleration")):
+        lim = getattr(limits, name)
+        if lim is not None and not np.all(np.abs(values[key]) <= scale * np.asarray(lim)):
+            return False
+    if limits.grip_speed is not None:
+        bound = scale * limits.grip_speed
+        if not (np.all(values["cmd_speed"] <= bound) and np.all(values["speed"] <= bound)):
+            return False
+    return limits.wrist_force is None or bool(np.all(values["wrist_force"] <= scale * limits.wrist_force))
+
+
+def build_time_scaled_gains(A: np.ndarray, B: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """(3, 6N, 9N) K_0, K_1, K_2 with A − B (K_0 + s K_1 + s² K_2) = s D_s A_cl D_s⁻¹ for every s > 0 (module
+    docstring); K_0 + K_1 + K_2 = K. Raises ConfigError if a coefficient is not in the range of B (to 1e-9)."""
+    nx = A.shape[0]
+    n = nx // STATE_PER_ROBOT
+    A_cl = A - B @ K
+    v = position_indices(n, 2 * DIM)
+    p = np.setdiff1d(np.arange(nx), v)
+    T = np.zeros((3, nx, nx))
+    T[0][np.ix_(p, v)] = A_cl[np.ix_(p, v)]
+    T[1][np.ix_(p, p)] = A_cl[np.ix_(p, p)]
+    T[1][np.ix_(v, v)] = A_cl[np.ix_(v, v)]
+    T[2][np.ix_(v, p)] = A_cl[np.ix_(v, p)]
+    targets = (A - T[0], -T[1], -T[2])
+    B_pinv = np.linalg.pinv(B)
+    gains = np.stack([B_pinv @ t for t in targets])
+    for j, (t, Kj) in enumerate(zip(targets, gains, strict=True)):
+        residual = float(np.abs(B @ Kj - t).max())
+        if residual > 1e-9 * max(1.0, float(np.abs(t).max())):
+            raise ConfigError(f"governor: the time-scaled gain's term K_{j} is not realisable through B (residual "
+                              f"{residual:.3g}); the team model is not the paper's (controller.model)")
+    return gains
+
+
+class TimeScalingGovernor:
+    """The scalar governor of the module docstring for the gain ``K`` on the team model ``A``, ``B`` (the gain's
+    frame) toward the goal ``x_e`` (9N,), with the team's ``heading_weights`` (N, 2) and impedance stiffness
+    ``imp_K`` [N/m], within ``limits``, updated every ``period`` [s]. :meth:`update` returns s (non-decreasing,
+    reaching 1); :attr:`gains` (3, 6N, 9N) are K_0, K_1, K_2 of u = −(K_0 + s K_1 + s² K_2)(x − x_e)."""
+
+    def __init__(self, A: np.ndarray, B: np.ndarray, K: np.ndarray, x_e: np.ndarray, limits: Limits,
+                 heading_weights: np.ndarray, imp_K: np.ndarray, period: float, edges=None,
+                 formation_tolerance: float | None = None) -> None:
+        if not isinstance(limits, Limits) or not limits.any:
+            raise ConfigError("governor: needs a controller.limits.Limits with at least one limit given")
+        self.period = check_number(period, "governor: period [s]", 0.0, strict=True)
+        self.limits = limits
+        self.edges = np.zeros((0, 2), int) if edges is None else np.asarray(edges, int).reshape(-1, 2)
+        self.formation_tolerance = formation_tolerance
+        nx = A.shape[0]
+        self.n = n = nx // STATE_PER_ROBOT
+        self.x_e = check_shape(x_e, (nx,), "governor: goal x_e")
+        self.gains = build_time_scaled_gains(A, B, K)
+        outputs = build_limited_outputs(A, B, K, heading_weights, imp_K)
+        rows = outputs.stack()
+        self._n_limited = rows.shape[0]
+        if formation_tolerance is not None:  # the grip points ξ_i, for the formation's edge lengths
+            rows = np.concatenate([rows, np.eye(nx)[position_indices(n, DIM)]])
+        goal_points = self.x_e[position_indices(n, DIM)].reshape(n, DIM)
+        self._lengths = np.linalg.norm(goal_points[self.edges[:, 0]] - goal_points[self.edges[:, 1]], axis=1)
+        self._now_error = 0.0
+        A_cl = A - B @ K
+        horizon = limits.governor_horizon
+        times = np.concatenate([[0.0], np.geomspace(min(self.period, horizon), horizon, PREDICTION_SAMPLES)])
+        self.times = times
+        M = np.einsum("ra,tab->trb", rows, np.stack([scipy.linalg.expm(A_cl * t) for t in times]))
+        v = position_indices(n, 2 * DIM)
+        p = np.setdiff1d(np.arange(nx), v)
+        self._M_p = np.ascontiguousarray(M[:, :, p].reshape(-1, len(p)))
+        self._M_v = np.ascontiguousarray(M[:, :, v].reshape(-1, len(v)))
+        self._p, self._v = p, v
+        # the time-scaled loop's outputs: velocities s ×, accelerations s² × the nominal's, positions and forces as
+        # they are (one exponent per row, repeated for every predicted instant)
+        exponent = np.concatenate([[0, 0], [1] * 4, [2] * 4, [1] * (6 * n), [0] * (3 * n),
+                                   [0] * (rows.shape[0] - self._n_limited)])
+        self._exponent = np.tile(exponent, len(times)).astype(float)
+        offset = np.zeros(rows.shape[0])
+        offset[0:2] = outputs.h_pos @ self.x_e
+        offset[self._n_limited:] = goal_points.ravel() if formation_tolerance is not None else 0.0
+        self._h_goal = np.tile(offset, len(times))
+        self._shape = (len(times), rows.shape[0])
+        rate_rows = np.concatenate([outputs.c_vel, outputs.h_vel]) @ np.linalg.pinv(-K)  # (4, 6N): of u
+        self._jump = np.ascontiguousarray(np.stack([rate_rows @ g for g in self.gains[1:]]))  # (2, 4, 9N)
+        self._h_pos = outputs.h_pos
+        self._scale = 1.0 - limits.governor_margin
+        self.reset()
+
+    def reset(self) -> None:
+        """s = 0: the team at rest, waiting for the first update."""
+        self.s = 0.0
+        self.updates = 0
+        self.held = 0
+        """Updates at which even the last s was predicted to break a limit (s held)."""
+
+    def _feasible(self, y_p: np.ndarray, y_v: np.ndarray, s: float, jumps: np.ndarray, h_now: np.ndarray) -> bool:
+        y = (np.power(s, self._exponent) * (y_p + y_v / s) + self._h_goal).reshape(self._shape)
+        if not check_within(evaluate_outputs(y[:, : self._n_limited], self.n), self.limits, self._scale):
+            return False
+        if self.formation_tolerance is not None and len(self.edges):
+            pts = y[:, self._n_limited :].reshape(-1, self.n, DIM)
+            lengths = np.linalg.norm(pts[:, self.edges[:, 0]] - pts[:, self.edges[:, 1]], axis=-1)
+            if float(np.abs(lengths - self._lengths).max()) > self.formation_tolerance + self._now_error:
+                return False
+        acc = self.limits.base_acceleration
+        if acc is None:
+            return True
+        jump = (s - self.s) * jumps[0] + (s * s - self.s * self.s) * jumps[1]  # Δċ_d (2), Δḣ (2)
+        yaw = (h_now[0] * jump[3] - h_now[1] * jump[2]) / float(h_now @ h_now)
+        bound = self._scale * self.period
+        return abs(jump[0]) <= bound * acc[0] and abs(jump[1]) <= bound * acc[1] and abs(yaw) <= bound * acc[2]
+
+    def update(self, x: np.ndarray) -> float:
+        """s for the state ``x`` (9N,) (module docstring); s = 1 stays 1 without further work."""
+        self.updates += 1
+        if self.s >= 1.0:
+            return self.s
+        dx = x - self.x_e
+        y_p, y_v = self._M_p @ dx[self._p], self._M_v @ dx[self._v]
+        jumps = self._jump @ dx
+        h_now = self._h_pos @ x
+        if self.formation_tolerance is not None and len(self.edges):
+            pts = x[position_indices(self.n, DIM)].reshape(self.n, DIM)
+            now = np.linalg.norm(pts[self.edges[:, 0]] - pts[self.edges[:, 1]], axis=1)
+            self._now_error = float(np.abs(now - self._lengths).max())  # a departure the governor did not make
+        top = min(1.0, max(self.s, MIN_SCALE) + self.limits.governor_scale_rate * self.period)
+        if self._feasible(y_p, y_v, top, jumps, h_now):
+            self.s = top
+            return self.s
+        lo, hi = self.s, top
+        if lo < MIN_SCALE:  # the floor: below it the slowed loop's velocities (v / s) would be noise
+            self.s = lo = MIN_SCALE
+        elif not self._feasible(y_p, y_v, lo, jumps, h_now):
+            self.held += 1
+            return self.s
+        for _ in range(BISECTION_STEPS):
+            mid = 0.5 * (lo + hi)
+            if self._feasible(y_p, y_v, mid, jumps, h_now):
+                lo = mid
+            else:
+                hi = mid
+        self.s = lo
+        return self.s
+
+
+def build_line_path(start: np.ndarray, goal: np.ndarray) -> GoalPath:
+    """The straight line r(κ) = x_0 + κ (x_goal − x_0) from the grip points ``start`` to ``goal`` (N, 3) [m]."""
+    p0 = check_shape(start, ("N", DIM), "governor path: start [m]")
+    p1 = check_shape(goal, (len(p0), DIM), "governor path: goal [m]")
+
+    def state(pos: np.ndarray) -> np.ndarray:
+        return np.concatenate([pos, pos, np.zeros_like(pos)], axis=1).ravel()
+
+    zero = np.zeros(STATE_PER_ROBOT * len(p0))
+    return GoalPath(state(p0), state(p1 - p0), zero, zero, 0.0)
+
+
+#: the smallest formation tolerance the governor takes from the ungoverned design's own peak [m] (the physics' own
+#: formation error of an ungoverned run is of this order: docs/limits.md)
+FORMATION_FLOOR = 2e-3
+
+
+def compute_nominal_formation_error(A: np.ndarray, B: np.ndarray, K: np.ndarray, x0: np.ndarray, x_e: np.ndarray,
+                                    edges: np.ndarray, horizon: float, samples: int = 400) -> float:
+    """The largest |‖ξ_i − ξ_j‖ − ‖ξ_i − ξ_j‖_goal| over the edges along the ungoverned linear closed loop from
+    ``x0`` to ``x_e``, sampled at ``samples`` instants over ``horizon`` [s] [m]."""
+    nx = A.shape[0]
+    n = nx // STATE_PER_ROBOT
+    pos = position_indices(n, DIM)
+    e = np.asarray(edges, int).reshape(-1, 2)
+    goal = x_e[pos].reshape(n, DIM)
+    rest = np.linalg.norm(goal[e[:, 0]] - goal[e[:, 1]], axis=1)
+    step = scipy.linalg.expm((A - B @ K) * (horizon / samples))
+    dx, worst = x0 - x_e, 0.0
+    for _ in range(samples + 1):
+        p = (x_e + dx)[pos].reshape(n, DIM)
+        worst = max(worst, float(np.abs(np.linalg.norm(p[e[:, 0]] - p[e[:, 1]], axis=1) - rest).max()))
+        dx = step @ dx
+    return worst
