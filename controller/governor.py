@@ -1,41 +1,42 @@
-"""A scalar reference governor for any linear gain: the gain as designed, the goal it tracks moved only as fast as the
-limits allow (Garone, Di Cairano & Kolmanovsky, "Reference and command governors for systems with constraints: a
-survey on theory and applications", Automatica 75, 2017, §3: the scalar reference governor).
+"""A scalar governor for any linear gain: the gain's own closed loop, slowed in time only as much as the limits ask
+(the scalar reference governor's scheme — Garone, Di Cairano & Kolmanovsky, "Reference and command governors for
+systems with constraints: a survey on theory and applications", Automatica 75, 2017, §3 — applied to the closed
+loop's time scale, as Hollerbach's time scaling of a trajectory, IEEE SMC 14(6), 1984, applies it to a path).
 
-The gain u = −K (x − r) tracks a reference r(κ) on a path from the start x_0 (κ = 0) to the goal (κ = 1). At each
-update (period Δ) the governor picks
+The designed loop ẋ̃ = A_cl x̃ (A_cl = A − B K, x̃ = x − x_e) run s times slower, x̃(t) = D_s x̃_nom(s t) with
+D_s = diag(1 on ξ_d and ξ, s on ξ̇), is again a state feedback of the paper's model, exactly:
 
-    κ_k = max { κ ∈ [κ_{k−1}, 1] : the predicted closed-loop response from the current state x_k, with r(κ) held,
-                keeps every limited output within its limit (times 1 − margin) at every predicted instant }
+    A − B K_s = s D_s A_cl D_s⁻¹,   K_s = K_0 + s K_1 + s² K_2   (K_0 + K_1 + K_2 = K)
 
-    x̃(t) = e^{A_cl t} (x_k − r(κ)),   A_cl = A − B K,   u(t) = −K x̃(t),   u̇(t) = −K A_cl x̃(t)
+(:func:`build_time_scaled_gains`; every term is in the range of B because each robot's ξ_d and ξ̇ are actuated).
+So the team takes the designed path — its formation, its rigidity — at a slower pace: velocities s times, the
+accelerations s² times the design's, positions and quasi-static forces unchanged. At each update (period Δ) the
+governor picks
 
-on the paper's linear team model (:mod:`controller.model`), by bisection; κ is non-decreasing and, when even κ_{k−1}
-is predicted to violate a limit (a disturbance, the model's error), held (never lowered). Why this design: the
-survey's scalar governor keeps the gain's own closed loop (its rigidity, its stability margin) untouched, needs only
-the prediction of one LTI response, and its cost is a handful of vector operations per update — where an MPC
-re-solves an optimisation. Its recursive feasibility (Theorem 1 of the survey) holds for a straight reference line
-and a linear model; the path here turns (below), so the governor checks every candidate it accepts instead of
-relying on convexity.
+    s_k = max { s ∈ [s_{k−1}, min(1, s_{k−1} + ρ Δ)] : the predicted response at s, from the current state x_k,
+                keeps every limited output within (1 − margin) × its limit at every predicted instant }
 
-The path. A straight line from x_0 to the goal would shrink a formation that turns (the LQR's chord, 164 mm on the
-paper's bar); the path is the formation's own rigid motion instead: the centroid on the straight line, the
-formation turned about the vertical by κ Δθ (Δθ the least-squares, Procrustes, rotation from start to goal), and
-whatever part of the goal is not a rigid motion of the start blended in linearly (none for the built-ins), so that
-every intermediate goal is the start's formation, and
+by bisection, the prediction being the nominal loop's from the nominal-equivalent state D_s⁻¹ x̃_k (one table of
+e^{A_cl t_j}, so a candidate costs a few vector operations). s is non-decreasing and reaches 1 once the rest of the
+designed motion fits the limits at full speed; when even s_{k−1} is predicted to break a limit (a disturbance, the
+model's error), s is held, never lowered. ρ (``governor_scale_rate``) bounds the rise of s: when s changes, the
+state's velocities no longer match the slowed path and the loop leaves it a little. s starts at
+:data:`MIN_SCALE` (below it, D_s⁻¹ turns the sensors' velocity noise into a large nominal velocity).
 
-    r(κ) = a + κ b + cos(κ Δθ) c + sin(κ Δθ) d      (a, b, c, d fixed 9N-vectors; ξ_d = ξ, ξ̇ = 0 on all of it)
+Why not the survey's reference shift r(κ) = x_0 + κ (x_goal − x_0): measured on the paper_bar design's linear model
+(base 0.3 m/s, 1 m/s², grips 0.5 m/s), shifting the goal along a line or along the formation's rigid motion made
+the relaxed gain leave its formation by 56 and 77 mm (ungoverned: 0.35 mm) — the gain keeps the formation only for
+the error directions it was designed for, and a shifted goal gives it others. Time scaling keeps its direction.
 
 What is limited (:mod:`controller.limits`): the base's velocity and acceleration per axis — the desired formation's
 centroid ċ_d = mean_i ξ̇_d,i and heading rate ψ̇_d = (h × ḣ)_z / |h|², h = Σ w_i ξ_d,i, and their rates — the grip
-points' commanded and actual speeds |ξ̇_d,i|, |ξ̇_i|, and the quasi-static wrist force |K (ξ_d,i − ξ_i)| (eq. 7).
-The step of u at an update, K (r(κ_k) − r(κ_{k−1})), is a step of the base's velocity command: it is limited to
-the base's acceleration times Δ.
+points' commanded and actual speeds |ξ̇_d,i|, |ξ̇_i|, the quasi-static wrist force |K (ξ_d,i − ξ_i)| (eq. 7), and
+optionally the formation (its edge lengths' departure). The step of u at an update, −(Δs K_1 + Δs² K_2) x̃, is a
+step of the base's velocity command: it is limited to the base's acceleration times Δ.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,58 +53,6 @@ BISECTION_STEPS = 12
 MIN_SCALE = 0.05
 #: predicted instants besides t = 0, spaced geometrically from one update period to the horizon
 PREDICTION_SAMPLES = 40
-
-
-@dataclass(frozen=True, eq=False)
-class GoalPath:
-    """r(κ) = a + κ b + cos(κ Δθ) c + sin(κ Δθ) d (9N each, robot after robot [ξ_d ; ξ ; ξ̇]), κ ∈ [0, 1]: the
-    rigid motion from the start (κ = 0) to the goal (κ = 1) of the module docstring; ``dtheta`` Δθ [rad]."""
-
-    a: np.ndarray
-    b: np.ndarray
-    c: np.ndarray
-    d: np.ndarray
-    dtheta: float
-
-    @property
-    def basis(self) -> np.ndarray:
-        """(4, 9N) the rows a, b, c, d."""
-        return np.stack([self.a, self.b, self.c, self.d])
-
-    def weights(self, kappa: float) -> np.ndarray:
-        """(4,) the coefficients (1, κ, cos κΔθ, sin κΔθ) of the basis at ``kappa``."""
-        phi = kappa * self.dtheta
-        return np.array([1.0, kappa, math.cos(phi), math.sin(phi)])
-
-    def at(self, kappa: float) -> np.ndarray:
-        """r(κ) (9N,)."""
-        return self.weights(kappa) @ self.basis
-
-
-def build_goal_path(start: np.ndarray, goal: np.ndarray) -> GoalPath:
-    """The path from the grip points ``start`` (N, 3) [m] to ``goal`` (N, 3) [m] (module docstring)."""
-    p0 = check_shape(start, ("N", DIM), "governor path: start [m]")
-    p1 = check_shape(goal, (len(p0), DIM), "governor path: goal [m]")
-    c0, c1 = p0.mean(axis=0), p1.mean(axis=0)
-    r0, r1 = p0 - c0, p1 - c1
-    cross = float(np.sum(r0[:, 0] * r1[:, 1] - r0[:, 1] * r1[:, 0]))
-    dot = float(np.sum(r0[:, 0] * r1[:, 0] + r0[:, 1] * r1[:, 1]))
-    dtheta = math.atan2(cross, dot) if cross or dot else 0.0
-    cz, sz = math.cos(dtheta), math.sin(dtheta)
-    turned = np.column_stack([cz * r0[:, 0] - sz * r0[:, 1], sz * r0[:, 0] + cz * r0[:, 1], r0[:, 2]])
-    rest = r1 - turned  # the part of the goal that is not a rigid motion of the start (zero for a rigid goal)
-    const = np.column_stack([np.broadcast_to(c0[:2], (len(p0), 2)), c0[2] + r0[:, 2]])
-    lin = (c1 - c0)[None, :] + rest
-    cos_part = np.column_stack([r0[:, 0], r0[:, 1], np.zeros(len(p0))])
-    sin_part = np.column_stack([-r0[:, 1], r0[:, 0], np.zeros(len(p0))])
-
-    def state(pos: np.ndarray) -> np.ndarray:
-        return np.concatenate([pos, pos, np.zeros_like(pos)], axis=1).ravel()
-
-    a, b, c, d = (state(v) for v in (const, lin, cos_part, sin_part))
-    for arr in (a, b, c, d):
-        arr.setflags(write=False)
-    return GoalPath(a, b, c, d, dtheta)
 
 
 @dataclass(frozen=True, eq=False)
@@ -328,18 +277,6 @@ class TimeScalingGovernor:
                 hi = mid
         self.s = lo
         return self.s
-
-
-def build_line_path(start: np.ndarray, goal: np.ndarray) -> GoalPath:
-    """The straight line r(κ) = x_0 + κ (x_goal − x_0) from the grip points ``start`` to ``goal`` (N, 3) [m]."""
-    p0 = check_shape(start, ("N", DIM), "governor path: start [m]")
-    p1 = check_shape(goal, (len(p0), DIM), "governor path: goal [m]")
-
-    def state(pos: np.ndarray) -> np.ndarray:
-        return np.concatenate([pos, pos, np.zeros_like(pos)], axis=1).ravel()
-
-    zero = np.zeros(STATE_PER_ROBOT * len(p0))
-    return GoalPath(state(p0), state(p1 - p0), zero, zero, 0.0)
 
 
 #: the smallest formation tolerance the governor takes from the ungoverned design's own peak [m] (the physics' own

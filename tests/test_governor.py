@@ -1,0 +1,121 @@
+"""The limits a controller is told and the time-scaling governor (controller.limits, controller.governor,
+sim.governing): s monotone and reaching 1, the commands within the limits on the linear model and in a run, the
+exact time scaling, and the errors naming their field."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from controller.config import preset
+from controller.governor import (
+    TimeScalingGovernor,
+    build_limited_outputs,
+    build_time_scaled_gains,
+)
+from controller.limits import Limits
+from controller.pipeline import run_design
+from coopsim.errors import ConfigError
+from coopsim.scenario import apply_overrides, load_scenario
+
+DT = 1e-3
+PERIOD = 0.02
+LIMITS = Limits(base_velocity=(0.3, 0.3, 0.5), base_acceleration=(1.0, 1.0, 2.0), grip_speed=0.5, governor=True)
+EDGE_WEIGHTS = np.array([[-1.0, 0.0], [1.0, 0.0]])  # two robots: the heading is the edge's direction
+
+
+@pytest.fixture(scope="module")
+def design():
+    return run_design(preset("fast")).to_design()
+
+
+def _simulate(design, limits: Limits, duration: float = 40.0):
+    """The paper's linear model (exact zero-order hold at 1 ms) under the governor at 50 Hz from x0[0]: the s of
+    every update and the largest commanded base velocity, grip speed and formation error seen."""
+    A, B, K = design.A, design.B, np.asarray(design.gains["relaxed"])
+    x0, x_e = np.asarray(design.x0)[0], np.asarray(design.x_e)
+    gov = TimeScalingGovernor(A, B, K, x_e, limits, EDGE_WEIGHTS, design.imp_K, PERIOD)
+    nx, nu = B.shape
+    big = scipy.linalg.expm(np.block([[A, B], [np.zeros((nu, nx + nu))]]) * DT)
+    Ad, Bd = big[:nx, :nx], big[:nx, nx:]
+    outputs = build_limited_outputs(A, B, K, EDGE_WEIGHTS, design.imp_K)
+    rows = outputs.stack()
+    x, scales, s = x0.copy(), [], 0.0
+    peak = {"base_velocity": np.zeros(3), "cmd_speed": 0.0}
+    for k in range(int(duration / DT)):
+        if k % round(PERIOD / DT) == 0:
+            s = gov.update(x)
+            scales.append(s)
+        Ks = gov.gains[0] + s * gov.gains[1] + s * s * gov.gains[2]
+        u = -Ks @ (x - x_e)
+        cmd = u.reshape(2, 6)[:, :3]
+        y = rows @ (x - x_e)
+        y[0:2] += outputs.h_pos @ x_e
+        hd = np.array([cmd[1, 0] - cmd[0, 0], cmd[1, 1] - cmd[0, 1]])
+        h = y[0:2]
+        yaw = (h[0] * hd[1] - h[1] * hd[0]) / (h @ h)
+        v = np.array([abs(cmd[:, 0].mean()), abs(cmd[:, 1].mean()), abs(yaw)])
+        peak["base_velocity"] = np.maximum(peak["base_velocity"], v)
+        peak["cmd_speed"] = max(peak["cmd_speed"], float(np.linalg.norm(cmd, axis=1).max()))
+        x = Ad @ x + Bd @ u
+    return np.array(scales), peak, x
+
+
+def test_time_scaled_gain_is_the_slowed_loop(design):
+    """A − B K_s = s D_s A_cl D_s⁻¹ for several s (1e-9), and K_0 + K_1 + K_2 = K."""
+    A, B, K = design.A, design.B, np.asarray(design.gains["relaxed"])
+    gains = build_time_scaled_gains(A, B, K)
+    np.testing.assert_allclose(gains.sum(axis=0), K, atol=1e-9 * np.abs(K).max())
+    A_cl = A - B @ K
+    for s in (0.1, 0.5, 2.0):
+        D = np.ones(A.shape[0])
+        D[np.arange(A.shape[0]) % 9 >= 6] = s
+        target = s * (D[:, None] * A_cl / D[None, :])
+        Ks = gains[0] + s * gains[1] + s * s * gains[2]
+        np.testing.assert_allclose(A - B @ Ks, target, atol=1e-9 * np.abs(A_cl).max())
+
+
+def test_scale_is_monotone_reaches_one_and_keeps_the_limits(design):
+    """On the linear model: s non-decreasing, 1 at the end, the team at its goal, and the commanded base velocity
+    and grip speed within the limits (+1 % for the zero-order hold between updates). The ungoverned design asks
+    more than these limits (else the test would prove nothing)."""
+    scales, peak, x = _simulate(design, LIMITS)
+    assert np.all(np.diff(scales) >= 0.0)
+    assert scales[-1] == 1.0
+    assert np.abs(x - np.asarray(design.x_e)).max() < 0.01
+    assert np.all(peak["base_velocity"] <= 1.01 * np.asarray(LIMITS.base_velocity))
+    assert peak["cmd_speed"] <= 1.01 * LIMITS.grip_speed
+    u0 = -np.asarray(design.gains["relaxed"]) @ (np.asarray(design.x0)[0] - np.asarray(design.x_e))
+    assert np.abs(u0.reshape(2, 6)[:, :2].mean(axis=0)).max() > 2 * LIMITS.base_velocity[0]
+
+
+def test_limits_errors_name_the_field():
+    for change, field in (({"limits.grip_speed": 0}, "limits.grip_speed"),
+                          ({"limits.base_velocity": [0.3, -1, 0.3]}, "limits.base_velocity"),
+                          ({"limits.governor_margin": 1.0}, "limits.governor_margin"),
+                          ({"limits.governor": True}, "limits.governor")):
+        with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
+            apply_overrides(load_scenario("paper_bar"), change)
+    with pytest.raises(ConfigError, match="unknown key"):
+        apply_overrides(load_scenario("paper_bar"), {"limits.speed": 1.0})
+
+
+def test_governed_run_keeps_the_base_within_its_limit(design):
+    """paper_bar in MuJoCo with a base limited to 0.3 m/s (lag 50 ms): ungoverned, the relaxed gain's first command
+    outruns the base (a joint limit within 2 s, measured); governed, the run ends normally and the base velocity it
+    asks — the desired formation's centroid velocity, mean_i ξ̇_d,i, recorded every 10 ms — never exceeds the stated
+    limit (+2 %: the state the governor reads is one step old)."""
+    from sim.loop import run_simulation
+
+    base = {"imperfections.platform.max_velocity": [0.3, 0.3, 1.0], "imperfections.platform.lag": 0.05}
+    scenario = apply_overrides(load_scenario("paper_bar"), {
+        **base, "limits.base_velocity": [0.3, 0.3, 1.0], "limits.base_acceleration": [1.0, 1.0, 2.0],
+        "limits.governor": True})
+    result = run_simulation(design, scenario, gain="relaxed", duration=40.0)
+    assert not result.failed, result.stop_message
+    assert result.summary["governor"]["final_scale"] == 1.0
+    asked = np.asarray(result.record.u)[:, :, :2].mean(axis=1)
+    assert np.abs(asked).max() <= 0.3 * 1.02
+    with pytest.raises(ConfigError, match="ramp_time"):
+        run_simulation(design, apply_overrides(scenario, {"run.ramp_time": 1.0}), gain="relaxed", duration=0.1)
