@@ -47,12 +47,12 @@ from controller.model import DIM, INPUT_PER_ROBOT, STATE_PER_ROBOT, position_ind
 from coopsim.checks import check_number, check_shape
 from coopsim.errors import ConfigError
 
-#: bisection steps per update (κ resolved to 2⁻¹² of the path)
-BISECTION_STEPS = 12
+#: candidate time scales evaluated at once per round (two rounds per update)
+CANDIDATES = 8
 #: the smallest time scale s the governor runs at (from its first update on)
 MIN_SCALE = 0.05
 #: predicted instants besides t = 0, spaced geometrically from one update period to the horizon
-PREDICTION_SAMPLES = 40
+PREDICTION_SAMPLES = 30
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,10 +73,10 @@ class LimitedOutputs:
     vel: np.ndarray
     force: np.ndarray
 
-    def stack(self) -> np.ndarray:
-        """(10 + 9N, 9N) every row, in the field order."""
+    def stack(self, force: bool = True) -> np.ndarray:
+        """(10 + 9N, 9N) every row, in the field order (``force`` False: without the force rows, 10 + 6N)."""
         return np.concatenate([self.h_pos, self.c_vel, self.h_vel, self.c_acc, self.h_acc, self.cmd_vel, self.vel,
-                               self.force])
+                               *((self.force,) if force else ())])
 
 
 def build_limited_outputs(A: np.ndarray, B: np.ndarray, K: np.ndarray, heading_weights: np.ndarray,
@@ -117,7 +117,7 @@ def build_limited_outputs(A: np.ndarray, B: np.ndarray, K: np.ndarray, heading_w
 def evaluate_outputs(y: np.ndarray, n: int) -> dict[str, np.ndarray]:
     """The limited quantities from stacked output values ``y`` (..., 10 + 9N) (:meth:`LimitedOutputs.stack`, with the
     heading's position part absolute): base velocity and acceleration (..., 3) [m/s, m/s, rad/s; /s], the grip
-    points' commanded and actual speeds and the wrist forces (..., N)."""
+    points' commanded and actual speeds and, if ``y`` has the force rows, the wrist forces (..., N) [m/s, N]."""
     h, cv, hv, ca, ha = y[..., 0:2], y[..., 2:4], y[..., 4:6], y[..., 6:8], y[..., 8:10]
     h2 = h[..., 0] ** 2 + h[..., 1] ** 2
     cross_v = h[..., 0] * hv[..., 1] - h[..., 1] * hv[..., 0]
@@ -125,24 +125,30 @@ def evaluate_outputs(y: np.ndarray, n: int) -> dict[str, np.ndarray]:
     cross_a = h[..., 0] * ha[..., 1] - h[..., 1] * ha[..., 0]
     yaw_rate = cross_v / h2
     yaw_acc = cross_a / h2 - 2.0 * cross_v * dot_v / (h2 * h2)
-    rest = y[..., 10:].reshape(*y.shape[:-1], 3, n, DIM)
+    rest = y[..., 10:].reshape(*y.shape[:-1], -1, n, DIM)  # commanded velocity, velocity (and force) per robot
     speeds = np.sqrt(np.sum(rest * rest, axis=-1))
-    return {"base_velocity": np.concatenate([cv, yaw_rate[..., None]], axis=-1),
-            "base_acceleration": np.concatenate([ca, yaw_acc[..., None]], axis=-1),
-            "cmd_speed": speeds[..., 0, :], "speed": speeds[..., 1, :], "wrist_force": speeds[..., 2, :]}
+    out = {"base_velocity": np.concatenate([cv, yaw_rate[..., None]], axis=-1),
+           "base_acceleration": np.concatenate([ca, yaw_acc[..., None]], axis=-1),
+           "cmd_speed": speeds[..., 0, :], "speed": speeds[..., 1, :]}
+    if speeds.shape[-2] > 2:
+        out["wrist_force"] = speeds[..., 2, :]
+    return out
 
 
-def check_within(values: dict[str, np.ndarray], limits: Limits, scale: float = 1.0) -> bool:
-    """Whether every limited quantity of ``values`` (:func:`evaluate_outputs`) is within ``scale`` × its limit."""
-    for name, key in (("base_velocity", "base_velocity"), ("base_acceleration", "base_acceleration")):
+def check_within(values: dict[str, np.ndarray], limits: Limits, scale: float = 1.0) -> np.ndarray:
+    """Per leading index of ``values`` (:func:`evaluate_outputs` of (C, T, rows)): whether every limited quantity is
+    within ``scale`` × its limit at every instant — a (C,) bool array."""
+    ok = np.ones(values["base_velocity"].shape[0], bool)
+    for name in ("base_velocity", "base_acceleration"):
         lim = getattr(limits, name)
-        if lim is not None and not np.all(np.abs(values[key]) <= scale * np.asarray(lim)):
-            return False
+        if lim is not None:
+            ok &= np.all(np.abs(values[name]) <= scale * np.asarray(lim), axis=(1, 2))
     if limits.grip_speed is not None:
         bound = scale * limits.grip_speed
-        if not (np.all(values["cmd_speed"] <= bound) and np.all(values["speed"] <= bound)):
-            return False
-    return limits.wrist_force is None or bool(np.all(values["wrist_force"] <= scale * limits.wrist_force))
+        ok &= np.all(values["cmd_speed"] <= bound, axis=(1, 2)) & np.all(values["speed"] <= bound, axis=(1, 2))
+    if limits.wrist_force is not None:
+        ok &= np.all(values["wrist_force"] <= scale * limits.wrist_force, axis=(1, 2))
+    return ok
 
 
 def build_time_scaled_gains(A: np.ndarray, B: np.ndarray, K: np.ndarray) -> np.ndarray:
@@ -189,7 +195,8 @@ class TimeScalingGovernor:
         self.x_e = check_shape(x_e, (nx,), "governor: goal x_e")
         self.gains = build_time_scaled_gains(A, B, K)
         outputs = build_limited_outputs(A, B, K, heading_weights, imp_K)
-        rows = outputs.stack()
+        with_force = limits.wrist_force is not None
+        rows = outputs.stack(force=with_force)
         self._n_limited = rows.shape[0]
         if formation_tolerance is not None:  # the grip points ξ_i, for the formation's edge lengths
             rows = np.concatenate([rows, np.eye(nx)[position_indices(n, DIM)]])
@@ -208,13 +215,15 @@ class TimeScalingGovernor:
         self._p, self._v = p, v
         # the time-scaled loop's outputs: velocities s ×, accelerations s² × the nominal's, positions and forces as
         # they are (one exponent per row, repeated for every predicted instant)
-        exponent = np.concatenate([[0, 0], [1] * 4, [2] * 4, [1] * (6 * n), [0] * (3 * n),
+        exponent = np.concatenate([[0, 0], [1] * 4, [2] * 4, [1] * (6 * n), [0] * (3 * n * with_force),
                                    [0] * (rows.shape[0] - self._n_limited)])
-        self._exponent = np.tile(exponent, len(times)).astype(float)
+        exponent = np.tile(exponent, len(times))
+        self._m0, self._m1, self._m2 = ((exponent == j).astype(float) for j in range(3))
         offset = np.zeros(rows.shape[0])
         offset[0:2] = outputs.h_pos @ self.x_e
         offset[self._n_limited:] = goal_points.ravel() if formation_tolerance is not None else 0.0
-        self._h_goal = np.tile(offset, len(times))
+        self._offset = np.tile(offset, len(times))
+        self._fractions = np.arange(1, CANDIDATES + 1) / CANDIDATES
         self._shape = (len(times), rows.shape[0])
         rate_rows = np.concatenate([outputs.c_vel, outputs.h_vel]) @ np.linalg.pinv(-K)  # (4, 6N): of u
         self._jump = np.ascontiguousarray(np.stack([rate_rows @ g for g in self.gains[1:]]))  # (2, 4, 9N)
@@ -229,25 +238,29 @@ class TimeScalingGovernor:
         self.held = 0
         """Updates at which even the last s was predicted to break a limit (s held)."""
 
-    def _feasible(self, y_p: np.ndarray, y_v: np.ndarray, s: float, jumps: np.ndarray, h_now: np.ndarray) -> bool:
-        y = (np.power(s, self._exponent) * (y_p + y_v / s) + self._h_goal).reshape(self._shape)
-        if not check_within(evaluate_outputs(y[:, : self._n_limited], self.n), self.limits, self._scale):
-            return False
+    def _feasible(self, y_p: np.ndarray, y_v: np.ndarray, s: np.ndarray, jumps: np.ndarray,
+                  h_now: np.ndarray) -> np.ndarray:
+        """(C,) whether each candidate time scale of ``s`` (C,) keeps every limit (module docstring)."""
+        c = s[:, None]
+        y = ((self._m0 + c * self._m1 + (c * c) * self._m2) * (y_p + y_v / c) + self._offset).reshape(
+            len(s), *self._shape)
+        ok = check_within(evaluate_outputs(y[:, :, : self._n_limited], self.n), self.limits, self._scale)
         if self.formation_tolerance is not None and len(self.edges):
-            pts = y[:, self._n_limited :].reshape(-1, self.n, DIM)
-            lengths = np.linalg.norm(pts[:, self.edges[:, 0]] - pts[:, self.edges[:, 1]], axis=-1)
-            if float(np.abs(lengths - self._lengths).max()) > self.formation_tolerance + self._now_error:
-                return False
+            pts = y[:, :, self._n_limited :].reshape(len(s), -1, self.n, DIM)
+            lengths = np.linalg.norm(pts[:, :, self.edges[:, 0]] - pts[:, :, self.edges[:, 1]], axis=-1)
+            ok &= np.abs(lengths - self._lengths).max(axis=(1, 2)) <= self.formation_tolerance + self._now_error
         acc = self.limits.base_acceleration
-        if acc is None:
-            return True
-        jump = (s - self.s) * jumps[0] + (s * s - self.s * self.s) * jumps[1]  # Δċ_d (2), Δḣ (2)
-        yaw = (h_now[0] * jump[3] - h_now[1] * jump[2]) / float(h_now @ h_now)
-        bound = self._scale * self.period
-        return abs(jump[0]) <= bound * acc[0] and abs(jump[1]) <= bound * acc[1] and abs(yaw) <= bound * acc[2]
+        if acc is not None:
+            jump = (s - self.s)[:, None] * jumps[0] + (s * s - self.s * self.s)[:, None] * jumps[1]  # Δċ_d, Δḣ
+            yaw = (h_now[0] * jump[:, 3] - h_now[1] * jump[:, 2]) / float(h_now @ h_now)
+            bound = self._scale * self.period
+            ok &= (np.abs(jump[:, 0]) <= bound * acc[0]) & (np.abs(jump[:, 1]) <= bound * acc[1]) & \
+                (np.abs(yaw) <= bound * acc[2])
+        return ok
 
     def update(self, x: np.ndarray) -> float:
-        """s for the state ``x`` (9N,) (module docstring); s = 1 stays 1 without further work."""
+        """s for the state ``x`` (9N,) (module docstring); s = 1 stays 1 without further work. Two rounds of
+        :data:`CANDIDATES` candidates each, evaluated at once: s resolved to 1/CANDIDATES² of the step it may take."""
         self.updates += 1
         if self.s >= 1.0:
             return self.s
@@ -259,22 +272,21 @@ class TimeScalingGovernor:
             pts = x[position_indices(self.n, DIM)].reshape(self.n, DIM)
             now = np.linalg.norm(pts[self.edges[:, 0]] - pts[self.edges[:, 1]], axis=1)
             self._now_error = float(np.abs(now - self._lengths).max())  # a departure the governor did not make
-        top = min(1.0, max(self.s, MIN_SCALE) + self.limits.governor_scale_rate * self.period)
-        if self._feasible(y_p, y_v, top, jumps, h_now):
-            self.s = top
-            return self.s
-        lo, hi = self.s, top
-        if lo < MIN_SCALE:  # the floor: below it the slowed loop's velocities (v / s) would be noise
-            self.s = lo = MIN_SCALE
-        elif not self._feasible(y_p, y_v, lo, jumps, h_now):
+        lo = max(self.s, MIN_SCALE)  # the floor: below it the slowed loop's velocities (v / s) would be noise
+        top = min(1.0, lo + self.limits.governor_scale_rate * self.period)
+        if self.s >= MIN_SCALE and not self._feasible(y_p, y_v, np.array([lo]), jumps, h_now)[0]:
             self.held += 1
             return self.s
-        for _ in range(BISECTION_STEPS):
-            mid = 0.5 * (lo + hi)
-            if self._feasible(y_p, y_v, mid, jumps, h_now):
-                lo = mid
-            else:
-                hi = mid
+        for _ in range(2):
+            cands = lo + (top - lo) * self._fractions
+            ok = self._feasible(y_p, y_v, cands, jumps, h_now)
+            good = int(np.argmin(ok)) if not ok.all() else len(ok)  # the candidates below the first refused one
+            if good == len(ok):
+                lo = float(cands[-1])
+                break
+            if good:
+                lo = float(cands[good - 1])
+            top = float(cands[good])
         self.s = lo
         return self.s
 
