@@ -19,9 +19,14 @@ governor picks
 by bisection, the prediction being the nominal loop's from the nominal-equivalent state D_s⁻¹ x̃_k (one table of
 e^{A_cl t_j}, so a candidate costs a few vector operations). s is non-decreasing and reaches 1 once the rest of the
 designed motion fits the limits at full speed; when even s_{k−1} is predicted to break a limit (a disturbance, the
-model's error), s is held, never lowered. ρ (``governor_scale_rate``) bounds the rise of s: when s changes, the
-state's velocities no longer match the slowed path and the loop leaves it a little. s starts at
+model's error), s is held, never lowered. ρ (``governor_scale_rate``) bounds the rise of s. s starts at
 :data:`MIN_SCALE` (below it, D_s⁻¹ turns the sensors' velocity noise into a large nominal velocity).
+
+When s changes, the slowed path at the new s has velocities s_k / s_{k−1} times the present ones (x̃ = D_s z):
+for one period the input adds c M ξ̇_i to each robot's force, c = ln(s_k / s_{k−1}) / Δ (u = −c K_r x̃,
+:func:`build_rescaling_gain`), which grows them by that ratio; the prediction takes the velocities as rescaled.
+Without it the team leaves the path at each change (measured on the paper_bar linear model, base 0.3 m/s: 11.9 mm
+formation error; with it 0.45 mm, the ungoverned design's own being 0.35 mm).
 
 Why not the survey's reference shift r(κ) = x_0 + κ (x_goal − x_0): measured on the paper_bar design's linear model
 (base 0.3 m/s, 1 m/s², grips 0.5 m/s), shifting the goal along a line or along the formation's rigid motion made
@@ -50,7 +55,7 @@ from coopsim.errors import ConfigError
 #: candidate time scales evaluated at once per round (two rounds per update)
 CANDIDATES = 8
 #: the smallest time scale s the governor runs at (from its first update on)
-MIN_SCALE = 0.05
+MIN_SCALE = 0.01
 #: predicted instants besides t = 0, spaced geometrically from one update period to the horizon
 PREDICTION_SAMPLES = 30
 
@@ -175,6 +180,22 @@ def build_time_scaled_gains(A: np.ndarray, B: np.ndarray, K: np.ndarray) -> np.n
     return gains
 
 
+def build_rescaling_gain(B: np.ndarray) -> np.ndarray:
+    """K_r (6N × 9N) with −B K_r = V, V the selector of every ξ̇_i: u = −c K_r x̃ adds c ξ̇_i to each robot's
+    acceleration (f_d,i = c M ξ̇_i; u's ξ̇_d part zero), so that c = ln(s_k / s_{k−1}) / Δ held for one period
+    rescales the velocities by s_k / s_{k−1}, as the slowed path at the new s has them (module docstring)."""
+    nx = B.shape[0]
+    V = np.zeros((nx, nx))
+    v = position_indices(nx // STATE_PER_ROBOT, 2 * DIM)
+    V[v, v] = 1.0
+    K_r = -np.linalg.pinv(B) @ V
+    residual = float(np.abs(-B @ K_r - V).max())
+    if residual > 1e-9:
+        raise ConfigError(f"governor: the velocities are not actuated through B (residual {residual:.3g}); the team "
+                          "model is not the paper's (controller.model)")
+    return K_r
+
+
 class TimeScalingGovernor:
     """The scalar governor of the module docstring for the gain ``K`` on the team model ``A``, ``B`` (the gain's
     frame) toward the goal ``x_e`` (9N,), with the team's ``heading_weights`` (N, 2) and impedance stiffness
@@ -194,6 +215,7 @@ class TimeScalingGovernor:
         self.n = n = nx // STATE_PER_ROBOT
         self.x_e = check_shape(x_e, (nx,), "governor: goal x_e")
         self.gains = build_time_scaled_gains(A, B, K)
+        self.rescaling_gain = build_rescaling_gain(B)
         outputs = build_limited_outputs(A, B, K, heading_weights, imp_K)
         with_force = limits.wrist_force is not None
         rows = outputs.stack(force=with_force)
@@ -242,7 +264,9 @@ class TimeScalingGovernor:
                   h_now: np.ndarray) -> np.ndarray:
         """(C,) whether each candidate time scale of ``s`` (C,) keeps every limit (module docstring)."""
         c = s[:, None]
-        y = ((self._m0 + c * self._m1 + (c * c) * self._m2) * (y_p + y_v / c) + self._offset).reshape(
+        # the velocities as the rescaling will leave them: s × the nominal-equivalent velocity at the last s
+        y = ((self._m0 + c * self._m1 + (c * c) * self._m2) * (y_p + y_v / max(self.s, MIN_SCALE))
+             + self._offset).reshape(
             len(s), *self._shape)
         ok = check_within(evaluate_outputs(y[:, :, : self._n_limited], self.n), self.limits, self._scale)
         if self.formation_tolerance is not None and len(self.edges):

@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import os
 import shutil
 import sys
@@ -309,6 +310,40 @@ def _read_config(args) -> tuple[object, DesignConfig, str]:
     return scenario, config, args.preset or (scenario.preset if scenario is not None else "fast")
 
 
+def _report_demand(team, scenario) -> dict:
+    """Print what each gain asks of the hardware along its nominal trajectory from the first initial condition
+    (:mod:`controller.demand`), against the scenario's limits (a warning per limit exceeded, and the least time the
+    goal needs under them); return it for design.json."""
+    from controller.demand import compute_design_demand, compute_least_time, state_positions
+    from controller.limits import Limits
+    from sim.platform import compute_heading_weights
+
+    design = team.to_design()
+    limits = scenario.limits if scenario is not None else Limits()
+    n = design.n_robots
+    start = state_positions(np.asarray(design.x0)[0], n)
+    edge = tuple(int(v) for v in np.asarray(design.edges).reshape(-1, 2)[0]) if len(design.edges) else (0, 1)
+    weights = compute_heading_weights(start, edge)
+    horizon = max(4.0 * design.T, 60.0)
+    out = {}
+    print(f"what the gains ask along their nominal trajectories (linear model, from IC 0, {horizon:g} s); "
+          f"limits: {limits.describe()}", file=sys.stderr)
+    for name, K in design.gains.items():
+        demand = compute_design_demand(design.A, design.B, np.asarray(K), np.asarray(design.x0)[0], design.x_e,
+                                       weights, design.imp_K, horizon)
+        out[name] = dataclasses.asdict(demand)
+        print(f"  {name}: " + demand.describe().replace("\n", f"\n  {' ' * len(name)}  "), file=sys.stderr)
+        for line in demand.find_exceeded(limits):
+            print(f"  warning: {name} exceeds {line}", file=sys.stderr)
+    if limits.any:
+        least = compute_least_time(start, state_positions(design.x_e, n), weights, limits)
+        out["least_time"] = least
+        duration = scenario.run.duration if scenario is not None else math.inf
+        note = "" if least <= duration else f" — longer than run.duration {duration:g} s: the goal cannot be reached"
+        print(f"  under these limits the goal needs at least {least:.3g} s{note}", file=sys.stderr)
+    return out
+
+
 def _describe_stop(name: str, result) -> str:
     return f"{name} stopped on {result.stop_reason} after {result.iterations} iterations (|grad| {result.grad_norm:.3e})"
 
@@ -367,11 +402,13 @@ def main(argv: list[str] | None = None) -> int:
             return 1
     from coopsim.scenario import locate_scenario_file
 
+    demand = _report_demand(team, scenario)
+
     provenance = build_provenance(scenario=scenario.name if scenario else None,
                                   scenario_file=locate_scenario_file(args.scenario) if scenario else None,
                                   argv=command)
     extra = {"preset": preset_name, "scenario": scenario.name if scenario else None,
-             "config_file": str(args.config) if args.config is not None else None}
+             "config_file": str(args.config) if args.config is not None else None, "demand": demand}
     try:
         meta = write_design_files(out, team, extra, provenance)
     except OSError as exc:

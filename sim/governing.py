@@ -1,17 +1,18 @@
-"""The reference governor in the compiled map: u = −(K_0 + s K_1 + s² K_2)(x − x_e) (:mod:`controller.governor`).
+"""The governor in the compiled map: u = −(K_0 + s K_1 + s² K_2 + c K_r)(x − x_e) (:mod:`controller.governor`).
 
 The loop compiles a linear gain into the impedance map G = G0 + Gu (:mod:`sim.impedance.control_map`), where Gu is
 everything that passes through u: Gu = L U, U = −K P + K x_e e_oneᵀ, with L (rows × 6N) the fixed map from u to the
 outputs it feeds (the impedance law, the Euler step of ξ_d, the platform features) and P the gather of the paper
 state from the features. L is read back from the layer's own Gu: its columns on the state give Gu P' = −L K, so
-L = −(Gu P') K⁺ (K has full row rank; checked: L rebuilds Gu to 1e-9). The time-scaled gain's three terms then
-give G(s) = G0 + Gu(K_0) + s Gu(K_1) + s² Gu(K_2) on G's nonzero pattern, written into the compiled step's values
+L = −(Gu P') K⁺ (K has full row rank; checked: L rebuilds Gu to 1e-9). The time-scaled gain's three terms and the
+velocity rescaling then give G(s, c) = G0 + Gu(K_0) + s Gu(K_1) + s² Gu(K_2) + c Gu(K_r) on G's nonzero pattern, written into the compiled step's values
 (as :meth:`sim.impedance.layer.ImpedanceData.set_ramp` writes the ramp's) at each governor update — a few vector
 operations at the governor's rate, nothing per physics step.
 """
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -76,7 +77,8 @@ class Govern:
         self.x0 = np.asarray(x0, float).copy()
         model = layer.impedance_model
         self.base = model.G0[model.g_rows, model.g_cols]
-        self.terms = build_map_terms(layer, K, x_e, governor.gains)
+        self.terms = build_map_terms(layer, K, x_e, np.concatenate([governor.gains,
+                                                                    governor.rescaling_gain[None]]))
         self.seconds = 0.0
         self.history: list[tuple[float, float]] = []
 
@@ -87,11 +89,11 @@ class Govern:
         x = np.zeros((n, 9))
         history = self.history
         governor.reset()
-        last = -1.0
+        last, rescaling, span = 0.0, 0.0, period * dt
 
         def govern(k: int) -> None:
-            nonlocal last
-            if k % period or (last >= 1.0 and k):
+            nonlocal last, rescaling
+            if k % period or (last >= 1.0 and not rescaling):
                 return
             t0 = time.perf_counter()
             if k == 0:
@@ -100,9 +102,13 @@ class Govern:
                 x[:, 0:3], x[:, 3:6], x[:, 6:9] = layer.xi_d, layer.xi, layer.xi_dot
                 state = x.reshape(-1)
             s = governor.update(state)
-            if s != last:
-                g_val[:] = base + terms[0] + s * terms[1] + (s * s) * terms[2]
-                history.append((k * dt, s))
+            if s != last or rescaling:
+                # over the next period the velocities grow by s / s_last (c = ln(s / s_last) / Δ), as the slowed
+                # path at the new s has them; 0 from rest (nothing to rescale) and once s holds
+                rescaling = math.log(s / last) / span if last > 0.0 and s != last else 0.0
+                g_val[:] = base + terms[0] + s * terms[1] + (s * s) * terms[2] + rescaling * terms[3]
+                if s != last:
+                    history.append((k * dt, s))
                 last = s
             self.seconds += time.perf_counter() - t0
         return govern

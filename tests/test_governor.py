@@ -31,8 +31,9 @@ def design():
 
 
 def _simulate(design, limits: Limits, duration: float = 40.0):
-    """The paper's linear model (exact zero-order hold at 1 ms) under the governor at 50 Hz from x0[0]: the s of
-    every update and the largest commanded base velocity, grip speed and formation error seen."""
+    """The paper's linear model (exact zero-order hold at 1 ms) under the governor at 50 Hz from x0[0], with the
+    velocity rescaling after each change of s (as sim.governing compiles it): the s of every update, the largest
+    commanded base velocity and grip speed, the largest formation error [m] and the final state."""
     A, B, K = design.A, design.B, np.asarray(design.gains["relaxed"])
     x0, x_e = np.asarray(design.x0)[0], np.asarray(design.x_e)
     gov = TimeScalingGovernor(A, B, K, x_e, limits, EDGE_WEIGHTS, design.imp_K, PERIOD)
@@ -41,13 +42,14 @@ def _simulate(design, limits: Limits, duration: float = 40.0):
     Ad, Bd = big[:nx, :nx], big[:nx, nx:]
     outputs = build_limited_outputs(A, B, K, EDGE_WEIGHTS, design.imp_K)
     rows = outputs.stack()
-    x, scales, s = x0.copy(), [], 0.0
-    peak = {"base_velocity": np.zeros(3), "cmd_speed": 0.0}
+    x, scales, s, c = x0.copy(), [], 0.0, 0.0
+    peak = {"base_velocity": np.zeros(3), "cmd_speed": 0.0, "formation": 0.0}
     for k in range(int(duration / DT)):
         if k % round(PERIOD / DT) == 0:
-            s = gov.update(x)
+            last, s = s, gov.update(x)
+            c = np.log(s / last) / PERIOD if last > 0 else 0.0
             scales.append(s)
-        Ks = gov.gains[0] + s * gov.gains[1] + s * s * gov.gains[2]
+        Ks = gov.gains[0] + s * gov.gains[1] + s * s * gov.gains[2] + c * gov.rescaling_gain
         u = -Ks @ (x - x_e)
         cmd = u.reshape(2, 6)[:, :3]
         y = rows @ (x - x_e)
@@ -58,6 +60,8 @@ def _simulate(design, limits: Limits, duration: float = 40.0):
         v = np.array([abs(cmd[:, 0].mean()), abs(cmd[:, 1].mean()), abs(yaw)])
         peak["base_velocity"] = np.maximum(peak["base_velocity"], v)
         peak["cmd_speed"] = max(peak["cmd_speed"], float(np.linalg.norm(cmd, axis=1).max()))
+        p = x.reshape(2, 9)[:, 3:6]
+        peak["formation"] = max(peak["formation"], abs(float(np.linalg.norm(p[0] - p[1])) - 0.56))
         x = Ad @ x + Bd @ u
     return np.array(scales), peak, x
 
@@ -90,6 +94,18 @@ def test_scale_is_monotone_reaches_one_and_keeps_the_limits(design):
     assert np.abs(u0.reshape(2, 6)[:, :2].mean(axis=0)).max() > 2 * LIMITS.base_velocity[0]
 
 
+def test_governed_formation_stays_the_designs(design):
+    """On the linear model the governed team keeps the formation as the ungoverned design does: its largest
+    departure from the 0.56 m spacing is the ungoverned one's + 0.2 mm (measured: 0.45 against 0.35 mm)."""
+    from controller.governor import compute_nominal_formation_error
+
+    _, peak, _ = _simulate(design, LIMITS)
+    K = np.asarray(design.gains["relaxed"])
+    free = compute_nominal_formation_error(design.A, design.B, K, np.asarray(design.x0)[0], np.asarray(design.x_e),
+                                           design.edges, 60.0)
+    assert peak["formation"] <= free + 2e-4
+
+
 def test_limits_errors_name_the_field():
     for change, field in (({"limits.grip_speed": 0}, "limits.grip_speed"),
                           ({"limits.base_velocity": [0.3, -1, 0.3]}, "limits.base_velocity"),
@@ -117,5 +133,14 @@ def test_governed_run_keeps_the_base_within_its_limit(design):
     assert result.summary["governor"]["final_scale"] == 1.0
     asked = np.asarray(result.record.u)[:, :, :2].mean(axis=1)
     assert np.abs(asked).max() <= 0.3 * 1.02
+    free_scenario = apply_overrides(load_scenario("paper_free"), {
+        "limits.base_velocity": [0.8, 0.8, 1.0], "limits.base_acceleration": [1.0, 1.0, 2.0]})
+    ungoverned = run_simulation(design, free_scenario, gain="relaxed", duration=30.0)
+    governed = run_simulation(design, apply_overrides(free_scenario, {"limits.governor": True}), gain="relaxed",
+                              duration=30.0)
+    assert not governed.failed and governed.summary["time_to_goal"] is not None
+    # the physical formation (no bar), measured: governed 2.92 mm, ungoverned 2.00 mm (the linear model's 0.45 and
+    # 0.35 mm: the physics' own departure is not the model's); bounded here at 1.5 times the ungoverned one
+    assert governed.summary["max_formation_error"] <= 1.5 * ungoverned.summary["max_formation_error"]
     with pytest.raises(ConfigError, match="ramp_time"):
         run_simulation(design, apply_overrides(scenario, {"run.ramp_time": 1.0}), gain="relaxed", duration=0.1)
