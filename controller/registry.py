@@ -35,6 +35,7 @@ from controller.baselines.leader_follower import LeaderFollowerController, Leade
 from controller.baselines.lqr_force import LqrForceController, LqrForceParams
 from controller.baselines.rigid import RigidController, RigidParams
 from controller.baselines.rigidity_force import RigidityForceController, RigidityForceParams
+from controller.mpc import MpcController, MpcParams
 from controller.team import LinearGainController, TeamController
 from coopsim.checks import check_table, freeze, read_table
 from coopsim.errors import ConfigError
@@ -119,6 +120,8 @@ BUILT_IN: Mapping[str, ControllerEntry] = MappingProxyType({
     "leader_follower": ControllerEntry("leader_follower", LeaderFollowerParams,
                                        lambda p, _gains: LeaderFollowerController(p),
                                        "robot 1 runs its own LQR; the others track its measured grip point"),
+    "mpc": ControllerEntry("mpc", MpcParams, MpcController, "receding horizon on the linear team model with the "
+                           "paper's cost, the limits as constraints (OSQP, Gauss–Newton SQP)"),
 })
 """The built-in controllers by name."""
 LINEAR_GAINS = ("relaxed", "lqr", "decentralised")

@@ -23,6 +23,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from controller.limits import Limits
 from controller.model import DIM, INPUT_PER_ROBOT, STATE_PER_ROBOT
 from controller.rigidity import validate_edges
 from coopsim.checks import check_n_robots, check_number, check_shape, check_spd
@@ -62,6 +63,10 @@ class TeamDescription:
     imp_K: np.ndarray
     object_mass: float = 0.0
     gravity: np.ndarray = GRAVITY
+    limits: Limits | None = None
+    """The hardware limits the controller is told (:mod:`controller.limits`; None: none)."""
+    duration: float | None = None
+    """The run's bound [s] (None: not known, e.g. outside a run)."""
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -86,6 +91,11 @@ class TeamDescription:
         set_(self, "dt", check_number(self.dt, "TeamDescription.dt [s]", 0.0, strict=True))
         set_(self, "object_mass", check_number(self.object_mass, "TeamDescription.object_mass [kg]", 0.0))
         set_(self, "gravity", _frozen(self.gravity, (DIM,), "TeamDescription.gravity [m/s²]"))
+        if self.limits is not None and not isinstance(self.limits, Limits):
+            raise ConfigError(f"TeamDescription.limits: expected a controller.limits.Limits or None; received "
+                              f"{type(self.limits).__name__}")
+        if self.duration is not None:
+            set_(self, "duration", check_number(self.duration, "TeamDescription.duration [s]", 0.0, strict=True))
         for name in ("imp_M", "imp_D", "imp_K"):
             value = check_spd(getattr(self, name), (DIM, DIM), f"TeamDescription.{name}")
             value.setflags(write=False)
@@ -156,6 +166,14 @@ class TeamController(Protocol):
     def reset(self, team: TeamDescription) -> None: ...
 
     def compute_input(self, obs: TeamObservation) -> np.ndarray: ...
+
+
+@runtime_checkable
+class ReportsRun(Protocol):
+    """A controller that reports figures of its run (e.g. ``mpc``: its solves and update times): the loop puts
+    ``describe_run()`` into the run's summary as ``controller_report``."""
+
+    def describe_run(self) -> dict: ...
 
 
 def check_observation(obs: TeamObservation, team: TeamDescription) -> None:

@@ -75,6 +75,29 @@ from experiments.runner import (
 )
 from experiments.sweep import PlannedRun, SweepSpec, iterate_points, read_sweep
 
+GOVERNED = "+governor"
+"""A linear gain's name with this suffix (``relaxed+governor``): the gain under the governor (controller.governor),
+told the base's true velocity limit of each Monte Carlo sample (:data:`GOVERNED_IDEAL_LIMITS` elsewhere) and
+:data:`GOVERNED_ACCELERATION`; bounded like the non-linear controllers (the longest of the linear bounds)."""
+GOVERNED_IDEAL_LIMITS = (0.8, 0.8, 1.0)
+"""The base velocity [m/s, m/s, rad/s] a governed gain is told in the ideal block (a realistic base: docs/limits.md)."""
+GOVERNED_ACCELERATION = (1.0, 1.0, 2.0)
+"""The base acceleration [m/s², m/s², rad/s²] a governed gain is told (the Monte Carlo does not limit it)."""
+
+
+def split_governed(name: str) -> tuple[str, bool]:
+    """(the controller's own name, whether it runs under the governor) of a bench controller name."""
+    return (name[: -len(GOVERNED)], True) if name.endswith(GOVERNED) else (name, False)
+
+
+def govern_overrides(values: dict) -> dict:
+    """The overrides that put a run's linear gain under the governor, told the base's velocity limit in ``values``
+    (``imperfections.platform.max_velocity``: a Monte Carlo sample's true one) or :data:`GOVERNED_IDEAL_LIMITS`."""
+    v = values.get("imperfections.platform.max_velocity", GOVERNED_IDEAL_LIMITS)
+    v = list(np.broadcast_to(np.asarray(v, float), 3))
+    return {"limits.governor": True, "limits.base_velocity": v, "limits.base_acceleration": list(GOVERNED_ACCELERATION)}
+
+
 MC_FILE = "robustness"  # a sweep shipped with coopsim (coopsim.resources.find_sweep_file): no source tree needed
 """The Monte Carlo's imperfections (overrides, random axes, seed, scenario, initial conditions)."""
 QUICK = {"scenarios": ["paper_bar", "three_arm_plate"], "ics": [0], "samples": 8, "max_duration": 30.0}
@@ -143,7 +166,8 @@ def _edges(design) -> tuple[tuple[int, int], ...]:
 
 def _usable(controllers, design, where: str, skipped: list[str], log) -> list[str]:
     """The controllers that can run on ``design``: a design gain it lacks is skipped (and said)."""
-    missing = [c for c in controllers if c in LINEAR_GAINS and c not in design.gains]
+    missing = [c for c in controllers if split_governed(c)[0] in LINEAR_GAINS and split_governed(c)[0]
+               not in design.gains]
     for c in missing:
         note = (f"{where}: {c} skipped — the design has no {c} gain (gains: {', '.join(design.gains)}; "
                 "decentralised is designed only with a structure)")
@@ -168,9 +192,13 @@ def plan_bench(scenarios: list[Scenario], controllers: list[str], ics: list[int]
         fixed overrides (both applied to the scenario)."""
         tag = f"_p{point:04d}" if block == "mc" else ""
         name = f"{block}_{base}_{scene}_{folders[gain]}{tag}_ic{ic}_s{seed}"
-        overrides = tuple({**(fixed or {}), **(values or {})}.items())
+        merged = {**(fixed or {}), **(values or {})}
+        own, governed = split_governed(gain)
+        if governed:
+            merged.update(govern_overrides(merged))
+        overrides = tuple(merged.items())
         task = RunTask(name=name, folder=str(out / "runs" / name), scenario=scenario, design_path=design_path,
-                       design_hash=digest, gain=gain, ic=ic, seed=seed, duration=duration, overrides=overrides)
+                       design_hash=digest, gain=own, ic=ic, seed=seed, duration=duration, overrides=overrides)
         runs.append(PlannedRun(task, point, dict(values or {}), scenario.name, edges))
         labels.append((block, base, scene))
 
@@ -261,8 +289,12 @@ def _resolve(args) -> None:
 def _check_names(args) -> tuple[list[Scenario], SweepSpec | None]:
     """The scenarios and the Monte Carlo spec; ConfigError naming an unknown scenario or controller."""
     for name in args.controllers:
-        if name not in LINEAR_GAINS:
-            load_controller(name)  # raises naming it and listing the built-ins
+        own, governed = split_governed(name)
+        if governed and own not in LINEAR_GAINS:
+            raise ConfigError(f"--controllers {name}: only a design's linear gain runs under the governor "
+                              f"({', '.join(g + GOVERNED for g in LINEAR_GAINS)})")
+        if own not in LINEAR_GAINS:
+            load_controller(own)  # raises naming it and listing the built-ins
     if len(set(args.controllers)) != len(args.controllers):
         raise ConfigError(f"--controllers: expected distinct names; received {args.controllers}")
     scenarios = []

@@ -42,7 +42,13 @@ import numpy as np
 
 from controller.io import select_gain
 from controller.registry import LINEAR_GAINS, ControllerSpec, check_controller
-from controller.team import LinearGainController, TeamController, TeamDescription, compute_update_period
+from controller.team import (
+    LinearGainController,
+    ReportsRun,
+    TeamController,
+    TeamDescription,
+    compute_update_period,
+)
 from coopsim.errors import ConfigError, describe_interrupt
 from coopsim.scenario import RunSettings, Scenario, load_scenario
 from models.layout import SceneLayout
@@ -305,7 +311,8 @@ class _Run:
         R = fmap.R  # the controller is told the impedance in the scene's (world) frame: R M Rᵀ
         team = TeamDescription(n_robots=plant.n_robots, edges=self.edges, home=xi_home, goal=self.goal, x_e=x_e,
                                dt=self.dt, imp_M=R @ imp[0] @ R.T, imp_D=R @ imp[1] @ R.T, imp_K=R @ imp[2] @ R.T,
-                               object_mass=knowledge.payload_mass, gravity=plant.gravity)
+                               object_mass=knowledge.payload_mass, gravity=plant.gravity,
+                               limits=scenario.limits if scenario.limits.any else None, duration=settings.duration)
         self.controller = ctrl = self._build_controller(design, choice, fmap)
         self.controller_name = ctrl.name
         try:
@@ -326,6 +333,8 @@ class _Run:
         self.follower = PlatformFollower(home, gain=settings.platform_gain)
         self.govern = build_govern_stage(scenario.limits, settings, ctrl, self.in_map, self.layer, team, heading,
                                          d.site_xpos[plant.ee_site_ids], self.edges, self.dt)
+        if self.govern is not None:
+            self.controller_name = f"{ctrl.name}+governor"
         self.n_steps = int(round(settings.duration / self.dt))
         self._build_stages(hooks, stream, fused_step)
 
@@ -524,6 +533,8 @@ class _Run:
                             tau_columns=None if _one_joint_count(plant) else plant.layout.padded_columns)
         if self.govern is not None:
             summary["governor"] = self.govern.describe(k)
+        if isinstance(self.controller, ReportsRun):
+            summary["controller_report"] = self.controller.describe_run()
         shapes = tuple(describe_body_shapes(self.model, plant.drawn_bodies))
         return SimResult(record=record, poses=poses, summary=summary, stop_reason=stop_reason,
                          scenario=self.scenario, settings=self.settings, controller=self.controller_name,

@@ -1,0 +1,321 @@
+"""``mpc``: receding-horizon control on the paper's linear team model with the paper's cost, the limits as constraints.
+
+Every update (``rate_hz``) it solves, over the horizon t_k = k h (h = 1 / rate_hz, k = 1..N, N h = ``horizon``),
+with u held over each step (as the loop holds it) and x̃ = x − x_e,
+
+    min_U  Σ_k h [ Σ_e (q̄ g_e(x_k))² + x̃_kᵀ Q x̃_k + u_{k−1}ᵀ R u_{k−1} ] + x̃_Nᵀ P x̃_N
+    s.t.   x̃_{k+1} = A_d x̃_k + B_d u_k                (the paper's model, eq. 14, exact zero-order hold)
+           |ċ_d,k| ≤ v_base (x, y)                     (the centroid of the commanded ξ̇_d: what the base follows)
+           |ċ_d,k − ċ_d,k−1| ≤ a_base h                (its rate; u_{−1} the input applied last)
+           |ξ̇_d,i,k|_∞ ≤ v_grip / √3                   (a box inside the grip-speed ball)
+
+the paper's cost (eq. 22: the biquadratic rigidity term with q̄ inside the square, g_e = (ξ_i − ξ_j)ᵀ(ξ̇_i − ξ̇_j)
+on the absolute state, and the quadratic terms) with the design preset's weights (``q_bar``, ``q``, ``r``), and the
+terminal weight P the quadratic cost-to-go of the relaxed gain after the horizon (A_clᵀ P + P A_cl + Q + KᵀRK = 0,
+the dual-mode terminal cost of Mayne et al., Automatica 36, 2000). The limits are those the controller is told
+(``TeamDescription.limits``, the scenario's ``[limits]``); none given: unconstrained. The yaw rate is not
+constrained (a bilinear function of the plan).
+
+The solver: a Gauss–Newton SQP — g_e linearised about the previous plan (shifted by one step), a convex QP solved by
+proxsuite's dense ProxQP (Bambade et al., RSS 2022; or OSQP, Stellato et al., Math. Prog. Comp. 12, 2020),
+``sqp_iterations`` per update, warm-started (the real-time
+iteration of Diehl, Bock & Schlöder, SIAM J. Control Optim. 43, 2005). Chosen by measurement against CasADi + IPOPT
+on the exact NLP (benchmarks/mpc_solvers.py; docs/limits.md). A QP that does not solve keeps the last feasible plan,
+shifted, and counts it (:meth:`MpcController.describe_run`: the run's summary reports it).
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse
+
+from controller.baselines.common import find_gain
+from controller.model import DIM, INPUT_PER_ROBOT, STATE_PER_ROBOT, build_team_model, position_indices
+from controller.team import TeamDescription, TeamObservation
+from coopsim.checks import check_integer, check_number
+from coopsim.errors import ConfigError
+
+SOLVERS = ("proxsuite", "osqp")
+"""The QP solvers the MPC can use (each a pinned dependency, pyproject.toml): proxsuite's dense ProxQP (the
+default: measured fastest on these small dense QPs, benchmarks/mpc_solvers.py) or OSQP (sparse ADMM)."""
+
+
+class _OsqpBackend:
+    """OSQP on the dense upper triangle of H (its pattern fixed, kept explicit for the value updates)."""
+
+    def __init__(self, H: np.ndarray, C: scipy.sparse.csc_matrix, lo: np.ndarray, hi: np.ndarray,
+                 max_iter: int) -> None:
+        import osqp
+
+        m = H.shape[0]
+        self.pattern = (np.concatenate([np.arange(j + 1) for j in range(m)]),
+                        np.concatenate([np.full(j + 1, j) for j in range(m)]))
+        P = scipy.sparse.csc_matrix((H[self.pattern], self.pattern[0],
+                                     np.concatenate([[0], np.cumsum(np.arange(1, m + 1))])), shape=(m, m))
+        self.solver = osqp.OSQP()
+        self.solver.setup(P=P, q=np.zeros(m), A=C, l=lo, u=hi, verbose=False, warm_starting=True, polishing=False,
+                          max_iter=max_iter, eps_abs=1e-5, eps_rel=1e-5)
+
+    def solve(self, H: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray, x0: np.ndarray):
+        self.solver.update(Px=H[self.pattern], q=f, l=lo, u=hi)
+        self.solver.warm_start(x=x0)
+        res = self.solver.solve()
+        return np.asarray(res.x, float) if res.info.status_val in (1, 2) else None  # solved (inaccurately)
+
+
+class _ProxBackend:
+    """proxsuite's dense ProxQP, warm-started from the previous result."""
+
+    def __init__(self, H: np.ndarray, C: scipy.sparse.csc_matrix, lo: np.ndarray, hi: np.ndarray,
+                 max_iter: int) -> None:
+        from proxsuite import proxqp
+
+        self.proxqp = proxqp
+        self.C = C.toarray()
+        self.qp = proxqp.dense.QP(H.shape[0], 0, self.C.shape[0])
+        self.qp.settings.eps_abs = 1e-5
+        self.qp.settings.max_iter = max_iter
+        self.qp.settings.verbose = False
+        self.qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        self.qp.init(H, np.zeros(H.shape[0]), None, None, self.C, lo, hi)
+
+    def solve(self, H: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray, x0: np.ndarray):
+        self.qp.update(H=H, g=f, l=lo, u=hi)
+        self.qp.solve()
+        ok = self.qp.results.info.status == self.proxqp.QPSolverOutput.PROXQP_SOLVED
+        return np.asarray(self.qp.results.x, float).copy() if ok else None
+
+
+_BACKENDS = {"osqp": ("osqp", _OsqpBackend), "proxsuite": ("proxsuite", _ProxBackend)}
+
+
+@dataclass(frozen=True)
+class MpcParams:
+    """``horizon`` [s] (≥ one update, 1 / ``rate_hz``); ``rate_hz`` [1/s] the updates (≥ 10 by the issue's bar,
+    any > 0 accepted); ``q_bar``, ``q`` [1/m², s²/m²], ``r`` the weights (the ``fast`` preset's by default: q̄ =
+    1000, Q = I, R = 20 I); ``sqp_iterations`` per update; ``solver`` (:data:`SOLVERS`); ``max_solver_iterations``
+    of the QP solver."""
+
+    horizon: float = 3.0
+    rate_hz: float = 10.0
+    q_bar: float = 1000.0
+    q: float = 1.0
+    r: float = 20.0
+    sqp_iterations: int = 1
+    solver: str = "proxsuite"
+    max_solver_iterations: int = 4000
+
+    def __post_init__(self) -> None:
+        check_number(self.rate_hz, "mpc.rate_hz [1/s]", 0.0, strict=True)
+        check_number(self.horizon, "mpc.horizon [s]", 0.0, strict=True)
+        if self.horizon < 1.0 / self.rate_hz - 1e-12:
+            raise ConfigError(f"mpc.horizon: expected at least one update (1 / rate_hz = {1.0 / self.rate_hz:g} s); "
+                              f"received {self.horizon!r}")
+        check_number(self.q_bar, "mpc.q_bar", 0.0)
+        check_number(self.q, "mpc.q", 0.0)
+        check_number(self.r, "mpc.r", 0.0, strict=True)
+        check_integer(self.sqp_iterations, "mpc.sqp_iterations", 1)
+        check_integer(self.max_solver_iterations, "mpc.max_solver_iterations", 1)
+        if self.solver not in SOLVERS:
+            raise ConfigError(f"mpc.solver: expected one of {', '.join(SOLVERS)}; received {self.solver!r}")
+        module = _BACKENDS[self.solver][0]
+        try:
+            importlib.import_module(module)
+        except ImportError as exc:
+            raise ConfigError(f"mpc.solver {self.solver!r}: the package {module!r} is not installed (reinstall "
+                              f"coopsim: it is a dependency, pyproject.toml)") from exc
+
+
+def build_condensed_prediction(Ad: np.ndarray, Bd: np.ndarray, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Φ (N, nx, nx) and Γ (N, nx, N nu) with x̃_{k+1} = Φ_k x̃_0 + Γ_k U, U = [u_0 ; … ; u_{N−1}]."""
+    nx, nu = Bd.shape
+    Phi = np.empty((n_steps, nx, nx))
+    Gam = np.zeros((n_steps, nx, n_steps * nu))
+    P, G = np.eye(nx), np.zeros((nx, n_steps * nu))
+    for k in range(n_steps):
+        G = Ad @ G
+        G[:, k * nu : (k + 1) * nu] += Bd
+        P = Ad @ P
+        Phi[k], Gam[k] = P, G
+    return Phi, Gam
+
+
+class MpcController:
+    """The MPC of the module docstring, built from its :class:`MpcParams` and the design's gains (the relaxed one
+    for the terminal weight)."""
+
+    name = "mpc"
+
+    def __init__(self, params: MpcParams, gains) -> None:
+        self.params = params
+        self.rate_hz = float(params.rate_hz)
+        self.K_relaxed = find_gain(gains, "relaxed", "controller 'mpc' (terminal weight)")
+        self.team: TeamDescription | None = None
+
+    def reset(self, team: TeamDescription) -> None:
+        """Build the prediction, the constant constraint matrix and the solver once for this team."""
+        p = self.params
+        self.team = team
+        n = team.n_robots
+        model = build_team_model(team.imp_M, team.imp_D, team.imp_K, n)
+        nx, nu = model.n_states, model.n_inputs
+        if self.K_relaxed.shape != (nu, nx):
+            raise ConfigError(f"controller 'mpc': the relaxed gain is {self.K_relaxed.shape}; the team needs "
+                              f"{(nu, nx)}")
+        if team.duration is not None and p.horizon > team.duration:
+            raise ConfigError(f"mpc.horizon: expected at most the run's duration {team.duration:g} s; received "
+                              f"{p.horizon:g} s")
+        h = 1.0 / p.rate_hz
+        N = max(1, int(round(p.horizon / h)))
+        self.h, self.N, self.n, self.nx, self.nu = h, N, n, nx, nu
+        big = scipy.linalg.expm(np.block([[model.A, model.B], [np.zeros((nu, nx + nu))]]) * h)
+        Ad, Bd = big[:nx, :nx], big[:nx, nx:]
+        self.Phi, self.Gam = build_condensed_prediction(Ad, Bd, N)
+        Q = p.q * np.eye(nx)
+        R = p.r * np.eye(nu)
+        A_cl = model.A - model.B @ self.K_relaxed
+        P = scipy.linalg.solve_continuous_lyapunov(A_cl.T, -(Q + self.K_relaxed.T @ R @ self.K_relaxed))
+        self.Q, self.R, self.P = Q, R, 0.5 * (P + P.T)
+        self.x_e = np.asarray(team.x_e, float)
+        e = np.asarray(team.edges, int).reshape(-1, 2)
+        pos, vel = position_indices(n, DIM), position_indices(n, 2 * DIM)
+        diff = np.zeros((DIM * len(e), DIM * n))
+        for k, (i, j) in enumerate(e):
+            diff[DIM * k : DIM * k + DIM, DIM * i : DIM * i + DIM] = -np.eye(DIM)
+            diff[DIM * k : DIM * k + DIM, DIM * j : DIM * j + DIM] = np.eye(DIM)
+        self.Dp = np.zeros((DIM * len(e), nx))
+        self.Dp[:, pos] = diff
+        self.Dv = np.zeros((DIM * len(e), nx))
+        self.Dv[:, vel] = diff
+        self.n_edges = len(e)
+        self._Dp3, self._Dv3 = self.Dp.reshape(len(e), DIM, nx), self.Dv.reshape(len(e), DIM, nx)
+        self._Gam_flat = self.Gam.reshape(-1, N * nu)
+        # the constant part of the Hessian: Σ h (Γ_kᵀ Q Γ_k) + h R per step + Γ_Nᵀ P Γ_N
+        G = self.Gam
+        self.H_const = h * np.einsum("kai,ab,kbj->ij", G, Q, G) + G[-1].T @ self.P @ G[-1] + h * np.kron(
+            np.eye(N), R)
+        self.H_const -= h * G[-1].T @ Q @ G[-1]  # the last step's state weight is the terminal one
+        self._build_constraints(team)
+        H0 = 2.0 * (self.H_const + 1e-9 * np.eye(N * nu))
+        self.backend = _BACKENDS[p.solver][1](H0, self.A_con, self._lower(np.zeros(nu)), self._upper(np.zeros(nu)),
+                                              p.max_solver_iterations)
+        self.U = np.zeros(N * nu)
+        self.u_last = np.zeros(nu)
+        self.updates, self.failures, self.seconds, self.worst = 0, 0, 0.0, 0.0
+
+    def _build_constraints(self, team: TeamDescription) -> None:
+        """The rows of the constraints on U (velocity, its rate, grip speed): constant; their bounds per update."""
+        limits = team.limits
+        N, nu, n = self.N, self.nu, self.n
+        centroid = np.zeros((2, nu))
+        for i in range(n):
+            centroid[0, INPUT_PER_ROBOT * i], centroid[1, INPUT_PER_ROBOT * i + 1] = 1.0 / n, 1.0 / n
+        rows, lo, hi, self._rate_rows = [], [], [], None
+        inf = np.inf
+        if limits is not None and limits.base_velocity is not None:
+            v = np.array(limits.base_velocity[:2])
+            rows.append(np.kron(np.eye(N), centroid))
+            lo.append(np.tile(-v, N))
+            hi.append(np.tile(v, N))
+        if limits is not None and limits.base_acceleration is not None:
+            a = np.array(limits.base_acceleration[:2]) * self.h
+            diff = np.eye(N) - np.eye(N, k=-1)
+            rows.append(np.kron(diff, centroid))
+            self._rate_rows = (sum(len(r) for r in rows[:-1]), a)  # the first step's bound holds u_{−1}
+            lo.append(np.tile(-a, N))
+            hi.append(np.tile(a, N))
+        if limits is not None and limits.grip_speed is not None:
+            g = limits.grip_speed / math.sqrt(3.0)
+            sel = np.zeros((DIM * n, nu))
+            for i in range(n):
+                sel[DIM * i : DIM * i + DIM, INPUT_PER_ROBOT * i : INPUT_PER_ROBOT * i + DIM] = np.eye(DIM)
+            rows.append(np.kron(np.eye(N), sel))
+            lo.append(np.full(N * DIM * n, -g))
+            hi.append(np.full(N * DIM * n, g))
+        if not rows:  # OSQP needs a constraint matrix: one unbounded row
+            rows, lo, hi = [np.zeros((1, N * nu))], [np.array([-inf])], [np.array([inf])]
+        self._centroid = centroid
+        self.A_con = scipy.sparse.csc_matrix(np.vstack(rows))
+        self._lo, self._hi = np.concatenate(lo), np.concatenate(hi)
+
+    def _lower(self, u_last: np.ndarray) -> np.ndarray:
+        lo = self._lo.copy()
+        if self._rate_rows is not None:
+            start, a = self._rate_rows
+            lo[start : start + 2] = -a + self._centroid @ u_last
+        return lo
+
+    def _upper(self, u_last: np.ndarray) -> np.ndarray:
+        hi = self._hi.copy()
+        if self._rate_rows is not None:
+            start, a = self._rate_rows
+            hi[start : start + 2] = a + self._centroid @ u_last
+        return hi
+
+    def build_qp(self, x_tilde0: np.ndarray, U_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """H (N nu × N nu) and f of ½ Uᵀ H U + fᵀ U (times ½: OSQP's form), the rigidity term linearised about the
+        plan ``U_ref`` from ``x_tilde0``."""
+        h, qb2 = self.h, self.params.q_bar ** 2
+        c = self.Phi @ x_tilde0  # (N, nx) the free response
+        N, nx = c.shape
+        X = c + self.Gam @ U_ref
+        cQ = h * (c @ self.Q)
+        cQ[-1] = c[-1] @ self.P  # the last step's state weight is the terminal one
+        f = cQ.reshape(-1) @ self._Gam_flat
+        H = self.H_const.copy()
+        if self.n_edges and qb2:
+            E = self.n_edges
+            dp = ((X + self.x_e) @ self.Dp.T).reshape(N, E, DIM)  # edge vectors, absolute
+            dv = (X @ self.Dv.T).reshape(N, E, DIM)
+            g = np.einsum("kea,kea->ke", dp, dv)  # (N, E)
+            # ∇g_e = dv_eᵀ D_p,e + dp_eᵀ D_v,e per step and edge: (N, E, nx)
+            J = np.einsum("kea,eab->keb", dv, self._Dp3) + np.einsum("kea,eab->keb", dp, self._Dv3)
+            JG = np.matmul(J, self.Gam)  # (N, E, N nu)
+            r0 = g - JG @ U_ref  # g ≈ r0 + JG U
+            JG2 = JG.reshape(-1, JG.shape[-1])
+            H += (h * qb2) * (JG2.T @ JG2)
+            f += (h * qb2) * (r0.reshape(-1) @ JG2)
+        return 2.0 * H, 2.0 * f
+
+    def compute_input(self, obs: TeamObservation) -> np.ndarray:
+        """u (N, 6) of the first step of the plan (module docstring)."""
+        t0 = time.perf_counter()
+        x_tilde = np.asarray(obs.x, float).reshape(-1) - self.x_e
+        nu = self.nu
+        U_ref = np.concatenate([self.U[nu:], self.U[-nu:]])  # the last plan, shifted
+        solved = False
+        lo, hi = self._lower(self.u_last), self._upper(self.u_last)
+        U = U_ref
+        for _ in range(self.params.sqp_iterations):
+            H, f = self.build_qp(x_tilde, U)
+            found = self.backend.solve(H, f, lo, hi, U)
+            if found is None:
+                break
+            U, solved = found, True
+        if solved:
+            self.U = U
+        else:
+            self.failures += 1
+            self.U = U_ref  # the last feasible plan, shifted
+        u = self.U[:nu].copy()
+        self.u_last = u
+        self.updates += 1
+        dt = time.perf_counter() - t0
+        self.seconds += dt
+        self.worst = max(self.worst, dt)
+        return u.reshape(self.n, INPUT_PER_ROBOT)
+
+    def describe_run(self) -> dict:
+        """The run's figures: updates, failed solves (the last plan kept), mean and worst update time [ms]."""
+        return {"updates": self.updates, "failed_solves": self.failures,
+                "mean_update_ms": 1e3 * self.seconds / max(1, self.updates), "worst_update_ms": 1e3 * self.worst,
+                "period_ms": 1e3 * self.h}
+
+
+__all__ = ["MpcController", "MpcParams", "SOLVERS", "build_condensed_prediction", "STATE_PER_ROBOT"]
