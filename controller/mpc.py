@@ -208,6 +208,12 @@ class MpcController:
         self.U = np.zeros(N * nu)
         self.u_last = np.zeros(nu)
         self.updates, self.failures, self.seconds, self.worst = 0, 0, 0.0, 0.0
+        # a first plan before the run, from the home formation at rest (the run starts there or near it): the
+        # solver's first, cold solve is not the run's first update
+        home = np.asarray(team.home, float)
+        self._solve(np.concatenate([home, home, np.zeros_like(home)], axis=1).reshape(-1) - self.x_e)
+        self.u_last = np.zeros(nu)
+        self.updates, self.failures, self.seconds, self.worst = 0, 0, 0.0, 0.0
 
     def _build_constraints(self, team: TeamDescription) -> None:
         """The rows of the constraints on U (velocity, its rate, grip speed): constant; their bounds per update."""
@@ -285,8 +291,11 @@ class MpcController:
 
     def compute_input(self, obs: TeamObservation) -> np.ndarray:
         """u (N, 6) of the first step of the plan (module docstring)."""
+        return self._solve(np.asarray(obs.x, float).reshape(-1) - self.x_e).reshape(self.n, INPUT_PER_ROBOT)
+
+    def _solve(self, x_tilde: np.ndarray) -> np.ndarray:
+        """The plan from ``x_tilde`` (9N,), its first input (6N,) held as the last one; timed and counted."""
         t0 = time.perf_counter()
-        x_tilde = np.asarray(obs.x, float).reshape(-1) - self.x_e
         nu = self.nu
         U_ref = np.concatenate([self.U[nu:], self.U[-nu:]])  # the last plan, shifted
         solved = False
@@ -309,7 +318,7 @@ class MpcController:
         dt = time.perf_counter() - t0
         self.seconds += dt
         self.worst = max(self.worst, dt)
-        return u.reshape(self.n, INPUT_PER_ROBOT)
+        return u
 
     def describe_run(self) -> dict:
         """The run's figures: updates, failed solves (the last plan kept), mean and worst update time [ms]."""
