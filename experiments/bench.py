@@ -124,6 +124,8 @@ class BenchPlan:
     scenarios: tuple[str, ...]
     mc_scenario: str | None
     samples: int
+    controller_labels: tuple[str, ...] = ()
+    """Per run: the bench's name of its controller (``relaxed+governor`` where the task runs ``relaxed``)."""
 
 
 class _Designs:
@@ -182,6 +184,7 @@ def plan_bench(scenarios: list[Scenario], controllers: list[str], ics: list[int]
     initial condition of each scenario's design."""
     runs: list[PlannedRun] = []
     labels: list[tuple[str, str, str]] = []
+    controller_labels: list[str] = []
     skipped: list[str] = []
     folders = name_controller_folders(controllers)  # a file target's name holds a path: not a folder name
 
@@ -201,6 +204,7 @@ def plan_bench(scenarios: list[Scenario], controllers: list[str], ics: list[int]
                        design_hash=digest, gain=own, ic=ic, seed=seed, duration=duration, overrides=overrides)
         runs.append(PlannedRun(task, point, dict(values or {}), scenario.name, edges))
         labels.append((block, base, scene))
+        controller_labels.append(gain)
 
     from experiments.paper import list_scenes
 
@@ -238,7 +242,7 @@ def plan_bench(scenarios: list[Scenario], controllers: list[str], ics: list[int]
                         add("mc", base.name, scene, base, design_path, digest, _edges(design), gain, ic, seed,
                             bounds[gain], k, point, fixed)
     return BenchPlan(tuple(runs), tuple(labels), tuple(skipped), tuple(controllers),
-                     tuple(s.name for s in scenarios), mc_name, samples)
+                     tuple(s.name for s in scenarios), mc_name, samples, tuple(controller_labels))
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -364,8 +368,8 @@ def _plan_and_run(args, scenarios, mc, choice, t0: float) -> int:
         print(f"coopsim bench: {exc}", file=sys.stderr)
         return 1
     rows = collect_rows(plan.runs, batch.rows)
-    for row, (block, base, scene) in zip(rows, plan.labels, strict=True):
-        row.update(block=block, bench_scenario=base, scene=scene)
+    for row, (block, base, scene), label in zip(rows, plan.labels, plan.controller_labels, strict=True):
+        row.update(block=block, bench_scenario=base, scene=scene, controller=label)
     write_results_parquet(out / "results.parquet", rows)
     wall = time.perf_counter() - t0
     write_text_atomic(out / "leaderboard.md", format_leaderboard_md(plan, rows, wall, len(batch.skipped),
