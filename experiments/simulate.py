@@ -101,6 +101,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=non_negative_int, default=None,
                    help="seed of the run's random generator (default: the scenario's run.seed)")
     p.add_argument("--no-settle-stop", action="store_true", help="run the whole duration even after settling")
+    p.add_argument("--governor", action="store_true",
+                   help="run the design gain under the governor within the scenario's [limits] (limits.governor)")
     p.add_argument("--ramp", type=non_negative_float, default=None,
                    help="blend u in over this time [s] (default 0: off, as in the paper's experiment)")
     p.add_argument("--record-every", type=positive_int, default=None,
@@ -259,6 +261,11 @@ def _main(argv: list[str] | None, held: contextlib.ExitStack) -> int:
         flag = f"--scenario {args.scenario}" if args.scenario is not None else f"--scene {args.scene}"
         with naming_flag(flag):
             scenario = load_scenario(args.scenario or args.scene or "paper_bar")
+        if args.governor:
+            from coopsim.scenario import apply_overrides
+
+            with naming_flag("--governor (the scenario's [limits] table)"):
+                scenario = apply_overrides(scenario, {"limits.governor": True})
         settings = _build_run_settings(args, scenario)
         with naming_flag("--controller" if args.controller is not None else "--gain"):
             choice = choose_controller(scenario, controller=args.controller, gain=args.gain)
