@@ -129,6 +129,7 @@ def build_govern_stage(limits, settings, controller, in_map: bool, layer: Impeda
     linear gain, ``in_map``), ``team`` its :class:`~controller.team.TeamDescription` (the impedance and the goal in
     the scene's frame), ``heading`` (N, 2) the heading weights, ``start`` (N, 3) the grip points at the start [m].
     ConfigError: the governor asked for a controller that is not a compiled linear gain, or with a start ramp."""
+    from controller.demand import compute_least_time
     from controller.model import build_team_model
     from controller.team import compute_update_period
 
@@ -140,6 +141,11 @@ def build_govern_stage(limits, settings, controller, in_map: bool, layer: Impeda
     if settings.ramp_time:
         raise ConfigError(f"limits.governor = true with run.ramp_time = {settings.ramp_time:g} s: the governor "
                           "shapes the start itself; set run.ramp_time = 0")
+    least = compute_least_time(start, team.goal, heading, limits)
+    if least > settings.duration:
+        raise ConfigError(f"limits: the goal cannot be reached under these limits within run.duration "
+                          f"{settings.duration:g} s: it needs at least {least:.3g} s ({limits.describe()}); raise "
+                          f"run.duration or the limits")
     period = compute_update_period(limits.governor_rate_hz, dt, "governor (limits.governor_rate_hz)")
     model = build_team_model(team.imp_M, team.imp_D, team.imp_K, team.n_robots)
     start = np.asarray(start, float)

@@ -142,5 +142,8 @@ def test_governed_run_keeps_the_base_within_its_limit(design):
     # the physical formation (no bar), measured: governed 2.92 mm, ungoverned 2.00 mm (the linear model's 0.45 and
     # 0.35 mm: the physics' own departure is not the model's); bounded here at 1.5 times the ungoverned one
     assert governed.summary["max_formation_error"] <= 1.5 * ungoverned.summary["max_formation_error"]
+    with pytest.raises(ConfigError, match="cannot be reached"):  # 3.8 m at 1 cm/s: 380 s, not within 40 s
+        run_simulation(design, apply_overrides(scenario, {"limits.base_velocity": [0.01, 0.01, 1.0]}),
+                       gain="relaxed", duration=40.0)
     with pytest.raises(ConfigError, match="ramp_time"):
         run_simulation(design, apply_overrides(scenario, {"run.ramp_time": 1.0}), gain="relaxed", duration=0.1)
