@@ -11,12 +11,13 @@ ungoverned ideal run, and their ratio (measured in the same process: the ratio i
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 
 from controller.config import preset
 from controller.pipeline import run_design
 from coopsim.scenario import apply_overrides, load_scenario
 from experiments.threads import limit_blas_threads
-from sim.loop import run_simulation
 
 SLOW_BASE = {"imperfections.platform.max_velocity": [0.3, 0.3, 1.0], "imperfections.platform.lag": 0.05}
 TOLD = {"limits.base_velocity": [0.3, 0.3, 1.0], "limits.base_acceleration": [1.0, 1.0, 2.0],
@@ -28,6 +29,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--duration", type=float, default=20.0, help="simulated seconds per run (default 20)")
     args = p.parse_args(argv)
     limit_blas_threads(1)
+    here = str(Path(__file__).resolve().parent)
+    sys.path[:] = [x for x in sys.path if str(Path(x or ".").resolve()) != here]  # benchmarks/sim.py is not sim
+    from sim.loop import run_simulation
+
     design = run_design(preset("fast")).to_design()
     base = load_scenario("paper_bar")
     run_simulation(design, base, gain="relaxed", duration=1.0)  # compile / load the kernels first

@@ -9,17 +9,23 @@ The governed gain is told 0.8 m/s (ideal) or the slow base's 0.3 m/s, and 1 m/sÂ
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import numpy as np
 
 from controller.config import preset
 from controller.pipeline import run_design
 from coopsim.scenario import apply_overrides, load_scenario
 from experiments.threads import limit_blas_threads
-from sim.loop import run_simulation
 
 
 def main() -> int:
     limit_blas_threads(1)
+    here = str(Path(__file__).resolve().parent)
+    sys.path[:] = [x for x in sys.path if str(Path(x or ".").resolve()) != here]  # benchmarks/sim.py is not sim
+    from sim.loop import run_simulation
+
     design = run_design(preset("fast")).to_design()
     for base in ("ideal", "slow"):
         for gain in ("relaxed", "lqr"):
