@@ -25,9 +25,9 @@ model's error), s is held, never lowered. ρ (``governor_scale_rate``) bounds th
 When s changes, the slowed path at the new s has velocities s_k / s_{k−1} times the present ones (x̃ = D_s z):
 for one period the input adds c M ξ̇_i to each robot's force, c = ln(s_k / s_{k−1}) / Δ (u = −c K_r x̃,
 :func:`build_rescaling_gain`), which grows them by that ratio; the prediction takes the velocities as rescaled. It
-feeds every velocity back positively (a disturbance's too), so s rises by at most a factor e^{c_max Δ} per update,
-c_max = :data:`RESCALING_SHARE` × the arms' damping rate (the smallest eigenvalue of M⁻¹D; 2 1/s for the paper's
-impedance): the loop stays damped.
+feeds every velocity back positively, a disturbance's too, for that period (capping its rate by the arms' damping
+was measured: it keeps s small longer at the start, where the slowed arms are softest, and the Monte Carlo's share
+ending normally fell from 75 to 18 %: docs/limits.md).
 Without it the team leaves the path at each change (measured on the paper_bar linear model, base 0.3 m/s: 11.9 mm
 formation error; with it 0.45 mm, the ungoverned design's own being 0.35 mm).
 
@@ -45,7 +45,6 @@ step of the base's velocity command: it is limited to the base's acceleration ti
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,8 +59,6 @@ from coopsim.errors import ConfigError
 CANDIDATES = 8
 #: the smallest time scale s the governor runs at (from its first update on)
 MIN_SCALE = 0.01
-#: the largest rescaling rate c as a share of the arms' damping rate (module docstring)
-RESCALING_SHARE = 0.25
 #: predicted instants besides t = 0, spaced geometrically from one update period to the horizon
 PREDICTION_SAMPLES = 30
 
@@ -222,11 +219,6 @@ class TimeScalingGovernor:
         self.x_e = check_shape(x_e, (nx,), "governor: goal x_e")
         self.gains = build_time_scaled_gains(A, B, K)
         self.rescaling_gain = build_rescaling_gain(B)
-        # the rescaling's rate c = ln(s_k / s_{k−1}) / Δ feeds the velocities back positively: kept at a quarter of
-        # the arms' own damping rate (the smallest eigenvalue of M⁻¹D), so that the loop stays damped while s rises
-        damping = -np.linalg.eigvals(A[2 * DIM : 3 * DIM, 2 * DIM : 3 * DIM]).real.max()
-        self.max_rescaling = RESCALING_SHARE * float(damping)
-        self._growth = math.exp(self.max_rescaling * self.period)
         outputs = build_limited_outputs(A, B, K, heading_weights, imp_K)
         with_force = limits.wrist_force is not None
         rows = outputs.stack(force=with_force)
@@ -308,7 +300,7 @@ class TimeScalingGovernor:
             now = np.linalg.norm(pts[self.edges[:, 0]] - pts[self.edges[:, 1]], axis=1)
             self._now_error = float(np.abs(now - self._lengths).max())  # a departure the governor did not make
         lo = max(self.s, MIN_SCALE)  # the floor: below it the slowed loop's velocities (v / s) would be noise
-        top = min(1.0, lo + self.limits.governor_scale_rate * self.period, lo * self._growth)
+        top = min(1.0, lo + self.limits.governor_scale_rate * self.period)
         if self.s >= MIN_SCALE and not self._feasible(y_p, y_v, np.array([lo]), jumps, h_now)[0]:
             self.held += 1
             return self.s
