@@ -47,13 +47,20 @@ import numpy as np
 from controller.io import select_gain
 from controller.per_robot import RobotController
 from controller.registry import LINEAR_GAINS, ControllerSpec, check_controller
-from controller.team import LinearGainController, TeamController, TeamDescription, compute_update_period
+from controller.team import (
+    LinearGainController,
+    ReportsRun,
+    TeamController,
+    TeamDescription,
+    compute_update_period,
+)
 from coopsim.errors import ConfigError, describe_interrupt
 from coopsim.scenario import RunSettings, Scenario, load_scenario
 from models.layout import SceneLayout
 from sim.design_check import check_design, initial_offset
 from sim.frame_map import fit_frame_map
 from sim.fused_step import STAGE_BY_STAGE, FusedStep
+from sim.governing import build_govern_stage
 from sim.impedance.layer import ImpedanceLayer, SingularArmError, contiguous_slice
 from sim.networked_control import NetworkedControl, select_network
 from sim.pieces import ControlKnowledge, RunContext, StopReasons, build_pieces, collect_record_sources
@@ -332,7 +339,8 @@ class _Run:
         self.team = team = TeamDescription(
             n_robots=plant.n_robots, edges=self.edges, home=xi_home, goal=self.goal, x_e=x_e, dt=self.dt,
             imp_M=R @ imp[0] @ R.T, imp_D=R @ imp[1] @ R.T, imp_K=R @ imp[2] @ R.T, object_mass=knowledge.payload_mass,
-            gravity=plant.gravity, arm_base=plant.arm_base)
+            gravity=plant.gravity, arm_base=plant.arm_base,
+            limits=scenario.limits if scenario.limits.any else None, duration=settings.duration)
         self.controller = ctrl = self._build_controller(design, choice, fmap)
         self.controller_name = ctrl.name
         if not isinstance(ctrl, RobotController):  # a per-robot controller is reset per robot by its stage
@@ -356,6 +364,10 @@ class _Run:
             heading_weights=heading, platform_acceleration=knowledge.platform_acceleration_known,
             input="gain" if self.in_map else "external")
         self.follower = PlatformFollower(homes, gain=settings.platform_gain)
+        self.govern = build_govern_stage(scenario.limits, settings, ctrl, self.in_map, self.layer, team, heading,
+                                         d.site_xpos[plant.ee_site_ids], self.edges, self.dt)
+        if self.govern is not None:
+            self.controller_name = f"{ctrl.name}+governor"
         self.n_steps = int(round(settings.duration / self.dt))
         self._build_stages(hooks, stream, fused_step)
         self.result: SimResult | None = None
@@ -475,10 +487,11 @@ class _Run:
         control = None if self.control is None else self.control.bind()
         # the stages up to the row, in the documented order (a part the fast path fused binds to None); with a
         # pause, those up to the control stage first, then the rest
-        stages = (self.sense.bind(step), self.ramp.bind(), control, self.impedance.bind(), self.platform.bind(step),
-                  self.actuate.bind(), self.history)
-        before_record = tuple(f for f in (stages[:3] if pause else stages) if f is not None)
-        after_control = tuple(f for f in stages[3:] if f is not None) if pause else ()
+        govern = None if self.govern is None else self.govern.bind()
+        stages = (self.sense.bind(step), self.ramp.bind(), govern, control, self.impedance.bind(),
+                  self.platform.bind(step), self.actuate.bind(), self.history)
+        before_record = tuple(f for f in (stages[:4] if pause else stages) if f is not None)
+        after_control = tuple(f for f in stages[4:] if f is not None) if pause else ()
         record_row, make_room, monitor, physics = self.record_row, self.make_room, self.monitor.bind(), \
             self.physics.bind(step)
         every, recording = settings.record_every, settings.record
@@ -586,6 +599,10 @@ class _Run:
                             # (a team of one joint count: the rows as they are; a gather would change the sums'
                             # order, and the effort's last bits)
                             tau_columns=None if _one_joint_count(plant) else plant.layout.padded_columns)
+        if self.govern is not None:
+            summary["governor"] = self.govern.describe(k)
+        if isinstance(self.controller, ReportsRun):
+            summary["controller_report"] = self.controller.describe_run()
         shapes = tuple(describe_body_shapes(self.model, plant.drawn_bodies))
         return SimResult(record=record, poses=poses, summary=summary, stop_reason=stop_reason,
                          scenario=self.scenario, settings=self.settings, controller=self.controller_name,

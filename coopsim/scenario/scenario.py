@@ -112,6 +112,7 @@ from controller.config import (
     list_field_names,
     preset,
 )
+from controller.limits import LIMITS_KEYS, Limits
 from controller.registry import BUILT_IN, ControllerSpec
 from controller.rigidity import list_all_pairs, validate_edges
 from coopsim import paper
@@ -196,6 +197,9 @@ class Scenario:
     network: NetworkSpec = field(default_factory=NetworkSpec)
     """The ``[network]`` table: how the robots talk to each other (off by default: every robot reads every other's
     state instantly and exactly)."""
+    limits: Limits = field(default_factory=Limits)
+    """The ``[limits]`` table: the hardware limits the controller is told, the governor's switch
+    (:mod:`controller.limits`)."""
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -233,6 +237,8 @@ class Scenario:
         if not isinstance(self.imperfections, Imperfections):
             raise ConfigError(f"imperfections: expected a coopsim.scenario.imperfections.Imperfections; received "
                               f"{type(self.imperfections).__name__}")
+        if not isinstance(self.limits, Limits):
+            raise ConfigError(f"limits: expected a controller.limits.Limits; received {type(self.limits).__name__}")
         self.goal.compute_points(np.asarray(self.team.grips))  # checks the goal's size against the team
         list_base_localisations(self.imperfections, self.team.n_bases)  # one table, or one per base
         self.design_config()  # every design field is checked here, once, with its name
@@ -416,7 +422,7 @@ def locate_scenario_file(name_or_path: str | Path) -> Path | None:
 
 # --- TOML -------------------------------------------------------------------------------------------------------
 _TOP_KEYS = ("name", "base", "description", "edges", "ic_shifts", "arms", "team", "object", "goal", "design",
-             "impedance", "run", "imperfections", "controller", "network")
+             "impedance", "run", "imperfections", "controller", "network", "limits")
 _TEAM_KEYS = ("arms", "mounts", "grips", "platform_home", "postures", "tool_home_rpy_deg", "mount_tilts_deg", "bases",
               "base_homes", "base_footprint")
 _OBJECT_KEYS = list_object_fields()
@@ -508,12 +514,15 @@ def build_scenario(values: Mapping[str, Any], base: Scenario | None = None,
     network = base.network
     if "network" in values:
         network = NetworkSpec.from_table(values["network"], base.network)
+    limits = base.limits
+    if "limits" in values:
+        limits = read_table(values["limits"], Limits, "limits", base=limits)
     edges = values.get("edges", base.edges if team.n_arms == base.team.n_arms else None)
     return Scenario(name=name, team=team, goal=goal, description=str(values.get("description", base.description)),
                     edges=None if edges is None else tuple(tuple(e) for e in edges),
                     ic_shifts=tuple(tuple(s) for s in values.get("ic_shifts", base.ic_shifts)),
                     preset=preset_name, design=design, impedance=imp, run=run, imperfections=imperfections,
-                    controller=controller, network=network)
+                    controller=controller, network=network, limits=limits)
 
 
 def _read_bases(team_values: Mapping[str, Any]) -> dict[str, Any]:
@@ -591,6 +600,7 @@ def list_scenario_fields() -> tuple[str, ...]:
     out += [f"imperfections.{k}" for k in list_imperfection_fields()]
     out += ["controller.name", "controller.target", "controller.<parameter>"]
     out += [f"network.{k}" for k in NETWORK_KEYS]
+    out += [f"limits.{k}" for k in LIMITS_KEYS]
     return tuple(out)
 
 
