@@ -5,7 +5,7 @@
 A :class:`RobotController` is one instance per robot: ``reset(team, robot)`` before a run, ``compute_input(obs,
 received)`` → (6,) at its ``rate_hz`` (None: every physics step). It sees a :class:`RobotObservation` (its own time,
 state, wrench and base) and the :class:`ReceivedMessages` (for every robot it hears: the belief of that robot's
-state x_j = [ξ_d ; ξ ; ξ̇], with its send time and age). Nothing else of the team reaches it. In a scenario it is
+state x_j = [ξ_d ; ξ ; ξ̇] and its measured wrench W_j, with their send time and age). Nothing else of the team reaches it. In a scenario it is
 named like a team controller, ``[controller] target = "path/file.py:Class"`` (a class deriving from
 :class:`RobotController`, with an optional ``Params`` dataclass), and runs through the network of the scenario's
 ``[network]`` table (a perfect one without the table); the loop builds one instance per robot.
@@ -48,11 +48,13 @@ class RobotObservation:
 class ReceivedMessages:
     """What a robot believes of the robots it hears (M of them; read-only arrays): ``senders`` (M,) their indices;
     ``x`` (M, 9) their states [ξ_d ; ξ ; ξ̇] as last received (``network.belief = "hold"``) or extrapolated
-    (``"extrapolate"``: ξ_d and ξ advanced by ξ̇ × ``age``, ξ̇ held); ``sent_at`` (M,) [s] the send time of that
-    packet (0 before the first: the known start); ``age`` (M,) [s] now − sent_at."""
+    (``"extrapolate"``: ξ_d and ξ advanced by ξ̇ × ``age``, ξ̇ held); ``wrench`` (M, 6) their measured wrenches at
+    their grip points [N, N·m] (world frame) as last received, always held; ``sent_at`` (M,) [s] the send time of
+    that packet (0 before the first: the known start); ``age`` (M,) [s] now − sent_at."""
 
     senders: np.ndarray
     x: np.ndarray
+    wrench: np.ndarray
     sent_at: np.ndarray
     age: np.ndarray
 
@@ -142,41 +144,35 @@ class PerRobotGain(RobotController):
         return -rows[:, cols] @ (x_hat[cols] - self.x_e[cols])
 
 
-class TeamCopy(RobotController):
+class TeamCopy:
     """Robot i's own copy of a team controller (``team_controller``, copied once per robot by the loop): at each
-    update it is given the team observation robot i can form — x (N, 9) its belief x̂⁽ⁱ⁾ (its own fresh row, the
-    others' as received; NaN for a robot it does not hear), its own wrench, and NaN for what the network does not
-    carry (the others' wrenches, every internal force per robot and per edge, the bases' poses) — and robot i takes
-    row i of its u. A controller that reads only x and t (``rigid``, ``leader_follower``) runs this way as it would
-    on the team, each robot integrating its own copy's state; one that reads the forces (``lqr_force``,
-    ``rigidity_force``) returns a non-finite u and is stopped at its first update, saying why."""
+    update it is given robot i's belief of the team observation (:meth:`compute_row`) and robot i takes row i of
+    its u. The stage (:mod:`sim.networked_control`) forms that belief: x (N, 9) and wrench (N, 6) its own fresh
+    rows and the others' as last received (x held or extrapolated as ``network.belief`` says, the wrench held),
+    f_int and f_edge computed from those with the team's own arithmetic (eq. 6 and the edge projection), its own
+    base's pose and velocity and NaN for other bases'; NaN rows for a robot it does not hear. A controller that
+    reads only x and t (``rigid``, ``leader_follower``) or the forces too (``lqr_force``, ``rigidity_force``) runs
+    this way as on the team, each robot integrating its own copy's state."""
 
     def __init__(self, team_controller: TeamController) -> None:
         self.inner, self.name, self.rate_hz = team_controller, team_controller.name, team_controller.rate_hz
-        self.robot = -1
+        self.robot, self.n_robots = -1, 0
 
     def reset(self, team: TeamDescription, robot: int) -> None:
+        """The inner controller's reset on the team; this copy's robot."""
         self.inner.reset(team)
-        self.robot, n = int(robot), team.n_robots
-        self._x = np.full((n, STATE_PER_ROBOT), np.nan)
-        self._wrench = np.full((n, 6), np.nan)
-        self._unknown = (np.full((n, 3), np.nan), np.full(len(team.edges), np.nan), np.full(3 * team.n_bases, np.nan),
-                         np.full(3 * team.n_bases, np.nan))  # fmt: skip
+        self.robot, self.n_robots = int(robot), team.n_robots
 
-    def compute_input(self, obs: RobotObservation, received: ReceivedMessages) -> np.ndarray:
-        """Row i of the team controller's u on robot i's observation of the team."""
+    def compute_row(self, belief: TeamObservation) -> np.ndarray:
+        """u_i (6,): row i of the team controller's u on robot i's ``belief``; ConfigError for a misshapen u or a
+        non-finite row i (it read what robot i's belief lacks: a robot it does not hear, another base's pose)."""
         i = self.robot
-        self._x[np.asarray(received.senders, int)] = received.x
-        self._x[i] = obs.x
-        self._wrench[i] = obs.wrench
-        f_int, f_edge, pose, velocity = self._unknown
-        u = np.asarray(self.inner.compute_input(TeamObservation(obs.t, self._x, self._wrench, f_int, f_edge, pose,
-                                                                velocity)), float)  # fmt: skip
-        if u.shape != (len(self._x), INPUT_PER_ROBOT) or not np.all(np.isfinite(u[i])):
+        u = np.asarray(self.inner.compute_input(belief), float)
+        if u.shape != (self.n_robots, INPUT_PER_ROBOT) or not np.all(np.isfinite(u[i])):
             raise ConfigError(
                 f"team controller {self.name!r} run per robot returned a non-finite or misshapen u for "
-                f"robot {i} (shape {u.shape}): it reads what the network does not carry (messages "
-                "carry x_j only: not the other robots' wrenches or the internal forces)"
+                f"robot {i} (shape {u.shape}; expected ({self.n_robots}, {INPUT_PER_ROBOT}), finite): it reads "
+                "what robot i's belief lacks (NaN: a robot it does not hear, another base's pose)"
             )
         return u[i]
 

@@ -1,5 +1,10 @@
 """The network between the robots: one channel per directed link j → i, carrying x_j = [ξ_d ; ξ ; ξ̇] (9,) and
 its send step, over preallocated ring buffers advanced by one compiled call per physics step (:func:`step_network`).
+A network that carries forces (:attr:`NetworkModel.carries_forces`: the per-robot controllers' path) sends beside
+x_j the sender's measured wrench at its grip point W_j (6,) [N, N·m] (world frame, what
+:attr:`controller.team.TeamObservation.wrench` holds for j) and its grip point's commanded acceleration a_j (3,)
+[m/s²] (what eq. 6's carried-mass term m_c,j (g − a_j) reads): a packet of :data:`FORCE_PAYLOAD` = 18 numbers
+[x_j ; W_j ; a_j], all of one send step.
 
 A :class:`~coopsim.scenario.network.NetworkSpec` (in seconds and Hz) becomes a :class:`NetworkModel` (in whole
 physics steps, per link) through :func:`resolve_network`, which refuses what cannot be applied (a delay that is not
@@ -19,6 +24,10 @@ Step k (:func:`step_network`), in this order:
 
 The random numbers come in blocks of :data:`DRAW_BLOCK` sends × L links × 3 (jitter, state, loss), filled from
 the run's generator's child (:meth:`NetworkData.refill`), so the same seed gives the same packets.
+
+Per link the run counts (``NetworkData.counts``, the columns below) the packets and the beliefs its controllers
+used: ``USED`` updates that read the link's belief, ``AGE_SUM`` and ``AGE_MAX`` their age k − send step [steps]
+(the controllers count them: :func:`sim.robot_gain.compute_robot_inputs`, :mod:`sim.networked_control`).
 """
 
 from __future__ import annotations
@@ -36,10 +45,12 @@ from sim.entry import entry_point
 
 DRAW_BLOCK = 1024
 """Sends per block of random draws."""
+STATE_PAYLOAD, FORCE_PAYLOAD = 9, 18
+"""Numbers per packet: x_j (9,) alone; or [x_j ; W_j ; a_j] (a network that carries forces)."""
 #: columns of NetworkModel.link_int / .link_p / NetworkData.counts
 SRC, DST, DELAY, JITTER = range(4)
 LOSS_GOOD, LOSS_BAD, P_GB, P_BG = range(4)
-BAD, SENT, LOST, DELIVERED, STALE = range(5)
+BAD, SENT, LOST, DELIVERED, STALE, USED, AGE_SUM, AGE_MAX = range(8)
 
 
 def build_links(spec: NetworkSpec, n: int, edges: np.ndarray, gain_uses: np.ndarray | None) -> np.ndarray:
@@ -91,7 +102,8 @@ def build_links(spec: NetworkSpec, n: int, edges: np.ndarray, gain_uses: np.ndar
 class NetworkModel:
     """What does not change during a run: ``link_int`` (L, 4) [sender, receiver, delay, jitter] (steps),
     ``link_p`` (L, 4) [loss good, loss bad, p_gb, p_bg], ``period`` (steps between sends), ``capacity`` C (ring
-    slots: the longest delay + 1), ``random`` (any draw needed), ``extrapolate`` (the belief), ``n_robots``."""
+    slots: the longest delay + 1), ``random`` (any draw needed), ``extrapolate`` (the belief), ``n_robots``,
+    ``carries_forces`` (packets of [x_j ; W_j ; a_j], :data:`FORCE_PAYLOAD`; else x_j alone)."""
 
     link_int: np.ndarray
     link_p: np.ndarray
@@ -100,21 +112,33 @@ class NetworkModel:
     random: bool
     extrapolate: bool
     n_robots: int
+    carries_forces: bool = False
 
     @property
     def n_links(self) -> int:
         return len(self.link_int)
 
+    @property
+    def payload(self) -> int:
+        """Numbers per packet (:data:`STATE_PAYLOAD` or :data:`FORCE_PAYLOAD`)."""
+        return FORCE_PAYLOAD if self.carries_forces else STATE_PAYLOAD
+
     def create_data(self, rng: np.random.Generator, state: tuple) -> NetworkData:
-        """The buffers of one run, drawing from ``rng``; ``state``: the senders' (ξ_d, ξ, ξ̇) (N, 3) each."""
+        """The buffers of one run, drawing from ``rng``; ``state``: the senders' (ξ_d, ξ, ξ̇) (N, 3) each, and with
+        :attr:`carries_forces` their wrench (N, 6) and acceleration a (N, 3) after them."""
         return NetworkData(self, rng, state)
 
 
 def resolve_network(
-    spec: NetworkSpec, n_robots: int, edges: np.ndarray, dt: float, gain_uses: np.ndarray | None = None
+    spec: NetworkSpec,
+    n_robots: int,
+    edges: np.ndarray,
+    dt: float,
+    gain_uses: np.ndarray | None = None,
+    carry_forces: bool = False,
 ) -> NetworkModel:
     """``spec`` in physics steps of ``dt`` [s] for ``n_robots`` (see :func:`build_links` and
-    :meth:`~coopsim.scenario.network.NetworkSpec.check_timing`)."""
+    :meth:`~coopsim.scenario.network.NetworkSpec.check_timing`); ``carry_forces``: packets of [x_j ; W_j ; a_j]."""
     links = build_links(spec, n_robots, edges, gain_uses)
     delay, jitter, period = spec.check_timing(dt)
     n_links = len(links)
@@ -128,7 +152,38 @@ def resolve_network(
         random=bool(jitter or not spec.lossless),
         extrapolate=spec.belief == "extrapolate",
         n_robots=int(n_robots),
+        carries_forces=bool(carry_forces),
     )
+
+
+def summarize_traffic(link_int: np.ndarray, counts: np.ndarray, dt: float) -> dict:
+    """A run's network in numbers (``summary["network"]``): over all links, packets ``sent``, ``lost``,
+    ``delivered``, ``stale`` (overtaken or superseded), ``loss_share`` = lost / sent, and of the beliefs the
+    controllers used (``used`` reads) their ``age_mean`` and ``age_max`` [s] (age = now − send time; null with no
+    read); ``worst_link`` the same for the link whose used beliefs were oldest on average (its ``sender`` and
+    ``receiver``; ties: the first). ``counts`` (L, 8) as :class:`NetworkData`'s, ``dt`` [s] the physics step."""
+    c = np.asarray(counts, np.int64)
+
+    def describe(rows: np.ndarray) -> dict:
+        sent, used = int(rows[:, SENT].sum()), int(rows[:, USED].sum())
+        return {
+            "sent": sent,
+            "lost": int(rows[:, LOST].sum()),
+            "delivered": int(rows[:, DELIVERED].sum()),
+            "stale": int(rows[:, STALE].sum()),
+            "loss_share": float(rows[:, LOST].sum() / sent) if sent else None,
+            "used": used,
+            "age_mean": float(rows[:, AGE_SUM].sum() / used * dt) if used else None,
+            "age_max": float(rows[:, AGE_MAX].max() * dt) if used else None,
+        }
+
+    summary = {"links": len(c), **describe(c)}
+    if len(c):
+        mean_age = np.where(c[:, USED] > 0, c[:, AGE_SUM] / np.maximum(c[:, USED], 1), -1.0)
+        worst = int(np.argmax(mean_age))
+        sender, receiver = (int(v) for v in np.asarray(link_int)[worst, :2])
+        summary["worst_link"] = {"sender": sender, "receiver": receiver, **describe(c[worst : worst + 1])}
+    return summary
 
 
 @structref.register
@@ -146,7 +201,8 @@ structref.define_boxing(NetworkArraysType, NetworkArrays)
 _I1, _I2, _F2, _F3 = types.int64[::1], types.int64[:, ::1], types.float64[:, ::1], types.float64[:, :, ::1]
 _FA2 = types.Array(types.float64, 2, "A")
 #: the fields of NetworkArrays: the model's link_int, link_p, period; the senders' state now (N, 3) each (views of
-#: the impedance layer's); the data's buffers
+#: the impedance layer's), their wrench (N, 6) and acceleration (N, 3) (read with a force payload only); the data's
+#: buffers
 FIELDS = {
     "link_int": _I2,
     "link_p": _F2,
@@ -154,6 +210,8 @@ FIELDS = {
     "xi_d": _FA2,
     "xi": _FA2,
     "xi_dot": _FA2,
+    "wrench": _FA2,
+    "acc": _FA2,
     "ring_stamp": _I2,
     "ring_x": _F3,
     "belief_stamp": _I1,
@@ -165,30 +223,40 @@ NETWORK_ARRAYS = NetworkArraysType(list(FIELDS.items()))
 
 
 @numba.njit(cache=True)
-def _new_network_arrays(
-    link_int, link_p, period, xi_d, xi, xi_dot, ring_stamp, ring_x, belief_stamp, belief_x, counts, draws
-):
+def _new_network_arrays(link_int, link_p, period, xi_d, xi, xi_dot, wrench, acc, ring_stamp, ring_x, belief_stamp,
+                        belief_x, counts, draws):  # fmt: skip
     s = structref.new(NETWORK_ARRAYS)
     s.link_int, s.link_p, s.period, s.xi_d, s.xi, s.xi_dot = link_int, link_p, period, xi_d, xi, xi_dot
+    s.wrench, s.acc = wrench, acc
     s.ring_stamp, s.ring_x, s.belief_stamp, s.belief_x = ring_stamp, ring_x, belief_stamp, belief_x
     s.counts, s.draws = counts, draws
     return s
 
 
 class NetworkData:
-    """One run's buffers: the rings ``ring_stamp`` (L, C) (send step, −1 empty) and ``ring_x`` (L, C, 9), the
-    receivers' beliefs ``belief_stamp`` (L,) and ``belief_x`` (L, 9) (link l's receiver's belief of its sender),
-    ``counts`` (L, 5) [bad state, sent, lost, delivered, stale], the random ``draws`` (block, L, 3); ``state``:
-    the senders' (ξ_d, ξ, ξ̇) (N, 3) each, the arrays the sends read (the impedance layer's views in a run)."""
+    """One run's buffers: the rings ``ring_stamp`` (L, C) (send step, −1 empty) and ``ring_x`` (L, C, P), the
+    receivers' beliefs ``belief_stamp`` (L,) and ``belief_x`` (L, P) (link l's receiver's belief of its sender; P
+    the model's :attr:`~NetworkModel.payload`: x_j in columns 0–8, W_j in 9–14 and a_j in 15–17 with forces),
+    ``counts`` (L, 8) [bad state, sent, lost, delivered, stale, used, age sum, age max] (ages in steps), the random
+    ``draws`` (block, L, 3); ``state``: the senders' (ξ_d, ξ, ξ̇) (N, 3) each, then with forces their wrench (N, 6)
+    and acceleration (N, 3), the arrays the sends read (the impedance layer's views in a run)."""
 
     def __init__(self, model: NetworkModel, rng: np.random.Generator, state: tuple) -> None:
-        n_links, cap = model.n_links, model.capacity
+        n_links, cap, width = model.n_links, model.capacity, model.payload
+        expected = 5 if model.carries_forces else 3
+        if len(state) != expected:
+            raise ConfigError(
+                f"NetworkData: state must be {expected} arrays (ξ_d, ξ, ξ̇"
+                f"{', wrench, acceleration' if model.carries_forces else ''}); received {len(state)}"
+            )
+        if not model.carries_forces:  # never read: placeholders of the fields' types
+            state = (*state, np.zeros((0, 6)), np.zeros((0, 3)))
         self.model, self.rng = model, rng
         self.ring_stamp = np.full((n_links, cap), -1, np.int64)
-        self.ring_x = np.zeros((n_links, cap, 9))
+        self.ring_x = np.zeros((n_links, cap, width))
         self.belief_stamp = np.zeros(n_links, np.int64)
-        self.belief_x = np.zeros((n_links, 9))
-        self.counts = np.zeros((n_links, 5), np.int64)
+        self.belief_x = np.zeros((n_links, width))
+        self.counts = np.zeros((n_links, 8), np.int64)
         self.draws = np.zeros((DRAW_BLOCK if model.random else 1, n_links, 3))
         self.arrays = _new_network_arrays(
             np.ascontiguousarray(model.link_int),
@@ -225,6 +293,15 @@ class NetworkData:
 
 
 @numba.njit(cache=True, nogil=True)
+def _copy_forces(s, src, packet):
+    """packet[9:15] ← the sender's wrench W_src, packet[15:18] ← its acceleration a_src."""
+    for c in range(6):
+        packet[9 + c] = s.wrench[src, c]
+    for a in range(3):
+        packet[15 + a] = s.acc[src, a]
+
+
+@numba.njit(cache=True, nogil=True)
 def step_network(k, s):
     """Step k of every link (the module docstring): beliefs at k = 0, the sends at k % period = 0 (the senders'
     state now), then the deliveries; ``draws`` row (k / period) mod block."""
@@ -238,6 +315,7 @@ def step_network(k, s):
     )
     belief_x, belief_stamp, xi_d, xi, xi_dot = s.belief_x, s.belief_stamp, s.xi_d, s.xi, s.xi_dot
     n_links, cap = ring_stamp.shape
+    width = belief_x.shape[1]
     if k == 0:
         for lk in range(n_links):
             src = link_int[lk, SRC]
@@ -247,6 +325,8 @@ def step_network(k, s):
                     xi[src, a],
                     xi_dot[src, a],
                 )
+            if width > 9:
+                _copy_forces(s, src, belief_x[lk])
             belief_stamp[lk] = 0
     if k % s.period == 0:
         row = (k // s.period) % draws.shape[0]
@@ -273,6 +353,8 @@ def step_network(k, s):
             for a in range(3):
                 ring_x[lk, slot, a], ring_x[lk, slot, 3 + a] = xi_d[src, a], xi[src, a]
                 ring_x[lk, slot, 6 + a] = xi_dot[src, a]
+            if width > 9:
+                _copy_forces(s, src, ring_x[lk, slot])
     slot = k % cap
     for lk in range(n_links):
         stamp = ring_stamp[lk, slot]
@@ -281,7 +363,7 @@ def step_network(k, s):
         ring_stamp[lk, slot] = -1
         if stamp >= belief_stamp[lk]:
             belief_stamp[lk] = stamp
-            for c in range(9):
+            for c in range(width):
                 belief_x[lk, c] = ring_x[lk, slot, c]
             counts[lk, DELIVERED] += 1
         else:  # overtaken by a newer packet
@@ -290,6 +372,8 @@ def step_network(k, s):
 
 __all__ = [
     "DRAW_BLOCK",
+    "FORCE_PAYLOAD",
+    "STATE_PAYLOAD",
     "FIELDS",
     "NetworkArrays",
     "NetworkData",
@@ -297,4 +381,5 @@ __all__ = [
     "build_links",
     "resolve_network",
     "step_network",
+    "summarize_traffic",
 ]

@@ -39,12 +39,12 @@ from controller.per_robot import (
     TeamCopy,
     find_gain_uses,
 )
-from controller.team import LinearGainController, TeamDescription
+from controller.team import LinearGainController, TeamDescription, TeamObservation, make_observation_factory
 from coopsim.errors import ConfigError
 from coopsim.scenario.network import NetworkSpec
 from sim.entry import entry_point
 from sim.impedance.layer import ImpedanceLayer
-from sim.network import NetworkModel, resolve_network
+from sim.network import AGE_MAX, AGE_SUM, USED, NetworkModel, resolve_network, summarize_traffic
 from sim.observation import fill_observation, select_base_state
 from sim.plant import Plant
 from sim.robot_gain import compute_robot_inputs, new_gain_arrays, step_networked_gain
@@ -58,7 +58,8 @@ def select_network(
     controller, or a perfect network (:attr:`NetworkSpec.perfect_timing`, lossless) with ``compile_perfect`` and a
     linear gain run every step (its compiled path) or a team controller (sim.stages.Control): the same bits. A
     per-robot controller always goes through one (a perfect one when ``spec`` is off); a team controller over a
-    network runs as one copy per robot (:class:`~controller.per_robot.TeamCopy`). ConfigError for what
+    network runs as one copy per robot (:class:`~controller.per_robot.TeamCopy`). Every path but a gain's sends
+    packets that carry forces ([x_j ; W_j ; a_j]: :attr:`~sim.network.NetworkModel.carries_forces`). ConfigError for what
     :func:`sim.network.resolve_network` refuses (checked even when today's path runs)."""
     is_gain = isinstance(controller, LinearGainController | PerRobotGain)
     per_robot = isinstance(controller, RobotController) or (
@@ -69,7 +70,7 @@ def select_network(
             return None
         spec = NetworkSpec(enabled=True)
     uses = find_gain_uses(controller.K) if is_gain else None
-    model = resolve_network(spec, n_robots, edges, dt, uses)
+    model = resolve_network(spec, n_robots, edges, dt, uses, carry_forces=not is_gain)
     perfect = spec.compile_perfect and spec.perfect_timing and spec.lossless
     if perfect and not per_robot:
         return None
@@ -99,9 +100,16 @@ class NetworkedControl:
     ) -> None:
         self.data, self.plant, self.layer, self.measured = data, plant, layer, measured
         self.edges, self.period, self.dt, self.model = edges, int(period), float(dt), model
-        self.network = model.create_data(rng.spawn(1)[0], (layer.xi_d, layer.xi, layer.xi_dot))
+        n, n_pose = plant.n_robots, len(plant.platform_qpos)
+        #: the team's observation of this step (x, wrench, f_int, f_edge, the bases' poses and velocities), filled
+        #: at every send and update (the packets' W_j and each robot's own row come from it)
+        self.observed = (np.zeros((n, 9)), np.zeros((n, 6)), np.zeros((n, 3)), np.zeros(len(edges)),
+                         np.zeros(n_pose), np.zeros(n_pose))  # fmt: skip
+        state = (layer.xi_d, layer.xi, layer.xi_dot)
+        if model.carries_forces:
+            state = (*state, self.observed[1], layer.impedance_data.acc)
+        self.network = model.create_data(rng.spawn(1)[0], state)
         self.seconds = 0.0
-        n = plant.n_robots
         self.gain = controller if isinstance(controller, LinearGainController | PerRobotGain) else None
         if self.gain is None:
             if isinstance(controller, Sequence):
@@ -128,6 +136,10 @@ class NetworkedControl:
             self.robots = []
             if isinstance(self.gain, PerRobotGain):
                 self.gain.reset(team, 0)
+
+    def summarize_network(self) -> dict:
+        """The run's network so far in numbers (``summary["network"]``: :func:`sim.network.summarize_traffic`)."""
+        return summarize_traffic(self.model.link_int, self.network.counts, self.dt)
 
     def bind(self) -> StepFunction:
         if self.layer.u_in is None:
@@ -166,31 +178,28 @@ class NetworkedControl:
                 stage.seconds += clock() - t0
 
             return networked_gain
-        network, control, period, n_period = net.bind(), self._bind_robots(), self.period, model.period
+        network, period, n_period = net.bind(), self.period, model.period
+        observe, control = self._bind_robots()
 
         def networked(k: int) -> None:
             acts = k % period == 0
-            if acts or k % n_period == 0:  # this step's state: for the sends and for the controllers
+            if acts or k % n_period == 0:  # this step's observation: for the sends (W_j) and the controllers
                 compute_kinematics()
+                observe()
             network(k)
             if acts:
                 control(k)
 
         return networked
 
-    def _bind_robots(self) -> StepFunction:
-        """Each robot's ``compute_input`` on its own observation (its row of the team's, filled in one compiled call
-        as :class:`sim.stages.Control` does) and its received messages, checked and written into u_in."""
+    def _bind_robots(self) -> tuple:
+        """(``observe()``, ``control(k)``): the team's observation of this step, filled in one compiled call as
+        :class:`sim.stages.Control` does (each robot's own row comes from it, and the packets' W_j); each robot's
+        ``compute_input(obs, received)`` (a :class:`TeamCopy`'s ``compute_row`` on its belief of the team
+        observation, :meth:`_bind_belief`), checked and written into u_in; the beliefs' use counted per link."""
         layer, plant, net, dt = self.layer, self.plant, self.network, self.dt
-        n, pq = plant.n_robots, np.ascontiguousarray(plant.platform_qpos, np.int64)
-        buffers = (
-            np.zeros((n, 9)),
-            np.zeros((n, 6)),
-            np.zeros((n, 3)),
-            np.zeros(len(self.edges)),
-            np.zeros(len(pq)),
-            np.zeros(len(pq)),
-        )  # x, wrench, f_int, f_edge, platform pose, velocity
+        n = plant.n_robots
+        buffers = self.observed  # x, wrench, f_int, f_edge, platform pose, velocity
         fill_args = (
             layer.xi_d,
             layer.xi,
@@ -212,7 +221,9 @@ class NetworkedControl:
         ]
         incoming = [np.flatnonzero(self.model.link_int[:, 1] == i) for i in range(n)]
         poses, vels = np.zeros((n, 3)), np.zeros((n, 3))
-        got = [(np.zeros((len(lk), 9)), np.zeros(len(lk)), np.zeros(len(lk))) for lk in incoming]
+        got = [(np.zeros((len(lk), 9)), np.zeros((len(lk), 6)), np.zeros(len(lk)), np.zeros(len(lk)))
+               for lk in incoming]  # fmt: skip
+        bx_full = [np.zeros((len(lk), self.model.payload)) for lk in incoming]  # the packets as received
         views = [
             (_read_only(x[i]), _read_only(wrench[i]), _read_only(poses[i]), _read_only(vels[i]))
             for i in range(n)
@@ -221,24 +232,40 @@ class NetworkedControl:
             ReceivedMessages(_read_only(self.model.link_int[lk, 0].copy()), *map(_read_only, g))
             for lk, g in zip(incoming, got, strict=True)
         ]
+        beliefs = [self._bind_belief(i, fill_args) if isinstance(r, TeamCopy) else None
+                   for i, r in enumerate(self.robots)]  # fmt: skip
         robots, u_in, extrapolate, q, v = self.robots, layer.u_in, self.model.extrapolate, layer.q, layer.v
+        counts, stamps = net.counts, net.belief_stamp
+        used, age_sum, age_max = counts[:, USED], counts[:, AGE_SUM], counts[:, AGE_MAX]
+        ages = np.zeros(len(stamps), np.int64)
         clock, stage = time.perf_counter, self
 
-        def control(k: int) -> None:
+        def observe() -> None:
             fill(*fill_args)
+
+        def control(k: int) -> None:
             t = k * dt
             q.take(base_v, out=poses)
             v.take(base_v, out=vels)
+            np.subtract(k, stamps, out=ages)  # every robot reads every link into it at an update
+            np.add(used, 1, out=used)
+            np.add(age_sum, ages, out=age_sum)
+            np.maximum(age_max, ages, out=age_max)
             for i, robot in enumerate(robots):
-                bx, sent, age = got[i]
-                net.belief_x.take(incoming[i], axis=0, out=bx)
-                np.multiply(net.belief_stamp[incoming[i]], dt, out=sent)
+                bx, bw, sent, age = got[i]
+                net.belief_x.take(incoming[i], axis=0, out=bx_full[i])
+                bx[:] = bx_full[i][:, :9]
+                bw[:] = bx_full[i][:, 9:15]
+                np.multiply(stamps[incoming[i]], dt, out=sent)
                 np.subtract(t, sent, out=age)
                 if extrapolate:
                     bx[:, :6] += age[:, None] * np.tile(bx[:, 6:], 2)
                 t0 = clock()
                 try:
-                    u = robot.compute_input(RobotObservation(t, i, *views[i]), received[i])
+                    if beliefs[i] is None:
+                        u = robot.compute_input(RobotObservation(t, i, *views[i]), received[i])
+                    else:
+                        u = robot.compute_row(beliefs[i](t, bx_full[i], bx))
                     u = np.asarray(u, float)
                 except KeyboardInterrupt:
                     raise
@@ -255,7 +282,39 @@ class NetworkedControl:
                     )
                 u_in[i] = u
 
-        return control
+        return observe, control
+
+    def _bind_belief(self, i: int, fill_args: tuple):
+        """``belief(t, packets, x_received)`` → robot i's :class:`~controller.team.TeamObservation`: its own rows of
+        this step's observation (x, W, a), the others' from the ``packets`` (M, 18) [x ; W ; a] received on its
+        links (x as ``x_received`` (M, 9), held or extrapolated), through :func:`sim.observation.fill_observation`
+        itself with R = I and the wrench map I (the rows are already world wrenches at the grip points: the same
+        f_int (eq. 6) and f_edge, bit for bit, as the team's observation of the same rows); the bases' poses and
+        velocities: its own base's, NaN for the others'."""
+        n, layer = self.plant.n_robots, self.layer
+        senders = self.model.link_int[self.model.link_int[:, 1] == i, 0]
+        rows = np.full((n, 18), np.nan)  # [ξ_d ; ξ ; ξ̇ ; W ; a] per robot, as robot i believes them
+        out = (np.zeros((n, 9)), np.zeros((n, 6)), np.zeros((n, 3)), np.zeros(len(self.edges)))
+        pose, vel = np.full(len(self.observed[4]), np.nan), np.full(len(self.observed[5]), np.nan)
+        own_base = np.arange(3 * int(self.plant.arm_base[i]), 3 * int(self.plant.arm_base[i]) + 3)
+        none = np.zeros(0, np.int64)
+        args = (rows[:, 0:3], rows[:, 3:6], rows[:, 6:9], np.tile(np.eye(3), (n, 1, 1)), rows[:, 15:18],
+                np.tile(np.eye(6), (n, 1, 1)), rows[:, 9:15], *fill_args[7:10], layer.q, layer.v, none, none,
+                *out, np.zeros(0), np.zeros(0))  # fmt: skip
+        fill = entry_point(fill_observation, *args)
+        x, wrench, acc = self.observed[0], self.observed[1], layer.impedance_data.acc
+        obs_pose, obs_vel = self.observed[4], self.observed[5]
+        observe = make_observation_factory(*map(_read_only, (*out, pose, vel)))
+
+        def belief(t: float, packets: np.ndarray, x_received: np.ndarray) -> TeamObservation:
+            rows[senders, 9:] = packets[:, 9:]
+            rows[senders, :9] = x_received
+            rows[i, :9], rows[i, 9:15], rows[i, 15:] = x[i], wrench[i], acc[i]
+            fill(*args)
+            pose[own_base], vel[own_base] = obs_pose[own_base], obs_vel[own_base]
+            return observe(t)
+
+        return belief
 
 
 def _read_only(a: np.ndarray) -> np.ndarray:

@@ -18,7 +18,7 @@ import numpy as np
 from numba.core import types
 from numba.experimental import structref
 
-from sim.network import step_network
+from sim.network import AGE_MAX, AGE_SUM, USED, step_network
 
 
 @structref.register
@@ -73,8 +73,9 @@ def new_gain_arrays(uses, link_int, K, x_e, u_in, dt: float, extrapolate: bool) 
 @numba.njit(cache=True, nogil=True)
 def compute_robot_inputs(k, s, g):
     """u_in[i] = −Σ_j K_ij (x̂_j⁽ⁱ⁾ − x_e,j) at step k (the module docstring): ``s`` the network's
-    :class:`~sim.network.NetworkArrays` (the beliefs, the fresh state), ``g`` the :class:`GainArrays`."""
-    pairs, K, x_e, x_b, u_in = g.pairs, g.K, g.x_e, g.x_b, g.u_in
+    :class:`~sim.network.NetworkArrays` (the beliefs, the fresh state; each belief read counted in its ``counts``:
+    used, age sum, age max), ``g`` the :class:`GainArrays`."""
+    pairs, K, x_e, x_b, u_in, counts = g.pairs, g.K, g.x_e, g.x_b, g.u_in, s.counts
     xi_d, xi, xi_dot, belief_x, belief_stamp = s.xi_d, s.xi, s.xi_dot, s.belief_x, s.belief_stamp
     u_in[:, :] = 0.0
     for p in range(pairs.shape[0]):
@@ -85,8 +86,13 @@ def compute_robot_inputs(k, s, g):
         else:
             for c in range(9):
                 x_b[c] = belief_x[lk, c]
+            steps = k - belief_stamp[lk]  # the belief's age, counted per link (sim.network's USED, AGE_*)
+            counts[lk, USED] += 1
+            counts[lk, AGE_SUM] += steps
+            if steps > counts[lk, AGE_MAX]:
+                counts[lk, AGE_MAX] = steps
             if g.extrapolate:
-                age = (k - belief_stamp[lk]) * g.dt
+                age = steps * g.dt
                 for a in range(3):
                     x_b[a] += age * x_b[6 + a]
                     x_b[3 + a] += age * x_b[6 + a]

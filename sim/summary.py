@@ -30,6 +30,11 @@ Keys (SI units; forces [N], lengths [m], times [s]):
   several bases: base 0's, and ``per_base`` the same for every base)
 - ``effort``: ∫ ‖τ‖² dt over the recorded rows [N²·m²·s]; ``controller_us_per_step``: the team controller's own
   compute_input time per physics step [µs] (null for a gain compiled into the impedance map)
+- ``network`` (only for a run through a network, the scenario's ``[network]`` or a per-robot controller's perfect
+  one; absent otherwise): ``links``; over all links the packets ``sent``, ``lost``, ``delivered``, ``stale``
+  (overtaken by a newer one), ``loss_share`` (lost / sent), and of the beliefs the controllers used (``used``
+  reads) their ``age_mean`` and ``age_max`` [s] (now − send time); ``worst_link`` the same for the link whose used
+  beliefs were the oldest on average, with its ``sender`` and ``receiver`` (:func:`sim.network.summarize_traffic`)
 """
 
 from __future__ import annotations
@@ -102,6 +107,8 @@ class RunFigures:
     clip_steps: int
     controller_seconds: float | None = None
     """Wall time in the team controller's own compute_input [s] (None: a gain compiled into the impedance map)."""
+    network: dict | None = None
+    """The run's network in numbers (:func:`sim.network.summarize_traffic`); None: the run had no network."""
 
 
 def _finite_or_none(v: float) -> float | None:
@@ -175,7 +182,7 @@ def summarize(record: RunRecord, goal: np.ndarray, figures: RunFigures, *, scena
         "controller_us_per_step": None if figures.controller_seconds is None
         else 1e6 * figures.controller_seconds / max(int(figures.steps), 1),
         "platform_travel": _platform_travel(plat, t.size > 0),
-    }
+    } | ({} if figures.network is None else {"network": figures.network})
 
 
 def _platform_travel(plat: np.ndarray, ran: bool) -> dict:

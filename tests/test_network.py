@@ -10,7 +10,19 @@ import pytest
 
 from coopsim.errors import ConfigError
 from coopsim.scenario.network import NETWORK_KEYS, NetworkSpec
-from sim.network import BAD, DELIVERED, LOST, SENT, STALE, build_links, resolve_network
+from sim.network import (
+    AGE_MAX,
+    AGE_SUM,
+    BAD,
+    DELIVERED,
+    LOST,
+    SENT,
+    STALE,
+    USED,
+    build_links,
+    resolve_network,
+    summarize_traffic,
+)
 
 DT = 1e-3
 RING4 = np.array([[0, 1], [1, 2], [2, 3], [3, 0]])
@@ -24,12 +36,14 @@ class Channel:
     """A network of ``n`` robots whose state at step k encodes k (every entry of x_j is 1000 j + k), stepped by
     hand; ``lost[k]`` how many packets were lost at step k."""
 
-    def __init__(self, spec: NetworkSpec, n: int = 4, seed: int = 0, gain_uses=None) -> None:
-        self.model = resolve_network(spec, n, RING4[:n] if n == 4 else np.array([[0, 1]]), DT, gain_uses)
-        self.x = np.zeros((n, 9))
-        self.data = self.model.create_data(
-            np.random.default_rng(seed), (self.x[:, :3], self.x[:, 3:6], self.x[:, 6:])
-        )
+    def __init__(self, spec: NetworkSpec, n: int = 4, seed: int = 0, gain_uses=None, forces=False) -> None:
+        edges = RING4[:n] if n == 4 else np.array([[0, 1]])
+        self.model = resolve_network(spec, n, edges, DT, gain_uses, carry_forces=forces)
+        self.x = np.zeros((n, 18))  # [x ; W ; a]: the state, then what a force payload adds
+        state = (self.x[:, :3], self.x[:, 3:6], self.x[:, 6:9])
+        if forces:
+            state = (*state, self.x[:, 9:15], self.x[:, 15:18])
+        self.data = self.model.create_data(np.random.default_rng(seed), state)
         self.n = n
 
     def run(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -38,7 +52,7 @@ class Channel:
         stamps, lost = np.zeros((steps, m.n_links), np.int64), np.zeros((steps, m.n_links), np.int64)
         step = d.bind()
         for k in range(steps):
-            self.x[:] = 1000.0 * np.arange(self.n)[:, None] + k
+            self.x[:] = 1000.0 * np.arange(self.n)[:, None] + k + np.repeat([0.0, 0.5, 0.25], [9, 6, 3])
             before = d.counts[:, LOST].copy()
             step(k)
             stamps[k], lost[k] = d.belief_stamp, d.counts[:, LOST] - before
@@ -55,6 +69,42 @@ def test_a_delay_of_k_steps_delivers_exactly_k_steps_late(delay_steps):
     np.testing.assert_array_equal(stamps, np.repeat(expected[:, None], ch.model.n_links, axis=1))
     src = ch.model.link_int[:, 0]
     np.testing.assert_array_equal(ch.data.belief_x, (1000.0 * src + 59 - delay_steps)[:, None] * np.ones(9))
+
+
+@pytest.mark.parametrize("delay_steps", [0, 3])
+def test_a_force_payload_carries_the_wrench_and_acceleration_of_the_same_send_step(delay_steps):
+    """With forces, a packet is [x_j ; W_j ; a_j] (18 numbers) of one send step: the belief after step 59 holds
+    the state, wrench and acceleration the sender had at 59 − d, each exactly; x alone is 9 numbers."""
+    ch = Channel(_spec(delay=delay_steps * DT), forces=True)
+    ch.run(60)
+    src = ch.model.link_int[:, 0]
+    expected = (1000.0 * src + 59 - delay_steps)[:, None] + np.repeat([0.0, 0.5, 0.25], [9, 6, 3])
+    np.testing.assert_array_equal(ch.data.belief_x, expected)
+    assert ch.model.payload == 18 and Channel(_spec()).model.payload == 9
+    with pytest.raises(ConfigError, match=r"state must be 5 arrays"):
+        ch.model.create_data(np.random.default_rng(0), (ch.x[:, :3], ch.x[:, 3:6], ch.x[:, 6:9]))
+
+
+def test_the_traffic_summary_adds_the_links_and_names_the_worst():
+    """summarize_traffic over two links: the sums, the loss share, the used beliefs' mean age (age sum / reads)
+    and largest age in seconds, and the link of the oldest mean age."""
+    counts = np.zeros((2, 8), np.int64)
+    counts[:, [SENT, LOST, DELIVERED, STALE]] = [[100, 10, 88, 2], [100, 30, 70, 0]]
+    counts[:, [USED, AGE_SUM, AGE_MAX]] = [[50, 100, 4], [50, 400, 12]]
+    got = summarize_traffic(np.array([[0, 1, 2, 0], [1, 0, 2, 0]]), counts, DT)
+    assert got["links"] == 2 and (got["sent"], got["lost"], got["delivered"], got["stale"]) == (
+        200,
+        40,
+        158,
+        2,
+    )
+    assert got["loss_share"] == pytest.approx(0.2, abs=1e-15) and got["used"] == 100
+    assert got["age_mean"] == pytest.approx(5 * DT, rel=1e-12) and got["age_max"] == pytest.approx(12 * DT)
+    worst = got["worst_link"]
+    assert (worst["sender"], worst["receiver"], worst["lost"]) == (1, 0, 30)
+    assert worst["age_mean"] == pytest.approx(8 * DT, rel=1e-12)
+    idle = summarize_traffic(np.zeros((1, 4), np.int64), np.zeros((1, 8), np.int64), DT)
+    assert idle["loss_share"] is None and idle["age_mean"] is None and idle["age_max"] is None
 
 
 def test_independent_loss_rate_within_four_sigma_of_the_binomial():

@@ -7,22 +7,25 @@ The end-to-end tests run through ``run_simulation`` with the scenario's ``[netwo
 same stage, built from the same arguments)."""
 
 import dataclasses
+import math
 
 import mujoco
 import numpy as np
 import pytest
 
 import sim.loop
+import sim.networked_control
 from controller.per_robot import (
     PerRobotGain,
     ReceivedMessages,
     RobotController,
     RobotObservation,
+    TeamCopy,
     find_gain_uses,
 )
 from controller.pipeline import run_design
 from controller.registry import BUILT_IN
-from controller.team import LinearGainController, TeamDescription
+from controller.team import LinearGainController, TeamDescription, TeamObservation
 from coopsim.errors import ConfigError
 from coopsim.scenario import apply_overrides, load_scenario
 from coopsim.scenario.network import NetworkSpec
@@ -132,7 +135,9 @@ def test_the_compiled_per_robot_gain_matches_its_reference(extrapolate):
         if extrapolate:
             got[:, :6] += age[:, None] * np.tile(got[:, 6:], 2)
         obs = RobotObservation(k * DT, i, x[i], np.zeros(6), np.zeros(3), np.zeros(3))
-        received = ReceivedMessages(model.link_int[lk, 0], got, data.belief_stamp[lk] * DT, age)
+        received = ReceivedMessages(
+            model.link_int[lk, 0], got, np.zeros((len(lk), 6)), data.belief_stamp[lk] * DT, age
+        )
         ref = gain.compute_input(obs, received)
         np.testing.assert_allclose(u[i], ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
 
@@ -152,7 +157,8 @@ def test_the_reference_fails_on_a_wrong_belief():
     got[:, :6] += age[:, None] * np.tile(got[:, 6:], 2)
     obs = RobotObservation(k * DT, 0, x[0], np.zeros(6), np.zeros(3), np.zeros(3))
     ref = gain.compute_input(
-        obs, ReceivedMessages(model.link_int[lk, 0], got, data.belief_stamp[lk] * DT, age)
+        obs,
+        ReceivedMessages(model.link_int[lk, 0], got, np.zeros((len(lk), 6)), data.belief_stamp[lk] * DT, age),
     )
     assert np.abs(u[0] - ref).max() > 1e-6
 
@@ -335,8 +341,7 @@ def test_a_team_controller_over_a_network_runs_as_one_copy_per_robot(design):
     received grip point) ends normally and departs from its team run by more than 0.1 mm (rigid would not: it
     reads x only at its first update, when every belief is the known start)."""
     team = sim.loop.run_simulation(design, SC, controller="rigid", duration=5.0, stop_when_settled=False)
-    copies = run_networked(design, {"compile_perfect": False}, controller=BUILT_IN["rigid"].build()
-    )
+    copies = run_networked(design, {"compile_perfect": False}, controller=BUILT_IN["rigid"].build())
     for f in ("u", "xi", "xi_d"):
         np.testing.assert_array_equal(getattr(copies.record, f), getattr(team.record, f))
     follow = sim.loop.run_simulation(
@@ -346,12 +351,84 @@ def test_a_team_controller_over_a_network_runs_as_one_copy_per_robot(design):
     assert late.stop_reason == "duration" and _max_difference(late, follow) > 1e-4
 
 
-def test_a_force_feedback_controller_over_a_network_is_stopped_saying_why(design):
-    """``lqr_force`` reads the internal forces, which no message carries: its first update stops the run."""
-    run = run_networked(
-        design,
-        {"delay": 0.005},
-        controller=BUILT_IN["lqr_force"].build(gains={"lqr": np.asarray(design.gains["lqr"], float)}),
-    )
-    assert run.stop_reason == "controller_error"
-    assert "reads what the network does not carry" in run.stop_message
+def run_watched(monkeypatch, design, network: dict, controller, **settings):
+    """:func:`run_networked`, and the run's NetworkedControl stage (its network's figures:
+    ``summarize_network()``, what the run's ``summary["network"]`` holds)."""
+    stages = []
+
+    class Watched(sim.networked_control.NetworkedControl):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            stages.append(self)
+
+    monkeypatch.setattr(sim.loop, "NetworkedControl", Watched)
+    run = run_networked(design, network, controller=controller, **settings)
+    (stage,) = stages
+    return run, stage
+
+
+def _assert_same_record(a, b) -> None:
+    """Every array of two runs' records equal, bit for bit (NaN where both are NaN)."""
+    for f in dataclasses.fields(a.record):
+        va, vb = getattr(a.record, f.name), getattr(b.record, f.name)
+        if isinstance(va, np.ndarray):
+            np.testing.assert_array_equal(va, vb, err_msg=f"record.{f.name}")
+
+
+@pytest.mark.parametrize("name", ["lqr_force", "rigidity_force"])
+def test_a_force_feedback_controller_over_a_perfect_network_is_its_team_run_bit_for_bit(
+    monkeypatch, design, name
+):
+    """The force baselines as one TeamCopy per robot over a perfect network (compile_perfect = false): each copy's
+    belief of the team observation is the team's own — x and W_j as sent this step, f_int and f_edge from them
+    through the same compiled arithmetic (sim.observation.fill_observation) — so the record is the team run's,
+    bit for bit (tolerance 0: the same operations on the same numbers in the same order)."""
+    team = sim.loop.run_simulation(design, SC, controller=name, duration=2.0, stop_when_settled=False)
+    copies, stage = run_watched(monkeypatch, design, {"compile_perfect": False}, name, duration=2.0)
+    assert team.stop_reason == copies.stop_reason == "duration"
+    _assert_same_record(copies, team)
+    net = stage.summarize_network()
+    assert net["age_max"] == 0.0 and net["lost"] == 0 and net["sent"] == net["delivered"] == 2 * 2001
+    assert "network" not in team.summary
+
+
+@pytest.mark.parametrize("name", ["lqr_force", "rigidity_force"])
+def test_a_force_feedback_controller_over_a_lossy_network_runs_and_is_deterministic(
+    monkeypatch, design, name
+):
+    """Over 20 ms of delay, 2 ms of jitter and 20 % loss the force baselines' copies run to the end; the same seed
+    gives the same bits, and the network acts (u departs from the perfect network's by more than 1e-6)."""
+    lossy = {"delay": 0.02, "jitter": 0.002, "loss": 0.2}
+    a, stage = run_watched(monkeypatch, design, lossy, name, duration=2.0)
+    b = run_networked(design, lossy, controller=name, duration=2.0)
+    assert a.stop_reason == "duration", a.stop_message
+    _assert_same_record(a, b)
+    perfect = run_networked(design, {"compile_perfect": False}, controller=name, duration=2.0)
+    assert np.abs(a.record.u - perfect.record.u).max() > 1e-6
+    net = stage.summarize_network()  # 2 links × 2001 sends at p = 0.2: 800 ± 4σ (4 √(n p (1 − p)) ≈ 72)
+    assert abs(net["lost"] - 0.2 * net["sent"]) < 4 * math.sqrt(net["sent"] * 0.2 * 0.8)
+    assert 0.02 <= net["age_mean"] <= net["age_max"] and net["age_max"] >= 0.022
+
+
+def test_a_copy_that_reads_a_robot_it_does_not_hear_is_stopped_saying_why():
+    """TeamCopy.compute_row refuses a non-finite row i: what a NaN in the belief (a robot not heard) gives."""
+
+    class ReadsForces:
+        name, rate_hz = "reads_forces", None
+
+        def reset(self, team):
+            pass
+
+        def compute_input(self, obs):
+            return np.tile(obs.f_int.sum(axis=0), (2, 2))
+
+    copy_ = TeamCopy(ReadsForces())
+    copy_.reset(TeamDescription.at_rest(np.zeros((2, 3)), np.zeros((2, 3)), [(0, 1)], np.eye(3), np.eye(3),
+                                        np.eye(3), DT), 0)  # fmt: skip
+    nan = np.full((2, 3), np.nan)
+    obs = TeamObservation(0.0, np.zeros((2, 9)), np.zeros((2, 6)), nan, np.zeros(1), np.zeros(3), np.zeros(3))
+    with pytest.raises(ConfigError, match="reads what robot i's belief lacks"):
+        copy_.compute_row(obs)
+    ok = TeamObservation(0.0, np.zeros((2, 9)), np.zeros((2, 6)), np.ones((2, 3)), np.zeros(1), np.zeros(3),
+                         np.zeros(3))  # fmt: skip
+    np.testing.assert_array_equal(copy_.compute_row(ok), np.full(6, 2.0))
