@@ -5,13 +5,17 @@ actuate → record → physics — each its own call (the stage-by-stage step, :
 read and write only arrays that nothing else touches between the impedance step's compiled calls, so the fast path
 (:class:`FusedStep`) runs them there instead of as calls of their own:
 
-- ``state`` — Sense's gather of MuJoCo's q, v into Pinocchio's (``sim.impedance.kernels.sense``), when no sensor or state piece
-  acts and the wrist sensors are contiguous in ``sensordata``;
+- ``state`` — Sense's gather of MuJoCo's q, v into Pinocchio's (``sim.impedance.kernels.sense``), when no sensor
+  piece acts, the wrist sensors are contiguous in ``sensordata`` and a state piece, if one acts, runs compiled
+  (declares ``sense_state`` in its ``fused_hooks``: the localisation, whose update of q, v then runs inside that
+  kernel, :func:`sim.pieces.localisation.sense_believed`);
 - ``history`` — Record's per-step row of each edge's force difference and length and the bar's spring force
   (``sim.impedance.kernels.finish_step``), always;
-- ``platform`` — the platform law of every base (``finish_step``), when no platform piece acts: the kernel
-  gathers the bases' poses from Pinocchio's q of this step (MuJoCo's, or the believed ones a state piece wrote:
-  what the platform stage reads), whether or not they are contiguous in ``qpos``;
+- ``platform`` — the platform law of every base (``finish_step``), when no platform piece acts but one that runs
+  compiled (``command`` in its ``fused_hooks``: the localisation's turn of each command into the believed base
+  frame, ``sim.impedance.kernels.turn_commands``): the kernel gathers the bases' poses from Pinocchio's q of this
+  step (MuJoCo's, or the believed ones a state piece wrote: what the platform stage reads), whether or not they are
+  contiguous in ``qpos``;
 - ``advance`` — the controller's Euler step of ξ_d, ξ_d ← ξ_d + Δt ξ̇_d, deferred from after ``mj_step`` to the
   next step's ``sense`` kernel, when no step hook reads ξ_d in between.
 

@@ -104,13 +104,19 @@ class Sense:
         self.raw = data.sensordata[self.sens_slice].reshape(n, 6) if self.sens_slice else np.zeros((n, 6))
         self.calls = [p.sense for p in pieces if "sense" in p.hooks]
         self.measured = np.zeros((n, 6)) if self.calls else self.raw
-        self.state_calls = [p.sense_state for p in pieces if "sense_state" in p.hooks]  # q, v → the believed
-        self.fusable = bool(self.sens_slice) and not self.calls and not self.state_calls
-        """Nothing stands between MuJoCo's q, v and Pinocchio's: the impedance kernel may gather them itself."""
+        state_pieces = [p for p in pieces if "sense_state" in p.hooks]
+        self.state_calls = [p.sense_state for p in state_pieces]  # q, v → the believed
+        self.fused_state = state_pieces[0] if len(state_pieces) == 1 and "sense_state" in \
+            state_pieces[0].fused_hooks else None
+        """The one state piece, which runs compiled in the impedance kernel's sense (None: none, or not fusable)."""
+        self.fusable = bool(self.sens_slice) and not self.calls and (not state_pieces or self.fused_state is not None)
+        """Nothing stands between MuJoCo's q, v and Pinocchio's but a state piece that runs compiled: the impedance
+        kernel may gather them itself (and run the piece's update, :meth:`~sim.pieces.Piece.fuse_sense_state`)."""
 
     def bind(self, step: FusedStep) -> StepFunction | None:
         """The stage's call; None when ``step`` fuses the state gather (the impedance kernel gathers q, v:
-        :meth:`~sim.impedance.ImpedanceLayer.bind_state`)."""
+        :meth:`~sim.impedance.ImpedanceLayer.bind_state`, then runs the state piece's compiled update if there is
+        one: :meth:`~sim.impedance.ImpedanceLayer.bind_state_kernel`)."""
         qpos, qvel, sensordata = self.data.qpos, self.data.qvel, self.data.sensordata
         q_pin, v_pin = self.layer.q, self.layer.v
         q_map, v_map = self.plant.pin_from_mj_q, self.plant.pin_from_mj_v
@@ -120,9 +126,12 @@ class Sense:
         state_calls = tuple(self.state_calls)
         if step.state:
             if not self.fusable:
-                raise ConfigError("FusedStep.state: a sense piece or gathered sensors stand between MuJoCo's state "
-                                  "and the kernel; this step cannot be fused")
+                raise ConfigError("FusedStep.state: a sense piece, a state piece that does not run compiled or "
+                                  "gathered sensors stand between MuJoCo's state and the kernel; this step cannot "
+                                  "be fused")
             self.layer.bind_state(qpos, qvel, q_map, v_map)
+            if self.fused_state is not None:
+                self.fused_state.fuse_sense_state(self.layer)
             return None
 
         def sense_all(k: int) -> None:
@@ -257,18 +266,23 @@ class Platform:
         self.ctrl_slice = contiguous_slice(plant.platform_actuators)
         size = 3 * plant.n_bases
         self.applied = data.ctrl[self.ctrl_slice] if self.ctrl_slice else np.zeros(size)
-        self.calls = [p.command for p in pieces if "command" in p.hooks]
+        command_pieces = [p for p in pieces if "command" in p.hooks]
+        self.calls = [p.command for p in command_pieces]
         self.computed = np.zeros(size) if self.calls else self.applied
         self.believed = any("sense_state" in p.hooks for p in pieces)
         """The law reads the pose the controller believes (the layer's q) instead of MuJoCo's."""
-        self.fusable = not self.calls
-        """No platform piece: the impedance step's compiled tail may run the law (on the poses in the layer's q,
-        which are MuJoCo's, gathered this step, or the believed ones: what this stage reads)."""
+        self.fused_command = command_pieces[0] if len(command_pieces) == 1 and "command" in \
+            command_pieces[0].fused_hooks else None
+        """The one platform piece, which runs compiled after the law (None: none, or not fusable)."""
+        self.fusable = not self.calls or self.fused_command is not None
+        """No platform piece but one that runs compiled: the impedance step's compiled tail may run the law (on the
+        poses in the layer's q, which are MuJoCo's, gathered this step, or the believed ones: what this stage reads)
+        and then the piece (:meth:`~sim.pieces.Piece.fuse_command`)."""
 
     def bind(self, step: FusedStep) -> StepFunction | None:
         """The stage's call; None when ``step`` fuses the platform law (the impedance step's compiled tail runs it:
-        :meth:`~sim.impedance.ImpedanceLayer.bind_platform`, the same operations on the same arrays one call
-        earlier in the step: nothing between reads or writes them)."""
+        :meth:`~sim.impedance.ImpedanceLayer.bind_platform`, and the piece that runs compiled after it, the same
+        operations on the same arrays one call earlier in the step: nothing between reads or writes them)."""
         qpos, p_qpos = self.data.qpos, self.plant.platform_qpos
         if self.believed:
             qpos, p_qpos = self.layer.q, np.asarray(self.plant.layout.platform_v_index)
@@ -276,9 +290,11 @@ class Platform:
         pose = qpos[pq_slice] if pq_slice else np.zeros(p_qpos.size)  # a view of the (x, y, yaw)s, or gathered
         if step.platform:
             if not self.fusable:
-                raise ConfigError("FusedStep.platform: a platform piece stands between the law and the servos; this "
-                                  "step cannot be fused")
+                raise ConfigError("FusedStep.platform: a platform piece that does not run compiled stands between "
+                                  "the law and the servos; this step cannot be fused")
             self.layer.bind_platform(self.follower.law, self.computed)
+            if self.fused_command is not None:
+                self.fused_command.fuse_command(self.layer, self.computed, self.applied)
             return None
         law = self.follower.bind(pose, self.layer.platform_features, self.computed)  # the compiled law
         pieces = _chain(self.calls, self.computed, self.applied)

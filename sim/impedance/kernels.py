@@ -4,7 +4,9 @@
 ``rnea``) between three compiled calls, each taking one argument, the step's :class:`StepArrays`:
 
 - :func:`sense`: gather Pinocchio's q, v from MuJoCo's qpos, qvel (when bound), and the bases' acceleration
-  q̈_p = (v_p − v_p,prev)/Δt (3 dofs per base) into the two acceleration vectors [q̈_p, 0] and [q̈_p, q̈*];
+  q̈_p = (v_p − v_p,prev)/Δt (3 dofs per base) into the two acceleration vectors [q̈_p, 0] and [q̈_p, q̈*] (a state
+  piece's compiled sense replaces it: the same two halves, its own update of q, v between them — the localisation's
+  belief, :func:`sim.pieces.localisation.sense_believed`);
 - :func:`linear_middle`: from the joint quantities Pinocchio computed (``data.oMi``, ``data.v``, ``data.a``,
   ``data.J``: read through live views) the grip frames' placements H_i = oMi · placement, their Jacobians
   (LOCAL_WORLD_ALIGNED: J_lin = J_lin,world − p × J_ang) and classical drift accelerations, in the same order of
@@ -16,8 +18,9 @@
   of one 6N × 6N): the terms left out are exact zeros, so the numbers are those of the full product;
 - :func:`torque_tail`: τ = (Jᵀ W + τ_rnea,arm) + d_j q̇, the clip test and the clipping with its counts; then
   :func:`finish_step`, what a loop bound of the rest of its step (:meth:`sim.impedance.ImpedanceLayer.bind_history`,
-  ``bind_platform``, ``defer_advance``): the per-step history row, the platform law's command, and ξ_d⁺ marked for
-  the next :func:`sense` to apply (the controller's Euler step) — three calls from Python fewer per step.
+  ``bind_platform``, ``defer_advance``): the per-step history row, the platform law's command (turned into each
+  base's believed frame where :func:`bind_turn` says so), and ξ_d⁺ marked for the next :func:`sense` to apply (the
+  controller's Euler step) — three calls from Python fewer per step.
 
 :func:`check_run` is the loop's checks (every 10 steps) on the same workspace; :func:`sum_grip_forces` the last
 step of the record's true grip forces (:meth:`sim.scene.Scene.read_grip_forces_true`).
@@ -92,14 +95,17 @@ FIELDS = {
     # gathered from z's q, the desired formation's features (out's block), the law's parameters and state, the
     # velocity commands (3B,)
     "plat_pose": _F1, "plat_features": _F1, "plat_law": _F1, "plat_cmd": _F1,
+    # the command's turn in finish_step when bound (:func:`bind_turn`): each base's angle [rad] (B,) (a piece's live
+    # view), the turned commands (3B,); a state piece's compiled sense (:func:`bind_piece`): its own buffers
+    "plat_turn": _FA1, "plat_out": _F1, "piece_ints": _I1, "piece_work": _F1,
 }
 # the entries of the ``state`` array; the last six: the history is bound (1/0), the next row in its chunk, the
 # rows written in all; the platform law is bound (1/0); ξ_d⁺ is applied by the next sense instead of by advance
-# (1/0), and is pending now (1/0)
+# (1/0), and is pending now (1/0); the law's command is turned (1/0)
 (STATE_FIRST, STATE_HAS_PREV, STATE_KNOWS_PLATFORM, STATE_BOUND, STATE_CLIP_COUNT, STATE_CLIP_STEPS, STATE_KINEMATICS,
  STATE_SINGULAR_ARM, STATE_HISTORY, STATE_HIST_ROW, STATE_HIST_WRITTEN, STATE_PLATFORM, STATE_DEFER_ADVANCE,
- STATE_ADVANCE_PENDING) = range(14)
-STATE_SIZE = 14
+ STATE_ADVANCE_PENDING, STATE_TURN) = range(15)
+STATE_SIZE = 15
 # what linear_middle returns: solved; J Jᵀ lost rank (a Cholesky pivot < MINDIAG); an arm's σ_min(J) <
 # MIN_SINGULAR_VALUE (which arm: state[STATE_SINGULAR_ARM])
 MIDDLE_OK, MIDDLE_RANK_LOST, MIDDLE_NEAR_SINGULAR = range(3)
@@ -136,7 +142,8 @@ STEP_ARRAYS = StepArraysType(list(FIELDS.items()))
 @numba.njit(cache=True)
 def _new_step_arrays(pin_oMi, pin_v, pin_a, pin_J, pin_tau, qpos, qvel, q_map, v_map, grips, frame, support, plat_v,
                      g_ptr, g_col, g_val, wrench_map, z, out, j_rows, jjt, acc, sens, tau_out, limits, state, dims,
-                     inv_dt, hist, hist_true, qfrc, plat_pose, plat_features, plat_law, plat_cmd):
+                     inv_dt, hist, hist_true, qfrc, plat_pose, plat_features, plat_law, plat_cmd, plat_turn, plat_out,
+                     piece_ints, piece_work):
     s = structref.new(STEP_ARRAYS)
     s.pin_oMi, s.pin_v, s.pin_a, s.pin_J, s.pin_tau = pin_oMi, pin_v, pin_a, pin_J, pin_tau
     s.qpos, s.qvel, s.q_map, s.v_map = qpos, qvel, q_map, v_map
@@ -146,6 +153,7 @@ def _new_step_arrays(pin_oMi, pin_v, pin_a, pin_J, pin_tau, qpos, qvel, q_map, v
     s.limits, s.state, s.dims, s.inv_dt = limits, state, dims, inv_dt
     s.hist, s.hist_true, s.qfrc = hist, hist_true, qfrc
     s.plat_pose, s.plat_features, s.plat_law, s.plat_cmd = plat_pose, plat_features, plat_law, plat_cmd
+    s.plat_turn, s.plat_out, s.piece_ints, s.piece_work = plat_turn, plat_out, piece_ints, piece_work
     return s
 
 
@@ -213,6 +221,33 @@ def bind_platform(s, law, cmd):
     s.state[STATE_PLATFORM] = 1
 
 
+@numba.njit(cache=True)
+def bind_turn(s, angles, out):
+    """From now on :func:`finish_step` turns the platform law's commands by each base's angle ``angles`` (B,) [rad]
+    into ``out`` (3B,) (:func:`turn_commands`; the law's own output stays in its command array)."""
+    s.plat_turn = angles
+    s.plat_out = out
+    s.state[STATE_TURN] = 1
+
+
+@numba.njit(cache=True)
+def bind_piece(s, ints, work):
+    """Give a state piece's compiled sense (a kernel of the piece's that replaces :func:`sense`: its
+    :func:`gather_state`, its own update of q, v, then :func:`estimate_platform_acceleration`) its buffers."""
+    s.piece_ints = ints
+    s.piece_work = work
+
+
+@numba.njit
+def turn_commands(computed, applied, angles):
+    """Each base's velocity command ``computed`` (3B,) [m/s, m/s, rad/s] turned by its angle ``angles[b]`` [rad]
+    (about z: (c x − s y, s x + c y, yaw rate)) into ``applied`` (3B,)."""
+    for b in range(angles.shape[0]):
+        c, s = math.cos(angles[b]), math.sin(angles[b])
+        cx, cy, cth = computed[3 * b], computed[3 * b + 1], computed[3 * b + 2]
+        applied[3 * b], applied[3 * b + 1], applied[3 * b + 2] = c * cx - s * cy, s * cx + c * cy, cth
+
+
 # --- Eigen's order of operations for fixed 3 × 3 products, as Pinocchio 4.1 runs them (checked bit for bit) ------
 
 
@@ -230,8 +265,16 @@ def sense(s):
     """Gather q, v (when bound) and put the bases' acceleration q̈_p = (v_p − v_p,prev)/Δt (each dof of ``plat_v``)
     into both acceleration vectors (zero at the first call, and always when the platform's motion is taken as
     unknown). First, when the last step's advance was deferred (``STATE_DEFER_ADVANCE``), it: ξ_d ← ξ_d⁺, acc ← a
-    (out → z)."""
-    z, st, dims, acc = s.z, s.state, s.dims, s.acc
+    (out → z). A state piece's compiled sense runs its own update of q, v between the two halves,
+    :func:`gather_state` and :func:`estimate_platform_acceleration` (:func:`bind_piece`)."""
+    gather_state(s)
+    estimate_platform_acceleration(s)
+
+
+@numba.njit
+def gather_state(s):
+    """The first half of :func:`sense`: the deferred advance (when pending), then q, v from MuJoCo's (when bound)."""
+    z, st, dims = s.z, s.state, s.dims
     if st[STATE_ADVANCE_PENDING]:  # the last step's ξ_d⁺ and a (ImpedanceLayer.advance, deferred to here)
         out, z_xi_d, o_next = s.out, dims[D_Z_XI_D], dims[D_O_NEXT]
         for c in range(dims[D_NEXT_LEN]):
@@ -244,6 +287,13 @@ def sense(s):
             z[z_q + k] = qpos[q_map[k]]
         for k in range(v_map.shape[0]):
             z[z_v + k] = qvel[v_map[k]]
+
+
+@numba.njit
+def estimate_platform_acceleration(s):
+    """The second half of :func:`sense`: q̈_p = (v_p − v_p,prev)/Δt from z's v into both acceleration vectors."""
+    z, st, dims, acc = s.z, s.state, s.dims, s.acc
+    z_v = dims[D_Z_V]
     plat, prev, inv = s.plat_v, dims[D_Z_V_PREV], s.inv_dt
     has_prev, knows = st[STATE_HAS_PREV], st[STATE_KNOWS_PLATFORM]
     for k in range(plat.shape[0]):
@@ -546,6 +596,8 @@ def finish_step(s):
         for k in range(plat.shape[0]):
             pose[k] = z[z_q + plat[k]]
         follow(pose, s.plat_features, s.plat_law, s.plat_cmd)
+        if st[STATE_TURN]:  # the command sent in each base's frame as its robot believes it (bind_turn)
+            turn_commands(s.plat_cmd, s.plat_out, s.plat_turn)
     if st[STATE_DEFER_ADVANCE]:
         st[STATE_ADVANCE_PENDING] = 1
 
@@ -634,12 +686,14 @@ def warm_up() -> None:
         g_ptr=np.zeros(1, np.int64), g_col=i0, g_val=f0, wrench_map=f3, z=np.zeros(3), out=f0, j_rows=f2, jjt=f3,
         acc=np.zeros((2, 3)), sens=f2[:, :], tau_out=f0[:], limits=np.zeros((2, 0)), state=state, dims=dims,
         inv_dt=1.0, hist=f2, hist_true=f0, qfrc=f0, plat_pose=f0, plat_features=f0, plat_law=f0,
-        plat_cmd=f0)
+        plat_cmd=f0, plat_turn=f0[:], plat_out=f0, piece_ints=i0, piece_work=f0)
     bind_io(s, f2[:, :], f0[:])
     bind_state(s, f0, f0, i0, i0)
     bind_history(s, f2, f0, f0)
     bind_platform(s, f0, f0)
-    state[STATE_HISTORY] = state[STATE_PLATFORM] = 0  # (the law would read features beyond these empty arrays)
+    bind_turn(s, np.zeros((0, 2))[:, 1], f0)  # (the angles: a piece's strided view)
+    bind_piece(s, i0, f0)
+    state[STATE_HISTORY] = state[STATE_PLATFORM] = state[STATE_TURN] = 0  # (the law would read features beyond these empty arrays)
     sense(s)
     grip_kinematics(s)
     linear_middle(s)

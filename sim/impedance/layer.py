@@ -418,7 +418,8 @@ class ImpedanceData:
             jjt=np.zeros((n, 6, 6)), acc=self.accelerations, sens=np.zeros((n, 6)), tau_out=np.zeros(m.nj),
             limits=self.limits, state=self.state, dims=dims, inv_dt=1.0 / m.dt, hist=np.zeros((0, 0)),
             hist_true=np.zeros(0), qfrc=np.zeros(0), plat_pose=np.zeros(plat.size),
-            plat_features=np.ascontiguousarray(self.platform_features), plat_law=np.zeros(0), plat_cmd=np.zeros(0))
+            plat_features=np.ascontiguousarray(self.platform_features), plat_law=np.zeros(0), plat_cmd=np.zeros(0),
+            plat_turn=np.zeros(0), plat_out=np.zeros(0), piece_ints=np.zeros(0, np.int64), piece_work=np.zeros(0))
         if not np.shares_memory(self.platform_features, out):
             raise RuntimeError("the platform features are not a view of out: the bound platform law cannot read them")
 
@@ -467,8 +468,9 @@ class ImpedanceLayer:
 
     Per step: write Pinocchio's :attr:`q`, :attr:`v` (or :meth:`bind_state` once), :meth:`step` (the torques into
     the given array), and after the physics step :meth:`advance`. A loop binds once instead what it calls every
-    step: :meth:`bind_step`, and into the step's compiled tail :meth:`bind_history`, :meth:`bind_platform` and
-    :meth:`defer_advance` (the loop's per-step record, its platform law, its Euler step of ξ_d). Views the loop may read: ``xi_d``, ``xi``,
+    step: :meth:`bind_step`, and into the step's compiled calls :meth:`bind_history`, :meth:`bind_platform`
+    (:meth:`bind_platform_turn`), :meth:`defer_advance` and :meth:`bind_state_kernel` (the loop's per-step record,
+    its platform law and the command's turn, its Euler step of ξ_d, a state piece's belief). Views the loop may read: ``xi_d``, ``xi``,
     ``xi_dot`` (N, 3), ``u`` (N, 6), ``edge_out`` (6E,), ``platform_features`` (8B,), ``z``, ``out``;
     :attr:`f_star` (N, 3), :attr:`q_arm`, :attr:`tracking_error` and :attr:`goal_error` are computed on demand.
     """
@@ -543,6 +545,35 @@ class ImpedanceLayer:
         at every step; the caller no longer writes :attr:`q`, :attr:`v`)."""
         kernels.bind_state(self.impedance_data.arrays, qpos, qvel, np.array(q_map, np.int64),
                            np.array(v_map, np.int64))  # writeable copies: one signature (a plant's are read-only)
+
+    def bind_state_kernel(self, kernel, ints: np.ndarray, work: np.ndarray) -> None:
+        """From now on the step's first compiled call is ``kernel`` (a state piece's compiled sense, numba, taking the
+        step's :class:`~sim.impedance.kernels.StepArrays`: :func:`~sim.impedance.kernels.gather_state`, the piece's
+        own update of :attr:`q`, :attr:`v` on its buffers ``ints`` (int64) and ``work`` (float64), then
+        :func:`~sim.impedance.kernels.estimate_platform_acceleration`) instead of :func:`~sim.impedance.kernels.sense`.
+        Bind it before :meth:`bind_step` (which calls the kernel bound then)."""
+        for name, a, dtype in (("ints", ints, np.int64), ("work", work, np.float64)):
+            if not (isinstance(a, np.ndarray) and a.ndim == 1 and a.dtype == dtype and a.flags.c_contiguous
+                    and a.flags.writeable):
+                raise ShapeError(f"bind_state_kernel: {name} must be a writeable contiguous {np.dtype(dtype)} vector; "
+                                 f"received {type(a).__name__} {getattr(a, 'dtype', '')} {np.shape(a)}")
+        s = self.impedance_data.arrays
+        kernels.bind_piece(s, ints, work)
+        self._sense = kernels.entry_point(kernel, s)
+        self._bound = None
+
+    def bind_platform_turn(self, angles: np.ndarray, applied: np.ndarray) -> None:
+        """From now on the bound platform law's command (:meth:`bind_platform`) is turned by each base's angle
+        ``angles`` (B,) [rad] (a live view, read every step) into ``applied`` (3B,) (what the servos get; the law's
+        own output stays in its command array): :func:`~sim.impedance.kernels.turn_commands`, in the step's
+        compiled tail."""
+        b = self.layout.n_bases
+        if not (isinstance(angles, np.ndarray) and angles.shape == (b,) and angles.dtype == np.float64):
+            raise ShapeError(f"bind_platform_turn: angles must be a float64 vector of one angle per base ({b}); "
+                             f"received {type(angles).__name__} {np.shape(angles)}")
+        if problem := find_vector_problem(applied, 3 * b):
+            raise ShapeError(f"bind_platform_turn: applied {problem}")
+        kernels.bind_turn(self.impedance_data.arrays, angles, applied)
 
     # --- one control step ------------------------------------------------------------------------------------
 

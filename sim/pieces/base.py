@@ -9,7 +9,10 @@ and never probes a piece for a method:
 - ``stop_reasons`` — reason → what it means, the reasons its ``monitor`` may return (all abnormal); the loop's
   :data:`sim.loop.STOP_REASONS` holds them with its own;
 - ``record_sources`` — the sampled fields of :data:`sim.record.schema.SAMPLED_FIELDS` it fills (each row copies
-  :meth:`Piece.record_source`'s live array; without the piece the loop records its own default there).
+  :meth:`Piece.record_source`'s live array; without the piece the loop records its own default there);
+- ``fused_hooks`` — the hooks of its ``hooks`` (of :data:`FUSABLE_HOOKS`) that it can also run inside the impedance
+  step's compiled calls (the step's fast path, :class:`sim.fused_step.FusedStep`): for each one ``h`` it implements
+  ``fuse_h``, which binds its compiled version into the layer (the same operations, the same bits).
 
 A piece is made by its classmethod :meth:`Piece.build` from the run's imperfections and :class:`RunContext` (None
 when its description is off, so that the ideal run takes exactly the ideal path); the registry
@@ -29,6 +32,7 @@ import pinocchio as pin
 
 from coopsim.errors import CoopsimError
 from coopsim.scenario.imperfections import Imperfections
+from sim.impedance.layer import ImpedanceLayer
 from sim.plant import Plant
 from sim.record.schema import SAMPLED_FIELDS
 
@@ -46,6 +50,15 @@ HOOKS: Mapping[str, str] = MappingProxyType({
                "last step's forces",
     "monitor": "monitor, every CHECK_EVERY steps: monitor(k) -> str | None — one of the piece's stop_reasons ends "
                "the run (with its stop_message); while its holding is True the controller's checks are off",
+})
+
+
+#: hook → what the piece's ``fuse_<hook>`` binds into the impedance step's compiled calls instead
+FUSABLE_HOOKS: Mapping[str, str] = MappingProxyType({
+    "sense_state": "fuse_sense_state(layer) — its compiled sense in place of the kernel's "
+                   "(ImpedanceLayer.bind_state_kernel: the gather of q, v, its update, the bases' acceleration)",
+    "command": "fuse_command(layer, computed, applied) — its compiled command after the bound platform law "
+               "(ImpedanceLayer.bind_platform_turn: the law's computed (3B,) turned into applied (3B,))",
 })
 
 
@@ -89,6 +102,8 @@ class Piece:
     """Stop reason → what it means: what ``monitor`` may return (abnormal ends)."""
     record_sources: ClassVar[tuple[str, ...]] = ()
     """The sampled record fields this piece fills (:meth:`record_source` gives each one's live array)."""
+    fused_hooks: ClassVar[frozenset[str]] = frozenset()
+    """The hooks of :attr:`hooks` it can run in the impedance step's compiled calls (:data:`FUSABLE_HOOKS`)."""
     stop_message: str = ""
     """Why the piece's ``monitor`` stopped the run (read when it returns a stop reason)."""
 
@@ -118,6 +133,13 @@ class Piece:
     def command(self, computed: np.ndarray, applied: np.ndarray) -> None:
         """Platform stage: the law's velocity command ``computed`` (3,) [m/s, m/s, rad/s] (world) → the servo's,
         into ``applied`` (3,)."""
+
+    def fuse_sense_state(self, layer: ImpedanceLayer) -> None:
+        """Fast path, once: bind the compiled ``sense_state`` into ``layer`` (the stage then makes no call of it)."""
+
+    def fuse_command(self, layer: ImpedanceLayer, computed: np.ndarray, applied: np.ndarray) -> None:
+        """Fast path, once: bind the compiled ``command`` from the law's ``computed`` (3B,) into ``applied`` (3B,)
+        into ``layer``'s compiled tail (the stage then makes no call of it)."""
 
     def actuate(self, computed: np.ndarray, applied: np.ndarray) -> None:
         """Actuate stage: the computed arm torques (ΣJ,) [N·m] → the motors', into ``applied``."""
@@ -179,6 +201,19 @@ def _check_declarations(cls: type[Piece]) -> None:
         raise PieceDeclarationError(f"{name}: a piece declares stop_reasons exactly when it declares the hook "
                                     f"'monitor' (which returns them); received hooks {sorted(hooks)}, "
                                     f"stop_reasons {sorted(reasons)}")
+
+    fused = cls.fused_hooks
+    if isinstance(fused, str) or not all(isinstance(h, str) for h in fused):
+        raise PieceDeclarationError(f"{name}.fused_hooks must be a set of hook names; received {fused!r}")
+    cls.fused_hooks = fused = frozenset(fused)
+    if not fused <= hooks & set(FUSABLE_HOOKS):
+        raise PieceDeclarationError(f"{name}.fused_hooks: {sorted(fused - (hooks & set(FUSABLE_HOOKS)))} — expected "
+                                    f"hooks it declares among {', '.join(FUSABLE_HOOKS)}; its hooks: {sorted(hooks)}")
+    binders = {h for h in FUSABLE_HOOKS if _overrides(cls, f"fuse_{h}")}
+    if binders != fused:
+        raise PieceDeclarationError(
+            f"{name}: its fused_hooks must be the hooks whose fuse_<hook> it implements; declared but not "
+            f"implemented: {sorted(fused - binders)}, implemented but not declared: {sorted(binders - fused)}")
 
     fields = cls.record_sources
     if isinstance(fields, str) or not all(isinstance(f, str) for f in fields):

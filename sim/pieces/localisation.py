@@ -34,6 +34,9 @@ from coopsim.errors import ConfigError
 from coopsim.scenario.imperfections import Imperfections
 from coopsim.scenario.localisation import Localisation, Odometry, list_base_localisations
 from sim.entry import entry_point
+from sim.impedance import kernels
+from sim.impedance.kernels import estimate_platform_acceleration, gather_state, turn_commands
+from sim.impedance.layer import ImpedanceLayer
 from sim.pieces.base import Piece, RunContext
 from sim.pieces.compiled_rng import bit_generator, read_generator_addresses, standard_normal
 from sim.pieces.cpython_math import python_hypot
@@ -144,12 +147,30 @@ def localise(q, v, ints, work, n_bases, n_history):
 def turn_command(computed, applied, work, n_bases, n_history):
     """Each base's world-frame velocity command ``computed`` (3B,) [m/s, m/s, rad/s] turned by its θ − θ̂ (the
     state's ``ST_YAW_ERROR`` in ``work``, :func:`split_workspace`) into ``applied`` (3B,): the command sent in the
-    believed base frame."""
-    st = split_workspace(work, n_bases, n_history)[1]
-    for b in range(n_bases):
-        c, s = math.cos(st[b, ST_YAW_ERROR]), math.sin(st[b, ST_YAW_ERROR])
-        cx, cy, cth = computed[3 * b], computed[3 * b + 1], computed[3 * b + 2]
-        applied[3 * b], applied[3 * b + 1], applied[3 * b + 2] = c * cx - s * cy, s * cx + c * cy, cth
+    believed base frame (:func:`sim.impedance.kernels.turn_commands`, which the fast path runs in the impedance
+    step's compiled tail on the same column)."""
+    turn_commands(computed, applied, split_workspace(work, n_bases, n_history)[1][:, ST_YAW_ERROR])
+
+
+@numba.njit
+def count_sizes(ints, work):
+    """(B, H) of the buffers ``ints`` (3B indices + 4 addresses) and ``work`` (:func:`count_workspace`)."""
+    n_bases = (ints.shape[0] - 4) // 3
+    return n_bases, (work.shape[0] // n_bases - PAR_SIZE - ST_SIZE - 3) // 3
+
+
+@numba.njit(cache=True)
+def sense_believed(s):
+    """The impedance step's sense (:func:`sim.impedance.kernels.sense`) with the belief in it, the fast path's:
+    MuJoCo's q, v gathered into z, :func:`localise` on z's q, v with the piece's buffers (``s.piece_ints``,
+    ``s.piece_work``: :meth:`LocalisationPiece.fuse_sense_state`), then the bases' acceleration from the believed
+    velocities — the stage's order (gather, ``sense_state``, the kernel's sense) in one compiled call."""
+    gather_state(s)
+    dims, z = s.dims, s.z
+    z_q, z_v, nv = dims[kernels.D_Z_Q], dims[kernels.D_Z_V], dims[kernels.D_NV]
+    n_bases, n_history = count_sizes(s.piece_ints, s.piece_work)
+    localise(z[z_q : z_q + nv], z[z_v : z_v + nv], s.piece_ints, s.piece_work, n_bases, n_history)
+    estimate_platform_acceleration(s)
 
 
 def fill_parameters(spec: Localisation, dt: float | None, rng: np.random.Generator) -> np.ndarray:
@@ -184,6 +205,7 @@ class LocalisationPiece(Piece):
     :attr:`calibration` (B, 3) each base's offset Δ (with its drawn error)."""
 
     hooks = frozenset({"sense_state", "command"})
+    fused_hooks = frozenset({"sense_state", "command"})
 
     def __init__(self, spec: Odometry | Localisation | Sequence[Localisation], idx: np.ndarray,
                  rng: np.random.Generator, dt: float | None = None) -> None:
@@ -224,12 +246,26 @@ class LocalisationPiece(Piece):
 
     def sense_state(self, q: np.ndarray, v: np.ndarray) -> None:
         if q is not self._q or v is not self._v:  # new arrays: checked and bound once
-            if self.idx.min() < 0 or self.idx.max() >= min(q.size, v.size):
-                raise IndexError(f"LocalisationPiece.sense_state: the base dofs' indices {self.idx.tolist()} must "
-                                 f"lie in q ({q.size}) and v ({v.size})")
+            self._check_indices(q, v, "sense_state")
             self._state_call = _bind(localise, "sense_state", {"q": q, "v": v}, self._own)
             self._q, self._v = q, v
         self._state_call(q, v, *self._own)
+
+    def fuse_sense_state(self, layer: ImpedanceLayer) -> None:
+        """The fast path: :func:`sense_believed` as ``layer``'s sense, on this piece's buffers (the same kernel, the
+        same draws, in the same order as :meth:`sense_state` after the stage's gather)."""
+        self._check_indices(layer.q, layer.v, "fuse_sense_state")
+        layer.bind_state_kernel(sense_believed, self.ints, self.work)
+
+    def fuse_command(self, layer: ImpedanceLayer, computed: np.ndarray, applied: np.ndarray) -> None:
+        """The fast path: the bound law's command turned by this piece's θ − θ̂ per base (the state's live column)
+        into ``applied``, in ``layer``'s compiled tail (``computed`` is the law's command array there)."""
+        layer.bind_platform_turn(self.state[:, ST_YAW_ERROR], applied)
+
+    def _check_indices(self, q: np.ndarray, v: np.ndarray, hook: str) -> None:
+        if self.idx.min() < 0 or self.idx.max() >= min(q.size, v.size):
+            raise IndexError(f"LocalisationPiece.{hook}: the base dofs' indices {self.idx.tolist()} must lie in q "
+                             f"({q.size}) and v ({v.size})")
 
     def command(self, computed: np.ndarray, applied: np.ndarray) -> None:
         if computed is not self._computed or applied is not self._applied:
