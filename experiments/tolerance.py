@@ -2,7 +2,7 @@
 swept axis (the other axes at their smallest value) at which a metric reaches ``factor`` × its value at the
 reference point (every axis at its smallest value), per scenario and controller.
 
-    python -m experiments.tolerance results/sweeps/challenge [--metric rms_axial_force] [--factor 2]
+    python -m experiments.tolerance FOLDER [FOLDER ...] [--metric rms_axial_force] [--factor 2]
 
 prints three Markdown tables (the ones docs/challenge.md holds, sweeps/challenge.toml):
 
@@ -30,13 +30,14 @@ NORMAL_STOPS = ("duration", "settled")
 """The stop reasons of a run that ended normally (:data:`sim.loop.STOP_REASONS`)."""
 
 
-def read_table(folder: Path):
-    """The sweep's results (a pandas DataFrame), with ``normal``: whether each run ended normally."""
+def read_table(*folders: Path):
+    """The sweeps' results (one pandas DataFrame: the rows of every folder's ``results.parquet``, e.g. one sweep's
+    controllers and another's on the same axes), with ``normal``: whether each run ended normally."""
     import pandas as pd  # noqa: PLC0415 (only for this command)
 
     from experiments.sweep import read_results  # noqa: PLC0415
 
-    table = pd.DataFrame(read_results(Path(folder) / "results.parquet"))
+    table = pd.DataFrame([row for folder in folders for row in read_results(Path(folder) / "results.parquet")])
     table["normal"] = table["stop_reason"].isin(NORMAL_STOPS) & (table["status"] != "failed")
     return table
 
@@ -142,15 +143,16 @@ def format_tables(table, metric: str, factor: float) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m experiments.tolerance", description=__doc__.split("\n\n")[0])
-    parser.add_argument("folder", type=Path, help="a sweep's output folder (its results.parquet)")
+    parser.add_argument("folders", type=Path, nargs="+", help="sweep output folders (their results.parquet)")
     parser.add_argument("--metric", default="rms_axial_force", help="a results column (default: %(default)s)")
     parser.add_argument("--factor", type=float, default=2.0, help="the growth that counts (default: %(default)s)")
     args = parser.parse_args(argv)
-    if not (args.folder / "results.parquet").is_file():
-        print(f"tolerance: {args.folder} holds no results.parquet (run `coopsim sweep` into it first)",
-              file=sys.stderr)
-        return 2
-    table = read_table(args.folder)
+    for folder in args.folders:
+        if not (folder / "results.parquet").is_file():
+            print(f"tolerance: {folder} holds no results.parquet (run `coopsim sweep` into it first)",
+                  file=sys.stderr)
+            return 2
+    table = read_table(*args.folders)
     if args.metric not in table.columns:
         print(f"tolerance: unknown metric {args.metric!r}; the table's numeric columns: "
               f"{', '.join(c for c in table.columns if table[c].dtype.kind == 'f')}", file=sys.stderr)

@@ -52,3 +52,10 @@ def test_an_abnormal_stop_counts_as_not_tolerated_and_leaves_the_ranking():
     assert ranks[("axis:delay", 0.01)]["stopped"] == ["a"]
     text = format_tables(table, "rms", 2.0)
     assert "| s | a | 0.01 | > 0.5 |" in text and "| s | b | 0.01 | > 0.5 |" in text
+
+
+def test_a_folder_without_results_is_refused(tmp_path, capsys):
+    from experiments.tolerance import main
+
+    assert main([str(tmp_path)]) == 2
+    assert "holds no results.parquet" in capsys.readouterr().err
