@@ -217,8 +217,9 @@ def test_the_step_on_four_bases_is_the_reference_law_with_every_base_acceleratin
 
 
 class _BaseServos:
-    """A step hook standing for per-base platform imperfections: the platform law's commands (MuJoCo's ctrl of the
-    bases' servos) through a :class:`PlatformServoPiece` with one spec per base, before each physics step."""
+    """A step hook applying a :class:`PlatformServoPiece` with one spec per base to the platform law's commands
+    (MuJoCo's ctrl of the bases' servos) before each physics step: the reference a scenario's
+    ``[[imperfections.platform]]`` run is checked against."""
 
     def __init__(self, specs, dt=1e-3):
         self.piece = PlatformServoPiece(specs, dt, len(specs))
@@ -230,18 +231,36 @@ class _BaseServos:
         state.data.ctrl[idx] = self.out
 
 
-def test_a_lagging_base_pulls_on_the_other_arm(two_design):
-    """two_base_bar, relaxed, 6 s from IC 0 at 1 kHz rows: base 1's servo lagging by 0.3 s (a first-order lag on
-    base 1 only) leaves base 1 up to 0.15 m behind its path (measured 0.154 m) and base 0 on its own (within 1 mm:
-    measured 2.6e-5 m) — separate bodies — and changes arm 0's wrist force by up to 0.87 N (measured; asserted
-    between 0.2 N and 5 N): the lagging base moves arm 1, which pulls on the bar. The same hook with both specs off
+LAGGING_BASE_1 = """
+base = "two_base_bar"
+[[imperfections.platform]]          # base 0: an ideal servo
+[[imperfections.platform]]          # base 1: lagging
+lag = 0.3
+"""
+
+
+def test_a_lagging_base_pulls_on_the_other_arm(two_design, tmp_path):
+    """two_base_bar, relaxed, 6 s from IC 0 at 1 kHz rows, from a scenario file whose ``[[imperfections.platform]]``
+    list lags base 1's servo by 0.3 s (a first-order lag on base 1 only): base 1 ends up to 0.15 m behind its path
+    (measured 0.154 m) and base 0 keeps its own (within 1 mm: measured 2.6e-5 m) — separate bodies — and arm 0's
+    wrist force changes by up to 0.87 N (measured; asserted between 0.2 N and 5 N): the lagging base moves arm 1,
+    which pulls on the bar. The file's run is the servo piece's with those specs applied by a step hook, bit for bit
+    (but the last row's command: a hook's before_step runs before physics steps only); the hook with both specs off
     gives the ideal run, bit for bit (the check can tell)."""
+    from coopsim.scenario import read_scenario_file
+
+    path = tmp_path / "lagging_base_1.toml"
+    path.write_text(LAGGING_BASE_1)
+    lagging = read_scenario_file(path)
+    assert lagging.imperfections.platform == (PlatformModel(), PlatformModel(lag=0.3))
     cfg = {"gain": "relaxed", "duration": 6.0, "stop_when_settled": False, "record_every": 1}
     ideal = run_simulation(two_design, TWO, **cfg)
     through = run_simulation(two_design, TWO, **cfg, hooks=(_BaseServos((PlatformModel(), PlatformModel())),))
     _assert_same_records(ideal, through)
-    lag = run_simulation(two_design, TWO, **cfg,
-                         hooks=(_BaseServos((PlatformModel(), PlatformModel(lag=0.3))),))
+    lag = run_simulation(two_design, lagging, **cfg)
+    hooked = run_simulation(two_design, TWO, **cfg, hooks=(_BaseServos((PlatformModel(), PlatformModel(lag=0.3))),))
+    hooked.record.platform_command[-1] = lag.record.platform_command[-1]  # (no hook runs after the last row's step)
+    _assert_same_records(lag, hooked)
     assert not lag.failed
     behind = np.abs(lag.record.platform[:, 3:5] - ideal.record.platform[:, 3:5]).max()
     own = np.abs(lag.record.platform[:, 0:3] - ideal.record.platform[:, 0:3]).max()
@@ -300,9 +319,29 @@ def test_fused_stage_by_stage_and_streamed_give_the_same_bits(two_design, tmp_pa
     _assert_same_records(fast, run_simulation(two_design, TWO, **cfg, stream=tmp_path / "run.partial"))
 
 
-def test_a_per_base_servo_spec_list_must_match_the_bases():
+def test_a_per_base_servo_spec_list_must_match_the_bases(two_design):
+    """The piece refuses a list of the wrong length; a scenario's three tables for two bases are refused when the
+    run is built, naming the field, before any step."""
+    from coopsim.scenario import build_imperfections
+
     with pytest.raises(ValueError, match="one per base"):
         PlatformServoPiece((PlatformModel(lag=0.1),) * 3, 1e-3, 2)
+    three = dataclasses.replace(TWO, imperfections=build_imperfections({"platform": [{"lag": 0.1}] * 3}))
+    with pytest.raises(ValueError, match=r"imperfections.platform: 3 tables \(\[\[imperfections.platform\]\], one "
+                                         r"per base\) for a team of 2 bases; expected 2"):
+        run_simulation(two_design, three, duration=0.01)
+
+
+def test_a_dotted_platform_override_sets_every_base():
+    """``imperfections.platform.lag = 0.1`` over one table per base sets the lag of each and keeps their other
+    fields; over the one table, that table's."""
+    from coopsim.scenario import apply_overrides, build_imperfections
+
+    per_base = dataclasses.replace(TWO, imperfections=build_imperfections(
+        {"platform": [{"max_velocity": [0.2, 0.2, 0.2]}, {"lag": 0.3}]}))
+    over = apply_overrides(per_base, {"imperfections.platform.lag": 0.1}).imperfections.platform
+    assert over == (PlatformModel(max_velocity=(0.2, 0.2, 0.2), lag=0.1), PlatformModel(lag=0.1))
+    assert apply_overrides(TWO, {"imperfections.platform.lag": 0.1}).imperfections.platform == PlatformModel(lag=0.1)
 
 
 def test_one_platform_table_limits_every_base(two_design):

@@ -324,6 +324,27 @@ def test_bad_values_are_clear_errors(values, message):
         build_imperfections(values)
 
 
+def test_the_platform_table_is_every_bases_or_one_per_base():
+    """``[imperfections.platform]`` one table (every base), ``[[imperfections.platform]]`` a list (one per base, base
+    0 first); list_base_platforms gives each base's, refusing a list of another length than the bases; an empty list
+    and a bad value in one base's table are refused naming it."""
+    from coopsim.scenario.imperfections import PlatformModel, list_base_platforms
+
+    one = build_imperfections({"platform": {"lag": 0.05}})
+    assert list_base_platforms(one, 3) == (PlatformModel(lag=0.05),) * 3 and one.active == ("platform",)
+    per = build_imperfections({"platform": [{}, {"max_velocity": [0.1, 0.1, 0.1]}]})
+    assert list_base_platforms(per, 2) == (PlatformModel(), PlatformModel(max_velocity=(0.1, 0.1, 0.1)))
+    assert per.active == ("platform",) and build_imperfections({"platform": [{}, {}]}).active == ()
+    assert list_base_platforms(build_imperfections({"platform": [{}, {}]}), 2) is None
+    assert list_base_platforms(build_imperfections({}), 2) is None
+    with pytest.raises(ConfigError, match=r"imperfections.platform: 2 tables .* for a team of 3 bases; expected 3"):
+        list_base_platforms(per, 3)
+    with pytest.raises(ConfigError, match=r"imperfections.platform: expected one table per base .* empty list"):
+        build_imperfections({"platform": []})
+    with pytest.raises(ConfigError, match=r"platform.lag must be a finite number >= 0"):
+        build_imperfections({"platform": [{}, {"lag": -1.0}]})
+
+
 def test_a_push_without_an_object_and_a_negative_payload_are_refused(design):
     with pytest.raises(ConfigError, match="has no object to push"):
         _run(design, {"pushes": [{"start": 0.0, "duration": 0.1, "force": [1, 0, 0]}]}, scenario="paper_free",

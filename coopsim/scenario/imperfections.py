@@ -130,7 +130,8 @@ class PlatformModel:
     """A base that cannot follow perfectly: the velocity command v_c passes a first-order lag ``lag`` τ [s]
     (v ← v + (Δt/(τ+Δt))(v_c − v)), then is rate-limited to ``max_acceleration`` and clipped to ``max_velocity``
     per axis (x [m/s], y [m/s], yaw [rad/s]; accelerations [m/s²], [rad/s²]; None: unlimited), before MuJoCo's
-    velocity servo (kv 2000 N·s/m) realises it."""
+    velocity servo (kv 2000 N·s/m) realises it. ``[imperfections.platform]`` is every base's,
+    ``[[imperfections.platform]]`` one per base (base 0 first; :func:`list_base_platforms`)."""
 
     max_velocity: tuple[float, float, float] | None = None
     max_acceleration: tuple[float, float, float] | None = None
@@ -313,25 +314,30 @@ class GraspSlip:
 #: an imperfection's table name → its description, in the order they are listed as active (the registry: adding
 #: one is its dataclass above and its line here; its engine piece is its sim.pieces.PIECES entry). The
 #: ``pushes`` list of :class:`Push` is the one table that is not a single description (it is listed as active with
-#: ``random_pushes``); ``localisation`` is one :class:`Localisation` (every base) or a tuple of them (one per base).
+#: ``random_pushes``); ``localisation`` and ``platform`` (:data:`PER_BASE`) are one description (every base) or a
+#: tuple of them (one per base).
 TABLES: Mapping[str, type] = MappingProxyType({
     "sensor": SensorModel, "actuation": TorqueDelay, "friction": Friction, "platform": PlatformModel,
     "model": ModelError, "random_pushes": RandomPushes, "load_friction": LoadFriction, "safety": SafetyMonitor,
     "grasp": GraspSlip, "odometry": Odometry, "localisation": Localisation,
 })
+PER_BASE = ("localisation", "platform")
+"""The tables given once for every base (``[imperfections.<name>]``) or once per base (``[[imperfections.<name>]]``,
+base 0 first: a tuple of descriptions; a table over it — a dotted override — sets that field on every base)."""
 
 
 def _post_init(self) -> None:
     pushes = tuple(p if isinstance(p, Push) else read_table(p, Push, f"imperfections.pushes[{i}]")
                    for i, p in enumerate(self.pushes))
     object.__setattr__(self, "pushes", pushes)
-    if isinstance(self.localisation, list | tuple):
-        object.__setattr__(self, "localisation", _read_localisations(self.localisation, "imperfections.localisation"))
+    for name in PER_BASE:
+        if isinstance(getattr(self, name), list | tuple):
+            object.__setattr__(self, name, _read_per_base(getattr(self, name), name, f"imperfections.{name}"))
     for name, cls in TABLES.items():
         value = getattr(self, name)
-        if not (isinstance(value, cls) or name == "localisation" and isinstance(value, tuple)):
+        if not (isinstance(value, cls) or name in PER_BASE and isinstance(value, tuple)):
             raise ConfigError(f"imperfections.{name}: expected a {cls.__name__}"
-                              f"{' or a list of them (one per base)' if name == 'localisation' else ''}; received "
+                              f"{' or a list of them (one per base)' if name in PER_BASE else ''}; received "
                               f"{type(value).__name__}")
     if self.odometry.active and _is_active(self.localisation):
         raise ConfigError("imperfections.odometry and imperfections.localisation are both set; expected one of them "
@@ -373,7 +379,8 @@ def build_imperfections(values: Mapping[str, Any], base: Imperfections | None = 
     base = base or Imperfections()
     convert: dict[str, Any] = {name: _read_over(getattr(base, name)) for name in TABLES}
     convert["pushes"] = _read_pushes
-    convert["localisation"] = _read_localisation_over(base.localisation)
+    for name in PER_BASE:
+        convert[name] = _read_per_base_over(name, getattr(base, name))
     return read_table(values, Imperfections, "imperfections", base=base, convert=convert)
 
 
@@ -382,25 +389,42 @@ def _read_over(current: Any):
     return lambda table, where: read_table(table, type(current), where, base=current)
 
 
-def _read_localisation_over(current: Localisation | tuple[Localisation, ...]):
-    """A reader of ``imperfections.localisation`` over its ``current`` description: one table (``[imperfections.
-    localisation]``: every base; over a list, its fields replace those of every base's) or a list of tables
-    (``[[imperfections.localisation]]``: one per base, each over the defaults)."""
-    def read(values: Any, where: str) -> Localisation | tuple[Localisation, ...]:
+def _read_per_base_over(name: str, current: Any):
+    """A reader of the per-base table ``imperfections.<name>`` (:data:`PER_BASE`) over its ``current`` description:
+    one table (``[imperfections.<name>]``: every base; over a list, its fields replace those of every base's) or a
+    list of tables (``[[imperfections.<name>]]``: one per base, each over the defaults)."""
+    cls = TABLES[name]
+
+    def read(values: Any, where: str) -> Any:
         if isinstance(values, list | tuple):
-            return _read_localisations(values, where)
+            return _read_per_base(values, name, where)
         if isinstance(current, tuple):
-            return tuple(read_table(values, Localisation, where, base=c) for c in current)
-        return read_table(values, Localisation, where, base=current)
+            return tuple(read_table(values, cls, where, base=c) for c in current)
+        return read_table(values, cls, where, base=current)
     return read
 
 
-def _read_localisations(values: list | tuple, where: str) -> tuple[Localisation, ...]:
+def _read_per_base(values: list | tuple, name: str, where: str) -> tuple:
+    cls = TABLES[name]
     if not values:
-        raise ConfigError(f"{where}: expected one table per base ([[imperfections.localisation]]) or one table for "
-                          f"every base ([imperfections.localisation]); received an empty list")
-    return tuple(v if isinstance(v, Localisation) else read_table(v, Localisation, f"{where}[{i}]")
-                 for i, v in enumerate(values))
+        raise ConfigError(f"{where}: expected one table per base ([[imperfections.{name}]]) or one table for every "
+                          f"base ([imperfections.{name}]); received an empty list")
+    return tuple(v if isinstance(v, cls) else read_table(v, cls, f"{where}[{i}]") for i, v in enumerate(values))
+
+
+def list_base_platforms(imp: Imperfections, n_bases: int) -> tuple[PlatformModel, ...] | None:
+    """Each base's :class:`PlatformModel` for a team of ``n_bases`` bases (base 0 first), or None when no base's is
+    active: ``imp.platform``'s list (ConfigError naming the field unless it has ``n_bases`` entries) or its one
+    table for every base."""
+    spec = imp.platform
+    if isinstance(spec, tuple):
+        if len(spec) != n_bases:
+            raise ConfigError(f"imperfections.platform: {len(spec)} table{'s' if len(spec) != 1 else ''} "
+                              f"([[imperfections.platform]], one per base) for a team of {n_bases} "
+                              f"base{'s' if n_bases != 1 else ''}; expected {n_bases} (base 0 first), or one "
+                              f"[imperfections.platform] table for every base")
+        return spec if any(s.active for s in spec) else None
+    return (spec,) * n_bases if spec.active else None
 
 
 def _read_pushes(values: Any, where: str) -> tuple[Push, ...]:

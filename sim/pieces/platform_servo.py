@@ -15,7 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from coopsim.errors import ConfigError
-from coopsim.scenario.imperfections import Imperfections, PlatformModel
+from coopsim.scenario.imperfections import Imperfections, PlatformModel, list_base_platforms
 from sim.pieces.base import Piece, RunContext
 
 
@@ -43,9 +43,8 @@ class PlatformServoPiece(Piece):
 
     @classmethod
     def build(cls, imp: Imperfections, ctx: RunContext) -> PlatformServoPiece | None:
-        spec = imp.platform  # one table (every base) or, where the scenario gives one per base, a sequence
-        specs = (spec,) if isinstance(spec, PlatformModel) else tuple(spec)
-        return cls(spec, ctx.dt, ctx.plant.n_bases) if any(s.active for s in specs) else None
+        specs = list_base_platforms(imp, ctx.plant.n_bases)  # one table (every base) or one per base
+        return None if specs is None else cls(specs, ctx.dt, ctx.plant.n_bases)
 
     def command(self, computed: np.ndarray, applied: np.ndarray) -> None:
         v, alpha, dvmax, vmax, through = self.v, self.alpha, self.dvmax, self.vmax, self.through
