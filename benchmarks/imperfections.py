@@ -11,9 +11,12 @@ issue's targets: ≥ 28× real time with nothing active, ≤ 3 µs per active im
 With ``--localisation``: the localisation piece's own cost per physics step (its two hooks, ``sense_state`` and
 ``command``, as the stages call them: best of ``--repeats`` × ``--calls`` calls on the scene's q, v and index
 arrays, B bases), for the old one-base odometry table and for every part on (offset, drift, random walks, white
-noise, a 250 Hz fix 3 ms late with its noise) on each of ``--scenarios``; then the loop's µs per step with it on
-against off on each (best of ``--repeats`` interleaved runs of ``--duration`` s). Off, no piece is built: the
-ideal path, nothing to pay. The issue's budget: localisation + network ≤ 3 µs per step together on four_base_box.
+noise, a 250 Hz fix 3 ms late with its noise) on each of ``--scenarios``; then the loop's CPU time per step with it
+on against off on each (best of ``--repeats`` interleaved runs of ``--duration`` s): on the fast path, where the
+piece runs inside the impedance step's compiled calls (sim.fused_step.FusedStep keeps its state and platform parts),
+and stage by stage, where its two hooks are calls of their own (what every localised run paid before). Off, no piece
+is built: the ideal path, nothing to pay. The issue's budget: localisation + network ≤ 3 µs per step together on
+four_base_box (the network's share: benchmarks/network.py).
 """
 
 from __future__ import annotations
@@ -182,7 +185,8 @@ def measure_localisation(scenarios: list[str], calls: int, repeats: int, duratio
                         f"{(sense + command) / peer:4.1f} x the base law's call ({peer:4.2f} us)")
         design = run_design(scenario.design_config("fast")).to_design()
         on = dataclasses.replace(scenario, imperfections=build_imperfections(tables["localisation, every part on"]))
-        runs = {"off": (scenario, True), "off, stage by stage": (scenario, False), "on": (on, True)}
+        runs = {"off": (scenario, True), "on": (on, True), "off, stage by stage": (scenario, False),
+                "on, stage by stage": (on, False)}
         cpu: dict[str, list[float]] = {key: [] for key in runs}
         for _ in range(repeats):
             for key, (run, fused) in runs.items():
@@ -190,11 +194,11 @@ def measure_localisation(scenarios: list[str], calls: int, repeats: int, duratio
                 s = run_simulation(design, run, gain="relaxed", duration=duration, stop_when_settled=False,
                                    record=False, plant=plant, fused_step=fused).summary
                 cpu[key].append(1e6 * (time.thread_time() - t0) / s["steps"])
-        off, unfused, with_it = (min(cpu[key]) for key in runs)
-        rows.append(f"{name:<14} B={n_bases}  loop (CPU time per step, building the run included): off {off:5.1f} "
-                    f"us, off stage by stage {unfused:5.1f} us, on {with_it:5.1f} us: {with_it - off:+4.1f} us "
-                    f"(of which the piece {with_it - unfused:+4.1f}, the fused path it stops "
-                    f"{unfused - off:+4.1f})")
+        off, with_it, off_stages, on_stages = (min(cpu[key]) for key in runs)
+        rows.append(f"{name:<14} B={n_bases}  loop (CPU time per step, building the run included): fast path off "
+                    f"{off:5.1f} us, on {with_it:5.1f} us: {with_it - off:+4.1f} us; stage by stage off "
+                    f"{off_stages:5.1f}, on {on_stages:5.1f}: {on_stages - off_stages:+4.1f} us; on, stage by stage "
+                    f"against the fast path off (the old cost) {on_stages - off:+4.1f} us")
     unbox = {n: min(t[n] for t in (time_unboxing(calls) for _ in range(repeats))) for n in (1, 4, 8)}
     rows.append("an empty compiled call through its entry point: " + ", ".join(
         f"{n} array{'s' if n > 1 else ''} {t:4.2f} us" for n, t in unbox.items()))

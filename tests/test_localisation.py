@@ -375,6 +375,40 @@ def test_a_localised_run_is_the_same_in_memory_streamed_and_stage_by_stage(tmp_p
             np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
 
 
+@pytest.mark.parametrize(("extra", "parts"), [
+    ({}, ("state", "history", "platform", "advance")),
+    ({"sensor": {"noise_force": 0.1}}, ("history", "platform", "advance")),  # a sensor piece: the gather is the stage's
+    ({"platform": [{}, {"lag": 0.05}]}, ("state", "history", "advance")),  # a servo piece: the law is the stage's
+])
+def test_a_localised_run_keeps_the_fast_path_with_the_stage_by_stage_bits(monkeypatch, extra, parts):
+    """two_base_bar, 0.5 s, a localisation on both bases with a yaw offset (so that the command's turn is not the
+    identity), a fix and noise: the fast path keeps its state part (the belief inside the impedance kernel's sense)
+    and its platform part (the turn in its compiled tail), and its record is the stage-by-stage one, bit for bit;
+    with a sensor piece or a platform servo beside it only that part goes back to the stage's own call (same bits)."""
+    from sim import loop
+    from sim.fused_step import FusedStep
+
+    chosen = []
+    real = FusedStep.choose.__func__
+    monkeypatch.setattr(FusedStep, "choose", classmethod(lambda cls, **kw: chosen.append(real(cls, **kw)) or
+                                                         chosen[-1]))
+    sc = load_scenario("two_base_bar")
+    design = run_design(sc.design_config("fast")).to_design()
+    imp = build_imperfections({"localisation": [
+        {"calibration_offset": [0.005, 0.0, 0.02], "fix_rate": 250.0, "fix_latency": 0.003, "noise_yaw": 0.001},
+        {"drift_per_metre": 0.05, "noise_position": 0.001, "calibration_error_yaw": 0.01}], **extra})
+    run = dataclasses.replace(sc, imperfections=imp)
+    kw = {"gain": "relaxed", "duration": 0.5, "stop_when_settled": False, "seed": 5}
+    fast = loop.run_simulation(design, run, **kw)
+    assert chosen[-1].parts == parts
+    stages = loop.run_simulation(design, run, fused_step=False, **kw)
+    assert len(chosen) == 1  # (stage by stage: no choice made)
+    for field in dataclasses.fields(fast.record):
+        assert np.array_equal(getattr(fast.record, field.name), getattr(stages.record, field.name),
+                              equal_nan=True), field.name
+    assert np.abs(fast.record.platform_believed - fast.record.platform).max() > 1e-3  # the belief is not the truth
+
+
 def test_the_same_seed_gives_the_same_bits_another_seed_other_draws(design):
     noisy = {"localisation": {"noise_position": 0.001, "noise_yaw": 0.001, "random_walk_per_metre": 0.002,
                               "fix_rate": 100.0, "fix_latency": 0.003, "fix_noise_position": 0.001}}

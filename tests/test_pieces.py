@@ -65,10 +65,29 @@ def test_a_well_declared_piece_is_accepted_and_its_declarations_frozen():
     ({"record_sources": ("u",)}, r"defines record_source exactly when .* record_source not defined"),
     ({"record_source": _noop}, r"defines record_source exactly when .* record_source defined"),
     ({"holding": property(lambda self: True)}, r"only a piece declaring the hook 'monitor' may define holding"),
+    ({"hooks": {"sense"}, "sense": _noop, "fused_hooks": {"sense"}},
+     r"fused_hooks: \['sense'\] — expected hooks it declares among sense_state, command"),
+    ({"fused_hooks": {"command"}, "fuse_command": _noop}, r"fused_hooks: \['command'\] — expected hooks it declares"),
+    ({"hooks": {"command"}, "command": _noop, "fused_hooks": {"command"}},
+     r"declared but not implemented: \['command'\], implemented but not declared: \[\]"),
+    ({"hooks": {"sense_state"}, "sense_state": _noop, "fuse_sense_state": _noop},
+     r"fused_hooks must be the hooks whose fuse_<hook> it implements; declared but not implemented: \[\], "
+     r"implemented but not declared: \['sense_state'\]"),
+    ({"hooks": {"command"}, "command": _noop, "fused_hooks": "command", "fuse_command": _noop},
+     r"fused_hooks must be a set of hook names"),
 ])
 def test_each_declaration_check_fails_on_a_wrong_piece_and_names_it(body, message):
     with pytest.raises(PieceDeclarationError, match=f"^Broken\\b.*{message}"):
         _make("Broken", **body)
+
+
+def test_a_piece_that_runs_a_hook_compiled_declares_it_and_implements_its_binder():
+    """``fused_hooks``: the hooks a piece also runs in the impedance step's compiled calls, each with its
+    ``fuse_<hook>`` (the localisation declares both of its hooks; no other built-in piece declares any)."""
+    cls = _make("Fused", hooks={"command"}, command=_noop, fused_hooks=["command"], fuse_command=_noop)
+    assert cls.fused_hooks == frozenset({"command"}) and isinstance(cls.fused_hooks, frozenset)
+    assert {name: c.fused_hooks for name, c in PIECES.items() if c.fused_hooks} == \
+        {"localisation": frozenset({"sense_state", "command"})}
 
 
 def test_a_piece_without_its_build_is_refused():
