@@ -8,8 +8,14 @@ Prints (best of ``--repeats``, interleaved):
    (sim.network.step_network: sends, loss, jitter, delivery) for a lossy bursty jittered network and for a perfect
    one, the per-robot gain (sim.networked_control.compute_robot_inputs) and both fused in one call (what the
    stage makes) [µs per physics step];
+   The network's step also with the force payload (packets of [x_j ; W_j ; a_j], 18 numbers: the per-robot
+   controllers' path);
 2. the loop: the compiled team gain with the network off (today's path: no stage at all), and the per-robot path
-   over a perfect and over the lossy network [µs per physics step], with their difference to the compiled path.
+   over a perfect and over the lossy network [µs per physics step], with their difference to the compiled path;
+3. the force-feedback baselines (``lqr_force``, ``rigidity_force``): run as one team controller (no network), and
+   as one copy per robot over a perfect and over the lossy network — the loop [µs per physics step] and the
+   controllers' own share (``summary["controller_us_per_step"]``: the copies' compute_input and the forming of
+   each robot's belief of the team observation).
 
 ``--physics [SCENARIO ...]`` prints instead the RMS internal force of the relaxed and LQR gains under a few networks
 (delay, loss, bursts, hold vs extrapolate; docs/network.md).
@@ -58,6 +64,11 @@ def time_kernels(n: int, calls: int) -> dict[str, float]:
         rng.normal(size=9 * n),
     )
     out = {}
+    wrench, acc = rng.normal(size=(n, 6)), rng.normal(size=(n, 3))
+    forces = resolve_network(NetworkSpec.from_table(LOSSY), n, np.zeros((0, 2), int), 1e-3, carry_forces=True)
+    data = forces.create_data(rng, (x[:, :3], x[:, 3:6], x[:, 6:], wrench, acc))
+    data.refill()
+    out["network (lossy, force payload), bound step"] = _time_calls(data.bind(), (), calls)
     for label, table in (("lossy", LOSSY), ("perfect", PERFECT)):
         model = resolve_network(NetworkSpec.from_table(table), n, np.zeros((0, 2), int), 1e-3)
         data = model.create_data(rng, (x[:, :3], x[:, 3:6], x[:, 6:]))
@@ -77,14 +88,40 @@ def time_kernels(n: int, calls: int) -> dict[str, float]:
 
 
 def run_with_network(design, scenario, table: dict | None, gain: str = "relaxed", **settings):
-    """The design's ``gain`` in ``scenario`` through the network of ``table`` (the scenario's [network] table;
-    None: no network)."""
+    """The design's ``gain`` (or with ``controller=`` a built-in controller) in ``scenario`` through the network
+    of ``table`` (the scenario's [network] table; None: no network)."""
     import sim.loop
     from coopsim.scenario import apply_overrides
 
     if table is not None:
         scenario = apply_overrides(scenario, {f"network.{k}": v for k, v in table.items()})
-    return sim.loop.run_simulation(design, scenario, gain=gain, **settings)
+    kind = {"gain": gain} if "controller" not in settings else {}
+    return sim.loop.run_simulation(design, scenario, **kind, **settings)
+
+
+FORCE_BASELINES = ("lqr_force", "rigidity_force")
+
+
+def time_force_baselines(scenario_name: str, duration: float) -> dict[str, tuple[float, float]]:
+    """(loop, controllers) µs per physics step of each force baseline: as one team controller, and as one copy per
+    robot over a perfect and over the lossy network (one repetition each)."""
+    from controller.pipeline import run_design
+    from coopsim.scenario import load_scenario
+
+    scenario = load_scenario(scenario_name)
+    design = run_design(scenario.design_config("fast")).to_design()
+    out = {}
+    for name in FORCE_BASELINES:
+        for label, table in (("team, network off", None), ("copies, perfect network", PERFECT),
+                             ("copies, lossy network", LOSSY)):  # fmt: skip
+            run = run_with_network(design, scenario, table, controller=name, duration=duration,
+                                   stop_when_settled=False, record=False)  # fmt: skip
+            steps = max(run.summary["steps"], 1)
+            out[f"{name}, {label}"] = (
+                1e6 * run.summary["wall_time"] / steps,
+                run.summary["controller_us_per_step"],
+            )
+    return out
 
 
 def time_loops(scenario_name: str, duration: float) -> dict[str, float]:
@@ -167,12 +204,16 @@ def main(argv: list[str] | None = None) -> int:
     load_before = os.getloadavg()[0]
     kernels: dict[str, list[float]] = {}
     loops: dict[str, list[float]] = {}
+    forces: dict[str, list[tuple[float, float]]] = {}
     time_loops(args.scenario, 0.2)  # compile and warm up
+    time_force_baselines(args.scenario, 0.2)
     for _ in range(args.repeats):
         for key, value in time_kernels(n, args.calls).items():
             kernels.setdefault(key, []).append(value)
         for key, value in time_loops(args.scenario, args.duration).items():
             loops.setdefault(key, []).append(value)
+        for key, value in time_force_baselines(args.scenario, args.duration).items():
+            forces.setdefault(key, []).append(value)
     print(
         f"# {args.scenario}: N = {n} robots; best of {args.repeats}; load average {load_before:.2f} -> "
         f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} cores"
@@ -184,6 +225,13 @@ def main(argv: list[str] | None = None) -> int:
     print("\n| loop | µs per physics step | vs compiled |\n|---|---|---|")
     for key, values in loops.items():
         print(f"| {key} | {min(values):.1f} | {min(values) - base:+.1f} |")
+    print(
+        "\n| force baseline | loop µs per physics step | of which the controllers | vs its team run |\n|---|---|---|---|"
+    )
+    for key, values in forces.items():
+        loop, own = min(values)  # the repetition of the fastest loop
+        team = min(forces[key.split(",")[0] + ", team, network off"])[0]
+        print(f"| {key} | {loop:.1f} | {own:.1f} | {loop - team:+.1f} |")
     return 0
 
 

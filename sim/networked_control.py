@@ -39,14 +39,15 @@ from controller.per_robot import (
     TeamCopy,
     find_gain_uses,
 )
-from controller.team import LinearGainController, TeamDescription, TeamObservation, make_observation_factory
+from controller.team import LinearGainController, TeamDescription, make_observation_factory
 from coopsim.errors import ConfigError
 from coopsim.scenario.network import NetworkSpec
 from sim.entry import entry_point
 from sim.impedance.layer import ImpedanceLayer
-from sim.network import AGE_MAX, AGE_SUM, USED, NetworkModel, resolve_network, summarize_traffic
+from sim.network import NetworkModel, resolve_network, summarize_traffic
 from sim.observation import fill_observation, select_base_state
 from sim.plant import Plant
+from sim.robot_beliefs import form_copy_observations, gather_beliefs, order_links_by_receiver
 from sim.robot_gain import compute_robot_inputs, new_gain_arrays, step_networked_gain
 from sim.stages import ControllerFailure, StepFunction
 
@@ -194,9 +195,10 @@ class NetworkedControl:
 
     def _bind_robots(self) -> tuple:
         """(``observe()``, ``control(k)``): the team's observation of this step, filled in one compiled call as
-        :class:`sim.stages.Control` does (each robot's own row comes from it, and the packets' W_j); each robot's
-        ``compute_input(obs, received)`` (a :class:`TeamCopy`'s ``compute_row`` on its belief of the team
-        observation, :meth:`_bind_belief`), checked and written into u_in; the beliefs' use counted per link."""
+        :class:`sim.stages.Control` does (each robot's own row comes from it, and the packets' W_j); at an update
+        every link's belief and the copies' observations in two compiled calls (:mod:`sim.robot_beliefs`: the
+        beliefs' use counted per link), then each robot's ``compute_input(obs, received)`` (a :class:`TeamCopy`'s
+        ``compute_row`` on its belief of the team observation), checked and written into u_in."""
         layer, plant, net, dt = self.layer, self.plant, self.network, self.dt
         n = plant.n_robots
         buffers = self.observed  # x, wrench, f_int, f_edge, platform pose, velocity
@@ -219,25 +221,39 @@ class NetworkedControl:
         base_v = np.asarray(plant.layout.platform_v_index, np.int64).reshape(-1, 3)[
             np.asarray(plant.arm_base)
         ]
-        incoming = [np.flatnonzero(self.model.link_int[:, 1] == i) for i in range(n)]
         poses, vels = np.zeros((n, 3)), np.zeros((n, 3))
-        got = [(np.zeros((len(lk), 9)), np.zeros((len(lk), 6)), np.zeros(len(lk)), np.zeros(len(lk)))
-               for lk in incoming]  # fmt: skip
-        bx_full = [np.zeros((len(lk), self.model.payload)) for lk in incoming]  # the packets as received
         views = [
             (_read_only(x[i]), _read_only(wrench[i]), _read_only(poses[i]), _read_only(vels[i]))
             for i in range(n)
         ]
+        # every link's belief at an update, receiver-major: robot i's links are one block (sim.robot_beliefs)
+        order, start = order_links_by_receiver(self.model.link_int, n)
+        n_links = len(order)
+        got = (np.zeros((n_links, 9)), np.zeros((n_links, 6)), np.zeros(n_links), np.zeros(n_links))
+        senders = self.model.link_int[order, 0].copy()
         received = [
-            ReceivedMessages(_read_only(self.model.link_int[lk, 0].copy()), *map(_read_only, g))
-            for lk, g in zip(incoming, got, strict=True)
+            ReceivedMessages(*(_read_only(a[start[i] : start[i + 1]]) for a in (senders, *got)))
+            for i in range(n)
         ]
-        beliefs = [self._bind_belief(i, fill_args) if isinstance(r, TeamCopy) else None
-                   for i, r in enumerate(self.robots)]  # fmt: skip
-        robots, u_in, extrapolate, q, v = self.robots, layer.u_in, self.model.extrapolate, layer.q, layer.v
-        counts, stamps = net.counts, net.belief_stamp
-        used, age_sum, age_max = counts[:, USED], counts[:, AGE_SUM], counts[:, AGE_MAX]
-        ages = np.zeros(len(stamps), np.int64)
+        robots, u_in, q, v = self.robots, layer.u_in, layer.q, layer.v
+        copies = np.array([i for i, r in enumerate(robots) if isinstance(r, TeamCopy)], np.int64)
+        rows = np.full((n, n, 18) if len(copies) else (0, 0, 18), np.nan)  # the copies' belief rows
+        gather_args = (0, dt, self.model.extrapolate, net.arrays, order, *got, copies, rows, x, wrench,
+                       layer.impedance_data.acc)  # fmt: skip
+        gather = entry_point(gather_beliefs, *gather_args)
+        observe_copy = [None] * n
+        if len(copies):
+            e, n_pose = len(self.edges), len(buffers[4])
+            out = (np.zeros((n, n, 9)), np.zeros((n, n, 6)), np.zeros((n, n, 3)), np.zeros((n, e)))
+            copy_pose, copy_vel = np.full((n, n_pose), np.nan), np.full((n, n_pose), np.nan)
+            form_args = (copies, rows, np.tile(np.eye(3), (n, 1, 1)), np.tile(np.eye(6), (n, 1, 1)), *fill_args[7:10],
+                         q, v, np.zeros(0, np.int64), *out, np.zeros(0), np.asarray(plant.arm_base, np.int64),
+                         buffers[4], buffers[5], copy_pose, copy_vel)  # fmt: skip
+            form = entry_point(form_copy_observations, *form_args)
+            for i in copies:
+                observe_copy[i] = make_observation_factory(
+                    *(_read_only(a[i]) for a in (*out, copy_pose, copy_vel))
+                )
         clock, stage = time.perf_counter, self
 
         def observe() -> None:
@@ -247,25 +263,16 @@ class NetworkedControl:
             t = k * dt
             q.take(base_v, out=poses)
             v.take(base_v, out=vels)
-            np.subtract(k, stamps, out=ages)  # every robot reads every link into it at an update
-            np.add(used, 1, out=used)
-            np.add(age_sum, ages, out=age_sum)
-            np.maximum(age_max, ages, out=age_max)
+            gather(k, *gather_args[1:])
+            if len(copies):
+                form(*form_args)
             for i, robot in enumerate(robots):
-                bx, bw, sent, age = got[i]
-                net.belief_x.take(incoming[i], axis=0, out=bx_full[i])
-                bx[:] = bx_full[i][:, :9]
-                bw[:] = bx_full[i][:, 9:15]
-                np.multiply(stamps[incoming[i]], dt, out=sent)
-                np.subtract(t, sent, out=age)
-                if extrapolate:
-                    bx[:, :6] += age[:, None] * np.tile(bx[:, 6:], 2)
                 t0 = clock()
                 try:
-                    if beliefs[i] is None:
+                    if observe_copy[i] is None:
                         u = robot.compute_input(RobotObservation(t, i, *views[i]), received[i])
                     else:
-                        u = robot.compute_row(beliefs[i](t, bx_full[i], bx))
+                        u = robot.compute_row(observe_copy[i](t))
                     u = np.asarray(u, float)
                 except KeyboardInterrupt:
                     raise
@@ -283,38 +290,6 @@ class NetworkedControl:
                 u_in[i] = u
 
         return observe, control
-
-    def _bind_belief(self, i: int, fill_args: tuple):
-        """``belief(t, packets, x_received)`` → robot i's :class:`~controller.team.TeamObservation`: its own rows of
-        this step's observation (x, W, a), the others' from the ``packets`` (M, 18) [x ; W ; a] received on its
-        links (x as ``x_received`` (M, 9), held or extrapolated), through :func:`sim.observation.fill_observation`
-        itself with R = I and the wrench map I (the rows are already world wrenches at the grip points: the same
-        f_int (eq. 6) and f_edge, bit for bit, as the team's observation of the same rows); the bases' poses and
-        velocities: its own base's, NaN for the others'."""
-        n, layer = self.plant.n_robots, self.layer
-        senders = self.model.link_int[self.model.link_int[:, 1] == i, 0]
-        rows = np.full((n, 18), np.nan)  # [ξ_d ; ξ ; ξ̇ ; W ; a] per robot, as robot i believes them
-        out = (np.zeros((n, 9)), np.zeros((n, 6)), np.zeros((n, 3)), np.zeros(len(self.edges)))
-        pose, vel = np.full(len(self.observed[4]), np.nan), np.full(len(self.observed[5]), np.nan)
-        own_base = np.arange(3 * int(self.plant.arm_base[i]), 3 * int(self.plant.arm_base[i]) + 3)
-        none = np.zeros(0, np.int64)
-        args = (rows[:, 0:3], rows[:, 3:6], rows[:, 6:9], np.tile(np.eye(3), (n, 1, 1)), rows[:, 15:18],
-                np.tile(np.eye(6), (n, 1, 1)), rows[:, 9:15], *fill_args[7:10], layer.q, layer.v, none, none,
-                *out, np.zeros(0), np.zeros(0))  # fmt: skip
-        fill = entry_point(fill_observation, *args)
-        x, wrench, acc = self.observed[0], self.observed[1], layer.impedance_data.acc
-        obs_pose, obs_vel = self.observed[4], self.observed[5]
-        observe = make_observation_factory(*map(_read_only, (*out, pose, vel)))
-
-        def belief(t: float, packets: np.ndarray, x_received: np.ndarray) -> TeamObservation:
-            rows[senders, 9:] = packets[:, 9:]
-            rows[senders, :9] = x_received
-            rows[i, :9], rows[i, 9:15], rows[i, 15:] = x[i], wrench[i], acc[i]
-            fill(*args)
-            pose[own_base], vel[own_base] = obs_pose[own_base], obs_vel[own_base]
-            return observe(t)
-
-        return belief
 
 
 def _read_only(a: np.ndarray) -> np.ndarray:
