@@ -25,7 +25,7 @@ from controller.per_robot import (
 )
 from controller.pipeline import run_design
 from controller.registry import BUILT_IN
-from controller.team import LinearGainController, TeamDescription, TeamObservation
+from controller.team import LinearGainController, TeamController, TeamDescription, TeamObservation
 from coopsim.errors import ConfigError
 from coopsim.scenario import apply_overrides, load_scenario
 from coopsim.scenario.network import NetworkSpec
@@ -432,3 +432,64 @@ def test_a_copy_that_reads_a_robot_it_does_not_hear_is_stopped_saying_why():
     ok = TeamObservation(0.0, np.zeros((2, 9)), np.zeros((2, 6)), np.ones((2, 3)), np.zeros(1), np.zeros(3),
                          np.zeros(3))  # fmt: skip
     np.testing.assert_array_equal(copy_.compute_row(ok), np.full(6, 2.0))
+
+
+class Recorder(TeamController):
+    """A team controller that holds still (u = 0, so the physics does not depend on what it sees) and keeps every
+    observation it is given."""
+
+    name, rate_hz = "recorder", None
+    made: list = []
+
+    def reset(self, team):
+        self.n, self.seen = team.n_robots, []
+        Recorder.made.append(self)
+
+    def compute_input(self, obs):
+        self.seen.append([np.array(a) for a in (obs.x, obs.wrench, obs.f_int, obs.f_edge, obs.platform_pose)])
+        return np.zeros((self.n, 6))
+
+
+def test_a_copy_sees_its_own_rows_fresh_and_the_others_as_sent_d_steps_before(monkeypatch, design):
+    """Robot i's copy over a 3-step delay (hold): its own x and wrench rows are the team's at step k, every other
+    robot's are the team's at k − 3 (bit for bit: the same numbers sent), its f_int sums to zero (eq. 6's mean
+    taken off) and its f_edge is ½ (f_int,j − f_int,i)·e over its believed ξ (to 1e-12 N); its base pose is the
+    team's. Over a perfect network every field is the team's observation, bit for bit."""
+    d = 3
+    Recorder.made = []
+    sim.loop.run_simulation(design, SC, controller=Recorder(), duration=0.05, stop_when_settled=False)
+    team = Recorder.made[-1].seen
+    _, stage = run_watched(monkeypatch, design, {"delay": d * DT}, Recorder(), duration=0.05)
+    assert len(team) == 51 and not np.array_equal(team[10][1], team[40][1])  # the wrenches change
+    for i, robot in enumerate(stage.robots):
+        seen = robot.inner.seen
+        for k in range(d, len(team)):
+            x, wrench, f_int, f_edge, pose = seen[k]
+            np.testing.assert_array_equal(x[i], team[k][0][i])
+            np.testing.assert_array_equal(wrench[i], team[k][1][i])
+            j = 1 - i
+            np.testing.assert_array_equal(x[j], team[k - d][0][j])
+            np.testing.assert_array_equal(wrench[j], team[k - d][1][j])
+            np.testing.assert_allclose(f_int.sum(axis=0), 0.0, atol=1e-12)
+            e = x[1, 3:6] - x[0, 3:6]
+            assert abs(f_edge[0] - 0.5 * (f_int[1] - f_int[0]) @ e / np.linalg.norm(e)) < 1e-12
+            np.testing.assert_array_equal(pose, team[k][4])
+    Recorder.made = []
+    _, stage = run_watched(monkeypatch, design, {"compile_perfect": False}, Recorder(), duration=0.05)
+    for robot in stage.robots:
+        for k, fields in enumerate(robot.inner.seen):
+            for got, want in zip(fields, team[k], strict=True):
+                np.testing.assert_array_equal(got, want)
+
+
+def test_a_force_baseline_that_does_not_hear_everyone_is_stopped_saying_what_its_belief_lacks():
+    """four_base_box over a ring (each robot hears two of three; 1 ms delay): robot 0 does not hear robot 2, so its
+    copy's belief has a NaN row (and eq. 6's mean needs every wrench): its first update stops the run, naming it."""
+    scenario = load_scenario("four_base_box")
+    design4 = run_design(scenario.design_config("fast")).to_design()
+    ring = [[0, 1], [1, 2], [2, 3], [3, 0]]
+    run = run_networked(
+        design4, {"graph": ring, "delay": 0.001}, controller="lqr_force", scenario=scenario, duration=0.1
+    )
+    assert run.stop_reason == "controller_error"
+    assert "(robot 0)" in run.stop_message and "reads what robot i's belief lacks" in run.stop_message

@@ -3,7 +3,9 @@
 When the network is on, each robot computes its own input u_i from its own fresh state and the last states it has
 *received* from the others (the per-robot controller, :mod:`controller.per_robot`; the stage that runs it,
 :mod:`sim.networked_control`; the network itself, :mod:`sim.network`). Every directed link j → i of the
-communication graph carries robot j's state x_j = [ξ_d ; ξ ; ξ̇] (9,) with its send time, and is one channel:
+communication graph carries robot j's state x_j = [ξ_d ; ξ ; ξ̇] (9,) with its send time (and, for per-robot
+controllers and team controllers run as copies, its measured wrench W_j and grip acceleration a_j beside it:
+docs/network.md), and is one channel:
 
     sent every ``rate`` [Hz] (None: every physics step; the physics rate divided by a whole number)
     delayed by ``delay`` + J [s], J drawn per packet uniformly from {0, Δt, …, ``jitter``} (whole physics steps)
