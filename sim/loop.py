@@ -40,12 +40,14 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from controller.compiled import CompiledTeamController
 from controller.io import select_gain
 from controller.registry import LINEAR_GAINS, ControllerSpec, check_controller
 from controller.team import LinearGainController, TeamController, TeamDescription, compute_update_period
 from coopsim.errors import ConfigError, describe_interrupt
 from coopsim.scenario import RunSettings, Scenario, load_scenario
 from models.layout import SceneLayout
+from sim.compiled_control import CompiledControl
 from sim.design_check import check_design, initial_offset
 from sim.frame_map import fit_frame_map
 from sim.fused_step import STAGE_BY_STAGE, FusedStep
@@ -351,8 +353,11 @@ class _Run:
         after = [functools.partial(h.after_step, state=state) for h in hooks if hasattr(h, "after_step")]
         self.sense = Sense(d, plant, layer, pieces)
         self.ramp = RampIn(layer, self.settings.ramp_time, self.dt)
-        self.control = None if self.in_map else Control(self.controller, d, plant, layer, self.sense.measured,
-                                                          self.edges, self.period, self.dt)
+        # a compiled controller's kernel runs on the observation's buffers (sim.compiled_control), any other's
+        # compute_input on a TeamObservation (sim.stages.Control)
+        stage = CompiledControl if isinstance(self.controller, CompiledTeamController) else Control
+        self.control = None if self.in_map else stage(self.controller, d, plant, layer, self.sense.measured,
+                                                      self.edges, self.period, self.dt)
         self.actuate = Actuate(d, plant, pieces, before, self.n_steps)
         self.impedance = Impedance(layer, self.sense.measured, self.actuate.computed)
         self.platform = Platform(d, plant, layer, self.follower, pieces)

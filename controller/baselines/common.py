@@ -80,3 +80,9 @@ class ForceRegulator:
             np.maximum(z, -self.z_max, out=z)
         self.t_last = t
         return -(self.kp * f + self.ki * self.integral)
+
+
+def regulator_gains(regulator: ForceRegulator, *extra: float) -> np.ndarray:
+    """A regulator's gains as its compiled kernel reads them (:data:`controller.baselines.kernels.GAIN_KP` …):
+    [k_p, k_i, z_max, *extra]."""
+    return np.array([regulator.kp, regulator.ki, regulator.z_max, *extra], float)

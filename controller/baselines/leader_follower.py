@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.baselines.common import check_rate, rate_or_none
+from controller.compiled import CompiledTeamController, ControlKernel
 from controller.formation import fit_planar_pose, fit_rigid_goal, rotation_z, wrap_angle
 from controller.lqr import design_lqr
 from controller.model import DIM, INPUT_PER_ROBOT, STATE_PER_ROBOT
@@ -78,8 +79,10 @@ def build_single_robot_model(M: np.ndarray, D: np.ndarray, K: np.ndarray) -> tup
     return A, B
 
 
-class LeaderFollowerController:
-    """See the module docstring."""
+class LeaderFollowerController(CompiledTeamController):
+    """See the module docstring. :meth:`compute_input` is the reference; the loop runs :meth:`compile_kernel`'s
+    kernel (:func:`controller.baselines.kernels.leader_follower_update`, the same bits:
+    tests/test_compiled_controllers.py)."""
 
     Params = LeaderFollowerParams
 
@@ -87,6 +90,7 @@ class LeaderFollowerController:
         self.params = params or LeaderFollowerParams()
         self.name = "leader_follower"
         self.rate_hz = rate_or_none(self.params.rate_hz)
+        self.K_leader: np.ndarray | None = None
 
     def reset(self, team: TeamDescription) -> None:
         p = self.params
@@ -128,3 +132,16 @@ class LeaderFollowerController:
         v[:, 1] += yaw_rate * arm[:, 0]
         u[self._followers, :DIM] = v
         return u
+
+    def compile_kernel(self) -> ControlKernel:
+        """The compiled update from a fresh turn (after :meth:`reset`)."""
+        if self.K_leader is None:
+            raise ConfigError("leader_follower: reset(team) must come before compile_kernel")
+        from controller.baselines import kernels  # numba: imported with the first compiled run, not with the registry
+
+        setup = np.zeros(3)
+        setup[[kernels.LF_LEADER, kernels.LF_K_FOLLOW, kernels.LF_TURN_TIME]] = \
+            self.params.leader, self.params.k_follow, self.params.turn_time
+        args = (setup, np.array(self.K_leader, float), np.array(self.x_e_leader, float),
+                np.array(self._offsets[self._followers], float), np.array(self._shape, float), np.zeros(3))
+        return ControlKernel(kernels.leader_follower_update, args, "leader_follower_update")

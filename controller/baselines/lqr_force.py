@@ -35,7 +35,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from controller.baselines.common import ForceFeedbackParams, ForceRegulator, find_gain, rate_or_none
+from controller.baselines.common import ForceFeedbackParams, ForceRegulator, find_gain, rate_or_none, regulator_gains
+from controller.compiled import CompiledTeamController, ControlKernel
 from controller.formation import compute_heading, rotation_z
 from controller.model import DIM, INPUT_PER_ROBOT, STATE_PER_ROBOT
 from controller.team import TeamDescription, TeamObservation
@@ -61,8 +62,10 @@ class LqrForceParams(ForceFeedbackParams):
 FRAMES = ("object", "world")
 
 
-class LqrForceController:
-    """See the module docstring."""
+class LqrForceController(CompiledTeamController):
+    """See the module docstring. :meth:`compute_input` is the reference; the loop runs :meth:`compile_kernel`'s
+    kernel (:func:`controller.baselines.kernels.lqr_force_update`, the same bits: tests/test_compiled_controllers.py).
+    """
 
     Params = LqrForceParams
 
@@ -97,3 +100,14 @@ class LqrForceController:
         c_body = self.regulator.update(obs.t, (obs.f_int @ R).reshape(-1))  # Rᵀ f_int,i per robot
         u[:, DIM:] += c_body.reshape(-1, DIM) @ R.T
         return u
+
+    def compile_kernel(self) -> ControlKernel:
+        """The compiled update from a fresh regulator (after :meth:`reset`)."""
+        if self.x_e is None:
+            raise ConfigError("lqr_force: reset(team) must come before compile_kernel")
+        from controller.baselines import kernels  # numba: imported with the first compiled run, not with the registry
+
+        frame = 1.0 if self.params.integral_frame == "object" else 0.0
+        args = (np.array(self.K, float), np.array(self.x_e, float), np.array(self.shape[:, :2].T, float),
+                regulator_gains(self.regulator, frame), np.zeros(self.regulator.integral.size), np.zeros(2))
+        return ControlKernel(kernels.lqr_force_update, args, "lqr_force_update")

@@ -35,10 +35,11 @@ import numpy as np
 import scipy.linalg
 
 from controller.baselines.common import check_rate, rate_or_none
+from controller.compiled import CompiledTeamController, ControlKernel
 from controller.formation import fit_planar_pose, fit_rigid_goal, rotation_z, wrap_angle
 from controller.lqr import design_lqr
 from controller.model import DIM, INPUT_PER_ROBOT
-from controller.team import TeamDescription, TeamObservation
+from controller.team import TeamDescription, TeamObservation, compute_update_period
 from coopsim.checks import check_number
 from coopsim.errors import ConfigError
 
@@ -79,8 +80,9 @@ def design_pose_gain(params: RigidParams) -> np.ndarray:
     return design_lqr(A, B, Q, params.r_accel * np.eye(POSE)).K
 
 
-class RigidController:
-    """See the module docstring."""
+class RigidController(CompiledTeamController):
+    """See the module docstring. :meth:`compute_input` is the reference; the loop runs :meth:`compile_kernel`'s
+    kernel (:func:`controller.baselines.kernels.rigid_update`, the same bits: tests/test_compiled_controllers.py)."""
 
     Params = RigidParams
 
@@ -139,3 +141,21 @@ class RigidController:
         u[:, DIM:] = self._f_d
         return u
 
+    def compile_kernel(self) -> ControlKernel:
+        """The compiled update from a fresh reference (after :meth:`reset`); its transition matrix is
+        :meth:`advance_pose`'s for the update interval, which the kernel's updates must keep."""
+        team = self.team
+        if team is None:
+            raise ConfigError("rigid: reset(team) must come before compile_kernel")
+        from controller.baselines import kernels  # numba: imported with the first compiled run, not with the registry
+
+        interval = round(compute_update_period(self.rate_hz, team.dt, self.name) * team.dt, 12)
+        transition = self._transitions.get(interval)
+        if transition is None:
+            transition = self._transitions[interval] = scipy.linalg.expm(self._A_cl * interval)
+        setup = np.zeros(3)
+        setup[[kernels.RIGID_K_ANCHOR, kernels.RIGID_YAW_GOAL, kernels.RIGID_INTERVAL]] = \
+            self.params.k_anchor, self._yaw_goal, interval
+        args = (setup, np.array(self._goal, float), np.array(self._shape, float), np.array(self._f_d, float),
+                np.array(transition, float), np.zeros(2 * POSE), np.zeros(2))
+        return ControlKernel(kernels.rigid_update, args, "rigid_update")

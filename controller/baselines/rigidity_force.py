@@ -32,10 +32,11 @@ from typing import ClassVar
 
 import numpy as np
 
-from controller.baselines.common import ForceFeedbackParams, ForceRegulator, find_gain, rate_or_none
+from controller.baselines.common import ForceFeedbackParams, ForceRegulator, find_gain, rate_or_none, regulator_gains
+from controller.compiled import CompiledTeamController, ControlKernel
 from controller.model import DIM, INPUT_PER_ROBOT, STATE_PER_ROBOT
 from controller.team import TeamDescription, TeamObservation
-from coopsim.errors import ShapeError
+from coopsim.errors import ConfigError, ShapeError
 
 
 @dataclass(frozen=True)
@@ -73,8 +74,10 @@ def compute_edge_tensions(f_int: np.ndarray, xi: np.ndarray, edges: np.ndarray) 
     return solve_edge_tensions(build_unit_rigidity_matrix(np.asarray(xi, float), np.asarray(edges)), f_int)
 
 
-class RigidityForceController:
-    """See the module docstring."""
+class RigidityForceController(CompiledTeamController):
+    """See the module docstring. :meth:`compute_input` is the reference; the loop runs :meth:`compile_kernel`'s
+    kernel (:func:`controller.baselines.kernels.rigidity_force_update`, the same bits:
+    tests/test_compiled_controllers.py)."""
 
     Params = RigidityForceParams
 
@@ -84,6 +87,7 @@ class RigidityForceController:
         self.rate_hz = rate_or_none(params.rate_hz)
         self.K = np.asarray(K_motion, float)
         self.regulator = ForceRegulator(params.kp, params.ki, params.max_integral, 0)
+        self.x_e: np.ndarray | None = None
 
     @classmethod
     def from_design(cls, params: RigidityForceParams, gains) -> RigidityForceController:
@@ -117,3 +121,14 @@ class RigidityForceController:
         c = self.regulator.update(obs.t, t)
         u[:, DIM:] += B.T @ (c[:, None] * e)
         return u
+
+    def compile_kernel(self) -> ControlKernel:
+        """The compiled update from a fresh regulator (after :meth:`reset`)."""
+        if self.x_e is None:
+            raise ConfigError("rigidity_force: reset(team) must come before compile_kernel")
+        from controller.baselines import kernels  # numba: imported with the first compiled run, not with the registry
+
+        args = (np.array(self.K, float), np.array(self.x_e, float), np.array(self.edges, np.int64),
+                np.array(self._BBt, float), np.array(self._eps, float), regulator_gains(self.regulator),
+                np.zeros(len(self.edges)), np.zeros(2))
+        return ControlKernel(kernels.rigidity_force_update, args, "rigidity_force_update")
