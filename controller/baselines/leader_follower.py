@@ -137,7 +137,8 @@ class LeaderFollowerController(CompiledTeamController):
         """The compiled update from a fresh turn (after :meth:`reset`)."""
         if self.K_leader is None:
             raise ConfigError("leader_follower: reset(team) must come before compile_kernel")
-        from controller.baselines import kernels  # numba: imported with the first compiled run, not with the registry
+        # numba: imported with the first compiled run, not with the registry
+        from controller.baselines import kernels
 
         setup = np.zeros(3)
         setup[[kernels.LF_LEADER, kernels.LF_K_FOLLOW, kernels.LF_TURN_TIME]] = \

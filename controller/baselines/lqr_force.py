@@ -35,7 +35,13 @@ from typing import ClassVar
 
 import numpy as np
 
-from controller.baselines.common import ForceFeedbackParams, ForceRegulator, find_gain, rate_or_none, regulator_gains
+from controller.baselines.common import (
+    ForceFeedbackParams,
+    ForceRegulator,
+    find_gain,
+    rate_or_none,
+    regulator_gains,
+)
 from controller.compiled import CompiledTeamController, ControlKernel
 from controller.formation import compute_heading, rotation_z
 from controller.model import DIM, INPUT_PER_ROBOT, STATE_PER_ROBOT
@@ -105,7 +111,8 @@ class LqrForceController(CompiledTeamController):
         """The compiled update from a fresh regulator (after :meth:`reset`)."""
         if self.x_e is None:
             raise ConfigError("lqr_force: reset(team) must come before compile_kernel")
-        from controller.baselines import kernels  # numba: imported with the first compiled run, not with the registry
+        # numba: imported with the first compiled run, not with the registry
+        from controller.baselines import kernels
 
         frame = 1.0 if self.params.integral_frame == "object" else 0.0
         args = (np.array(self.K, float), np.array(self.x_e, float), np.array(self.shape[:, :2].T, float),

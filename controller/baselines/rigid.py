@@ -147,7 +147,8 @@ class RigidController(CompiledTeamController):
         team = self.team
         if team is None:
             raise ConfigError("rigid: reset(team) must come before compile_kernel")
-        from controller.baselines import kernels  # numba: imported with the first compiled run, not with the registry
+        # numba: imported with the first compiled run, not with the registry
+        from controller.baselines import kernels
 
         interval = round(compute_update_period(self.rate_hz, team.dt, self.name) * team.dt, 12)
         transition = self._transitions.get(interval)

@@ -32,7 +32,13 @@ from typing import ClassVar
 
 import numpy as np
 
-from controller.baselines.common import ForceFeedbackParams, ForceRegulator, find_gain, rate_or_none, regulator_gains
+from controller.baselines.common import (
+    ForceFeedbackParams,
+    ForceRegulator,
+    find_gain,
+    rate_or_none,
+    regulator_gains,
+)
 from controller.compiled import CompiledTeamController, ControlKernel
 from controller.model import DIM, INPUT_PER_ROBOT, STATE_PER_ROBOT
 from controller.team import TeamDescription, TeamObservation
@@ -126,7 +132,8 @@ class RigidityForceController(CompiledTeamController):
         """The compiled update from a fresh regulator (after :meth:`reset`)."""
         if self.x_e is None:
             raise ConfigError("rigidity_force: reset(team) must come before compile_kernel")
-        from controller.baselines import kernels  # numba: imported with the first compiled run, not with the registry
+        # numba: imported with the first compiled run, not with the registry
+        from controller.baselines import kernels
 
         args = (np.array(self.K, float), np.array(self.x_e, float), np.array(self.edges, np.int64),
                 np.array(self._BBt, float), np.array(self._eps, float), regulator_gains(self.regulator),
