@@ -1,0 +1,160 @@
+"""The compiled baselines (:mod:`controller.compiled`, :mod:`controller.baselines.kernels`) against their Python
+reference twins: the same run's record, every array and every summary value but the timings, bit for bit (two runs
+on this machine: an exact comparison), on paper_bar, three_arm_plate and four_arm_box (six edges over four robots:
+``rigidity_force``'s singular R̂ R̂ᵀ), ideal and under the robustness imperfections; the compiled stage's checks;
+and a Python controller still runs unchanged beside them."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from controller.compiled import CompiledTeamController, ControlKernel, PythonTwin
+from controller.registry import ControllerSpec, load_controller
+from coopsim.errors import ConfigError
+from coopsim.scenario import apply_overrides, load_scenario
+from experiments.design import find_cached_design_dir, obtain_design
+from sim.frame_map import fit_frame_map
+from sim.loop import load_plant, run_simulation
+
+COMPILED = ("lqr_force", "rigidity_force", "rigid", "leader_follower")
+TIMINGS = ("wall_time", "real_time_factor", "controller_us_per_step")
+
+
+@pytest.fixture(scope="module")
+def teams():
+    """scenario name → (scenario, design, the design's gains in the scene's frame, as the loop maps them)."""
+    out = {}
+    for name in ("paper_bar", "three_arm_plate", "four_arm_box"):
+        scenario = load_scenario(name)
+        cfg = scenario.design_config("fast")
+        design = obtain_design(cfg, find_cached_design_dir(cfg))[0]
+        plant = load_plant(scenario)
+        data = mujoco.MjData(plant.model)
+        data.qpos[:] = plant.home_qpos
+        mujoco.mj_forward(plant.model, data)
+        fmap = fit_frame_map(np.asarray(design.x0)[0], data.site_xpos[plant.ee_site_ids].copy())
+        gains = {g: fmap.gain_to_sim(np.asarray(K, float)) for g, K in design.gains.items()}
+        out[name] = (scenario, design, gains)
+    return out
+
+
+def _both(teams, scene: str, name: str, duration: float, scenario=None, **params):
+    base, design, gains = teams[scene]
+    scenario = scenario or base
+    entry = load_controller(name)
+    runs = []
+    for twin in (False, True):
+        controller = entry.build(params, gains=gains)
+        assert isinstance(controller, CompiledTeamController)
+        runs.append(run_simulation(design, scenario, controller=PythonTwin(controller) if twin else controller,
+                                   duration=duration, ic=1, stop_when_settled=False))
+    return runs
+
+
+def assert_same_run(a, b) -> None:
+    assert a.stop_reason == b.stop_reason, (a.stop_message, b.stop_message)
+    for f in dataclasses.fields(a.record):
+        x, y = getattr(a.record, f.name), getattr(b.record, f.name)
+        if isinstance(x, np.ndarray):
+            assert x.shape == y.shape and np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), f.name
+    for key, value in a.summary.items():
+        if key not in TIMINGS:
+            other = b.summary[key]
+            same = value == other or (isinstance(value, float) and math.isnan(value) and math.isnan(other))
+            assert same, (key, value, other)
+
+
+@pytest.mark.parametrize("name", COMPILED)
+@pytest.mark.parametrize("scene", ["paper_bar", "three_arm_plate"])
+def test_each_compiled_baseline_runs_its_python_twins_record_bit_for_bit(teams, scene, name):
+    compiled, twin = _both(teams, scene, name, 1.5)
+    assert compiled.stop_reason == "duration"
+    assert_same_run(compiled, twin)
+    # the record moves: a comparison of two idle runs would prove nothing
+    assert np.abs(compiled.record.u).max() > 1e-3
+
+
+@pytest.mark.parametrize("name", ["lqr_force", "rigidity_force"])
+def test_the_force_feedback_on_six_edges_of_four_robots_is_its_twins_too(teams, name):
+    assert_same_run(*_both(teams, "four_arm_box", name, 0.6))
+
+
+def test_the_world_frame_integral_and_a_slower_rate_are_their_twins_too(teams):
+    assert_same_run(*_both(teams, "paper_bar", "lqr_force", 0.8, integral_frame="world", rate_hz=500.0))
+    assert_same_run(*_both(teams, "three_arm_plate", "rigid", 0.8, rate_hz=0.0, compensate_weight=True))
+    assert_same_run(*_both(teams, "three_arm_plate", "leader_follower", 0.8, leader=2, rate_hz=250.0))
+
+
+def test_under_the_robustness_imperfections_the_compiled_baselines_are_their_twins(teams):
+    """Sensor noise behind a low-pass, a payload error, a push, a lagging base (sweeps/robustness.toml's scenario):
+    what the kernels read is the measured, filtered observation."""
+    robust = load_scenario(str(__import__("pathlib").Path(__file__).parents[1] / "scenarios" / "robustness.toml"))
+    robust = apply_overrides(robust, {"run.seed": 5})
+    for name in ("lqr_force", "rigidity_force"):
+        compiled, twin = _both(teams, "paper_bar", name, 1.0, scenario=robust)
+        assert_same_run(compiled, twin)
+
+
+class _NaNKernelController(CompiledTeamController):
+    """A compiled controller whose kernel writes NaN after 0.1 s (the stage must stop the run)."""
+
+    name, rate_hz = "nan_kernel", None
+
+    def reset(self, team) -> None:
+        self.n = team.n_robots
+
+    def compute_input(self, obs):
+        return np.zeros((self.n, 6))
+
+    def compile_kernel(self) -> ControlKernel:
+        import numba
+
+        @numba.njit
+        def kernel(t, x, wrench, f_int, f_edge, pose, velocity, u, after):
+            u[:] = 0.0
+            if t > after:
+                u[0, 0] = np.nan
+
+        return ControlKernel(kernel, (0.1,), "nan")
+
+
+def test_a_kernel_that_writes_nan_stops_the_run_as_a_controller_error(teams):
+    scenario, design, _ = teams["paper_bar"]
+    result = run_simulation(design, scenario, controller=_NaNKernelController(), duration=0.3)
+    assert result.stop_reason == "controller_error"
+    assert "nan_kernel" in result.stop_message and "non-finite" in result.stop_message
+    assert 0.1 <= result.summary["sim_time"] <= 0.11
+
+
+class _NotNumba(_NaNKernelController):
+    def compile_kernel(self) -> ControlKernel:
+        return ControlKernel(lambda *a: None, (), "plain python")
+
+
+def test_a_kernel_that_is_not_a_numba_function_is_refused_before_the_run(teams):
+    scenario, design, _ = teams["paper_bar"]
+    with pytest.raises(ConfigError, match="numba @njit"):
+        run_simulation(design, scenario, controller=_NotNumba(), duration=0.1)
+
+
+def test_control_kernel_refuses_args_that_are_not_arrays_or_numbers():
+    with pytest.raises(ConfigError, match=r"args\[1\] must be a numpy array or a number"):
+        ControlKernel(print, (np.zeros(2), "text"))
+    with pytest.raises(ConfigError, match="PythonTwin: expected a CompiledTeamController"):
+        PythonTwin(object())
+
+
+def test_a_python_controller_still_plugs_in_unchanged(teams):
+    """The seam for users: the example's Python controller (not compiled) runs through sim.stages.Control and is
+    timed there, as before."""
+    scenario, design, _ = teams["paper_bar"]
+    result = run_simulation(design, scenario, controller=ControllerSpec("examples/my_controller.py:CentroidPD"),
+                            duration=0.5)
+    assert result.stop_reason == "duration"
+    assert result.summary["controller_us_per_step"] > 0.0
+    assert np.abs(result.record.u).max() > 0.0
