@@ -6,14 +6,17 @@ A :class:`controller.team.TeamController` runs in Python at its rate; the loop b
 kernel — a numba ``@njit`` function — that the loop calls instead, at the same rate, on the observation's own
 buffers, without building an observation object or calling Python:
 
-    kernel(t, x, wrench, f_int, f_edge, platform_pose, platform_velocity, u, *args) -> None
+    kernel(t, obs, *args) -> None
 
-``t`` [s] and the six arrays are the observation's fields (read-only views, SI units, world frame: see
-:class:`~controller.team.TeamObservation`); ``u`` (N, 6) is the kernel's output, per robot [ξ̇_d ; f_d] [m/s, N],
-written in full at every update (the loop copies it, checks it is finite, and holds it until the next update);
-``args`` are the arrays (and numbers) the controller hands over in its :class:`ControlKernel`: its gains and its
-state, which the kernel updates in place (a kernel keeps no state of its own). :meth:`CompiledTeamController.
-compile_kernel` is called once per run, after ``reset(team)``, and returns the kernel with fresh state.
+``t`` [s]; ``obs`` the stage's workspace (a numba structref, :class:`sim.control_arrays.ControlArrays`) whose fields
+``obs.x``, ``obs.wrench``, ``obs.f_int``, ``obs.f_edge``, ``obs.platform_pose``, ``obs.platform_velocity`` are the
+observation's arrays (SI units, world frame, as :class:`~controller.team.TeamObservation`'s: read them, do not write
+them) and ``obs.u`` (N, 6) the kernel's output, per robot [ξ̇_d ; f_d] [m/s, N], written in full at every update
+(the loop copies it, checks it is finite, and holds it until the next update); ``args`` are the arrays (and
+numbers) the controller hands over in its :class:`ControlKernel`: its gains and its state, which the kernel updates
+in place (a kernel keeps no state of its own). One argument for the whole observation, because numba unboxes every
+array argument at every call (its cost: docs/speed.md). :meth:`CompiledTeamController.compile_kernel` is called
+once per run, after ``reset(team)``, and returns the kernel with fresh state.
 
 The Python ``compute_input`` stays the reference: :class:`PythonTwin` wraps a compiled controller so that the loop
 runs its Python method instead (the tests compare the two, record against record). A controller that is not a

@@ -4,8 +4,9 @@ The same stage as :class:`sim.stages.Control` — every ``period`` steps Pinocch
 observation's buffers filled in one compiled call (:func:`sim.observation.fill_observation`), the input u (N, 6)
 checked (finite) and held in the layer's external input — with the controller's Python ``compute_input`` replaced
 by its compiled kernel, called on those buffers directly: no observation object is built and no Python runs between
-the fill and the kernel. Both compiled calls go past numba's type dispatch (:func:`sim.entry.entry_point`: the
-arrays are the stage's own, bound once). A kernel that raises, or writes a non-finite u, stops the run as
+the fill and the kernel. The fill, the kernel and the copy into the layer's input are three compiled calls on one
+workspace (:class:`sim.control_arrays.ControlArrays`), past numba's type dispatch (:func:`sim.entry.entry_point`:
+the arguments are the stage's own, bound once). A kernel that raises, or writes a non-finite u, stops the run as
 ``controller_error`` (:class:`sim.stages.ControllerFailure`), as a Python controller's does.
 """
 
@@ -20,17 +21,11 @@ from numba.core.registry import CPUDispatcher
 from controller.compiled import CompiledTeamController, ControlKernel
 from controller.team import check_input
 from coopsim.errors import ConfigError
+from sim.control_arrays import accept_control_input, fill_control_arrays, new_control_arrays
 from sim.entry import entry_point
 from sim.impedance.layer import ImpedanceLayer
-from sim.observation import accept_input, fill_observation
 from sim.plant import Plant
 from sim.stages import ControllerFailure, StepFunction
-
-
-def _read_only(a: np.ndarray) -> np.ndarray:
-    view = a.view()
-    view.flags.writeable = False
-    return view
 
 
 class CompiledControl:
@@ -65,45 +60,41 @@ class CompiledControl:
         layer, plant, d = self.layer, self.plant, self.data
         n, period, dt, name = plant.n_robots, self.period, self.dt, self.controller.name
         kernel = self.compile()
-        compute_kinematics, u_in = layer.compute_kinematics, layer.u_in
-        # the observation's fill, as sim.stages.Control makes it
-        args = (layer.xi_d, layer.xi, layer.xi_dot, layer.impedance_data.R, layer.impedance_data.acc,
-                layer.impedance_model.wrench_map, self.measured, np.asarray(layer.carried_mass, float),
-                np.ascontiguousarray(layer.impedance_model.gravity, float),
-                np.ascontiguousarray(self.edges, np.int64))
-        qpos_args = (d.qpos, d.qvel, np.ascontiguousarray(plant.platform_qpos, np.int64),
-                     np.ascontiguousarray(plant.platform_qvel, np.int64))
-        buffers = (np.zeros((n, 9)), np.zeros((n, 6)), np.zeros((n, 3)), np.zeros(len(self.edges)), np.zeros(3),
-                   np.zeros(3))  # x, wrench, f_int, f_edge, platform pose, platform velocity
-        fill_args = (*args, *qpos_args, *buffers)
-        fill = entry_point(fill_observation, *fill_args)
-        u = np.zeros((n, 6))
-        kernel_args = (*(_read_only(a) for a in buffers), u, *kernel.args)
-        try:  # compiled (or loaded from numba's cache) now, not inside the run's timed loop
-            call = entry_point(kernel.function, 0.0, *kernel_args)
+        compute_kinematics, u = layer.compute_kinematics, np.zeros((n, 6))
+        obs = new_control_arrays(
+            xi_d=layer.xi_d, xi=layer.xi, xi_dot=layer.xi_dot, R=layer.impedance_data.R, acc=layer.impedance_data.acc,
+            wrench_map=layer.impedance_model.wrench_map, sens=self.measured, carried=layer.carried_mass,
+            gravity=layer.impedance_model.gravity, edges=self.edges, qpos=d.qpos, qvel=d.qvel,
+            pose_idx=plant.platform_qpos, vel_idx=plant.platform_qvel, u=u, u_in=layer.u_in)
+        # compiled (or loaded from numba's cache) now, not inside the run's timed loop; called past numba's type
+        # dispatch: the arguments are the stage's own, bound once, of the types just compiled for
+        fill, accept = entry_point(fill_control_arrays, obs), entry_point(accept_control_input, obs)
+        args = kernel.args
+        try:
+            call = entry_point(kernel.function, 0.0, obs, *args)
         except Exception as exc:  # numba's typing error: the kernel does not fit its arguments
-            raise ConfigError(f"controller {name!r}: its kernel {kernel.name!r} does not compile for the "
-                              f"observation's buffers and its args: {type(exc).__name__}: {exc}") from exc
-        accept = entry_point(accept_input, u, u_in)
+            raise ConfigError(f"controller {name!r}: its kernel {kernel.name!r} does not compile for "
+                              f"(t, obs, *args): {type(exc).__name__}: {exc}") from exc
         clock, stage = time.perf_counter, self
 
         def control(k: int) -> None:
             if k % period:
                 return
             compute_kinematics()
-            fill(*fill_args)
+            fill(obs)
             t0 = clock()
             try:
-                call(k * dt, *kernel_args)
+                call(k * dt, obs, *args)
             except KeyboardInterrupt:
                 raise
             except BaseException as exc:  # the kernel raised (numba's exceptions carry their message)
                 raise ControllerFailure(f"controller {name!r} raised {type(exc).__name__} at t = {k * dt:.3f} s: "
                                         f"{exc}") from exc
             stage.seconds += clock() - t0
-            if not accept(u, u_in):
+            if not accept(obs):
                 try:  # the one checker's message (controller.team.check_input)
                     check_input(u, n, name)
                 except ConfigError as exc:
                     raise ControllerFailure(f"{exc} (at t = {k * dt:.3f} s)") from exc
+                raise ControllerFailure(f"controller {name!r} wrote an unusable u at t = {k * dt:.3f} s")
         return control

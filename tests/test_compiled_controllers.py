@@ -115,10 +115,10 @@ class _NaNKernelController(CompiledTeamController):
         import numba
 
         @numba.njit
-        def kernel(t, x, wrench, f_int, f_edge, pose, velocity, u, after):
-            u[:] = 0.0
+        def kernel(t, obs, after):
+            obs.u[:] = 0.0
             if t > after:
-                u[0, 0] = np.nan
+                obs.u[0, 0] = np.nan
 
         return ControlKernel(kernel, (0.1,), "nan")
 

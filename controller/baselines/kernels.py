@@ -117,9 +117,10 @@ def wrap_angle(angle):
 
 
 @numba.njit(cache=True, nogil=True)
-def lqr_force_update(t, x, wrench, f_int, f_edge, pose, velocity, u, K, x_e, shape_xy_t, gains, integral, clock):
+def lqr_force_update(t, obs, K, x_e, shape_xy_t, gains, integral, clock):
     """:meth:`controller.baselines.lqr_force.LqrForceController.compute_input`: u = −K (x − x_e) + [0 ; c], c the
     P + I regulator's on f_int, in the formation's frame (gains[GAIN_OBJECT_FRAME] = 1) or the world's."""
+    x, f_int, u = obs.x, obs.f_int, obs.u
     n = u.shape[0]
     write_motion_input(K, x_e, x, u)
     if gains[GAIN_OBJECT_FRAME] == 0.0:
@@ -129,7 +130,7 @@ def lqr_force_update(t, x, wrench, f_int, f_edge, pose, velocity, u, K, x_e, sha
                 u[i, 3 + a] += c[3 * i + a]
         return
     R = rotation_z(fit_yaw(x[:, 3:6], shape_xy_t))
-    f_body = np.dot(np.ascontiguousarray(f_int), R)  # Rᵀ f_int,i per robot
+    f_body = np.dot(f_int, R)  # Rᵀ f_int,i per robot
     c = regulate_force(t, f_body.ravel(), gains, integral, clock)
     back = np.dot(c.reshape(n, 3), R.T)
     for i in range(n):
@@ -138,10 +139,10 @@ def lqr_force_update(t, x, wrench, f_int, f_edge, pose, velocity, u, K, x_e, sha
 
 
 @numba.njit(cache=True, nogil=True)
-def rigidity_force_update(t, x, wrench, f_int, f_edge, pose, velocity, u, K, x_e, edges, BBt, eps, gains, integral,
-                          clock):
+def rigidity_force_update(t, obs, K, x_e, edges, BBt, eps, gains, integral, clock):
     """:meth:`controller.baselines.rigidity_force.RigidityForceController.compute_input`: u = −K (x − x_e) +
     [0 ; R̂ᵀ c], c the P + I regulator's on the least-squares edge tensions t = (R̂ R̂ᵀ + ε I)⁻¹ R̂ f_int."""
+    x, f_int, u = obs.x, obs.f_int, obs.u
     n, E = u.shape[0], edges.shape[0]
     write_motion_input(K, x_e, x, u)
     e = np.empty((E, 3))
@@ -177,10 +178,11 @@ RIGID_K_ANCHOR, RIGID_YAW_GOAL, RIGID_INTERVAL = range(3)
 
 
 @numba.njit(cache=True, nogil=True)
-def rigid_update(t, x, wrench, f_int, f_edge, pose, velocity, u, setup, goal, shape, f_d, transition, s, clock):
+def rigid_update(t, obs, setup, goal, shape, f_d, transition, s, clock):
     """:meth:`controller.baselines.rigid.RigidController.compute_input`: the rigid image of the formation's shape at
     the reference pose p(t) = e^{A_cl (t − t_last)} p(t_last) (``transition`` = e^{A_cl Δt} for the update interval
     Δt; ``s`` (8,) = [p − p_g ; ṗ], started at the first update from the pose of the desired grip points)."""
+    x, u = obs.x, obs.u
     n = u.shape[0]
     xi_d = np.ascontiguousarray(x[:, 0:3])
     yaw_goal = setup[RIGID_YAW_GOAL]
@@ -216,11 +218,11 @@ LF_LEADER, LF_K_FOLLOW, LF_TURN_TIME = range(3)
 
 
 @numba.njit(cache=True, nogil=True)
-def leader_follower_update(t, x, wrench, f_int, f_edge, pose, velocity, u, setup, K_leader, x_e_leader, offsets,
-                           shape, turn):
+def leader_follower_update(t, obs, setup, K_leader, x_e_leader, offsets, shape, turn):
     """:meth:`controller.baselines.leader_follower.LeaderFollowerController.compute_input`: the leader's LQR, the
     followers on its measured grip point with their offsets turned by the critically damped ψ(t); ``turn`` (3,) =
     [started (1/0), ψ₀ − ψ_g, t₀]; ``offsets`` (N − 1, 3) the followers' (in robot order)."""
+    x, u = obs.x, obs.u
     n = u.shape[0]
     L = int(setup[LF_LEADER])
     if turn[0] == 0.0:
