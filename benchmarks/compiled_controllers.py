@@ -7,7 +7,10 @@ relaxed gain (compiled into the impedance map), then each compiled baseline (``l
 ``rigid``, ``leader_follower``: their kernels, :mod:`controller.baselines.kernels`) and its Python reference twin
 (:class:`controller.compiled.PythonTwin`). Prints per case the loop's µs per step, the cost on top of the relaxed
 gain's loop [µs/step], the controller's own time per step (kernel or ``compute_input``) and the real-time factor as a
-fraction of the relaxed gain's (the issue's target: ≥ 0.85); and the 1-minute load before and after.
+fraction of the relaxed gain's (the issue's target: ≥ 0.85); then the same in the process's CPU time per step (the
+difference of a run of ``--duration`` and one of an eighth of it, so that building the run cancels: on a loaded
+machine the wall times hold the waits for a core, the CPU times much less of them); and the 1-minute load before and
+after.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -61,12 +65,18 @@ def main(argv: list[str] | None = None) -> int:
         cases[f"{name} compiled"] = lambda name=name: dict(controller=build(name, False))
         cases[f"{name} python twin"] = lambda name=name: dict(controller=build(name, True))
     per_step: dict[str, list[tuple[float, float]]] = {name: [] for name in cases}
+    cpu_per_step: dict[str, list[float]] = {name: [] for name in cases}
     load_before = os.getloadavg()[0]
     for _ in range(args.repeats):
         for name, choice in cases.items():
-            s = run_simulation(design, scenario, duration=args.duration, record=False, stop_when_settled=False,
-                               **choice()).summary
+            cpu = []
+            for duration in (args.duration / 8, args.duration):
+                c0 = time.process_time()
+                s = run_simulation(design, scenario, duration=duration, record=False, stop_when_settled=False,
+                                   **choice()).summary
+                cpu.append((time.process_time() - c0, s["steps"]))
             per_step[name].append((1e6 * s["wall_time"] / s["steps"], s["controller_us_per_step"] or 0.0))
+            cpu_per_step[name].append(1e6 * (cpu[1][0] - cpu[0][0]) / (cpu[1][1] - cpu[0][1]))
     print(f"scenario {args.scenario}, {args.duration:g} s per run, best of {args.repeats} interleaved, recording off; "
           f"1-min load {load_before:.2f} before, {os.getloadavg()[0]:.2f} after ({os.cpu_count()} cores)")
     base = min(per_step["relaxed (compiled gain)"])[0]
@@ -74,6 +84,11 @@ def main(argv: list[str] | None = None) -> int:
     for name, values in per_step.items():
         best, own = min(values)
         print(f"{name:<28} {best:8.2f} {best - base:+8.2f} {own:7.2f} {base / best:14.2f}")
+    base = min(cpu_per_step["relaxed (compiled gain)"])
+    print(f"{'case (CPU time)':<28} {'us/step':>8} {'on top':>8} {'':>7} {'RTF / relaxed':>14}")
+    for name, values in cpu_per_step.items():
+        best = min(values)
+        print(f"{name:<28} {best:8.2f} {best - base:+8.2f} {'':>7} {base / best:14.2f}")
     return 0
 
 

@@ -88,3 +88,16 @@ def test_readme_python_snippet_runs_as_written(capsys, monkeypatch, tmp_path):
     assert np.isfinite(result.record.f_int).all() and not plate["failed"]
     printed = capsys.readouterr().out.split()
     assert float(printed[0]) == pytest.approx(plate["rms_axial_force"]) and plate["rms_axial_force"] > 0
+
+
+def test_my_compiled_controller_is_its_python_twin_to_round_off():
+    """examples/my_compiled_controller.py: the kernel's u is compute_input's to round-off (its loops sum in another
+    order than numpy: < 1e-12 m/s on inputs of ~0.1 m/s), so the runs squeeze the bar alike (1e-6 relative); and the
+    loop ran the kernel (numba compiled it for the stage's workspace)."""
+    module = _load("my_compiled_controller")
+    out = module.main(["--scenario", "paper_bar", "--duration", "1.5"])
+    assert out["max_u_difference"] < 1e-12
+    rms = out["rms_axial_force"]
+    assert rms["compiled"] == pytest.approx(rms["python"], rel=1e-6)
+    assert rms["compiled"] > 0.0
+    assert module.centroid_pd_update.signatures
