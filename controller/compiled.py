@@ -13,7 +13,7 @@ buffers, without building an observation object or calling Python:
 observation's arrays (SI units, world frame, as :class:`~controller.team.TeamObservation`'s: read them, do not write
 them) and ``obs.u`` (N, 6) the kernel's output, per robot [ξ̇_d ; f_d] [m/s, N], written in full at every update
 (the loop copies it, checks it is finite, and holds it until the next update); ``args`` are the arrays (and
-numbers) the controller hands over in its :class:`ControlKernel`: its gains and its state, which the kernel updates
+numbers, or a numba structref of them) the controller hands over in its :class:`ControlKernel`: its gains and its state, which the kernel updates
 in place (a kernel keeps no state of its own). One argument for the whole observation, because numba unboxes every
 array argument at every call (its cost: docs/speed.md). :meth:`CompiledTeamController.compile_kernel` is called
 once per run, after ``reset(team)``, and returns the kernel with fresh state.
@@ -42,8 +42,10 @@ from coopsim.errors import ConfigError
 @dataclass(frozen=True, eq=False)
 class ControlKernel:
     """A compiled update: ``function`` (a numba ``@njit`` dispatcher with the signature of the module docstring)
-    and ``args`` (what it takes after ``u``: arrays or numbers, their types fixed for the run; the arrays the kernel
-    writes must be writeable and are the controller's state). ``name`` is for messages."""
+    and ``args`` (what it takes after ``obs``: numpy arrays, numbers, or what else numba passes in, e.g. a structref
+    holding several arrays — one argument to unbox instead of several; their types fixed for the run; the arrays the
+    kernel writes are the controller's state). ``name`` is for messages. Whether the function is numba's and
+    compiles for its arguments is checked by the loop (:class:`sim.compiled_control.CompiledControl`)."""
 
     function: Callable[..., Any]
     args: tuple = ()
@@ -56,10 +58,6 @@ class ControlKernel:
         if not isinstance(self.args, tuple):
             raise ConfigError(f"ControlKernel {self.name!r}: args must be a tuple of arrays and numbers; received "
                               f"{type(self.args).__name__}")
-        for i, a in enumerate(self.args):
-            if not isinstance(a, np.ndarray | int | float | bool):
-                raise ConfigError(f"ControlKernel {self.name!r}: args[{i}] must be a numpy array or a number; "
-                                  f"received {type(a).__name__}")
 
 
 class CompiledTeamController:

@@ -142,9 +142,17 @@ def test_a_kernel_that_is_not_a_numba_function_is_refused_before_the_run(teams):
         run_simulation(design, scenario, controller=_NotNumba(), duration=0.1)
 
 
-def test_control_kernel_refuses_args_that_are_not_arrays_or_numbers():
-    with pytest.raises(ConfigError, match=r"args\[1\] must be a numpy array or a number"):
-        ControlKernel(print, (np.zeros(2), "text"))
+class _BadArgs(_NaNKernelController):
+    def compile_kernel(self) -> ControlKernel:
+        return ControlKernel(super().compile_kernel().function, ({"a dict": 1},), "bad args")
+
+
+def test_a_kernel_whose_args_numba_cannot_take_is_refused_before_the_run(teams):
+    scenario, design, _ = teams["paper_bar"]
+    with pytest.raises(ConfigError, match=r"does not compile for \(t, obs, \*args\)"):
+        run_simulation(design, scenario, controller=_BadArgs(), duration=0.1)
+    with pytest.raises(ConfigError, match="args must be a tuple"):
+        ControlKernel(print, [np.zeros(2)])
     with pytest.raises(ConfigError, match="PythonTwin: expected a CompiledTeamController"):
         PythonTwin(object())
 

@@ -94,7 +94,12 @@ def test_my_compiled_controller_is_its_python_twin_to_round_off():
     """examples/my_compiled_controller.py: the kernel's u is compute_input's to round-off (its loops sum in another
     order than numpy: < 1e-12 m/s on inputs of ~0.1 m/s), so the runs squeeze the bar alike (1e-6 relative); and the
     loop ran the kernel (numba compiled it for the stage's workspace)."""
-    module = _load("my_compiled_controller")
+    import sys
+
+    spec = importlib.util.spec_from_file_location("my_compiled_controller", EXAMPLES / "my_compiled_controller.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclass looks its module up there
+    spec.loader.exec_module(module)
     out = module.main(["--scenario", "paper_bar", "--duration", "1.5"])
     assert out["max_u_difference"] < 1e-12
     rms = out["rms_axial_force"]

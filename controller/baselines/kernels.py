@@ -19,12 +19,58 @@ import math
 
 import numba
 import numpy as np
+from numba.core import types
+from numba.experimental import structref
 
 #: the entries of a force regulator's ``gains`` array: k_p [−], k_i [1/s], the integral's clamp z_max = max_integral
 #: / k_i (0 for k_i = 0); of ``lqr_force``'s also the frame of its integral (1: the formation's, 0: the world)
 GAIN_KP, GAIN_KI, GAIN_Z_MAX, GAIN_OBJECT_FRAME = range(4)
 #: the entries of a ``clock`` array: 1 once an update has run, and that update's t [s]
 CLOCK_STARTED, CLOCK_T = range(2)
+
+_F1, _F2, _I2 = types.float64[::1], types.float64[:, ::1], types.int64[:, ::1]
+#: the arrays of a force-feedback kernel (``lqr_force``'s and ``rigidity_force``'s), in one structref so that a call
+#: unboxes one argument instead of six to eight: the motion gain K (6N, 9N) and goal x_e (9N,), the regulator's
+#: ``gains`` (GAIN_*), ``integral`` and ``clock`` (CLOCK_*); ``lqr_force``'s centred home shape's horizontal part
+#: transposed (2, N); ``rigidity_force``'s ``edges`` (E, 2), B Bᵀ (E, E) and ε I (E, E) (empty where unused)
+FORCE_FEEDBACK_FIELDS = {"K": _F2, "x_e": _F1, "gains": _F1, "integral": _F1, "clock": _F1, "shape_xy_t": _F2,
+                         "edges": _I2, "BBt": _F2, "eps": _F2}
+
+
+@structref.register
+class ForceFeedbackArraysType(types.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(t)) for name, t in fields)
+
+
+class ForceFeedbackArrays(structref.StructRefProxy):
+    """A force-feedback kernel's named arrays (:data:`FORCE_FEEDBACK_FIELDS`)."""
+
+
+structref.define_boxing(ForceFeedbackArraysType, ForceFeedbackArrays)
+FORCE_FEEDBACK_ARRAYS = ForceFeedbackArraysType(list(FORCE_FEEDBACK_FIELDS.items()))
+
+
+@numba.njit(cache=True)
+def _new_force_feedback_arrays(K, x_e, gains, integral, clock, shape_xy_t, edges, BBt, eps):
+    s = structref.new(FORCE_FEEDBACK_ARRAYS)
+    s.K, s.x_e, s.gains, s.integral, s.clock = K, x_e, gains, integral, clock
+    s.shape_xy_t, s.edges, s.BBt, s.eps = shape_xy_t, edges, BBt, eps
+    return s
+
+
+def new_force_feedback_arrays(**fields) -> ForceFeedbackArrays:
+    """A :class:`ForceFeedbackArrays` from its fields by name (copied: contiguous, writeable); the fields a
+    controller does not use may be left out (empty)."""
+    unknown = set(fields) - set(FORCE_FEEDBACK_FIELDS)
+    if unknown:
+        raise TypeError(f"new_force_feedback_arrays: unknown fields {sorted(unknown)}; valid: "
+                        f"{list(FORCE_FEEDBACK_FIELDS)}")
+    given = {}
+    for name, t in FORCE_FEEDBACK_FIELDS.items():
+        dtype = np.int64 if t.dtype == types.int64 else np.float64
+        given[name] = np.array(fields[name], dtype, order="C") if name in fields else np.zeros((0,) * t.ndim, dtype)
+    return _new_force_feedback_arrays(**given)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -117,19 +163,20 @@ def wrap_angle(angle):
 
 
 @numba.njit(cache=True, nogil=True)
-def lqr_force_update(t, obs, K, x_e, shape_xy_t, gains, integral, clock):
+def lqr_force_update(t, obs, ff):
     """:meth:`controller.baselines.lqr_force.LqrForceController.compute_input`: u = −K (x − x_e) + [0 ; c], c the
     P + I regulator's on f_int, in the formation's frame (gains[GAIN_OBJECT_FRAME] = 1) or the world's."""
     x, f_int, u = obs.x, obs.f_int, obs.u
+    gains, integral, clock = ff.gains, ff.integral, ff.clock
     n = u.shape[0]
-    write_motion_input(K, x_e, x, u)
+    write_motion_input(ff.K, ff.x_e, x, u)
     if gains[GAIN_OBJECT_FRAME] == 0.0:
         c = regulate_force(t, f_int.ravel(), gains, integral, clock)
         for i in range(n):
             for a in range(3):
                 u[i, 3 + a] += c[3 * i + a]
         return
-    R = rotation_z(fit_yaw(x[:, 3:6], shape_xy_t))
+    R = rotation_z(fit_yaw(x[:, 3:6], ff.shape_xy_t))
     f_body = np.dot(f_int, R)  # Rᵀ f_int,i per robot
     c = regulate_force(t, f_body.ravel(), gains, integral, clock)
     back = np.dot(c.reshape(n, 3), R.T)
@@ -139,12 +186,12 @@ def lqr_force_update(t, obs, K, x_e, shape_xy_t, gains, integral, clock):
 
 
 @numba.njit(cache=True, nogil=True)
-def rigidity_force_update(t, obs, K, x_e, edges, BBt, eps, gains, integral, clock):
+def rigidity_force_update(t, obs, ff):
     """:meth:`controller.baselines.rigidity_force.RigidityForceController.compute_input`: u = −K (x − x_e) +
     [0 ; R̂ᵀ c], c the P + I regulator's on the least-squares edge tensions t = (R̂ R̂ᵀ + ε I)⁻¹ R̂ f_int."""
-    x, f_int, u = obs.x, obs.f_int, obs.u
+    x, f_int, u, edges = obs.x, obs.f_int, obs.u, ff.edges
     n, E = u.shape[0], edges.shape[0]
-    write_motion_input(K, x_e, x, u)
+    write_motion_input(ff.K, ff.x_e, x, u)
     e = np.empty((E, 3))
     rhs = np.empty(E)
     for k in range(E):
@@ -159,8 +206,8 @@ def rigidity_force_update(t, obs, K, x_e, edges, BBt, eps, gains, integral, cloc
         ee[0, 0] = np.dot(e[0], e[0])
     else:
         ee = np.dot(e, e.T)
-    tension = np.linalg.solve(BBt * ee + eps, rhs)
-    c = regulate_force(t, tension, gains, integral, clock)
+    tension = np.linalg.solve(ff.BBt * ee + ff.eps, rhs)
+    c = regulate_force(t, tension, ff.gains, ff.integral, ff.clock)
     back = np.zeros((n, 3))  # Bᵀ (c e): each robot's edge terms added in edge order
     for k in range(E):
         i, j = edges[k, 0], edges[k, 1]

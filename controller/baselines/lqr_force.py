@@ -115,6 +115,7 @@ class LqrForceController(CompiledTeamController):
         from controller.baselines import kernels
 
         frame = 1.0 if self.params.integral_frame == "object" else 0.0
-        args = (np.array(self.K, float), np.array(self.x_e, float), np.array(self.shape[:, :2].T, float),
-                regulator_gains(self.regulator, frame), np.zeros(self.regulator.integral.size), np.zeros(2))
-        return ControlKernel(kernels.lqr_force_update, args, "lqr_force_update")
+        arrays = kernels.new_force_feedback_arrays(
+            K=self.K, x_e=self.x_e, gains=regulator_gains(self.regulator, frame),
+            integral=np.zeros(self.regulator.integral.size), clock=np.zeros(2), shape_xy_t=self.shape[:, :2].T)
+        return ControlKernel(kernels.lqr_force_update, (arrays,), "lqr_force_update")

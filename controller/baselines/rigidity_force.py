@@ -135,7 +135,7 @@ class RigidityForceController(CompiledTeamController):
         # numba: imported with the first compiled run, not with the registry
         from controller.baselines import kernels
 
-        args = (np.array(self.K, float), np.array(self.x_e, float), np.array(self.edges, np.int64),
-                np.array(self._BBt, float), np.array(self._eps, float), regulator_gains(self.regulator),
-                np.zeros(len(self.edges)), np.zeros(2))
-        return ControlKernel(kernels.rigidity_force_update, args, "rigidity_force_update")
+        arrays = kernels.new_force_feedback_arrays(
+            K=self.K, x_e=self.x_e, gains=regulator_gains(self.regulator), integral=np.zeros(len(self.edges)),
+            clock=np.zeros(2), edges=self.edges, BBt=self._BBt, eps=self._eps)
+        return ControlKernel(kernels.rigidity_force_update, (arrays,), "rigidity_force_update")
