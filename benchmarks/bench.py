@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -43,9 +44,9 @@ SAMPLE_SECONDS = (5.0, 20.0)
 """The durations [s] of the two sample runs that measure a run's cost beyond its loop (fixed and per second)."""
 
 
-def measure_plain_rate(scenario, seconds: float) -> float:
-    """The real-time factor of plain ``mj_step`` on ``scenario``'s scene (contacts off), from its home keyframe
-    (simulated seconds per wall second)."""
+def measure_plain_rate(scenario, seconds: float) -> tuple[float, float]:
+    """The real-time factors of plain ``mj_step`` on ``scenario``'s scene (contacts off), from its home keyframe:
+    simulated seconds per wall second and per CPU second of this process (the best of three readings each)."""
     import copy
 
     import mujoco
@@ -59,14 +60,15 @@ def measure_plain_rate(scenario, seconds: float) -> float:
     mujoco.mj_resetDataKeyframe(model, data, scene.ids.home_key_id)
     mujoco.mj_forward(model, data)
     n = max(int(seconds / model.opt.timestep), 1)
-    best = 0.0
+    best = cpu_best = 0.0
     for _ in range(3):
         mujoco.mj_resetDataKeyframe(model, data, scene.ids.home_key_id)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for _ in range(n):
             mujoco.mj_step(model, data)
         best = max(best, n * model.opt.timestep / (time.perf_counter() - t0))
-    return best
+        cpu_best = max(cpu_best, n * model.opt.timestep / max(time.process_time() - c0, 1e-9))
+    return best, cpu_best
 
 
 def measure_run_overhead(scenario) -> tuple[float, float]:
@@ -96,8 +98,9 @@ def measure_run_overhead(scenario) -> tuple[float, float]:
     return max(e0 - per_second * s0, 0.0), per_second
 
 
-def run_bench(args, scenario_name: str, out: Path, dry_run: bool) -> float:
-    """The wall time [s] of ``coopsim bench`` on the slice, as its own process (start to exit)."""
+def run_bench(args, scenario_name: str, out: Path, dry_run: bool) -> tuple[float, float]:
+    """The wall time [s] of ``coopsim bench`` on the slice, as its own process (start to exit), and the CPU time [s]
+    of that process and its workers (user + system, ``RUSAGE_CHILDREN``)."""
     cmd = [sys.executable, "-m", "experiments.cli", "bench", "--scenarios", scenario_name, "--samples", "0",
            "--jobs", str(args.jobs), "--out", str(out)]
     if args.ics:
@@ -108,12 +111,12 @@ def run_bench(args, scenario_name: str, out: Path, dry_run: bool) -> float:
         cmd += ["--controllers", *args.controllers]
     if dry_run:
         cmd.append("--dry-run")
-    t0 = time.perf_counter()
+    t0, r0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
     done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)  # the repository's results/designs
-    wall = time.perf_counter() - t0
+    wall, r1 = time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_CHILDREN)
     if done.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} exited {done.returncode}:\n{done.stderr[-2000:]}")
-    return wall
+    return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
 
 
 def load() -> str:
@@ -132,19 +135,21 @@ def report_slice(args, scenario_name: str, keep: Path | None) -> None:
     loads.append(load())
     with tempfile.TemporaryDirectory(prefix="coopsim_bench_slice_") as tmp:
         out = (keep / scenario_name) if keep else Path(tmp) / "bench"
-        wall = run_bench(args, scenario_name, out, dry_run=False)
+        wall, cpu = run_bench(args, scenario_name, out, dry_run=False)
         loads.append(load())
         rows = pd.read_parquet(out / "results.parquet")
     after = {k: measure_plain_rate(s, args.plain_seconds) for k, s in scenes.items()}
     loads.append(load())
     with tempfile.TemporaryDirectory(prefix="coopsim_bench_dry_") as tmp:
-        start_up = run_bench(args, scenario_name, Path(tmp) / "bench", dry_run=True)
+        start_up = run_bench(args, scenario_name, Path(tmp) / "bench", dry_run=True)[0]
     fixed, per_second = measure_run_overhead(scenario)
     loads.append(load())
-    rate = {k: max(before[k], after[k]) for k in scenes}
+    rate = {k: max(before[k][0], after[k][0]) for k in scenes}
+    cpu_rate = {k: max(before[k][1], after[k][1]) for k in scenes}
     rows = rows[rows["status"] == "ok"] if "status" in rows else rows
     scene_kind = ["free" if s == "free" else "object" for s in rows["scene"]]
     physics = sum(t / rate[k] for t, k in zip(rows["sim_time"], scene_kind, strict=True))
+    physics_cpu = sum(t / cpu_rate[k] for t, k in zip(rows["sim_time"], scene_kind, strict=True))
     loops = float(rows["wall_time"].sum())
     us = rows["controller_us_per_step"].fillna(0.0)
     controllers = float((us * rows["steps"]).sum()) * 1e-6
@@ -157,10 +162,12 @@ def report_slice(args, scenario_name: str, keep: Path | None) -> None:
           f"{rows['sim_time'].sum():,.0f} s simulated; 1-min load {' / '.join(loads)} (before the plain steps, "
           f"after them, after the bench, after the plain steps again, at the end; {os.cpu_count()} cores)")
     for k in scenes:
-        print(f"plain mj_step, {k:<6} scene: {before[k]:6.1f}x / {after[k]:6.1f}x real time before / after the "
-              f"bench ({rate[k]:.1f}x used)")
+        print(f"plain mj_step, {k:<6} scene: {before[k][0]:6.1f}x / {after[k][0]:6.1f}x real time before / after "
+              f"the bench ({rate[k]:.1f}x used; per CPU second {cpu_rate[k]:.1f}x)")
     print(f"wall time {wall:7.1f} s; physical limit {limit:7.1f} s (the simulated seconds / plain mj_step / {J} "
           f"workers); wall / limit {wall / limit:.2f}")
+    print(f"CPU time {cpu:7.1f} s (the command and its workers); the physics in CPU time {physics_cpu:7.1f} s; "
+          f"CPU / physics {cpu / physics_cpu:.2f} (a loaded machine inflates this ratio less than the wall's)")
     relaxed = None
     table = defaultdict(lambda: [0, 0.0, 0.0])
     for c, t, w in zip(rows["controller"], rows["sim_time"], rows["wall_time"], strict=True):
