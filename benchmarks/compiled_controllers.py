@@ -8,7 +8,8 @@ relaxed gain (compiled into the impedance map), then each compiled baseline (``l
 (:class:`controller.compiled.PythonTwin`). Prints per case the loop's µs per step, the cost on top of the relaxed
 gain's loop [µs/step], the controller's own time per step (kernel or ``compute_input``) and the real-time factor as a
 fraction of the relaxed gain's (the issue's target: ≥ 0.85); then the same in the process's CPU time per step (the
-difference of a run of ``--duration`` and one of an eighth of it, so that building the run cancels: on a loaded
+difference of a run of ``--duration`` and one of an eighth of it, so that building the run cancels, after a
+round that warms every case: on a loaded
 machine the wall times hold the waits for a core, the CPU times much less of them); and the 1-minute load before and
 after.
 """
@@ -66,6 +67,8 @@ def main(argv: list[str] | None = None) -> int:
         cases[f"{name} python twin"] = lambda name=name: dict(controller=build(name, True))
     per_step: dict[str, list[tuple[float, float]]] = {name: [] for name in cases}
     cpu_per_step: dict[str, list[float]] = {name: [] for name in cases}
+    for choice in cases.values():  # warm: every kernel compiled or loaded, every first-run cost paid
+        run_simulation(design, scenario, duration=0.05, record=False, stop_when_settled=False, **choice())
     load_before = os.getloadavg()[0]
     for _ in range(args.repeats):
         for name, choice in cases.items():
