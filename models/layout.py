@@ -14,9 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from coopsim import paper
+from coopsim.checks import check_positive
 from coopsim.errors import ConfigError
 from models.arms import get_arm
 from models.arms.frames import compute_rotation_rpy as compute_urdf_rotation
+from models.bases import BASE_FOOTPRINT, check_base_assignment, check_footprints
 from models.objects import ObjectSpec, get_object_kind
 from models.objects.bar import DEFAULT_MASS as BAR_MASS
 from models.objects.box import DEFAULT_MASS as BOX_MASS
@@ -49,8 +51,13 @@ def _check_angles(values, n_arms: int, width: int, name: str, what: str) -> tupl
 
 @dataclass(frozen=True)
 class SceneLayout:
-    """Everything a scene is made from. Mount poses are in the platform frame; grip points are world positions at
-    ``home``, with the platform at ``platform_home`` = (x [m], y [m], yaw [rad]).
+    """Everything a scene is made from. Mount poses are in the frame of the arm's base; grip points are world
+    positions at ``home``, with the platform at ``platform_home`` = (x [m], y [m], yaw [rad]).
+
+    Bases (:mod:`models.bases`): ``bases`` gives each arm's base (0-based) and ``base_homes`` each base's home pose;
+    both None (the default, and the stored form of any one-base team) is today's one shared platform at
+    ``platform_home``. With B > 1 bases ``platform_home`` is base 0's home (``base_homes[0]``), every base carries
+    an arm, and the bases' square footprints (half side ``base_footprint`` [m]) must not overlap at home.
 
     ``arms``: the arm model of each robot (names of :data:`models.arms.ARMS` or of ``custom_arms``, the scenario's own
     URDF arm tables); ``postures``: the home IK's null-space target per arm [rad] (None: each arm model's own hint).
@@ -63,7 +70,8 @@ class SceneLayout:
 
     name: str
     mounts: tuple[tuple[float, float, float], ...]
-    """Per arm: x, y [m] of the arm's base on the platform top, and the base's yaw [rad] (its forward direction)."""
+    """Per arm: x, y [m] of the arm's base on its platform's top (in that platform's frame), and the arm base's yaw
+    [rad] (its forward direction)."""
     grips: tuple[tuple[float, float, float], ...]
     platform_home: tuple[float, float, float]
     obj: ObjectSpec | None = None
@@ -74,6 +82,13 @@ class SceneLayout:
     mount_tilts: tuple[tuple[float, float], ...] | None = None
     custom_arms: tuple = ()
     """:class:`models.arms.urdf_arm.UrdfArmSpec` of the arms the scenario defines itself."""
+    bases: tuple[int, ...] | None = None
+    """Per arm: the base (0-based) it stands on; None: every arm on base 0, the one platform."""
+    base_homes: tuple[tuple[float, float, float], ...] | None = None
+    """Per base: its home pose (x [m], y [m], yaw [rad]); None: ``(platform_home,)``, one base."""
+    base_footprint: float = BASE_FOOTPRINT
+    """Half the side of each base's square footprint [m] when there are several bases (one base is the platform
+    box of :mod:`models.build`, whatever this says)."""
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -97,6 +112,16 @@ class SceneLayout:
                 f"{self.platform_home!r}"
             )
         set_(self, "platform_home", tuple(float(v) for v in self.platform_home))
+        bases, base_homes, platform_home = check_base_assignment(self.bases, self.base_homes, self.platform_home,
+                                                                 self.n_arms, f"layout {self.name!r}")
+        set_(self, "bases", bases)
+        set_(self, "base_homes", base_homes)
+        set_(self, "platform_home", platform_home)
+        if base_homes is None:
+            set_(self, "base_footprint", check_positive(self.base_footprint, f"layout {self.name!r}: "
+                                                                             "team.base_footprint"))
+        else:
+            set_(self, "base_footprint", check_footprints(base_homes, self.base_footprint, f"layout {self.name!r}"))
         custom = tuple(self.custom_arms)
         from models.arms import ARMS  # noqa: PLC0415
 
@@ -159,9 +184,28 @@ class SceneLayout:
                               "there is no one J (use joint_counts)")
         return counts.pop()
 
+    @property
+    def n_bases(self) -> int:
+        """B, the number of bases (1: the shared platform)."""
+        return 1 if self.base_homes is None else len(self.base_homes)
+
+    @property
+    def arm_bases(self) -> tuple[int, ...]:
+        """(N,) the base (0-based) of each arm; all 0 for one base."""
+        return (0,) * self.n_arms if self.bases is None else self.bases
+
+    @property
+    def base_poses(self) -> tuple[tuple[float, float, float], ...]:
+        """(B,) each base's home pose (x [m], y [m], yaw [rad]); ``(platform_home,)`` for one base."""
+        return (self.platform_home,) if self.base_homes is None else self.base_homes
+
+    def arms_of_base(self, b: int) -> tuple[int, ...]:
+        """The arms (0-based) mounted on base b, in order."""
+        return tuple(k for k, base in enumerate(self.arm_bases) if base == b)
+
     def compute_heading(self, k: int) -> float:
-        """The yaw of arm k's heading frame at home: the platform's plus the mount's [rad]."""
-        return self.platform_home[2] + self.mounts[k][2]
+        """The yaw of arm k's heading frame at home: its base's plus the mount's [rad]."""
+        return self.base_poses[self.arm_bases[k]][2] + self.mounts[k][2]
 
     def tool_rotation_home(self, k: int) -> np.ndarray:
         """R_world_tool of arm k at home: R_z(heading) R(tool_home_rpy[k]); by default the tool points down and its
@@ -286,6 +330,48 @@ def make_box_layout(mount_radius: float = 0.30, half: float = 0.15, height: floa
                        arms=("lwr",) * 4, tool_home_rpy=(SIDE_RPY,) * 4)
 
 
+def make_two_base_bar_layout(footprint: float = 0.25) -> SceneLayout:
+    """The paper's two arms and bar with each arm on its own base: the bases stand where the paper's arms are mounted
+    on its one platform (0.56 m apart, each arm at its base's centre), so that the grip points, the arms' home
+    postures and the goal are the paper's. ``footprint``: half side of each square base [m] (0.25: a 6 cm gap)."""
+    x, y, yaw = _PAPER_PLATFORM
+    homes = tuple((x + mx, y + my, yaw) for mx, my, _ in _PAPER_MOUNTS)
+    return SceneLayout("scene_two_base_bar", ((0.0, 0.0, 0.0),) * 2, PAPER_GRIPS, homes[0], ObjectSpec("bar", BAR_MASS),
+                       arms=("lwr", "lwr"), bases=(0, 1), base_homes=homes, base_footprint=footprint)
+
+
+def make_four_base_box_layout(base_radius: float = 0.55, footprint: float = 0.25) -> SceneLayout:
+    """``four_arm_box``'s four arms around its box, each on its own base: base k at ``base_radius`` [m] from the box's
+    centre, facing it, its arm at the front edge of its square (half side ``footprint`` [m]), so that every arm stands
+    exactly where it stands in ``four_arm_box`` (0.30 m from the centre): the same grips, side grasps and postures.
+    The nearest corners of neighbouring bases are √2 (``base_radius`` − 2 ``footprint``) = 7 cm apart."""
+    box = make_box_layout()
+    angles = np.deg2rad([0.0, 90.0, 180.0, 270.0])
+    homes = tuple((base_radius * np.cos(a), base_radius * np.sin(a), a + np.pi) for a in angles)
+    offset = base_radius - np.hypot(*box.mounts[0][:2])
+    return SceneLayout("scene_four_base_box", ((offset, 0.0, 0.0),) * 4, box.grips, homes[0], box.obj,
+                       arms=("lwr",) * 4, tool_home_rpy=box.tool_home_rpy, bases=(0, 1, 2, 3), base_homes=homes,
+                       base_footprint=footprint)
+
+
+SIX_RING_RADIUS = 0.75
+"""The hexagonal plate's circumradius [m]: its six corners, the grip points, 0.75 m from its centre (1.5 m across)."""
+SIX_RING_MASS = 6.0
+"""The hexagonal plate's mass [kg]: 1 kg per arm, as the 3 kg plates of three arms."""
+
+
+def make_six_base_ring_layout(radius: float = SIX_RING_RADIUS, mass: float = SIX_RING_MASS) -> SceneLayout:
+    """Six mobile manipulators around a hexagonal plate of circumradius ``radius`` [m], one arm at the centre of
+    each base: base k at ``radius`` + ``REACH`` from the centre at 60° k, facing the centre, its grip point (a corner
+    of the plate) ``REACH`` in front of it at 1.0 m with the tool down, the paper's arm-to-grip geometry. Neighbouring
+    bases are ``radius`` + ``REACH`` = 1.1 m apart (centre to centre) with the default footprint."""
+    angles = np.deg2rad(60.0 * np.arange(6))
+    homes = tuple(((radius + REACH) * np.cos(a), (radius + REACH) * np.sin(a), a + np.pi) for a in angles)
+    grips = tuple((radius * np.cos(a), radius * np.sin(a), 1.0) for a in angles)
+    return SceneLayout("scene_six_base_ring", ((0.0, 0.0, 0.0),) * 6, grips, homes[0], ObjectSpec("plate", mass),
+                       arms=("lwr",) * 6, bases=tuple(range(6)), base_homes=homes)
+
+
 #: scenario name → the layout of its committed scene file ``models/<layout.name>.xml`` (``coopsim.scenario`` holds the
 #: scenarios themselves: goal, design weights, gains, run bounds)
 BUILT_IN_LAYOUTS: dict[str, SceneLayout] = {
@@ -301,4 +387,7 @@ BUILT_IN_LAYOUTS: dict[str, SceneLayout] = {
     "four_arm_box": make_box_layout(),
     "ur5_panda_bar": make_pair_layout("scene_ur5_panda_bar", ObjectSpec("bar", BAR_MASS), ("ur5", "panda"),
                                       (UR5_REACH, PANDA_REACH_LOW), UR5_HEIGHT),
+    "two_base_bar": make_two_base_bar_layout(),
+    "four_base_box": make_four_base_box_layout(),
+    "six_base_ring": make_six_base_ring_layout(),
 }

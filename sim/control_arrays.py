@@ -5,9 +5,9 @@ argument instead of twenty (numba unboxes every array argument at every call: it
 Fields (:data:`FIELDS`): what :func:`sim.observation.fill_observation` reads — the impedance layer's live views
 (``xi_d``, ``xi``, ``xi_dot`` (N, 3), ``R`` (N, 3, 3), ``acc`` (N, 3), ``sens`` (N, 6): the readings the controller
 is given), the sensor map ``wrench_map`` (N, 6, 6), ``carried`` (N,) [kg], ``gravity`` (3,) [m/s²], ``edges``
-(E, 2), MuJoCo's ``qpos``, ``qvel`` and the platform's indices ``pose_idx``, ``vel_idx`` (3,); the observation a
+(E, 2), MuJoCo's ``qpos``, ``qvel`` and the bases' indices ``pose_idx``, ``vel_idx`` (3B,); the observation a
 kernel reads, :class:`controller.team.TeamObservation`'s arrays under their names — ``x`` (N, 9), ``wrench`` (N, 6),
-``f_int`` (N, 3), ``f_edge`` (E,), ``platform_pose`` (3,), ``platform_velocity`` (3,) —; ``u`` (N, 6), which the
+``f_int`` (N, 3), ``f_edge`` (E,), ``platform_pose`` (3B,), ``platform_velocity`` (3B,) —; ``u`` (N, 6), which the
 kernel writes, and ``u_in``, the layer's external input it is copied into (:func:`accept_control_input`).
 
 A kernel reads ``obs.x`` … and writes ``obs.u``; the other fields are the stage's (:mod:`controller.compiled`).
@@ -69,11 +69,11 @@ def _new_control_arrays(xi_d, xi, xi_dot, R, acc, wrench_map, sens, carried, gra
 
 def new_control_arrays(**fields) -> ControlArrays:
     """A :class:`ControlArrays` from its fields by name: the :data:`LIVE` ones as given (views the workspace reads),
-    the others copied (contiguous, writeable); ``x`` … ``u`` may be left out (zeros of their shapes, from ``xi``'s N
-    and ``edges``' E). A missing or unknown name raises TypeError."""
-    n, n_edges = np.shape(fields["xi"])[0], np.shape(fields["edges"])[0]
-    outputs = {"x": (n, 9), "wrench": (n, 6), "f_int": (n, 3), "f_edge": (n_edges,), "platform_pose": (3,),
-               "platform_velocity": (3,), "u": (n, 6)}
+    the others copied (contiguous, writeable); ``x`` … ``u`` may be left out (zeros of their shapes, from ``xi``'s N,
+    ``edges``' E and ``pose_idx``'s 3B). A missing or unknown name raises TypeError."""
+    n, n_edges, n_pose = np.shape(fields["xi"])[0], np.shape(fields["edges"])[0], np.size(fields["pose_idx"])
+    outputs = {"x": (n, 9), "wrench": (n, 6), "f_int": (n, 3), "f_edge": (n_edges,), "platform_pose": (n_pose,),
+               "platform_velocity": (n_pose,), "u": (n, 6)}
     for name, shape in outputs.items():
         fields.setdefault(name, np.zeros(shape))
     missing, unknown = set(FIELDS) - set(fields), set(fields) - set(FIELDS)
