@@ -44,6 +44,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from controller.compiled import CompiledTeamController
 from controller.io import select_gain
 from controller.per_robot import RobotController
 from controller.registry import LINEAR_GAINS, ControllerSpec, check_controller
@@ -57,6 +58,7 @@ from controller.team import (
 from coopsim.errors import ConfigError, describe_interrupt
 from coopsim.scenario import RunSettings, Scenario, load_scenario
 from models.layout import SceneLayout
+from sim.compiled_control import CompiledControl
 from sim.design_check import check_design, initial_offset
 from sim.frame_map import fit_frame_map
 from sim.fused_step import STAGE_BY_STAGE, FusedStep
@@ -390,17 +392,22 @@ class _Run:
                                   ) from exc
         return choice
 
-    def _build_control(self) -> Control | NetworkedControl | None:
+    def _build_control(self) -> Control | CompiledControl | NetworkedControl | None:
         """The control stage: None for a linear gain run every step (compiled into the impedance map: :attr:`in_map`),
-        else the team controller at its rate (:class:`~sim.stages.Control`: ``bind()`` and ``seconds``, what the loop
-        uses of it). Built after the sense stage (it reads what the controller measures)."""
+        else the team controller at its rate (:class:`~sim.stages.Control`, or :class:`~sim.compiled_control.
+        CompiledControl` for a :class:`~controller.compiled.CompiledTeamController`: ``bind()`` and ``seconds``, what
+        the loop uses of it), or through the network (:class:`~sim.networked_control.NetworkedControl`). Built after
+        the sense stage (it reads what the controller measures)."""
         if self.network is not None:  # every robot its own u_i from what it received (sim.networked_control)
             return NetworkedControl(self.controller, self.data, self.plant, self.layer, self.sense.measured,
                                     self.edges, self.period, self.dt, self.network, self.rng, self.team)
         if self.in_map:
             return None
-        return Control(self.controller, self.data, self.plant, self.layer, self.sense.measured, self.edges,
-                       self.period, self.dt)
+        # a compiled controller's kernel runs on the observation's buffers (sim.compiled_control), any other's
+        # compute_input on a TeamObservation
+        stage = CompiledControl if isinstance(self.controller, CompiledTeamController) else Control
+        return stage(self.controller, self.data, self.plant, self.layer, self.sense.measured, self.edges,
+                     self.period, self.dt)
 
     def _build_stages(self, hooks: tuple, stream: str | Path | None, fused_step: bool) -> None:
         """The step's stages (:mod:`sim.stages`) with their pieces, and the record's sources."""
