@@ -16,7 +16,9 @@ on against off on each (best of ``--repeats`` interleaved runs of ``--duration``
 piece runs inside the impedance step's compiled calls (sim.fused_step.FusedStep keeps its state and platform parts),
 and stage by stage, where its two hooks are calls of their own (what every localised run paid before). Off, no piece
 is built: the ideal path, nothing to pay. The issue's budget: localisation + network ≤ 3 µs per step together on
-four_base_box (the network's share: benchmarks/network.py).
+four_base_box (the network's share alone: benchmarks/network.py); the loop with the lossy network of
+benchmarks/network.py on, with and without the localisation, against both off, is printed too (the budget's
+"together", in one run).
 """
 
 from __future__ import annotations
@@ -45,6 +47,8 @@ CASES = {
                                                    "random_walk_per_metre": 0.002, "noise_position": 0.001,
                                                    "noise_yaw": 0.001}},
 }
+#: benchmarks/network.py's lossy network (the [network] table): delay 5 ms, jitter 2 ms, 5 % loss, bursts, extrapolated
+NETWORK = {"delay": 0.005, "jitter": 0.002, "loss": 0.05, "p_gb": 0.01, "p_bg": 0.2, "belief": "extrapolate"}
 #: the localisation with every part on (each base the same table)
 LOCALISATION = {"calibration_offset": [0.01, -0.005, 0.002], "drift_per_metre": 0.02, "drift_per_radian": 0.02,
                 "yaw_drift_per_metre": 0.01, "random_walk_per_metre": 0.002, "random_walk_per_radian": 0.001,
@@ -155,7 +159,7 @@ def measure_localisation(scenarios: list[str], calls: int, repeats: int, duratio
     import numpy as np
 
     from controller.pipeline import run_design
-    from coopsim.scenario import build_imperfections, load_scenario
+    from coopsim.scenario import apply_overrides, build_imperfections, load_scenario
     from coopsim.scenario.localisation import list_base_localisations
     from sim.loop import load_plant, run_simulation
     from sim.pieces.localisation import LocalisationPiece
@@ -185,8 +189,10 @@ def measure_localisation(scenarios: list[str], calls: int, repeats: int, duratio
                         f"{(sense + command) / peer:4.1f} x the base law's call ({peer:4.2f} us)")
         design = run_design(scenario.design_config("fast")).to_design()
         on = dataclasses.replace(scenario, imperfections=build_imperfections(tables["localisation, every part on"]))
+        networked = {f"network.{k}": v for k, v in NETWORK.items()}
         runs = {"off": (scenario, True), "on": (on, True), "off, stage by stage": (scenario, False),
-                "on, stage by stage": (on, False)}
+                "on, stage by stage": (on, False), "network": (apply_overrides(scenario, networked), True),
+                "network + on": (apply_overrides(on, networked), True)}
         cpu: dict[str, list[float]] = {key: [] for key in runs}
         for _ in range(repeats):
             for key, (run, fused) in runs.items():
@@ -194,11 +200,14 @@ def measure_localisation(scenarios: list[str], calls: int, repeats: int, duratio
                 s = run_simulation(design, run, gain="relaxed", duration=duration, stop_when_settled=False,
                                    record=False, plant=plant, fused_step=fused).summary
                 cpu[key].append(1e6 * (time.thread_time() - t0) / s["steps"])
-        off, with_it, off_stages, on_stages = (min(cpu[key]) for key in runs)
+        off, with_it, off_stages, on_stages, net, both = (min(cpu[key]) for key in runs)
         rows.append(f"{name:<14} B={n_bases}  loop (CPU time per step, building the run included): fast path off "
                     f"{off:5.1f} us, on {with_it:5.1f} us: {with_it - off:+4.1f} us; stage by stage off "
                     f"{off_stages:5.1f}, on {on_stages:5.1f}: {on_stages - off_stages:+4.1f} us; on, stage by stage "
                     f"against the fast path off (the old cost) {on_stages - off:+4.1f} us")
+        rows.append(f"{name:<14} B={n_bases}  loop with the lossy network (per-robot gain): network {net:5.1f} us "
+                    f"({net - off:+4.1f}), network + localisation {both:5.1f} us ({both - off:+4.1f} against both "
+                    f"off)")
     unbox = {n: min(t[n] for t in (time_unboxing(calls) for _ in range(repeats))) for n in (1, 4, 8)}
     rows.append("an empty compiled call through its entry point: " + ", ".join(
         f"{n} array{'s' if n > 1 else ''} {t:4.2f} us" for n, t in unbox.items()))
