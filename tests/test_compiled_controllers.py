@@ -123,6 +123,53 @@ class _NaNKernelController(CompiledTeamController):
         return ControlKernel(kernel, (0.1,), "nan")
 
 
+class _BaseFollower(CompiledTeamController):
+    """Every robot moves along x at 0.1 × the first base's x offset from its start [m/s]: a controller that reads
+    the base pose (the built-in baselines do not)."""
+
+    name, rate_hz = "base_follower", None
+
+    def reset(self, team) -> None:
+        self.n, self.start = team.n_robots, None
+
+    def compute_input(self, obs):
+        if self.start is None:
+            self.start = float(obs.platform_pose[0])
+        u = np.zeros((self.n, 6))
+        u[:, 0] = 0.1 * (obs.platform_pose[0] - self.start)
+        return u
+
+    def compile_kernel(self) -> ControlKernel:
+        import numba
+
+        @numba.njit
+        def kernel(t, obs, state):
+            if state[0] == 0.0:
+                state[0], state[1] = 1.0, obs.platform_pose[0]
+            obs.u[:] = 0.0
+            for i in range(obs.u.shape[0]):
+                obs.u[i, 0] = 0.1 * (obs.platform_pose[0] - state[1])
+
+        return ControlKernel(kernel, (np.zeros(2),), "base_follower")
+
+
+def test_under_a_localisation_error_a_compiled_controller_reads_the_believed_bases_as_its_twin(teams):
+    """With odometry noise the believed base pose is not the true one: the kernel and the Python twin both read the
+    believed (the layer's q, v; sim.observation.select_base_state) — the same record, bit for bit; and the compiled
+    baselines under it are their twins too."""
+    scenario, design, _ = teams["paper_bar"]
+    lost = apply_overrides(scenario, {"imperfections.localisation.noise_position": 0.002,
+                                      "imperfections.localisation.calibration_offset": [0.01, -0.005, 0.01]})
+    runs = [run_simulation(design, lost, controller=c, duration=0.5, stop_when_settled=False)
+            for c in (_BaseFollower(), PythonTwin(_BaseFollower()))]
+    assert_same_run(*runs)
+    believed, true = runs[0].record.platform_believed, runs[0].record.platform
+    assert np.abs(believed - true).max() > 1e-3  # the noise: the two readings differ
+    assert np.abs(runs[0].record.u[:, 0, 0]).max() > 1e-5  # and the controller acted on the belief's noise
+    for name in ("rigid", "lqr_force"):
+        assert_same_run(*_both(teams, "paper_bar", name, 0.5, scenario=lost))
+
+
 def test_a_kernel_that_writes_nan_stops_the_run_as_a_controller_error(teams):
     scenario, design, _ = teams["paper_bar"]
     result = run_simulation(design, scenario, controller=_NaNKernelController(), duration=0.3)
