@@ -17,8 +17,9 @@ Prints (best of ``--repeats``, interleaved):
    controllers' own share (``summary["controller_us_per_step"]``: the copies' compute_input and the forming of
    each robot's belief of the team observation).
 
-``--physics [SCENARIO ...]`` prints instead the RMS internal force of the relaxed and LQR gains under a few networks
-(delay, loss, bursts, hold vs extrapolate; docs/network.md).
+``--physics [SCENARIO ...] [--controllers relaxed lqr lqr_force rigidity_force]`` prints instead the RMS internal
+force of the relaxed and LQR gains (or the controllers named) under a few networks (delay, loss, bursts, hold vs
+extrapolate; docs/network.md).
 
 The issue's budget: localisation + network ≤ 3 µs per physics step together on four_base_box when on, nothing
 when off (the network off takes today's compiled path: no stage is built).
@@ -157,8 +158,9 @@ PHYSICS = {
 
 
 def print_physics(scenarios: list[str], gains: tuple[str, ...] = ("relaxed", "lqr")) -> None:
-    """RMS internal force along the edges (wrist sensors) [N] of each gain in each scenario, from IC 0 until
-    settled (40 s bound), for each network of :data:`PHYSICS`; and how each run ended."""
+    """RMS internal force along the edges (wrist sensors) [N] of each gain or built-in controller (``lqr_force``,
+    ``rigidity_force``: one copy per robot over a network) in each scenario, from IC 0 until settled (40 s bound),
+    for each network of :data:`PHYSICS`; and how each run ended."""
     from controller.pipeline import run_design
     from coopsim.scenario import load_scenario
 
@@ -169,7 +171,8 @@ def print_physics(scenarios: list[str], gains: tuple[str, ...] = ("relaxed", "lq
         for gain in gains:
             column = []
             for table in PHYSICS.values():
-                run = run_with_network(design, scenario, table, gain=gain, duration=40.0, record=False)
+                kind = {"controller": gain} if gain in FORCE_BASELINES else {"gain": gain}
+                run = run_with_network(design, scenario, table, **kind, duration=40.0, record=False)
                 column.append(run.summary["rms_axial_force"])
                 ends.add(f"{name} {gain}: {run.stop_reason}")
             columns.append((f"{name} {gain}", column))
@@ -191,6 +194,12 @@ def main(argv: list[str] | None = None) -> int:
         metavar="SCENARIO",
         help="instead: the internal force under each network of PHYSICS (default two_base_bar four_base_box)",
     )
+    p.add_argument(
+        "--controllers",
+        nargs="+",
+        default=["relaxed", "lqr"],
+        help="with --physics: the design's gains and/or the force baselines (lqr_force rigidity_force)",
+    )
     args = p.parse_args(argv)
     limit_blas_threads(1)
     here = str(Path(__file__).resolve().parent)
@@ -198,7 +207,7 @@ def main(argv: list[str] | None = None) -> int:
     from coopsim.scenario import load_scenario
 
     if args.physics is not None:
-        print_physics(args.physics or ["two_base_bar", "four_base_box"])
+        print_physics(args.physics or ["two_base_bar", "four_base_box"], tuple(args.controllers))
         return 0
     n = load_scenario(args.scenario).n_robots
     load_before = os.getloadavg()[0]
