@@ -17,7 +17,10 @@ float buffer (:func:`split_workspace`: each base's parameters, ``PAR_*`` columns
 reading, the ring of each base's last true poses for the fix's latency) and one int64 array (the base dofs' indices
 and the run's generator's addresses, :mod:`sim.pieces.compiled_rng`): two buffers rather than seven arrays, because
 numba's entry point unboxes each array argument at every call, which costs more than the kernel's work (the piece's
-cost: docs/imperfections.md). The draws are the generator's own, in the order of the plain-Python odometry the kernel replaced: for one
+cost: docs/imperfections.md). On the step's fast path both run inside the impedance step's compiled calls
+(``fused_hooks``): :func:`sense_believed` is the step's sense with :func:`localise` between its gather and the bases'
+acceleration, and the tail turns the law's command by the state's θ − θ̂ column
+(:func:`sim.impedance.kernels.turn_commands`, which :func:`turn_command` calls too). The draws are the generator's own, in the order of the plain-Python odometry the kernel replaced: for one
 base without offset or fix, the same operations, the same bits; its plain-float twin is in
 tests/test_localisation.py.
 """
