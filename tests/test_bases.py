@@ -321,15 +321,14 @@ def test_fused_stage_by_stage_and_streamed_give_the_same_bits(two_design, tmp_pa
 
 def test_a_per_base_servo_spec_list_must_match_the_bases(two_design):
     """The piece refuses a list of the wrong length; a scenario's three tables for two bases are refused when the
-    run is built, naming the field, before any step."""
+    scenario is made (before any run), naming the field."""
     from coopsim.scenario import build_imperfections
 
     with pytest.raises(ValueError, match="one per base"):
         PlatformServoPiece((PlatformModel(lag=0.1),) * 3, 1e-3, 2)
-    three = dataclasses.replace(TWO, imperfections=build_imperfections({"platform": [{"lag": 0.1}] * 3}))
     with pytest.raises(ValueError, match=r"imperfections.platform: 3 tables \(\[\[imperfections.platform\]\], one "
                                          r"per base\) for a team of 2 bases; expected 2"):
-        run_simulation(two_design, three, duration=0.01)
+        dataclasses.replace(TWO, imperfections=build_imperfections({"platform": [{"lag": 0.1}] * 3}))
 
 
 def test_a_dotted_platform_override_sets_every_base():

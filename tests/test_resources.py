@@ -75,7 +75,7 @@ def test_an_unknown_name_lists_the_built_ins_and_their_folder(text, tmp_path, mo
     with pytest.raises(ResourceNotFoundError) as exc:
         find_sweep_file(text)
     message = str(exc.value)
-    assert f"built-in sweeps: qbar, robustness (in {find_builtin_folder('sweep')})" in message
+    assert f"built-in sweeps: challenge, qbar, robustness (in {find_builtin_folder('sweep')})" in message
     assert isinstance(exc.value, ConfigError) and isinstance(exc.value, ValueError)
 
 

@@ -87,6 +87,7 @@ it), :attr:`Scenario.run` the run's settings
     [imperfections.localisation]       # each base's own estimate (coopsim.scenario.localisation): a calibration
                                        # offset, odometry as above, a fix at fix_rate [Hz] with fix_latency [s];
                                        # [[imperfections.localisation]]: one table per base
+    [[imperfections.platform]]         # one platform table per base (a single [imperfections.platform]: every base)
 
 Unknown keys are rejected with the list of valid ones; a wrong value names its field (``object.mass``,
 ``team.grips[1]``, ...). Dotted paths (``object.mass``, ``design.q_bar``, ``run.seed``) name the same fields for
@@ -120,7 +121,12 @@ from coopsim.checks import check_number, check_table, freeze, read_table, read_t
 from coopsim.errors import ConfigError
 from coopsim.resources import ResourceNotFoundError, describe_builtins, find_scenario_file
 from coopsim.scenario.impedance import IMPEDANCE_FIELDS, ImpedanceGains
-from coopsim.scenario.imperfections import Imperfections, build_imperfections, list_imperfection_fields
+from coopsim.scenario.imperfections import (
+    Imperfections,
+    build_imperfections,
+    list_base_platforms,
+    list_imperfection_fields,
+)
 from coopsim.scenario.localisation import list_base_localisations
 from coopsim.scenario.network import NETWORK_KEYS, NetworkSpec
 from coopsim.scenario.run import RUN_KEYS, RunSettings
@@ -241,6 +247,7 @@ class Scenario:
             raise ConfigError(f"limits: expected a controller.limits.Limits; received {type(self.limits).__name__}")
         self.goal.compute_points(np.asarray(self.team.grips))  # checks the goal's size against the team
         list_base_localisations(self.imperfections, self.team.n_bases)  # one table, or one per base
+        list_base_platforms(self.imperfections, self.team.n_bases)
         self.design_config()  # every design field is checked here, once, with its name
 
     # --- what the layers read ---------------------------------------------------------------------------------

@@ -4,8 +4,7 @@ descriptions (frozen, validated, off by default) are :mod:`coopsim.scenario.impe
 
 This package owns the piece interface (:mod:`sim.pieces.base`), one module per imperfection — ``sensor``,
 ``torque_delay``, ``platform_servo``, ``pushes``, ``friction`` (constant and load-dependent), ``model_error``,
-``safety``, ``grasp``, ``localisation`` (each base's, and the shared platform's odometry; ``odometry`` keeps its
-old import path) — two helpers of compiled pieces (``compiled_rng``: the run's generator drawn in numba;
+``safety``, ``grasp``, ``localisation`` (each base's, and the shared platform's odometry) — two helpers of compiled pieces (``compiled_rng``: the run's generator drawn in numba;
 ``cpython_math``: CPython's ``math.hypot`` in numba) and what the loop reads of the registry: :func:`build_pieces`,
 the pieces' stop reasons (:class:`StopReasons`) and record sources (:func:`collect_record_sources`).
 
