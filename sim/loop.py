@@ -598,7 +598,8 @@ class _Run:
             imperfections=tuple(self.scenario.imperfections.active),
             max_formation_error=float(np.abs(dist - rest).max()), clip_count=layer.clip_count,
             clip_steps=layer.clip_steps,
-            controller_seconds=None if self.control is None else self.control.seconds)
+            controller_seconds=None if self.control is None else self.control.seconds,
+            network=self.control.summarize_network() if isinstance(self.control, NetworkedControl) else None)
         summary = summarize(record, self.goal, figures, scenario=self.scenario.name,
                             controller=self.controller_name, ic=self.ic, settings=self.settings,
                             stop_reason=stop_reason, failed=STOP_REASONS[stop_reason], joint_range=plant.joint_range,
