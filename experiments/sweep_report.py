@@ -4,7 +4,7 @@ A row holds a run's parameters (scenario, controller: the sweep file's ``gains``
 seed, duration, the point's index and one column per swept axis), its status (``ok``, ``abnormal``: stopped by a
 safety check, ``failed``: raised), its error, and every scalar of its ``summary.json`` (:mod:`sim.summary`), with
 the lists reduced to their largest entry (``final_goal_error_max``, ``peak_torque_ratio_max``) and
-``platform_travel`` flattened. The per-edge values (``peak_axial_force_per_edge``, ``rms_axial_force_per_edge``)
+``platform_travel`` flattened (and a networked run's ``network`` into :data:`NETWORK_COLUMNS`). The per-edge values (``peak_axial_force_per_edge``, ``rms_axial_force_per_edge``)
 become one column per rigid edge, named by its robots (1-based, as in the figures): ``peak_axial_force_edge_1_2``
 [N] is the largest force along the edge between robots 1 and 2. Plain scalar columns, rather than a list column, so
 that a table of several teams (one edge, or six) filters and plots by edge without unpacking; a run without that
@@ -31,6 +31,9 @@ HEADLINE = {
     "final_goal_error_max": ("final goal error (worst robot)", "mm", 1000.0),
     "time_to_goal": ("time to within 1 cm of the goal", "s", 1.0),
 }
+NETWORK_COLUMNS = ("loss_share", "age_mean", "age_max")
+"""The entries of a networked run's ``summary["network"]`` a row keeps (``network_<entry>``: the share of packets
+lost, the mean and largest age [s] of the beliefs the controllers used; null without a network)."""
 PARAMS = ("name", "scenario", "point", "controller", "ic", "seed", "duration", "design_hash")
 
 
@@ -58,6 +61,7 @@ def collect_rows(planned, batch_rows: dict[str, dict]) -> list[dict]:
         row = {"name": t.name, "scenario": p.scenario, "point": p.point, "controller": t.gain, "ic": t.ic,
                "seed": t.seed, "duration": t.duration, "design_hash": t.design_hash[:12]}
         row.update({axis_column(k): _scalar(v) for k, v in p.values.items()})
+        row.update({f"network_{k}": None for k in NETWORK_COLUMNS})  # null for a run without a network
         if "error" in result:
             row.update(status="failed", error=result["error"], stop_reason=None)
         else:
@@ -68,6 +72,8 @@ def collect_rows(planned, batch_rows: dict[str, dict]) -> list[dict]:
                 if key == "platform_travel":
                     row["platform_travel_distance"] = value["distance"]
                     row["platform_travel_yaw_deg"] = value["yaw_deg"]
+                elif key == "network":
+                    row.update({f"network_{k}": value[k] for k in NETWORK_COLUMNS})
                 elif key in ("final_goal_error", "peak_torque_ratio"):
                     row[f"{key}_max"] = None if value is None else float(np.max(value))
                 elif key.endswith("_per_edge"):
