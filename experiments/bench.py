@@ -100,7 +100,27 @@ def govern_overrides(values: dict) -> dict:
 
 MC_FILE = "robustness"  # a sweep shipped with coopsim (coopsim.resources.find_sweep_file): no source tree needed
 """The Monte Carlo's imperfections (overrides, random axes, seed, scenario, initial conditions)."""
+NETWORK_FILE = "challenge"
+"""The separate-bases block's grid (sweeps/challenge.toml: its scenarios, fixed overrides and grid axes)."""
+
+
+def list_axis_points(spec: SweepSpec, ends_only: bool = False) -> list[dict]:
+    """The points of a grid sweep along its axes: the reference (every axis at its first value) first, then each
+    axis's other values (``ends_only``: its last) with the others at their first — the lines through the reference
+    that ``python -m experiments.tolerance`` reads, not the whole product."""
+    grid = [a for a in spec.axes if not a.is_random]
+    if len(grid) != len(spec.axes):
+        raise ConfigError(f"--network {spec.name}: expected grid axes only (values = [...]); its random axes "
+                          f"{[a.path for a in spec.axes if a.is_random]} belong in --mc")
+    reference = {a.path: a.values[0] for a in grid}
+    points = [dict(reference)]
+    for a in grid:
+        for v in (a.values[-1:] if ends_only else a.values[1:]):
+            points.append({**reference, a.path: v})
+    return points
 QUICK = {"scenarios": ["paper_bar", "three_arm_plate"], "ics": [0], "samples": 8, "max_duration": 30.0}
+"""What ``--quick`` runs (each entry replaced by its flag when given); its separate-bases block: the network file's
+first scenario and each axis's last value beside the reference."""
 """What ``--quick`` runs (each entry replaced by its flag when given)."""
 FREE_SCENES = {"paper_free": "paper_bar"}
 """Built-ins that are another built-in's scene without its object (run there, not as scenarios of their own)."""
@@ -126,6 +146,8 @@ class BenchPlan:
     samples: int
     controller_labels: tuple[str, ...] = ()
     """Per run: the bench's name of its controller (``relaxed+governor`` where the task runs ``relaxed``)."""
+    network_scenarios: tuple[str, ...] = ()
+    """The separate-bases block's scenarios (``block`` net), in the network file's order."""
 
 
 class _Designs:
@@ -179,9 +201,11 @@ def _usable(controllers, design, where: str, skipped: list[str], log) -> list[st
 
 
 def plan_bench(scenarios: list[Scenario], controllers: list[str], ics: list[int] | None, mc: SweepSpec | None,
-               out: Path, designs: _Designs, max_duration: float | None, log) -> BenchPlan:
+               out: Path, designs: _Designs, max_duration: float | None, log, *, network: SweepSpec | None = None,
+               network_ends: bool = False) -> BenchPlan:
     """Every run of the bench (see the module docstring), designs obtained before it returns; ``ics`` None: every
-    initial condition of each scenario's design."""
+    initial condition of each scenario's design; ``network``: the separate-bases block's grid file (None: no such
+    block), its points :func:`list_axis_points` (``network_ends``: the quick size's)."""
     runs: list[PlannedRun] = []
     labels: list[tuple[str, str, str]] = []
     controller_labels: list[str] = []
@@ -193,7 +217,7 @@ def plan_bench(scenarios: list[Scenario], controllers: list[str], ics: list[int]
             fixed: dict | None = None) -> None:
         """One run; ``values``: the Monte Carlo point's draws (the table's axis columns), ``fixed`` its file's
         fixed overrides (both applied to the scenario)."""
-        tag = f"_p{point:04d}" if block == "mc" else ""
+        tag = f"_p{point:04d}" if block in ("mc", "net") else ""
         name = f"{block}_{base}_{scene}_{folders[gain]}{tag}_ic{ic}_s{seed}"
         merged = {**(fixed or {}), **(values or {})}
         own, governed = split_governed(gain)
@@ -241,8 +265,27 @@ def plan_bench(scenarios: list[Scenario], controllers: list[str], ics: list[int]
                     for seed in mc.seeds or (base.run.seed,):
                         add("mc", base.name, scene, base, design_path, digest, _edges(design), gain, ic, seed,
                             bounds[gain], k, point, fixed)
+    net_names: list[str] = []
+    if network is not None:
+        fixed = dict(network.overrides)
+        points = list_axis_points(network, network_ends)
+        for base in network.scenarios[:1] if network_ends else network.scenarios:
+            net_names.append(base.name)
+            scene = base.team.obj.kind if base.team.obj is not None else "free"
+            for k, point in enumerate(points):
+                scenario = apply_overrides(base, {**fixed, **point})
+                design_path, digest, design = designs.obtain(scenario, network.preset)
+                if k == 0:
+                    usable = _usable(controllers, design, f"{base.name} (network)", skipped, log)
+                    bounds = bound_durations(design, usable, list(network.ics),
+                                             max_duration if max_duration is not None else network.duration)
+                for gain in usable:
+                    for ic in network.ics:
+                        for seed in network.seeds or (base.run.seed,):
+                            add("net", base.name, scene, base, design_path, digest, _edges(design), gain, ic, seed,
+                                bounds[gain], k, point, fixed)
     return BenchPlan(tuple(runs), tuple(labels), tuple(skipped), tuple(controllers),
-                     tuple(s.name for s in scenarios), mc_name, samples, tuple(controller_labels))
+                     tuple(s.name for s in scenarios), mc_name, samples, tuple(controller_labels), tuple(net_names))
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -263,6 +306,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--mc", default=MC_FILE,
                    help="the sweep file whose imperfections the Monte Carlo draws, a path or a shipped sweep's name "
                         "(default robustness: sweeps/robustness.toml)")
+    p.add_argument("--network", default=NETWORK_FILE,
+                   help="the separate-bases block's grid sweep file, a path or a shipped sweep's name (default "
+                        "challenge: sweeps/challenge.toml, its axes one at a time through the reference); none: "
+                        "no such block")
     p.add_argument("--max-duration", type=positive_float, metavar="S",
                    help="bound every run by S seconds (default: the paper's rule, see above)")
     p.add_argument("--preset", default=None, help="design preset (default each scenario's own)")
@@ -312,7 +359,10 @@ def _check_names(args) -> tuple[list[Scenario], SweepSpec | None]:
         if samples and not any(a.is_random for a in mc.axes):
             raise ConfigError(f"--mc {args.mc}: the file has no random axis to draw samples of")
         mc = dataclasses.replace(mc, samples=samples)
-    return scenarios, mc
+    network = None if args.network == "none" else read_sweep(args.network)
+    if network is not None:
+        list_axis_points(network)  # grid axes only: refused here, naming the file, before any design
+    return scenarios, mc, network
 
 
 def _log(msg: str) -> None:
@@ -324,20 +374,20 @@ def main(argv: list[str] | None = None) -> int:
     _resolve(args)
     t0 = time.perf_counter()
     try:
-        scenarios, mc = _check_names(args)
+        scenarios, mc, network = _check_names(args)
         if args.out.exists() and not args.out.is_dir():
             raise ConfigError(f"--out {str(args.out)!r} is a file; expected a directory")
         choice = executor_choice_from_args(args)
         check_scheduler_reachable(choice)
         command = "coopsim bench " + " ".join(sys.argv[2:] if argv is None else argv)
         with hold_output_lock(args.out, command, _log):
-            return _plan_and_run(args, scenarios, mc, choice, t0)
+            return _plan_and_run(args, scenarios, mc, network, choice, t0)
     except CoopsimError as exc:
         print(f"coopsim bench: {exc}", file=sys.stderr)
         return 2
 
 
-def _plan_and_run(args, scenarios, mc, choice, t0: float) -> int:
+def _plan_and_run(args, scenarios, mc, network, choice, t0: float) -> int:
     from experiments.bench_report import draw_leaderboard_figure, format_leaderboard_md
     from experiments.design import design_cache_dir
     from experiments.sweep_report import collect_rows, write_results_parquet
@@ -346,11 +396,13 @@ def _plan_and_run(args, scenarios, mc, choice, t0: float) -> int:
     limit_blas_threads(1)
     out = args.out
     designs = _Designs(args.preset, args.design_cache or design_cache_dir(), _log)
-    plan = plan_bench(scenarios, list(args.controllers), args.ics, mc, out, designs, args.max_duration, _log)
+    plan = plan_bench(scenarios, list(args.controllers), args.ics, mc, out, designs, args.max_duration, _log,
+                      network=network, network_ends=args.quick)
     total = sum(p.task.duration for p in plan.runs)
     n_mc = sum(label[0] == "mc" for label in plan.labels)
-    _log(f"{len(plan.runs):,} runs ({len(plan.runs) - n_mc} ideal, {n_mc} Monte Carlo), at most {total:,.0f} s "
-         "simulated in all")
+    n_net = sum(label[0] == "net" for label in plan.labels)
+    _log(f"{len(plan.runs):,} runs ({len(plan.runs) - n_mc - n_net} ideal, {n_mc} Monte Carlo, {n_net} on separate "
+         f"bases over the network), at most {total:,.0f} s simulated in all")
     if len(plan.runs) > args.max_runs:
         raise ConfigError(f"the plan has {len(plan.runs):,} runs, more than --max-runs {args.max_runs:,}")
     if args.dry_run:
@@ -358,6 +410,8 @@ def _plan_and_run(args, scenarios, mc, choice, t0: float) -> int:
     write_json_atomic(out / "bench.json", {
         "scenarios": list(plan.scenarios), "controllers": list(plan.controllers), "ics": args.ics or "all",
         "mc_file": str(find_sweep_file(args.mc)), "mc_scenario": plan.mc_scenario, "samples": plan.samples,
+        "network_file": None if network is None else str(find_sweep_file(args.network)),
+        "network_scenarios": list(plan.network_scenarios),
         "max_duration": args.max_duration, "skipped": list(plan.skipped), "runs": len(plan.runs)})
     try:
         batch = run_batch([p.task for p in plan.runs], choice, _log)

@@ -134,6 +134,7 @@ def format_leaderboard_md(plan, rows: list[dict], wall_time: float, reused: int,
     lines.append("")
     lines += _per_edge_tables(plan, rows)
     lines += _monte_carlo_table(plan, rows)
+    lines += _network_table(plan, rows)
     lines += _abnormal_list(rows)
     return "\n".join(lines)
 
@@ -182,6 +183,45 @@ def _monte_carlo_table(plan, rows: list[dict]) -> list[str]:
         lines.append(f"| {controller} | {len(runs)} | {_share(runs, lambda r: r['status'] == 'ok')} | "
                      f"{_share(runs, _at_goal)} | " + " | ".join(cells) + " | "
                      + ", ".join(f"{k} {n}" for k, n in reasons.most_common()) + " |")
+    lines.append("")
+    return lines
+
+
+def _network_table(plan, rows: list[dict]) -> list[str]:
+    """The separate-bases block: per scenario × controller, the RMS internal force at the reference point (point 0:
+    every axis at its first value) and, along each axis, at its last value as a multiple of the reference (the
+    runs that stopped abnormally count as ``stopped``)."""
+    net = _select(rows, "net")
+    if not net:
+        return []
+    axes = [c for c in net[0] if c.startswith("axis:")]
+    lines = ["## Separate bases over the network (the grid's axes one at a time through the reference)", "",
+             "RMS internal force (sensors, worst edge) [N] at the reference, and at each axis's last value ÷ the "
+             "reference (its full reading: `python -m experiments.tolerance` on a `coopsim sweep` of the same "
+             "file, docs/challenge.md).", "",
+             "| scenario | controller | ok % | RMS F at the reference | "
+             + " | ".join(f"{a.removeprefix('axis:')} = {_fmt(max(r[a] for r in net))}" for a in axes) + " |",
+             "|---|---|---|---|" + "---|" * len(axes)]
+    for base in plan.network_scenarios:
+        for controller in plan.controllers:
+            runs = _select(net, "net", base, controller)
+            if not runs:
+                continue
+            ref = [r for r in runs if r["point"] == 0]
+            ref_ok = ref and ref[0]["status"] == "ok"
+            reference = ref[0]["rms_axial_force"] if ref_ok else None
+            cells = []
+            for a in axes:
+                top = max(r[a] for r in runs)
+                end = [r for r in runs if r["point"] != 0 and r[a] == top]
+                if not end or reference is None:
+                    cells.append("–")
+                elif end[0]["status"] != "ok":
+                    cells.append("stopped")
+                else:
+                    cells.append(f"{end[0]['rms_axial_force'] / reference:.2g}×")
+            lines.append(f"| {base} | {controller} | {_share(runs, lambda r: r['status'] == 'ok')} | "
+                         f"{_fmt(reference) if reference is not None else 'stopped'} | " + " | ".join(cells) + " |")
     lines.append("")
     return lines
 

@@ -37,7 +37,7 @@ def two_runs(tmp_path_factory):
     """relaxed on paper_bar, IC 0, with and without the bar, 1.5 s each, no Monte Carlo."""
     base = tmp_path_factory.mktemp("bench")
     args = ["--scenarios", "paper_bar", "--controllers", "relaxed", "--ics", "0", "--samples", "0",
-            "--max-duration", "1.5", "--out", str(base / "out"), "--jobs", "1"]
+            "--max-duration", "1.5", "--network", "none", "--out", str(base / "out"), "--jobs", "1"]
     assert bench.main(args) == 0
     return base / "out", args
 
@@ -149,3 +149,35 @@ def test_controller_folder_names_are_slugs_unique_and_stable():
     assert name_controller_folders(["a/x.py:C", "b/x.py:C"]) == {k: names[k] for k in ("a/x.py:C", "b/x.py:C")}
     assert name_controller_folders(["/abs/examples/my_controller.py:CentroidPD"]) == {
         "/abs/examples/my_controller.py:CentroidPD": "my_controller-CentroidPD"}
+
+
+def test_the_separate_bases_block_runs_the_axes_one_at_a_time_through_the_reference(tmp_path):
+    """sweeps/challenge.toml's grid (4 × 4 × 3 values) as its three lines through the reference: 1 + 3 + 3 + 2 points
+    (quick: 1 + 3, each axis's last value); a Monte Carlo file (random axes) is refused as --network, exit 2."""
+    spec = read_sweep(bench.NETWORK_FILE)
+    points = bench.list_axis_points(spec)
+    ends = bench.list_axis_points(spec, ends_only=True)
+    reference = points[0]
+    assert len(points) == 9 and len(ends) == 4 and ends[0] == reference
+    assert all(v == 0.0 for v in reference.values())
+    for point in points[1:]:  # exactly one axis away from the reference
+        assert sum(point[k] != reference[k] for k in reference) == 1
+    assert {tuple(sorted(p.items())) for p in ends} <= {tuple(sorted(p.items())) for p in points}
+    assert bench.main(["--network", "robustness", "--samples", "0", "--out", str(tmp_path / "x"), "--dry-run"]) == 2
+
+
+def test_the_quick_bench_runs_the_separate_bases_block_and_tables_it(tmp_path):
+    out = tmp_path / "out"
+    args = ["--quick", "--scenarios", "paper_bar", "--controllers", "relaxed", "rigid", "--ics", "0", "--samples",
+            "0", "--max-duration", "0.5", "--out", str(out), "--jobs", "1"]
+    assert bench.main(args) == 0
+    import pandas as pd
+
+    table = pd.read_parquet(out / "results.parquet")
+    net = table[table["block"] == "net"]
+    assert len(net) == 4 * 2 and set(net["bench_scenario"]) == {"two_base_bar"}
+    assert set(net["network_loss_share"].dropna()) and (net["status"] == "ok").all()
+    text = (out / "leaderboard.md").read_text()
+    section = text[text.index("## Separate bases over the network"):]
+    rows = [ln for ln in section.splitlines() if ln.startswith("| two_base_bar |")]
+    assert len(rows) == 2 and all(ln.count("×") == 3 for ln in rows), rows
