@@ -14,6 +14,10 @@ One plan of runs on the batch runner (:mod:`experiments.runner`: a process pool 
 - **mc**: a Monte Carlo under the imperfections of ``sweeps/robustness.toml`` (``--mc FILE`` another sweep file):
   its fixed overrides and its random axes, drawn from its seeded generator (``[random] seed``), ``--samples`` points
   (default the file's, 100) × each controller, on the file's scenario (``paper_bar``) and its initial conditions.
+- **net**: separate bases over the network — the grid of ``sweeps/challenge.toml`` (``--network FILE``; ``none``:
+  no such block) on its scenarios (``two_base_bar``, ``four_base_box``), its axes (the bases' calibration error,
+  the network's delay and loss) one at a time through the reference point (:func:`list_axis_points`), × each
+  controller, with the file's fixed overrides and bound.
 
 Durations: the paper's rule (``experiments.paper.plan_runs``): a linear gain's run is bounded by 1.25 × the linear
 model's time to within 1 cm of the goal (worst of the initial conditions run) + 10 s; every other controller gets
@@ -21,7 +25,8 @@ the longest of the scenario's linear bounds (the LQR's, ≈ 180 s on paper_bar).
 so the bound costs only the runs that never settle. ``--max-duration S`` bounds every run by S instead.
 
 ``--quick`` (measured within 10 minutes on 2 cores, docs/bench.md): the scenarios paper_bar and three_arm_plate,
-initial condition 0, 8 Monte Carlo samples per controller and a fixed 30 s bound (the LQR-driven controllers then
+initial condition 0, 8 Monte Carlo samples per controller, the net block on two_base_bar with each axis's last value
+only, and a fixed 30 s bound (the LQR-driven controllers then
 do not reach the goal: their time to the goal reads "> 30 s"); into ``results/bench/quick``. Any flag given beside
 it replaces that part of the quick size.
 
