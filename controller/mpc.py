@@ -158,6 +158,14 @@ class MpcController:
         self.K_relaxed = find_gain(gains, "relaxed", "controller 'mpc' (terminal weight)")
         self.team: TeamDescription | None = None
 
+    def __deepcopy__(self, memo) -> MpcController:
+        """A fresh controller of the same parameters and gain, reset to the same team (the solver's workspace
+        holds a compiled QP object that cannot be copied; a copy per robot, over a network, builds its own)."""
+        twin = type(self)(self.params, {"relaxed": self.K_relaxed})
+        if self.team is not None:
+            twin.reset(self.team)
+        return twin
+
     def reset(self, team: TeamDescription) -> None:
         """Build the prediction, the constant constraint matrix and the solver once for this team."""
         p = self.params

@@ -80,3 +80,21 @@ def test_bad_parameters_name_the_field(design):
     ctrl = MpcController(MpcParams(horizon=3.0), dict(design.gains))
     with pytest.raises(ConfigError, match=r"mpc\.horizon"):
         ctrl.reset(_team(design, duration=2.0))  # longer than the run
+
+
+def test_a_copy_builds_its_own_solver_and_plans_the_same_input(design):
+    """Over a network a team controller runs as one copy per robot (copy.deepcopy): the MPC's copy rebuilds its QP
+    (the solver's object cannot be copied) and, on the same observation, plans the same first input (1e-9)."""
+    import copy
+
+    ctrl = MpcController(MpcParams(rate_hz=10.0, horizon=3.0, sqp_iterations=3), dict(design.gains))
+    ctrl.reset(_team(design))
+    twin = copy.deepcopy(ctrl)
+    assert twin is not ctrl and twin.backend is not ctrl.backend
+    n = design.n_robots
+    x0 = np.asarray(design.x0)[0]
+    obs = TeamObservation(t=0.0, x=x0.reshape(n, 9), wrench=np.zeros((n, 6)), f_int=np.zeros((n, 3)),
+                          f_edge=np.zeros(len(design.edges)), platform_pose=np.zeros(3),
+                          platform_velocity=np.zeros(3))
+    a, b = ctrl.compute_input(obs), twin.compute_input(obs)
+    assert np.abs(a).max() > 1e-3 and np.allclose(a, b, rtol=0.0, atol=1e-9)
