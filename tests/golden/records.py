@@ -1,7 +1,7 @@
 """Full-record comparison, the guard of every refactor: make the reference records, change the code, make them
 again, compare every array and summary value.
 
-    python tests/golden/records.py make DIR      # 24 runs (CASES): 8 of the 9 built-ins (not ur5_panda_bar) and imperfections
+    python tests/golden/records.py make DIR      # 22 runs (CASES): 8 of the 9 built-ins (not ur5_panda_bar) and imperfections
                                                  # x relaxed/lqr, robustness x 2, a ramp, model errors + friction
                                                  # + random pushes; each 3 s from IC 1
     python tests/golden/records.py compare A B   # prints each difference; "differences: 0" is the pass
