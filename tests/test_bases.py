@@ -39,6 +39,7 @@ def two_design():
 
 
 def _assert_same_records(a, b):
+    """Two runs on this machine: the same bits (exact on purpose)."""
     for field in dataclasses.fields(a.record):
         assert np.array_equal(getattr(a.record, field.name), getattr(b.record, field.name), equal_nan=True), \
             field.name
@@ -306,7 +307,9 @@ def test_the_record_and_the_observation_hold_every_base(two_design):
     assert seen[0] == ("team", 2, [0, 1])
     pose, vel = seen[-1]
     assert pose.shape == vel.shape == (6,)
-    np.testing.assert_array_equal(rec.platform[-1], pose)  # the last update and the last row: step 200
+    # exact: copies of the same qpos entries (the last update and the last row: step 200; without a localisation
+    # error the believed poses are MuJoCo's, copied at the sense stage)
+    np.testing.assert_array_equal(rec.platform[-1], pose)
     np.testing.assert_array_equal(rec.platform, rec.platform_believed)
 
 

@@ -47,7 +47,7 @@ def test_several_bases_are_described() -> None:
     layout = _two(base_homes=((0.0, 0.0, 0.0), (0.0, 1.0, 0.5)))
     assert layout.n_bases == 2 and layout.arm_bases == (0, 1) and layout.arms_of_base(1) == (1,)
     assert layout.platform_home == layout.base_poses[0] == (0.0, 0.0, 0.0)
-    assert layout.compute_heading(1) == 0.5  # the arm's heading is its own base's yaw plus the mount's
+    assert layout.compute_heading(1) == pytest.approx(0.5, abs=1e-15)  # its own base's yaw plus the mount's (0)
     assert SCENE_BAR.arm_bases == (0, 0) and SCENE_BAR.n_bases == 1
 
 
@@ -109,7 +109,7 @@ def test_names_of_a_scene_of_several_bases(multi: Scene) -> None:
     m = multi.model
     root = m.body("bases")
     assert root.parentid[0] == 0 and m.body_jntnum[root.id] == 0
-    np.testing.assert_array_equal(m.body_pos[root.id], 0.0)
+    np.testing.assert_array_equal(m.body_pos[root.id], 0.0)  # exact: the builder writes no pose (MJCF's zero)
     np.testing.assert_array_equal(m.body_quat[root.id], [1.0, 0.0, 0.0, 0.0])
     assert [int(m.body_parentid[b]) for b in range(1, m.nbody)].count(0) == 1  # Pinocchio reads the first only
     assert multi.base_prefixes == tuple(f"base{b}" for b in range(multi.n_bases))

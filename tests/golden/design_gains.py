@@ -89,6 +89,7 @@ def compare(a: Path, b: Path) -> int:
     for key in differences:
         print(f"{key}: only in {'A' if key in A.files else 'B'}")
     for key in sorted(set(A.files) & set(B.files)):
+        # exact on purpose: A and B are made on the same machine, before and after a change
         if A[key].shape != B[key].shape or not np.array_equal(A[key], B[key]):
             differences.append(key)
             print(f"{key}: differs")
