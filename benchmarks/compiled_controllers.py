@@ -22,8 +22,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 NAMES = ("lqr_force", "rigidity_force", "rigid", "leader_follower")
 
 
@@ -36,26 +34,19 @@ def main(argv: list[str] | None = None) -> int:
     here = str(Path(__file__).resolve().parent)
     sys.path[:] = [x for x in sys.path if str(Path(x or ".").resolve()) != here]  # benchmarks/sim.py is not sim
     sys.modules.pop("sim", None)
-    import mujoco
 
     from controller.compiled import PythonTwin
     from controller.registry import load_controller
     from coopsim.scenario import load_scenario
     from experiments.design import find_cached_design_dir, obtain_design
     from experiments.threads import limit_blas_threads
-    from sim.frame_map import fit_frame_map
-    from sim.loop import load_plant, run_simulation
+    from sim.loop import load_plant, map_design_gains, run_simulation
 
     limit_blas_threads(1)
     scenario = load_scenario(args.scenario)
     cfg = scenario.design_config("fast")
     design = obtain_design(cfg, find_cached_design_dir(cfg))[0]
-    plant = load_plant(scenario)
-    data = mujoco.MjData(plant.model)
-    data.qpos[:] = plant.home_qpos
-    mujoco.mj_forward(plant.model, data)
-    fmap = fit_frame_map(np.asarray(design.x0)[0], data.site_xpos[plant.ee_site_ids].copy())  # as sim.loop's
-    gains = {g: fmap.gain_to_sim(np.asarray(K, float)) for g, K in design.gains.items()}
+    gains = map_design_gains(design, load_plant(scenario))  # as sim.loop's
 
     def build(name: str, twin: bool):
         controller = load_controller(name).build({}, gains=gains)

@@ -119,26 +119,18 @@ class Bench:
     """The designs, plants and frame maps of the two scenes, made once; :meth:`run` runs one configuration."""
 
     def __init__(self, scenes: Sequence[str] = SCENES, preset: str = "fast") -> None:
-        import mujoco
 
         from coopsim.scenario import load_scenario
         from experiments.design import find_cached_design_dir, obtain_design
-        from sim.frame_map import fit_frame_map
-        from sim.loop import load_plant
+        from sim.loop import load_plant, map_design_gains
 
         self.scenes, self.designs, self.gains = {}, {}, {}
         for name in scenes:
             scenario = load_scenario(name)
             cfg = scenario.design_config(preset)
             design, _ = obtain_design(cfg, find_cached_design_dir(cfg))
-            plant = load_plant(scenario)
-            data = mujoco.MjData(plant.model)
-            data.qpos[:] = plant.home_qpos
-            mujoco.mj_forward(plant.model, data)
-            # the loop's own frame map (sim.loop._Run): the design gains in the scene's frame
-            fmap = fit_frame_map(np.asarray(design.x0)[0], data.site_xpos[plant.ee_site_ids].copy())
             self.scenes[name], self.designs[name] = scenario, design
-            self.gains[name] = {g: fmap.gain_to_sim(np.asarray(K, float)) for g, K in design.gains.items()}
+            self.gains[name] = map_design_gains(design, load_plant(scenario))  # the loop's frame map
 
     def run(self, target: str, params: Mapping[str, Any], scene: str, ic: int, duration: float) -> Run:
         from controller.registry import LINEAR_GAINS, load_controller

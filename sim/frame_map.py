@@ -39,6 +39,10 @@ class FrameMap:
         r_u = np.kron(np.eye(2 * n), self.R)
         return r_u @ K @ r_x.T
 
+    def gains_to_sim(self, gains) -> dict[str, np.ndarray]:
+        """Each named gain of ``gains`` (name → K) in scene coordinates (:meth:`gain_to_sim`)."""
+        return {name: self.gain_to_sim(np.asarray(K, float)) for name, K in gains.items()}
+
 
 def positions(x: np.ndarray) -> np.ndarray:
     """ξ_i (N, 3) of a state (9N,)."""

@@ -157,6 +157,15 @@ def load_plant(scene: str | SceneLayout | Scenario) -> Plant:
     return _load_plant_of_layout(scene)
 
 
+def map_design_gains(design: Any, plant: Plant) -> dict[str, np.ndarray]:
+    """The design's gains in the scene's (world) frame, as an ideal run maps them: the frame fitted from the
+    design's start to the plant's home grip points (what a controller's ``build(gains)`` is given)."""
+    data = mujoco.MjData(plant.model)
+    data.qpos[:] = plant.home_qpos
+    mujoco.mj_forward(plant.model, data)
+    return fit_frame_map(np.asarray(design.x0)[0], data.site_xpos[plant.ee_site_ids].copy()).gains_to_sim(design.gains)
+
+
 @functools.lru_cache(maxsize=8)
 def _load_plant_of_layout(layout: SceneLayout) -> Plant:
     """The :class:`Plant` of a layout's scene, built once per process and shared by every run that asks for it.
@@ -382,7 +391,7 @@ class _Run:
         if isinstance(choice, str):
             return LinearGainController(fmap.gain_to_sim(np.asarray(select_gain(design, choice), float)), name=choice)
         if isinstance(choice, ControllerSpec):
-            gains = {name: fmap.gain_to_sim(np.asarray(K, float)) for name, K in design.gains.items()}
+            gains = fmap.gains_to_sim(design.gains)
             try:
                 return choice.build(gains)
             except (ConfigError, KeyboardInterrupt):

@@ -9,7 +9,6 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import mujoco
 import numpy as np
 import pytest
 
@@ -18,8 +17,7 @@ from controller.registry import ControllerSpec, load_controller
 from coopsim.errors import ConfigError
 from coopsim.scenario import apply_overrides, load_scenario
 from experiments.design import find_cached_design_dir, obtain_design
-from sim.frame_map import fit_frame_map
-from sim.loop import load_plant, run_simulation
+from sim.loop import load_plant, map_design_gains, run_simulation
 
 COMPILED = ("lqr_force", "rigidity_force", "rigid", "leader_follower")
 TIMINGS = ("wall_time", "real_time_factor", "controller_us_per_step")
@@ -33,13 +31,7 @@ def teams():
         scenario = load_scenario(name)
         cfg = scenario.design_config("fast")
         design = obtain_design(cfg, find_cached_design_dir(cfg))[0]
-        plant = load_plant(scenario)
-        data = mujoco.MjData(plant.model)
-        data.qpos[:] = plant.home_qpos
-        mujoco.mj_forward(plant.model, data)
-        fmap = fit_frame_map(np.asarray(design.x0)[0], data.site_xpos[plant.ee_site_ids].copy())
-        gains = {g: fmap.gain_to_sim(np.asarray(K, float)) for g, K in design.gains.items()}
-        out[name] = (scenario, design, gains)
+        out[name] = (scenario, design, map_design_gains(design, load_plant(scenario)))
     return out
 
 

@@ -9,7 +9,6 @@ same stage, built from the same arguments)."""
 import dataclasses
 import math
 
-import mujoco
 import numpy as np
 import pytest
 
@@ -29,7 +28,6 @@ from controller.team import LinearGainController, TeamController, TeamDescriptio
 from coopsim.errors import ConfigError
 from coopsim.scenario import apply_overrides, load_scenario
 from coopsim.scenario.network import NetworkSpec
-from sim.frame_map import fit_frame_map
 from sim.network import resolve_network
 from sim.networked_control import select_network
 from sim.robot_gain import compute_robot_inputs, new_gain_arrays
@@ -49,13 +47,7 @@ def design():
 @pytest.fixture(scope="module")
 def world_gain(design):
     """K_relaxed in the scene's frame, as the loop maps it (sim.loop._Run)."""
-    plant = sim.loop.load_plant(SC)
-    m = plant.model
-    d = mujoco.MjData(m)
-    d.qpos[:] = plant.home_qpos
-    mujoco.mj_forward(m, d)
-    fmap = fit_frame_map(np.asarray(design.x0)[0], d.site_xpos[plant.ee_site_ids].copy())
-    return fmap.gain_to_sim(np.asarray(design.gains["relaxed"], float))
+    return sim.loop.map_design_gains(design, sim.loop.load_plant(SC))["relaxed"]
 
 
 class ReferenceGain(RobotController):

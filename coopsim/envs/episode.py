@@ -118,7 +118,7 @@ class Episode:
         """The design's gains in the scene's (world) frame (what the loop gives a controller's ``from_design``)."""
         design = self.design
         fmap = fit_frame_map(np.asarray(design.x0)[0], self.team.home)
-        return {name: fmap.gain_to_sim(np.asarray(K, float)) for name, K in design.gains.items()}
+        return fmap.gains_to_sim(design.gains)
 
     def _advance(self) -> None:
         """Run to the next pause (or the end); :attr:`obs` then holds the controller's observation: read-only views
