@@ -7,11 +7,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import types
 
 import mujoco
 import numpy as np
 import pytest
+from helpers import make_zero_gain_design
 
 from controller.config import preset
 from controller.pipeline import run_design
@@ -40,9 +40,7 @@ def design():
 @pytest.fixture(scope="module")
 def zero(design):
     """The fast design with both gains zero: u = 0, ξ_d stays where it starts (the impedances hold the object)."""
-    z = types.SimpleNamespace(**{f.name: getattr(design, f.name) for f in dataclasses.fields(design)})
-    z.gains = {g: np.zeros_like(design.gains[g]) for g in ("relaxed", "lqr")}
-    return z
+    return make_zero_gain_design(design)
 
 
 def _scenario(values: dict, name: str = "paper_bar"):

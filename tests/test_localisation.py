@@ -7,10 +7,10 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
-import types
 
 import numpy as np
 import pytest
+from helpers import make_zero_gain_design
 
 from controller.config import preset
 from controller.pipeline import run_design
@@ -34,9 +34,7 @@ def design():
 @pytest.fixture(scope="module")
 def zero(design):
     """The fast design with both gains zero: u = 0, ξ_d stays where it starts (the team holds still)."""
-    z = types.SimpleNamespace(**{f.name: getattr(design, f.name) for f in dataclasses.fields(design)})
-    z.gains = {g: np.zeros_like(design.gains[g]) for g in ("relaxed", "lqr")}
-    return z
+    return make_zero_gain_design(design)
 
 
 # --- the plain-float twin of the kernel -----------------------------------------------------------------------------
