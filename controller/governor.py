@@ -1,46 +1,52 @@
-"""A scalar governor for any linear gain: the gain's own closed loop, slowed in time only as much as the limits ask
-(the scalar reference governor's scheme — Garone, Di Cairano & Kolmanovsky, "Reference and command governors for
-systems with constraints: a survey on theory and applications", Automatica 75, 2017, §3 — applied to the closed
-loop's time scale, as Hollerbach's time scaling of a trajectory, IEEE SMC 14(6), 1984, applies it to a path).
+"""A scalar governor for any linear gain: the gain's own nominal motion, re-timed only as much as the limits ask,
+as the reference the designed gain tracks (the scalar reference governor's scheme — Garone, Di Cairano &
+Kolmanovsky, "Reference and command governors for systems with constraints: a survey on theory and applications",
+Automatica 75, 2017, §3 — applied to the time scale of the closed loop's own response, as Hollerbach's time scaling
+of a trajectory, IEEE SMC 14(6), 1984, applies it to a path).
 
-The designed loop ẋ̃ = A_cl x̃ (A_cl = A − B K, x̃ = x − x_e) run s times slower, x̃(t) = D_s x̃_nom(s t) with
-D_s = diag(1 on ξ_d and ξ, s on ξ̇), is again a state feedback of the paper's model, exactly:
+The designed loop ẋ̃ = A_cl x̃ (A_cl = A − B K, x̃ = x − x_e) from the start has the nominal response
+z(τ) = e^{A_cl τ} z_0, z_0 = x_0 − x_e. Re-timed by τ̇ = s(t), the reference
 
-    A − B K_s = s D_s A_cl D_s⁻¹,   K_s = K_0 + s K_1 + s² K_2   (K_0 + K_1 + K_2 = K)
+    x̃_r(t) = D_s z(τ(t)),   D_s = diag(1 on ξ_d and ξ, s on ξ̇)
 
-(:func:`build_time_scaled_gains`; every term is in the range of B because each robot's ξ_d and ξ̇ are actuated).
-So the team takes the designed path — its formation, its rigidity — at a slower pace: velocities s times, the
-accelerations s² times the design's, positions and quasi-static forces unchanged. At each update (period Δ) the
-governor picks
+keeps the nominal path's positions — its formation, its rigidity — exactly, with velocities s times and
+accelerations s² times the design's (plus ṡ times the velocities). It is a solution of the paper's model under
 
-    s_k = max { s ∈ [s_{k−1}, min(1, s_{k−1} + ρ Δ)] : the predicted response at s, from the current state x_k,
-                keeps every limited output within (1 − margin) × its limit at every predicted instant }
+    u_r = −K_s x̃_r − ṡ K_r z,   K_s = K_0 + s K_1 + s² K_2   (K_0 + K_1 + K_2 = K)
 
-by bisection, the prediction being the nominal loop's from the nominal-equivalent state D_s⁻¹ x̃_k (one table of
-e^{A_cl t_j}, so a candidate costs a few vector operations). s is non-decreasing and reaches 1 once the rest of the
-designed motion fits the limits at full speed; when even s_{k−1} is predicted to break a limit (a disturbance, the
-model's error), s is held, never lowered. ρ (``governor_scale_rate``) bounds the rise of s. s starts at
-:data:`MIN_SCALE` (below it, D_s⁻¹ turns the sensors' velocity noise into a large nominal velocity).
+since A − B K_s = s D_s A_cl D_s⁻¹ for every s > 0 (:func:`build_time_scaled_gains`; every term is in the range of
+B because each robot's ξ_d and ξ̇ are actuated) and −B K_r selects the velocities (:func:`build_rescaling_gain`).
+The team is given
 
-When s changes, the slowed path at the new s has velocities s_k / s_{k−1} times the present ones (x̃ = D_s z):
-for one period the input adds c M ξ̇_i to each robot's force, c = ln(s_k / s_{k−1}) / Δ (u = −c K_r x̃,
-:func:`build_rescaling_gain`), which grows them by that ratio; the prediction takes the velocities as rescaled. It
-feeds every velocity back positively, a disturbance's too, for that period (capping its rate by the arms' damping
-was measured: it keeps s small longer at the start, where the slowed arms are softest, and the Monte Carlo's share
-ending normally fell from 75 to 18 %: docs/limits.md).
-Without it the team leaves the path at each change (measured on the paper_bar linear model, base 0.3 m/s: 11.9 mm
-formation error; with it 0.45 mm, the ungoverned design's own being 0.35 mm).
+    u = u_r − K (x̃ − x̃_r) = −K x̃ + w,   w = (K − K_s) x̃_r − ṡ K_r z
 
-Why not the survey's reference shift r(κ) = x_0 + κ (x_goal − x_0): measured on the paper_bar design's linear model
-(base 0.3 m/s, 1 m/s², grips 0.5 m/s), shifting the goal along a line or along the formation's rigid motion made
-the relaxed gain leave its formation by 56 and 77 mm (ungoverned: 0.35 mm) — the gain keeps the formation only for
-the error directions it was designed for, and a shifted goal gives it others. Time scaling keeps its direction.
+(:class:`GovernedReference`): on the model the error e = x − x_r obeys ė = A_cl e, so the team follows the re-timed
+path, and whatever the model does not know (a payload's weight, the base's lag) meets the designed loop's own
+stiffness and damping at every s. (The time-scaled loop as state feedback, u = −K_s x̃, is the same motion on the
+model, but its position feedback is s² times the design's: at small s it is far softer than the impedance alone.)
+At s = 1 with ṡ = 0, w = 0: the designed gain, unchanged.
+
+At each update (period Δ) the governor picks, from the reference's state,
+
+    s_k = max { s ∈ [s_{k−1}, min(1, s_{k−1} + ρ Δ)] : the predicted response at s keeps every limited output within
+                (1 − margin) × its limit at every predicted instant }
+
+by bisection, the prediction being the nominal loop's from z = D_s⁻¹ x̃_r (one table of e^{A_cl t_j}, so a
+candidate costs a few vector operations), and s ramps linearly from s_{k−1} to s_k over the next period (so the
+reference's velocities never jump). s is non-decreasing and reaches 1 once the rest of the designed motion fits
+the limits at full speed; when even s_{k−1} is predicted to break a limit (a limit met only beyond an earlier
+prediction's horizon), s is held, never lowered. ρ (``governor_scale_rate``) bounds the rise of s, so ṡ ≤ ρ.
+
+Why not the survey's reference shift r(κ) = x_0 + κ (x_goal − x_0): the gain keeps the formation only for the
+error directions it was designed for, and a goal shifted along a line or along the formation's rigid motion gives it
+others (docs/limits.md has the figures). Re-timing keeps the designed direction of the error, and with it the
+formation.
 
 What is limited (:mod:`controller.limits`): the base's velocity and acceleration per axis — the desired formation's
 centroid ċ_d = mean_i ξ̇_d,i and heading rate ψ̇_d = (h × ḣ)_z / |h|², h = Σ w_i ξ_d,i, and their rates — the grip
-points' commanded and actual speeds |ξ̇_d,i|, |ξ̇_i|, the quasi-static wrist force |K (ξ_d,i − ξ_i)| (eq. 7), and
-optionally the formation (its edge lengths' departure). The step of u at an update, −(Δs K_1 + Δs² K_2) x̃, is a
-step of the base's velocity command: it is limited to the base's acceleration times Δ.
+points' commanded and actual speeds |ξ̇_d,i|, |ξ̇_i| and the quasi-static wrist force |K (ξ_d,i − ξ_i)| (eq. 7). The
+ramp of s over a period changes the base's velocity command by Δs times the nominal one: that change is limited to
+the base's acceleration times Δ.
 """
 
 from __future__ import annotations
@@ -203,17 +209,15 @@ class TimeScalingGovernor:
     """The scalar governor of the module docstring for the gain ``K`` on the team model ``A``, ``B`` (the gain's
     frame) toward the goal ``x_e`` (9N,), with the team's ``heading_weights`` (N, 2) and impedance stiffness
     ``imp_K`` [N/m], within ``limits``, updated every ``period`` [s]. :meth:`update` returns s (non-decreasing,
-    reaching 1); :attr:`gains` (3, 6N, 9N) are K_0, K_1, K_2 of u = −(K_0 + s K_1 + s² K_2)(x − x_e)."""
+    reaching 1) for the reference's state; :attr:`gains` (3, 6N, 9N) are K_0, K_1, K_2 of K_s and
+    :attr:`rescaling_gain` (6N, 9N) is K_r."""
 
     def __init__(self, A: np.ndarray, B: np.ndarray, K: np.ndarray, x_e: np.ndarray, limits: Limits,
-                 heading_weights: np.ndarray, imp_K: np.ndarray, period: float, edges=None,
-                 formation_tolerance: float | None = None) -> None:
+                 heading_weights: np.ndarray, imp_K: np.ndarray, period: float) -> None:
         if not isinstance(limits, Limits) or not limits.any:
             raise ConfigError("governor: needs a controller.limits.Limits with at least one limit given")
         self.period = check_number(period, "governor: period [s]", 0.0, strict=True)
         self.limits = limits
-        self.edges = np.zeros((0, 2), int) if edges is None else np.asarray(edges, int).reshape(-1, 2)
-        self.formation_tolerance = formation_tolerance
         nx = A.shape[0]
         self.n = n = nx // STATE_PER_ROBOT
         self.x_e = check_shape(x_e, (nx,), "governor: goal x_e")
@@ -223,11 +227,6 @@ class TimeScalingGovernor:
         with_force = limits.wrist_force is not None
         rows = outputs.stack(force=with_force)
         self._n_limited = rows.shape[0]
-        if formation_tolerance is not None:  # the grip points ξ_i, for the formation's edge lengths
-            rows = np.concatenate([rows, np.eye(nx)[position_indices(n, DIM)]])
-        goal_points = self.x_e[position_indices(n, DIM)].reshape(n, DIM)
-        self._lengths = np.linalg.norm(goal_points[self.edges[:, 0]] - goal_points[self.edges[:, 1]], axis=1)
-        self._now_error = 0.0
         A_cl = A - B @ K
         horizon = limits.governor_horizon
         times = np.concatenate([[0.0], np.geomspace(min(self.period, horizon), horizon, PREDICTION_SAMPLES)])
@@ -238,20 +237,17 @@ class TimeScalingGovernor:
         self._M_p = np.ascontiguousarray(M[:, :, p].reshape(-1, len(p)))
         self._M_v = np.ascontiguousarray(M[:, :, v].reshape(-1, len(v)))
         self._p, self._v = p, v
-        # the time-scaled loop's outputs: velocities s ×, accelerations s² × the nominal's, positions and forces as
+        # the re-timed response's outputs: velocities s ×, accelerations s² × the nominal's, positions and forces as
         # they are (one exponent per row, repeated for every predicted instant)
-        exponent = np.concatenate([[0, 0], [1] * 4, [2] * 4, [1] * (6 * n), [0] * (3 * n * with_force),
-                                   [0] * (rows.shape[0] - self._n_limited)])
+        exponent = np.concatenate([[0, 0], [1] * 4, [2] * 4, [1] * (6 * n), [0] * (3 * n * with_force)])
         exponent = np.tile(exponent, len(times))
         self._m0, self._m1, self._m2 = ((exponent == j).astype(float) for j in range(3))
         offset = np.zeros(rows.shape[0])
         offset[0:2] = outputs.h_pos @ self.x_e
-        offset[self._n_limited:] = goal_points.ravel() if formation_tolerance is not None else 0.0
         self._offset = np.tile(offset, len(times))
         self._fractions = np.arange(1, CANDIDATES + 1) / CANDIDATES
         self._shape = (len(times), rows.shape[0])
-        rate_rows = np.concatenate([outputs.c_vel, outputs.h_vel]) @ np.linalg.pinv(-K)  # (4, 6N): of u
-        self._jump = np.ascontiguousarray(np.stack([rate_rows @ g for g in self.gains[1:]]))  # (2, 4, 9N)
+        self._rate_rows = np.ascontiguousarray(np.concatenate([outputs.c_vel, outputs.h_vel]))  # (4, 9N): ċ_d, ḣ
         self._h_pos = outputs.h_pos
         self._scale = 1.0 - limits.governor_margin
         self.reset()
@@ -263,22 +259,17 @@ class TimeScalingGovernor:
         self.held = 0
         """Updates at which even the last s was predicted to break a limit (s held)."""
 
-    def _feasible(self, y_p: np.ndarray, y_v: np.ndarray, s: np.ndarray, jumps: np.ndarray,
+    def _feasible(self, y_p: np.ndarray, y_v: np.ndarray, s: np.ndarray, rates: np.ndarray,
                   h_now: np.ndarray) -> np.ndarray:
-        """(C,) whether each candidate time scale of ``s`` (C,) keeps every limit (module docstring)."""
+        """(C,) whether each candidate time scale of ``s`` (C,) keeps every limit (module docstring); ``rates``
+        (4,) the nominal ċ_d and ḣ now (of z), ``h_now`` (2,) the heading vector now."""
         c = s[:, None]
-        # the velocities as the rescaling will leave them: s × the nominal-equivalent velocity at the last s
         y = ((self._m0 + c * self._m1 + (c * c) * self._m2) * (y_p + y_v / max(self.s, MIN_SCALE))
-             + self._offset).reshape(
-            len(s), *self._shape)
-        ok = check_within(evaluate_outputs(y[:, :, : self._n_limited], self.n), self.limits, self._scale)
-        if self.formation_tolerance is not None and len(self.edges):
-            pts = y[:, :, self._n_limited :].reshape(len(s), -1, self.n, DIM)
-            lengths = np.linalg.norm(pts[:, :, self.edges[:, 0]] - pts[:, :, self.edges[:, 1]], axis=-1)
-            ok &= np.abs(lengths - self._lengths).max(axis=(1, 2)) <= self.formation_tolerance + self._now_error
+             + self._offset).reshape(len(s), *self._shape)
+        ok = check_within(evaluate_outputs(y, self.n), self.limits, self._scale)
         acc = self.limits.base_acceleration
-        if acc is not None:
-            jump = (s - self.s)[:, None] * jumps[0] + (s * s - self.s * self.s)[:, None] * jumps[1]  # Δċ_d, Δḣ
+        if acc is not None:  # the ramp to s over one period changes the command by (s − s_now) × the nominal's
+            jump = (s - self.s)[:, None] * rates
             yaw = (h_now[0] * jump[:, 3] - h_now[1] * jump[:, 2]) / float(h_now @ h_now)
             bound = self._scale * self.period
             ok &= (np.abs(jump[:, 0]) <= bound * acc[0]) & (np.abs(jump[:, 1]) <= bound * acc[1]) & \
@@ -286,27 +277,27 @@ class TimeScalingGovernor:
         return ok
 
     def update(self, x: np.ndarray) -> float:
-        """s for the state ``x`` (9N,) (module docstring); s = 1 stays 1 without further work. Two rounds of
-        :data:`CANDIDATES` candidates each, evaluated at once: s resolved to 1/CANDIDATES² of the step it may take."""
+        """s for the reference's state ``x`` (9N,) (module docstring); s = 1 stays 1 without further work. Two
+        rounds of :data:`CANDIDATES` candidates each, evaluated at once: s resolved to 1/CANDIDATES² of the step it
+        may take."""
         self.updates += 1
         if self.s >= 1.0:
             return self.s
         dx = x - self.x_e
+        z_v = dx[self._v] / max(self.s, MIN_SCALE)  # the nominal response's velocities (zero at rest)
         y_p, y_v = self._M_p @ dx[self._p], self._M_v @ dx[self._v]
-        jumps = self._jump @ dx
+        z = dx.copy()
+        z[self._v] = z_v
+        rates = self._rate_rows @ z
         h_now = self._h_pos @ x
-        if self.formation_tolerance is not None and len(self.edges):
-            pts = x[position_indices(self.n, DIM)].reshape(self.n, DIM)
-            now = np.linalg.norm(pts[self.edges[:, 0]] - pts[self.edges[:, 1]], axis=1)
-            self._now_error = float(np.abs(now - self._lengths).max())  # a departure the governor did not make
-        lo = max(self.s, MIN_SCALE)  # the floor: below it the slowed loop's velocities (v / s) would be noise
+        lo = max(self.s, MIN_SCALE)
         top = min(1.0, lo + self.limits.governor_scale_rate * self.period)
-        if self.s >= MIN_SCALE and not self._feasible(y_p, y_v, np.array([lo]), jumps, h_now)[0]:
+        if self.s >= MIN_SCALE and not self._feasible(y_p, y_v, np.array([lo]), rates, h_now)[0]:
             self.held += 1
             return self.s
         for _ in range(2):
             cands = lo + (top - lo) * self._fractions
-            ok = self._feasible(y_p, y_v, cands, jumps, h_now)
+            ok = self._feasible(y_p, y_v, cands, rates, h_now)
             good = int(np.argmin(ok)) if not ok.all() else len(ok)  # the candidates below the first refused one
             if good == len(ok):
                 lo = float(cands[-1])
@@ -318,25 +309,63 @@ class TimeScalingGovernor:
         return self.s
 
 
-#: the smallest formation tolerance the governor takes from the ungoverned design's own peak [m] (the physics' own
-#: formation error of an ungoverned run is of this order: docs/limits.md)
-FORMATION_FLOOR = 2e-3
+class GovernedReference:
+    """The reference of the module docstring for the gain ``K`` on the model ``A``, ``B``, from the start ``x0`` to
+    the goal ``x_e`` (9N,), with the governor's ``gains`` (3, 6N, 9N) K_0, K_1, K_2 and ``rescaling_gain`` K_r,
+    stepped at ``dt`` [s]: z(τ) = e^{A_cl τ} z_0 through A_cl's eigendecomposition (checked against
+    :func:`scipy.linalg.expm` to 1e-9; a loop it does not reproduce is evaluated by ``expm`` at each instant).
+    :attr:`state` is x̃_r now, :attr:`s` the time scale now."""
 
+    def __init__(self, A: np.ndarray, B: np.ndarray, K: np.ndarray, gains: np.ndarray, rescaling_gain: np.ndarray,
+                 x0: np.ndarray, x_e: np.ndarray, dt: float) -> None:
+        nx = A.shape[0]
+        self.dt = check_number(dt, "governor: dt [s]", 0.0, strict=True)
+        self.A_cl = A - B @ K
+        self.z0 = check_shape(x0, (nx,), "governor: start x0") - check_shape(x_e, (nx,), "governor: goal x_e")
+        self._velocity = np.zeros(nx, bool)
+        self._velocity[position_indices(nx // STATE_PER_ROBOT, 2 * DIM)] = True
+        self._terms = [np.ascontiguousarray(t.T) for t in (K - gains[0], gains[1], gains[2], rescaling_gain)]
+        lam, V = np.linalg.eig(self.A_cl)
+        self._modes: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        try:
+            coef = np.linalg.solve(V, self.z0.astype(complex))
+        except np.linalg.LinAlgError:
+            coef = None
+        if coef is not None:
+            self._modes = (lam, V, coef)
+            for t in (dt, 1.0, 10.0):
+                want = scipy.linalg.expm(self.A_cl * t) @ self.z0
+                if np.abs(self._response(np.array([t]))[0] - want).max() > 1e-9 * max(1.0, np.abs(self.z0).max()):
+                    self._modes = None
+                    break
+        self.tau = 0.0
+        self.s = 0.0
+        self.state = self.z0.copy()
 
-def compute_nominal_formation_error(A: np.ndarray, B: np.ndarray, K: np.ndarray, x0: np.ndarray, x_e: np.ndarray,
-                                    edges: np.ndarray, horizon: float, samples: int = 400) -> float:
-    """The largest |‖ξ_i − ξ_j‖ − ‖ξ_i − ξ_j‖_goal| over the edges along the ungoverned linear closed loop from
-    ``x0`` to ``x_e``, sampled at ``samples`` instants over ``horizon`` [s] [m]."""
-    nx = A.shape[0]
-    n = nx // STATE_PER_ROBOT
-    pos = position_indices(n, DIM)
-    e = np.asarray(edges, int).reshape(-1, 2)
-    goal = x_e[pos].reshape(n, DIM)
-    rest = np.linalg.norm(goal[e[:, 0]] - goal[e[:, 1]], axis=1)
-    step = scipy.linalg.expm((A - B @ K) * (horizon / samples))
-    dx, worst = x0 - x_e, 0.0
-    for _ in range(samples + 1):
-        p = (x_e + dx)[pos].reshape(n, DIM)
-        worst = max(worst, float(np.abs(np.linalg.norm(p[e[:, 0]] - p[e[:, 1]], axis=1) - rest).max()))
-        dx = step @ dx
-    return worst
+    def _response(self, tau: np.ndarray) -> np.ndarray:
+        """z(τ) (T, 9N) at the nominal times ``tau`` (T,) [s]."""
+        if self._modes is None:
+            return np.stack([scipy.linalg.expm(self.A_cl * t) @ self.z0 for t in tau])
+        lam, V, coef = self._modes
+        return ((np.exp(np.outer(tau, lam)) * coef) @ V.T).real
+
+    def advance(self, s: float, steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """The next ``steps`` physics steps with s ramping linearly from :attr:`s` to ``s``: x̃_r (steps, 9N) and
+        w (steps, 6N) at each step's start; then :attr:`s`, :attr:`state` and τ are those after them."""
+        j = np.arange(steps + 1, dtype=float)
+        s0, ds = self.s, (s - self.s) / steps
+        scale = s0 + ds * j  # s at each step's start (and after the last)
+        tau = self.tau + self.dt * (s0 * j + 0.5 * ds * j * j)  # ∫ s dt, s linear in t
+        z = self._response(tau)
+        x = z.copy()
+        x[:, self._velocity] *= scale[:, None]
+        rate = ds / self.dt  # ṡ
+        k0, k1, k2, kr = self._terms
+        xs = x[:steps]
+        w = xs @ k0 - scale[:steps, None] * (xs @ k1) - (scale[:steps, None] ** 2) * (xs @ k2) - rate * (z[:steps] @ kr)
+        self.s, self.tau, self.state = float(s), float(tau[-1]), x[-1].copy()
+        return xs, w
+
+    def reset(self) -> None:
+        """Back to the start: τ = 0, s = 0."""
+        self.tau, self.s, self.state = 0.0, 0.0, self.z0.copy()

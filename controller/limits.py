@@ -14,10 +14,9 @@ unlimited); a given one must be > 0:
 which slows the gain's own closed loop only as much as these limits ask; ``governor_rate_hz`` its update rate [1/s]
 (the physics rate divided by a whole number); ``governor_horizon`` [s] how far ahead it predicts the response;
 ``governor_margin`` the fraction of each limit it keeps in reserve (0 ≤ m < 1) for what the linear model does not
-know (the base's lag, the arms' dynamics); ``governor_scale_rate`` [1/s] the fastest rise of its time scale s;
-``formation_error`` [m] how far the predicted formation may depart from its rest lengths (None: the ungoverned
-design's own peak on the linear model from the run's start, at least
-:data:`controller.governor.FORMATION_FLOOR`), so that governing never costs the formation.
+know (the base's lag, the arms' dynamics, the team's tracking error); ``governor_scale_rate`` [1/s] the fastest rise
+of its time scale s. (The governed reference keeps the design's nominal path exactly, so it needs no limit on the
+formation: governing never costs the formation on the model.)
 
 The base is asked what the platform law follows (:mod:`sim.platform`): the velocity of the desired formation's
 centroid, ċ_d = mean_i ξ̇_d,i (x, y), and of its heading, ψ̇_d = (h × ḣ)_z / |h|² with h = Σ_i w_i ξ_d,i.
@@ -73,13 +72,12 @@ class Limits:
     governor_horizon: float = 30.0
     governor_margin: float = 0.05
     governor_scale_rate: float = 0.25
-    formation_error: float | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         for name in ("base_velocity", "base_acceleration"):
             set_(self, name, _axes(getattr(self, name), name))
-        for name in ("grip_speed", "wrist_force", "formation_error"):
+        for name in ("grip_speed", "wrist_force"):
             set_(self, name, _scalar(getattr(self, name), name))
         set_(self, "governor", check_flag(self.governor, "limits.governor"))
         set_(

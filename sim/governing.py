@@ -1,23 +1,26 @@
-"""The governor in the compiled map: u = −(K_0 + s K_1 + s² K_2 + c K_r)(x − x_e) (:mod:`controller.governor`).
+"""The governor in the compiled map: the designed gain tracking the governed reference (:mod:`controller.governor`),
+
+    u = −K (x − x_e) + w(t),   w = (K − K_s) x̃_r − ṡ K_r z   (:class:`controller.governor.GovernedReference`).
 
 The loop compiles a linear gain into the impedance map G = G0 + Gu (:mod:`sim.impedance.control_map`), where Gu is
 everything that passes through u: Gu = L U, U = −K P + K x_e e_oneᵀ, with L (rows × 6N) the fixed map from u to the
 outputs it feeds (the impedance law, the Euler step of ξ_d, the platform features) and P the gather of the paper
 state from the features. L is read back from the layer's own Gu: its columns on the state give Gu P' = −L K, so
-L = −(Gu P') K⁺ (K has full row rank; checked: L rebuilds Gu to 1e-9). The time-scaled gain's three terms and the
-velocity rescaling then give G(s, c) = G0 + Gu(K_0) + s Gu(K_1) + s² Gu(K_2) + c Gu(K_r) on G's nonzero pattern, written into the compiled step's values
-(as :meth:`sim.impedance.layer.ImpedanceData.set_ramp` writes the ramp's) at each governor update — a few vector
-operations at the governor's rate, nothing per physics step.
+L = −(Gu P') K⁺ (K has full row rank; checked: L rebuilds Gu to 1e-9). w enters G's column ``one`` only:
+G[:, one] = G0[:, one] + L (K x_e + w). At each governor update the stage asks the governor for s at the
+reference's state, has the reference ramp to it over the next period and turns each of that period's w into
+column ``one``'s values; each physics step then writes its row into the compiled step's values (as
+:meth:`sim.impedance.layer.ImpedanceData.set_ramp` writes the ramp's). Once s = 1 and ṡ = 0, w = 0: G is the
+designed map again and the stage does nothing more.
 """
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
 
-from controller.governor import TimeScalingGovernor
+from controller.governor import GovernedReference, TimeScalingGovernor
 from coopsim.errors import ConfigError
 from sim.impedance.control_map import _grip_position
 from sim.impedance.layer import ImpedanceLayer
@@ -33,84 +36,83 @@ def _state_columns(layer: ImpedanceLayer) -> np.ndarray:
     return np.array(cols, np.int64)
 
 
-def build_map_terms(layer: ImpedanceLayer, K: np.ndarray, x_e: np.ndarray, gains: np.ndarray) -> np.ndarray:
-    """(3, nnz) the values of Gu(K_j) on G's nonzero pattern for the gain terms ``gains`` (3, 6N, 9N) of a layer
-    compiled with the gain ``K`` and goal ``x_e``; ConfigError if the layer's Gu is not L U of that gain, or a term
-    has a nonzero outside G's pattern."""
+def build_offset_map(layer: ImpedanceLayer, K: np.ndarray, x_e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The entries of G's column ``one`` among G's nonzero values (their indices, (m,)) and the map (m, 6N) from an
+    added input w to their values' change, L w, for a layer compiled with the gain ``K`` and goal ``x_e``.
+    ConfigError if the layer's Gu is not L U of that gain, or a row that u feeds has no entry in column ``one``."""
     model = layer.impedance_model
     Gu, one = model.Gu, layer.zb.one.start
     cols = _state_columns(layer)
     L = -Gu[:, cols] @ np.linalg.pinv(K)
-
-    def full(Kj: np.ndarray) -> np.ndarray:
-        G = np.zeros_like(Gu)
-        G[:, cols] = -L @ Kj
-        G[:, one] = L @ (Kj @ x_e)
-        return G
-
+    rebuilt = np.zeros_like(Gu)
+    rebuilt[:, cols] = -L @ K
+    rebuilt[:, one] = L @ (K @ x_e)
     scale = max(1.0, float(np.abs(Gu).max()))
-    if float(np.abs(full(K) - Gu).max()) > 1e-9 * scale:
+    if float(np.abs(rebuilt - Gu).max()) > 1e-9 * scale:
         raise ConfigError("governor: the compiled map's u-terms are not those of the gain K (Gu ≠ L U); the "
                           "governor cannot drive this map")
-    pattern = np.zeros(Gu.shape, bool)
-    pattern[model.g_rows, model.g_cols] = True
-    terms = []
-    for j, Kj in enumerate(gains):
-        G = full(Kj)
-        outside = float(np.abs(G[~pattern]).max()) if (~pattern).any() else 0.0
-        if outside > 1e-12 * scale:
-            raise ConfigError(f"governor: the time-scaled gain's term K_{j} reaches entries outside the compiled map's "
-                              f"pattern (up to {outside:.3g})")
-        terms.append(G[model.g_rows, model.g_cols])
-    return np.stack(terms)
+    index = np.flatnonzero(model.g_cols == one)
+    fed = np.flatnonzero(np.abs(L).max(axis=1) > 1e-12 * scale)
+    missing = np.setdiff1d(fed, model.g_rows[index])
+    if len(missing):
+        raise ConfigError(f"governor: {len(missing)} rows of the compiled map that u feeds have no entry in its "
+                          f"constant column (K x_e is zero there); the governor's input cannot enter them")
+    return index, L[model.g_rows[index]]
 
 
 class Govern:
-    """The governor's stage, before the impedance stage of a step: every ``period`` steps s from the governor (the
-    state x = [ξ_d ; ξ ; ξ̇] the layer last computed; ``x0`` (9N,) at step 0), then G(s)'s values into the compiled
-    step (module docstring). ``seconds``: wall time spent in it so far [s]; ``history``: (t [s], s) at every update
-    that changed s."""
+    """The governor's stage, before the impedance stage of a step: every ``period`` steps s from the governor at the
+    reference's state (``x0`` (9N,), the start, at step 0), the reference's next period, and at every step that
+    step's w into the compiled map's column ``one`` (module docstring). ``A``, ``B``: the paper's model in the
+    gain's frame. ``seconds``: wall time spent in it so far [s]; ``history``: (t [s], s) at every update that
+    changed s."""
 
-    def __init__(self, layer: ImpedanceLayer, governor: TimeScalingGovernor, K: np.ndarray, x_e: np.ndarray,
-                 x0: np.ndarray, period: int, dt: float) -> None:
+    def __init__(self, layer: ImpedanceLayer, governor: TimeScalingGovernor, A: np.ndarray, B: np.ndarray,
+                 K: np.ndarray, x_e: np.ndarray, x0: np.ndarray, period: int, dt: float) -> None:
         self.layer, self.governor, self.period, self.dt = layer, governor, int(period), float(dt)
-        self.x0 = np.asarray(x0, float).copy()
+        self.x_e = np.asarray(x_e, float)
+        self.reference = GovernedReference(A, B, K, governor.gains, governor.rescaling_gain, x0, self.x_e, dt)
+        self.index, self.offset_map = build_offset_map(layer, np.asarray(K, float), self.x_e)
         model = layer.impedance_model
-        self.base = model.G0[model.g_rows, model.g_cols]
-        self.terms = build_map_terms(layer, K, x_e, np.concatenate([governor.gains,
-                                                                    governor.rescaling_gain[None]]))
+        self.base = (model.G0 + model.Gu)[model.g_rows[self.index], model.g_cols[self.index]]
         self.seconds = 0.0
         self.history: list[tuple[float, float]] = []
+        self.peak_offset = 0.0
+        """The largest |w| entry written [m/s or N]."""
 
     def bind(self):
-        layer, governor, period, dt = self.layer, self.governor, self.period, self.dt
-        g_val, base, terms = layer.impedance_data.g_val, self.base, self.terms
-        n = layer.n
-        x = np.zeros((n, 9))
+        layer, governor, reference, period, dt = self.layer, self.governor, self.reference, self.period, self.dt
+        g_val, index, x_e, base, offset_map = layer.impedance_data.g_val, self.index, self.x_e, self.base, \
+            self.offset_map
         history = self.history
         governor.reset()
-        last, rescaling, span = 0.0, 0.0, period * dt
+        reference.reset()
+        self.peak_offset = 0.0
+        rows = np.zeros((period, len(index)))
+        done = False
 
         def govern(k: int) -> None:
-            nonlocal last, rescaling
-            if k % period or (last >= 1.0 and not rescaling):
+            nonlocal rows, done
+            if done:
                 return
-            t0 = time.perf_counter()
-            if k == 0:
-                state = self.x0
-            else:
-                x[:, 0:3], x[:, 3:6], x[:, 6:9] = layer.xi_d, layer.xi, layer.xi_dot
-                state = x.reshape(-1)
-            s = governor.update(state)
-            if s != last or rescaling:
-                # over the next period the velocities grow by s / s_last (c = ln(s / s_last) / Δ), as the slowed
-                # path at the new s has them; 0 from rest (nothing to rescale) and once s holds
-                rescaling = math.log(s / last) / span if last > 0.0 and s != last else 0.0
-                g_val[:] = base + terms[0] + s * terms[1] + (s * s) * terms[2] + rescaling * terms[3]
+            j = k % period
+            if j == 0:
+                t0 = time.perf_counter()
+                last = reference.s
+                s = governor.update(x_e + reference.state)
                 if s != last:
                     history.append((k * dt, s))
-                last = s
-            self.seconds += time.perf_counter() - t0
+                if s >= 1.0 and last >= 1.0:  # w = 0 from now on: the designed map
+                    g_val[index] = base
+                    done = True
+                else:
+                    _, w = reference.advance(s, period)
+                    self.peak_offset = max(self.peak_offset, float(np.abs(w).max()))
+                    rows = base + w @ offset_map.T
+                self.seconds += time.perf_counter() - t0
+                if done:
+                    return
+            g_val[index] = rows[j]
         return govern
 
     def describe(self, steps: int) -> dict:
@@ -118,13 +120,13 @@ class Govern:
         g = self.governor
         times = [t for t, s in self.history if s >= 1.0]
         return {"updates": g.updates, "held": g.held, "final_scale": g.s,
-                "full_speed_at": times[0] if times else None,
+                "full_speed_at": times[0] if times else None, "peak_offset": self.peak_offset,
                 "us_per_step": 1e6 * self.seconds / max(1, steps),
                 "us_per_update": 1e6 * self.seconds / max(1, g.updates)}
 
 
 def build_govern_stage(limits, settings, controller, in_map: bool, layer: ImpedanceLayer, team, heading: np.ndarray,
-                       start: np.ndarray, edges: np.ndarray, dt: float) -> Govern | None:
+                       start: np.ndarray, dt: float) -> Govern | None:
     """The run's :class:`Govern` stage (None without ``limits.governor``): ``controller`` the run's (a compiled
     linear gain, ``in_map``), ``team`` its :class:`~controller.team.TeamDescription` (the impedance and the goal in
     the scene's frame), ``heading`` (N, 2) the heading weights, ``start`` (N, 3) the grip points at the start [m].
@@ -151,7 +153,5 @@ def build_govern_stage(limits, settings, controller, in_map: bool, layer: Impeda
     start = np.asarray(start, float)
     x0 = np.concatenate([start, start, np.zeros_like(start)], axis=1).ravel()
     K = np.asarray(controller.K, float)
-    tolerance = limits.formation_error  # None: no formation check (docs/limits.md: why not the default)
-    governor = TimeScalingGovernor(model.A, model.B, K, team.x_e, limits, heading, team.imp_K, period * dt,
-                                   edges=edges, formation_tolerance=tolerance)
-    return Govern(layer, governor, K, team.x_e, x0, period, dt)
+    governor = TimeScalingGovernor(model.A, model.B, K, team.x_e, limits, heading, team.imp_K, period * dt)
+    return Govern(layer, governor, model.A, model.B, K, team.x_e, x0, period, dt)

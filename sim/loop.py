@@ -376,7 +376,7 @@ class _Run:
             input="gain" if self.in_map else "external")
         self.follower = PlatformFollower(homes, gain=settings.platform_gain)
         self.govern = build_govern_stage(scenario.limits, settings, ctrl, self.in_map, self.layer, team, heading,
-                                         d.site_xpos[plant.ee_site_ids], self.edges, self.dt)
+                                         d.site_xpos[plant.ee_site_ids], self.dt)
         if self.govern is not None:
             self.controller_name = f"{ctrl.name}+governor"
         self.n_steps = int(round(settings.duration / self.dt))

@@ -10,6 +10,7 @@ import scipy.linalg
 
 from controller.config import preset
 from controller.governor import (
+    GovernedReference,
     TimeScalingGovernor,
     build_limited_outputs,
     build_time_scaled_gains,
@@ -30,27 +31,36 @@ def design():
     return run_design(preset("fast")).to_design()
 
 
-def _simulate(design, limits: Limits, duration: float = 40.0):
-    """The paper's linear model (exact zero-order hold at 1 ms) under the governor at 50 Hz from x0[0], with the
-    velocity rescaling after each change of s (as sim.governing compiles it): the s of every update, the largest
-    commanded base velocity and grip speed, the largest formation error [m] and the final state."""
+def _simulate(design, limits: Limits | None, duration: float = 40.0, disturbance: np.ndarray | None = None):
+    """The paper's linear model (exact zero-order hold at 1 ms) from x0[0], as sim.governing compiles it: the
+    designed gain plus the governed reference's input offset w (``limits`` None: the designed gain alone), and
+    ``disturbance`` (9N,) a constant added to ẋ (a force the controller does not know). Returns the s of every
+    update, the largest commanded base velocity and grip speed, the largest formation error [m], the final state and
+    the team's departure from its reference x − x_r at each update (the reference: the governed one, or without
+    ``limits`` the state of the same run without the disturbance)."""
     A, B, K = design.A, design.B, np.asarray(design.gains["relaxed"])
     x0, x_e = np.asarray(design.x0)[0], np.asarray(design.x_e)
-    gov = TimeScalingGovernor(A, B, K, x_e, limits, EDGE_WEIGHTS, design.imp_K, PERIOD)
     nx, nu = B.shape
-    big = scipy.linalg.expm(np.block([[A, B], [np.zeros((nu, nx + nu))]]) * DT)
-    Ad, Bd = big[:nx, :nx], big[:nx, nx:]
+    big = scipy.linalg.expm(np.block([[A, B, np.eye(nx)], [np.zeros((nu + nx, 2 * nx + nu))]]) * DT)
+    Ad, Bd, Ed = big[:nx, :nx], big[:nx, nx:nx + nu], big[:nx, nx + nu:]
+    f = np.zeros(nx) if disturbance is None else disturbance
     outputs = build_limited_outputs(A, B, K, EDGE_WEIGHTS, design.imp_K)
     rows = outputs.stack()
-    x, scales, s, c = x0.copy(), [], 0.0, 0.0
+    period = round(PERIOD / DT)
+    if limits is not None:
+        gov = TimeScalingGovernor(A, B, K, x_e, limits, EDGE_WEIGHTS, design.imp_K, PERIOD)
+        ref = GovernedReference(A, B, K, gov.gains, gov.rescaling_gain, x0, x_e, DT)
+    x, scales, w, departures = x0.copy(), [], np.zeros((period, nu)), []
+    x_free = x0.copy()
     peak = {"base_velocity": np.zeros(3), "cmd_speed": 0.0, "formation": 0.0}
     for k in range(int(duration / DT)):
-        if k % round(PERIOD / DT) == 0:
-            last, s = s, gov.update(x)
-            c = np.log(s / last) / PERIOD if last > 0 else 0.0
+        if k % period == 0:
+            departures.append(x - (x_e + ref.state if limits is not None else x_free))
+        if limits is not None and k % period == 0:
+            s = gov.update(x_e + ref.state)
+            _, w = ref.advance(s, period)
             scales.append(s)
-        Ks = gov.gains[0] + s * gov.gains[1] + s * s * gov.gains[2] + c * gov.rescaling_gain
-        u = -Ks @ (x - x_e)
+        u = -K @ (x - x_e) + w[k % period]
         cmd = u.reshape(2, 6)[:, :3]
         y = rows @ (x - x_e)
         y[0:2] += outputs.h_pos @ x_e
@@ -62,8 +72,9 @@ def _simulate(design, limits: Limits, duration: float = 40.0):
         peak["cmd_speed"] = max(peak["cmd_speed"], float(np.linalg.norm(cmd, axis=1).max()))
         p = x.reshape(2, 9)[:, 3:6]
         peak["formation"] = max(peak["formation"], abs(float(np.linalg.norm(p[0] - p[1])) - 0.56))
-        x = Ad @ x + Bd @ u
-    return np.array(scales), peak, x
+        x = Ad @ x + Bd @ u + Ed @ f
+        x_free = Ad @ x_free - Bd @ (K @ (x_free - x_e))
+    return np.array(scales), peak, x, np.array(departures)
 
 
 def test_time_scaled_gain_is_the_slowed_loop(design):
@@ -84,7 +95,7 @@ def test_scale_is_monotone_reaches_one_and_keeps_the_limits(design):
     """On the linear model: s non-decreasing, 1 at the end, the team at its goal, and the commanded base velocity
     and grip speed within the limits (+1 % for the zero-order hold between updates). The ungoverned design asks
     more than these limits (else the test would prove nothing)."""
-    scales, peak, x = _simulate(design, LIMITS)
+    scales, peak, x, _ = _simulate(design, LIMITS)
     assert np.all(np.diff(scales) >= 0.0)
     assert scales[-1] == 1.0
     assert np.abs(x - np.asarray(design.x_e)).max() < 0.01
@@ -95,15 +106,31 @@ def test_scale_is_monotone_reaches_one_and_keeps_the_limits(design):
 
 
 def test_governed_formation_stays_the_designs(design):
-    """On the linear model the governed team keeps the formation as the ungoverned design does: its largest
-    departure from the 0.56 m spacing is the ungoverned one's + 0.2 mm (measured: 0.45 against 0.35 mm)."""
-    from controller.governor import compute_nominal_formation_error
+    """On the linear model the governed team keeps the formation as the ungoverned design does: the reference keeps
+    the nominal path's positions exactly and the team tracks it, so its largest departure from the 0.56 m spacing is
+    the ungoverned one's to 1 µm (the reference's ramp of s is sampled at the physics steps)."""
+    _, governed, _, _ = _simulate(design, LIMITS)
+    _, free, _, _ = _simulate(design, None)
+    assert governed["formation"] <= free["formation"] + 1e-6
 
-    _, peak, _ = _simulate(design, LIMITS)
-    K = np.asarray(design.gains["relaxed"])
-    free = compute_nominal_formation_error(design.A, design.B, K, np.asarray(design.x0)[0], np.asarray(design.x_e),
-                                           design.edges, 60.0)
-    assert peak["formation"] <= free + 2e-4
+
+def test_governed_team_keeps_the_designed_stiffness(design):
+    """A constant force the controller does not know (a 0.4 kg payload error: 0.2 kg × g down on each grip point's
+    ξ̈, as a bar's weight error loads the arms) displaces the governed team from its reference as the ungoverned
+    design is displaced from its own path: e = x − x_r obeys the designed loop at every s (the time-scaled loop as
+    state feedback, u = −K_s x̃, would be s² times softer). Compared at every update of the first 3 s, where s < 1:
+    the grip points' sag equals the ungoverned one to 2 % of its size (the reference is continuous, the model
+    sampled at 1 ms)."""
+    n = 2
+    f = np.zeros(9 * n)
+    for i in range(n):
+        f[9 * i + 6 + 2] = -0.2 * 9.81 / float(design.imp_M[2, 2])
+    scales, _, _, gov = _simulate(design, LIMITS, duration=3.0, disturbance=f)
+    _, _, _, free = _simulate(design, None, duration=3.0, disturbance=f)
+    assert scales[-1] < 0.9  # slowed throughout
+    sag_gov, sag_free = gov.reshape(len(gov), n, 9)[:, :, 5], free.reshape(len(free), n, 9)[:, :, 5]
+    assert np.abs(sag_free[-1]).min() > 1e-3  # the force does displace the team (else the test proves nothing)
+    np.testing.assert_allclose(sag_gov, sag_free, atol=0.02 * float(np.abs(sag_free).max()))
 
 
 def test_limits_errors_name_the_field():
