@@ -166,8 +166,8 @@ def test_governed_run_keeps_the_base_within_its_limit(design):
     governed = run_simulation(design, apply_overrides(free_scenario, {"limits.governor": True}), gain="relaxed",
                               duration=30.0)
     assert not governed.failed and governed.summary["time_to_goal"] is not None
-    # the physical formation (no bar), measured: governed 2.92 mm, ungoverned 2.00 mm (the linear model's 0.45 and
-    # 0.35 mm: the physics' own departure is not the model's); bounded here at 1.5 times the ungoverned one
+    # the physical formation (no bar), measured: governed 2.76 mm, ungoverned 2.00 mm (equal on the linear model:
+    # the physics' own departure is not the model's, docs/limits.md); bounded here at 1.5 times the ungoverned one
     assert governed.summary["max_formation_error"] <= 1.5 * ungoverned.summary["max_formation_error"]
     with pytest.raises(ConfigError, match="cannot be reached"):  # 3.8 m at 1 cm/s: 380 s, not within 40 s
         run_simulation(design, apply_overrides(scenario, {"limits.base_velocity": [0.01, 0.01, 1.0]}),
