@@ -8,7 +8,7 @@ Per scenario, one after the other:
 1. plain ``mj_step`` of the slice's two scenes (with the object and ``Scenario.without_object``'s), contacts off as
    in the loop, from the home keyframe with its holding torques: its real-time factor, best of three readings of
    ``--plain-seconds`` each, before the bench and again after it (the better of the two is the limit's);
-2. ``coopsim bench --scenarios S --samples 0 --jobs J --out TMP`` (the ideal block only) as its own process: the wall
+2. ``coopsim bench --scenarios S --samples 0 --network none --jobs J --out TMP`` (the ideal block only) as its own process: the wall
    time W from its start to its exit — interpreter start-up, imports, designs (from the design cache), the pool,
    the runs, their files, the tables;
 3. the same command with ``--dry-run`` (start-up, imports, the plan with its designs; no run): its wall time;
@@ -102,7 +102,7 @@ def run_bench(args, scenario_name: str, out: Path, dry_run: bool) -> tuple[float
     """The wall time [s] of ``coopsim bench`` on the slice, as its own process (start to exit), and the CPU time [s]
     of that process and its workers (user + system, ``RUSAGE_CHILDREN``)."""
     cmd = [sys.executable, "-m", "experiments.cli", "bench", "--scenarios", scenario_name, "--samples", "0",
-           "--jobs", str(args.jobs), "--out", str(out)]
+           "--network", "none", "--jobs", str(args.jobs), "--out", str(out)]  # the ideal block only
     if args.ics:
         cmd += ["--ics", *map(str, args.ics)]
     if args.max_duration:
@@ -164,8 +164,11 @@ def report_slice(args, scenario_name: str, keep: Path | None) -> None:
     for k in scenes:
         print(f"plain mj_step, {k:<6} scene: {before[k][0]:6.1f}x / {after[k][0]:6.1f}x real time before / after "
               f"the bench ({rate[k]:.1f}x used; per CPU second {cpu_rate[k]:.1f}x)")
-    print(f"wall time {wall:7.1f} s; physical limit {limit:7.1f} s (the simulated seconds / plain mj_step / {J} "
-          f"workers); wall / limit {wall / limit:.2f}")
+    object_rule = float(rows["sim_time"].sum()) / rate["object"] / J
+    print(f"wall time {wall:7.1f} s; physical limit {limit:7.1f} s (the simulated seconds / plain mj_step of each "
+          f"run's scene / {J} workers); wall / limit {wall / limit:.2f}")
+    print(f"the issue's rule (the object scene's rate for every run): limit {object_rule:7.1f} s; wall / limit "
+          f"{wall / object_rule:.2f}")
     print(f"CPU time {cpu:7.1f} s (the command and its workers); the physics in CPU time {physics_cpu:7.1f} s; "
           f"CPU / physics {cpu / physics_cpu:.2f} (a loaded machine inflates this ratio less than the wall's)")
     relaxed = None
