@@ -54,9 +54,10 @@ import numpy as np
 
 from controller.team import check_input, make_observation_factory
 from coopsim.errors import ConfigError
+from sim.control_arrays import fill_control_arrays, new_control_arrays
 from sim.fused_step import FusedStep
 from sim.impedance.layer import ImpedanceLayer, contiguous_slice, kernels
-from sim.observation import accept_input, fill_observation, select_base_state
+from sim.observation import accept_input, select_base_state
 from sim.pieces import Piece, PieceDeclarationError
 from sim.plant import Plant
 from sim.platform import PlatformFollower
@@ -193,18 +194,21 @@ class Control:
         layer, plant, controller = self.layer, self.plant, self.controller
         n, period, dt = plant.n_robots, self.period, self.dt
         compute_kinematics, u_in, name = layer.compute_kinematics, layer.u_in, controller.name
-        args = (layer.xi_d, layer.xi, layer.xi_dot, layer.impedance_data.R, layer.impedance_data.acc,
-                layer.impedance_model.wrench_map, self.measured, np.asarray(layer.carried_mass, float),
-                np.ascontiguousarray(layer.impedance_model.gravity, float),
-                np.ascontiguousarray(self.edges, np.int64))
-        qpos_args = select_base_state(layer, plant)  # the believed poses (the truth without a localisation error)
-        nb3 = 3 * plant.n_bases
+        q, v, pose_idx, vel_idx = select_base_state(layer, plant)  # the believed poses (the truth without a
+        nb3 = 3 * plant.n_bases  # localisation error)
         buffers = (np.zeros((n, 9)), np.zeros((n, 6)), np.zeros((n, 3)), np.zeros(len(self.edges)), np.zeros(nb3),
                    np.zeros(nb3))  # x, wrench, f_int, f_edge, the bases' poses, their velocities (3B,)
         views = tuple(_read_only(a) for a in buffers)  # what the controller gets: read-only, refilled each update
-        fill_args = (*args, *qpos_args, *buffers)
-        fill = kernels.entry_point(fill_observation, *fill_args)  # compiled (or loaded) now, not inside the run's timed loop;
-        # called past numba's type dispatch: these arrays are ours, bound once, of the types just compiled for
+        # the fill's twenty arrays in one workspace (the compiled stage's, sim.control_arrays): numba unboxes every
+        # array argument at every call, ~38 ns each; one structref costs ~0.12 µs (0.5 µs less per update)
+        workspace = new_control_arrays(
+            xi_d=layer.xi_d, xi=layer.xi, xi_dot=layer.xi_dot, R=layer.impedance_data.R, acc=layer.impedance_data.acc,
+            wrench_map=layer.impedance_model.wrench_map, sens=self.measured, carried=layer.carried_mass,
+            gravity=layer.impedance_model.gravity, edges=self.edges, qpos=q, qvel=v, pose_idx=pose_idx,
+            vel_idx=vel_idx, x=buffers[0], wrench=buffers[1], f_int=buffers[2], f_edge=buffers[3],
+            platform_pose=buffers[4], platform_velocity=buffers[5], u=np.zeros((n, 6)), u_in=u_in)
+        fill = kernels.entry_point(fill_control_arrays, workspace)  # compiled (or loaded) now, not inside the run's
+        # timed loop; called past numba's type dispatch: the workspace is ours, bound once, of the type just compiled
         accept, shape, f64 = accept_input, (n, 6), np.dtype(np.float64)
         accept(np.zeros(shape), np.zeros(shape))
         observe = make_observation_factory(*views)
@@ -214,7 +218,7 @@ class Control:
             if k % period:
                 return
             compute_kinematics()
-            fill(*fill_args)
+            fill(workspace)
             obs = observe(k * dt)
             t0 = clock()
             try:
