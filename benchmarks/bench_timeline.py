@@ -126,6 +126,11 @@ def main(argv: list[str] | None = None) -> int:
     for name, v in parts.items():
         print(f"  {name:<62} {v:8.2f} s  ({1e3 * v / len(rows):6.1f} ms a run)")
     print(f"  {'wrapper (timing)':<62} {gaps:8.2f} s")
+    per = defaultdict(list)
+    for r in rows:
+        per[r["controller"]].append(r["_total"] - r["_loop"])
+    print("a run's time beside its loop (build, read back, files) per controller [ms]: "
+          + "; ".join(f"{c} mean {1e3 * sum(v) / len(v):.0f}, max {1e3 * max(v):.0f}" for c, v in per.items()))
     cold = []
     for rs in by_pid.values():
         first = min(rs, key=lambda r: r["_start"])
