@@ -12,6 +12,7 @@ Per scenario, one after the other:
    time W from its start to its exit — interpreter start-up, imports, designs (from the design cache), the pool,
    the runs, their files, the tables;
 3. the same command with ``--dry-run`` (start-up, imports, the plan with its designs; no run): its wall time;
+   then one step's Pinocchio calls and impedance kernels timed on a frozen mid-run state (:func:`measure_floor_calls`);
 4. one run outside the pool, relaxed from IC 0 for ``SAMPLE_SECONDS``, as a worker makes it (the record streamed,
    then ``run.npz`` and ``summary.json`` written and their checksums taken): a run's cost beyond its loop per run
    and per simulated second (building the run, reading the stream back, the files).
@@ -22,7 +23,10 @@ runs' ``wall_time``) with the ratio to the relaxed gain's on the same slice (the
 split (in wall seconds: worker seconds ÷ J for what runs on the workers) into the physics (L), the control layer
 (the loops' wall less the physics and the controllers), the team controllers' own time (their
 ``controller_us_per_step``), outside the loops (the measured per-run cost × the runs), the start-up (the dry run)
-and the rest (the pool's start, workers idle at the end of the batch, what the estimate misses). The 1-minute load
+and the rest (the pool's start, workers idle at the end of the batch, what the estimate misses); and the floor: the
+loops at plain ``mj_step`` plus those calls, no Python between them (what the slice would take if nothing but the
+computation that keeps the records bit-identical were left), alone and with the measured parts beside the loops.
+The 1-minute load
 before and after each measurement is printed: on a shared machine every figure is slowed alike, the ratios less.
 """
 
@@ -98,6 +102,40 @@ def measure_run_overhead(scenario) -> tuple[float, float]:
     return max(e0 - per_second * s0, 0.0), per_second
 
 
+def measure_floor_calls(scenario, reps: int = 5000) -> float:
+    """[µs] one step's Pinocchio calls and impedance kernels (sense, forwardKinematics, computeJointJacobians, the
+    grip kinematics and the linear middle, rnea, the torque tail), each the best of 5 blocks of ``reps`` calls on a
+    frozen mid-run state of the relaxed gain (t = 2 s): the loop's work that no change leaving the records
+    bit-identical can remove (benchmarks/profile_step.py times them the same way)."""
+    import pinocchio as pin
+
+    from experiments.design import find_cached_design_dir, obtain_design
+    from sim.loop import _Run, load_plant
+
+    cfg = scenario.design_config("fast")
+    design = obtain_design(cfg, find_cached_design_dir(cfg))[0]
+    run = _Run(design, scenario, scenario.run.replace(duration=2.0, stop_when_settled=False), "relaxed", 0,
+               load_plant(scenario.team), ())
+    run.execute(None)
+    layer = run.layer
+    layer.step(run.sense.measured, run.actuate.computed)
+    d = layer.impedance_data
+    model, data, q, v, s = layer.model, d.pin, d.q, d.v, d.arrays
+    calls = (lambda: layer._sense(s), lambda: pin.forwardKinematics(model, data, q, v, d.a_fk),
+             lambda: pin.computeJointJacobians(model, data), lambda: (layer._kinematics(s), layer._middle(s)),
+             lambda: pin.rnea(model, data, q, v, d.a_id), lambda: layer._tail(s))
+    total = 0.0
+    for fn in calls:
+        best = float("inf")
+        for _ in range(5):
+            t0 = time.perf_counter()
+            for _ in range(reps):
+                fn()
+            best = min(best, (time.perf_counter() - t0) / reps)
+        total += best
+    return total * 1e6
+
+
 def run_bench(args, scenario_name: str, out: Path, dry_run: bool) -> tuple[float, float]:
     """The wall time [s] of ``coopsim bench`` on the slice, as its own process (start to exit), and the CPU time [s]
     of that process and its workers (user + system, ``RUSAGE_CHILDREN``)."""
@@ -143,6 +181,7 @@ def report_slice(args, scenario_name: str, keep: Path | None) -> None:
     with tempfile.TemporaryDirectory(prefix="coopsim_bench_dry_") as tmp:
         start_up = run_bench(args, scenario_name, Path(tmp) / "bench", dry_run=True)[0]
     fixed, per_second = measure_run_overhead(scenario)
+    floor_us = measure_floor_calls(scenario)
     loads.append(load())
     rate = {k: max(before[k][0], after[k][0]) for k in scenes}
     cpu_rate = {k: max(before[k][1], after[k][1]) for k in scenes}
@@ -171,6 +210,13 @@ def report_slice(args, scenario_name: str, keep: Path | None) -> None:
           f"{wall / object_rule:.2f}")
     print(f"CPU time {cpu:7.1f} s (the command and its workers); the physics in CPU time {physics_cpu:7.1f} s; "
           f"CPU / physics {cpu / physics_cpu:.2f} (a loaded machine inflates this ratio less than the wall's)")
+    floor_loops = sum(t / rate[k] + round(t / 1e-3) * floor_us * 1e-6
+                      for t, k in zip(rows["sim_time"], scene_kind, strict=True)) / J
+    beside = wall - (loops / J) - start_up  # what is not the loops: the pool, the runs' setup and files, the tables
+    print(f"floor: the loops at plain mj_step + the step's Pinocchio calls and impedance kernels ({floor_us:.2f} us a "
+          f"step) take {floor_loops:.1f} s per worker: {floor_loops / object_rule:.2f} x the issue's limit; with this "
+          f"run's start-up ({start_up:.1f} s) and the rest beside the loops ({beside:.1f} s) "
+          f"{(floor_loops + start_up + beside) / object_rule:.2f} x")
     relaxed = None
     table = defaultdict(lambda: [0, 0.0, 0.0])
     for c, t, w in zip(rows["controller"], rows["sim_time"], rows["wall_time"], strict=True):
