@@ -16,6 +16,20 @@ the dual-mode terminal cost of Mayne et al., Automatica 36, 2000). The limits ar
 (``TeamDescription.limits``, the scenario's ``[limits]``); none given: unconstrained. The yaw rate is not
 constrained (a bilinear function of the plan).
 
+The squeeze relief (``relieve_squeeze``, on by default; the plan and its cost are unchanged by it). In the paper's
+model every robot feels only the mean spring force (1/N) K Σ_j (ξ_d,j − ξ_j): an offset of the desired points
+against the grip points along the rigid edges, s_e = ê_eᵀ((ξ_d,j − ξ_j) − (ξ_d,i − ξ_i)), has no dynamics
+(A x = 0 on it), ξ̇_d cannot change it from rest (D ṡ = M (relative acceleration) − relative f_d) and the cost
+weighs it only by Q (1 per m²: 2e-4 per second for a 19 mm squeeze). So the model-optimal plan leaves it. In the
+plant an object holds the edge lengths, and s is exactly the integral of the relative ξ̇_d along the edges — the
+centripetal command the model needs to turn the formation becomes, with a bar, a squeeze of K s / 2 that the plan
+never removes (paper_bar: 1.05 N RMS, s ≈ −18 mm at rest; the relaxed gain's static feedback happens to relieve it
+through ξ̇_d). The relief closes that loop outside the plan: each update the edge offsets s are carried by the
+least-norm internal offset r (E r = s, E the rows ê_eᵀ(δ_j − δ_i); Σ_i r_i = 0, so the centroid and the base's
+limits are untouched), the plan is computed from the state with ξ_d − r (the desired formation's edge lengths those
+of the grip formation), and ξ̇_d − r / ``relief_time`` is commanded (the first step's grip-speed bounds are shifted
+so that the sum stays within them).
+
 The solver: a Gauss–Newton SQP — g_e linearised about the previous plan (shifted by one step), a convex QP solved by
 proxsuite's dense ProxQP (Bambade et al., RSS 2022; or OSQP, Stellato et al., Math. Prog. Comp. 12, 2020),
 ``sqp_iterations`` per update, warm-started (the real-time
@@ -38,7 +52,7 @@ import scipy.sparse
 from controller.baselines.common import find_gain
 from controller.model import DIM, INPUT_PER_ROBOT, STATE_PER_ROBOT, build_team_model, position_indices
 from controller.team import TeamDescription, TeamObservation
-from coopsim.checks import check_integer, check_number
+from coopsim.checks import check_flag, check_integer, check_number
 from coopsim.errors import ConfigError
 
 SOLVERS = ("proxsuite", "osqp")
@@ -110,6 +124,8 @@ class MpcParams:
     sqp_iterations: int = 1
     solver: str = "proxsuite"
     max_solver_iterations: int = 4000
+    relieve_squeeze: bool = True
+    relief_time: float = 0.3
 
     def __post_init__(self) -> None:
         check_number(self.rate_hz, "mpc.rate_hz [1/s]", 0.0, strict=True)
@@ -122,6 +138,11 @@ class MpcParams:
         check_number(self.r, "mpc.r", 0.0, strict=True)
         check_integer(self.sqp_iterations, "mpc.sqp_iterations", 1)
         check_integer(self.max_solver_iterations, "mpc.max_solver_iterations", 1)
+        check_flag(self.relieve_squeeze, "mpc.relieve_squeeze")
+        check_number(self.relief_time, "mpc.relief_time [s]", 0.0, strict=True)
+        if self.relief_time < 1.0 / self.rate_hz - 1e-12:
+            raise ConfigError(f"mpc.relief_time: expected at least one update (1 / rate_hz = {1.0 / self.rate_hz:g} "
+                              f"s); received {self.relief_time!r}")
         if self.solver not in SOLVERS:
             raise ConfigError(f"mpc.solver: expected one of {', '.join(SOLVERS)}; received {self.solver!r}")
         module = _BACKENDS[self.solver][0]
@@ -130,6 +151,11 @@ class MpcParams:
         except ImportError as exc:
             raise ConfigError(f"mpc.solver {self.solver!r}: the package {module!r} is not installed (reinstall "
                               f"coopsim: it is a dependency, pyproject.toml)") from exc
+
+
+def velocity_columns(n: int) -> np.ndarray:
+    """The ξ̇_d entries of the stacked input u (6N,), robot after robot (each [ξ̇_d ; f_d])."""
+    return (INPUT_PER_ROBOT * np.arange(n)[:, None] + np.arange(DIM)).reshape(-1)
 
 
 def build_condensed_prediction(Ad: np.ndarray, Bd: np.ndarray, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -202,6 +228,8 @@ class MpcController:
         self.Dv = np.zeros((DIM * len(e), nx))
         self.Dv[:, vel] = diff
         self.n_edges = len(e)
+        self._edges = e
+        self._relief = p.relieve_squeeze and len(e) > 0
         self._Dp3, self._Dv3 = self.Dp.reshape(len(e), DIM, nx), self.Dv.reshape(len(e), DIM, nx)
         self._Gam_flat = self.Gam.reshape(-1, N * nu)
         # the constant part of the Hessian: Σ h (Γ_kᵀ Q Γ_k) + h R per step + Γ_Nᵀ P Γ_N
@@ -219,7 +247,7 @@ class MpcController:
         # a first plan before the run, from the home formation at rest (the run starts there or near it): the
         # solver's first, cold solve is not the run's first update
         home = np.asarray(team.home, float)
-        self._solve(np.concatenate([home, home, np.zeros_like(home)], axis=1).reshape(-1) - self.x_e)
+        self._solve(np.concatenate([home, home, np.zeros_like(home)], axis=1).reshape(-1) - self.x_e, np.zeros(nu))
         self.u_last = np.zeros(nu)
         self.updates, self.failures, self.seconds, self.worst = 0, 0, 0.0, 0.0
 
@@ -230,7 +258,7 @@ class MpcController:
         centroid = np.zeros((2, nu))
         for i in range(n):
             centroid[0, INPUT_PER_ROBOT * i], centroid[1, INPUT_PER_ROBOT * i + 1] = 1.0 / n, 1.0 / n
-        rows, lo, hi, self._rate_rows = [], [], [], None
+        rows, lo, hi, self._rate_rows, self._grip_rows = [], [], [], None, None
         inf = np.inf
         if limits is not None and limits.base_velocity is not None:
             v = np.array(limits.base_velocity[:2])
@@ -249,6 +277,8 @@ class MpcController:
             sel = np.zeros((DIM * n, nu))
             for i in range(n):
                 sel[DIM * i : DIM * i + DIM, INPUT_PER_ROBOT * i : INPUT_PER_ROBOT * i + DIM] = np.eye(DIM)
+            # the first step's rows (robot-major ξ̇_d axes, the input's order) and the bound: shifted by the relief
+            self._grip_rows = (sum(len(r) for r in rows), g, velocity_columns(n))
             rows.append(np.kron(np.eye(N), sel))
             lo.append(np.full(N * DIM * n, -g))
             hi.append(np.full(N * DIM * n, g))
@@ -258,19 +288,43 @@ class MpcController:
         self.A_con = scipy.sparse.csc_matrix(np.vstack(rows))
         self._lo, self._hi = np.concatenate(lo), np.concatenate(hi)
 
-    def _lower(self, u_last: np.ndarray) -> np.ndarray:
+    def _lower(self, u_last: np.ndarray, extra: np.ndarray | None = None) -> np.ndarray:
+        """The constraints' lower bounds: the first step's rate bound about u_{−1}, its grip box less ``extra``
+        (the relief added to the plan's first input)."""
         lo = self._lo.copy()
         if self._rate_rows is not None:
             start, a = self._rate_rows
             lo[start : start + 2] = -a + self._centroid @ u_last
+        if self._grip_rows is not None and extra is not None:
+            start, g, cols = self._grip_rows
+            lo[start : start + len(cols)] = -g - extra[cols]
         return lo
 
-    def _upper(self, u_last: np.ndarray) -> np.ndarray:
+    def _upper(self, u_last: np.ndarray, extra: np.ndarray | None = None) -> np.ndarray:
+        """The upper bounds (see :meth:`_lower`)."""
         hi = self._hi.copy()
         if self._rate_rows is not None:
             start, a = self._rate_rows
             hi[start : start + 2] = a + self._centroid @ u_last
+        if self._grip_rows is not None and extra is not None:
+            start, g, cols = self._grip_rows
+            hi[start : start + len(cols)] = g - extra[cols]
         return hi
+
+    def compute_squeeze_offset(self, x: np.ndarray) -> np.ndarray:
+        """r (N, 3) [m]: the least-norm offsets of the desired points that carry the desired formation's edge
+        offsets s_e = ê_eᵀ((ξ_d,j − ξ_j) − (ξ_d,i − ξ_i)) along the grip formation's edges (ê_e from ξ_i to ξ_j),
+        E r = s; Σ_i r_i = 0 (the rows of E are blind to a common shift). ``x`` (N, 9) per robot [ξ_d ; ξ ; ξ̇]."""
+        xi, offset = x[:, 3:6], x[:, 0:3] - x[:, 3:6]
+        i, j = self._edges[:, 0], self._edges[:, 1]
+        d = xi[j] - xi[i]
+        unit = d / np.linalg.norm(d, axis=1)[:, None]
+        E = np.zeros((len(unit), self.n, DIM))
+        rows = np.arange(len(unit))
+        E[rows, i], E[rows, j] = -unit, unit
+        E = E.reshape(len(unit), -1)
+        s = E @ offset.reshape(-1)
+        return np.linalg.lstsq(E, s, rcond=None)[0].reshape(self.n, DIM)
 
     def build_qp(self, x_tilde0: np.ndarray, U_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """H (N nu × N nu) and f of ½ Uᵀ H U + fᵀ U (times ½: OSQP's form), the rigidity term linearised about the
@@ -298,16 +352,24 @@ class MpcController:
         return 2.0 * H, 2.0 * f
 
     def compute_input(self, obs: TeamObservation) -> np.ndarray:
-        """u (N, 6) of the first step of the plan (module docstring)."""
-        return self._solve(np.asarray(obs.x, float).reshape(-1) - self.x_e).reshape(self.n, INPUT_PER_ROBOT)
-
-    def _solve(self, x_tilde: np.ndarray) -> np.ndarray:
-        """The plan from ``x_tilde`` (9N,), its first input (6N,) held as the last one; timed and counted."""
+        """u (N, 6): the first step of the plan, plus the squeeze relief (module docstring)."""
         t0 = time.perf_counter()
+        x = np.array(obs.x, float)
+        extra = np.zeros(self.nu)
+        if self._relief:
+            r = self.compute_squeeze_offset(x)
+            x[:, 0:3] -= r  # the plan's state: the desired formation's edge lengths those of the grip formation
+            extra[velocity_columns(self.n)] = -r.reshape(-1) / self.params.relief_time
+        return self._solve(x.reshape(-1) - self.x_e, extra, t0).reshape(self.n, INPUT_PER_ROBOT)
+
+    def _solve(self, x_tilde: np.ndarray, extra: np.ndarray, t0: float | None = None) -> np.ndarray:
+        """The plan from ``x_tilde`` (9N,); its first input plus ``extra`` (6N,: the relief) is returned and held as
+        the last one; timed (from ``t0``) and counted."""
+        t0 = time.perf_counter() if t0 is None else t0
         nu = self.nu
         U_ref = np.concatenate([self.U[nu:], self.U[-nu:]])  # the last plan, shifted
         solved = False
-        lo, hi = self._lower(self.u_last), self._upper(self.u_last)
+        lo, hi = self._lower(self.u_last, extra), self._upper(self.u_last, extra)
         U = U_ref
         for _ in range(self.params.sqp_iterations):
             H, f = self.build_qp(x_tilde, U)
@@ -320,7 +382,10 @@ class MpcController:
         else:
             self.failures += 1
             self.U = U_ref  # the last feasible plan, shifted
-        u = self.U[:nu].copy()
+        u = self.U[:nu] + extra
+        if not solved and self._grip_rows is not None:  # the kept plan plus the relief: within the grip box
+            _, g, cols = self._grip_rows
+            u[cols] = np.clip(u[cols], -g, g)
         self.u_last = u
         self.updates += 1
         dt = time.perf_counter() - t0
@@ -335,4 +400,5 @@ class MpcController:
                 "period_ms": 1e3 * self.h}
 
 
-__all__ = ["MpcController", "MpcParams", "SOLVERS", "build_condensed_prediction", "STATE_PER_ROBOT"]
+__all__ = ["MpcController", "MpcParams", "SOLVERS", "STATE_PER_ROBOT", "build_condensed_prediction",
+           "velocity_columns"]
