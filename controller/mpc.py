@@ -27,7 +27,7 @@ never removes (paper_bar: 1.05 N RMS, s ≈ −18 mm at rest; the relaxed gain's
 through ξ̇_d). The relief closes that loop outside the plan: each update the edge offsets s are carried by the
 least-norm internal offset r (E r = s, E the rows ê_eᵀ(δ_j − δ_i); Σ_i r_i = 0, so the centroid and the base's
 limits are untouched), the plan is computed from the state with ξ_d − r (the desired formation's edge lengths those
-of the grip formation), and ξ̇_d − r / ``relief_time`` is commanded (the first step's grip-speed bounds are shifted
+of the grip formation), and ξ̇_d − r / τ is commanded (τ = ``relief_time``) (the first step's grip-speed bounds are shifted
 so that the sum stays within them).
 
 The solver: a Gauss–Newton SQP — g_e linearised about the previous plan (shifted by one step), a convex QP solved by
@@ -125,7 +125,7 @@ class MpcParams:
     solver: str = "proxsuite"
     max_solver_iterations: int = 4000
     relieve_squeeze: bool = True
-    relief_time: float = 0.3
+    relief_time: float | None = None
 
     def __post_init__(self) -> None:
         check_number(self.rate_hz, "mpc.rate_hz [1/s]", 0.0, strict=True)
@@ -139,8 +139,9 @@ class MpcParams:
         check_integer(self.sqp_iterations, "mpc.sqp_iterations", 1)
         check_integer(self.max_solver_iterations, "mpc.max_solver_iterations", 1)
         check_flag(self.relieve_squeeze, "mpc.relieve_squeeze")
-        check_number(self.relief_time, "mpc.relief_time [s]", 0.0, strict=True)
-        if self.relief_time < 1.0 / self.rate_hz - 1e-12:
+        if self.relief_time is not None:
+            check_number(self.relief_time, "mpc.relief_time [s]", 0.0, strict=True)
+        if self.relief_time is not None and self.relief_time < 1.0 / self.rate_hz - 1e-12:
             raise ConfigError(f"mpc.relief_time: expected at least one update (1 / rate_hz = {1.0 / self.rate_hz:g} "
                               f"s); received {self.relief_time!r}")
         if self.solver not in SOLVERS:
@@ -156,6 +157,23 @@ class MpcParams:
 def velocity_columns(n: int) -> np.ndarray:
     """The ξ̇_d entries of the stacked input u (6N,), robot after robot (each [ξ̇_d ; f_d])."""
     return (INPUT_PER_ROBOT * np.arange(n)[:, None] + np.arange(DIM)).reshape(-1)
+
+
+def compute_squeeze_offset(x: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """r (N, 3) [m]: the least-norm offsets of the desired points that carry the desired formation's edge offsets
+    s_e = ê_eᵀ((ξ_d,j − ξ_j) − (ξ_d,i − ξ_i)) along the grip formation's edges (ê_e the unit vector from ξ_i to
+    ξ_j), E r = s; Σ_i r_i = 0 (the rows of E are blind to a common shift, so the least-norm r has none). ``x``
+    (N, 9) per robot [ξ_d ; ξ ; ξ̇] [m, m, m/s]; ``edges`` (E, 2) the rigid edges (i, j)."""
+    n = x.shape[0]
+    xi, offset = x[:, 3:6], x[:, 0:3] - x[:, 3:6]
+    i, j = edges[:, 0], edges[:, 1]
+    d = xi[j] - xi[i]
+    unit = d / np.linalg.norm(d, axis=1)[:, None]
+    E = np.zeros((len(unit), n, DIM))
+    rows = np.arange(len(unit))
+    E[rows, i], E[rows, j] = -unit, unit
+    E = E.reshape(len(unit), -1)
+    return np.linalg.lstsq(E, E @ offset.reshape(-1), rcond=None)[0].reshape(n, DIM)
 
 
 def build_condensed_prediction(Ad: np.ndarray, Bd: np.ndarray, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -230,6 +248,7 @@ class MpcController:
         self.n_edges = len(e)
         self._edges = e
         self._relief = p.relieve_squeeze and len(e) > 0
+        self.relief_time = 3.0 * h if p.relief_time is None else float(p.relief_time)
         self._Dp3, self._Dv3 = self.Dp.reshape(len(e), DIM, nx), self.Dv.reshape(len(e), DIM, nx)
         self._Gam_flat = self.Gam.reshape(-1, N * nu)
         # the constant part of the Hessian: Σ h (Γ_kᵀ Q Γ_k) + h R per step + Γ_Nᵀ P Γ_N
@@ -311,21 +330,6 @@ class MpcController:
             hi[start : start + len(cols)] = g - extra[cols]
         return hi
 
-    def compute_squeeze_offset(self, x: np.ndarray) -> np.ndarray:
-        """r (N, 3) [m]: the least-norm offsets of the desired points that carry the desired formation's edge
-        offsets s_e = ê_eᵀ((ξ_d,j − ξ_j) − (ξ_d,i − ξ_i)) along the grip formation's edges (ê_e from ξ_i to ξ_j),
-        E r = s; Σ_i r_i = 0 (the rows of E are blind to a common shift). ``x`` (N, 9) per robot [ξ_d ; ξ ; ξ̇]."""
-        xi, offset = x[:, 3:6], x[:, 0:3] - x[:, 3:6]
-        i, j = self._edges[:, 0], self._edges[:, 1]
-        d = xi[j] - xi[i]
-        unit = d / np.linalg.norm(d, axis=1)[:, None]
-        E = np.zeros((len(unit), self.n, DIM))
-        rows = np.arange(len(unit))
-        E[rows, i], E[rows, j] = -unit, unit
-        E = E.reshape(len(unit), -1)
-        s = E @ offset.reshape(-1)
-        return np.linalg.lstsq(E, s, rcond=None)[0].reshape(self.n, DIM)
-
     def build_qp(self, x_tilde0: np.ndarray, U_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """H (N nu × N nu) and f of ½ Uᵀ H U + fᵀ U (times ½: OSQP's form), the rigidity term linearised about the
         plan ``U_ref`` from ``x_tilde0``."""
@@ -357,9 +361,9 @@ class MpcController:
         x = np.array(obs.x, float)
         extra = np.zeros(self.nu)
         if self._relief:
-            r = self.compute_squeeze_offset(x)
+            r = compute_squeeze_offset(x, self._edges)
             x[:, 0:3] -= r  # the plan's state: the desired formation's edge lengths those of the grip formation
-            extra[velocity_columns(self.n)] = -r.reshape(-1) / self.params.relief_time
+            extra[velocity_columns(self.n)] = -r.reshape(-1) / self.relief_time
         return self._solve(x.reshape(-1) - self.x_e, extra, t0).reshape(self.n, INPUT_PER_ROBOT)
 
     def _solve(self, x_tilde: np.ndarray, extra: np.ndarray, t0: float | None = None) -> np.ndarray:
@@ -401,4 +405,4 @@ class MpcController:
 
 
 __all__ = ["MpcController", "MpcParams", "SOLVERS", "STATE_PER_ROBOT", "build_condensed_prediction",
-           "velocity_columns"]
+           "compute_squeeze_offset", "velocity_columns"]

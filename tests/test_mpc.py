@@ -1,5 +1,7 @@
 """controller.mpc: its plan on the paper's linear model keeps the constraints, and with none and a fine step its first
-input approaches the relaxed design's; bad parameters are refused naming the field."""
+input approaches the relaxed design's; the squeeze relief: the offset it removes is one the paper's model cannot see
+(an equilibrium that the plan alone leaves), and with it the MPC squeezes an elastic bar no more than the relaxed
+gain does; bad parameters are refused naming the field."""
 
 from __future__ import annotations
 
@@ -11,9 +13,10 @@ import pytest
 from controller.config import preset
 from controller.limits import Limits
 from controller.linear_team import simulate_team_controller
-from controller.mpc import MpcController, MpcParams
+from controller.model import build_team_model
+from controller.mpc import MpcController, MpcParams, compute_squeeze_offset, velocity_columns
 from controller.pipeline import run_design
-from controller.team import TeamDescription, TeamObservation
+from controller.team import LinearGainController, TeamDescription, TeamObservation
 from coopsim.errors import ConfigError
 
 LIMITS = Limits(base_velocity=(0.3, 0.3, 0.5), base_acceleration=(1.0, 1.0, 2.0), grip_speed=0.5)
@@ -72,11 +75,120 @@ def test_unconstrained_first_input_approaches_the_relaxed_design(design):
     assert errors[1] < errors[0]
 
 
+def _observe(x: np.ndarray, n: int, n_edges: int) -> TeamObservation:
+    return TeamObservation(t=0.0, x=x.reshape(n, 9), wrench=np.zeros((n, 6)), f_int=np.zeros((n, 3)),
+                           f_edge=np.zeros(n_edges), platform_pose=np.zeros(3), platform_velocity=np.zeros(3))
+
+
+def _squeezed_goal(design, squeeze: float) -> tuple[np.ndarray, np.ndarray]:
+    """x_e with the desired points moved ``squeeze`` [m] closer along the bar (half each), and the bar's unit e."""
+    n = design.n_robots
+    x = np.array(design.x_e, float).reshape(n, 3, 3)
+    e = (x[1, 1] - x[0, 1]) / np.linalg.norm(x[1, 1] - x[0, 1])
+    x[0, 0] += 0.5 * squeeze * e
+    x[1, 0] -= 0.5 * squeeze * e
+    return x.reshape(-1), e
+
+
+def test_the_squeeze_is_an_equilibrium_of_the_model_that_the_plan_alone_leaves(design):
+    """The cause the relief answers: at the goal with the desired points 17.4 mm closer along the bar than the grip
+    points (paper_bar's MPC at rest without relief, ≈ 1.05 N of squeeze), the paper's model has A x = 0 (to 1e-12:
+    every robot feels only the mean spring force) and the plan alone asks for a relative ξ̇_d along the bar below
+    1 mm/s (measured 0.17 mm/s: in the model ξ̇_d cannot undo it from rest, and Q weighs it at 1 per m²), where the
+    relaxed gain's −K x̃ asks 4.5 mm/s (measured) and the relief (0.3 s) s / τ = 58 mm/s (to 2 %, the plan's own
+    share on top)."""
+    n = design.n_robots
+    x, e = _squeezed_goal(design, 0.0174)
+    model = build_team_model(design.imp_M, design.imp_D, design.imp_K, n)
+    assert np.abs(model.A @ (x - np.asarray(design.x_e))).max() < 1e-12
+    team = _team(design)
+    relative = {}
+    for relieve in (False, True):
+        ctrl = MpcController(MpcParams(relieve_squeeze=relieve), dict(design.gains))
+        ctrl.reset(team)
+        for _ in range(3):  # a few updates at the same state: the real-time iteration's plan settles
+            u = ctrl.compute_input(_observe(x, n, len(design.edges)))
+        relative[relieve] = float((u[1, :3] - u[0, :3]) @ e)
+    u_relaxed = (-np.asarray(design.gains["relaxed"]) @ (x - np.asarray(design.x_e))).reshape(n, 6)
+    assert abs(relative[False]) < 1e-3
+    assert (u_relaxed[1, :3] - u_relaxed[0, :3]) @ e > 3e-3
+    assert relative[True] == pytest.approx(0.0174 / 0.3, rel=0.02)
+
+
+def test_squeeze_offset_carries_the_edge_offsets_and_ignores_a_common_shift(design):
+    """r of compute_squeeze_offset: E r = s on every edge (1e-12), Σ r = 0; a common shift of the desired points
+    (no edge offset) gives r = 0 (1e-12); for two robots r = ∓ s/2 ê."""
+    n = design.n_robots
+    x, e = _squeezed_goal(design, 0.01)
+    r = compute_squeeze_offset(x.reshape(n, 9), np.asarray(design.edges))
+    assert np.allclose(r, [0.005 * e, -0.005 * e], rtol=0.0, atol=1e-12)
+    shifted = np.array(design.x_e, float).reshape(n, 3, 3)
+    shifted[:, 0] += [0.02, -0.01, 0.03]
+    assert np.abs(compute_squeeze_offset(shifted.reshape(n, 9), np.asarray(design.edges))).max() < 1e-12
+
+
+def test_squeeze_offset_on_a_three_robot_plate():
+    """Three robots, three edges (a rigid triangle): E r = s on every edge (1e-12) and Σ_i r_i = 0 (1e-12)."""
+    home = np.array([[0.0, 0.0, 1.0], [0.6, 0.0, 1.0], [0.3, 0.5, 1.0]])
+    edges = np.array([[0, 1], [1, 2], [0, 2]])
+    rng = np.random.default_rng(3)
+    x = np.concatenate([home + 0.01 * rng.standard_normal((3, 3)), home, np.zeros((3, 3))], axis=1)
+    r = compute_squeeze_offset(x, edges)
+    offset = x[:, 0:3] - x[:, 3:6]
+    for i, j in edges:
+        unit = (home[j] - home[i]) / np.linalg.norm(home[j] - home[i])
+        assert (r[j] - r[i]) @ unit == pytest.approx((offset[j] - offset[i]) @ unit, abs=1e-12)
+    assert np.abs(r.sum(axis=0)).max() < 1e-12
+
+
+def test_relief_keeps_an_elastic_bar_as_unsqueezed_as_the_relaxed_gain(design):
+    """paper_bar's motion (12 s from x0) with the grip points holding an elastic bar (controller.linear_team: 2e5
+    N/m, 200 N·s/m, the simulator's bar without its mass; it reproduces the MuJoCo figures: without relief 1.02 N
+    RMS over 30 s against MuJoCo's 1.05 N): the relieved MPC's RMS edge force is at most the relaxed gain's
+    (measured 0.089 N against 0.108 N; 0.056 and 0.069 N over 30 s), the plan alone's more than 8 × the relaxed
+    gain's (measured 1.02 N); no solve fails."""
+    n = design.n_robots
+    team, x0 = _team(design), np.asarray(design.x0)[0]
+    rms = {}
+    for name, ctrl in (("relaxed", LinearGainController(np.asarray(design.gains["relaxed"]), name="relaxed")),
+                       ("relieved", MpcController(MpcParams(), dict(design.gains))),
+                       ("plan alone", MpcController(MpcParams(relieve_squeeze=False), dict(design.gains)))):
+        traj = simulate_team_controller(ctrl, team, x0, 12.0, object_stiffness=2e5, object_damping=200.0)
+        rms[name] = float(np.sqrt(np.mean(traj.f_edge ** 2)))
+        if name != "relaxed":
+            assert ctrl.describe_run()["failed_solves"] == 0
+    assert n == 2 and rms["relieved"] <= rms["relaxed"]
+    assert rms["plan alone"] > 8.0 * rms["relaxed"]
+
+
+def test_relief_stays_within_the_grip_box(design):
+    """A squeeze of 200 mm asks a relief of 0.33 m/s per robot along the bar (0.1 m each over 0.3 s), beyond the
+    0.5/√3 = 0.289 m/s box: the commanded ξ̇_d stays within the box (to the QP's 1e-4), reaches it (the bound is
+    active), and the base's centroid velocity is the plan's own (the relief has none: 1e-9)."""
+    n = design.n_robots
+    x, _ = _squeezed_goal(design, 0.2)
+    x = x.reshape(n, 3, 3)
+    x[:, 1] += [0.3, 0.0, 0.0]  # away from the goal, so that the plan moves too
+    x[:, 0] += [0.3, 0.0, 0.0]
+    x = x.reshape(-1)
+    ctrl = MpcController(MpcParams(), dict(design.gains))
+    ctrl.reset(_team(design, LIMITS))
+    u = ctrl.compute_input(_observe(x, n, len(design.edges)))
+    assert 0.99 * 0.5 / np.sqrt(3) < np.abs(u[:, :3]).max() <= 0.5 / np.sqrt(3) * (1 + 1e-4)
+    plan = ctrl.U[:ctrl.nu]
+    assert np.allclose(u.reshape(-1)[velocity_columns(n)].reshape(n, 3).mean(axis=0),
+                       plan[velocity_columns(n)].reshape(n, 3).mean(axis=0), rtol=0.0, atol=1e-9)
+
+
 def test_bad_parameters_name_the_field(design):
     with pytest.raises(ConfigError, match=r"mpc\.horizon"):
         MpcParams(horizon=0.05, rate_hz=10.0)  # shorter than one update
     with pytest.raises(ConfigError, match=r"mpc\.solver"):
         MpcParams(solver="gurobi")
+    with pytest.raises(ConfigError, match=r"mpc\.relief_time"):
+        MpcParams(relief_time=0.05, rate_hz=10.0)  # shorter than one update: it would overshoot
+    with pytest.raises(ConfigError, match=r"mpc\.relieve_squeeze"):
+        MpcParams(relieve_squeeze=1)
     ctrl = MpcController(MpcParams(horizon=3.0), dict(design.gains))
     with pytest.raises(ConfigError, match=r"mpc\.horizon"):
         ctrl.reset(_team(design, duration=2.0))  # longer than the run
