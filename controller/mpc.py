@@ -17,18 +17,20 @@ the dual-mode terminal cost of Mayne et al., Automatica 36, 2000). The limits ar
 constrained (a bilinear function of the plan).
 
 The squeeze relief (``relieve_squeeze``, on by default; the plan and its cost are unchanged by it). In the paper's
-model every robot feels only the mean spring force (1/N) K Σ_j (ξ_d,j − ξ_j): an offset of the desired points
-against the grip points along the rigid edges, s_e = ê_eᵀ((ξ_d,j − ξ_j) − (ξ_d,i − ξ_i)), has no dynamics
-(A x = 0 on it), ξ̇_d cannot change it from rest (D ṡ = M (relative acceleration) − relative f_d) and the cost
-weighs it only by Q (1 per m²: 2e-4 per second for a 19 mm squeeze). So the model-optimal plan leaves it. In the
-plant an object holds the edge lengths, and s is exactly the integral of the relative ξ̇_d along the edges — the
-centripetal command the model needs to turn the formation becomes, with a bar, a squeeze of K s / 2 that the plan
-never removes (paper_bar: 1.05 N RMS, s ≈ −18 mm at rest; the relaxed gain's static feedback happens to relieve it
-through ξ̇_d). The relief closes that loop outside the plan: each update the edge offsets s are carried by the
-least-norm internal offset r (E r = s, E the rows ê_eᵀ(δ_j − δ_i); Σ_i r_i = 0, so the centroid and the base's
-limits are untouched), the plan is computed from the state with ξ_d − r (the desired formation's edge lengths those
-of the grip formation), and ξ̇_d − r / τ is commanded (τ = ``relief_time``) (the first step's grip-speed bounds are shifted
-so that the sum stays within them).
+model every robot feels only the mean spring force (1/N) K Σ_j (ξ_d,j − ξ_j), so an internal offset of the desired
+points against the grip points — along an edge, s_e = ê_eᵀ((ξ_d,j − ξ_j) − (ξ_d,i − ξ_i)) — has no dynamics
+(A x = 0 on it); ξ̇_d does not change it from rest to rest (for two robots, with Δ = robot 2 − robot 1,
+D d/dt (Δξ_d − Δξ) = M Δξ̈ − Δf_d); and the cost weighs it only by Q (1 per m²: 2e-4 per second for a 19 mm
+squeeze). The model-optimal plan leaves it. In the plant the object holds the edge lengths, so s is the integral of
+the relative ξ̇_d along the edges: the centripetal command the model needs to turn the formation becomes a squeeze
+of K s / 2 that no plan removes (paper_bar: 1.05 N RMS, s ≈ −18 mm at rest; the relaxed gain's static feedback on
+ξ_d happens to undo it through ξ̇_d). The relief closes that loop outside the plan. Each update, the edge offsets
+s are carried by the least-norm offset r (:func:`compute_squeeze_offset`: E r = s, Σ_i r_i = 0, so the centroid and
+the base's limits are untouched); the plan is computed from the state with ξ_d − r (the desired formation's edge
+lengths those of the grip formation); ξ̇_d − r / τ is commanded (τ = ``relief_time``), the first step's grip-speed
+bounds shifted by the relief so that the sum stays within them. Only for a team that carries an object
+(``TeamDescription.object_mass`` > 0): without one nothing holds the edges, the relief's ξ̇_d moves the grip
+points instead (paper_free: the formation's error at rest +12.9 mm with it, −12.6 mm without).
 
 The solver: a Gauss–Newton SQP — g_e linearised about the previous plan (shifted by one step), a convex QP solved by
 proxsuite's dense ProxQP (Bambade et al., RSS 2022; or OSQP, Stellato et al., Math. Prog. Comp. 12, 2020),
@@ -247,7 +249,7 @@ class MpcController:
         self.Dv[:, vel] = diff
         self.n_edges = len(e)
         self._edges = e
-        self._relief = p.relieve_squeeze and len(e) > 0
+        self._relief = p.relieve_squeeze and len(e) > 0 and team.object_mass > 0.0  # only an object holds edges
         self.relief_time = 3.0 * h if p.relief_time is None else float(p.relief_time)
         self._Dp3, self._Dv3 = self.Dp.reshape(len(e), DIM, nx), self.Dv.reshape(len(e), DIM, nx)
         self._Gam_flat = self.Gam.reshape(-1, N * nu)

@@ -20,6 +20,7 @@ from controller.team import LinearGainController, TeamDescription, TeamObservati
 from coopsim.errors import ConfigError
 
 LIMITS = Limits(base_velocity=(0.3, 0.3, 0.5), base_acceleration=(1.0, 1.0, 2.0), grip_speed=0.5)
+BAR_KG = 2.0  # paper_bar's bar: a team carrying it gets the squeeze relief
 
 
 @pytest.fixture(scope="module")
@@ -27,20 +28,24 @@ def design():
     return run_design(preset("fast")).to_design()
 
 
-def _team(design, limits=None, duration=None) -> TeamDescription:
+def _team(design, limits=None, duration=None, object_mass: float = 0.0) -> TeamDescription:
+    """The design's team; ``object_mass`` [kg] > 0: carrying an object (the squeeze relief acts)."""
     n = design.n_robots
     x0, x_e = np.asarray(design.x0)[0], np.asarray(design.x_e)
     team = TeamDescription.at_rest(x0.reshape(n, 3, 3)[:, 1], x_e.reshape(n, 3, 3)[:, 1], design.edges,
-                                   design.imp_M, design.imp_D, design.imp_K, dt=1e-3)
+                                   design.imp_M, design.imp_D, design.imp_K, dt=1e-3, object_mass=object_mass)
     return dataclasses.replace(team, limits=limits, duration=duration)
 
 
-def test_plan_keeps_the_constraints_on_the_linear_model(design):
-    """10 s of the paper's model under the MPC (10 Hz, 3 s): the commanded centroid velocity stays within 0.3 m/s,
-    each commanded grip-point velocity axis within 0.5/√3 m/s (the box), the centroid's rate within 1 m/s² between
-    updates (all to 1e-4 of the limit: the QP's tolerance), every solve converged."""
+@pytest.mark.parametrize("object_mass", [0.0, BAR_KG])
+def test_plan_keeps_the_constraints_on_the_linear_model(design, object_mass):
+    """10 s of the paper's model under the MPC (10 Hz, 3 s), without and with the squeeze relief (a team told it
+    carries the bar): the commanded centroid velocity stays within 0.3 m/s, each commanded grip-point velocity axis
+    within 0.5/√3 m/s (the box), the centroid's rate within 1 m/s² between updates (all to 1e-4 of the limit: the
+    QP's tolerance), every solve converged."""
     ctrl = MpcController(MpcParams(), dict(design.gains))
-    traj = simulate_team_controller(ctrl, _team(design, LIMITS), np.asarray(design.x0)[0], 10.0)
+    traj = simulate_team_controller(ctrl, _team(design, LIMITS, object_mass=object_mass), np.asarray(design.x0)[0],
+                                    10.0)
     centroid = traj.u[:, :, :2].mean(axis=1)
     assert np.abs(centroid).max() <= 0.3 * (1 + 1e-4)
     assert np.abs(traj.u[:, :, :3]).max() <= 0.5 / np.sqrt(3) * (1 + 1e-4)
@@ -96,23 +101,23 @@ def test_the_squeeze_is_an_equilibrium_of_the_model_that_the_plan_alone_leaves(d
     every robot feels only the mean spring force) and the plan alone asks for a relative ξ̇_d along the bar below
     1 mm/s (measured 0.17 mm/s: in the model ξ̇_d cannot undo it from rest, and Q weighs it at 1 per m²), where the
     relaxed gain's −K x̃ asks 4.5 mm/s (measured) and the relief (0.3 s) s / τ = 58 mm/s (to 2 %, the plan's own
-    share on top)."""
+    share on top). A team without an object gets no relief (the plan alone's input, 1e-9)."""
     n = design.n_robots
     x, e = _squeezed_goal(design, 0.0174)
     model = build_team_model(design.imp_M, design.imp_D, design.imp_K, n)
     assert np.abs(model.A @ (x - np.asarray(design.x_e))).max() < 1e-12
-    team = _team(design)
     relative = {}
-    for relieve in (False, True):
+    for label, relieve, mass in (("plan alone", False, BAR_KG), ("relieved", True, BAR_KG), ("no object", True, 0.0)):
         ctrl = MpcController(MpcParams(relieve_squeeze=relieve), dict(design.gains))
-        ctrl.reset(team)
+        ctrl.reset(_team(design, object_mass=mass))
         for _ in range(3):  # a few updates at the same state: the real-time iteration's plan settles
             u = ctrl.compute_input(_observe(x, n, len(design.edges)))
-        relative[relieve] = float((u[1, :3] - u[0, :3]) @ e)
+        relative[label] = float((u[1, :3] - u[0, :3]) @ e)
     u_relaxed = (-np.asarray(design.gains["relaxed"]) @ (x - np.asarray(design.x_e))).reshape(n, 6)
-    assert abs(relative[False]) < 1e-3
+    assert abs(relative["plan alone"]) < 1e-3
     assert (u_relaxed[1, :3] - u_relaxed[0, :3]) @ e > 3e-3
-    assert relative[True] == pytest.approx(0.0174 / 0.3, rel=0.02)
+    assert relative["relieved"] == pytest.approx(0.0174 / 0.3, rel=0.02)
+    assert relative["no object"] == pytest.approx(relative["plan alone"], abs=1e-9)  # nothing holds the edges
 
 
 def test_squeeze_offset_carries_the_edge_offsets_and_ignores_a_common_shift(design):
@@ -148,7 +153,7 @@ def test_relief_keeps_an_elastic_bar_as_unsqueezed_as_the_relaxed_gain(design):
     (measured 0.089 N against 0.108 N; 0.056 and 0.069 N over 30 s), the plan alone's more than 8 × the relaxed
     gain's (measured 1.02 N); no solve fails."""
     n = design.n_robots
-    team, x0 = _team(design), np.asarray(design.x0)[0]
+    team, x0 = _team(design, object_mass=BAR_KG), np.asarray(design.x0)[0]
     rms = {}
     for name, ctrl in (("relaxed", LinearGainController(np.asarray(design.gains["relaxed"]), name="relaxed")),
                        ("relieved", MpcController(MpcParams(), dict(design.gains))),
@@ -172,7 +177,7 @@ def test_relief_stays_within_the_grip_box(design):
     x[:, 0] += [0.3, 0.0, 0.0]
     x = x.reshape(-1)
     ctrl = MpcController(MpcParams(), dict(design.gains))
-    ctrl.reset(_team(design, LIMITS))
+    ctrl.reset(_team(design, LIMITS, object_mass=BAR_KG))
     u = ctrl.compute_input(_observe(x, n, len(design.edges)))
     assert 0.99 * 0.5 / np.sqrt(3) < np.abs(u[:, :3]).max() <= 0.5 / np.sqrt(3) * (1 + 1e-4)
     plan = ctrl.U[:ctrl.nu]
