@@ -65,8 +65,8 @@ default: measured fastest on these small dense QPs, benchmarks/mpc_solvers.py) o
 class _OsqpBackend:
     """OSQP on the dense upper triangle of H (its pattern fixed, kept explicit for the value updates)."""
 
-    def __init__(self, H: np.ndarray, C: scipy.sparse.csc_matrix, lo: np.ndarray, hi: np.ndarray,
-                 max_iter: int) -> None:
+    def __init__(self, H: np.ndarray, C: np.ndarray, lo: np.ndarray, hi: np.ndarray, max_iter: int,
+                 C_pattern: np.ndarray) -> None:
         import osqp
 
         m = H.shape[0]
@@ -74,11 +74,18 @@ class _OsqpBackend:
                         np.concatenate([np.full(j + 1, j) for j in range(m)]))
         P = scipy.sparse.csc_matrix((H[self.pattern], self.pattern[0],
                                      np.concatenate([[0], np.cumsum(np.arange(1, m + 1))])), shape=(m, m))
+        # C's pattern (every entry a value update may fill), column-major as CSC stores it
+        cols, rows = np.nonzero(C_pattern.T)
+        self.c_pattern = (rows, cols)
+        A = scipy.sparse.csc_matrix((C[rows, cols], (rows, cols)), shape=C.shape)
         self.solver = osqp.OSQP()
-        self.solver.setup(P=P, q=np.zeros(m), A=C, l=lo, u=hi, verbose=False, warm_starting=True, polishing=False,
+        self.solver.setup(P=P, q=np.zeros(m), A=A, l=lo, u=hi, verbose=False, warm_starting=True, polishing=False,
                           max_iter=max_iter, eps_abs=1e-5, eps_rel=1e-5)
 
-    def solve(self, H: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray, x0: np.ndarray):
+    def solve(self, H: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray, x0: np.ndarray,
+              C: np.ndarray | None = None):
+        if C is not None:
+            self.solver.update(Ax=C[self.c_pattern])
         self.solver.update(Px=H[self.pattern], q=f, l=lo, u=hi)
         self.solver.warm_start(x=x0)
         res = self.solver.solve()
@@ -88,12 +95,12 @@ class _OsqpBackend:
 class _ProxBackend:
     """proxsuite's dense ProxQP, warm-started from the previous result."""
 
-    def __init__(self, H: np.ndarray, C: scipy.sparse.csc_matrix, lo: np.ndarray, hi: np.ndarray,
-                 max_iter: int) -> None:
+    def __init__(self, H: np.ndarray, C: np.ndarray, lo: np.ndarray, hi: np.ndarray, max_iter: int,
+                 C_pattern: np.ndarray) -> None:
         from proxsuite import proxqp
 
         self.proxqp = proxqp
-        self.C = C.toarray()
+        self.C = C
         self.qp = proxqp.dense.QP(H.shape[0], 0, self.C.shape[0])
         self.qp.settings.eps_abs = 1e-5
         self.qp.settings.max_iter = max_iter
@@ -101,8 +108,12 @@ class _ProxBackend:
         self.qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         self.qp.init(H, np.zeros(H.shape[0]), None, None, self.C, lo, hi)
 
-    def solve(self, H: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray, x0: np.ndarray):
-        self.qp.update(H=H, g=f, l=lo, u=hi)
+    def solve(self, H: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray, x0: np.ndarray,
+              C: np.ndarray | None = None):
+        if C is None:
+            self.qp.update(H=H, g=f, l=lo, u=hi)
+        else:
+            self.qp.update(H=H, g=f, C=C, l=lo, u=hi)
         self.qp.solve()
         ok = self.qp.results.info.status == self.proxqp.QPSolverOutput.PROXQP_SOLVED
         return np.asarray(self.qp.results.x, float).copy() if ok else None
@@ -159,6 +170,18 @@ class MpcParams:
 def velocity_columns(n: int) -> np.ndarray:
     """The ξ̇_d entries of the stacked input u (6N,), robot after robot (each [ξ̇_d ; f_d])."""
     return (INPUT_PER_ROBOT * np.arange(n)[:, None] + np.arange(DIM)).reshape(-1)
+
+
+def _heading_weights(home: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """(N,) complex w of the formation's heading h = Σ w_i z_i (as sim.platform.compute_heading_weights): two robots
+    −1, +1 on the first edge; more: conj(r_i) / Σ |r_j|², r the home points from their centroid (x + i y)."""
+    n = len(home)
+    w = np.zeros(n, complex)
+    if n == 2:
+        w[edges[0, 0]], w[edges[0, 1]] = -1.0, 1.0
+        return w
+    r = home[:, 0] - home[:, 0].mean() + 1j * (home[:, 1] - home[:, 1].mean())
+    return np.conj(r) / np.sum(np.abs(r) ** 2)
 
 
 def compute_squeeze_offset(x: np.ndarray, edges: np.ndarray) -> np.ndarray:
@@ -260,77 +283,124 @@ class MpcController:
         self.H_const -= h * G[-1].T @ Q @ G[-1]  # the last step's state weight is the terminal one
         self._build_constraints(team)
         H0 = 2.0 * (self.H_const + 1e-9 * np.eye(N * nu))
-        self.backend = _BACKENDS[p.solver][1](H0, self.A_con, self._lower(np.zeros(nu)), self._upper(np.zeros(nu)),
-                                              p.max_solver_iterations)
+        self._offset, self._heading0 = np.zeros(2), 0.0
+        home = np.asarray(team.home, float)
+        x_home = np.concatenate([home, home, np.zeros_like(home)], axis=1).reshape(-1) - self.x_e
+        C0, lo0, hi0 = self._assemble(self.fill_base_rows(x_home, np.zeros(N * nu)), np.zeros(nu))
+        self.backend = _BACKENDS[p.solver][1](H0, C0.copy(), lo0, hi0, p.max_solver_iterations, self.C_pattern)
         self.U = np.zeros(N * nu)
         self.u_last = np.zeros(nu)
         self.updates, self.failures, self.seconds, self.worst = 0, 0, 0.0, 0.0
         # a first plan before the run, from the home formation at rest (the run starts there or near it): the
         # solver's first, cold solve is not the run's first update
-        home = np.asarray(team.home, float)
-        self._solve(np.concatenate([home, home, np.zeros_like(home)], axis=1).reshape(-1) - self.x_e, np.zeros(nu))
+        self._solve(x_home, np.zeros(nu))
         self.u_last = np.zeros(nu)
+        self._base_last = np.zeros(self._axes)
+        self._offset = None  # measured at the run's first update
         self.updates, self.failures, self.seconds, self.worst = 0, 0, 0.0, 0.0
 
     def _build_constraints(self, team: TeamDescription) -> None:
-        """The rows of the constraints on U (velocity, its rate, grip speed): constant; their bounds per update."""
+        """The rows of the constraints on U and their bounds. The base's rows (velocity x, y, yaw per step, and
+        their rate; one base: :meth:`fill_base_rows`) change with the plan; the grip box is constant. A team on
+        several bases keeps the centroid rows of its commanded ξ̇_d (x, y) as the base's velocity."""
         limits = team.limits
         N, nu, n = self.N, self.nu, self.n
-        centroid = np.zeros((2, nu))
+        centroid = np.zeros((3, nu))  # x, y of the centroid of ξ̇_d; the yaw row is filled per update
         for i in range(n):
             centroid[0, INPUT_PER_ROBOT * i], centroid[1, INPUT_PER_ROBOT * i + 1] = 1.0 / n, 1.0 / n
-        rows, lo, hi, self._rate_rows, self._grip_rows = [], [], [], None, None
+        self._centroid = centroid
+        self._one_base = team.n_bases == 1
+        axes = 3 if self._one_base else 2
+        blocks, lo, hi = [], [], []
+        self._vel_rows = self._rate_rows = self._grip_rows = None
         inf = np.inf
+        vel_cols = np.zeros(nu, bool)
+        vel_cols[velocity_columns(n)] = True
+        vel_cols[2::INPUT_PER_ROBOT] = False  # the base's rows read ξ̇_d's x and y only
+        step_pattern = np.tile(vel_cols, (axes, 1))
+        start = 0
         if limits is not None and limits.base_velocity is not None:
-            v = np.array(limits.base_velocity[:2])
-            rows.append(np.kron(np.eye(N), centroid))
+            v = np.array(limits.base_velocity[:axes], float)
+            self._vel_rows = start
+            blocks.append(np.kron(np.eye(N), step_pattern))
             lo.append(np.tile(-v, N))
             hi.append(np.tile(v, N))
+            start += axes * N
         if limits is not None and limits.base_acceleration is not None:
-            a = np.array(limits.base_acceleration[:2]) * self.h
-            diff = np.eye(N) - np.eye(N, k=-1)
-            rows.append(np.kron(diff, centroid))
-            self._rate_rows = (sum(len(r) for r in rows[:-1]), a)  # the first step's bound holds u_{−1}
+            a = np.array(limits.base_acceleration[:axes], float) * self.h
+            self._rate_rows = (start, a)  # the first step's bound holds the base's last commanded velocity
+            blocks.append(np.kron(np.eye(N) + np.eye(N, k=-1), step_pattern))
             lo.append(np.tile(-a, N))
             hi.append(np.tile(a, N))
+            start += axes * N
+        self._axes = axes
         if limits is not None and limits.grip_speed is not None:
             g = limits.grip_speed / math.sqrt(3.0)
             sel = np.zeros((DIM * n, nu))
             for i in range(n):
                 sel[DIM * i : DIM * i + DIM, INPUT_PER_ROBOT * i : INPUT_PER_ROBOT * i + DIM] = np.eye(DIM)
-            # the first step's rows (robot-major ξ̇_d axes, the input's order) and the bound: shifted by the relief
-            self._grip_rows = (sum(len(r) for r in rows), g, velocity_columns(n))
-            rows.append(np.kron(np.eye(N), sel))
+            self._grip_rows = (start, g, velocity_columns(n))
+            blocks.append(np.kron(np.eye(N), sel) != 0)
             lo.append(np.full(N * DIM * n, -g))
             hi.append(np.full(N * DIM * n, g))
-        if not rows:  # OSQP needs a constraint matrix: one unbounded row
-            rows, lo, hi = [np.zeros((1, N * nu))], [np.array([-inf])], [np.array([inf])]
-        self._centroid = centroid
-        self.A_con = scipy.sparse.csc_matrix(np.vstack(rows))
+        if not blocks:  # OSQP needs a constraint matrix: one unbounded row
+            blocks, lo, hi = [np.ones((1, N * nu), bool)], [np.array([-inf])], [np.array([inf])]
+        self.C_pattern = np.vstack(blocks).astype(bool)
+        self.C = np.zeros(self.C_pattern.shape)
+        if self._grip_rows is not None:
+            start = self._grip_rows[0]
+            self.C[start : start + N * DIM * n] = np.kron(np.eye(N), sel)
         self._lo, self._hi = np.concatenate(lo), np.concatenate(hi)
+        self._base_last = np.zeros(axes)
+        self._heading_weights = _heading_weights(np.asarray(team.home, float), team.edges)
+        self._offset = None  # the centroid of ξ_d from the base (world, x y) [m], from the first observation
 
-    def _lower(self, u_last: np.ndarray, extra: np.ndarray | None = None) -> np.ndarray:
-        """The constraints' lower bounds: the first step's rate bound about u_{−1}, its grip box less ``extra``
-        (the relief added to the plan's first input)."""
-        lo = self._lo.copy()
+    def fill_base_rows(self, x_tilde0: np.ndarray, U_ref: np.ndarray) -> np.ndarray:
+        """G (N, axes, nu): the base's commanded velocity at each step as rows on that step's input, linearised about
+        the plan ``U_ref`` from ``x_tilde0``. The base follows the desired formation at its offset o (sim.platform:
+        ṗ = ċ_d − ψ̇_d e_z × o, o = the centroid of ξ_d from the base, turning with the heading ψ_d):
+        velocity x = ċ_x + ψ̇ o_y, y = ċ_y − ψ̇ o_x, yaw = ψ̇, with ψ̇ = Im(ḣ h̄) / |h|² of the formation's heading
+        h = Σ w_i z_i (z = x + i y of ξ_d,i), h and o at the plan's state at the step's start."""
+        N, nu, n, axes = self.N, self.nu, self.n, self._axes
+        G = np.broadcast_to(self._centroid[:axes], (N, axes, nu)).copy()
+        if not self._one_base:
+            return G
+        X = np.vstack([x_tilde0, (self.Phi @ x_tilde0 + self.Gam @ U_ref)[:-1]]) + self.x_e  # (N, nx) step starts
+        z = X.reshape(N, n, 3, DIM)[:, :, 0, :2]  # ξ_d x, y
+        zc = z[..., 0] + 1j * z[..., 1]
+        h = zc @ self._heading_weights  # (N,)
+        c = self._heading_weights[None, :] * np.conj(h)[:, None] / (np.abs(h) ** 2)[:, None]  # (N, n) = a + i b
+        psi_row = np.zeros((N, nu))
+        psi_row[:, INPUT_PER_ROBOT * np.arange(n)] = c.imag  # b_i on ẋ_d,i
+        psi_row[:, INPUT_PER_ROBOT * np.arange(n) + 1] = c.real  # a_i on ẏ_d,i
+        turn = np.exp(1j * (np.angle(h) - self._heading0))  # o turns with the heading since the first update
+        o = (self._offset[0] + 1j * self._offset[1]) * turn  # (N,)
+        G[:, 0] += o.imag[:, None] * psi_row
+        G[:, 1] -= o.real[:, None] * psi_row
+        G[:, 2] = psi_row
+        return G
+
+    def _assemble(self, G: np.ndarray, extra: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """C and its bounds for this update: the base's rows from G (:meth:`fill_base_rows`), the first step's
+        rate bound about the base's last commanded velocity, every bound less the rows' share of ``extra`` (the
+        relief added to the plan's first input)."""
+        N, nu, axes = self.N, self.nu, self._axes
+        C, lo, hi = self.C, self._lo.copy(), self._hi.copy()
+        if self._vel_rows is not None:
+            start = self._vel_rows
+            for k in range(N):
+                C[start + axes * k : start + axes * (k + 1), k * nu : (k + 1) * nu] = G[k]
         if self._rate_rows is not None:
             start, a = self._rate_rows
-            lo[start : start + 2] = -a + self._centroid @ u_last
-        if self._grip_rows is not None and extra is not None:
-            start, g, cols = self._grip_rows
-            lo[start : start + len(cols)] = -g - extra[cols]
-        return lo
-
-    def _upper(self, u_last: np.ndarray, extra: np.ndarray | None = None) -> np.ndarray:
-        """The upper bounds (see :meth:`_lower`)."""
-        hi = self._hi.copy()
-        if self._rate_rows is not None:
-            start, a = self._rate_rows
-            hi[start : start + 2] = a + self._centroid @ u_last
-        if self._grip_rows is not None and extra is not None:
-            start, g, cols = self._grip_rows
-            hi[start : start + len(cols)] = g - extra[cols]
-        return hi
+            for k in range(N):
+                rows = slice(start + axes * k, start + axes * (k + 1))
+                C[rows, k * nu : (k + 1) * nu] = G[k]
+                if k:
+                    C[rows, (k - 1) * nu : k * nu] = -G[k - 1]
+            lo[start : start + axes] = -a + self._base_last
+            hi[start : start + axes] = a + self._base_last
+        shift = C[:, :nu] @ extra
+        return C, lo - shift, hi - shift
 
     def build_qp(self, x_tilde0: np.ndarray, U_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """H (N nu × N nu) and f of ½ Uᵀ H U + fᵀ U (times ½: OSQP's form), the rigidity term linearised about the
@@ -361,6 +431,9 @@ class MpcController:
         """u (N, 6): the first step of the plan, plus the squeeze relief (module docstring)."""
         t0 = time.perf_counter()
         x = np.array(obs.x, float)
+        if self._offset is None and self._one_base:  # the base keeps the formation at this offset (sim.platform)
+            self._offset = x[:, 0:2].mean(axis=0) - np.asarray(obs.platform_pose, float)[:2]
+            self._heading0 = float(np.angle((x[:, 0] + 1j * x[:, 1]) @ self._heading_weights))
         extra = np.zeros(self.nu)
         if self._relief:
             r = compute_squeeze_offset(x, self._edges)
@@ -375,11 +448,12 @@ class MpcController:
         nu = self.nu
         U_ref = np.concatenate([self.U[nu:], self.U[-nu:]])  # the last plan, shifted
         solved = False
-        lo, hi = self._lower(self.u_last, extra), self._upper(self.u_last, extra)
         U = U_ref
         for _ in range(self.params.sqp_iterations):
             H, f = self.build_qp(x_tilde, U)
-            found = self.backend.solve(H, f, lo, hi, U)
+            G = self.fill_base_rows(x_tilde, U)
+            C, lo, hi = self._assemble(G, extra)
+            found = self.backend.solve(H, f, lo, hi, U, C)
             if found is None:
                 break
             U, solved = found, True
@@ -393,6 +467,7 @@ class MpcController:
             _, g, cols = self._grip_rows
             u[cols] = np.clip(u[cols], -g, g)
         self.u_last = u
+        self._base_last = G[0] @ u  # the base's velocity this input commands (the next rate bound's centre)
         self.updates += 1
         dt = time.perf_counter() - t0
         self.seconds += dt

@@ -37,24 +37,46 @@ def _team(design, limits=None, duration=None, object_mass: float = 0.0) -> TeamD
     return dataclasses.replace(team, limits=limits, duration=duration)
 
 
+def _base_command(traj, offset: np.ndarray) -> np.ndarray:
+    """(T, 3) the base velocity the platform law commands for the run's ξ_d and ξ̇_d (sim.platform's feed-forward,
+    an independent evaluation of what controller.mpc constrains): yaw rate ψ̇ = (h × ḣ)_z / |h|², h = ξ_d,2 − ξ_d,1;
+    x, y = ċ_d − ψ̇ e_z × o, o = ``offset`` (the centroid of ξ_d from the base at the start) turned with ψ."""
+    h = traj.xi_d[:, 1, :2] - traj.xi_d[:, 0, :2]
+    hd = traj.u[:, 1, :2] - traj.u[:, 0, :2]
+    psi_dot = (h[:, 0] * hd[:, 1] - h[:, 1] * hd[:, 0]) / np.sum(h * h, axis=1)
+    turn = np.arctan2(h[:, 1], h[:, 0]) - np.arctan2(h[0, 1], h[0, 0])
+    o = np.stack([np.cos(turn) * offset[0] - np.sin(turn) * offset[1],
+                  np.sin(turn) * offset[0] + np.cos(turn) * offset[1]], axis=1)
+    centroid = traj.u[:, :, :2].mean(axis=1)
+    return np.stack([centroid[:, 0] + psi_dot * o[:, 1], centroid[:, 1] - psi_dot * o[:, 0], psi_dot], axis=1)
+
+
 @pytest.mark.parametrize("object_mass", [0.0, BAR_KG])
 def test_plan_keeps_the_constraints_on_the_linear_model(design, object_mass):
     """10 s of the paper's model under the MPC (10 Hz, 3 s), without and with the squeeze relief (a team told it
-    carries the bar): the commanded centroid velocity stays within 0.3 m/s, each commanded grip-point velocity axis
-    within 0.5/√3 m/s (the box), the centroid's rate within 1 m/s² between updates (all to 1e-4 of the limit: the
-    QP's tolerance), every solve converged."""
+    carries the bar): the base velocity the platform law commands (x, y: the centroid of ξ̇_d plus the turn of the
+    formation's offset from the base, here at the origin; yaw: the formation's heading rate) stays within 0.3 m/s,
+    0.3 m/s, 0.5 rad/s, each commanded grip-point velocity axis within 0.5/√3 m/s (the box), the base velocity's
+    rate within 1 m/s², 1 m/s², 2 rad/s² between updates (all at the updates, to 3e-3 of the limit: the QP's
+    tolerance, and the plan's rows take the heading's rate on the relieved state, measured 1.3e-3 over; within 2 %
+    in between), every solve converged."""
     ctrl = MpcController(MpcParams(), dict(design.gains))
-    traj = simulate_team_controller(ctrl, _team(design, LIMITS, object_mass=object_mass), np.asarray(design.x0)[0],
-                                    10.0)
-    centroid = traj.u[:, :, :2].mean(axis=1)
-    assert np.abs(centroid).max() <= 0.3 * (1 + 1e-4)
+    x0 = np.asarray(design.x0)[0]
+    traj = simulate_team_controller(ctrl, _team(design, LIMITS, object_mass=object_mass), x0, 10.0)
+    base = _base_command(traj, x0.reshape(2, 9)[:, :2].mean(axis=0))  # linear_team's base: at the origin
+    held = base[::100]  # at each update (u is held 100 steps; the formation's turn within a step moves the law's
+    # command by up to 1.2 % of the limit, measured: the plan bounds it at the step's start)
+    assert np.all(np.abs(held).max(axis=0) <= np.array([0.3, 0.3, 0.5]) * (1 + 3e-3))
+    assert np.all(np.abs(base).max(axis=0) <= np.array([0.3, 0.3, 0.5]) * 1.02)
     assert np.abs(traj.u[:, :, :3]).max() <= 0.5 / np.sqrt(3) * (1 + 1e-4)
-    held = centroid[::100]  # one value per update (u is held 100 steps)
-    assert np.abs(np.diff(held, axis=0)).max() <= 1.0 * 0.1 * (1 + 1e-4) + 1e-6
+    assert np.all(np.abs(np.diff(held, axis=0)).max(axis=0) <= np.array([1.0, 1.0, 2.0]) * 0.1 * (1 + 3e-3) + 1e-6)
     assert ctrl.describe_run()["failed_solves"] == 0
-    # the limits are active (else the test would prove nothing): the grip box and the start's rate bind
+    # the limits are active (else the test would prove nothing): the grip box, the base's speed, the start's rate
     assert np.abs(traj.u[:, :, :3]).max() > 0.99 * 0.5 / np.sqrt(3)
-    assert np.abs(held[1] - held[0]).max() > 0.99 * 0.1
+    assert np.abs(base[:, :2]).max() > 0.99 * 0.3
+    assert np.abs(held[1] - held[0])[:2].max() > 0.99 * 0.1
+    # the centroid alone is not what is bounded: the offset's turn adds to it (the old constraint's gap)
+    assert np.abs(base[:, :2] - traj.u[:, :, :2].mean(axis=1)).max() > 0.01
 
 
 def _first_input(design, rate_hz: float) -> np.ndarray:
