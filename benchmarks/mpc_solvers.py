@@ -69,19 +69,28 @@ def time_casadi(ctrl: MpcController, states: list[np.ndarray]) -> list[float]:
         for e in range(ctrl.n_edges):
             g = ca.dot(dp[3 * e : 3 * e + 3], dv[3 * e : 3 * e + 3])
             cost += h * qb2 * g * g
-    C = ca.DM(ctrl.A_con.toarray())
-    solver = ca.nlpsol("mpc", "ipopt", {"x": U, "p": x0, "f": cost, "g": ca.mtimes(C, U)},
+    # the constraint rows as the MPC builds them at each state (the base's rows depend on the plan: linearised
+    # about the guess), a parameter of the NLP
+    rows = ctrl.C.shape[0]
+    C = ca.SX.sym("C", rows, m)
+    solver = ca.nlpsol("mpc", "ipopt", {"x": U, "p": ca.vertcat(x0, ca.vec(C)), "f": cost, "g": ca.mtimes(C, U)},
                        {"ipopt.print_level": 0, "print_time": False, "ipopt.warm_start_init_point": "yes",
                         "ipopt.tol": 1e-6})
-    lo, hi = ctrl._lower(np.zeros(ctrl.nu)), ctrl._upper(np.zeros(ctrl.nu))
     guess, times = np.zeros(m), []
+    if ctrl._offset is None:  # as the MPC's first update: the base (linear_team's, at the origin) from ξ_d
+        first = states[0].reshape(ctrl.n, 9)
+        ctrl._offset = first[:, 0:2].mean(axis=0)
+        ctrl._heading0 = float(np.angle((first[:, 0] + 1j * first[:, 1]) @ ctrl._heading_weights))
     for x in states:
+        x_tilde = x - ctrl.x_e
+        C_now, lo, hi = ctrl._assemble(ctrl.fill_base_rows(x_tilde, guess), np.zeros(ctrl.nu))
         t0 = time.perf_counter()
-        res = solver(x0=guess, p=x - ctrl.x_e, lbg=lo, ubg=hi)
+        res = solver(x0=guess, p=np.concatenate([x_tilde, C_now.ravel(order="F")]), lbg=lo, ubg=hi)
         times.append(time.perf_counter() - t0)
         U_opt = np.asarray(res["x"]).ravel()
         guess = np.concatenate([U_opt[ctrl.nu :], U_opt[-ctrl.nu :]])
-        lo, hi = ctrl._lower(U_opt[: ctrl.nu]), ctrl._upper(U_opt[: ctrl.nu])
+        ctrl._base_last = C_now[: ctrl._axes, : ctrl.nu] @ U_opt[: ctrl.nu] if ctrl._vel_rows is not None else \
+            ctrl._base_last
     return times
 
 

@@ -5,16 +5,23 @@ with u held over each step (as the loop holds it) and x̃ = x − x_e,
 
     min_U  Σ_k h [ Σ_e (q̄ g_e(x_k))² + x̃_kᵀ Q x̃_k + u_{k−1}ᵀ R u_{k−1} ] + x̃_Nᵀ P x̃_N
     s.t.   x̃_{k+1} = A_d x̃_k + B_d u_k                (the paper's model, eq. 14, exact zero-order hold)
-           |ċ_d,k| ≤ v_base (x, y)                     (the centroid of the commanded ξ̇_d: what the base follows)
-           |ċ_d,k − ċ_d,k−1| ≤ a_base h                (its rate; u_{−1} the input applied last)
+           |b_k| ≤ v_base (x, y, yaw)                  (b_k the base's velocity that the plan's step k commands)
+           |b_k − b_k−1| ≤ a_base h                    (its rate; b_{−1} the base velocity commanded last)
            |ξ̇_d,i,k|_∞ ≤ v_grip / √3                   (a box inside the grip-speed ball)
 
 the paper's cost (eq. 22: the biquadratic rigidity term with q̄ inside the square, g_e = (ξ_i − ξ_j)ᵀ(ξ̇_i − ξ̇_j)
 on the absolute state, and the quadratic terms) with the design preset's weights (``q_bar``, ``q``, ``r``), and the
 terminal weight P the quadratic cost-to-go of the relaxed gain after the horizon (A_clᵀ P + P A_cl + Q + KᵀRK = 0,
 the dual-mode terminal cost of Mayne et al., Automatica 36, 2000). The limits are those the controller is told
-(``TeamDescription.limits``, the scenario's ``[limits]``); none given: unconstrained. The yaw rate is not
-constrained (a bilinear function of the plan).
+(``TeamDescription.limits``, the scenario's ``[limits]``); none given: unconstrained. The base follows the desired
+formation at its offset o from the base (sim.platform's law, ṗ = ċ_d − ψ̇_d e_z × o): b_k = (ċ_x + ψ̇ o_y,
+ċ_y − ψ̇ o_x, ψ̇) with ċ the centroid of ξ̇_d, ψ̇ the formation's heading rate (:meth:`MpcController.fill_base_rows`),
+bilinear in the plan and linearised about the previous one like g_e (o measured at the first update, turning with
+the heading). Bounding only ċ let a base at its limit fall behind whenever the formation turned (the Monte Carlo's
+joint-limit stops with bases ≤ 0.29 m/s). While more than :data:`TURN_DEADBAND` of the turn to the goal heading is
+left, the yaw rate the wrong way is bounded by :data:`WRONG_WAY` of its limit: turning the other way eases the
+base's x, y rows early on, and sent the slowest bases' formations round the long way (tracking-error stops). A team
+on several bases keeps b_k = ċ (x, y).
 
 The squeeze relief (``relieve_squeeze``, on by default; the plan and its cost are unchanged by it). In the paper's
 model every robot feels only the mean spring force (1/N) K Σ_j (ξ_d,j − ξ_j), so an internal offset of the desired
@@ -165,6 +172,12 @@ class MpcParams:
         except ImportError as exc:
             raise ConfigError(f"mpc.solver {self.solver!r}: the package {module!r} is not installed (reinstall "
                               f"coopsim: it is a dependency, pyproject.toml)") from exc
+
+
+TURN_DEADBAND = 0.05
+"""[rad]: with more of the turn to the goal heading left than this, the yaw rows bound the wrong way's rate."""
+WRONG_WAY = 0.1
+"""The share of the yaw-rate limit the plan may turn the wrong way by (some, for a correction's overshoot)."""
 
 
 def velocity_columns(n: int) -> np.ndarray:
@@ -353,6 +366,9 @@ class MpcController:
         self._lo, self._hi = np.concatenate(lo), np.concatenate(hi)
         self._base_last = np.zeros(axes)
         self._heading_weights = _heading_weights(np.asarray(team.home, float), team.edges)
+        goal = np.asarray(team.goal, float)
+        self._goal_heading = (goal[:, 0] + 1j * goal[:, 1]) @ self._heading_weights
+        self._turn = None
         self._offset = None  # the centroid of ξ_d from the base (world, x y) [m], from the first observation
 
     def fill_base_rows(self, x_tilde0: np.ndarray, U_ref: np.ndarray) -> np.ndarray:
@@ -369,6 +385,7 @@ class MpcController:
         z = X.reshape(N, n, 3, DIM)[:, :, 0, :2]  # ξ_d x, y
         zc = z[..., 0] + 1j * z[..., 1]
         h = zc @ self._heading_weights  # (N,)
+        self._turn = float(np.angle(self._goal_heading / h[0]))  # what is left of the turn, the short way [rad]
         c = self._heading_weights[None, :] * np.conj(h)[:, None] / (np.abs(h) ** 2)[:, None]  # (N, n) = a + i b
         psi_row = np.zeros((N, nu))
         psi_row[:, INPUT_PER_ROBOT * np.arange(n)] = c.imag  # b_i on ẋ_d,i
@@ -399,6 +416,15 @@ class MpcController:
                     C[rows, (k - 1) * nu : k * nu] = -G[k - 1]
             lo[start : start + axes] = -a + self._base_last
             hi[start : start + axes] = a + self._base_last
+        if self._vel_rows is not None and self._one_base and self._turn is not None:
+            # the formation turns the short way to its goal heading: a bound that let the plan turn the other way
+            # (which eases the base's x, y rows early on) sent the slowest bases' formations round the long way
+            start, w = self._vel_rows, self._hi[self._vel_rows + 2]
+            yaw = slice(start + 2, start + axes * N, axes)
+            if self._turn > TURN_DEADBAND:
+                lo[yaw] = -WRONG_WAY * w
+            elif self._turn < -TURN_DEADBAND:
+                hi[yaw] = WRONG_WAY * w
         shift = C[:, :nu] @ extra
         return C, lo - shift, hi - shift
 

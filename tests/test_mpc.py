@@ -14,7 +14,7 @@ from controller.config import preset
 from controller.limits import Limits
 from controller.linear_team import simulate_team_controller
 from controller.model import build_team_model
-from controller.mpc import MpcController, MpcParams, compute_squeeze_offset, velocity_columns
+from controller.mpc import WRONG_WAY, MpcController, MpcParams, compute_squeeze_offset, velocity_columns
 from controller.pipeline import run_design
 from controller.team import LinearGainController, TeamDescription, TeamObservation
 from coopsim.errors import ConfigError
@@ -57,7 +57,8 @@ def test_plan_keeps_the_constraints_on_the_linear_model(design, object_mass):
     carries the bar): the base velocity the platform law commands (x, y: the centroid of ξ̇_d plus the turn of the
     formation's offset from the base, here at the origin; yaw: the formation's heading rate) stays within 0.3 m/s,
     0.3 m/s, 0.5 rad/s, each commanded grip-point velocity axis within 0.5/√3 m/s (the box), the base velocity's
-    rate within 1 m/s², 1 m/s², 2 rad/s² between updates (all at the updates, to 3e-3 of the limit: the QP's
+    rate within 1 m/s², 1 m/s², 2 rad/s² between updates, the heading's rate the wrong way (the turn is +90°)
+    within WRONG_WAY of its limit (all at the updates, to 3e-3 of the limit: the QP's
     tolerance, and the plan's rows take the heading's rate on the relieved state, measured 1.3e-3 over; within 2 %
     in between), every solve converged."""
     ctrl = MpcController(MpcParams(), dict(design.gains))
@@ -70,6 +71,7 @@ def test_plan_keeps_the_constraints_on_the_linear_model(design, object_mass):
     assert np.all(np.abs(base).max(axis=0) <= np.array([0.3, 0.3, 0.5]) * 1.02)
     assert np.abs(traj.u[:, :, :3]).max() <= 0.5 / np.sqrt(3) * (1 + 1e-4)
     assert np.all(np.abs(np.diff(held, axis=0)).max(axis=0) <= np.array([1.0, 1.0, 2.0]) * 0.1 * (1 + 3e-3) + 1e-6)
+    assert held[:, 2].min() >= -WRONG_WAY * 0.5 * (1 + 3e-3)  # the turn (+90°) goes the short way
     assert ctrl.describe_run()["failed_solves"] == 0
     # the limits are active (else the test would prove nothing): the grip box, the base's speed, the start's rate
     assert np.abs(traj.u[:, :, :3]).max() > 0.99 * 0.5 / np.sqrt(3)
