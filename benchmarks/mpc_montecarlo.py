@@ -3,11 +3,12 @@ process.
 
     python benchmarks/mpc_montecarlo.py [--samples N] [--controllers mpc ...] [--param KEY=VALUE ...]
 
-``coopsim bench`` runs ``mpc`` without limits (only a ``+governor`` gain is told them: experiments/bench.py), so the
-MPC's constraints are idle there. This runs the same samples (sweeps/robustness.toml: its fixed overrides and its
-first N random draws, drawn as ``coopsim bench --samples N`` draws them), the same bound (the longest linear bound, ≈ 180 s) and seed, with ``[limits]`` set as the
-bench sets them for a governed gain: base velocity = the sample's true ``imperfections.platform.max_velocity``, base
-acceleration :data:`experiments.bench.GOVERNED_ACCELERATION` (:func:`experiments.bench.govern_overrides` without the governor). ``relaxed`` (a design gain) is run as in the bench,
+``coopsim bench`` tells ``mpc`` the limits as it tells a governed gain (experiments.bench.tell_limits); this runs
+the same samples in one process (sweeps/robustness.toml: its fixed overrides and its first N random draws, drawn as
+``coopsim bench --samples N`` draws them), the same bound (the longest linear bound, ≈ 180 s) and seed, with
+``[limits]`` as the bench sets them: base velocity = the sample's true ``imperfections.platform.max_velocity``, base
+acceleration :data:`experiments.bench.GOVERNED_ACCELERATION`, so that the MPC's own parameters can be varied.
+``relaxed`` (a design gain) is run as in the bench,
 unlimited. ``--param`` sets an mpc parameter (``relieve_squeeze=false``, ``relief_time=0.5``). Prints one line per
 run (stop reason, time to the goal, RMS/peak edge force, the MPC's update time) and per controller the share ending
 normally and at the goal (the bench's definitions: experiments/bench_report.py), the update time mean and worst.
@@ -24,7 +25,7 @@ from pathlib import Path
 
 from controller.registry import LINEAR_GAINS, ControllerSpec
 from coopsim.scenario import apply_overrides
-from experiments.bench import MC_FILE, _Designs, bound_durations, govern_overrides
+from experiments.bench import MC_FILE, _Designs, bound_durations, tell_limits
 from experiments.design import design_cache_dir
 from experiments.sweep import iterate_points, read_sweep
 from experiments.threads import limit_blas_threads
@@ -65,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
             if name in LINEAR_GAINS:
                 scenario, choice = apply_overrides(base, values), name
             else:
-                told = {k: x for k, x in govern_overrides(values).items() if k != "limits.governor"}
+                told = tell_limits(values)
                 scenario = apply_overrides(base, {**values, **told})
                 choice = ControllerSpec(name, params)
             t0 = time.perf_counter()

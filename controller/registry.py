@@ -52,12 +52,15 @@ class NoParams:
 @dataclass(frozen=True)
 class ControllerEntry:
     """A controller that can be built: its ``name`` (a built-in's, or the target string), its parameters' frozen
-    dataclass ``params_type``, ``create(params, gains)`` → TeamController, and a one-line ``summary``."""
+    dataclass ``params_type``, ``create(params, gains)`` → TeamController, a one-line ``summary``, and whether it
+    ``reads_limits`` (plans with :attr:`controller.team.TeamDescription.limits`: ``coopsim bench`` tells such a
+    controller the base's limits, as it tells a governed gain)."""
 
     name: str
     params_type: type
     create: Callable[[Any, Gains | None], TeamController]
     summary: str = ""
+    reads_limits: bool = False
 
     @property
     def parameter_names(self) -> tuple[str, ...]:
@@ -121,7 +124,8 @@ BUILT_IN: Mapping[str, ControllerEntry] = MappingProxyType({
                                        lambda p, _gains: LeaderFollowerController(p),
                                        "robot 1 runs its own LQR; the others track its measured grip point"),
     "mpc": ControllerEntry("mpc", MpcParams, MpcController, "receding horizon on the linear team model with the "
-                           "paper's cost, the limits as constraints (OSQP, Gauss–Newton SQP)"),
+                           "paper's cost, the limits as constraints (Gauss–Newton SQP on proxsuite)",
+                           reads_limits=True),
 })
 """The built-in controllers by name."""
 LINEAR_GAINS = ("relaxed", "lqr", "decentralised")

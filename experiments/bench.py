@@ -83,11 +83,14 @@ from experiments.sweep import PlannedRun, SweepSpec, iterate_points, read_sweep
 GOVERNED = "+governor"
 """A linear gain's name with this suffix (``relaxed+governor``): the gain under the governor (controller.governor),
 told the base's true velocity limit of each Monte Carlo sample (:data:`GOVERNED_IDEAL_LIMITS` elsewhere) and
-:data:`GOVERNED_ACCELERATION`; bounded like the non-linear controllers (the longest of the linear bounds)."""
+:data:`GOVERNED_ACCELERATION` (:func:`tell_limits`; so is a controller whose registry entry ``reads_limits``, the
+``mpc``); bounded like the non-linear controllers (the longest of the linear bounds)."""
 GOVERNED_IDEAL_LIMITS = (0.8, 0.8, 1.0)
-"""The base velocity [m/s, m/s, rad/s] a governed gain is told in the ideal block (a realistic base: docs/limits.md)."""
+"""The base velocity [m/s, m/s, rad/s] a controller that reads limits is told in the ideal block (a realistic base:
+docs/limits.md)."""
 GOVERNED_ACCELERATION = (1.0, 1.0, 2.0)
-"""The base acceleration [m/s², m/s², rad/s²] a governed gain is told (the Monte Carlo does not limit it)."""
+"""The base acceleration [m/s², m/s², rad/s²] a controller that reads limits is told (the Monte Carlo does not limit
+it)."""
 
 
 def split_governed(name: str) -> tuple[str, bool]:
@@ -95,12 +98,18 @@ def split_governed(name: str) -> tuple[str, bool]:
     return (name[: -len(GOVERNED)], True) if name.endswith(GOVERNED) else (name, False)
 
 
-def govern_overrides(values: dict) -> dict:
-    """The overrides that put a run's linear gain under the governor, told the base's velocity limit in ``values``
-    (``imperfections.platform.max_velocity``: a Monte Carlo sample's true one) or :data:`GOVERNED_IDEAL_LIMITS`."""
+def tell_limits(values: dict) -> dict:
+    """The overrides that tell a run's controller the base's limits: the velocity limit in ``values``
+    (``imperfections.platform.max_velocity``: a Monte Carlo sample's true one) or :data:`GOVERNED_IDEAL_LIMITS`, and
+    :data:`GOVERNED_ACCELERATION` (for a governed gain, and for a controller whose registry entry ``reads_limits``)."""
     v = values.get("imperfections.platform.max_velocity", GOVERNED_IDEAL_LIMITS)
     v = list(np.broadcast_to(np.asarray(v, float), 3))
-    return {"limits.governor": True, "limits.base_velocity": v, "limits.base_acceleration": list(GOVERNED_ACCELERATION)}
+    return {"limits.base_velocity": v, "limits.base_acceleration": list(GOVERNED_ACCELERATION)}
+
+
+def govern_overrides(values: dict) -> dict:
+    """The overrides that put a run's linear gain under the governor, told the limits (:func:`tell_limits`)."""
+    return {"limits.governor": True, **tell_limits(values)}
 
 
 MC_FILE = "robustness"  # a sweep shipped with coopsim (coopsim.resources.find_sweep_file): no source tree needed
@@ -228,6 +237,8 @@ def plan_bench(scenarios: list[Scenario], controllers: list[str], ics: list[int]
         own, governed = split_governed(gain)
         if governed:
             merged.update(govern_overrides(merged))
+        elif own in BUILT_IN and BUILT_IN[own].reads_limits:
+            merged.update(tell_limits(merged))
         overrides = tuple(merged.items())
         task = RunTask(name=name, folder=str(out / "runs" / name), scenario=scenario, design_path=design_path,
                        design_hash=digest, gain=own, ic=ic, seed=seed, duration=duration, overrides=overrides)

@@ -113,6 +113,26 @@ def test_the_plan_crosses_scenes_controllers_ics_and_seeded_monte_carlo_samples(
     assert all(d["imperfections.random_pushes.count"] == 1 for d in draws[0])
 
 
+def test_the_controllers_that_read_limits_are_told_each_samples_base_limit(tmp_path):
+    """In the Monte Carlo a governed gain and ``mpc`` (its registry entry reads_limits) are told the sample's true
+    base velocity limit and the bench's acceleration; a plain gain is told nothing; in the ideal block the told
+    velocity is the realistic base's, 0.8 m/s."""
+    mc = dataclasses.replace(read_sweep(bench.MC_FILE), samples=2)
+    designs = bench._Designs(None, design_cache_dir(), lambda _m: None)
+    plan = bench.plan_bench([load_scenario("paper_bar")], ["relaxed", "relaxed+governor", "mpc"], [0], mc, tmp_path,
+                            designs, None, lambda _m: None)
+    for p, label, controller in zip(plan.runs, plan.labels, plan.controller_labels, strict=True):
+        told = dict(p.task.overrides)
+        if controller == "relaxed":
+            assert not any(k.startswith("limits.") for k in told)
+            continue
+        assert told.get("limits.governor", False) == (controller == "relaxed+governor")
+        true = told.get("imperfections.platform.max_velocity", bench.GOVERNED_IDEAL_LIMITS)
+        np.testing.assert_array_equal(told["limits.base_velocity"], np.broadcast_to(true, 3))
+        assert told["limits.base_acceleration"] == list(bench.GOVERNED_ACCELERATION)
+        assert (label[0] == "mc") == ("imperfections.platform.max_velocity" in told)
+
+
 @pytest.mark.parametrize(("flag", "name"), [("--controllers", "no_such_controller"),
                                             ("--scenarios", "no_such_scenario")])
 def test_an_unknown_controller_or_scenario_exits_2_naming_it(tmp_path, capsys, flag, name):
