@@ -17,8 +17,8 @@ the dual-mode terminal cost of Mayne et al., Automatica 36, 2000). The limits ar
 formation at its offset o from the base (sim.platform's law, ṗ = ċ_d − ψ̇_d e_z × o): b_k = (ċ_x + ψ̇ o_y,
 ċ_y − ψ̇ o_x, ψ̇) with ċ the centroid of ξ̇_d, ψ̇ the formation's heading rate (:meth:`MpcController.fill_base_rows`),
 bilinear in the plan and linearised about the previous one like g_e (o measured at the first update, turning with
-the heading). Bounding only ċ let a base at its limit fall behind whenever the formation turned (the Monte Carlo's
-joint-limit stops with bases ≤ 0.29 m/s). While more than :data:`TURN_DEADBAND` of the turn to the goal heading is
+the heading). Bounding only ċ let a base at its limit fall behind whenever the formation turned (docs/limits.md).
+While more than :data:`TURN_DEADBAND` of the turn to the goal heading is
 left, the yaw rate the wrong way is bounded by :data:`WRONG_WAY` of its limit: turning the other way eases the
 base's x, y rows early on, and sent the slowest bases' formations round the long way (tracking-error stops). A team
 on several bases keeps b_k = ċ (x, y).
@@ -27,17 +27,16 @@ The squeeze relief (``relieve_squeeze``, on by default; the plan and its cost ar
 model every robot feels only the mean spring force (1/N) K Σ_j (ξ_d,j − ξ_j), so an internal offset of the desired
 points against the grip points — along an edge, s_e = ê_eᵀ((ξ_d,j − ξ_j) − (ξ_d,i − ξ_i)) — has no dynamics
 (A x = 0 on it); ξ̇_d does not change it from rest to rest (for two robots, with Δ = robot 2 − robot 1,
-D d/dt (Δξ_d − Δξ) = M Δξ̈ − Δf_d); and the cost weighs it only by Q (1 per m²: 2e-4 per second for a 19 mm
-squeeze). The model-optimal plan leaves it. In the plant the object holds the edge lengths, so s is the integral of
+D d/dt (Δξ_d − Δξ) = M Δξ̈ − Δf_d); and the cost weighs it only by Q. The model-optimal plan leaves it. In the plant the object holds the edge lengths, so s is the integral of
 the relative ξ̇_d along the edges: the centripetal command the model needs to turn the formation becomes a squeeze
-of K s / 2 that no plan removes (paper_bar: 1.05 N RMS, s ≈ −18 mm at rest; the relaxed gain's static feedback on
-ξ_d happens to undo it through ξ̇_d). The relief closes that loop outside the plan. Each update, the edge offsets
+of K s / 2 that no plan removes (docs/limits.md has the figures; the relaxed gain's static feedback on ξ_d happens
+to undo it through ξ̇_d). The relief closes that loop outside the plan. Each update, the edge offsets
 s are carried by the least-norm offset r (:func:`compute_squeeze_offset`: E r = s, Σ_i r_i = 0, so the centroid and
 the base's limits are untouched); the plan is computed from the state with ξ_d − r (the desired formation's edge
 lengths those of the grip formation); ξ̇_d − r / τ is commanded (τ = ``relief_time``), the first step's grip-speed
 bounds shifted by the relief so that the sum stays within them. Only for a team that carries an object
 (``TeamDescription.object_mass`` > 0): without one nothing holds the edges, the relief's ξ̇_d moves the grip
-points instead (paper_free: the formation's error at rest +12.9 mm with it, −12.6 mm without).
+points instead, and the formation with them.
 
 The solver: a Gauss–Newton SQP — g_e linearised about the previous plan (shifted by one step), a convex QP solved by
 proxsuite's dense ProxQP (Bambade et al., RSS 2022; or OSQP, Stellato et al., Math. Prog. Comp. 12, 2020),
