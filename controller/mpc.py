@@ -64,8 +64,9 @@ from coopsim.checks import check_flag, check_integer, check_number
 from coopsim.errors import ConfigError
 
 SOLVERS = ("proxsuite", "osqp")
-"""The QP solvers the MPC can use (each a pinned dependency, pyproject.toml): proxsuite's dense ProxQP (the
-default: measured fastest on these small dense QPs, benchmarks/mpc_solvers.py) or OSQP (sparse ADMM)."""
+"""The QP solvers the MPC can use (proxsuite a dependency, osqp the ``mpc-solvers`` extra: pyproject.toml):
+proxsuite's dense ProxQP (the default: measured fastest on these small dense QPs, benchmarks/mpc_solvers.py) or
+OSQP (sparse ADMM)."""
 
 
 class _OsqpBackend:
