@@ -43,6 +43,8 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
+from profile_step import per_call  # benchmarks/profile_step.py, beside this file (the same timing of a call)
+
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE_SECONDS = (5.0, 20.0)
 """The durations [s] of the two sample runs that measure a run's cost beyond its loop (fixed and per second)."""
@@ -124,16 +126,7 @@ def measure_floor_calls(scenario, reps: int = 5000) -> float:
     calls = (lambda: layer._sense(s), lambda: pin.forwardKinematics(model, data, q, v, d.a_fk),
              lambda: pin.computeJointJacobians(model, data), lambda: (layer._kinematics(s), layer._middle(s)),
              lambda: pin.rnea(model, data, q, v, d.a_id), lambda: layer._tail(s))
-    total = 0.0
-    for fn in calls:
-        best = float("inf")
-        for _ in range(5):
-            t0 = time.perf_counter()
-            for _ in range(reps):
-                fn()
-            best = min(best, (time.perf_counter() - t0) / reps)
-        total += best
-    return total * 1e6
+    return sum(per_call(fn, reps) for fn in calls)
 
 
 def run_bench(args, scenario_name: str, out: Path, dry_run: bool) -> tuple[float, float]:

@@ -128,6 +128,7 @@ def test_the_controllers_that_read_limits_are_told_each_samples_base_limit(tmp_p
             continue
         assert told.get("limits.governor", False) == (controller == "relaxed+governor")
         true = told.get("imperfections.platform.max_velocity", bench.GOVERNED_IDEAL_LIMITS)
+        # exact: the plan copies the sample's drawn values into the told limit
         np.testing.assert_array_equal(told["limits.base_velocity"], np.broadcast_to(true, 3))
         assert told["limits.base_acceleration"] == list(bench.GOVERNED_ACCELERATION)
         assert (label[0] == "mc") == ("imperfections.platform.max_velocity" in told)
@@ -179,7 +180,7 @@ def test_the_separate_bases_block_runs_the_axes_one_at_a_time_through_the_refere
     ends = bench.list_axis_points(spec, ends_only=True)
     reference = points[0]
     assert len(points) == 9 and len(ends) == 4 and ends[0] == reference
-    assert all(v == 0.0 for v in reference.values())
+    assert all(v == 0.0 for v in reference.values())  # exact: the file's literal zeros, read back
     for point in points[1:]:  # exactly one axis away from the reference
         assert sum(point[k] != reference[k] for k in reference) == 1
     assert {tuple(sorted(p.items())) for p in ends} <= {tuple(sorted(p.items())) for p in points}
