@@ -26,6 +26,31 @@ def wrap_angle(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def compute_heading_weights(xi_home: np.ndarray, edge: tuple[int, int] = (0, 1)) -> np.ndarray:
+    """(N, 2) complex weights w_i = (Re, Im) of the formation's heading h = Σ w_i ξ_i (module docstring), from the
+    home grip points ``xi_home`` (N, 3) [m]. For N = 2: −1 on ``edge``'s first robot, +1 on its second (h = ξ_j − ξ_i).
+    """
+    xi = np.asarray(xi_home, float)
+    n = len(xi)
+    if n == 2:
+        return compute_edge_heading_weights(n, edge)
+    w = np.zeros((n, 2))
+    r = xi[:, :2] - xi[:, :2].mean(axis=0)
+    norm = float(np.sum(r * r))
+    if norm <= 0:
+        raise ConfigError("the home grip points coincide in the horizontal plane: the formation has no heading")
+    w[:, 0], w[:, 1] = r[:, 0] / norm, -r[:, 1] / norm  # conj(r_i) / Σ |r_j|²
+    return w
+
+
+def compute_edge_heading_weights(n: int, edge: tuple[int, int]) -> np.ndarray:
+    """(N, 2) weights whose heading is the direction of ``edge`` (i, j): −1 on i, +1 on j (h = ξ_j − ξ_i)."""
+    w = np.zeros((n, 2))
+    i, j = edge
+    w[i, 0], w[j, 0] = -1.0, 1.0
+    return w
+
+
 @dataclass(frozen=True)
 class PlanarPose:
     """A formation's ``centroid`` (3,) [m], ``yaw`` ψ [rad] relative to its reference shape, and the fit's largest

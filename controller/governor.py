@@ -96,7 +96,7 @@ class LimitedOutputs:
 def build_limited_outputs(A: np.ndarray, B: np.ndarray, K: np.ndarray, heading_weights: np.ndarray,
                           imp_K: np.ndarray) -> LimitedOutputs:
     """The :class:`LimitedOutputs` of the closed loop A − B K of a team with ``heading_weights`` (N, 2) (complex w_i
-    = (Re, Im), :func:`sim.platform.compute_heading_weights`) and impedance stiffness ``imp_K`` (3, 3) [N/m]."""
+    = (Re, Im), :func:`controller.formation.compute_heading_weights`) and impedance stiffness ``imp_K`` (3, 3) [N/m]."""
     nx = A.shape[0]
     n = nx // STATE_PER_ROBOT
     K = check_shape(K, (INPUT_PER_ROBOT * n, nx), "governor: gain K")

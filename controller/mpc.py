@@ -58,6 +58,7 @@ import scipy.linalg
 import scipy.sparse
 
 from controller.baselines.common import find_gain
+from controller.formation import compute_heading_weights
 from controller.model import DIM, INPUT_PER_ROBOT, STATE_PER_ROBOT, build_team_model, position_indices
 from controller.team import TeamDescription, TeamObservation
 from coopsim.checks import check_flag, check_integer, check_number
@@ -183,18 +184,6 @@ WRONG_WAY = 0.1
 def velocity_columns(n: int) -> np.ndarray:
     """The ξ̇_d entries of the stacked input u (6N,), robot after robot (each [ξ̇_d ; f_d])."""
     return (INPUT_PER_ROBOT * np.arange(n)[:, None] + np.arange(DIM)).reshape(-1)
-
-
-def _heading_weights(home: np.ndarray, edges: np.ndarray) -> np.ndarray:
-    """(N,) complex w of the formation's heading h = Σ w_i z_i (as sim.platform.compute_heading_weights): two robots
-    −1, +1 on the first edge; more: conj(r_i) / Σ |r_j|², r the home points from their centroid (x + i y)."""
-    n = len(home)
-    w = np.zeros(n, complex)
-    if n == 2:
-        w[edges[0, 0]], w[edges[0, 1]] = -1.0, 1.0
-        return w
-    r = home[:, 0] - home[:, 0].mean() + 1j * (home[:, 1] - home[:, 1].mean())
-    return np.conj(r) / np.sum(np.abs(r) ** 2)
 
 
 def compute_squeeze_offset(x: np.ndarray, edges: np.ndarray) -> np.ndarray:
@@ -365,7 +354,9 @@ class MpcController:
             self.C[start : start + N * DIM * n] = np.kron(np.eye(N), sel)
         self._lo, self._hi = np.concatenate(lo), np.concatenate(hi)
         self._base_last = np.zeros(axes)
-        self._heading_weights = _heading_weights(np.asarray(team.home, float), team.edges)
+        edge = tuple(team.edges[0]) if len(team.edges) else (0, 1)
+        w = compute_heading_weights(np.asarray(team.home, float), edge)  # as the platform law weighs the heading
+        self._heading_weights = w[:, 0] + 1j * w[:, 1]  # complex w_i of h = Σ w_i z_i
         goal = np.asarray(team.goal, float)
         self._goal_heading = (goal[:, 0] + 1j * goal[:, 1]) @ self._heading_weights
         self._turn = None

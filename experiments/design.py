@@ -316,8 +316,8 @@ def _report_demand(team, scenario) -> dict:
     (:mod:`controller.demand`), against the scenario's limits (a warning per limit exceeded, and the least time the
     goal needs under them); return it for design.json."""
     from controller.demand import compute_design_demand, compute_least_time, state_positions
+    from controller.formation import compute_heading_weights
     from controller.limits import Limits
-    from sim.platform import compute_heading_weights
 
     design = team.to_design()
     limits = scenario.limits if scenario is not None else Limits()

@@ -45,6 +45,7 @@ import mujoco
 import numpy as np
 
 from controller.compiled import CompiledTeamController
+from controller.formation import compute_heading_weights
 from controller.io import select_gain
 from controller.per_robot import RobotController
 from controller.registry import LINEAR_GAINS, ControllerSpec, check_controller
@@ -67,7 +68,7 @@ from sim.impedance.layer import ImpedanceLayer, SingularArmError, contiguous_sli
 from sim.networked_control import NetworkedControl, select_network
 from sim.pieces import ControlKnowledge, RunContext, StopReasons, build_pieces, collect_record_sources
 from sim.plant import Plant, build_plant
-from sim.platform import PlatformFollower, PlatformHome, compute_heading_weights
+from sim.platform import PlatformFollower, PlatformHome
 from sim.record.rrd import BodyPoses, describe_body_shapes
 from sim.record.schema import SAMPLED_FIELDS, RecordSources, RunRecord, assemble_record, field_shape
 from sim.record.stream import StreamWriter, read_stream

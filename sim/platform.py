@@ -5,7 +5,7 @@ and heading ψ sit at a fixed offset from the platform: c = p + R_z(θ) r_c and 
 the whole formation: in complex notation (z = x + i y), ψ = arg h with h = Σ_i w_i ξ_i, w_i = conj(r_i) / Σ_j |r_j|²
 and r_i the home grip points relative to their centroid — the least-squares (Procrustes) rotation of the formation
 from its home shape, h = e^{iφ} exactly when the formation is its home shape turned by φ
-(:func:`compute_heading_weights`). For two robots it is the direction of the edge (i, j), w = (−1, +1): the same
+(:func:`controller.formation.compute_heading_weights`). For two robots it is the direction of the edge (i, j), w = (−1, +1): the same
 heading, with integer weights. The law drives the platform to the pose that puts the *desired*
 formation (ξ_d, integrated by the controller, so known exactly and smooth) at that offset:
 
@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from controller.formation import compute_heading_weights
 from coopsim.errors import ConfigError, ShapeError
 from sim.entry import entry_point
 
@@ -50,7 +51,7 @@ class PlatformHome:
     def from_poses(cls, platform: np.ndarray, xi: np.ndarray, weights: np.ndarray | None = None,
                    members: np.ndarray | None = None) -> PlatformHome:
         """From the platform pose (x, y, yaw) and the grip points ξ (N, 3) [m] at home; ``weights`` (N, 2): the
-        heading weights of :func:`compute_heading_weights` (default: those of ``xi``); ``members``: the indices of
+        heading weights of :func:`~controller.formation.compute_heading_weights` (default: those of ``xi``); ``members``: the indices of
         the arms on this base, whose centroid it follows (None: every arm; the heading is always the whole
         formation's)."""
         x, y, th = (float(v) for v in platform)
@@ -65,31 +66,6 @@ class PlatformHome:
         hx, hy = apply_heading_weights(w, xi)
         psi = math.atan2(hy, hx)
         return cls(r_c=(c * dx + s * dy, -s * dx + c * dy), psi_0=psi - th)
-
-
-def compute_heading_weights(xi_home: np.ndarray, edge: tuple[int, int] = (0, 1)) -> np.ndarray:
-    """(N, 2) complex weights w_i = (Re, Im) of the formation's heading h = Σ w_i ξ_i (module docstring), from the
-    home grip points ``xi_home`` (N, 3) [m]. For N = 2: −1 on ``edge``'s first robot, +1 on its second (h = ξ_j − ξ_i).
-    """
-    xi = np.asarray(xi_home, float)
-    n = len(xi)
-    if n == 2:
-        return compute_edge_heading_weights(n, edge)
-    w = np.zeros((n, 2))
-    r = xi[:, :2] - xi[:, :2].mean(axis=0)
-    norm = float(np.sum(r * r))
-    if norm <= 0:
-        raise ConfigError("the home grip points coincide in the horizontal plane: the formation has no heading")
-    w[:, 0], w[:, 1] = r[:, 0] / norm, -r[:, 1] / norm  # conj(r_i) / Σ |r_j|²
-    return w
-
-
-def compute_edge_heading_weights(n: int, edge: tuple[int, int]) -> np.ndarray:
-    """(N, 2) weights whose heading is the direction of ``edge`` (i, j): −1 on i, +1 on j (h = ξ_j − ξ_i)."""
-    w = np.zeros((n, 2))
-    i, j = edge
-    w[i, 0], w[j, 0] = -1.0, 1.0
-    return w
 
 
 def apply_heading_weights(w: np.ndarray, xi: np.ndarray) -> tuple[float, float]:

@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pytest
 
+from controller.formation import compute_heading_weights
 from controller.pipeline import run_design
 from coopsim.scenario import load_scenario
 from coopsim.scenario.imperfections import PlatformModel
@@ -26,7 +27,6 @@ from sim.platform import (
     PlatformFollower,
     PlatformHome,
     apply_heading_weights,
-    compute_heading_weights,
 )
 
 TWO = load_scenario("two_base_bar")

@@ -11,6 +11,7 @@ import pytest
 from threadpoolctl import threadpool_limits
 
 from controller.config import PAPER_GOAL, PAPER_START, hash_config, preset
+from controller.formation import compute_heading_weights
 from controller.pipeline import run_design
 from coopsim.errors import ConfigError
 from coopsim.scenario import (
@@ -23,7 +24,7 @@ from coopsim.scenario import (
 )
 from experiments import scenarios as scenarios_cli
 from sim.loop import load_plant, run_simulation
-from sim.platform import apply_heading_weights, compute_heading_weights
+from sim.platform import apply_heading_weights
 
 #: 10 s, initial condition 0, fast design, no settling stop (regenerate: ``python tests/test_scenario.py``)
 PINS = {

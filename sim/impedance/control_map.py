@@ -28,7 +28,7 @@ and G maps it to, in this order:
     xi_d_next (3N) ξ_d + Δt ξ̇_d (the controller's explicit Euler step)
     platform (8B) for the platform law, per base b: centroid of its own arms' ξ_d (x, y), of their ξ̇_d (x, y), the
                   whole formation's heading vector h = Σ w_i ξ_d,i (x, y) and its rate (x, y)
-                  (:func:`sim.platform.compute_heading_weights`)
+                  (:func:`controller.formation.compute_heading_weights`)
     edges (6E)    per formation edge (i, j): f*_j − f*_i and ξ_j − ξ_i
 
 With E = R R_dᵀ = (R R_0ᵀ) R_zᵀ and F = R R_0ᵀ (linear in R), the orientation error ½ vee(E − Eᵀ) is
@@ -46,7 +46,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.platform import compute_edge_heading_weights
+from controller.formation import compute_edge_heading_weights
 
 # ½ vee(E − Eᵀ) in terms of F = R R_0ᵀ: per component a list of (F row, F column, coefficient, factor) where the
 # factor is 1, cos θ or sin θ (see the module docstring)

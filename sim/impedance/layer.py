@@ -462,7 +462,7 @@ class ImpedanceLayer:
     edges whose force difference and length :attr:`edge_out` provides every step. ``platform_acceleration``: the
     inverse dynamics use the platform's acceleration, estimated from its velocity over the last step (False: taken
     as zero, as an arm controller that does not know its base's motion). ``heading_weights`` (N, 2): the formation
-    heading's weights for the platform features (:func:`sim.platform.compute_heading_weights`; None: the first
+    heading's weights for the platform features (:func:`controller.formation.compute_heading_weights`; None: the first
     edge's direction). The step runs :mod:`sim.impedance.kernels` (its plain reference twin is
     :mod:`sim.impedance.reference`).
 
