@@ -7,12 +7,21 @@ Per robot i (0-based), with Cartesian dimension 3:
 
     M ξ̈_i = −D ξ̇_i + D ξ̇_d,i + f_d,i + (1/N) K Σ_j (ξ_d,j − ξ_j)
 
-so that, stacking robot after robot, ẋ = A x + B u with A (9N × 9N) and B = blockdiag(B_ii) (9N × 6N):
+(the arms coupled through the object they carry: each one's spring term is the team's mean), so that, stacking
+robot after robot, ẋ = A x + B u with A (9N × 9N) and B = blockdiag(B_ii) (9N × 6N):
 
     A_ii = [[0, 0, 0], [0, 0, I], [M⁻¹K/N, −M⁻¹K/N, −M⁻¹D]],   A_ij = [[0, 0, 0], [0, 0, 0], [M⁻¹K/N, −M⁻¹K/N, 0]]
     B_ii = [[I, 0], [0, 0], [M⁻¹D, M⁻¹]]
 
 M [kg], D [N·s/m], K [N/m] are the 3 × 3 impedance matrices, equal for all robots (Assumption 1).
+
+The same team without an object (``build_team_model(..., coupled=False)``) is N free arms, each on its own spring:
+
+    M ξ̈_i = −D ξ̇_i + D ξ̇_d,i + f_d,i + K (ξ_d,i − ξ_i)
+
+— the same B, and A with A_ii's spring block M⁻¹K (not M⁻¹K/N) and A_ij's zero. The design is the paper's (eq. 14);
+this is the model a free team's motion follows: the governor's reference (:mod:`sim.governing`) and the MPC's plan
+(:mod:`controller.mpc`) use it for a team without an object.
 """
 
 from __future__ import annotations
@@ -47,6 +56,8 @@ class TeamModel:
     imp_M: np.ndarray
     imp_D: np.ndarray
     imp_K: np.ndarray
+    coupled: bool = True
+    """True: the paper's eq. 14 (the arms coupled through a carried object); False: free arms (module docstring)."""
 
     @property
     def n_states(self) -> int:
@@ -104,8 +115,9 @@ def position_indices(n_robots: int, offset: int) -> np.ndarray:
     return (STATE_PER_ROBOT * np.arange(n_robots)[:, None] + offset + np.arange(DIM)[None, :]).ravel()
 
 
-def build_team_model(M: np.ndarray, D: np.ndarray, K: np.ndarray, n_robots: int) -> TeamModel:
-    """Build A (9N × 9N) and B (9N × 6N) of eq. 14 from the impedance M [kg], D [N·s/m], K [N/m] (3 × 3, SPD).
+def build_team_model(M: np.ndarray, D: np.ndarray, K: np.ndarray, n_robots: int, coupled: bool = True) -> TeamModel:
+    """Build A (9N × 9N) and B (9N × 6N) of eq. 14 from the impedance M [kg], D [N·s/m], K [N/m] (3 × 3, SPD);
+    ``coupled`` False: of N free arms instead, each on its own spring K (ξ_d,i − ξ_i) (module docstring).
 
     Raises :class:`~coopsim.errors.ConfigError` (or its :class:`~coopsim.errors.ShapeError`) if a matrix is not
     3 × 3, not symmetric or not positive definite, or if ``n_robots`` < 2.
@@ -115,7 +127,7 @@ def build_team_model(M: np.ndarray, D: np.ndarray, K: np.ndarray, n_robots: int)
     D = check_spd(D, (DIM, DIM), "impedance D")
     K = check_spd(K, (DIM, DIM), "impedance K")
     M_inv = np.linalg.inv(M)
-    MK = M_inv @ K / n
+    MK = M_inv @ K / n if coupled else M_inv @ K
     MD = M_inv @ D
     eye = np.eye(DIM)
 
@@ -123,7 +135,7 @@ def build_team_model(M: np.ndarray, D: np.ndarray, K: np.ndarray, n_robots: int)
     B = np.zeros((STATE_PER_ROBOT * n, INPUT_PER_ROBOT * n))
     for i in range(n):
         r = STATE_PER_ROBOT * i
-        for j in range(n):
+        for j in range(n) if coupled else (i,):
             c = STATE_PER_ROBOT * j
             A[r + 6 : r + 9, c : c + 3] = MK
             A[r + 6 : r + 9, c + 3 : c + 6] = -MK
@@ -135,4 +147,4 @@ def build_team_model(M: np.ndarray, D: np.ndarray, K: np.ndarray, n_robots: int)
         B[r + 6 : r + 9, u + 3 : u + 6] = M_inv
     for arr in (A, B, M, D, K):
         arr.setflags(write=False)
-    return TeamModel(A=A, B=B, n_robots=n, imp_M=M, imp_D=D, imp_K=K)
+    return TeamModel(A=A, B=B, n_robots=n, imp_M=M, imp_D=D, imp_K=K, coupled=bool(coupled))

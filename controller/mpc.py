@@ -1,10 +1,10 @@
-"""``mpc``: receding-horizon control on the paper's linear team model with the paper's cost, the limits as constraints.
+"""``mpc``: receding-horizon control on the team's linear model with the paper's cost, the limits as constraints.
 
 Every update (``rate_hz``) it solves, over the horizon t_k = k h (h = 1 / rate_hz, k = 1..N, N h = ``horizon``),
 with u held over each step (as the loop holds it) and x̃ = x − x_e,
 
     min_U  Σ_k h [ Σ_e (q̄ g_e(x_k))² + x̃_kᵀ Q x̃_k + u_{k−1}ᵀ R u_{k−1} ] + x̃_Nᵀ P x̃_N
-    s.t.   x̃_{k+1} = A_d x̃_k + B_d u_k                (the paper's model, eq. 14, exact zero-order hold)
+    s.t.   x̃_{k+1} = A_d x̃_k + B_d u_k                (the team's model, below; exact zero-order hold)
            |b_k| ≤ v_base (x, y, yaw)                  (b_k the base's velocity that the plan's step k commands)
            |b_k − b_k−1| ≤ a_base h                    (its rate; b_{−1} the base velocity commanded last)
            |ξ̇_d,i,k|_∞ ≤ v_grip / √3                   (a box inside the grip-speed ball)
@@ -22,6 +22,11 @@ While more than :data:`TURN_DEADBAND` of the turn to the goal heading is
 left, the yaw rate the wrong way is bounded by :data:`WRONG_WAY` of its limit: turning the other way eases the
 base's x, y rows early on, and sent the slowest bases' formations round the long way (tracking-error stops). A team
 on several bases keeps b_k = ċ (x, y).
+
+The model (``model``, :data:`MODELS`): by default the paper's (eq. 14) for a team that carries an object, and free
+arms, each on its own spring (:func:`controller.model.build_team_model` ``coupled=False``), for one that does not:
+planned on the paper's model, whose arms feel only the team's mean spring, a free team's plan leaves the arms'
+unequal stretches in place and its arms drift apart on them (docs/limits.md has the figures).
 
 The squeeze relief (``relieve_squeeze``, on by default; the plan and its cost are unchanged by it). In the paper's
 model every robot feels only the mean spring force (1/N) K Σ_j (ξ_d,j − ξ_j), so an internal offset of the desired
@@ -135,7 +140,7 @@ class MpcParams:
     """``horizon`` [s] (≥ one update, 1 / ``rate_hz``); ``rate_hz`` [1/s] the updates (≥ 10 by the issue's bar,
     any > 0 accepted); ``q_bar``, ``q`` [1/m², s²/m²], ``r`` the weights (the ``fast`` preset's by default: q̄ =
     1000, Q = I, R = 20 I); ``sqp_iterations`` per update; ``solver`` (:data:`SOLVERS`); ``max_solver_iterations``
-    of the QP solver."""
+    of the QP solver; ``model`` (:data:`MODELS`) the team model the plan predicts with."""
 
     horizon: float = 3.0
     rate_hz: float = 10.0
@@ -147,6 +152,7 @@ class MpcParams:
     max_solver_iterations: int = 4000
     relieve_squeeze: bool = True
     relief_time: float | None = None
+    model: str = "auto"
 
     def __post_init__(self) -> None:
         check_number(self.rate_hz, "mpc.rate_hz [1/s]", 0.0, strict=True)
@@ -165,6 +171,8 @@ class MpcParams:
         if self.relief_time is not None and self.relief_time < 1.0 / self.rate_hz - 1e-12:
             raise ConfigError(f"mpc.relief_time: expected at least one update (1 / rate_hz = {1.0 / self.rate_hz:g} "
                               f"s); received {self.relief_time!r}")
+        if self.model not in MODELS:
+            raise ConfigError(f"mpc.model: expected one of {', '.join(MODELS)}; received {self.model!r}")
         if self.solver not in SOLVERS:
             raise ConfigError(f"mpc.solver: expected one of {', '.join(SOLVERS)}; received {self.solver!r}")
         module = _BACKENDS[self.solver][0]
@@ -174,6 +182,11 @@ class MpcParams:
             raise ConfigError(f"mpc.solver {self.solver!r}: the package {module!r} is not installed (reinstall "
                               f"coopsim: it is a dependency, pyproject.toml)") from exc
 
+
+MODELS = ("auto", "paper", "free")
+"""MpcParams.model: ``paper`` the paper's eq. 14 (the arms coupled through the carried object), ``free`` free arms
+each on its own spring (:func:`controller.model.build_team_model` ``coupled=False``), ``auto`` the paper's for a
+team that carries an object (``TeamDescription.object_mass`` > 0), else free arms."""
 
 TURN_DEADBAND = 0.05
 """[rad]: with more of the turn to the goal heading left than this, the yaw rows bound the wrong way's rate."""
@@ -242,7 +255,8 @@ class MpcController:
         p = self.params
         self.team = team
         n = team.n_robots
-        model = build_team_model(team.imp_M, team.imp_D, team.imp_K, n)
+        coupled = p.model == "paper" or (p.model == "auto" and team.object_mass > 0.0)
+        model = build_team_model(team.imp_M, team.imp_D, team.imp_K, n, coupled=coupled)
         nx, nu = model.n_states, model.n_inputs
         if self.K_relaxed.shape != (nu, nx):
             raise ConfigError(f"controller 'mpc': the relaxed gain is {self.K_relaxed.shape}; the team needs "

@@ -126,10 +126,14 @@ class Govern:
 
 
 def build_govern_stage(limits, settings, controller, in_map: bool, layer: ImpedanceLayer, team, heading: np.ndarray,
-                       start: np.ndarray, dt: float) -> Govern | None:
+                       start: np.ndarray, dt: float, carries_object: bool) -> Govern | None:
     """The run's :class:`Govern` stage (None without ``limits.governor``): ``controller`` the run's (a compiled
     linear gain, ``in_map``), ``team`` its :class:`~controller.team.TeamDescription` (the impedance and the goal in
     the scene's frame), ``heading`` (N, 2) the heading weights, ``start`` (N, 3) the grip points at the start [m].
+    The reference is the gain's response on the model of the team as the scene has it: the paper's (eq. 14) when
+    it ``carries_object``, else free arms (:func:`controller.model.build_team_model` ``coupled=False``). On the
+    paper's model a free team's reference would hold the arms' unequal spring stretches 1/s times as long as the
+    design does, and free arms drift apart on them (docs/limits.md has the figures).
     ConfigError: the governor asked for a controller that is not a compiled linear gain, or with a start ramp."""
     from controller.demand import compute_least_time
     from controller.model import build_team_model
@@ -149,7 +153,7 @@ def build_govern_stage(limits, settings, controller, in_map: bool, layer: Impeda
                           f"{settings.duration:g} s: it needs at least {least:.3g} s ({limits.describe()}); raise "
                           f"run.duration or the limits")
     period = compute_update_period(limits.governor_rate_hz, dt, "governor (limits.governor_rate_hz)")
-    model = build_team_model(team.imp_M, team.imp_D, team.imp_K, team.n_robots)
+    model = build_team_model(team.imp_M, team.imp_D, team.imp_K, team.n_robots, coupled=carries_object)
     start = np.asarray(start, float)
     x0 = np.concatenate([start, start, np.zeros_like(start)], axis=1).ravel()
     K = np.asarray(controller.K, float)

@@ -16,6 +16,7 @@ from controller.governor import (
     build_time_scaled_gains,
 )
 from controller.limits import Limits
+from controller.model import build_team_model
 from controller.pipeline import run_design
 from coopsim.errors import ConfigError
 from coopsim.scenario import apply_overrides, load_scenario
@@ -31,25 +32,29 @@ def design():
     return run_design(preset("fast")).to_design()
 
 
-def _simulate(design, limits: Limits | None, duration: float = 40.0, disturbance: np.ndarray | None = None):
+def _simulate(design, limits: Limits | None, duration: float = 40.0, disturbance: np.ndarray | None = None,
+              plant: np.ndarray | None = None, model: np.ndarray | None = None):
     """The paper's linear model (exact zero-order hold at 1 ms) from x0[0], as sim.governing compiles it: the
     designed gain plus the governed reference's input offset w (``limits`` None: the designed gain alone), and
-    ``disturbance`` (9N,) a constant added to ẋ (a force the controller does not know). Returns the s of every
-    update, the largest commanded base velocity and grip speed, the largest formation error [m], the final state and
-    the team's departure from its reference x − x_r at each update (the reference: the governed one, or without
-    ``limits`` the state of the same run without the disturbance)."""
-    A, B, K = design.A, design.B, np.asarray(design.gains["relaxed"])
+    ``disturbance`` (9N,) a constant added to ẋ (a force the controller does not know); ``plant`` the A the team
+    follows and ``model`` the A the governor's reference is computed on (both the paper's by default). Returns the s
+    of every update, the largest commanded base velocity and grip speed, the largest formation error [m], the final
+    state and the team's departure from its reference x − x_r at each update (the reference: the governed one, or
+    without ``limits`` the state of the same run without the disturbance)."""
+    B, K = design.B, np.asarray(design.gains["relaxed"])
+    A = design.A if plant is None else plant
+    A_model = design.A if model is None else model
     x0, x_e = np.asarray(design.x0)[0], np.asarray(design.x_e)
     nx, nu = B.shape
     big = scipy.linalg.expm(np.block([[A, B, np.eye(nx)], [np.zeros((nu + nx, 2 * nx + nu))]]) * DT)
     Ad, Bd, Ed = big[:nx, :nx], big[:nx, nx:nx + nu], big[:nx, nx + nu:]
     f = np.zeros(nx) if disturbance is None else disturbance
-    outputs = build_limited_outputs(A, B, K, EDGE_WEIGHTS, design.imp_K)
+    outputs = build_limited_outputs(A_model, B, K, EDGE_WEIGHTS, design.imp_K)
     rows = outputs.stack()
     period = round(PERIOD / DT)
     if limits is not None:
-        gov = TimeScalingGovernor(A, B, K, x_e, limits, EDGE_WEIGHTS, design.imp_K, PERIOD)
-        ref = GovernedReference(A, B, K, gov.gains, gov.rescaling_gain, x0, x_e, DT)
+        gov = TimeScalingGovernor(A_model, B, K, x_e, limits, EDGE_WEIGHTS, design.imp_K, PERIOD)
+        ref = GovernedReference(A_model, B, K, gov.gains, gov.rescaling_gain, x0, x_e, DT)
     x, scales, w, departures = x0.copy(), [], np.zeros((period, nu)), []
     x_free = x0.copy()
     peak = {"base_velocity": np.zeros(3), "cmd_speed": 0.0, "formation": 0.0}
@@ -114,6 +119,33 @@ def test_governed_formation_stays_the_designs(design):
     assert governed["formation"] <= free["formation"] + 1e-6
 
 
+def test_a_free_teams_reference_is_the_free_arms_response(design):
+    """Without an object the arms are free, each on its own spring (controller.model, ``coupled=False``), not the
+    paper's model. A reference computed on the paper's model holds the arms' unequal spring stretches 1/s times as
+    long as the design does, and free arms drift apart on them: its formation error is far above the ungoverned
+    one's (2.75 against 2.03 mm, measured). On the free arms' model, as sim.governing computes it for a scene
+    without an object, the governed formation is the ungoverned one's to 1 µm."""
+    free_A = build_team_model(design.imp_M, design.imp_D, design.imp_K, 2, coupled=False).A
+    _, ungoverned, _, _ = _simulate(design, None, plant=free_A)
+    _, on_paper, _, _ = _simulate(design, LIMITS, plant=free_A)
+    _, on_free, _, _ = _simulate(design, LIMITS, plant=free_A, model=free_A)
+    assert on_paper["formation"] > 1.2 * ungoverned["formation"]
+    assert on_free["formation"] <= ungoverned["formation"] + 1e-6
+
+
+def test_free_arms_model_has_each_robots_own_spring(design):
+    """A of ``coupled=False``: robot i's ξ̈_i depends on its own ξ_d,i − ξ_i through M⁻¹K, on no other robot's
+    positions, and B is the paper's."""
+    paper = build_team_model(design.imp_M, design.imp_D, design.imp_K, 3)
+    free = build_team_model(design.imp_M, design.imp_D, design.imp_K, 3, coupled=False)
+    MK = np.linalg.solve(design.imp_M, design.imp_K)
+    np.testing.assert_allclose(free.A[6:9, 0:3], MK, rtol=1e-12)
+    np.testing.assert_allclose(free.A[6:9, 3:6], -MK, rtol=1e-12)
+    np.testing.assert_allclose(paper.A[6:9, 0:3], MK / 3, rtol=1e-12)
+    assert not free.A[6:9, 9:].any() and paper.A[6:9, 9:12].any()
+    assert np.array_equal(free.B, paper.B) and free.coupled is False and paper.coupled is True
+
+
 def test_governed_team_keeps_the_designed_stiffness(design):
     """A constant force the controller does not know (a 0.4 kg payload error: 0.2 kg × g down on each grip point's
     ξ̈, as a bar's weight error loads the arms) displaces the governed team from its reference as the ungoverned
@@ -166,9 +198,10 @@ def test_governed_run_keeps_the_base_within_its_limit(design):
     governed = run_simulation(design, apply_overrides(free_scenario, {"limits.governor": True}), gain="relaxed",
                               duration=30.0)
     assert not governed.failed and governed.summary["time_to_goal"] is not None
-    # the physical formation (no bar), measured: governed 2.76 mm, ungoverned 2.00 mm (equal on the linear model:
-    # the physics' own departure is not the model's, docs/limits.md); bounded here at 1.5 times the ungoverned one
-    assert governed.summary["max_formation_error"] <= 1.5 * ungoverned.summary["max_formation_error"]
+    # the physical formation (no bar): the reference is the free arms' response, which the free team follows;
+    # measured 2.007 against 2.005 mm (the 2 µm: the physics' own departure from the free arms' linear model; on it
+    # they are equal to 1 µm, test above), bounded at 1 % above the ungoverned one
+    assert governed.summary["max_formation_error"] <= 1.01 * ungoverned.summary["max_formation_error"]
     with pytest.raises(ConfigError, match="cannot be reached"):  # 3.8 m at 1 cm/s: 380 s, not within 40 s
         run_simulation(design, apply_overrides(scenario, {"limits.base_velocity": [0.01, 0.01, 1.0]}),
                        gain="relaxed", duration=40.0)

@@ -82,7 +82,8 @@ def test_plan_keeps_the_constraints_on_the_linear_model(design, object_mass):
 
 
 def _first_input(design, rate_hz: float) -> np.ndarray:
-    ctrl = MpcController(MpcParams(rate_hz=rate_hz, horizon=3.0, sqp_iterations=3), dict(design.gains))
+    ctrl = MpcController(MpcParams(rate_hz=rate_hz, horizon=3.0, sqp_iterations=3, model="paper"),
+                         dict(design.gains))
     team = _team(design)
     ctrl.reset(team)
     n = design.n_robots
@@ -94,7 +95,8 @@ def _first_input(design, rate_hz: float) -> np.ndarray:
 
 
 def test_unconstrained_first_input_approaches_the_relaxed_design(design):
-    """No limits: the MPC's first input is the relaxed gain's u = −K x̃(0) to within 5 % (relative 2-norm) at
+    """No limits, on the paper's model (the relaxed gain's): the MPC's first input is the relaxed gain's u = −K x̃(0)
+    to within 5 % (relative 2-norm) at
     10 Hz, and closer as the step h = 1/rate shrinks (its held input is the discrete counterpart of the
     continuous design; measured 10.9 %, 6.7 %, 3.6 % at 2, 4, 10 Hz)."""
     K = np.asarray(design.gains["relaxed"])
@@ -125,14 +127,15 @@ def test_the_squeeze_is_an_equilibrium_of_the_model_that_the_plan_alone_leaves(d
     every robot feels only the mean spring force) and the plan alone asks for a relative ξ̇_d along the bar below
     1 mm/s (measured 0.17 mm/s: in the model ξ̇_d cannot undo it from rest, and Q weighs it at 1 per m²), where the
     relaxed gain's −K x̃ asks 4.5 mm/s (measured) and the relief (0.3 s) s / τ = 58 mm/s (to 2 %, the plan's own
-    share on top). A team without an object gets no relief (the plan alone's input, 1e-9)."""
+    share on top). A team without an object gets no relief (the plan alone's input, 1e-9; all three plan on the
+    paper's model, ``model = "paper"``)."""
     n = design.n_robots
     x, e = _squeezed_goal(design, 0.0174)
     model = build_team_model(design.imp_M, design.imp_D, design.imp_K, n)
     assert np.abs(model.A @ (x - np.asarray(design.x_e))).max() < 1e-12
     relative = {}
     for label, relieve, mass in (("plan alone", False, BAR_KG), ("relieved", True, BAR_KG), ("no object", True, 0.0)):
-        ctrl = MpcController(MpcParams(relieve_squeeze=relieve), dict(design.gains))
+        ctrl = MpcController(MpcParams(relieve_squeeze=relieve, model="paper"), dict(design.gains))
         ctrl.reset(_team(design, object_mass=mass))
         for _ in range(3):  # a few updates at the same state: the real-time iteration's plan settles
             u = ctrl.compute_input(_observe(x, n, len(design.edges)))
@@ -218,6 +221,8 @@ def test_bad_parameters_name_the_field(design):
         MpcParams(relief_time=0.05, rate_hz=10.0)  # shorter than one update: it would overshoot
     with pytest.raises(ConfigError, match=r"mpc\.relieve_squeeze"):
         MpcParams(relieve_squeeze=1)
+    with pytest.raises(ConfigError, match=r"mpc\.model: expected one of auto, paper, free; received 'rigid'"):
+        MpcParams(model="rigid")
     ctrl = MpcController(MpcParams(horizon=3.0), dict(design.gains))
     with pytest.raises(ConfigError, match=r"mpc\.horizon"):
         ctrl.reset(_team(design, duration=2.0))  # longer than the run
@@ -239,3 +244,24 @@ def test_a_copy_builds_its_own_solver_and_plans_the_same_input(design):
                           platform_velocity=np.zeros(3))
     a, b = ctrl.compute_input(obs), twin.compute_input(obs)
     assert np.abs(a).max() > 1e-3 and np.allclose(a, b, rtol=0.0, atol=1e-9)
+
+
+def test_a_free_team_plans_on_the_free_arms_model(design):
+    """paper_free in MuJoCo (no object, told 0.8 m/s): by default (``model = "auto"``) a team without an object
+    plans on the free arms' model (controller.model, ``coupled=False``), the motion its arms follow, and keeps its
+    formation within the relaxed gain's (measured 1.32 against 2.00 mm); planned on the paper's model, whose arms
+    feel the team's mean spring, its formation error is more than 5 × that (measured 12.9 mm)."""
+    from controller.registry import ControllerSpec
+    from coopsim.scenario import apply_overrides, load_scenario
+    from sim.loop import run_simulation
+
+    scenario = apply_overrides(load_scenario("paper_free"), {"limits.base_velocity": [0.8, 0.8, 1.0],
+                                                             "limits.base_acceleration": [1.0, 1.0, 2.0]})
+    error = {}
+    for name, controller in (("relaxed", None), ("auto", "mpc"), ("paper", ControllerSpec("mpc", (("model", "paper"),)))):
+        kwargs = {"gain": "relaxed"} if controller is None else {"controller": controller}
+        result = run_simulation(design, scenario, duration=30.0, **kwargs)
+        assert not result.failed, result.stop_message
+        error[name] = result.summary["max_formation_error"]
+    assert error["auto"] <= error["relaxed"]
+    assert error["paper"] > 5.0 * error["auto"]
