@@ -88,8 +88,9 @@ def main(argv: list[str] | None = None) -> int:
         if reports:
             updates = sum(r["updates"] for r in reports)
             mean = sum(r["mean_update_ms"] * r["updates"] for r in reports) / max(1, updates)
-            line += (f"; update mean {mean:.1f} ms, worst {max(r['worst_update_ms'] for r in reports):.1f} ms, "
-                     f"failed solves {sum(r['failed_solves'] for r in reports)}")
+            line += (f"; update mean {mean:.1f} ms, worst {max(r['worst_update_ms'] for r in reports):.1f} ms "
+                     f"(its CPU time at most {max(r.get('worst_update_cpu_ms', float('nan')) for r in reports):.1f} "
+                     f"ms), failed solves {sum(r['failed_solves'] for r in reports)}")
         print(line)
     return 0
 

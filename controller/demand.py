@@ -80,7 +80,7 @@ def compute_design_demand(A: np.ndarray, B: np.ndarray, K: np.ndarray, x0: np.nd
         dx = step @ dx
     ys[:, 0:2] += outputs.h_pos @ x_e
     n = A.shape[0] // STATE_PER_ROBOT
-    v = evaluate_outputs(ys, n)
+    v = evaluate_outputs(ys, n, outputs.offsets)
     vel, acc = np.abs(v["base_velocity"]), np.abs(v["base_acceleration"][1:])
     return DesignDemand(start_velocity=tuple(float(x) for x in vel[0]),
                         peak_base_velocity=tuple(float(x) for x in vel.max(axis=0)),

@@ -43,6 +43,43 @@ def compute_heading_weights(xi_home: np.ndarray, edge: tuple[int, int] = (0, 1))
     return w
 
 
+@dataclass(frozen=True, eq=False)
+class BaseOffsets:
+    """Where each base sits under the desired formation, as the platform law (:mod:`sim.platform`) places it:
+    ``arm_base`` (N,) int the base (0..B−1) of each robot's arm, ``offsets`` (B, 2) [m] k_b = e^{−iψ_0,b} r_c,b
+    (Re, Im; r_c,b the base's home centroid offset in its frame, ψ_0,b its heading offset), so that base b's desired
+    centroid lies at o_b = (h / |h|) k_b from the base (h the formation's heading vector, complex) and the law's
+    feed-forward velocity is b_b = ċ_b − ψ̇ e_z × o_b (ċ_b the centroid velocity of its arms' ξ̇_d, ψ̇ the heading
+    rate). :meth:`at_centroid`: one base under the centroid (o = 0, b = ċ)."""
+
+    arm_base: np.ndarray
+    offsets: np.ndarray
+
+    def __post_init__(self) -> None:
+        bases = np.asarray(self.arm_base)
+        if bases.ndim != 1 or not np.issubdtype(bases.dtype, np.integer) or len(bases) < 1 or bases.min() < 0 or \
+                set(bases.tolist()) != set(range(int(bases.max()) + 1)):
+            raise ConfigError(f"BaseOffsets.arm_base: expected one base index 0..B−1 per robot, every base "
+                              f"carrying an arm; received {bases.tolist()}")
+        offsets = np.asarray(self.offsets, float)
+        if offsets.shape != (int(bases.max()) + 1, 2) or not np.all(np.isfinite(offsets)):
+            raise ConfigError(f"BaseOffsets.offsets: expected ({int(bases.max()) + 1}, 2) finite values [m] (one per "
+                              f"base); received shape {offsets.shape}")
+        for name, value in (("arm_base", bases.astype(np.int64)), ("offsets", offsets)):
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+
+    @classmethod
+    def at_centroid(cls, n: int) -> BaseOffsets:
+        """One base under the centroid of all ``n`` arms."""
+        return cls(arm_base=np.zeros(n, np.int64), offsets=np.zeros((1, 2)))
+
+    @property
+    def n_bases(self) -> int:
+        """B."""
+        return len(self.offsets)
+
+
 def compute_edge_heading_weights(n: int, edge: tuple[int, int]) -> np.ndarray:
     """(N, 2) weights whose heading is the direction of ``edge`` (i, j): −1 on i, +1 on j (h = ξ_j − ξ_i)."""
     w = np.zeros((n, 2))

@@ -42,11 +42,14 @@ error directions it was designed for, and a goal shifted along a line or along t
 others (docs/limits.md has the figures). Re-timing keeps the designed direction of the error, and with it the
 formation.
 
-What is limited (:mod:`controller.limits`): the base's velocity and acceleration per axis — the desired formation's
-centroid ċ_d = mean_i ξ̇_d,i and heading rate ψ̇_d = (h × ḣ)_z / |h|², h = Σ w_i ξ_d,i, and their rates — the grip
-points' commanded and actual speeds |ξ̇_d,i|, |ξ̇_i| and the quasi-static wrist force |K (ξ_d,i − ξ_i)| (eq. 7). The
-ramp of s over a period changes the base's velocity command by Δs times the nominal one: that change is limited to
-the base's acceleration times Δ.
+What is limited (:mod:`controller.limits`): the base's velocity and acceleration per axis — what the platform law
+(:mod:`sim.platform`) feeds forward to each base b from the desired formation, b_b = ċ_b − ψ̇_d e_z × o_b (ċ_b =
+the mean of its arms' ξ̇_d,i, ψ̇_d = (h × ḣ)_z / |h|² with h = Σ w_i ξ_d,i, o_b the desired centroid's offset from
+the base, turning with the heading: :class:`controller.formation.BaseOffsets`), with ψ̇_d as the yaw rate, and
+their rates ḃ_b = c̈_b − ψ̈_d e_z × o_b + ψ̇_d² o_b — the grip points' commanded and actual speeds |ξ̇_d,i|, |ξ̇_i|
+and the quasi-static wrist force |K (ξ_d,i − ξ_i)| (eq. 7). The ramp of s over a period changes the base's velocity
+command by Δs times the nominal one (positions, hence o_b, fixed): that change is limited to the base's
+acceleration times Δ.
 """
 
 from __future__ import annotations
@@ -56,6 +59,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from controller.formation import BaseOffsets
 from controller.limits import Limits
 from controller.model import DIM, INPUT_PER_ROBOT, STATE_PER_ROBOT, position_indices
 from coopsim.checks import check_number, check_shape
@@ -73,9 +77,10 @@ PREDICTION_SAMPLES = 30
 class LimitedOutputs:
     """The rows of what is limited, as linear maps of the state deviation x̃ = x − r (each (rows, 9N)):
 
-    ``h_pos`` (2, 9N) the heading vector's x̃ part, h = h_pos (x̃ + r); ``c_vel``, ``h_vel`` (2, 9N) ċ_d and ḣ
-    from u = −K x̃; ``c_acc``, ``h_acc`` from u̇ = −K A_cl x̃; ``cmd_vel``, ``vel``, ``force`` (3N, 9N) ξ̇_d,i,
-    ξ̇_i and K (ξ_d,i − ξ_i).
+    ``h_pos`` (2, 9N) the heading vector's x̃ part, h = h_pos (x̃ + r); ``c_vel`` (2B, 9N) each base's arms'
+    centroid velocity ċ_b (x, y per base) and ``h_vel`` (2, 9N) ḣ, from u = −K x̃; ``c_acc``, ``h_acc`` the same
+    from u̇ = −K A_cl x̃; ``cmd_vel``, ``vel``, ``force`` (3N, 9N) ξ̇_d,i, ξ̇_i and K (ξ_d,i − ξ_i); ``offsets``
+    (B, 2) the bases' k_b (:class:`~controller.formation.BaseOffsets`).
     """
 
     h_pos: np.ndarray
@@ -86,21 +91,31 @@ class LimitedOutputs:
     cmd_vel: np.ndarray
     vel: np.ndarray
     force: np.ndarray
+    offsets: np.ndarray
+
+    @property
+    def n_bases(self) -> int:
+        """B."""
+        return len(self.offsets)
 
     def stack(self, force: bool = True) -> np.ndarray:
-        """(10 + 9N, 9N) every row, in the field order (``force`` False: without the force rows, 10 + 6N)."""
+        """(6 + 4B + 9N, 9N) every row, in the field order (``force`` False: without the force rows, 6 + 4B + 6N)."""
         return np.concatenate([self.h_pos, self.c_vel, self.h_vel, self.c_acc, self.h_acc, self.cmd_vel, self.vel,
                                *((self.force,) if force else ())])
 
 
 def build_limited_outputs(A: np.ndarray, B: np.ndarray, K: np.ndarray, heading_weights: np.ndarray,
-                          imp_K: np.ndarray) -> LimitedOutputs:
+                          imp_K: np.ndarray, bases: BaseOffsets | None = None) -> LimitedOutputs:
     """The :class:`LimitedOutputs` of the closed loop A − B K of a team with ``heading_weights`` (N, 2) (complex w_i
-    = (Re, Im), :func:`controller.formation.compute_heading_weights`) and impedance stiffness ``imp_K`` (3, 3) [N/m]."""
+    = (Re, Im), :func:`controller.formation.compute_heading_weights`), impedance stiffness ``imp_K`` (3, 3) [N/m] and
+    its ``bases`` (None: :meth:`BaseOffsets.at_centroid`, one base under the centroid)."""
     nx = A.shape[0]
     n = nx // STATE_PER_ROBOT
     K = check_shape(K, (INPUT_PER_ROBOT * n, nx), "governor: gain K")
     w = check_shape(heading_weights, (n, 2), "governor: heading weights")
+    bases = BaseOffsets.at_centroid(n) if bases is None else bases
+    if len(bases.arm_base) != n:
+        raise ConfigError(f"governor: BaseOffsets for {len(bases.arm_base)} robots; the team has {n}")
     A_cl = A - B @ K
     # ξ̇_d,i from u, and the position ξ_d,i from the state
     vel_of_u = np.zeros((DIM * n, INPUT_PER_ROBOT * n))
@@ -113,10 +128,12 @@ def build_limited_outputs(A: np.ndarray, B: np.ndarray, K: np.ndarray, heading_w
             pos[DIM * i + k, STATE_PER_ROBOT * i + k] = 1.0
             xi[DIM * i + k, STATE_PER_ROBOT * i + DIM + k] = 1.0
             xi_dot[DIM * i + k, STATE_PER_ROBOT * i + 2 * DIM + k] = 1.0
-    centroid = np.zeros((2, DIM * n))
+    centroid = np.zeros((2 * bases.n_bases, DIM * n))  # each base's arms' centroid, x and y
     heading = np.zeros((2, DIM * n))  # h = Σ w_i (x_i + i y_i), complex product
+    members = np.bincount(bases.arm_base, minlength=bases.n_bases)
     for i in range(n):
-        centroid[0, DIM * i], centroid[1, DIM * i + 1] = 1.0 / n, 1.0 / n
+        b = int(bases.arm_base[i])
+        centroid[2 * b, DIM * i], centroid[2 * b + 1, DIM * i + 1] = 1.0 / members[b], 1.0 / members[b]
         wr, wi = w[i]
         heading[0, DIM * i], heading[0, DIM * i + 1] = wr, -wi
         heading[1, DIM * i], heading[1, DIM * i + 1] = wi, wr
@@ -125,24 +142,54 @@ def build_limited_outputs(A: np.ndarray, B: np.ndarray, K: np.ndarray, heading_w
     force = np.kron(np.eye(n), imp_K) @ (pos - xi)
     return LimitedOutputs(h_pos=heading @ pos, c_vel=centroid @ cmd_vel, h_vel=heading @ cmd_vel,
                           c_acc=centroid @ cmd_acc, h_acc=heading @ cmd_acc, cmd_vel=cmd_vel, vel=xi_dot,
-                          force=force)
+                          force=force, offsets=bases.offsets)
 
 
-def evaluate_outputs(y: np.ndarray, n: int) -> dict[str, np.ndarray]:
-    """The limited quantities from stacked output values ``y`` (..., 10 + 9N) (:meth:`LimitedOutputs.stack`, with the
-    heading's position part absolute): base velocity and acceleration (..., 3) [m/s, m/s, rad/s; /s], the grip
-    points' commanded and actual speeds and, if ``y`` has the force rows, the wrist forces (..., N) [m/s, N]."""
-    h, cv, hv, ca, ha = y[..., 0:2], y[..., 2:4], y[..., 4:6], y[..., 6:8], y[..., 8:10]
+def _base_offsets(h: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """o_b = (h / |h|) k_b (complex product) for headings ``h`` (..., 2) and the bases' ``k`` (B, 2): its x and y
+    parts, each (..., B) [m]."""
+    norm = np.sqrt(h[..., 0:1] ** 2 + h[..., 1:2] ** 2)
+    ux, uy = h[..., 0:1] / norm, h[..., 1:2] / norm
+    return ux * k[:, 0] - uy * k[:, 1], ux * k[:, 1] + uy * k[:, 0]
+
+
+def _per_base(x: np.ndarray, y: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """(..., 3B): base after base (x, y, yaw), from x, y (..., B) and the common yaw (..., 1)."""
+    return np.stack([x, y, np.broadcast_to(yaw, x.shape)], axis=-1).reshape(*x.shape[:-1], 3 * x.shape[-1])
+
+
+def compute_base_velocity(h: np.ndarray, c_rate: np.ndarray, h_rate: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """The platform law's feed-forward (module docstring) (..., 3B) [m/s, m/s, rad/s], base after base, for the
+    heading vector ``h`` (..., 2), each base's centroid velocity ``c_rate`` (..., 2B), the heading's rate ``h_rate``
+    (..., 2) and the bases' ``offsets`` (B, 2) (:class:`~controller.formation.BaseOffsets`)."""
+    k = np.asarray(offsets, float)
+    r = ((h[..., 0] * h_rate[..., 1] - h[..., 1] * h_rate[..., 0]) / (h[..., 0] ** 2 + h[..., 1] ** 2))[..., None]
+    ox, oy = _base_offsets(h, k)
+    return _per_base(c_rate[..., 0::2] + r * oy, c_rate[..., 1::2] - r * ox, r)
+
+
+def evaluate_outputs(y: np.ndarray, n: int, offsets: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """The limited quantities from stacked output values ``y`` (..., 6 + 4B + 9N) (:meth:`LimitedOutputs.stack`,
+    with the heading's position part absolute) of a team with the bases' ``offsets`` (B, 2) (None: one base under
+    the centroid): each base's velocity and acceleration (..., 3B) [m/s, m/s, rad/s; /s] (module docstring), the
+    grip points' commanded and actual speeds and, if ``y`` has the force rows, the wrist forces (..., N) [m/s, N]."""
+    k = np.zeros((1, 2)) if offsets is None else np.asarray(offsets, float)
+    nb = len(k)
+    h, hv = y[..., 0:2], y[..., 2 + 2 * nb:4 + 2 * nb]
+    cv, ca, ha = y[..., 2:2 + 2 * nb], y[..., 4 + 2 * nb:4 + 4 * nb], y[..., 4 + 4 * nb:6 + 4 * nb]
     h2 = h[..., 0] ** 2 + h[..., 1] ** 2
     cross_v = h[..., 0] * hv[..., 1] - h[..., 1] * hv[..., 0]
     dot_v = h[..., 0] * hv[..., 0] + h[..., 1] * hv[..., 1]
     cross_a = h[..., 0] * ha[..., 1] - h[..., 1] * ha[..., 0]
     yaw_rate = cross_v / h2
     yaw_acc = cross_a / h2 - 2.0 * cross_v * dot_v / (h2 * h2)
-    rest = y[..., 10:].reshape(*y.shape[:-1], -1, n, DIM)  # commanded velocity, velocity (and force) per robot
+    ox, oy = _base_offsets(h, k)
+    r, a = yaw_rate[..., None], yaw_acc[..., None]
+    vx, vy = cv[..., 0::2] + r * oy, cv[..., 1::2] - r * ox
+    ax, ay = ca[..., 0::2] + a * oy + r * r * ox, ca[..., 1::2] - a * ox + r * r * oy
+    rest = y[..., 6 + 4 * nb:].reshape(*y.shape[:-1], -1, n, DIM)  # commanded velocity, velocity (and force)
     speeds = np.sqrt(np.sum(rest * rest, axis=-1))
-    out = {"base_velocity": np.concatenate([cv, yaw_rate[..., None]], axis=-1),
-           "base_acceleration": np.concatenate([ca, yaw_acc[..., None]], axis=-1),
+    out = {"base_velocity": _per_base(vx, vy, r), "base_acceleration": _per_base(ax, ay, a),
            "cmd_speed": speeds[..., 0, :], "speed": speeds[..., 1, :]}
     if speeds.shape[-2] > 2:
         out["wrist_force"] = speeds[..., 2, :]
@@ -155,8 +202,9 @@ def check_within(values: dict[str, np.ndarray], limits: Limits, scale: float = 1
     ok = np.ones(values["base_velocity"].shape[0], bool)
     for name in ("base_velocity", "base_acceleration"):
         lim = getattr(limits, name)
-        if lim is not None:
-            ok &= np.all(np.abs(values[name]) <= scale * np.asarray(lim), axis=(1, 2))
+        if lim is not None:  # every base's (x, y, yaw) against the one limit
+            bound = np.tile(np.asarray(lim, float), values[name].shape[-1] // 3)
+            ok &= np.all(np.abs(values[name]) <= scale * bound, axis=(1, 2))
     if limits.grip_speed is not None:
         bound = scale * limits.grip_speed
         ok &= np.all(values["cmd_speed"] <= bound, axis=(1, 2)) & np.all(values["speed"] <= bound, axis=(1, 2))
@@ -207,13 +255,15 @@ def build_rescaling_gain(B: np.ndarray) -> np.ndarray:
 
 class TimeScalingGovernor:
     """The scalar governor of the module docstring for the gain ``K`` on the team model ``A``, ``B`` (the gain's
-    frame) toward the goal ``x_e`` (9N,), with the team's ``heading_weights`` (N, 2) and impedance stiffness
-    ``imp_K`` [N/m], within ``limits``, updated every ``period`` [s]. :meth:`update` returns s (non-decreasing,
+    frame) toward the goal ``x_e`` (9N,), with the team's ``heading_weights`` (N, 2), impedance stiffness ``imp_K``
+    [N/m] and ``bases`` (None: one base under the centroid), within ``limits``, updated every ``period`` [s].
+    :meth:`update` returns s (non-decreasing,
     reaching 1) for the reference's state; :attr:`gains` (3, 6N, 9N) are K_0, K_1, K_2 of K_s and
     :attr:`rescaling_gain` (6N, 9N) is K_r."""
 
     def __init__(self, A: np.ndarray, B: np.ndarray, K: np.ndarray, x_e: np.ndarray, limits: Limits,
-                 heading_weights: np.ndarray, imp_K: np.ndarray, period: float) -> None:
+                 heading_weights: np.ndarray, imp_K: np.ndarray, period: float,
+                 bases: BaseOffsets | None = None) -> None:
         if not isinstance(limits, Limits) or not limits.any:
             raise ConfigError("governor: needs a controller.limits.Limits with at least one limit given")
         self.period = check_number(period, "governor: period [s]", 0.0, strict=True)
@@ -223,7 +273,9 @@ class TimeScalingGovernor:
         self.x_e = check_shape(x_e, (nx,), "governor: goal x_e")
         self.gains = build_time_scaled_gains(A, B, K)
         self.rescaling_gain = build_rescaling_gain(B)
-        outputs = build_limited_outputs(A, B, K, heading_weights, imp_K)
+        outputs = build_limited_outputs(A, B, K, heading_weights, imp_K, bases)
+        self._offsets = outputs.offsets
+        nb = outputs.n_bases
         with_force = limits.wrist_force is not None
         rows = outputs.stack(force=with_force)
         self._n_limited = rows.shape[0]
@@ -239,7 +291,8 @@ class TimeScalingGovernor:
         self._p, self._v = p, v
         # the re-timed response's outputs: velocities s ×, accelerations s² × the nominal's, positions and forces as
         # they are (one exponent per row, repeated for every predicted instant)
-        exponent = np.concatenate([[0, 0], [1] * 4, [2] * 4, [1] * (6 * n), [0] * (3 * n * with_force)])
+        exponent = np.concatenate([[0, 0], [1] * (2 * nb + 2), [2] * (2 * nb + 2), [1] * (6 * n),
+                                   [0] * (3 * n * with_force)])
         exponent = np.tile(exponent, len(times))
         self._m0, self._m1, self._m2 = ((exponent == j).astype(float) for j in range(3))
         offset = np.zeros(rows.shape[0])
@@ -247,7 +300,7 @@ class TimeScalingGovernor:
         self._offset = np.tile(offset, len(times))
         self._fractions = np.arange(1, CANDIDATES + 1) / CANDIDATES
         self._shape = (len(times), rows.shape[0])
-        self._rate_rows = np.ascontiguousarray(np.concatenate([outputs.c_vel, outputs.h_vel]))  # (4, 9N): ċ_d, ḣ
+        self._rate_rows = np.ascontiguousarray(np.concatenate([outputs.c_vel, outputs.h_vel]))  # (2B + 2, 9N)
         self._h_pos = outputs.h_pos
         self._scale = 1.0 - limits.governor_margin
         self.reset()
@@ -262,18 +315,17 @@ class TimeScalingGovernor:
     def _feasible(self, y_p: np.ndarray, y_v: np.ndarray, s: np.ndarray, rates: np.ndarray,
                   h_now: np.ndarray) -> np.ndarray:
         """(C,) whether each candidate time scale of ``s`` (C,) keeps every limit (module docstring); ``rates``
-        (4,) the nominal ċ_d and ḣ now (of z), ``h_now`` (2,) the heading vector now."""
+        (2B + 2,) the nominal ċ_b and ḣ now (of z), ``h_now`` (2,) the heading vector now."""
         c = s[:, None]
         y = ((self._m0 + c * self._m1 + (c * c) * self._m2) * (y_p + y_v / max(self.s, MIN_SCALE))
              + self._offset).reshape(len(s), *self._shape)
-        ok = check_within(evaluate_outputs(y, self.n), self.limits, self._scale)
+        ok = check_within(evaluate_outputs(y, self.n, self._offsets), self.limits, self._scale)
         acc = self.limits.base_acceleration
         if acc is not None:  # the ramp to s over one period changes the command by (s − s_now) × the nominal's
-            jump = (s - self.s)[:, None] * rates
-            yaw = (h_now[0] * jump[:, 3] - h_now[1] * jump[:, 2]) / float(h_now @ h_now)
-            bound = self._scale * self.period
-            ok &= (np.abs(jump[:, 0]) <= bound * acc[0]) & (np.abs(jump[:, 1]) <= bound * acc[1]) & \
-                (np.abs(yaw) <= bound * acc[2])
+            nominal = compute_base_velocity(h_now, rates[:-2], rates[-2:], self._offsets)
+            jump = (s - self.s)[:, None] * nominal
+            bound = self._scale * self.period * np.tile(np.asarray(acc, float), len(self._offsets))
+            ok &= np.all(np.abs(jump) <= bound, axis=1)
         return ok
 
     def update(self, x: np.ndarray) -> float:

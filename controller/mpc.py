@@ -63,6 +63,7 @@ import scipy.linalg
 import scipy.sparse
 
 from controller.baselines.common import find_gain
+from controller.demand import compute_least_time
 from controller.formation import compute_heading_weights
 from controller.model import DIM, INPUT_PER_ROBOT, STATE_PER_ROBOT, build_team_model, position_indices
 from controller.team import TeamDescription, TeamObservation
@@ -264,6 +265,14 @@ class MpcController:
         if team.duration is not None and p.horizon > team.duration:
             raise ConfigError(f"mpc.horizon: expected at most the run's duration {team.duration:g} s; received "
                               f"{p.horizon:g} s")
+        if team.limits is not None and team.duration is not None:  # said before the run, as for a governed gain
+            edge = tuple(team.edges[0]) if len(team.edges) else (0, 1)
+            home = np.asarray(team.home, float)
+            least = compute_least_time(home, team.goal, compute_heading_weights(home, edge), team.limits)
+            if least > team.duration:
+                raise ConfigError(f"limits: the goal cannot be reached under these limits within run.duration "
+                                  f"{team.duration:g} s: it needs at least {least:.3g} s ({team.limits.describe()});"
+                                  f" raise run.duration or the limits")
         h = 1.0 / p.rate_hz
         N = max(1, int(round(p.horizon / h)))
         self.h, self.N, self.n, self.nx, self.nu = h, N, n, nx, nu
@@ -306,14 +315,14 @@ class MpcController:
         self.backend = _BACKENDS[p.solver][1](H0, C0.copy(), lo0, hi0, p.max_solver_iterations, self.C_pattern)
         self.U = np.zeros(N * nu)
         self.u_last = np.zeros(nu)
-        self.updates, self.failures, self.seconds, self.worst = 0, 0, 0.0, 0.0
+        self.updates, self.failures, self.seconds, self.worst, self.worst_cpu = 0, 0, 0.0, 0.0, 0.0
         # a first plan before the run, from the home formation at rest (the run starts there or near it): the
         # solver's first, cold solve is not the run's first update
         self._solve(x_home, np.zeros(nu))
         self.u_last = np.zeros(nu)
         self._base_last = np.zeros(self._axes)
         self._offset = None  # measured at the run's first update
-        self.updates, self.failures, self.seconds, self.worst = 0, 0, 0.0, 0.0
+        self.updates, self.failures, self.seconds, self.worst, self.worst_cpu = 0, 0, 0.0, 0.0, 0.0
 
     def _build_constraints(self, team: TeamDescription) -> None:
         """The rows of the constraints on U and their bounds. The base's rows (velocity x, y, yaw per step, and
@@ -460,7 +469,7 @@ class MpcController:
 
     def compute_input(self, obs: TeamObservation) -> np.ndarray:
         """u (N, 6): the first step of the plan, plus the squeeze relief (module docstring)."""
-        t0 = time.perf_counter()
+        t0 = (time.perf_counter(), time.thread_time())
         x = np.array(obs.x, float)
         if self._offset is None and self._one_base:  # the base keeps the formation at this offset (sim.platform)
             self._offset = x[:, 0:2].mean(axis=0) - np.asarray(obs.platform_pose, float)[:2]
@@ -472,10 +481,10 @@ class MpcController:
             extra[velocity_columns(self.n)] = -r.reshape(-1) / self.relief_time
         return self._solve(x.reshape(-1) - self.x_e, extra, t0).reshape(self.n, INPUT_PER_ROBOT)
 
-    def _solve(self, x_tilde: np.ndarray, extra: np.ndarray, t0: float | None = None) -> np.ndarray:
+    def _solve(self, x_tilde: np.ndarray, extra: np.ndarray, t0: tuple[float, float] | None = None) -> np.ndarray:
         """The plan from ``x_tilde`` (9N,); its first input plus ``extra`` (6N,: the relief) is returned and held as
-        the last one; timed (from ``t0``) and counted."""
-        t0 = time.perf_counter() if t0 is None else t0
+        the last one; timed (from ``t0``: wall and this thread's CPU clock) and counted."""
+        t0 = (time.perf_counter(), time.thread_time()) if t0 is None else t0
         nu = self.nu
         U_ref = np.concatenate([self.U[nu:], self.U[-nu:]])  # the last plan, shifted
         solved = False
@@ -500,16 +509,19 @@ class MpcController:
         self.u_last = u
         self._base_last = G[0] @ u  # the base's velocity this input commands (the next rate bound's centre)
         self.updates += 1
-        dt = time.perf_counter() - t0
+        dt = time.perf_counter() - t0[0]
         self.seconds += dt
         self.worst = max(self.worst, dt)
+        self.worst_cpu = max(self.worst_cpu, time.thread_time() - t0[1])
         return u
 
     def describe_run(self) -> dict:
-        """The run's figures: updates, failed solves (the last plan kept), mean and worst update time [ms]."""
+        """The run's figures: updates, failed solves (the last plan kept), mean and worst update time [ms] (wall
+        clock), and the worst update's CPU time in this thread [ms] (a wall time far above it is the process
+        waiting for a core, not the solver's own work)."""
         return {"updates": self.updates, "failed_solves": self.failures,
                 "mean_update_ms": 1e3 * self.seconds / max(1, self.updates), "worst_update_ms": 1e3 * self.worst,
-                "period_ms": 1e3 * self.h}
+                "worst_update_cpu_ms": 1e3 * self.worst_cpu, "period_ms": 1e3 * self.h}
 
 
 __all__ = ["MpcController", "MpcParams", "SOLVERS", "STATE_PER_ROBOT", "build_condensed_prediction",

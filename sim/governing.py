@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 
+from controller.formation import BaseOffsets
 from controller.governor import GovernedReference, TimeScalingGovernor
 from coopsim.errors import ConfigError
 from sim.impedance.control_map import _grip_position
@@ -125,11 +126,20 @@ class Govern:
                 "us_per_update": 1e6 * self.seconds / max(1, g.updates)}
 
 
+def find_base_offsets(homes, arm_base: np.ndarray) -> BaseOffsets:
+    """The bases' :class:`~controller.formation.BaseOffsets` from their :class:`~sim.platform.PlatformHome`s (one
+    per base, in base order) and each arm's base: k_b = e^{−iψ_0,b} r_c,b (the law's o_b = R_z(ψ_d − ψ_0,b) r_c,b)."""
+    k = [complex(*home.r_c) * complex(np.cos(home.psi_0), -np.sin(home.psi_0)) for home in homes]
+    return BaseOffsets(arm_base=np.asarray(arm_base), offsets=np.array([[v.real, v.imag] for v in k]))
+
+
 def build_govern_stage(limits, settings, controller, in_map: bool, layer: ImpedanceLayer, team, heading: np.ndarray,
-                       start: np.ndarray, dt: float, carries_object: bool) -> Govern | None:
+                       start: np.ndarray, dt: float, carries_object: bool, homes) -> Govern | None:
     """The run's :class:`Govern` stage (None without ``limits.governor``): ``controller`` the run's (a compiled
     linear gain, ``in_map``), ``team`` its :class:`~controller.team.TeamDescription` (the impedance and the goal in
-    the scene's frame), ``heading`` (N, 2) the heading weights, ``start`` (N, 3) the grip points at the start [m].
+    the scene's frame), ``heading`` (N, 2) the heading weights, ``start`` (N, 3) the grip points at the start [m],
+    ``homes`` each base's :class:`~sim.platform.PlatformHome` (where the platform law keeps it under the formation:
+    the governor limits the law's feed-forward, :func:`find_base_offsets`).
     The reference is the gain's response on the model of the team as the scene has it: the paper's (eq. 14) when
     it ``carries_object``, else free arms (:func:`controller.model.build_team_model` ``coupled=False``). On the
     paper's model a free team's reference would hold the arms' unequal spring stretches 1/s times as long as the
@@ -157,5 +167,6 @@ def build_govern_stage(limits, settings, controller, in_map: bool, layer: Impeda
     start = np.asarray(start, float)
     x0 = np.concatenate([start, start, np.zeros_like(start)], axis=1).ravel()
     K = np.asarray(controller.K, float)
-    governor = TimeScalingGovernor(model.A, model.B, K, team.x_e, limits, heading, team.imp_K, period * dt)
+    governor = TimeScalingGovernor(model.A, model.B, K, team.x_e, limits, heading, team.imp_K, period * dt,
+                                   find_base_offsets(homes, team.arm_base))
     return Govern(layer, governor, model.A, model.B, K, team.x_e, x0, period, dt)

@@ -378,7 +378,7 @@ class _Run:
         self.follower = PlatformFollower(homes, gain=settings.platform_gain)
         self.govern = build_govern_stage(scenario.limits, settings, ctrl, self.in_map, self.layer, team, heading,
                                          d.site_xpos[plant.ee_site_ids], self.dt,
-                                         carries_object=plant.scene.ids.object_body_id is not None)
+                                         carries_object=plant.scene.ids.object_body_id is not None, homes=homes)
         if self.govern is not None:
             self.controller_name = f"{ctrl.name}+governor"
         self.n_steps = int(round(settings.duration / self.dt))

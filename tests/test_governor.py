@@ -9,11 +9,13 @@ import pytest
 import scipy.linalg
 
 from controller.config import preset
+from controller.formation import BaseOffsets
 from controller.governor import (
     GovernedReference,
     TimeScalingGovernor,
     build_limited_outputs,
     build_time_scaled_gains,
+    evaluate_outputs,
 )
 from controller.limits import Limits
 from controller.model import build_team_model
@@ -165,6 +167,41 @@ def test_governed_team_keeps_the_designed_stiffness(design):
     np.testing.assert_allclose(sag_gov, sag_free, atol=0.02 * float(np.abs(sag_free).max()))
 
 
+def test_limited_base_velocity_is_the_platform_laws_feed_forward(design):
+    """With the base off the formation's centroid (k_b = 0.3 − 0.4i m), the base velocity and acceleration the
+    governor limits (evaluate_outputs) are the time derivatives of the platform law's target p*(t) = c_d −
+    R_z(ψ_d − ψ_0) r_c (sim.platform), differentiated numerically along the design's nominal path (central
+    differences at 1 ms: to 1e-6 m/s and 1e-3 m/s² relative to their peaks); the yaw rate is ψ̇_d's."""
+    A, B, K = design.A, design.B, np.asarray(design.gains["relaxed"])
+    x0, x_e = np.asarray(design.x0)[0], np.asarray(design.x_e)
+    k = np.array([[0.3, -0.4]])
+    outputs = build_limited_outputs(A, B, K, EDGE_WEIGHTS, design.imp_K, BaseOffsets(np.zeros(2, np.int64), k))
+    rows = outputs.stack()
+    dt = 1e-3
+    ts = np.arange(0.5, 3.0, dt)
+    lam, V = np.linalg.eig(A - B @ K)
+    coef = np.linalg.solve(V, (x0 - x_e).astype(complex))
+    xs = ((np.exp(np.outer(ts, lam)) * coef) @ V.T).real  # x̃(t)
+    y = xs @ rows.T
+    y[:, 0:2] += outputs.h_pos @ x_e
+    got = evaluate_outputs(y, 2, outputs.offsets)
+    xd = (xs + x_e).reshape(len(ts), 2, 9)[:, :, 0:3]
+    h = xd[:, 1, :2] - xd[:, 0, :2]
+    unit = (h[:, 0] + 1j * h[:, 1]) / np.abs(h[:, 0] + 1j * h[:, 1])
+    target = xd[:, :, :2].mean(axis=1) - np.stack([(unit * complex(*k[0])).real, (unit * complex(*k[0])).imag], 1)
+    velocity = (target[2:] - target[:-2]) / (2 * dt)
+    acceleration = (target[2:] - 2 * target[1:-1] + target[:-2]) / dt ** 2
+    np.testing.assert_allclose(got["base_velocity"][1:-1, :2], velocity, atol=1e-6 * np.abs(velocity).max())
+    np.testing.assert_allclose(got["base_acceleration"][1:-1, :2], acceleration,
+                               atol=1e-3 * np.abs(acceleration).max())
+    heading = np.unwrap(np.angle(unit))
+    np.testing.assert_allclose(got["base_velocity"][1:-1, 2], (heading[2:] - heading[:-2]) / (2 * dt),
+                               atol=1e-6 * np.abs(got["base_velocity"][:, 2]).max())
+    # the offset matters here (else the test would prove nothing): the centroid alone differs
+    assert np.abs(velocity - (xd[2:, :, :2].mean(axis=1) - xd[:-2, :, :2].mean(axis=1)) / (2 * dt)).max() > \
+        0.05 * np.abs(velocity).max()
+
+
 def test_limits_errors_name_the_field():
     for change, field in (({"limits.grip_speed": 0}, "limits.grip_speed"),
                           ({"limits.base_velocity": [0.3, -1, 0.3]}, "limits.base_velocity"),
@@ -180,7 +217,9 @@ def test_governed_run_keeps_the_base_within_its_limit(design):
     """paper_bar in MuJoCo with a base limited to 0.3 m/s (lag 50 ms): ungoverned, the relaxed gain's first command
     outruns the base (a joint limit within 2 s, measured); governed, the run ends normally and the base velocity it
     asks — the desired formation's centroid velocity, mean_i ξ̇_d,i, recorded every 10 ms — never exceeds the stated
-    limit (+2 %: the state the governor reads is one step old)."""
+    limit (+2 %: the state the governor reads is one step old). What it asks is the platform law's feed-forward
+    ṗ* = ċ_d − ψ̇_d e_z × o (sim.platform), o the desired centroid's offset from the base: the centroid alone, below
+    the limit, let the formation's turn about the base ask 0.338 m/s (measured before the governor bounded ṗ*)."""
     from sim.loop import run_simulation
 
     base = {"imperfections.platform.max_velocity": [0.3, 0.3, 1.0], "imperfections.platform.lag": 0.05}
@@ -190,8 +229,15 @@ def test_governed_run_keeps_the_base_within_its_limit(design):
     result = run_simulation(design, scenario, gain="relaxed", duration=40.0)
     assert not result.failed, result.stop_message
     assert result.summary["governor"]["final_scale"] == 1.0
-    asked = np.asarray(result.record.u)[:, :, :2].mean(axis=1)
+    rec = result.record
+    u, xi_d = np.asarray(rec.u), np.asarray(rec.xi_d)
+    centroid_rate = u[:, :, :2].mean(axis=1)
+    h, h_dot = xi_d[:, 1, :2] - xi_d[:, 0, :2], u[:, 1, :2] - u[:, 0, :2]
+    yaw_rate = (h[:, 0] * h_dot[:, 1] - h[:, 1] * h_dot[:, 0]) / np.sum(h * h, axis=1)
+    o = xi_d[:, :, :2].mean(axis=1) - np.asarray(rec.platform)[:, :2]
+    asked = np.stack([centroid_rate[:, 0] + yaw_rate * o[:, 1], centroid_rate[:, 1] - yaw_rate * o[:, 0]], axis=1)
     assert np.abs(asked).max() <= 0.3 * 1.02
+    assert np.abs(asked).max() > 0.9 * 0.3  # the limit is what paces it (else the test would prove nothing)
     free_scenario = apply_overrides(load_scenario("paper_free"), {
         "limits.base_velocity": [0.8, 0.8, 1.0], "limits.base_acceleration": [1.0, 1.0, 2.0]})
     ungoverned = run_simulation(design, free_scenario, gain="relaxed", duration=30.0)

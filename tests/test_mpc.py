@@ -226,6 +226,9 @@ def test_bad_parameters_name_the_field(design):
     ctrl = MpcController(MpcParams(horizon=3.0), dict(design.gains))
     with pytest.raises(ConfigError, match=r"mpc\.horizon"):
         ctrl.reset(_team(design, duration=2.0))  # longer than the run
+    slow = Limits(base_velocity=(0.01, 0.01, 1.0))  # the goal ≈ 3.8 m away at 1 cm/s: ≈ 380 s
+    with pytest.raises(ConfigError, match=r"cannot be reached under these limits within run\.duration 40 s"):
+        ctrl.reset(_team(design, slow, duration=40.0))
 
 
 def test_a_copy_builds_its_own_solver_and_plans_the_same_input(design):
