@@ -1,6 +1,7 @@
 """The base velocity a governed bench run asked, against the limit it was told: per Monte Carlo run of a
-``coopsim bench`` output folder, the largest centroid velocity of the commanded ξ̇_d (x, y; what the platform law
-follows, recorded every 10 ms) ÷ the sample's base velocity limit.
+``coopsim bench`` output folder, the largest x or y of the platform law's feed-forward from the commanded ξ_d, ξ̇_d
+(ṗ* = ċ_d − ψ̇_d e_z × o: :func:`controller.formation.compute_base_feed_forward`; recorded every 10 ms) and of the
+centroid velocity ċ_d alone, each ÷ the sample's base velocity limit.
 
     python benchmarks/governed_commands.py results/bench [--controller relaxed-governor]
 
@@ -26,22 +27,27 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     here = str(Path(__file__).resolve().parent)
     sys.path[:] = [x for x in sys.path if str(Path(x or ".").resolve()) != here]  # benchmarks/sim.py is not sim
+    from controller.formation import compute_base_feed_forward, compute_heading_weights
     from sim.record.npz import load_run_npz
 
     for name in args.controller:
-        ratios = []
+        ratios, centroid = [], []
         for run in sorted((args.folder / "runs").glob(f"mc_*_{name}_p*")):
             manifest = json.loads((run / "manifest.json").read_text())
-            limit = _find_limit(manifest)
-            u = np.asarray(load_run_npz(run / "run.npz").u)  # (T, N, 6)
-            asked = np.abs(u[:, :, :2].mean(axis=1)).max(axis=0)  # (2,) x, y
-            ratios.append(float(np.max(asked / np.asarray(limit[:2]))))
+            limit = np.asarray(_find_limit(manifest)[:2])
+            rec = load_run_npz(run / "run.npz")
+            u, xi_d = np.asarray(rec.u), np.asarray(rec.xi_d)  # (T, N, 6), (T, N, 3)
+            weights = compute_heading_weights(np.asarray(rec.xi)[0])
+            law = compute_base_feed_forward(xi_d, u[:, :, :3], np.asarray(rec.platform)[:, :2], weights)
+            ratios.append(float(np.max(np.abs(law).max(axis=0) / limit)))
+            centroid.append(float(np.max(np.abs(u[:, :, :2].mean(axis=1)).max(axis=0) / limit)))
         if not ratios:
             print(f"{name}: no Monte Carlo runs in {args.folder}")
             continue
         r = np.array(ratios)
-        print(f"{name}: {len(r)} runs, asked ÷ told: largest {r.max():.3f}, median {np.median(r):.3f}, "
-              f"above 1: {int((r > 1).sum())}, above 1.02: {int((r > 1.02).sum())}")
+        print(f"{name}: {len(r)} runs, the law's feed-forward ÷ told: largest {r.max():.3f}, median "
+              f"{np.median(r):.3f}, above 1: {int((r > 1).sum())}, above 1.02: {int((r > 1.02).sum())}; the "
+              f"centroid's alone: largest {max(centroid):.3f}")
     return 0
 
 

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from controller.config import preset
+from controller.formation import compute_base_feed_forward, compute_edge_heading_weights
 from controller.pipeline import run_design
 from coopsim.scenario import apply_overrides, load_scenario
 from experiments.threads import limit_blas_threads
@@ -50,13 +51,9 @@ def main() -> int:
             u, xi_d = np.asarray(rec.u), np.asarray(rec.xi_d)
             centroid_rate = u[:, :, :2].mean(axis=1)
             asked = float(np.abs(centroid_rate).max())
-            # the platform law's feed-forward ṗ* = ċ_d − ψ̇_d e_z × o (sim.platform; two robots: h = ξ_d,2 − ξ_d,1),
-            # o the desired centroid's offset from the base as it is
-            h, h_dot = xi_d[:, 1, :2] - xi_d[:, 0, :2], u[:, 1, :2] - u[:, 0, :2]
-            yaw_rate = (h[:, 0] * h_dot[:, 1] - h[:, 1] * h_dot[:, 0]) / np.sum(h * h, axis=1)
-            o = xi_d[:, :, :2].mean(axis=1) - np.asarray(rec.platform)[:, :2]
-            law = float(np.abs(np.stack([centroid_rate[:, 0] + yaw_rate * o[:, 1],
-                                         centroid_rate[:, 1] - yaw_rate * o[:, 0]], axis=1)).max())
+            # the platform law's feed-forward ṗ* = ċ_d − ψ̇_d e_z × o (sim.platform)
+            law = float(np.abs(compute_base_feed_forward(xi_d, u[:, :, :3], np.asarray(rec.platform)[:, :2],
+                                                         compute_edge_heading_weights(2, (0, 1)))).max())
             sent = float(np.abs(np.asarray(rec.platform_command)[:, :2]).max())
             reached = float(np.abs(np.asarray(rec.platform_velocity)[:, :2]).max())
             print(f"{base:5s} {name + (' + governor' if governed else ''):20s} {s['stop_reason']:12s} "

@@ -80,6 +80,22 @@ class BaseOffsets:
         return len(self.offsets)
 
 
+def compute_base_feed_forward(xi_d: np.ndarray, xi_d_rate: np.ndarray, base_xy: np.ndarray,
+                              heading_weights: np.ndarray) -> np.ndarray:
+    """(T, 2) [m/s] the platform law's feed-forward velocity ṗ* = ċ_d − ψ̇_d e_z × o (:mod:`sim.platform`) of one base
+    carrying every arm, from the desired points ``xi_d`` (T, N, 3) [m], their rates ``xi_d_rate`` (T, N, 3) [m/s]
+    (u's ξ̇_d), the base's position ``base_xy`` (T, 2) [m] (o = c_d − p, the desired centroid's offset from the base
+    as it is) and the ``heading_weights`` (N, 2) of h = Σ w_i ξ_d,i (ψ̇_d = (h × ḣ)_z / |h|²)."""
+    w = np.asarray(heading_weights, float)
+    z, z_dot = xi_d[..., 0] + 1j * xi_d[..., 1], xi_d_rate[..., 0] + 1j * xi_d_rate[..., 1]
+    weights = w[:, 0] + 1j * w[:, 1]
+    h, h_dot = z @ weights, z_dot @ weights
+    yaw_rate = (np.conj(h) * h_dot).imag / np.abs(h) ** 2
+    c_rate = np.asarray(xi_d_rate, float)[..., :2].mean(axis=-2)
+    o = np.asarray(xi_d, float)[..., :2].mean(axis=-2) - np.asarray(base_xy, float)
+    return np.stack([c_rate[:, 0] + yaw_rate * o[:, 1], c_rate[:, 1] - yaw_rate * o[:, 0]], axis=1)
+
+
 def compute_edge_heading_weights(n: int, edge: tuple[int, int]) -> np.ndarray:
     """(N, 2) weights whose heading is the direction of ``edge`` (i, j): −1 on i, +1 on j (h = ξ_j − ξ_i)."""
     w = np.zeros((n, 2))

@@ -145,17 +145,18 @@ def build_limited_outputs(A: np.ndarray, B: np.ndarray, K: np.ndarray, heading_w
                           force=force, offsets=bases.offsets)
 
 
-def _base_offsets(h: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """o_b = (h / |h|) k_b (complex product) for headings ``h`` (..., 2) and the bases' ``k`` (B, 2): its x and y
-    parts, each (..., B) [m]."""
-    norm = np.sqrt(h[..., 0:1] ** 2 + h[..., 1:2] ** 2)
-    ux, uy = h[..., 0:1] / norm, h[..., 1:2] / norm
+def _base_offsets(h: np.ndarray, inv_norm: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """o_b = (h / |h|) k_b (complex product) for headings ``h`` (..., 2) with 1 / |h| ``inv_norm`` (..., 1) and the
+    bases' ``k`` (B, 2): its x and y parts, each (..., B) [m]."""
+    ux, uy = h[..., 0:1] * inv_norm, h[..., 1:2] * inv_norm
     return ux * k[:, 0] - uy * k[:, 1], ux * k[:, 1] + uy * k[:, 0]
 
 
 def _per_base(x: np.ndarray, y: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     """(..., 3B): base after base (x, y, yaw), from x, y (..., B) and the common yaw (..., 1)."""
-    return np.stack([x, y, np.broadcast_to(yaw, x.shape)], axis=-1).reshape(*x.shape[:-1], 3 * x.shape[-1])
+    out = np.empty((*x.shape, 3))
+    out[..., 0], out[..., 1], out[..., 2] = x, y, yaw
+    return out.reshape(*x.shape[:-1], 3 * x.shape[-1])
 
 
 def compute_base_velocity(h: np.ndarray, c_rate: np.ndarray, h_rate: np.ndarray, offsets: np.ndarray) -> np.ndarray:
@@ -163,8 +164,9 @@ def compute_base_velocity(h: np.ndarray, c_rate: np.ndarray, h_rate: np.ndarray,
     heading vector ``h`` (..., 2), each base's centroid velocity ``c_rate`` (..., 2B), the heading's rate ``h_rate``
     (..., 2) and the bases' ``offsets`` (B, 2) (:class:`~controller.formation.BaseOffsets`)."""
     k = np.asarray(offsets, float)
-    r = ((h[..., 0] * h_rate[..., 1] - h[..., 1] * h_rate[..., 0]) / (h[..., 0] ** 2 + h[..., 1] ** 2))[..., None]
-    ox, oy = _base_offsets(h, k)
+    h2 = (h[..., 0] ** 2 + h[..., 1] ** 2)[..., None]
+    r = (h[..., 0:1] * h_rate[..., 1:2] - h[..., 1:2] * h_rate[..., 0:1]) / h2
+    ox, oy = _base_offsets(h, 1.0 / np.sqrt(h2), k)
     return _per_base(c_rate[..., 0::2] + r * oy, c_rate[..., 1::2] - r * ox, r)
 
 
@@ -175,21 +177,19 @@ def evaluate_outputs(y: np.ndarray, n: int, offsets: np.ndarray | None = None) -
     grip points' commanded and actual speeds and, if ``y`` has the force rows, the wrist forces (..., N) [m/s, N]."""
     k = np.zeros((1, 2)) if offsets is None else np.asarray(offsets, float)
     nb = len(k)
-    h, hv = y[..., 0:2], y[..., 2 + 2 * nb:4 + 2 * nb]
-    cv, ca, ha = y[..., 2:2 + 2 * nb], y[..., 4 + 2 * nb:4 + 4 * nb], y[..., 4 + 4 * nb:6 + 4 * nb]
-    h2 = h[..., 0] ** 2 + h[..., 1] ** 2
-    cross_v = h[..., 0] * hv[..., 1] - h[..., 1] * hv[..., 0]
-    dot_v = h[..., 0] * hv[..., 0] + h[..., 1] * hv[..., 1]
-    cross_a = h[..., 0] * ha[..., 1] - h[..., 1] * ha[..., 0]
-    yaw_rate = cross_v / h2
-    yaw_acc = cross_a / h2 - 2.0 * cross_v * dot_v / (h2 * h2)
-    ox, oy = _base_offsets(h, k)
-    r, a = yaw_rate[..., None], yaw_acc[..., None]
-    vx, vy = cv[..., 0::2] + r * oy, cv[..., 1::2] - r * ox
-    ax, ay = ca[..., 0::2] + a * oy + r * r * ox, ca[..., 1::2] - a * ox + r * r * oy
+    hx, hy = y[..., 0:1], y[..., 1:2]
+    hvx, hvy = y[..., 2 + 2 * nb:3 + 2 * nb], y[..., 3 + 2 * nb:4 + 2 * nb]
+    hax, hay = y[..., 4 + 4 * nb:5 + 4 * nb], y[..., 5 + 4 * nb:6 + 4 * nb]
+    inv_h2 = 1.0 / (hx * hx + hy * hy)
+    r = (hx * hvy - hy * hvx) * inv_h2  # ψ̇ (..., 1)
+    a = (hx * hay - hy * hax) * inv_h2 - 2.0 * r * (hx * hvx + hy * hvy) * inv_h2  # ψ̈
+    ox, oy = _base_offsets(y[..., 0:2], np.sqrt(inv_h2), k)
+    r2 = r * r
+    cv, ca = y[..., 2:2 + 2 * nb], y[..., 4 + 2 * nb:4 + 4 * nb]
     rest = y[..., 6 + 4 * nb:].reshape(*y.shape[:-1], -1, n, DIM)  # commanded velocity, velocity (and force)
     speeds = np.sqrt(np.sum(rest * rest, axis=-1))
-    out = {"base_velocity": _per_base(vx, vy, r), "base_acceleration": _per_base(ax, ay, a),
+    out = {"base_velocity": _per_base(cv[..., 0::2] + r * oy, cv[..., 1::2] - r * ox, r),
+           "base_acceleration": _per_base(ca[..., 0::2] + a * oy + r2 * ox, ca[..., 1::2] - a * ox + r2 * oy, a),
            "cmd_speed": speeds[..., 0, :], "speed": speeds[..., 1, :]}
     if speeds.shape[-2] > 2:
         out["wrist_force"] = speeds[..., 2, :]
@@ -199,17 +199,19 @@ def evaluate_outputs(y: np.ndarray, n: int, offsets: np.ndarray | None = None) -
 def check_within(values: dict[str, np.ndarray], limits: Limits, scale: float = 1.0) -> np.ndarray:
     """Per leading index of ``values`` (:func:`evaluate_outputs` of (C, T, rows)): whether every limited quantity is
     within ``scale`` × its limit at every instant — a (C,) bool array."""
-    ok = np.ones(values["base_velocity"].shape[0], bool)
+    c = values["base_velocity"].shape[0]
+    ok = np.ones(c, bool)
     for name in ("base_velocity", "base_acceleration"):
         lim = getattr(limits, name)
         if lim is not None:  # every base's (x, y, yaw) against the one limit
-            bound = np.tile(np.asarray(lim, float), values[name].shape[-1] // 3)
-            ok &= np.all(np.abs(values[name]) <= scale * bound, axis=(1, 2))
+            peak = np.abs(values[name]).reshape(c, -1, 3).max(axis=1)
+            ok &= np.all(peak <= scale * np.asarray(lim, float), axis=1)
     if limits.grip_speed is not None:
         bound = scale * limits.grip_speed
-        ok &= np.all(values["cmd_speed"] <= bound, axis=(1, 2)) & np.all(values["speed"] <= bound, axis=(1, 2))
+        ok &= (values["cmd_speed"].reshape(c, -1).max(axis=1) <= bound) & \
+            (values["speed"].reshape(c, -1).max(axis=1) <= bound)
     if limits.wrist_force is not None:
-        ok &= np.all(values["wrist_force"] <= scale * limits.wrist_force, axis=(1, 2))
+        ok &= values["wrist_force"].reshape(c, -1).max(axis=1) <= scale * limits.wrist_force
     return ok
 
 
@@ -312,17 +314,15 @@ class TimeScalingGovernor:
         self.held = 0
         """Updates at which even the last s was predicted to break a limit (s held)."""
 
-    def _feasible(self, y_p: np.ndarray, y_v: np.ndarray, s: np.ndarray, rates: np.ndarray,
-                  h_now: np.ndarray) -> np.ndarray:
-        """(C,) whether each candidate time scale of ``s`` (C,) keeps every limit (module docstring); ``rates``
-        (2B + 2,) the nominal ċ_b and ḣ now (of z), ``h_now`` (2,) the heading vector now."""
+    def _feasible(self, y_p: np.ndarray, y_v: np.ndarray, s: np.ndarray, nominal: np.ndarray) -> np.ndarray:
+        """(C,) whether each candidate time scale of ``s`` (C,) keeps every limit (module docstring); ``nominal``
+        (3B,) the nominal response's base velocity now (of z: :func:`compute_base_velocity`)."""
         c = s[:, None]
         y = ((self._m0 + c * self._m1 + (c * c) * self._m2) * (y_p + y_v / max(self.s, MIN_SCALE))
              + self._offset).reshape(len(s), *self._shape)
         ok = check_within(evaluate_outputs(y, self.n, self._offsets), self.limits, self._scale)
         acc = self.limits.base_acceleration
         if acc is not None:  # the ramp to s over one period changes the command by (s − s_now) × the nominal's
-            nominal = compute_base_velocity(h_now, rates[:-2], rates[-2:], self._offsets)
             jump = (s - self.s)[:, None] * nominal
             bound = self._scale * self.period * np.tile(np.asarray(acc, float), len(self._offsets))
             ok &= np.all(np.abs(jump) <= bound, axis=1)
@@ -341,15 +341,15 @@ class TimeScalingGovernor:
         z = dx.copy()
         z[self._v] = z_v
         rates = self._rate_rows @ z
-        h_now = self._h_pos @ x
+        nominal = compute_base_velocity(self._h_pos @ x, rates[:-2], rates[-2:], self._offsets)
         lo = max(self.s, MIN_SCALE)
         top = min(1.0, lo + self.limits.governor_scale_rate * self.period)
-        if self.s >= MIN_SCALE and not self._feasible(y_p, y_v, np.array([lo]), rates, h_now)[0]:
+        if self.s >= MIN_SCALE and not self._feasible(y_p, y_v, np.array([lo]), nominal)[0]:
             self.held += 1
             return self.s
         for _ in range(2):
             cands = lo + (top - lo) * self._fractions
-            ok = self._feasible(y_p, y_v, cands, rates, h_now)
+            ok = self._feasible(y_p, y_v, cands, nominal)
             good = int(np.argmin(ok)) if not ok.all() else len(ok)  # the candidates below the first refused one
             if good == len(ok):
                 lo = float(cands[-1])

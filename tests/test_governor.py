@@ -9,7 +9,7 @@ import pytest
 import scipy.linalg
 
 from controller.config import preset
-from controller.formation import BaseOffsets
+from controller.formation import BaseOffsets, compute_base_feed_forward
 from controller.governor import (
     GovernedReference,
     TimeScalingGovernor,
@@ -171,7 +171,8 @@ def test_limited_base_velocity_is_the_platform_laws_feed_forward(design):
     """With the base off the formation's centroid (k_b = 0.3 − 0.4i m), the base velocity and acceleration the
     governor limits (evaluate_outputs) are the time derivatives of the platform law's target p*(t) = c_d −
     R_z(ψ_d − ψ_0) r_c (sim.platform), differentiated numerically along the design's nominal path (central
-    differences at 1 ms: to 1e-6 m/s and 1e-3 m/s² relative to their peaks); the yaw rate is ψ̇_d's."""
+    differences at 1 ms: to 1e-6 m/s and 1e-3 m/s² relative to their peaks); the yaw rate is ψ̇_d's. The benchmarks'
+    reading of a record, compute_base_feed_forward, gives the same velocity (1e-9)."""
     A, B, K = design.A, design.B, np.asarray(design.gains["relaxed"])
     x0, x_e = np.asarray(design.x0)[0], np.asarray(design.x_e)
     k = np.array([[0.3, -0.4]])
@@ -197,6 +198,10 @@ def test_limited_base_velocity_is_the_platform_laws_feed_forward(design):
     heading = np.unwrap(np.angle(unit))
     np.testing.assert_allclose(got["base_velocity"][1:-1, 2], (heading[2:] - heading[:-2]) / (2 * dt),
                                atol=1e-6 * np.abs(got["base_velocity"][:, 2]).max())
+    # the benchmarks' reading of a record (controller.formation.compute_base_feed_forward, o = c_d − p): the same
+    u_rate = (-(xs @ K.T)).reshape(len(ts), 2, 6)[:, :, :3]
+    law = compute_base_feed_forward(xd, u_rate, target, EDGE_WEIGHTS)
+    np.testing.assert_allclose(law, got["base_velocity"][:, :2], rtol=0, atol=1e-9)
     # the offset matters here (else the test would prove nothing): the centroid alone differs
     assert np.abs(velocity - (xd[2:, :, :2].mean(axis=1) - xd[:-2, :, :2].mean(axis=1)) / (2 * dt)).max() > \
         0.05 * np.abs(velocity).max()
@@ -216,10 +221,10 @@ def test_limits_errors_name_the_field():
 def test_governed_run_keeps_the_base_within_its_limit(design):
     """paper_bar in MuJoCo with a base limited to 0.3 m/s (lag 50 ms): ungoverned, the relaxed gain's first command
     outruns the base (a joint limit within 2 s, measured); governed, the run ends normally and the base velocity it
-    asks — the desired formation's centroid velocity, mean_i ξ̇_d,i, recorded every 10 ms — never exceeds the stated
-    limit (+2 %: the state the governor reads is one step old). What it asks is the platform law's feed-forward
-    ṗ* = ċ_d − ψ̇_d e_z × o (sim.platform), o the desired centroid's offset from the base: the centroid alone, below
-    the limit, let the formation's turn about the base ask 0.338 m/s (measured before the governor bounded ṗ*)."""
+    asks — the platform law's feed-forward ṗ* = ċ_d − ψ̇_d e_z × o (sim.platform; ċ_d the centroid of ξ̇_d, o the
+    desired centroid's offset from the base), recorded every 10 ms — never exceeds the stated limit (+2 %: the state
+    the governor reads is one step old), and reaches 90 % of it. (Bounding the centroid alone let the formation's
+    turn about the base ask 0.338 m/s of the 0.3 told, measured before the governor bounded ṗ*.)"""
     from sim.loop import run_simulation
 
     base = {"imperfections.platform.max_velocity": [0.3, 0.3, 1.0], "imperfections.platform.lag": 0.05}
