@@ -207,6 +207,33 @@ def test_limited_base_velocity_is_the_platform_laws_feed_forward(design):
         0.05 * np.abs(velocity).max()
 
 
+def test_each_base_is_limited_on_its_own_arms(design):
+    """Two bases, one arm each (offsets zero: each base under its arm's grip point): the limited base velocity of
+    base b is its arm's commanded ξ̇_d (x, y) and the formation's heading rate (to 1e-12), on the design's nominal
+    path; and the governor, told 0.3 m/s, keeps every base within it on the linear model (to 1 %)."""
+    A, B, K = design.A, design.B, np.asarray(design.gains["relaxed"])
+    x0, x_e = np.asarray(design.x0)[0], np.asarray(design.x_e)
+    bases = BaseOffsets(np.array([0, 1]), np.zeros((2, 2)))
+    outputs = build_limited_outputs(A, B, K, EDGE_WEIGHTS, design.imp_K, bases)
+    xs = np.stack([scipy.linalg.expm((A - B @ K) * t) @ (x0 - x_e) for t in (0.0, 0.5, 2.0)])
+    y = xs @ outputs.stack().T
+    y[:, 0:2] += outputs.h_pos @ x_e
+    got = evaluate_outputs(y, 2, outputs.offsets)["base_velocity"].reshape(3, 2, 3)
+    u = (-(xs @ K.T)).reshape(3, 2, 6)
+    np.testing.assert_allclose(got[:, :, :2], u[:, :, :2], rtol=0, atol=1e-12 * np.abs(u).max())
+    assert np.array_equal(got[:, 0, 2], got[:, 1, 2])  # one heading for every base
+    gov = TimeScalingGovernor(A, B, K, x_e, LIMITS, EDGE_WEIGHTS, design.imp_K, PERIOD, bases)
+    ref = GovernedReference(A, B, K, gov.gains, gov.rescaling_gain, x0, x_e, DT)
+    period = round(PERIOD / DT)
+    peak = 0.0
+    for _ in range(int(20.0 / PERIOD)):
+        s = gov.update(x_e + ref.state)
+        xr, w = ref.advance(s, period)
+        u = (-(xr @ K.T) + w).reshape(period, 2, 6)
+        peak = max(peak, float(np.abs(u[:, :, :2]).max()))
+    assert gov.s == 1.0 and 0.9 * 0.3 < peak <= 0.3 * 1.01
+
+
 def test_limits_errors_name_the_field():
     for change, field in (({"limits.grip_speed": 0}, "limits.grip_speed"),
                           ({"limits.base_velocity": [0.3, -1, 0.3]}, "limits.base_velocity"),
