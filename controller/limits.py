@@ -18,8 +18,10 @@ know (the base's lag, the arms' dynamics, the team's tracking error); ``governor
 of its time scale s. (The governed reference keeps the design's nominal path exactly, so it needs no limit on the
 formation: governing never costs the formation on the model.)
 
-The base is asked what the platform law follows (:mod:`sim.platform`): the velocity of the desired formation's
-centroid, ċ_d = mean_i ξ̇_d,i (x, y), and of its heading, ψ̇_d = (h × ḣ)_z / |h|² with h = Σ_i w_i ξ_d,i.
+The base is asked what the platform law feeds forward to it (:mod:`sim.platform`): from the velocity of its arms'
+desired centroid, ċ_d = mean_i ξ̇_d,i (x, y), and of the formation's heading, ψ̇_d = (h × ḣ)_z / |h|² with
+h = Σ_i w_i ξ_d,i, the velocity ṗ* = ċ_d − ψ̇_d e_z × o (o the desired centroid's offset from the base) and the
+yaw rate ψ̇_d (:class:`controller.formation.BaseOffsets`).
 """
 
 from __future__ import annotations
@@ -71,7 +73,7 @@ class Limits:
     governor_rate_hz: float = 20.0
     governor_horizon: float = 30.0
     governor_margin: float = 0.05
-    governor_scale_rate: float = 0.25
+    governor_scale_rate: float = 0.5
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__

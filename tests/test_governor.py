@@ -277,9 +277,10 @@ def test_governed_run_keeps_the_base_within_its_limit(design):
                               duration=30.0)
     assert not governed.failed and governed.summary["time_to_goal"] is not None
     # the physical formation (no bar): the reference is the free arms' response, which the free team follows;
-    # measured 2.007 against 2.005 mm (the 2 µm: the physics' own departure from the free arms' linear model; on it
-    # they are equal to 1 µm, test above), bounded at 1 % above the ungoverned one
-    assert governed.summary["max_formation_error"] <= 1.01 * ungoverned.summary["max_formation_error"]
+    # measured 2.003 against 2.005 mm at ρ = 0.5 (2.007 at 0.25: the physics' own departure from the free arms'
+    # linear model, held longer by a slower start; on that model they are equal to 1 µm, test above); bounded at
+    # 0.1 % above the ungoverned one (on the paper's model the reference gave 2.76 mm, +38 %)
+    assert governed.summary["max_formation_error"] <= 1.001 * ungoverned.summary["max_formation_error"]
     with pytest.raises(ConfigError, match="cannot be reached"):  # 3.8 m at 1 cm/s: 380 s, not within 40 s
         run_simulation(design, apply_overrides(scenario, {"limits.base_velocity": [0.01, 0.01, 1.0]}),
                        gain="relaxed", duration=40.0)
