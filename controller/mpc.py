@@ -102,7 +102,7 @@ class _OsqpBackend:
             self.solver.update(Ax=C[self.c_pattern])
         self.solver.update(Px=H[self.pattern], q=f, l=lo, u=hi)
         self.solver.warm_start(x=x0)
-        res = self.solver.solve()
+        res = self.solver.solve(raise_error=False)  # a failed solve is counted, not raised (the status below)
         return np.asarray(res.x, float) if res.info.status_val in (1, 2) else None  # solved (inaccurately)
 
 

@@ -51,17 +51,18 @@ def _base_command(traj, offset: np.ndarray) -> np.ndarray:
     return np.stack([centroid[:, 0] + psi_dot * o[:, 1], centroid[:, 1] - psi_dot * o[:, 0], psi_dot], axis=1)
 
 
-@pytest.mark.parametrize("object_mass", [0.0, BAR_KG])
-def test_plan_keeps_the_constraints_on_the_linear_model(design, object_mass):
+@pytest.mark.parametrize(("object_mass", "solver"), [(0.0, "proxsuite"), (BAR_KG, "proxsuite"), (BAR_KG, "osqp")])
+def test_plan_keeps_the_constraints_on_the_linear_model(design, object_mass, solver):
     """10 s of the paper's model under the MPC (10 Hz, 3 s), without and with the squeeze relief (a team told it
-    carries the bar): the base velocity the platform law commands (x, y: the centroid of ξ̇_d plus the turn of the
+    carries the bar), with either QP solver (OSQP: its update of the constraint matrix's values, which the base's
+    rows change every update, is what this exercises): the base velocity the platform law commands (x, y: the centroid of ξ̇_d plus the turn of the
     formation's offset from the base, here at the origin; yaw: the formation's heading rate) stays within 0.3 m/s,
     0.3 m/s, 0.5 rad/s, each commanded grip-point velocity axis within 0.5/√3 m/s (the box), the base velocity's
     rate within 1 m/s², 1 m/s², 2 rad/s² between updates, the heading's rate the wrong way (the turn is +90°)
     within WRONG_WAY of its limit (all at the updates, to 3e-3 of the limit: the QP's
     tolerance, and the plan's rows take the heading's rate on the relieved state, measured 1.3e-3 over; within 2 %
     in between), every solve converged."""
-    ctrl = MpcController(MpcParams(), dict(design.gains))
+    ctrl = MpcController(MpcParams(solver=solver), dict(design.gains))
     x0 = np.asarray(design.x0)[0]
     traj = simulate_team_controller(ctrl, _team(design, LIMITS, object_mass=object_mass), x0, 10.0)
     base = _base_command(traj, x0.reshape(2, 9)[:, :2].mean(axis=0))  # linear_team's base: at the origin
