@@ -86,7 +86,7 @@ def test_least_time_is_the_slowest_axis(design):
     turn = abs(math.remainder(math.atan2(h1[1], h1[0]) - math.atan2(h0[1], h0[0]), 2 * math.pi))
     want = max(travel[0] / 0.3, travel[1] / 0.4, turn / 0.5, float(np.linalg.norm(goal - start, axis=1).max()) / 0.2)
     assert compute_least_time(start, goal, WEIGHTS, limits) == pytest.approx(want, rel=1e-12)
-    assert compute_least_time(start, goal, WEIGHTS, Limits(wrist_force=5.0)) == 0.0  # no velocity limit
+    assert compute_least_time(start, goal, WEIGHTS, Limits(wrist_force=5.0)) == 0.0  # no velocity limit: the literal
 
 
 def test_coopsim_design_reports_the_demand_and_warns(tmp_path, capsys):

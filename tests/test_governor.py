@@ -145,6 +145,7 @@ def test_free_arms_model_has_each_robots_own_spring(design):
     np.testing.assert_allclose(free.A[6:9, 3:6], -MK, rtol=1e-12)
     np.testing.assert_allclose(paper.A[6:9, 0:3], MK / 3, rtol=1e-12)
     assert not free.A[6:9, 9:].any() and paper.A[6:9, 9:12].any()
+    # B does not depend on the coupling: the same code on the same inputs, so equal bit for bit on any machine
     assert np.array_equal(free.B, paper.B) and free.coupled is False and paper.coupled is True
 
 
@@ -221,7 +222,7 @@ def test_each_base_is_limited_on_its_own_arms(design):
     got = evaluate_outputs(y, 2, outputs.offsets)["base_velocity"].reshape(3, 2, 3)
     u = (-(xs @ K.T)).reshape(3, 2, 6)
     np.testing.assert_allclose(got[:, :, :2], u[:, :, :2], rtol=0, atol=1e-12 * np.abs(u).max())
-    assert np.array_equal(got[:, 0, 2], got[:, 1, 2])  # one heading for every base
+    assert np.array_equal(got[:, 0, 2], got[:, 1, 2])  # one heading for every base (the same array, broadcast)
     gov = TimeScalingGovernor(A, B, K, x_e, LIMITS, EDGE_WEIGHTS, design.imp_K, PERIOD, bases)
     ref = GovernedReference(A, B, K, gov.gains, gov.rescaling_gain, x0, x_e, DT)
     period = round(PERIOD / DT)
@@ -231,7 +232,7 @@ def test_each_base_is_limited_on_its_own_arms(design):
         xr, w = ref.advance(s, period)
         u = (-(xr @ K.T) + w).reshape(period, 2, 6)
         peak = max(peak, float(np.abs(u[:, :, :2]).max()))
-    assert gov.s == 1.0 and 0.9 * 0.3 < peak <= 0.3 * 1.01
+    assert gov.s == 1.0 and 0.9 * 0.3 < peak <= 0.3 * 1.01  # s is min(1.0, …): the literal once reached
 
 
 def test_limits_errors_name_the_field():
