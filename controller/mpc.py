@@ -195,6 +195,13 @@ WRONG_WAY = 0.1
 """The share of the yaw-rate limit the plan may turn the wrong way by (some, for a correction's overshoot)."""
 
 
+def _heading_weights(team: TeamDescription) -> np.ndarray:
+    """(N, 2) the weights of the formation's heading h = Σ w_i ξ_i, as the platform law weighs it (sim.platform:
+    :func:`~controller.formation.compute_heading_weights` of the home formation, on its first edge)."""
+    edge = tuple(team.edges[0]) if len(team.edges) else (0, 1)
+    return compute_heading_weights(np.asarray(team.home, float), edge)
+
+
 def velocity_columns(n: int) -> np.ndarray:
     """The ξ̇_d entries of the stacked input u (6N,), robot after robot (each [ξ̇_d ; f_d])."""
     return (INPUT_PER_ROBOT * np.arange(n)[:, None] + np.arange(DIM)).reshape(-1)
@@ -266,9 +273,7 @@ class MpcController:
             raise ConfigError(f"mpc.horizon: expected at most the run's duration {team.duration:g} s; received "
                               f"{p.horizon:g} s")
         if team.limits is not None and team.duration is not None:  # said before the run, as for a governed gain
-            edge = tuple(team.edges[0]) if len(team.edges) else (0, 1)
-            home = np.asarray(team.home, float)
-            least = compute_least_time(home, team.goal, compute_heading_weights(home, edge), team.limits)
+            least = compute_least_time(team.home, team.goal, _heading_weights(team), team.limits)
             if least > team.duration:
                 raise ConfigError(f"limits: the goal cannot be reached under these limits within run.duration "
                                   f"{team.duration:g} s: it needs at least {least:.3g} s ({team.limits.describe()});"
@@ -377,8 +382,7 @@ class MpcController:
             self.C[start : start + N * DIM * n] = np.kron(np.eye(N), sel)
         self._lo, self._hi = np.concatenate(lo), np.concatenate(hi)
         self._base_last = np.zeros(axes)
-        edge = tuple(team.edges[0]) if len(team.edges) else (0, 1)
-        w = compute_heading_weights(np.asarray(team.home, float), edge)  # as the platform law weighs the heading
+        w = _heading_weights(team)
         self._heading_weights = w[:, 0] + 1j * w[:, 1]  # complex w_i of h = Σ w_i z_i
         goal = np.asarray(team.goal, float)
         self._goal_heading = (goal[:, 0] + 1j * goal[:, 1]) @ self._heading_weights

@@ -262,13 +262,9 @@ def test_governed_run_keeps_the_base_within_its_limit(design):
     result = run_simulation(design, scenario, gain="relaxed", duration=40.0)
     assert not result.failed, result.stop_message
     assert result.summary["governor"]["final_scale"] == 1.0
-    rec = result.record
-    u, xi_d = np.asarray(rec.u), np.asarray(rec.xi_d)
-    centroid_rate = u[:, :, :2].mean(axis=1)
-    h, h_dot = xi_d[:, 1, :2] - xi_d[:, 0, :2], u[:, 1, :2] - u[:, 0, :2]
-    yaw_rate = (h[:, 0] * h_dot[:, 1] - h[:, 1] * h_dot[:, 0]) / np.sum(h * h, axis=1)
-    o = xi_d[:, :, :2].mean(axis=1) - np.asarray(rec.platform)[:, :2]
-    asked = np.stack([centroid_rate[:, 0] + yaw_rate * o[:, 1], centroid_rate[:, 1] - yaw_rate * o[:, 0]], axis=1)
+    rec = result.record  # ṗ* read off the record as the benchmarks read it (checked against p*'s derivative above)
+    asked = compute_base_feed_forward(np.asarray(rec.xi_d), np.asarray(rec.u)[:, :, :3],
+                                      np.asarray(rec.platform)[:, :2], EDGE_WEIGHTS)
     assert np.abs(asked).max() <= 0.3 * 1.02
     assert np.abs(asked).max() > 0.9 * 0.3  # the limit is what paces it (else the test would prove nothing)
     free_scenario = apply_overrides(load_scenario("paper_free"), {
